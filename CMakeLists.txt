@@ -1,0 +1,34 @@
+cmake_minimum_required(VERSION 3.25)
+project(spacetime_sketch VERSION 0.1.0 LANGUAGES CXX)
+
+# Space-Time Sketch: the C++ core, its pybind11 module, the extension zip, and every test.
+# Built by scikit-build-core (SKBUILD) it is the module alone, for one wheel.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(STS_WARNINGS -Wall -Wextra -Wpedantic)
+option(STS_WERROR "Treat warnings as errors" OFF)
+if(STS_WERROR)
+  list(APPEND STS_WARNINGS -Werror)
+endif()
+
+option(STS_BUILD_PYTHON "Build the pybind11 module" ON)
+option(STS_BUILD_TESTS "Build tests, the extension zip and the demo" ON)
+if(SKBUILD)
+  set(STS_BUILD_PYTHON ON)
+  set(STS_BUILD_TESTS OFF)
+endif()
+
+add_subdirectory(native)
+
+if(NOT STS_BUILD_TESTS)
+  return()
+endif()
+
+enable_testing()
+include(native/packaging/Blender.cmake)
+add_subdirectory(tests)

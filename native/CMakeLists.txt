@@ -1,0 +1,26 @@
+# The core library (C++20, Eigen, no Python) and its pybind11 module.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+add_library(spacetime_sketch_core STATIC
+  src/bake.cpp
+  src/chain.cpp
+  src/geometry.cpp
+  src/path_following.cpp
+  src/timing.cpp)
+target_include_directories(spacetime_sketch_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(spacetime_sketch_core PUBLIC Eigen3::Eigen)
+target_compile_features(spacetime_sketch_core PUBLIC cxx_std_20)
+set_target_properties(spacetime_sketch_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(spacetime_sketch_core PRIVATE ${STS_WARNINGS})
+
+if(STS_BUILD_PYTHON)
+  find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.10 CONFIG REQUIRED)
+  pybind11_add_module(spacetime_sketch_native MODULE NO_EXTRAS python/module.cpp)
+  target_link_libraries(spacetime_sketch_native PRIVATE spacetime_sketch_core)
+  target_compile_definitions(spacetime_sketch_native PRIVATE STS_VERSION="${PROJECT_VERSION}")
+  target_compile_options(spacetime_sketch_native PRIVATE ${STS_WARNINGS})
+  if(SKBUILD)
+    install(TARGETS spacetime_sketch_native LIBRARY DESTINATION .)
+  endif()
+endif()

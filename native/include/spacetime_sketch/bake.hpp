@@ -1,0 +1,41 @@
+// The path-following bake: one stroke, one chain, one camera, a range of frames.
+#pragma once
+
+#include "spacetime_sketch/chain.hpp"
+#include "spacetime_sketch/path_following.hpp"
+#include "spacetime_sketch/timing.hpp"
+
+#include <vector>
+
+namespace sts {
+
+struct PathBakeInput {
+  Points3 stroke_ws;                  // #N stroke samples, world space
+  Eigen::VectorXd delta_time;         // #N pen times (seconds since the first sample), or empty
+  bool use_pen_timing = true;         // false: the sample index, even when pen timing exists
+  ChainRest chain;
+  Mat4 world_from_armature = Mat4::Identity();
+  std::vector<Camera> cameras;        // #F, the camera at each frame of the range (F >= 1)
+};
+
+struct PathBakeResult {
+  TimingResult timing;
+  double body_ratio = 0.0;            // b, measured through the first frame's camera
+  Eigen::VectorXd joint_parameters;   // #(n + 1) s_i
+  // Per frame f and bone i (row f, columns grouped per bone):
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> location;  // F by 3n
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rotation;  // F by 4n, w x y z
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> scale;     // F by 3n
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> joints_as;  // F by 3(n + 1)
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> targets_vp; // F by 2(n + 1)
+  int fallbacks = 0;                  // bone-frames that kept their carried pose (end-on views)
+};
+
+// Runs the bake. Frame f of F gets t = f / (F - 1) (t = 0 for a single frame): the body lies on
+// the stroke's start at the first frame and on its end at the last. Quaternions are made
+// continuous in time (no sign flips). Throws std::invalid_argument with a one-line reason on bad
+// input (fewer than 2 stroke points, an unusable chain, no camera, a stroke shorter than the
+// body, a point behind a perspective camera).
+PathBakeResult bake_path_following(const PathBakeInput& input);
+
+}  // namespace sts

@@ -1,0 +1,65 @@
+// Small geometric types shared by the core: a camera seen through its view plane, and a polyline
+// with a parameter per sample.
+//
+// Coordinate spaces are named by suffix: _ws world, _as armature (the armature object's space),
+// _cs camera (Blender's: the camera looks down -Z, +Y up), _vp view plane (see Camera), _bs bone
+// rest space.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <vector>
+
+namespace sts {
+
+using Vec2 = Eigen::Vector2d;
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+using Mat4 = Eigen::Matrix4d;
+using Quat = Eigen::Quaterniond;
+using Points2 = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
+using Points3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+// A camera at one frame. View-plane coordinates (_vp) are what the camera's image shows, up to a
+// 2D similarity that does not matter here (lens, sensor, shift and resolution are left out):
+// perspective: (x / -z, y / -z) of the camera-space point; orthographic: (x, y).
+struct Camera {
+  Mat4 world_from_camera = Mat4::Identity();  // rigid: Blender's camera matrix_world, normalised
+  bool orthographic = false;
+
+  // Throws std::invalid_argument when the point lies in the camera's plane (perspective).
+  Vec2 project_vp(const Vec3& point_ws) const;
+  // Depth of a point in front of the camera: -z in camera space.
+  double depth(const Vec3& point_ws) const;
+  // The world-space ray of points that project to point_vp: origin and (unit) direction.
+  void ray_ws(const Vec2& point_vp, Vec3* origin_ws, Vec3* direction_ws) const;
+  // The point that projects to point_vp at the given depth.
+  Vec3 unproject_ws(const Vec2& point_vp, double depth) const;
+};
+
+// A planar polyline with a non-decreasing parameter per sample: c(u) for u in [u_0, u_{N-1}],
+// piecewise linear between samples (the paper's C B(u) with piecewise-linear bases).
+class Polyline2 {
+ public:
+  Polyline2() = default;
+  // points: #N by 2; u: #N non-decreasing values. Throws std::invalid_argument otherwise.
+  Polyline2(Points2 points, Eigen::VectorXd u);
+
+  Vec2 at(double u) const;  // clamped to the parameter range
+  double length() const;    // arc length
+  Eigen::Index size() const { return points_.rows(); }
+  const Points2& points() const { return points_; }
+  const Eigen::VectorXd& parameters() const { return u_; }
+
+ private:
+  Points2 points_;
+  Eigen::VectorXd u_;
+};
+
+// Blender's Quaternion.make_compatible: the sign of q that is nearer to reference.
+inline Quat compatible(const Quat& q, const Quat& reference) {
+  return q.dot(reference) < 0.0 ? Quat(-q.w(), -q.x(), -q.y(), -q.z()) : q;
+}
+
+}  // namespace sts

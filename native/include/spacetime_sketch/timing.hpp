@@ -1,0 +1,54 @@
+// Stroke timing: turning the pen's recorded per-point times into the stroke parameter U.
+//
+// The paper parameterises a stroke by drawing time (Sec. 4.2; notes §1, §3): u_j runs from 0 at
+// the first sample to 1 at the last, and uneven drawing speed becomes squash and stretch. Real pen
+// timing from Blender (`delta_time`) is noisy, so it is cleaned before use (see clean_timing).
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+
+namespace sts {
+
+// Where a stroke's parameter came from.
+enum class TimingSource {
+  kPen,    // the pen's delta_time, cleaned
+  kIndex,  // the sample index (the paper's default): delta_time missing or degenerate
+};
+
+const char* to_string(TimingSource source);
+
+struct TimingResult {
+  // #N parameters in [0, 1], non-decreasing, u(0) = 0 and u(N-1) = 1.
+  Eigen::VectorXd u;
+  TimingSource source = TimingSource::kIndex;
+  // Why the index was used, or what cleaning did to the pen timing (human readable, one line).
+  std::string note;
+  // Pen timing only: how many samples had their time re-estimated (bursts, first gap, disorder).
+  int samples_retimed = 0;
+};
+
+// Parameterises a stroke of N >= 2 samples.
+//
+// points: #N by D sample positions (any space; only distances along the stroke are used).
+// delta_time: #N seconds since the stroke's first sample, or empty when the stroke has none.
+//
+// Cleaning of pen timing, in order [R: the paper's copy gives no recipe]:
+//  1. Non-finite values, or no time elapsing at all: the sample index is used instead.
+//  2. Values that go down although none is negative are per-point increments (some early
+//     Grease Pencil v3 converters stored them so): they are summed.
+//     Otherwise a value below an earlier one is raised to it (disorder, jitter).
+//  3. Bursts: pen events often arrive in groups sharing one time (the window was redrawing).
+//     The last sample of each group keeps the group's time (a "knot"); the samples between two
+//     knots get times spread by arc length between them, as if drawn at constant speed.
+//  4. A long first gap: the first interval between knots is re-timed at the median speed of the
+//     next intervals when its own speed differs from that by more than a factor of 2.
+// Throws std::invalid_argument for fewer than 2 samples, a size mismatch or non-finite points.
+TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
+                          const Eigen::Ref<const Eigen::VectorXd>& delta_time);
+
+// The paper's default parameter: u_j = j / (N - 1).
+Eigen::VectorXd index_parameter(Eigen::Index n);
+
+}  // namespace sts

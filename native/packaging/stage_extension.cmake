@@ -1,0 +1,25 @@
+# cmake -DSOURCE_DIR=... -DSTAGE=... -DWHEELS="a.whl;b.whl" -P stage_extension.cmake
+# Lays out the extension's source directory: the add-on's modules, the wheels, and the manifest
+# with its `wheels` list filled in (the checked-in manifest leaves it out: it names built files).
+file(REMOVE_RECURSE ${STAGE})
+file(MAKE_DIRECTORY ${STAGE}/wheels)
+file(GLOB addon_files ${SOURCE_DIR}/addon/*.py)
+file(COPY ${addon_files} DESTINATION ${STAGE})
+file(COPY ${SOURCE_DIR}/LICENSE DESTINATION ${STAGE})
+set(entries "")
+foreach(wheel IN LISTS WHEELS)
+  file(COPY ${wheel} DESTINATION ${STAGE}/wheels)
+  cmake_path(GET wheel FILENAME name)
+  list(APPEND entries "  \"./wheels/${name}\",")
+endforeach()
+list(JOIN entries "\n" entries)
+file(READ ${SOURCE_DIR}/blender_manifest.toml manifest)
+string(FIND "${manifest}" "\nwheels" has_wheels)
+if(NOT has_wheels EQUAL -1)
+  message(FATAL_ERROR "blender_manifest.toml must not list wheels itself: packaging adds them")
+endif()
+# The wheels key belongs to the top-level table: insert it before the first [table].
+string(FIND "${manifest}" "\n[" first_table)
+string(SUBSTRING "${manifest}" 0 ${first_table} head)
+string(SUBSTRING "${manifest}" ${first_table} -1 tail)
+file(WRITE ${STAGE}/blender_manifest.toml "${head}\nwheels = [\n${entries}\n]\n${tail}")
