@@ -1,5 +1,10 @@
 # The core library (C++20, Eigen, no Python) and its pybind11 module.
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+# Eigen 3.4 (bookworm, trixie) to 5.x (sid). No version in find_package: Eigen 3.4's version file
+# rejects ranges and Eigen 5 is not "same major" as 3.4.
+find_package(Eigen3 REQUIRED NO_MODULE)
+if(Eigen3_VERSION VERSION_LESS 3.4)
+  message(FATAL_ERROR "Eigen 3.4 or newer is needed, found ${Eigen3_VERSION}")
+endif()
 
 add_library(spacetime_sketch_core STATIC
   src/bake.cpp

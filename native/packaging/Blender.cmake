@@ -74,7 +74,7 @@ function(sts_wheel tag python depends)
   set(wheel ${CMAKE_BINARY_DIR}/wheels/spacetime_sketch_native-${PROJECT_VERSION}-${tag}-${tag}-linux_x86_64.whl)
   add_custom_command(OUTPUT ${wheel}
     COMMAND ${CMAKE_COMMAND} -E rm -f ${wheel}
-    COMMAND ${python} -m build --wheel --no-isolation --outdir ${CMAKE_BINARY_DIR}/wheels
+    COMMAND ${CMAKE_COMMAND} -E env --unset=MAKEFLAGS --unset=MFLAGS ${python} -m build --wheel --no-isolation --outdir ${CMAKE_BINARY_DIR}/wheels
             -Cbuild-dir=${CMAKE_BINARY_DIR}/skbuild/${tag} ${CMAKE_SOURCE_DIR}
     DEPENDS ${_sts_wheel_inputs} ${depends}
     COMMENT "Wheel of the native module for ${tag}"

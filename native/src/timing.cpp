@@ -88,14 +88,10 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   const double duration = time(n - 1) - time(0);
   if (!(duration > 1e-6)) return index_result(n, "pen timing is degenerate (no time elapses): sample index used");
 
-  // Step 3: knots are the last samples of groups sharing (nearly) one time. "Nearly" is relative
-  // to the typical step, so that the rule does not depend on the pen's sampling rate.
-  std::vector<double> steps;
-  for (Eigen::Index j = 1; j < n; ++j) {
-    const double dt = time(j) - time(j - 1);
-    if (dt > 0.0) steps.push_back(dt);
-  }
-  const double same_time = 0.25 * median(steps);
+  // Step 3: knots are the last samples of groups sharing (nearly) one time. "Nearly" is a quarter
+  // of the mean step, so that the rule does not depend on the pen's sampling rate. (Not the
+  // median step: in a bursty stroke most steps are the tiny ticks inside bursts.)
+  const double same_time = 0.25 * duration / double(n - 1);
   std::vector<Eigen::Index> knots{0};
   for (Eigen::Index j = 1; j < n; ++j) {
     const bool last_of_group = (j == n - 1) || (time(j + 1) - time(j) > same_time);

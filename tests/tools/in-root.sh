@@ -28,6 +28,7 @@ exec unshare --mount --propagation private -- bash -c '
     mount -t proc proc "$root/proc"
     mount --rbind /dev "$root/dev"
     mkdir -p "$root/tmp"; chmod 1777 "$root/tmp"
+    [ -e "$root/etc/mtab" ] || ln -s ../proc/self/mounts "$root/etc/mtab"
     for ((k = 0; k < n; k++)); do
         mkdir -p "$root$1"; mount --bind "$1" "$root$1"; shift
     done

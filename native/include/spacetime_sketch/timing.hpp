@@ -42,6 +42,7 @@ struct TimingResult {
 //  3. Bursts: pen events often arrive in groups sharing one time (the window was redrawing).
 //     The last sample of each group keeps the group's time (a "knot"); the samples between two
 //     knots get times spread by arc length between them, as if drawn at constant speed.
+//     "One time" means closer than a quarter of the mean step (duration / (N - 1)).
 //  4. A long first gap: the first interval between knots is re-timed at the median speed of the
 //     next intervals when its own speed differs from that by more than a factor of 2.
 // Throws std::invalid_argument for fewer than 2 samples, a size mismatch or non-finite points.

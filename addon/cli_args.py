@@ -1,0 +1,72 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The command line's words (no bpy): `blender -b shot.blend --command spacetime_sketch bake ...`."""
+
+import argparse
+
+from .chain import parse_chain, parse_frames
+
+PROG = "blender -b shot.blend --command spacetime_sketch"
+
+
+class ArgumentError(Exception):
+    """Bad command-line words; the message is one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ArgumentError(message)
+
+
+def build_parser():
+    parser = _Parser(
+        prog=PROG,
+        description="Bake armature animation from Grease Pencil strokes (Space-Time Sketch).",
+    )
+    sub = parser.add_subparsers(dest="action", metavar="ACTION")
+    sub.required = True
+    bake = sub.add_parser(
+        "bake",
+        help="bake a path-following motion from one stroke onto a chain of bones",
+        description=(
+            "Bake a path-following motion: the chain of bones from ROOT_BONE to TIP_BONE travels along "
+            "the last stroke of the Grease Pencil object's active layer (the drawing shown at the scene's "
+            "current frame), as the camera sees it, from the stroke's start at the first frame to its end "
+            "at the last. Writes one key per frame on each chain bone's rotation_quaternion and scale "
+            "(and location where the bone can move), replacing the chain's keys in the range and keeping "
+            "every other key. On bad input it prints one line and writes nothing."
+        ),
+    )
+    bake.add_argument("--stroke", required=True, metavar="GP_OBJECT",
+                      help="the Grease Pencil object holding the stroke")
+    bake.add_argument("--armature", required=True, metavar="ARMATURE", help="the armature object to animate")
+    bake.add_argument("--chain", required=True, metavar="ROOT_BONE:TIP_BONE", type=_chain,
+                      help="the body line: from ROOT_BONE down to TIP_BONE, which must be its descendant")
+    bake.add_argument("--camera", metavar="CAMERA",
+                      help="the camera the stroke is seen through (default: the scene's camera)")
+    bake.add_argument("--frames", metavar="START:END", type=_frames,
+                      help="the frames to bake, both included (default: the scene's frame range)")
+    bake.add_argument("--timing", choices=("pen", "index"), default="pen",
+                      help="stroke timing: the pen's recorded timing when usable (default; falls back to the "
+                           "sample index when the stroke has none), or the sample index")
+    bake.add_argument("--output", metavar="OUT.blend",
+                      help="save the result to this file (default: save the opened file in place)")
+    return parser
+
+
+def _chain(text):
+    try:
+        return parse_chain(text)
+    except Exception as exc:  # argparse reports type errors by message
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _frames(text):
+    try:
+        return parse_frames(text)
+    except Exception as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def parse(argv):
+    """Parsed arguments; raises ArgumentError (one line) on bad words. --help raises SystemExit(0)."""
+    return build_parser().parse_args(argv)

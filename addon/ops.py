@@ -1,0 +1,49 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The bake operator: one click, one undo step, errors in the status bar."""
+
+import bpy
+
+from .errors import BakeError
+
+
+class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
+    """Bake the chain's motion along the stroke, as the camera sees it"""
+
+    bl_idname = "spacetime_sketch.bake"
+    bl_label = "Bake Path Following"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode in {'OBJECT', 'POSE', 'PAINT_GREASE_PENCIL', 'EDIT_GREASE_PENCIL'}
+
+    def execute(self, context):
+        from .bake import BakeRequest, bake
+
+        s = context.scene.spacetime_sketch
+        try:
+            if s.stroke is None or s.armature is None:
+                raise BakeError("choose a stroke (Grease Pencil object) and an armature first")
+            request = BakeRequest(
+                stroke=s.stroke.name, armature=s.armature.name, root=s.root_bone, tip=s.tip_bone,
+                camera=s.camera.name if s.camera else "",
+                frames=None if s.use_scene_range else (s.frame_start, s.frame_end), timing=s.timing)
+            summary = bake(context, request)
+        except BakeError as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        self.report({'INFO'}, summary.line())
+        return {'FINISHED'}
+
+
+classes = (SPACETIME_SKETCH_OT_bake,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,51 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The panel's settings, stored on the scene (saved with the file)."""
+
+import bpy
+
+
+def _is_gp(_self, obj):
+    return obj.type == 'GREASEPENCIL'
+
+
+def _is_armature(_self, obj):
+    return obj.type == 'ARMATURE'
+
+
+def _is_camera(_self, obj):
+    return obj.type == 'CAMERA'
+
+
+class SpacetimeSketchSettings(bpy.types.PropertyGroup):
+    stroke: bpy.props.PointerProperty(name="Stroke", type=bpy.types.Object, poll=_is_gp,
+                                      description="Grease Pencil object: its active layer's last stroke is used")
+    armature: bpy.props.PointerProperty(name="Armature", type=bpy.types.Object, poll=_is_armature,
+                                        description="The armature to animate")
+    root_bone: bpy.props.StringProperty(name="Root", description="First bone of the body line")
+    tip_bone: bpy.props.StringProperty(name="Tip", description="Last bone of the body line (below the root)")
+    camera: bpy.props.PointerProperty(name="Camera", type=bpy.types.Object, poll=_is_camera,
+                                      description="The camera the stroke is seen through (empty: the scene's camera)")
+    use_scene_range: bpy.props.BoolProperty(name="Scene Range", default=True,
+                                            description="Bake over the scene's frame range")
+    frame_start: bpy.props.IntProperty(name="Start", default=1)
+    frame_end: bpy.props.IntProperty(name="End", default=100)
+    timing: bpy.props.EnumProperty(
+        name="Timing",
+        items=[("pen", "Pen", "The pen's recorded timing when usable, else the sample index"),
+               ("index", "Sample Index", "One step per sample, as the paper")],
+        default="pen")
+
+
+classes = (SpacetimeSketchSettings,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.spacetime_sketch = bpy.props.PointerProperty(type=SpacetimeSketchSettings)
+
+
+def unregister():
+    del bpy.types.Scene.spacetime_sketch
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
