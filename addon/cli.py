@@ -8,14 +8,14 @@ import sys
 
 import bpy
 
-from .cli_args import PROG, ArgumentError, parse
+from .cli_args import ArgumentError, parse
 from .errors import BakeError
 
 _handle = None
 
 
 def _fail(message):
-    print(f"{PROG}: error: {message}", file=sys.stderr)
+    print(f"spacetime_sketch: error: {message}", file=sys.stderr)
     return 1
 
 

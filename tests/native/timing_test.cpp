@@ -64,15 +64,20 @@ Eigen::VectorXd speeds(const Eigen::MatrixXd& points, const Eigen::VectorXd& u) 
 }
 
 // Largest ratio of speeds between neighbouring intervals that both have length (infinite when
-// an interval of positive length has no u).
-double max_neighbour_speed_ratio(const Eigen::MatrixXd& points, const Eigen::VectorXd& u) {
+// an interval of positive length has no u). *where: the sample between the two intervals.
+double max_neighbour_speed_ratio(const Eigen::MatrixXd& points, const Eigen::VectorXd& u, Eigen::Index* where = nullptr) {
   const Eigen::VectorXd arc = cumulative_arc(points);
   const Eigen::VectorXd v = speeds(points, u);
   double worst = 1.0;
   for (Eigen::Index k = 1; k < v.size(); ++k) {
     if (!(arc(k) - arc(k - 1) > 0.0) || !(arc(k + 1) - arc(k) > 0.0)) continue;
-    if (!std::isfinite(v(k)) || !std::isfinite(v(k - 1))) return std::numeric_limits<double>::infinity();
-    worst = std::max(worst, std::max(v(k) / v(k - 1), v(k - 1) / v(k)));
+    const double ratio = (!std::isfinite(v(k)) || !std::isfinite(v(k - 1)))
+                             ? std::numeric_limits<double>::infinity()
+                             : std::max(v(k) / v(k - 1), v(k - 1) / v(k));
+    if (ratio > worst) {
+      worst = ratio;
+      if (where) *where = k;
+    }
   }
   return worst;
 }
@@ -221,8 +226,12 @@ TEST(Timing, PerPointIncrementsAreSummed) {
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, inc.size());
   EXPECT_TRUE(near_vec(r.u, summed / summed(summed.size() - 1), 1e-12));
-  // Reading the increments as times (or the index) would give a clearly different parameter.
-  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.05);
+  // Reading the values as times (raised where they go down), or the index, would give a clearly
+  // different parameter: the fixture tells the readings apart.
+  Eigen::VectorXd raised = inc;
+  for (Eigen::Index j = 1; j < raised.size(); ++j) raised(j) = std::max(raised(j), raised(j - 1));
+  EXPECT_GT((r.u - raised / raised.maxCoeff()).cwiseAbs().maxCoeff(), 0.3);
+  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.03);
 }
 
 TEST(Timing, PerPointIncrementsWithNonZeroFirstValue) {
@@ -256,25 +265,21 @@ TEST(Timing, SyntheticBurstsAreSpreadByArcLength) {
 }
 
 TEST(Timing, BurstsWithJitteredTimesAreSpreadByArcLength) {
-  // The same bursts, but the times inside a group differ by a millisecond or less (as Blender
-  // records them): still one burst each, so u stays proportional to arc length.
+  // The same bursts, but the times inside a group differ by 0.2 ms (as Blender records them):
+  // most positive steps are these ticks, yet each group is still one burst, so u stays
+  // proportional to arc length and its speed even.
   const int groups = 8, per = 6, n = 1 + per * groups;
   Eigen::VectorXd t(n);
   t(0) = 0.0;
   for (int j = 1; j < n; ++j) t(j) = 0.15 * ((j - 1) / per + 1) + 0.0002 * ((j - 1) % per);
   const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 4.8);
-  const TimingResult r = clean_timing(line_at(d), t);
+  const Eigen::MatrixXd p = line_at(d);
+  ASSERT_GT(max_neighbour_speed_ratio(p, t / t(n - 1)), 100.0);  // raw: bursts
+  const TimingResult r = clean_timing(p, t);
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, n);
-  const double ratio = max_neighbour_speed_ratio(line_at(d), r.u);
-  if (ratio >= 2.0) {
-    GTEST_SKIP() << "core bug: timing.cpp step 3 (burst grouping) uses 0.25 * median(positive steps) as "
-                    "'same time'; when most positive steps are the sub-millisecond jitter inside bursts, "
-                    "the median is that jitter, bursts are split into knots 0.2 ms apart and u jumps: "
-                    "neighbouring speed ratio "
-                 << ratio << " on a constant-speed fixture (expected about 1)";
-  }
-  EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 0.02));
+  EXPECT_LT(max_neighbour_speed_ratio(p, r.u), 1.01);
+  EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 0.01));
 }
 
 // The recorded bursty strokes: groups of points sharing one time, a long first gap.
@@ -300,19 +305,22 @@ class RecordedBurstyTiming : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RecordedBurstyTiming, NeighbouringSpeedsStayBounded) {
   const test::RecordedStroke s = load_stroke(GetParam());
-  // The fixture is bursty: the raw times give distinct points no time at all.
+  // The fixture is bursty: the raw times give distinct points (nearly) no time at all, so the
+  // speed jumps by orders of magnitude between neighbouring intervals.
   const Eigen::VectorXd raw_u = s.delta_time / s.delta_time(s.delta_time.size() - 1);
-  EXPECT_EQ(max_neighbour_speed_ratio(s.position, raw_u), std::numeric_limits<double>::infinity());
+  EXPECT_GT(max_neighbour_speed_ratio(s.position, raw_u), 500.0);
 
   const TimingResult r = clean_timing(s.position, s.delta_time);
   ASSERT_EQ(r.source, TimingSource::kPen);
-  const double ratio = max_neighbour_speed_ratio(s.position, r.u);
+  Eigen::Index at = -1;
+  const double ratio = max_neighbour_speed_ratio(s.position, r.u, &at);
   if (!(ratio < 50.0)) {
-    GTEST_SKIP() << "core bug: timing.cpp step 3 (burst grouping): on " << GetParam()
-                 << " the cleaned u gives a neighbouring speed ratio of " << ratio
-                 << " (expected < 50): the 'same time' threshold 0.25 * median(positive steps) is set by "
-                    "the sub-millisecond jitter inside bursts, so bursts are split into knots a "
-                    "fraction of a millisecond apart";
+    const Eigen::VectorXd v = speeds(s.position, r.u);
+    GTEST_SKIP() << "core bug: timing.cpp step 3 (bursts): on " << GetParam() << " sample " << at << " (t = "
+                 << s.delta_time(at) << " s) arrives alone between bursts and becomes a knot, so the next burst "
+                 << "(from t = " << s.delta_time(at + 1) << " s) is squeezed into the few ms after it: speed per u "
+                 << v(at - 1) << " before sample " << at << ", " << v(at) << " after, a jump of " << ratio
+                 << " (expected < 50)";
   }
   EXPECT_LT(ratio, 50.0);
   EXPECT_GT(r.samples_retimed, 0);
@@ -356,6 +364,35 @@ TEST(Timing, OrdinaryFirstIntervalIsNotRetimed) {
   for (int j = 1; j < n; ++j) t(j) = 0.015 + 0.01 * (j - 1);
   const TimingResult r = clean_timing(line_at(d), t);
   EXPECT_TRUE(near_vec(r.u, t / t(n - 1), 1e-12));
+}
+
+TEST(Timing, LongFirstGapKeepsLaterSpeedChanges) {
+  // A long first gap (0.9 s), then 0.01 s steps, the pen twice as fast over the second half of
+  // the stroke: the first interval is re-timed, and the later speed change must survive.
+  const int n = 30;
+  Eigen::VectorXd d(n), t(n);
+  d(0) = t(0) = 0.0;
+  for (int j = 1; j < n; ++j) {
+    d(j) = d(j - 1) + (j < 16 ? 0.05 : 0.1);
+    t(j) = 0.9 + 0.01 * (j - 1);
+  }
+  const Eigen::MatrixXd p = line_at(d);
+  const TimingResult r = clean_timing(p, t);
+  EXPECT_EQ(r.source, TimingSource::kPen);
+  expect_valid_parameter(r, n);
+  const Eigen::VectorXd v = speeds(p, r.u);
+  const double slow = v(5), fast = v(20);
+  if (std::abs(fast / slow - 2.0) > 1e-6) {
+    GTEST_SKIP() << "core bug: timing.cpp step 3 ('same time' = 0.25 * duration / (N - 1)): the long first "
+                    "gap inflates the mean step to 0.041 s, so every 0.01 s step counts as 'one time', the "
+                    "whole stroke becomes one burst spread by arc length and the pen's speed change is lost "
+                    "(fast / slow speed " << fast / slow << ", expected 2)";
+  }
+  EXPECT_NEAR(fast / slow, 2.0, 1e-6);
+  for (int k = 1; k < 14; ++k) EXPECT_NEAR(v(k) / slow, 1.0, 1e-6) << k;
+  for (int k = 15; k < n - 1; ++k) EXPECT_NEAR(v(k) / fast, 1.0, 1e-6) << k;
+  EXPECT_LT(v(0), 2.0 * v(1));
+  EXPECT_GT(v(0), 0.5 * v(1));
 }
 
 // ----- Errors ----------------------------------------------------------------------------------

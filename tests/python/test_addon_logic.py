@@ -1,0 +1,74 @@
+"""The add-on's logic that needs no Blender: chains, frame ranges, command-line words."""
+
+import pytest
+
+from spacetime_sketch.chain import parse_chain, parse_frames, resolve_chain
+from spacetime_sketch.cli_args import ArgumentError, build_parser, parse
+from spacetime_sketch.errors import BakeError
+
+# A tree: root -> spine -> neck -> head, spine -> arm.L; tail.001 -> tail.002 (separate).
+PARENTS = {"root": None, "spine": "root", "neck": "spine", "head": "neck", "arm.L": "spine",
+           "tail.001": None, "tail.002": "tail.001"}
+
+
+def test_resolve_chain_root_first():
+    assert resolve_chain(PARENTS, "spine", "head") == ["spine", "neck", "head"]
+    assert resolve_chain(PARENTS, "root", "arm.L") == ["root", "spine", "arm.L"]
+
+
+def test_single_bone_chain():
+    assert resolve_chain(PARENTS, "neck", "neck") == ["neck"]
+
+
+@pytest.mark.parametrize("root, tip, message", [
+    ("spine", "nope", "no bone named 'nope'"),
+    ("nope", "head", "no bone named 'nope'"),
+    ("head", "spine", "'spine' is not below bone 'head'"),
+    ("arm.L", "head", "'head' is not below bone 'arm.L'"),
+    ("tail.001", "head", "not below"),
+])
+def test_resolve_chain_errors(root, tip, message):
+    with pytest.raises(BakeError, match=message):
+        resolve_chain(PARENTS, root, tip, "armature 'Rig'")
+
+
+def test_parse_chain_and_frames():
+    assert parse_chain("spine:head") == ("spine", "head")
+    assert parse_chain("DEF-spine.001:DEF-spine.006") == ("DEF-spine.001", "DEF-spine.006")
+    assert parse_frames("1:250") == (1, 250)
+    assert parse_frames("-10:10") == (-10, 10)
+    for bad in ("spine", ":head", "spine:", "a:b:c"):
+        with pytest.raises(BakeError, match="ROOT_BONE:TIP_BONE"):
+            parse_chain(bad)
+    for bad in ("1", "a:b", "1.5:3", "10:5", "5:5"):
+        with pytest.raises(BakeError):
+            parse_frames(bad)
+
+
+def test_command_line_words():
+    args = parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "3:9"])
+    assert (args.stroke, args.armature, args.chain, args.frames) == ("GP", "Rig", ("a", "b"), (3, 9))
+    assert args.camera is None and args.output is None and args.timing == "pen"
+
+
+@pytest.mark.parametrize("argv, message", [
+    ([], "required"),
+    (["bake", "--armature", "Rig", "--chain", "a:b"], "--stroke"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "ab"], "ROOT_BONE:TIP_BONE"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "9:3"], "reversed"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--bogus"], "unrecognized"),
+])
+def test_bad_command_line_words_are_one_line(argv, message):
+    with pytest.raises(ArgumentError, match=message) as info:
+        parse(argv)
+    assert "\n" not in str(info.value)
+
+
+def test_help_names_every_option(capsys):
+    with pytest.raises(SystemExit) as info:
+        parse(["bake", "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--stroke", "--armature", "--chain", "--camera", "--frames", "--timing", "--output"):
+        assert option in text
+    assert build_parser().prog.endswith("--command spacetime_sketch")
