@@ -17,12 +17,17 @@ if(STS_WERROR)
 endif()
 
 option(STS_BUILD_PYTHON "Build the pybind11 module" ON)
-option(STS_BUILD_TESTS "Build tests, the extension zip and the demo" ON)
+option(STS_BUILD_TESTS "Build the tests" ON)
+option(STS_BLENDER "With real Blender: the extension zip, the Blender tests and the demo" ON)
 if(SKBUILD)
   set(STS_BUILD_PYTHON ON)
   set(STS_BUILD_TESTS OFF)
 endif()
 
+if(STS_BUILD_PYTHON)
+  # Here, not in native/: the tests use the interpreter too.
+  find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+endif()
 add_subdirectory(native)
 
 if(NOT STS_BUILD_TESTS)
@@ -30,5 +35,7 @@ if(NOT STS_BUILD_TESTS)
 endif()
 
 enable_testing()
-include(native/packaging/Blender.cmake)
+if(STS_BLENDER)
+  include(native/packaging/Blender.cmake)
+endif()
 add_subdirectory(tests)

@@ -38,7 +38,7 @@ class BakeSummary:
     timing: str
     body_ratio: float
     fallbacks: int
-    changed_settings: list
+    changed_settings: dict      # {"setting=value": [bone names]}
 
     def line(self):
         text = (f"baked {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
@@ -47,8 +47,9 @@ class BakeSummary:
                 f"{self.keys} keys, body ratio b={self.body_ratio:.3f}")
         if self.fallbacks:
             text += f", {self.fallbacks} bone-frames seen end-on kept unswung"
-        if self.changed_settings:
-            text += "; set " + ", ".join(self.changed_settings)
+        for setting, bones in self.changed_settings.items():
+            names = bones[0] if len(bones) == 1 else f"{bones[0]}..{bones[-1]}"
+            text += f"; set {setting} on {len(bones)} bone{'s' if len(bones) != 1 else ''} ({names})"
         return text
 
 
@@ -145,14 +146,14 @@ def bake(context, request):
         raise BakeError(str(exc)) from None
 
     # Everything is solved: from here on the file changes.
-    changed = []
+    changed = {}
+    if root.parent is not None and root.inherit_scale not in {'FULL', 'NONE'}:
+        changed.setdefault("inherit_scale=FULL", []).append(root.name)
+        root.inherit_scale = 'FULL'
     for bone in chain[1:]:
         if bone.inherit_scale != 'NONE':
             bone.inherit_scale = 'NONE'
-            changed.append(f"inherit_scale=NONE on {bone.name!r}")
-    if root.parent is not None and root.inherit_scale not in {'FULL', 'NONE'}:
-        changed.append(f"inherit_scale=FULL on {root.name!r}")
-        root.inherit_scale = 'FULL'
+            changed.setdefault("inherit_scale=NONE", []).append(bone.name)
     keys = write_chain_keys(arm, gp.name, chain, frames, result, changed)
     return BakeSummary(armature=arm.name, chain=names, stroke=gp.name, stroke_where=where,
                        points=len(points_ws), frames=frames, keys=keys,
@@ -169,7 +170,7 @@ def write_chain_keys(arm, stroke_name, chain, frames, result, changed):
     for i, bone in enumerate(chain):
         pose_bone = arm.pose.bones[bone.name]
         if pose_bone.rotation_mode != 'QUATERNION':
-            changed.append(f"rotation_mode=QUATERNION on {bone.name!r} (was {pose_bone.rotation_mode})")
+            changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
             pose_bone.rotation_mode = 'QUATERNION'
         columns = [("rotation_quaternion", result["rotation"][:, i, :]), ("scale", result["scale"][:, i, :])]
         if not bone.use_connect:

@@ -19,7 +19,6 @@ set_target_properties(spacetime_sketch_core PROPERTIES POSITION_INDEPENDENT_CODE
 target_compile_options(spacetime_sketch_core PRIVATE ${STS_WARNINGS})
 
 if(STS_BUILD_PYTHON)
-  find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 2.10 CONFIG REQUIRED)
   pybind11_add_module(spacetime_sketch_native MODULE NO_EXTRAS python/module.cpp)
   target_link_libraries(spacetime_sketch_native PRIVATE spacetime_sketch_core)

@@ -17,6 +17,21 @@ add_test(NAME python.plain
 set_tests_properties(python.plain PROPERTIES
   ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 
+if(NOT STS_BLENDER)
+  return()
+endif()
+
+# The same core build and tests with each root's toolchain, warnings as errors:
+# trixie: g++ 14, pybind11 2.13, Eigen 3.4, Python 3.13; sid: g++ 16, pybind11 3.1, Eigen 5.0, Python 3.14.
+foreach(suite trixie sid)
+  set(tree ${CMAKE_BINARY_DIR}/toolchain/${suite})
+  add_test(NAME toolchain.${suite}
+    COMMAND ${STS_TOOLS}/in-root.sh ${STS_CACHE_DIR}/roots/${suite} --bind ${CMAKE_SOURCE_DIR} --bind ${CMAKE_BINARY_DIR}
+            --cwd ${CMAKE_BINARY_DIR} -- bash -c
+            "set -e; cmake -S ${CMAKE_SOURCE_DIR} -B ${tree} -DSTS_BLENDER=OFF -DSTS_WERROR=ON -DCMAKE_BUILD_TYPE=Release >/dev/null; cmake --build ${tree} -j2 >${tree}.log 2>&1 || { cat ${tree}.log; exit 1; }; ctest --test-dir ${tree} -j2 --output-on-failure")
+  set_tests_properties(toolchain.${suite} PROPERTIES TIMEOUT 900 LABELS toolchain)
+endforeach()
+
 # Blender tests: one Blender process per test file, each in every Blender of STS_BLENDER_LABELS,
 # all using the extension as installed from the zip into a throwaway BLENDER_USER_RESOURCES.
 file(GLOB _blender_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_*.py)
@@ -37,3 +52,24 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
       LABELS blender TIMEOUT 900)
   endforeach()
 endforeach()
+
+# The demo: the bundled example shot baked headless by the installed extension's command line.
+set(_demo ${CMAKE_BINARY_DIR}/demo)
+add_custom_command(OUTPUT ${_demo}/demo.blend ${_demo}/demo.png
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${_demo}
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/make_scene.py
+          -- ${CMAKE_CURRENT_SOURCE_DIR}/data/strokes/loops2_steady.json ${_demo}/shot.blend
+  COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_PACKAGING_BLENDER} -DUSER_RESOURCES=${_demo}/user -DZIP=${STS_ZIP}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
+  COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${_demo}/user
+          ${STS_PACKAGING_BLENDER} -b ${_demo}/shot.blend --command spacetime_sketch bake
+          --stroke Stroke --armature Worm --chain spine.00:spine.07 --output ${_demo}/demo.blend
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1 ${_demo}/demo.blend
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py -- ${_demo}/demo.png 12
+  DEPENDS ${STS_ZIP} ${CMAKE_CURRENT_SOURCE_DIR}/demo/make_scene.py ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/data/strokes/loops2_steady.json
+  COMMENT "Demo: bake the example shot headless, render build/demo/demo.png"
+  VERBATIM)
+add_custom_target(demo DEPENDS ${_demo}/demo.blend ${_demo}/demo.png)
+add_dependencies(demo extension_zip)  # the zip is made in another directory

@@ -197,6 +197,32 @@ inline std::vector<double> random_rolls(int n, std::mt19937& rng) {
   return r;
 }
 
+// Blender's pose of a bone from its local channels (BKE_bone_parent_transform_calc_from_matrices
+// and _apply, inherited rotation, local location), written out independently of the core:
+//   FULL: pose = parent_pose * parent_rest^-1 * rest * T(loc) R(q) S(scale)
+//   NONE: the 3x3 part uses the parent's pose with its columns normalised; the translation uses
+//         the full parent pose: head = parent_pose * parent_rest^-1 * rest * loc.
+inline Mat3 columns_normalised(const Mat3& m) {
+  Mat3 r;
+  for (int k = 0; k < 3; ++k) r.col(k) = m.col(k).normalized();
+  return r;
+}
+
+inline Mat4 blender_pose(const Mat4& parent_pose, const Mat4& parent_rest, const Mat4& rest, InheritScale inherit,
+                         const Vec3& loc, const Quat& q, const Vec3& scale) {
+  const Mat4 offs = parent_rest.inverse() * rest;
+  const Mat3 rs = q.normalized().toRotationMatrix() * scale.asDiagonal();
+  const Mat4 full = parent_pose * offs;
+  Mat4 out = Mat4::Identity();
+  if (inherit == InheritScale::kFull) {
+    out = full * affine(rs, loc);
+  } else {
+    out.topLeftCorner<3, 3>() = columns_normalised(parent_pose.topLeftCorner<3, 3>()) * offs.topLeftCorner<3, 3>() * rs;
+    out.topRightCorner<3, 1>() = transform_point(full, loc);
+  }
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Assertions.
 
