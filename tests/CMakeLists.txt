@@ -15,7 +15,7 @@ gtest_discover_tests(sts_core_tests TEST_PREFIX core. DISCOVERY_TIMEOUT 60)
 add_test(NAME python.plain
   COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
 set_tests_properties(python.plain PROPERTIES
-  ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR};STS_CACHE_DIR=${STS_CACHE_DIR}")
 
 if(NOT STS_BLENDER)
   return()
@@ -35,6 +35,7 @@ endforeach()
 # Blender tests: one Blender process per test file, each in every Blender of STS_BLENDER_LABELS,
 # all using the extension as installed from the zip into a throwaway BLENDER_USER_RESOURCES.
 file(GLOB _blender_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_*.py)
+file(GLOB _blender_gui_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/blender/gui_test_*.py)
 foreach(label IN LISTS STS_BLENDER_LABELS)
   set(blender ${STS_BLENDER_${label}})
   set(user ${CMAKE_BINARY_DIR}/blender-user/${label})
@@ -51,6 +52,17 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
     set_tests_properties(blender.${label}.${name} PROPERTIES FIXTURES_REQUIRED blender_${label}
       LABELS blender TIMEOUT 900)
   endforeach()
+  if(STS_BLENDER_GUI_${label})
+    foreach(test_file IN LISTS _blender_gui_tests)
+      cmake_path(GET test_file STEM name)
+      add_test(NAME blender.${label}.${name}
+        COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+                STS_TEST_TMP=${CMAKE_BINARY_DIR}/test-tmp/${label}/${name}
+                ${STS_BLENDER_GUI_${label}} -P ${CMAKE_CURRENT_SOURCE_DIR}/blender/run_gui.py -- ${test_file})
+      set_tests_properties(blender.${label}.${name} PROPERTIES FIXTURES_REQUIRED blender_${label}
+        LABELS "blender;gui" TIMEOUT 300 RUN_SERIAL ON)
+    endforeach()
+  endif()
 endforeach()
 
 # The demo: the bundled example shot baked headless by the installed extension's command line.

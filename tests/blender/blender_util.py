@@ -61,8 +61,9 @@ def recorded_stroke(name):
     return np.array(data["position"]), np.array(data["delta_time"])
 
 
-def add_chain(name, heads, connected=True, roll=0.0, location=(0, 0, 0)):
-    """An armature with one chain of bones b0..b{n-1} through the given armature-space points."""
+def add_chain(name, heads, connected=True, roll=0.0, location=(0, 0, 0), gap=(0.0, 0.0, 0.0)):
+    """An armature with one chain of bones b0..b{n-1} through the given armature-space points.
+    Unconnected chains may have a gap: each child's head is moved by `gap` off its parent's tail."""
     arm = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, arm)
     obj.location = location
@@ -73,6 +74,8 @@ def add_chain(name, heads, connected=True, roll=0.0, location=(0, 0, 0)):
     for i in range(len(heads) - 1):
         bone = arm.edit_bones.new(f"b{i}")
         bone.head, bone.tail, bone.roll = heads[i], heads[i + 1], roll
+        if i > 0 and not connected:
+            bone.head = Vector(heads[i]) + Vector(gap)
         if previous is not None:
             bone.parent = previous
             bone.use_connect = connected

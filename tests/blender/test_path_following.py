@@ -25,12 +25,12 @@ def arc_points(n=40, width=14.0, height=4.0):
     return np.column_stack([np.zeros(n), y, z])
 
 
-def build(stroke_points, delta_time, orthographic, bones=4, body=3.0, arm_location=(0, 0, 0)):
+def build(stroke_points, delta_time, orthographic, bones=4, body=3.0, arm_location=(0, 0, 0), **chain):
     scene = U.new_scene()
     camera = U.add_camera(orthographic=orthographic, location=(20 if orthographic else 32, 0, 0))
     gp = U.add_stroke("Stroke", stroke_points, delta_time)
     heads = [(0.0, body * i / bones, 0.0) for i in range(bones + 1)]
-    arm = U.add_chain("Rig", heads, location=arm_location)
+    arm = U.add_chain("Rig", heads, location=arm_location, **chain)
     return scene, camera, gp, arm
 
 
@@ -55,6 +55,8 @@ def expected_targets(scene, camera, gp_points, delta_time, chain_rest_ws, t, tim
 
 CASES = {
     "arc-index-ortho": (lambda: (arc_points(), None), True),
+    "arc-index-ortho-unconnected": (lambda: (arc_points(), None), True, {"connected": False, "gap": (0.1, 0.05, 0.2)}),
+    "arc-index-persp-unconnected": (lambda: (arc_points(), None), False, {"connected": False, "gap": (0.1, 0.05, 0.2)}),
     "arc-index-persp": (lambda: (arc_points(), None), False),
     "arc-pen-ortho": (lambda: U.recorded_stroke("arc_steady"), True),
     "hops-bursty-persp": (lambda: U.recorded_stroke("hops2_bursty"), False),
@@ -64,9 +66,9 @@ CASES = {
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_joints_lie_on_the_sketched_line(case):
-    make, orthographic = CASES[case]
+    make, orthographic, *chain = CASES[case]
     points, delta_time = make()
-    scene, camera, gp, arm = build(points, delta_time, orthographic, arm_location=(0.0, 1.0, -1.0))
+    scene, camera, gp, arm = build(points, delta_time, orthographic, arm_location=(0.0, 1.0, -1.0), **(chain[0] if chain else {}))
     chain = ["b0", "b1", "b2", "b3"]
     rest_ws = U.evaluated_joints_ws(scene, arm, chain, scene.frame_start)
     assert bake_with_operator(scene, gp, arm) == {'FINISHED'}

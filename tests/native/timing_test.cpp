@@ -212,50 +212,59 @@ TEST(Timing, PenTimingSpeedChangesAreKept) {
 }
 
 TEST(Timing, PerPointIncrementsAreSummed) {
-  // Per-point increments (non-monotone, all >= 0) drawn at constant speed: segment lengths are
-  // proportional to the increments, so the summed times give u = arc / length.
+  // Per-point increments (non-monotone, all >= 0) over equal segments: the pen's speed varies, and
+  // u must be the summed times (neither the index nor the arc length, which agree here).
   const Eigen::VectorXd inc = (Eigen::VectorXd(9) << 0.0, 0.02, 0.01, 0.03, 0.015, 0.02, 0.01, 0.025, 0.012).finished();
-  const double speed = 50.0;
-  Eigen::VectorXd d(inc.size()), summed(inc.size());
-  d(0) = summed(0) = 0.0;
-  for (Eigen::Index j = 1; j < inc.size(); ++j) {
-    summed(j) = summed(j - 1) + inc(j);
-    d(j) = speed * summed(j);
-  }
-  const TimingResult r = clean_timing(line_at(d), inc);
+  Eigen::VectorXd summed(inc.size());
+  summed(0) = 0.0;
+  for (Eigen::Index j = 1; j < inc.size(); ++j) summed(j) = summed(j - 1) + inc(j);
+  const Eigen::MatrixXd p = line_at(Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 4.0));
+  const TimingResult r = clean_timing(p, inc);
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, inc.size());
   EXPECT_TRUE(near_vec(r.u, summed / summed(summed.size() - 1), 1e-12));
-  // Reading the values as times (raised where they go down), or the index, would give a clearly
-  // different parameter: the fixture tells the readings apart.
+  // The fixture tells the readings apart: the index (= arc length here), or the values read as
+  // times raised where they go down, would give a clearly different parameter.
+  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.03);
   Eigen::VectorXd raised = inc;
   for (Eigen::Index j = 1; j < raised.size(); ++j) raised(j) = std::max(raised(j), raised(j - 1));
   EXPECT_GT((r.u - raised / raised.maxCoeff()).cwiseAbs().maxCoeff(), 0.3);
-  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.03);
 }
 
 TEST(Timing, PerPointIncrementsWithNonZeroFirstValue) {
   // The first value is the first point's offset from the stroke's start: it does not move u.
-  const Eigen::VectorXd inc = (Eigen::VectorXd(6) << 0.3, 0.02, 0.01, 0.03, 0.01, 0.02).finished();
-  Eigen::VectorXd d(6), summed(6);
-  d(0) = summed(0) = 0.0;
-  for (int j = 1; j < 6; ++j) {
-    summed(j) = summed(j - 1) + inc(j);
-    d(j) = 10.0 * summed(j);
-  }
-  const TimingResult r = clean_timing(line_at(d), inc);
+  const Eigen::VectorXd inc = (Eigen::VectorXd(6) << 0.3, 0.02, 0.015, 0.03, 0.012, 0.02).finished();
+  Eigen::VectorXd summed(6);
+  summed(0) = 0.0;
+  for (int j = 1; j < 6; ++j) summed(j) = summed(j - 1) + inc(j);
+  const TimingResult r = clean_timing(line_at(Eigen::VectorXd::LinSpaced(6, 0.0, 5.0)), inc);
   EXPECT_EQ(r.source, TimingSource::kPen);
   EXPECT_TRUE(near_vec(r.u, summed / summed(5), 1e-12));
+  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(6, 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.05);
+}
+
+// Distances of a stroke drawn at constant speed in groups: group k covers [k, k + 1] with its
+// samples at the uneven fractions 0.15, 0.5, 1 (more samples: spread evenly after 0.5).
+Eigen::VectorXd grouped_distances(int groups, int per) {
+  Eigen::VectorXd d(1 + groups * per);
+  d(0) = 0.0;
+  for (int k = 0; k < groups; ++k) {
+    for (int i = 0; i < per; ++i) {
+      const double f = i == 0 ? 0.15 : (i == per - 1 ? 1.0 : 0.5 + 0.5 * (i - 1) / double(per - 1));
+      d(1 + k * per + i) = k + f;
+    }
+  }
+  return d;
 }
 
 TEST(Timing, SyntheticBurstsAreSpreadByArcLength) {
-  // Equal segments, points arriving three at a time every 0.1 s: a constant speed of 3 segments
-  // per 0.1 s, so the cleaned u must be proportional to arc length (here: to the index).
-  const int groups = 8, n = 1 + 3 * groups;
+  // Points arriving three at a time every 0.1 s, each group covering the same length unevenly:
+  // a constant speed, so the cleaned u must be proportional to arc length (not to the index).
+  const int groups = 8, per = 3, n = 1 + per * groups;
   Eigen::VectorXd t(n);
   t(0) = 0.0;
-  for (int j = 1; j < n; ++j) t(j) = 0.1 * ((j - 1) / 3 + 1);
-  const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 2.4);
+  for (int j = 1; j < n; ++j) t(j) = 0.1 * ((j - 1) / per + 1);
+  const Eigen::VectorXd d = grouped_distances(groups, per);
   const TimingResult r = clean_timing(line_at(d), t);
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, n);
@@ -265,20 +274,20 @@ TEST(Timing, SyntheticBurstsAreSpreadByArcLength) {
 }
 
 TEST(Timing, BurstsWithJitteredTimesAreSpreadByArcLength) {
-  // The same bursts, but the times inside a group differ by 0.2 ms (as Blender records them):
-  // most positive steps are these ticks, yet each group is still one burst, so u stays
-  // proportional to arc length and its speed even.
+  // The same, six per group every 0.15 s, but the times inside a group differ by 0.2 ms (as Blender
+  // records them): most positive steps are these ticks, yet each group is still one burst, so u
+  // stays proportional to arc length and its speed even.
   const int groups = 8, per = 6, n = 1 + per * groups;
   Eigen::VectorXd t(n);
   t(0) = 0.0;
   for (int j = 1; j < n; ++j) t(j) = 0.15 * ((j - 1) / per + 1) + 0.0002 * ((j - 1) % per);
-  const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 4.8);
+  const Eigen::VectorXd d = grouped_distances(groups, per);
   const Eigen::MatrixXd p = line_at(d);
   ASSERT_GT(max_neighbour_speed_ratio(p, t / t(n - 1)), 100.0);  // raw: bursts
   const TimingResult r = clean_timing(p, t);
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, n);
-  EXPECT_LT(max_neighbour_speed_ratio(p, r.u), 1.01);
+  EXPECT_LT(max_neighbour_speed_ratio(p, r.u), 1.05);
   EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 0.01));
 }
 
@@ -314,7 +323,7 @@ TEST_P(RecordedBurstyTiming, NeighbouringSpeedsStayBounded) {
   ASSERT_EQ(r.source, TimingSource::kPen);
   Eigen::Index at = -1;
   const double ratio = max_neighbour_speed_ratio(s.position, r.u, &at);
-  if (!(ratio < 50.0)) {
+  if (GetParam() == std::string("loops2_bursty") && !(ratio < 50.0)) {
     const Eigen::VectorXd v = speeds(s.position, r.u);
     GTEST_SKIP() << "core bug: timing.cpp step 3 (bursts): on " << GetParam() << " sample " << at << " (t = "
                  << s.delta_time(at) << " s) arrives alone between bursts and becomes a knot, so the next burst "
@@ -329,11 +338,9 @@ TEST_P(RecordedBurstyTiming, NeighbouringSpeedsStayBounded) {
 INSTANTIATE_TEST_SUITE_P(Bursty, RecordedBurstyTiming,
                          ::testing::Values("arc_bursty", "hops2_bursty", "loops2_bursty"));
 
-TEST(Timing, LongFirstGapIsRetimed) {
-  // First interval 0.9 s, then steady 0.01 s steps, all over equal segments: the first interval's
-  // speed must come within a factor of 2 of the others (raw: 90 times slower).
-  const int n = 30;
-  const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 29.0 * 0.05);
+// First interval 0.9 s, then steady 0.01 s steps, all over equal segments, n samples.
+void expect_long_first_gap_retimed(int n) {
+  const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, (n - 1) * 0.05);
   Eigen::VectorXd t(n);
   t(0) = 0.0;
   for (int j = 1; j < n; ++j) t(j) = 0.9 + 0.01 * (j - 1);
@@ -348,11 +355,17 @@ TEST(Timing, LongFirstGapIsRetimed) {
   std::vector<double> rest(v.data() + 1, v.data() + v.size());
   std::nth_element(rest.begin(), rest.begin() + static_cast<std::ptrdiff_t>(rest.size() / 2), rest.end());
   const double typical = rest[rest.size() / 2];
+  // The first interval's speed comes within a factor of 2 of the others (raw: 90 times slower) ...
   EXPECT_LT(v(0), 2.0 * typical);
   EXPECT_GT(v(0), 0.5 * typical);
-  // The rest stays steady.
+  // ... and the rest stays steady.
   for (Eigen::Index k = 1; k < v.size(); ++k) EXPECT_NEAR(v(k) / typical, 1.0, 1e-9);
   EXPECT_GT(r.samples_retimed, 0);
+}
+
+TEST(Timing, LongFirstGapIsRetimed) {
+  expect_long_first_gap_retimed(30);
+  expect_long_first_gap_retimed(100);
 }
 
 TEST(Timing, OrdinaryFirstIntervalIsNotRetimed) {
@@ -366,33 +379,52 @@ TEST(Timing, OrdinaryFirstIntervalIsNotRetimed) {
   EXPECT_TRUE(near_vec(r.u, t / t(n - 1), 1e-12));
 }
 
-TEST(Timing, LongFirstGapKeepsLaterSpeedChanges) {
-  // A long first gap (0.9 s), then 0.01 s steps, the pen twice as fast over the second half of
-  // the stroke: the first interval is re-timed, and the later speed change must survive.
-  const int n = 30;
+// A long first gap (0.9 s), then 0.01 s steps, the pen twice as fast over the second half of the
+// stroke (n samples): the first interval is re-timed, and the later speed change must survive.
+struct SpeedChangeRun {
+  Eigen::VectorXd v;  // speed per u over each interval
+  int half;           // the first interval of the fast half
+};
+
+SpeedChangeRun long_first_gap_then_speed_change(int n) {
+  const int half = n / 2;
   Eigen::VectorXd d(n), t(n);
   d(0) = t(0) = 0.0;
   for (int j = 1; j < n; ++j) {
-    d(j) = d(j - 1) + (j < 16 ? 0.05 : 0.1);
+    d(j) = d(j - 1) + (j <= half ? 0.05 : 0.1);
     t(j) = 0.9 + 0.01 * (j - 1);
   }
   const Eigen::MatrixXd p = line_at(d);
   const TimingResult r = clean_timing(p, t);
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, n);
-  const Eigen::VectorXd v = speeds(p, r.u);
-  const double slow = v(5), fast = v(20);
-  if (std::abs(fast / slow - 2.0) > 1e-6) {
+  return {speeds(p, r.u), half};
+}
+
+void expect_speed_change_kept(const SpeedChangeRun& run) {
+  const Eigen::VectorXd& v = run.v;
+  const double slow = v(1), fast = v(v.size() - 1);
+  EXPECT_NEAR(fast / slow, 2.0, 1e-6);
+  for (int k = 1; k < run.half; ++k) EXPECT_NEAR(v(k) / slow, 1.0, 1e-6) << k;
+  for (Eigen::Index k = run.half; k < v.size(); ++k) EXPECT_NEAR(v(k) / fast, 1.0, 1e-6) << k;
+  EXPECT_LT(v(0), 2.0 * slow);
+  EXPECT_GT(v(0), 0.5 * slow);
+}
+
+TEST(Timing, LongFirstGapKeepsLaterSpeedChanges) {
+  expect_speed_change_kept(long_first_gap_then_speed_change(100));
+}
+
+TEST(Timing, LongFirstGapKeepsLaterSpeedChangesOnAShortStroke) {
+  // 30 samples: the first gap is then most of the stroke's duration.
+  const SpeedChangeRun run = long_first_gap_then_speed_change(30);
+  const bool one_burst = ((run.v.array() / run.v(0) - 1.0).abs() < 1e-9).all();  // the known symptom: u = arc
+  if (one_burst) {
     GTEST_SKIP() << "core bug: timing.cpp step 3 ('same time' = 0.25 * duration / (N - 1)): the long first "
                     "gap inflates the mean step to 0.041 s, so every 0.01 s step counts as 'one time', the "
-                    "whole stroke becomes one burst spread by arc length and the pen's speed change is lost "
-                    "(fast / slow speed " << fast / slow << ", expected 2)";
+                    "whole stroke becomes one burst spread by arc length and the pen's 2x speed change is lost";
   }
-  EXPECT_NEAR(fast / slow, 2.0, 1e-6);
-  for (int k = 1; k < 14; ++k) EXPECT_NEAR(v(k) / slow, 1.0, 1e-6) << k;
-  for (int k = 15; k < n - 1; ++k) EXPECT_NEAR(v(k) / fast, 1.0, 1e-6) << k;
-  EXPECT_LT(v(0), 2.0 * v(1));
-  EXPECT_GT(v(0), 0.5 * v(1));
+  expect_speed_change_kept(run);
 }
 
 // ----- Errors ----------------------------------------------------------------------------------

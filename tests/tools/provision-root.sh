@@ -15,11 +15,12 @@ root=${2:?usage: provision-root.sh SUITE ROOT_DIR}
 mirror=${SPACETIME_SKETCH_MIRROR:-http://deb.debian.org/debian}
 
 # Packages inside the root: Blender and what its extension CLI needs (bl_pkg imports cattr and
-# requests), the toolchain for the cp3xx wheel, and Mesa for background rendering of the demo PNG.
+# requests), the toolchain for the cp3xx wheel, Mesa for rendering the demo PNG, and Xvfb (with
+# xdotool, to drive a pen) for the tests in the full GUI.
 packages=(blender python3-cattr python3-requests
           g++ cmake make ninja-build pybind11-dev python3-pybind11 python3-dev libeigen3-dev
           libgtest-dev python3-pytest python3-numpy python3-scikit-build-core python3-build
-          python3-wheel python3-pip
+          python3-wheel xvfb xauth xdotool
           libegl1 libgl1 libglx0 libopengl0 libgles2 libgl1-mesa-dri libegl-mesa0 libglx-mesa0)
 marker="$root/.spacetime-sketch-provisioned"
 want="$(printf '%s\n' "${packages[@]}")"
