@@ -25,12 +25,95 @@ Eigen::VectorXd index_parameter(Eigen::Index n) {
 
 namespace {
 
+// y(x) by linear interpolation over x (non-decreasing), clamped at the ends.
+double sample_linear(const Eigen::VectorXd& x, const Eigen::VectorXd& y, double at) {
+  const Eigen::Index n = x.size();
+  if (at <= x(0)) return y(0);
+  if (at >= x(n - 1)) return y(n - 1);
+  const Eigen::Index j = std::upper_bound(x.data(), x.data() + n, at) - x.data();
+  const double dx = x(j) - x(j - 1);
+  return dx > 0.0 ? y(j - 1) + (y(j) - y(j - 1)) * (at - x(j - 1)) / dx : y(j);
+}
+
 TimingResult index_result(Eigen::Index n, std::string why) {
   TimingResult r;
   r.u = index_parameter(n);
   r.source = TimingSource::kIndex;
   r.note = std::move(why);
   return r;
+}
+
+// The largest step between two samples that still counts as "the same time" (a burst).
+//
+// Pen events that queue while the window redraws arrive together: their steps are ticks (zero or
+// a millisecond), and the real time passes in the few large gaps between bursts. So the steps
+// (the first, often a long wait, left out) are split in two classes on a log scale (Otsu's
+// method); when the classes lie far apart (means 8x or more) and the upper one is no rarity (5% of
+// the steps or more: a single pause in steady drawing is not a burst pattern), the threshold lies
+// between them. Otherwise only exact ties count as the same time.
+double burst_threshold(const Eigen::VectorXd& time, double duration) {
+  const double tie = 1e-9 * duration;
+  std::vector<double> logs;
+  for (Eigen::Index j = 2; j < time.size(); ++j) {
+    const double dt = time(j) - time(j - 1);
+    if (dt > tie) logs.push_back(std::log(dt));
+  }
+  const size_t steps = static_cast<size_t>(std::max<Eigen::Index>(time.size() - 2, 0));
+  if (logs.size() < 2) return tie;
+  std::sort(logs.begin(), logs.end());
+  const size_t m = logs.size();
+  std::vector<double> prefix(m + 1, 0.0);
+  for (size_t k = 0; k < m; ++k) prefix[k + 1] = prefix[k] + logs[k];
+  double best = -1.0;
+  size_t split = 0;
+  for (size_t k = 1; k < m; ++k) {
+    const double mu0 = prefix[k] / double(k), mu1 = (prefix[m] - prefix[k]) / double(m - k);
+    const double between = double(k) * double(m - k) * (mu1 - mu0) * (mu1 - mu0);
+    if (between > best) {
+      best = between;
+      split = k;
+    }
+  }
+  const double mu0 = prefix[split] / double(split), mu1 = (prefix[m] - prefix[split]) / double(m - split);
+  const bool far_apart = mu1 - mu0 >= std::log(8.0);
+  const bool upper_is_common = 20 * (m - split) >= steps;
+  if (!far_apart || !upper_is_common) return tie;
+  return std::exp(0.5 * (logs[split - 1] + logs[split]));
+}
+
+// A non-decreasing function f of arc length, sampled at arc (non-decreasing), convolved with a
+// Gaussian of deviation sigma (arc-length units). Ends are mirrored oddly (f(-x) = 2 f(0) - f(x)),
+// so f keeps its end values and stays non-decreasing.
+Eigen::VectorXd smooth_along(const Eigen::VectorXd& arc, const Eigen::VectorXd& f, double sigma) {
+  const Eigen::Index n = arc.size();
+  const double length = arc(n - 1);
+  if (!(sigma > 1e-9 * length)) return f;
+  const Eigen::Index grid = std::clamp<Eigen::Index>(static_cast<Eigen::Index>(8.0 * length / sigma), 64, 8192);
+  const double h = length / double(grid - 1);
+  auto sample = [&](double a) {  // f by linear interpolation in arc, odd mirror outside [0, length]
+    if (a < 0.0) return 2.0 * f(0) - sample_linear(arc, f, -a);
+    if (a > length) return 2.0 * f(n - 1) - sample_linear(arc, f, 2.0 * length - a);
+    return sample_linear(arc, f, a);
+  };
+  const Eigen::Index reach = static_cast<Eigen::Index>(std::ceil(3.0 * sigma / h));
+  std::vector<double> weights(static_cast<size_t>(2 * reach + 1));
+  double total = 0.0;
+  for (Eigen::Index k = -reach; k <= reach; ++k) {
+    const double x = double(k) * h / sigma;
+    total += weights[static_cast<size_t>(k + reach)] = std::exp(-0.5 * x * x);
+  }
+  Eigen::VectorXd grid_f(grid);
+  for (Eigen::Index g = 0; g < grid; ++g) {
+    double acc = 0.0;
+    for (Eigen::Index k = -reach; k <= reach; ++k) acc += weights[static_cast<size_t>(k + reach)] * sample(double(g + k) * h);
+    grid_f(g) = acc / total;
+  }
+  Eigen::VectorXd out(n);
+  const Eigen::VectorXd grid_arc = Eigen::VectorXd::LinSpaced(grid, 0.0, length);
+  for (Eigen::Index j = 0; j < n; ++j) out(j) = sample_linear(grid_arc, grid_f, arc(j));
+  out(0) = f(0);
+  out(n - 1) = f(n - 1);
+  return out;
 }
 
 double median(std::vector<double> v) {
@@ -51,6 +134,12 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
     throw std::invalid_argument(msg.str());
   }
   if (!points.allFinite()) throw std::invalid_argument("the stroke has non-finite point positions");
+  // Cumulative arc length along the samples.
+  Eigen::VectorXd arc(n);
+  arc(0) = 0.0;
+  for (Eigen::Index j = 1; j < n; ++j) arc(j) = arc(j - 1) + (points.row(j) - points.row(j - 1)).norm();
+  if (!(arc(n - 1) > 0.0)) throw std::invalid_argument("the stroke has no length: all its points coincide");
+
   if (delta_time.size() == 0) return index_result(n, "no pen timing: sample index used");
   if (delta_time.size() != n) {
     std::ostringstream msg;
@@ -59,19 +148,15 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   }
   if (!delta_time.allFinite()) return index_result(n, "pen timing has non-finite values: sample index used");
 
-  // Cumulative arc length along the samples.
-  Eigen::VectorXd arc(n);
-  arc(0) = 0.0;
-  for (Eigen::Index j = 1; j < n; ++j) arc(j) = arc(j - 1) + (points.row(j) - points.row(j - 1)).norm();
-  if (!(arc(n - 1) > 0.0)) throw std::invalid_argument("the stroke has no length: all its points coincide");
-
   // Step 2: monotone times.
   Eigen::VectorXd time = delta_time;
   std::ostringstream note;
   int retimed = 0;
-  bool decreasing = false;
-  for (Eigen::Index j = 1; j < n; ++j) decreasing = decreasing || time(j) < time(j - 1);
-  if (decreasing && time.minCoeff() >= 0.0) {
+  Eigen::Index decreases = 0;
+  for (Eigen::Index j = 1; j < n; ++j) decreases += time(j) < time(j - 1) ? 1 : 0;
+  const bool decreasing = decreases > 0;
+  // Increments go up and down all along; cumulative times with jitter go down only now and then.
+  if (decreasing && time.minCoeff() >= 0.0 && 4 * decreases >= n - 1) {
     // Increments per point: the first point's own value is its offset from the stroke's start.
     for (Eigen::Index j = 1; j < n; ++j) time(j) += time(j - 1);
     time.array() -= time(0);
@@ -88,14 +173,12 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   const double duration = time(n - 1) - time(0);
   if (!(duration > 1e-6)) return index_result(n, "pen timing is degenerate (no time elapses): sample index used");
 
-  // Step 3: knots are the last samples of groups sharing (nearly) one time. "Nearly" is a quarter
-  // of the mean step, so that the rule does not depend on the pen's sampling rate. (Not the
-  // median step: in a bursty stroke most steps are the tiny ticks inside bursts.)
-  const double same_time = 0.25 * duration / double(n - 1);
+  // Step 3: knots are the last samples of groups sharing (nearly) one time.
+  const double same_time = burst_threshold(time, duration);
   std::vector<Eigen::Index> knots{0};
   for (Eigen::Index j = 1; j < n; ++j) {
     const bool last_of_group = (j == n - 1) || (time(j + 1) - time(j) > same_time);
-    if (last_of_group && time(j) - time(knots.back()) > same_time) knots.push_back(j);
+    if (last_of_group && time(j) > time(knots.back())) knots.push_back(j);
   }
   if (knots.back() != n - 1) knots.back() = n - 1;  // the stroke's end is always a knot
   if (knots.size() < 2) return index_result(n, "pen timing is degenerate (one burst): sample index used");
@@ -131,6 +214,18 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
     }
     retimed += static_cast<int>(b - a - 1);
   }
+  // Step 5: where bursts were found (fewer knots than 3/4 of the samples), smooth the time along
+  // the stroke over about half a knot interval, so that a sample processed alone in the middle of
+  // a redraw gap does not split that gap into a crawl and a dash.
+  // Only bursty timing is smoothed: steady pen timing is kept as it was drawn.
+  if (knots.size() < static_cast<size_t>(n) * 3 / 4) {
+    std::vector<double> knot_arcs;
+    for (size_t k = 0; k + 1 < knots.size(); ++k) knot_arcs.push_back(arc(knots[k + 1]) - arc(knots[k]));
+    cleaned = smooth_along(arc, cleaned, 0.5 * median(knot_arcs));
+    note << "bursts smoothed; ";
+  }
+  for (Eigen::Index j = 1; j < n; ++j) cleaned(j) = std::max(cleaned(j), cleaned(j - 1));  // rounding
+
   TimingResult r;
   r.source = TimingSource::kPen;
   r.u = (cleaned.array() - cleaned(0)) / (cleaned(n - 1) - cleaned(0));

@@ -50,9 +50,13 @@ struct ChainPose {
 // The root is placed on the ray through z_0 at its rest depth. Each bone then turns about the
 // viewing ray through its head (for an orthographic camera: about the view direction, as in the
 // paper) and stretches along its axis so that its tail lands on the ray through its target: the
-// joint projects exactly onto the target, and the rotation leaves the bone's component along the
-// viewing ray unchanged up to the stretch. In orthographic views the stretch equals the paper's
-// a_i(t) / a_i(0). Works in armature space, so any affine armature transform is handled.
+// joint projects exactly onto the target, for any affine armature transform (the solve works in
+// armature space, where rays stay rays). When the armature's transform is a similarity (rotation,
+// translation, uniform scale), the turn is a turn about the viewing ray in world space too: it
+// leaves the bone's component along that ray unchanged up to the stretch, and in orthographic views
+// the stretch equals the paper's a_i(t) / a_i(0). Under non-uniform object scale the turn is about
+// the ray's image in armature space: joints still land exactly, but depth and stretch differ from
+// the paper's world-space construction.
 // Child bones must not inherit scale (InheritScale::kNone) for the stretch to be exact.
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
                       const Points2& targets_vp);

@@ -36,16 +36,21 @@ struct TimingResult {
 //
 // Cleaning of pen timing, in order [R: the paper's copy gives no recipe]:
 //  1. Non-finite values, or no time elapsing at all: the sample index is used instead.
-//  2. Values that go down although none is negative are per-point increments (some early
-//     Grease Pencil v3 converters stored them so): they are summed.
-//     Otherwise a value below an earlier one is raised to it (disorder, jitter).
-//  3. Bursts: pen events often arrive in groups sharing one time (the window was redrawing).
-//     The last sample of each group keeps the group's time (a "knot"); the samples between two
-//     knots get times spread by arc length between them, as if drawn at constant speed.
-//     "One time" means closer than a quarter of the mean step (duration / (N - 1)).
+//  2. Values that go down often (at a quarter of the steps or more) although none is negative are
+//     per-point increments (some early Grease Pencil v3 converters stored them so): they are
+//     summed. Otherwise a value below an earlier one is raised to it (disorder, jitter).
+//  3. Bursts: pen events often arrive in groups sharing (nearly) one time, the window redrawing
+//     meanwhile. The last sample of each group keeps the group's time (a "knot"); the samples
+//     between two knots get times spread by arc length between them, as if drawn at constant
+//     speed. "Nearly one time" is found from the steps themselves (see burst_threshold in the
+//     source): ticks inside bursts and gaps between them form two classes far apart.
 //  4. A long first gap: the first interval between knots is re-timed at the median speed of the
 //     next intervals when its own speed differs from that by more than a factor of 2.
-// Throws std::invalid_argument for fewer than 2 samples, a size mismatch or non-finite points.
+//  5. Bursty timing only (fewer knots than 3/4 of the samples): the time is smoothed along the
+//     stroke (a Gaussian half a knot interval wide), so a lone sample processed in the middle of a
+//     redraw gap does not split it into a crawl and a dash. Steady timing is kept as drawn.
+// Throws std::invalid_argument for fewer than 2 samples, a size mismatch, non-finite points or
+// points that all coincide (whatever the timing).
 TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
                           const Eigen::Ref<const Eigen::VectorXd>& delta_time);
 
