@@ -6,12 +6,8 @@ if(Eigen3_VERSION VERSION_LESS 3.4)
   message(FATAL_ERROR "Eigen 3.4 or newer is needed, found ${Eigen3_VERSION}")
 endif()
 
-add_library(spacetime_sketch_core STATIC
-  src/bake.cpp
-  src/chain.cpp
-  src/geometry.cpp
-  src/path_following.cpp
-  src/timing.cpp)
+file(GLOB _core_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(spacetime_sketch_core STATIC ${_core_sources})
 target_include_directories(spacetime_sketch_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(spacetime_sketch_core PUBLIC Eigen3::Eigen)
 target_compile_features(spacetime_sketch_core PUBLIC cxx_std_20)
