@@ -1,0 +1,152 @@
+// Dynamic lines of action (paper Sec. 4; notes §1-§3), as composable pieces.
+//
+// A DLOA is x(s, t): at each time t in [0, 1] a line through the points x(s_k, t). Every kind of
+// DLOA answers the same question (the line at t through given parameters s), so DLOAs compose:
+// a blend over an interval of influence takes two DLOAs, a trajectory correction wraps one, and
+// the refinements of Sec. 5 (over-sketched keys, wave curves, twist) are further layers over a
+// DLOA that stays editable underneath. Nothing is baked to points until the bake asks.
+//
+// All lines here are in view-plane coordinates (_vp, see geometry.hpp).
+#pragma once
+
+#include "spacetime_sketch/geometry.hpp"
+
+#include <functional>
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace sts {
+
+// A line of action in polar form (paper eq. 1-2): a root and, for each of its M segments, an angle
+// against the reference axis x̄ = (1, 0) and a length. Angles are unwrapped along the line
+// (neighbouring segments differ by less than π), so interpolating them never jumps by 2π.
+struct PolarLine {
+  Vec2 root = Vec2::Zero();
+  Eigen::VectorXd angle;   // #M radians
+  Eigen::VectorXd length;  // #M, >= 0
+
+  Eigen::Index segments() const { return angle.size(); }
+  // #(M + 1) points: x_j = x_0 + sum_{n < j} l_n R(θ_n) x̄.
+  Points2 points() const;
+  // The polar form of #(M + 1) points (M >= 1). A zero-length segment takes its neighbour's
+  // angle. Throws std::invalid_argument for fewer than 2 points or non-finite points.
+  static PolarLine from_points(const Points2& points);
+  double total_length() const { return length.sum(); }
+  // Length-weighted mean of the segments' midpoints (the root for a line of no length).
+  Vec2 centre_of_mass() const;
+  // Adds 2π k to every angle, k chosen to bring the line's angles nearest to reference's (same
+  // segment count): the step that keeps interpolation between two lines free of full turns.
+  void unwrap_to(const PolarLine& reference);
+};
+
+// The points of a polyline at arc-length fractions s (#K values in [0, 1], clamped).
+// polyline: #N by 2, N >= 2. A polyline of no length gives its first point K times.
+Points2 points_at_fractions(const Points2& polyline, const Eigen::VectorXd& s);
+
+// Linear blend in polar form: (1 - w) a + w b for angles (b unwrapped to a first), lengths and
+// root. The operation behind the paper's eq. 8. a and b must have the same segment count.
+PolarLine blend(const PolarLine& a, const PolarLine& b, double w);
+
+class Dloa {
+ public:
+  virtual ~Dloa() = default;
+  // The line at time t (in [0, 1]) through x(s_k, t); s: #K >= 2 increasing values in [0, 1].
+  virtual PolarLine at(double t, const Eigen::VectorXd& s) const = 0;
+};
+using DloaPtr = std::shared_ptr<const Dloa>;
+
+// How path following turns drawing speed into squash and stretch (notes §3 [R]).
+struct StretchOptions {
+  // 1: the stretch of the drawing; 0: rigid (rest lengths kept, no squash or stretch);
+  // above 1: exaggerated. Each segment's stretch ratio r becomes r^exaggeration.
+  double exaggeration = 1.0;
+  // Ratios are clamped to [1 / max_stretch, max_stretch] (>= 1; infinity: no clamp).
+  double max_stretch = std::numeric_limits<double>::infinity();
+};
+
+// Path following from a space-time curve (Sec. 4.2): the window w(s, t) = (1 - b) t + b s slides
+// along the stroke [R: the notes' reconstruction]. With the stroke parameterised by drawing time,
+// the line stretches where the pen moved fast; StretchOptions shape that. The rest length of the
+// line is b times the stroke's length; segment k of a query rests at (s_{k+1} - s_k) of it.
+class PathFollowingDloa : public Dloa {
+ public:
+  // Throws std::invalid_argument for b outside (0, 1) or bad options.
+  PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, StretchOptions options = {});
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+  const Polyline2& stroke() const { return stroke_; }
+  double body_ratio() const { return b_; }
+
+ private:
+  Polyline2 stroke_;
+  double b_;
+  double rest_length_;
+  StretchOptions options_;
+};
+
+// A line drawn at one time: a key of a keyframed DLOA.
+struct KeyLine {
+  double t = 0.0;
+  Points2 points_vp;  // #N >= 2, in drawing order
+};
+
+// Keyframed lines of action (Sec. 4.1): keys at times t_k, in-betweens by cubic Hermite
+// interpolation of Ψ = [Θ; L; x_0] with Catmull-Rom tangents (paper eq. 3). [R] as the notes: keys
+// of any sample count are resampled at the query's parameters; a key drawn the other way round
+// from the key before it (its start nearer that key's end) is reversed; angles are unwrapped from
+// key to key; tangents are one-sided at the first and last key and zero at both ends of a hold
+// (two neighbouring keys alike), so a hold stays still. Before the first key and after the last,
+// the line holds. Local lengths are preserved: a segment as long in every key keeps that length.
+class KeyframedDloa : public Dloa {
+ public:
+  // keys: >= 1, strictly increasing times. Throws std::invalid_argument otherwise.
+  explicit KeyframedDloa(std::vector<KeyLine> keys);
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+  const std::vector<KeyLine>& keys() const { return keys_; }
+
+ private:
+  const std::vector<PolarLine>& keys_at(const Eigen::VectorXd& s) const;
+
+  std::vector<KeyLine> keys_;
+  // Keys resampled at the last query's s (queries usually share one s). Not thread-safe.
+  mutable Eigen::VectorXd cached_s_;
+  mutable std::vector<PolarLine> cached_;
+};
+
+// Where a blend applies (the paper's interval of influence): weight 0 up to start, rising smoothly
+// (C1, smoothstep) to 1 at peak, falling back to 0 at end, 0 after. start == peak (or peak == end)
+// gives a step up (down) at peak: use -infinity / +infinity for a blend that holds from the start
+// or to the end.
+struct Influence {
+  double start = 0.0, peak = 0.5, end = 1.0;
+  double weight(double t) const;
+};
+
+// x(s, t) = blend(base, overlay, λ(t)) in polar form: the overlay takes over inside its interval
+// of influence. Behind over-sketched keys (Sec. 5.1) and the hop and loop key lines (Sec. 4.2).
+class BlendDloa : public Dloa {
+ public:
+  BlendDloa(DloaPtr base, DloaPtr overlay, Influence influence);
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+
+ private:
+  DloaPtr base_, overlay_;
+  Influence influence_;
+};
+
+// Moves a DLOA's line so that its centre of mass m̂(t) follows a trajectory T(t): the paper's
+// Δx(t) = T(t) - m̂(t) added to the line, weighted by an influence (1 everywhere by default).
+class TrajectoryCorrection : public Dloa {
+ public:
+  TrajectoryCorrection(DloaPtr base, std::function<Vec2(double)> trajectory,
+                       Influence influence = {-std::numeric_limits<double>::infinity(), 0.0,
+                                              std::numeric_limits<double>::infinity()});
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+
+ private:
+  DloaPtr base_;
+  std::function<Vec2(double)> trajectory_;
+  Influence influence_;
+};
+
+}  // namespace sts

@@ -1,0 +1,274 @@
+#include "spacetime_sketch/dloa.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+namespace sts {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+double wrap_pi(double a) { return a - kTwoPi * std::round(a / kTwoPi); }
+
+double smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3.0 - 2.0 * x);
+}
+
+void check_parameters(const Eigen::VectorXd& s) {
+  if (s.size() < 2) throw std::invalid_argument("a line needs at least 2 parameters along it");
+  for (Eigen::Index k = 0; k < s.size(); ++k) {
+    if (!(s(k) >= 0.0 && s(k) <= 1.0) || (k > 0 && !(s(k) > s(k - 1)))) {
+      throw std::invalid_argument("line parameters must increase within [0, 1]");
+    }
+  }
+}
+
+}  // namespace
+
+Points2 PolarLine::points() const {
+  Points2 p(angle.size() + 1, 2);
+  p.row(0) = root.transpose();
+  for (Eigen::Index j = 0; j < angle.size(); ++j) {
+    p.row(j + 1) = p.row(j) + length(j) * Eigen::RowVector2d(std::cos(angle(j)), std::sin(angle(j)));
+  }
+  return p;
+}
+
+PolarLine PolarLine::from_points(const Points2& points) {
+  if (points.rows() < 2) throw std::invalid_argument("a line needs at least 2 points");
+  if (!points.allFinite()) throw std::invalid_argument("a line has non-finite points");
+  const Eigen::Index m = points.rows() - 1;
+  PolarLine line;
+  line.root = points.row(0).transpose();
+  line.angle.resize(m);
+  line.length.resize(m);
+  Eigen::Index first_real = -1;
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const Eigen::RowVector2d d = points.row(j + 1) - points.row(j);
+    line.length(j) = d.norm();
+    line.angle(j) = std::atan2(d.y(), d.x());
+    if (first_real < 0 && line.length(j) > 0.0) first_real = j;
+  }
+  if (first_real < 0) {  // no length at all: pointing along x̄
+    line.angle.setZero();
+    return line;
+  }
+  // Zero-length segments take a neighbour's angle; then unwrap along the line.
+  for (Eigen::Index j = 0; j < first_real; ++j) line.angle(j) = line.angle(first_real);
+  for (Eigen::Index j = first_real + 1; j < m; ++j) {
+    const double raw = line.length(j) > 0.0 ? line.angle(j) : line.angle(j - 1);
+    line.angle(j) = line.angle(j - 1) + wrap_pi(raw - line.angle(j - 1));
+  }
+  return line;
+}
+
+Vec2 PolarLine::centre_of_mass() const {
+  const Points2 p = points();
+  double total = 0.0;
+  Vec2 sum = Vec2::Zero();
+  for (Eigen::Index j = 0; j < angle.size(); ++j) {
+    sum += length(j) * 0.5 * (p.row(j) + p.row(j + 1)).transpose();
+    total += length(j);
+  }
+  return total > 0.0 ? Vec2(sum / total) : root;
+}
+
+void PolarLine::unwrap_to(const PolarLine& reference) {
+  if (reference.segments() != segments()) throw std::invalid_argument("lines to unwrap differ in segment count");
+  if (segments() == 0) return;
+  // The shift that brings the length-weighted mean angle nearest to the reference's.
+  double weight = 0.0, diff = 0.0;
+  for (Eigen::Index j = 0; j < segments(); ++j) {
+    const double w = length(j) + reference.length(j) + 1e-300;
+    diff += w * (reference.angle(j) - angle(j));
+    weight += w;
+  }
+  angle.array() += kTwoPi * std::round(diff / weight / kTwoPi);
+}
+
+Points2 points_at_fractions(const Points2& polyline, const Eigen::VectorXd& s) {
+  const Eigen::Index n = polyline.rows();
+  if (n < 2) throw std::invalid_argument("a polyline needs at least 2 points");
+  Eigen::VectorXd arc(n);
+  arc(0) = 0.0;
+  for (Eigen::Index j = 1; j < n; ++j) arc(j) = arc(j - 1) + (polyline.row(j) - polyline.row(j - 1)).norm();
+  Points2 out(s.size(), 2);
+  const double total = arc(n - 1);
+  Eigen::Index j = 1;
+  for (Eigen::Index k = 0; k < s.size(); ++k) {
+    if (!(total > 0.0)) {
+      out.row(k) = polyline.row(0);
+      continue;
+    }
+    const double a = std::clamp(s(k), 0.0, 1.0) * total;
+    if (k > 0 && s(k) < s(k - 1)) j = 1;  // queries are usually increasing: walk, else restart
+    while (j < n - 1 && arc(j) < a) ++j;
+    const double seg = arc(j) - arc(j - 1);
+    const double f = seg > 0.0 ? std::clamp((a - arc(j - 1)) / seg, 0.0, 1.0) : 1.0;
+    out.row(k) = (1.0 - f) * polyline.row(j - 1) + f * polyline.row(j);
+  }
+  return out;
+}
+
+PolarLine blend(const PolarLine& a, const PolarLine& b, double w) {
+  if (a.segments() != b.segments()) throw std::invalid_argument("lines to blend differ in segment count");
+  if (w <= 0.0) return a;
+  if (w >= 1.0) return b;
+  PolarLine b_near = b;
+  b_near.unwrap_to(a);
+  PolarLine out;
+  out.root = (1.0 - w) * a.root + w * b_near.root;
+  out.angle = (1.0 - w) * a.angle + w * b_near.angle;
+  out.length = (1.0 - w) * a.length + w * b_near.length;
+  return out;
+}
+
+// --- Path following ---------------------------------------------------------------------------
+
+PathFollowingDloa::PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, StretchOptions options)
+    : stroke_(std::move(stroke_vp)), b_(body_ratio), options_(options) {
+  if (!(b_ > 0.0 && b_ < 1.0)) throw std::invalid_argument("the body length ratio b must lie in (0, 1)");
+  if (!(options_.exaggeration >= 0.0) || !std::isfinite(options_.exaggeration)) {
+    throw std::invalid_argument("the stretch exaggeration must be a finite number >= 0");
+  }
+  if (!(options_.max_stretch >= 1.0)) throw std::invalid_argument("the stretch clamp must be >= 1");
+  rest_length_ = b_ * stroke_.length();
+}
+
+PolarLine PathFollowingDloa::at(double t, const Eigen::VectorXd& s) const {
+  check_parameters(s);
+  Points2 p(s.size(), 2);
+  for (Eigen::Index k = 0; k < s.size(); ++k) {
+    p.row(k) = stroke_.at((1.0 - b_) * t + b_ * s(k)).transpose();
+  }
+  PolarLine line = PolarLine::from_points(p);
+  const bool plain = options_.exaggeration == 1.0 && std::isinf(options_.max_stretch);
+  if (plain || !(rest_length_ > 0.0)) return line;
+  const double clamp_lo = 1.0 / options_.max_stretch, clamp_hi = options_.max_stretch;
+  for (Eigen::Index j = 0; j < line.segments(); ++j) {
+    const double rest = (s(j + 1) - s(j)) * rest_length_;
+    const double ratio = line.length(j) / rest;
+    line.length(j) = rest * std::clamp(std::pow(ratio, options_.exaggeration), clamp_lo, clamp_hi);
+  }
+  return line;
+}
+
+// --- Keyframed lines ----------------------------------------------------------------------------
+
+KeyframedDloa::KeyframedDloa(std::vector<KeyLine> keys) : keys_(std::move(keys)) {
+  if (keys_.empty()) throw std::invalid_argument("a keyframed line of action needs at least one key");
+  for (size_t k = 0; k < keys_.size(); ++k) {
+    const Points2& p = keys_[k].points_vp;
+    if (p.rows() < 2 || !p.allFinite()) {
+      std::ostringstream msg;
+      msg << "key " << k << " needs at least 2 finite points, it has " << p.rows();
+      throw std::invalid_argument(msg.str());
+    }
+    if (!std::isfinite(keys_[k].t) || (k > 0 && !(keys_[k].t > keys_[k - 1].t))) {
+      throw std::invalid_argument("key times must be finite and strictly increasing");
+    }
+  }
+  // Drawing directions: reverse a key whose start lies nearer the previous key's end.
+  for (size_t k = 1; k < keys_.size(); ++k) {
+    const Points2& prev = keys_[k - 1].points_vp;
+    Points2& cur = keys_[k].points_vp;
+    const auto first = [](const Points2& p) { return Vec2(p.row(0).transpose()); };
+    const auto last = [](const Points2& p) { return Vec2(p.row(p.rows() - 1).transpose()); };
+    const double same = (first(cur) - first(prev)).norm() + (last(cur) - last(prev)).norm();
+    const double flipped = (first(cur) - last(prev)).norm() + (last(cur) - first(prev)).norm();
+    if (flipped < same) cur = cur.colwise().reverse().eval();
+  }
+}
+
+const std::vector<PolarLine>& KeyframedDloa::keys_at(const Eigen::VectorXd& s) const {
+  if (cached_s_.size() == s.size() && cached_s_ == s) return cached_;
+  cached_.clear();
+  for (const KeyLine& key : keys_) {
+    PolarLine line = PolarLine::from_points(points_at_fractions(key.points_vp, s));
+    if (!cached_.empty()) line.unwrap_to(cached_.back());
+    cached_.push_back(std::move(line));
+  }
+  cached_s_ = s;
+  return cached_;
+}
+
+PolarLine KeyframedDloa::at(double t, const Eigen::VectorXd& s) const {
+  check_parameters(s);
+  const std::vector<PolarLine>& k = keys_at(s);
+  const size_t n = k.size();
+  if (n == 1 || t <= keys_.front().t) return k.front();
+  if (t >= keys_.back().t) return k.back();
+  const size_t i = static_cast<size_t>(
+      std::upper_bound(keys_.begin(), keys_.end(), t, [](double v, const KeyLine& key) { return v < key.t; }) -
+      keys_.begin()) - 1;  // keys_[i].t <= t < keys_[i + 1].t
+  const Eigen::Index m = s.size() - 1;
+  const auto psi = [&](size_t j) {
+    Eigen::VectorXd v(2 * m + 2);
+    v << k[j].angle, k[j].length, k[j].root;
+    return v;
+  };
+  const auto is_hold = [&](size_t a, size_t b) { return psi(a).isApprox(psi(b), 1e-12); };
+  // Catmull-Rom tangents for non-uniform key times; one-sided at the ends; zero around holds.
+  const auto tangent = [&](size_t j) -> Eigen::VectorXd {
+    if ((j > 0 && is_hold(j - 1, j)) || (j + 1 < n && is_hold(j, j + 1))) return Eigen::VectorXd::Zero(2 * m + 2);
+    const size_t lo = j > 0 ? j - 1 : j, hi = j + 1 < n ? j + 1 : j;
+    return (psi(hi) - psi(lo)) / (keys_[hi].t - keys_[lo].t);
+  };
+  const double h = keys_[i + 1].t - keys_[i].t;
+  const double x = (t - keys_[i].t) / h;
+  const double x2 = x * x, x3 = x2 * x;
+  const double h00 = 2 * x3 - 3 * x2 + 1, h10 = x3 - 2 * x2 + x, h01 = -2 * x3 + 3 * x2, h11 = x3 - x2;
+  const Eigen::VectorXd v = h00 * psi(i) + h10 * h * tangent(i) + h01 * psi(i + 1) + h11 * h * tangent(i + 1);
+  PolarLine out;
+  out.angle = v.head(m);
+  out.length = v.segment(m, m).cwiseMax(0.0);  // Hermite may overshoot below zero: no negative lengths
+  out.root = v.tail<2>();
+  return out;
+}
+
+// --- Blends and corrections ----------------------------------------------------------------------
+
+double Influence::weight(double t) const {
+  if (t == peak) return 1.0;
+  if (t < peak) {
+    if (t <= start) return 0.0;
+    return std::isinf(start) ? 1.0 : smoothstep((t - start) / (peak - start));
+  }
+  if (t >= end) return 0.0;
+  return std::isinf(end) ? 1.0 : smoothstep((end - t) / (end - peak));
+}
+
+BlendDloa::BlendDloa(DloaPtr base, DloaPtr overlay, Influence influence)
+    : base_(std::move(base)), overlay_(std::move(overlay)), influence_(influence) {
+  if (!base_ || !overlay_) throw std::invalid_argument("a blend needs two lines of action");
+  if (!(influence_.start <= influence_.peak && influence_.peak <= influence_.end)) {
+    throw std::invalid_argument("an interval of influence needs start <= peak <= end");
+  }
+}
+
+PolarLine BlendDloa::at(double t, const Eigen::VectorXd& s) const {
+  const double w = influence_.weight(t);
+  if (w <= 0.0) return base_->at(t, s);
+  if (w >= 1.0) return overlay_->at(t, s);
+  return blend(base_->at(t, s), overlay_->at(t, s), w);
+}
+
+TrajectoryCorrection::TrajectoryCorrection(DloaPtr base, std::function<Vec2(double)> trajectory, Influence influence)
+    : base_(std::move(base)), trajectory_(std::move(trajectory)), influence_(influence) {
+  if (!base_ || !trajectory_) throw std::invalid_argument("a trajectory correction needs a line and a trajectory");
+}
+
+PolarLine TrajectoryCorrection::at(double t, const Eigen::VectorXd& s) const {
+  PolarLine line = base_->at(t, s);
+  const double w = influence_.weight(t);
+  if (w > 0.0) line.root += w * (trajectory_(t) - line.centre_of_mass());
+  return line;
+}
+
+}  // namespace sts
