@@ -24,6 +24,9 @@ class BakeRequest:
     camera: str = ""            # camera object name; "" = the scene's camera
     frames: tuple = None        # (start, end), both included; None = the scene's range
     timing: str = "pen"         # "pen" (when usable) or "index"
+    lines: str = "auto"         # "curve", "keys", or "auto": keys when the layer has 2+ keyframes with strokes
+    stretch: float = 1.0        # 1 as drawn, 0 rigid, > 1 exaggerated (curves)
+    max_stretch: float = None   # clamp of the stretch ratio (>= 1), None: no clamp
 
 
 @dataclass
@@ -44,7 +47,9 @@ class BakeSummary:
         text = (f"baked {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
                 f"({self.chain[0]}..{self.chain[-1]}) of {self.armature!r} along {self.stroke!r} "
                 f"({self.points} points, {self.timing}) over frames {self.frames[0]}-{self.frames[1]}: "
-                f"{self.keys} keys, body ratio b={self.body_ratio:.3f}")
+                f"{self.keys} keys")
+        if self.body_ratio:
+            text += f", body ratio b={self.body_ratio:.3f}"
         if self.fallbacks:
             text += f", {self.fallbacks} bone-frames seen end-on kept unswung"
         for setting, bones in self.changed_settings.items():
@@ -71,16 +76,16 @@ def _animated(obj):
     return False
 
 
-def _camera_matrices(scene, camera, frames):
-    """F x 4 x 4 world-from-camera matrices (scale removed, as Blender's view does)."""
+def _camera_matrices(scene, camera, frame_numbers):
+    """len(frame_numbers) x 4 x 4 world-from-camera matrices (scale removed, as Blender's view does)."""
     if not _animated(camera):
         m = np.array(camera.matrix_world.normalized(), dtype=np.float64)
-        return np.repeat(m[None], frames[1] - frames[0] + 1, axis=0)
+        return np.repeat(m[None], len(frame_numbers), axis=0)
     current = scene.frame_current, scene.frame_subframe
     out = []
     try:
-        for f in range(frames[0], frames[1] + 1):
-            scene.frame_set(f)
+        for f in frame_numbers:
+            scene.frame_set(int(f))
             out.append(np.array(camera.matrix_world.normalized(), dtype=np.float64))
     finally:
         scene.frame_set(current[0], subframe=current[1])
@@ -121,10 +126,10 @@ def bake(context, request):
         raise BakeError(f"root bone {root.name!r} is connected to its parent {root.parent.name!r}, so it cannot "
                         "travel along the stroke: pick a root bone that is not connected")
 
-    points_ws, delta_time, where = compat.read_stroke(gp, scene.frame_current)
-    if len(points_ws) < 2:
-        raise BakeError(f"the stroke of {gp.name!r} ({where}) has {len(points_ws)} point"
-                        f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+    keys, layer_name = compat.read_key_lines(gp)
+    use_keys = request.lines == "keys" or (request.lines == "auto" and len(keys) >= 2)
+    if use_keys and not keys:
+        raise BakeError(f"layer {layer_name!r} of {gp.name!r} has no stroke on any keyframe")
 
     rest_as = np.array([np.array(b.matrix_local) for b in chain], dtype=np.float64)
     if root.parent is not None:
@@ -134,14 +139,36 @@ def bake(context, request):
         parent_pose = parent_rest = np.eye(4)
     # The stretch of a bone must not pass down the chain: children solve their own.
     inherit_full = [root.inherit_scale == 'FULL'] + [False] * (len(chain) - 1)
+    rig = dict(rest_as=rest_as, length=np.array([b.length for b in chain]), inherit_scale=inherit_full,
+               root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
+               world_from_armature=np.array(arm.matrix_world, dtype=np.float64),
+               world_from_camera=_camera_matrices(scene, cam, range(frames[0], frames[1] + 1)),
+               orthographic=cam.data.type == 'ORTHO')
     try:
-        result = native.bake_path_following(
-            stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
-            rest_as=rest_as, length=np.array([b.length for b in chain]), inherit_scale=inherit_full,
-            root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
-            world_from_armature=np.array(arm.matrix_world, dtype=np.float64),
-            world_from_camera=_camera_matrices(scene, cam, frames),
-            orthographic=cam.data.type == 'ORTHO')
+        if use_keys:
+            for frame, points in keys:
+                if len(points) < 2:
+                    raise BakeError(f"the key line at frame {frame} of {gp.name!r} has {len(points)} point"
+                                    f"{'' if len(points) == 1 else 's'}: at least 2 are needed")
+            key_frames = np.array([f for f, _ in keys], dtype=np.float64)
+            result = native.bake_keyframed(
+                keys_ws=[p for _, p in keys], key_t=(key_frames - frames[0]) / (frames[1] - frames[0]),
+                key_world_from_camera=_camera_matrices(scene, cam, key_frames), **rig)
+            points_count = sum(len(p) for _, p in keys)
+            where = f"layer {layer_name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames " + \
+                ", ".join(str(int(f)) for f in key_frames)
+            timing = "keyframed lines"
+        else:
+            points_ws, delta_time, where = compat.read_stroke(gp, scene.frame_current)
+            if len(points_ws) < 2:
+                raise BakeError(f"the stroke of {gp.name!r} ({where}) has {len(points_ws)} point"
+                                f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+            result = native.bake_path_following(
+                stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
+                stretch_exaggeration=request.stretch,
+                max_stretch=float("inf") if request.max_stretch is None else request.max_stretch, **rig)
+            points_count = len(points_ws)
+            timing = f"{result['timing_source']} timing"
     except ValueError as exc:
         raise BakeError(str(exc)) from None
 
@@ -154,10 +181,10 @@ def bake(context, request):
         if bone.inherit_scale != 'NONE':
             bone.inherit_scale = 'NONE'
             changed.setdefault("inherit_scale=NONE", []).append(bone.name)
-    keys = write_chain_keys(arm, gp.name, chain, frames, result, changed)
+    key_count = write_chain_keys(arm, gp.name, chain, frames, result, changed)
     return BakeSummary(armature=arm.name, chain=names, stroke=gp.name, stroke_where=where,
-                       points=len(points_ws), frames=frames, keys=keys,
-                       timing=f"{result['timing_source']} timing", body_ratio=result["body_ratio"],
+                       points=points_count, frames=frames, keys=key_count, timing=timing,
+                       body_ratio=result["body_ratio"],
                        fallbacks=result["fallbacks"], changed_settings=changed)
 
 

@@ -34,7 +34,8 @@ def run(argv):
         return _fail("the opened file has never been saved: pass --output OUT.blend")
     root, tip = args.chain
     request = BakeRequest(stroke=args.stroke, armature=args.armature, root=root, tip=tip,
-                          camera=args.camera or "", frames=args.frames, timing=args.timing)
+                          camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
+                          stretch=args.stretch, max_stretch=args.max_stretch)
     try:
         summary = bake(bpy.context, request)
     except BakeError as exc:

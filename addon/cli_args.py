@@ -48,6 +48,16 @@ def build_parser():
     bake.add_argument("--timing", choices=("pen", "index"), default="pen",
                       help="stroke timing: the pen's recorded timing when usable (default; falls back to the "
                            "sample index when the stroke has none), or the sample index")
+    bake.add_argument("--lines", choices=("auto", "curve", "keys"), default="auto",
+                      help="what the strokes are: 'curve', one space-time curve (the last stroke; path following); "
+                           "'keys', one line of action per Grease Pencil keyframe of the active layer, interpolated "
+                           "between those frames; 'auto' (default): keys when the layer has strokes on two or more "
+                           "keyframes, else curve")
+    bake.add_argument("--stretch", metavar="FACTOR", type=_non_negative, default=1.0,
+                      help="squash and stretch from drawing speed (curves): 1 as drawn (default), 0 rigid "
+                           "(no squash or stretch), above 1 exaggerated")
+    bake.add_argument("--max-stretch", metavar="RATIO", type=_at_least_one, default=None,
+                      help="clamp each bone's stretch to [1/RATIO, RATIO] (default: no clamp)")
     bake.add_argument("--output", metavar="OUT.blend",
                       help="save the result to this file (default: save the opened file in place)")
     return parser
@@ -58,6 +68,26 @@ def _chain(text):
         return parse_chain(text)
     except Exception as exc:  # argparse reports type errors by message
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _non_negative(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not (value >= 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"takes a number >= 0, got {text!r}")
+    return value
+
+
+def _at_least_one(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not value >= 1.0:
+        raise argparse.ArgumentTypeError(f"takes a ratio >= 1, got {text!r}")
+    return value
 
 
 def _frames(text):

@@ -35,26 +35,24 @@ def layer_to_world(obj, layer):
     return parent_ws @ layer.matrix_parent_inverse @ layer.matrix_local
 
 
-def read_stroke(obj, frame):
-    """The stroke a bake uses: the last stroke of the active layer's drawing shown at `frame`.
-
-    Returns (points_ws: N x 3 float64, delta_time: N float64 or None, where: str).
-    """
+def _active_layer(obj):
     if obj.type != 'GREASEPENCIL':
         raise BakeError(f"object {obj.name!r} is not a Grease Pencil object (it is a {obj.type.lower()})")
     layers = obj.data.layers
     layer = layers.active if layers.active is not None else (layers[0] if len(layers) else None)
     if layer is None:
         raise BakeError(f"Grease Pencil object {obj.name!r} has no layer")
-    gp_frame = layer.get_frame_at(frame)
-    if gp_frame is None:
-        gp_frame = next((f for f in layer.frames if f.drawing is not None), None)
+    return layer
+
+
+def _last_stroke(obj, layer, gp_frame):
+    """(points_ws N x 3 float64, delta_time N float64 or None) of the drawing's last stroke, or None."""
     drawing = gp_frame.drawing if gp_frame is not None else None
     if drawing is None or getattr(drawing, "type", 'DRAWING') != 'DRAWING':
-        raise BakeError(f"layer {layer.name!r} of {obj.name!r} has no drawing to read a stroke from")
+        return None
     offsets = _get(drawing.curve_offsets, "value", len(drawing.curve_offsets), dtype=np.int32)
     if len(offsets) < 2:
-        raise BakeError(f"layer {layer.name!r} of {obj.name!r} has no stroke at frame {gp_frame.frame_number}")
+        return None
     first, last = int(offsets[-2]), int(offsets[-1])
     attributes = drawing.attributes
     position = attributes["position"]
@@ -65,9 +63,37 @@ def read_stroke(obj, frame):
     if timing is not None and timing.domain == 'POINT' and timing.data_type == 'FLOAT':
         delta_time = _get(timing.data, "value", total)[first:last].astype(np.float64)
     matrix = np.array(layer_to_world(obj, layer), dtype=np.float64)
-    points_ws = points_ls @ matrix[:3, :3].T + matrix[:3, 3]
-    where = f"layer {layer.name!r}, frame {gp_frame.frame_number}, stroke {len(offsets) - 2}"
-    return points_ws, delta_time, where
+    return points_ls @ matrix[:3, :3].T + matrix[:3, 3], delta_time
+
+
+def read_stroke(obj, frame):
+    """The stroke a bake uses: the last stroke of the active layer's drawing shown at `frame`.
+
+    Returns (points_ws: N x 3 float64, delta_time: N float64 or None, where: str).
+    """
+    layer = _active_layer(obj)
+    gp_frame = layer.get_frame_at(frame)
+    if gp_frame is None:
+        gp_frame = next((f for f in layer.frames if f.drawing is not None), None)
+    stroke = _last_stroke(obj, layer, gp_frame)
+    if stroke is None:
+        where = f"frame {gp_frame.frame_number}" if gp_frame is not None else "any frame"
+        raise BakeError(f"layer {layer.name!r} of {obj.name!r} has no stroke at {where}")
+    return stroke[0], stroke[1], f"layer {layer.name!r}, frame {gp_frame.frame_number}"
+
+
+def read_key_lines(obj):
+    """The last stroke of every keyframe of the active layer that has one, in frame order.
+
+    Returns [(frame_number, points_ws N x 3 float64)], possibly with a single entry.
+    """
+    layer = _active_layer(obj)
+    keys = []
+    for gp_frame in sorted(layer.frames, key=lambda f: f.frame_number):
+        stroke = _last_stroke(obj, layer, gp_frame)
+        if stroke is not None:
+            keys.append((gp_frame.frame_number, stroke[0]))
+    return keys, layer.name
 
 
 # --- Actions and F-curves -------------------------------------------------------------------------

@@ -7,10 +7,10 @@ from .errors import BakeError
 
 
 class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
-    """Bake the chain's motion along the stroke, as the camera sees it"""
+    """Bake the chain's motion from the strokes (path following or key lines), as the camera sees it"""
 
     bl_idname = "spacetime_sketch.bake"
-    bl_label = "Bake Path Following"
+    bl_label = "Bake Lines of Action"
     bl_options = {'REGISTER', 'UNDO'}
 
     @classmethod
@@ -27,7 +27,8 @@ class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
             request = BakeRequest(
                 stroke=s.stroke.name, armature=s.armature.name, root=s.root_bone, tip=s.tip_bone,
                 camera=s.camera.name if s.camera else "",
-                frames=None if s.use_scene_range else (s.frame_start, s.frame_end), timing=s.timing)
+                frames=None if s.use_scene_range else (s.frame_start, s.frame_end), timing=s.timing,
+                lines=s.lines, stretch=s.stretch, max_stretch=s.max_stretch if s.use_max_stretch else None)
             summary = bake(context, request)
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))

@@ -29,6 +29,20 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
                                             description="Bake over the scene's frame range")
     frame_start: bpy.props.IntProperty(name="Start", default=1)
     frame_end: bpy.props.IntProperty(name="End", default=100)
+    lines: bpy.props.EnumProperty(
+        name="Lines",
+        items=[("auto", "Automatic", "Key lines when the active layer has strokes on two or more keyframes, "
+                                     "else one space-time curve"),
+               ("curve", "Space-Time Curve", "The last stroke is a path drawn in time: path following"),
+               ("keys", "Key Lines", "One line of action per keyframe of the active layer, interpolated")],
+        default="auto")
+    stretch: bpy.props.FloatProperty(
+        name="Stretch", default=1.0, min=0.0, soft_max=3.0,
+        description="Squash and stretch from drawing speed: 1 as drawn, 0 rigid, above 1 exaggerated")
+    use_max_stretch: bpy.props.BoolProperty(name="Clamp Stretch", default=False,
+                                            description="Limit each bone's stretch")
+    max_stretch: bpy.props.FloatProperty(name="Max Stretch", default=2.0, min=1.0, soft_max=10.0,
+                                         description="Stretch ratios are kept within [1/this, this]")
     timing: bpy.props.EnumProperty(
         name="Timing",
         items=[("pen", "Pen", "The pen's recorded timing when usable, else the sample index"),

@@ -24,13 +24,20 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
             layout.prop(s, "root_bone")
             layout.prop(s, "tip_bone")
         layout.prop(s, "camera", text="Camera" if s.camera else "Camera (scene's)")
+        layout.prop(s, "lines")
         layout.prop(s, "timing")
+        layout.prop(s, "stretch")
+        row = layout.row(heading="Clamp Stretch")
+        row.prop(s, "use_max_stretch", text="")
+        sub = row.row()
+        sub.active = s.use_max_stretch
+        sub.prop(s, "max_stretch", text="")
         layout.prop(s, "use_scene_range")
         if not s.use_scene_range:
             row = layout.row(align=True)
             row.prop(s, "frame_start")
             row.prop(s, "frame_end")
-        layout.operator("spacetime_sketch.bake", icon='ARMATURE_DATA')
+        layout.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
 
 
 classes = (SPACETIME_SKETCH_PT_bake,)

@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <limits>
 #include <optional>
 
 namespace py = pybind11;
@@ -39,11 +40,16 @@ py::array_t<double> array(const double* data, std::vector<py::ssize_t> shape) {
   return out;
 }
 
-py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
-                             const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
-                             const Array& root_parent_pose_as, const Array& root_parent_rest_as,
-                             const Array& world_from_armature, const Array& world_from_camera, bool orthographic) {
-  require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
+// The chain, armature and per-frame cameras, as every bake takes them.
+struct RigArgs {
+  sts::ChainRest chain;
+  sts::Mat4 world_from_armature;
+  std::vector<sts::Camera> cameras;
+};
+
+RigArgs rig_args(const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
+                 const Array& root_parent_pose_as, const Array& root_parent_rest_as, const Array& world_from_armature,
+                 const Array& world_from_camera, bool orthographic) {
   require_shape(rest_as, {-1, 4, 4}, "rest_as (n by 4 by 4)");
   require_shape(length, {rest_as.shape(0)}, "length (n)");
   require_shape(root_parent_pose_as, {4, 4}, "root_parent_pose_as (4 by 4)");
@@ -52,35 +58,25 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
   require_shape(world_from_camera, {-1, 4, 4}, "world_from_camera (F by 4 by 4)");
   const auto n = rest_as.shape(0);
   if (static_cast<py::ssize_t>(inherit_scale.size()) != n) throw std::invalid_argument("inherit_scale needs one flag per bone");
-
-  sts::PathBakeInput in;
-  in.stroke_ws = Eigen::Map<const sts::Points3>(stroke_ws.data(), stroke_ws.shape(0), 3);
-  if (delta_time) {
-    require_shape(*delta_time, {stroke_ws.shape(0)}, "delta_time (N)");
-    in.delta_time = Eigen::Map<const Eigen::VectorXd>(delta_time->data(), delta_time->shape(0));
-  }
-  in.use_pen_timing = use_pen_timing;
+  RigArgs rig;
   for (py::ssize_t i = 0; i < n; ++i) {
-    in.chain.rest_as.push_back(mat4(rest_as, "rest_as", i));
-    in.chain.length.push_back(length.at(i));
-    in.chain.inherit_scale.push_back(inherit_scale[i] ? sts::InheritScale::kFull : sts::InheritScale::kNone);
+    rig.chain.rest_as.push_back(mat4(rest_as, "rest_as", i));
+    rig.chain.length.push_back(length.at(i));
+    rig.chain.inherit_scale.push_back(inherit_scale[i] ? sts::InheritScale::kFull : sts::InheritScale::kNone);
   }
-  in.chain.root_parent_pose_as = mat4(root_parent_pose_as, "root_parent_pose_as");
-  in.chain.root_parent_rest_as = mat4(root_parent_rest_as, "root_parent_rest_as");
-  in.world_from_armature = mat4(world_from_armature, "world_from_armature");
+  rig.chain.root_parent_pose_as = mat4(root_parent_pose_as, "root_parent_pose_as");
+  rig.chain.root_parent_rest_as = mat4(root_parent_rest_as, "root_parent_rest_as");
+  rig.world_from_armature = mat4(world_from_armature, "world_from_armature");
   for (py::ssize_t f = 0; f < world_from_camera.shape(0); ++f) {
     sts::Camera camera;
     camera.world_from_camera = mat4(world_from_camera, "world_from_camera", f);
     camera.orthographic = orthographic;
-    in.cameras.push_back(camera);
+    rig.cameras.push_back(camera);
   }
+  return rig;
+}
 
-  sts::PathBakeResult r;
-  {
-    py::gil_scoped_release release;
-    r = sts::bake_path_following(in);
-  }
-  const py::ssize_t frames = static_cast<py::ssize_t>(in.cameras.size());
+py::dict result_dict(const sts::PathBakeResult& r, py::ssize_t frames, py::ssize_t n) {
   py::dict out;
   out["u"] = array(r.timing.u.data(), {r.timing.u.size()});
   out["timing_source"] = sts::to_string(r.timing.source);
@@ -95,6 +91,64 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
   out["targets_vp"] = array(r.targets_vp.data(), {frames, n + 1, 2});
   out["fallbacks"] = r.fallbacks;
   return out;
+}
+
+py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
+                             const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
+                             const Array& root_parent_pose_as, const Array& root_parent_rest_as,
+                             const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
+                             double stretch_exaggeration, double max_stretch) {
+  require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
+  RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
+                         world_from_armature, world_from_camera, orthographic);
+  sts::PathBakeInput in;
+  in.stroke_ws = Eigen::Map<const sts::Points3>(stroke_ws.data(), stroke_ws.shape(0), 3);
+  if (delta_time) {
+    require_shape(*delta_time, {stroke_ws.shape(0)}, "delta_time (N)");
+    in.delta_time = Eigen::Map<const Eigen::VectorXd>(delta_time->data(), delta_time->shape(0));
+  }
+  in.use_pen_timing = use_pen_timing;
+  in.stretch.exaggeration = stretch_exaggeration;
+  in.stretch.max_stretch = max_stretch;
+  in.chain = std::move(rig.chain);
+  in.world_from_armature = rig.world_from_armature;
+  in.cameras = std::move(rig.cameras);
+  sts::PathBakeResult r;
+  {
+    py::gil_scoped_release release;
+    r = sts::bake_path_following(in);
+  }
+  return result_dict(r, static_cast<py::ssize_t>(in.cameras.size()), rest_as.shape(0));
+}
+
+py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
+                        const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
+                        const Array& root_parent_pose_as, const Array& root_parent_rest_as,
+                        const Array& world_from_armature, const Array& world_from_camera, bool orthographic) {
+  const auto k = static_cast<py::ssize_t>(keys_ws.size());
+  require_shape(key_t, {k}, "key_t (K)");
+  require_shape(key_world_from_camera, {k, 4, 4}, "key_world_from_camera (K by 4 by 4)");
+  RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
+                         world_from_armature, world_from_camera, orthographic);
+  sts::KeyedBakeInput in;
+  for (py::ssize_t j = 0; j < k; ++j) {
+    require_shape(keys_ws[j], {-1, 3}, "each key line (N by 3)");
+    sts::KeyLineWs key;
+    key.t = key_t.at(j);
+    key.points_ws = Eigen::Map<const sts::Points3>(keys_ws[j].data(), keys_ws[j].shape(0), 3);
+    key.camera.world_from_camera = mat4(key_world_from_camera, "key_world_from_camera", j);
+    key.camera.orthographic = orthographic;
+    in.keys.push_back(std::move(key));
+  }
+  in.chain = std::move(rig.chain);
+  in.world_from_armature = rig.world_from_armature;
+  in.cameras = std::move(rig.cameras);
+  sts::PathBakeResult r;
+  {
+    py::gil_scoped_release release;
+    r = sts::bake_keyframed(in);
+  }
+  return result_dict(r, static_cast<py::ssize_t>(in.cameras.size()), rest_as.shape(0));
 }
 
 py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_time) {
@@ -119,7 +173,8 @@ Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
   m.def("bake_path_following", &bake_path_following, py::arg("stroke_ws"), py::arg("delta_time"),
         py::arg("use_pen_timing"), py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"),
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),
-        py::arg("world_from_camera"), py::arg("orthographic"),
+        py::arg("world_from_camera"), py::arg("orthographic"), py::arg("stretch_exaggeration") = 1.0,
+        py::arg("max_stretch") = std::numeric_limits<double>::infinity(),
         R"(Path following from one stroke, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
@@ -130,5 +185,17 @@ world_from_armature: the armature object's matrix_world; world_from_camera: F by
 Returns a dict: location (F, n, 3), rotation (F, n, 4; w x y z), scale (F, n, 3) local channels;
 joints_as (F, n+1, 3) solved joints in armature space; targets_vp (F, n+1, 2); u; body_ratio;
 joint_parameters; timing_source; timing_note; samples_retimed; fallbacks.
+stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
+max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch].
+Raises ValueError with a one-line reason on bad input.)");
+  m.def("bake_keyframed", &bake_keyframed, py::arg("keys_ws"), py::arg("key_t"), py::arg("key_world_from_camera"),
+        py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"), py::arg("root_parent_pose_as"),
+        py::arg("root_parent_rest_as"), py::arg("world_from_armature"), py::arg("world_from_camera"),
+        py::arg("orthographic"),
+        R"(Keyframed lines of action (one line per key) matched to a chain of bones at every frame.
+
+keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increasing key times
+((frame - first) / (last - first)); key_world_from_camera: K by 4 by 4, the camera at each key's frame.
+Other arguments and the result as bake_path_following (no timing or body ratio).
 Raises ValueError with a one-line reason on bad input.)");
 }

@@ -14,6 +14,48 @@ Points2 project_all(const Camera& camera, const Points3& points_ws) {
   return out;
 }
 
+void check_common(const ChainRest& chain, const Mat4& world_from_armature, const std::vector<Camera>& cameras) {
+  if (cameras.empty()) throw std::invalid_argument("no frames to bake (no camera per frame)");
+  if (!world_from_armature.allFinite() || std::abs(world_from_armature.topLeftCorner<3, 3>().determinant()) < 1e-15) {
+    throw std::invalid_argument("the armature's transform is degenerate (zero scale)");
+  }
+  chain.validate();
+}
+
+// Solves the chain at every frame against the targets the line gives, filling the per-frame
+// arrays of out. line(f, t) returns the #(n + 1) view-plane targets at frame f (time t).
+template <typename Line>
+void solve_frames(const ChainRest& chain, const Mat4& world_from_armature, const std::vector<Camera>& cameras,
+                  const Line& line, PathBakeResult* out) {
+  const int n = chain.bone_count();
+  const auto frames = static_cast<Eigen::Index>(cameras.size());
+  out->joint_parameters = chain.joint_parameters();
+  out->location.resize(frames, 3 * n);
+  out->rotation.resize(frames, 4 * n);
+  out->scale.resize(frames, 3 * n);
+  out->joints_as.resize(frames, 3 * (n + 1));
+  out->targets_vp.resize(frames, 2 * (n + 1));
+  std::vector<Quat> previous(n, Quat::Identity());
+  for (Eigen::Index f = 0; f < frames; ++f) {
+    const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
+    const Points2 targets = line(f, t);
+    if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
+    const ChainPose pose = solve_chain(chain, world_from_armature, cameras[f], targets);
+    out->fallbacks += pose.fallbacks;
+    for (int i = 0; i < n; ++i) {
+      const Quat q = f > 0 ? compatible(pose.rotation[i], previous[i]) : pose.rotation[i];
+      previous[i] = q;
+      out->rotation.block<1, 4>(f, 4 * i) << q.w(), q.x(), q.y(), q.z();
+      out->location.block<1, 3>(f, 3 * i) = pose.location[i].transpose();
+      out->scale.block<1, 3>(f, 3 * i) = pose.scale[i].transpose();
+    }
+    for (int j = 0; j <= n; ++j) {
+      out->joints_as.block<1, 3>(f, 3 * j) = pose.joints_as.row(j);
+      out->targets_vp.block<1, 2>(f, 2 * j) = targets.row(j);
+    }
+  }
+}
+
 }  // namespace
 
 PathBakeResult bake_path_following(const PathBakeInput& in) {
@@ -23,17 +65,10 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
         << "; at least 2 are needed";
     throw std::invalid_argument(msg.str());
   }
-  if (in.cameras.empty()) throw std::invalid_argument("no frames to bake (no camera per frame)");
-  if (!in.world_from_armature.allFinite() || std::abs(in.world_from_armature.topLeftCorner<3, 3>().determinant()) < 1e-15) {
-    throw std::invalid_argument("the armature's transform is degenerate (zero scale)");
-  }
-  in.chain.validate();
+  check_common(in.chain, in.world_from_armature, in.cameras);
 
   PathBakeResult out;
   out.timing = clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
-  const int n = in.chain.bone_count();
-  const auto frames = static_cast<Eigen::Index>(in.cameras.size());
-  out.joint_parameters = in.chain.joint_parameters();
 
   // b from the rest pose and the stroke as the first frame's camera sees them.
   const Points3 rest_joints_as = in.chain.joints_as();
@@ -42,38 +77,38 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
     rest_joints_ws.row(j) = (in.world_from_armature * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
   }
   Polyline2 stroke_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
-  const double b = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
-  PathFollowing dloa(std::move(stroke_vp), b);
-  out.body_ratio = dloa.body_ratio();
+  out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
+  auto dloa = std::make_unique<PathFollowingDloa>(std::move(stroke_vp), out.body_ratio, in.stretch);
+  const Eigen::VectorXd s = in.chain.joint_parameters();
+  solve_frames(in.chain, in.world_from_armature, in.cameras,
+               [&](Eigen::Index f, double t) {
+                 const bool view_changed =
+                     f > 0 && (in.cameras[f].orthographic != in.cameras[f - 1].orthographic ||
+                               !in.cameras[f].world_from_camera.isApprox(in.cameras[f - 1].world_from_camera, 0.0));
+                 if (view_changed) {
+                   // The view at this frame: the stroke as this frame's camera sees it.
+                   dloa = std::make_unique<PathFollowingDloa>(
+                       Polyline2(project_all(in.cameras[f], in.stroke_ws), out.timing.u), out.body_ratio, in.stretch);
+                 }
+                 return dloa->at(t, s).points();
+               },
+               &out);
+  return out;
+}
 
-  out.location.resize(frames, 3 * n);
-  out.rotation.resize(frames, 4 * n);
-  out.scale.resize(frames, 3 * n);
-  out.joints_as.resize(frames, 3 * (n + 1));
-  out.targets_vp.resize(frames, 2 * (n + 1));
-  Points2 targets(n + 1, 2);
-  std::vector<Quat> previous(n, Quat::Identity());
-  for (Eigen::Index f = 0; f < frames; ++f) {
-    const Camera& camera = in.cameras[f];
-    if (f > 0 && !camera.world_from_camera.isApprox(in.cameras[f - 1].world_from_camera, 0.0)) {
-      dloa.set_stroke(Polyline2(project_all(camera, in.stroke_ws), out.timing.u));  // the view at this frame
-    }
-    const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
-    for (int j = 0; j <= n; ++j) targets.row(j) = dloa.at(out.joint_parameters(j), t).transpose();
-    const ChainPose pose = solve_chain(in.chain, in.world_from_armature, camera, targets);
-    out.fallbacks += pose.fallbacks;
-    for (int i = 0; i < n; ++i) {
-      const Quat q = f > 0 ? compatible(pose.rotation[i], previous[i]) : pose.rotation[i];
-      previous[i] = q;
-      out.rotation.block<1, 4>(f, 4 * i) << q.w(), q.x(), q.y(), q.z();
-      out.location.block<1, 3>(f, 3 * i) = pose.location[i].transpose();
-      out.scale.block<1, 3>(f, 3 * i) = pose.scale[i].transpose();
-    }
-    for (int j = 0; j <= n; ++j) {
-      out.joints_as.block<1, 3>(f, 3 * j) = pose.joints_as.row(j);
-      out.targets_vp.block<1, 2>(f, 2 * j) = targets.row(j);
-    }
+PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
+  if (in.keys.empty()) throw std::invalid_argument("no key lines to interpolate");
+  check_common(in.chain, in.world_from_armature, in.cameras);
+  std::vector<KeyLine> keys;
+  for (const KeyLineWs& key : in.keys) {
+    if (key.points_ws.rows() < 2) throw std::invalid_argument("a key line has fewer than 2 points");
+    keys.push_back({key.t, project_all(key.camera, key.points_ws)});
   }
+  const KeyframedDloa dloa(std::move(keys));
+  PathBakeResult out;
+  const Eigen::VectorXd s = in.chain.joint_parameters();
+  solve_frames(in.chain, in.world_from_armature, in.cameras,
+               [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }, &out);
   return out;
 }
 

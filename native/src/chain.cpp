@@ -34,6 +34,18 @@ void ChainRest::validate() const {
   if (length.size() != n || inherit_scale.size() != n) {
     throw std::invalid_argument("chain arrays differ in size");
   }
+  if (inherit_scale[0] == InheritScale::kFull) {
+    // The root's parent passes its scale to the root in FULL mode; scaled unevenly (or sheared),
+    // that is a shear of the root that a turn and a stretch cannot undo.
+    const Mat3 m = root_parent_pose_as.topLeftCorner<3, 3>() * root_parent_rest_as.topLeftCorner<3, 3>().inverse();
+    const Mat3 gram = m.transpose() * m;
+    const double mean = gram.trace() / 3.0;
+    if (!((gram - mean * Mat3::Identity()).norm() <= 1e-9 * mean)) {
+      throw std::invalid_argument(
+          "the root bone's parent is posed with an uneven scale, which the root inherits (Inherit Scale: Full) "
+          "and the match cannot undo: set the root bone's Inherit Scale to None, or scale its parent evenly");
+    }
+  }
   for (size_t i = 0; i < n; ++i) {
     if (!rest_as[i].allFinite() || !std::isfinite(length[i])) {
       throw std::invalid_argument("a bone of the chain has a non-finite rest matrix or length");
@@ -90,6 +102,7 @@ void local_channels(const Mat4& parent_pose_as, const Mat4& parent_rest_as, cons
 
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
                       const Points2& targets_vp) {
+  chain.validate();
   const int n = chain.bone_count();
   if (targets_vp.rows() != n + 1) throw std::invalid_argument("one target per joint is needed");
   const Mat4 armature_from_world = world_from_armature.inverse();
@@ -116,9 +129,11 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
   const Vec3 view_dir_as = (armature_from_world_lin * view_dir_ws).normalized();
 
   // The orientation each bone would have if it did not turn itself: its parent's turn carried down.
-  const Mat3 root_parent_turn =
-      chain.root_parent_pose_as.topLeftCorner<3, 3>() * chain.root_parent_rest_as.topLeftCorner<3, 3>().inverse();
-  Mat3 carried = normalized_columns(root_parent_turn) * chain.rest_as[0].topLeftCorner<3, 3>();
+  // For the root, as Blender does in NONE mode: the parent's pose with its scale taken out, then
+  // the root's rest relative to the parent's rest. (FULL mode under an unevenly scaled parent was
+  // refused by validate().)
+  Mat3 carried = normalized_columns(chain.root_parent_pose_as.topLeftCorner<3, 3>()) *
+                 chain.root_parent_rest_as.topLeftCorner<3, 3>().inverse() * chain.rest_as[0].topLeftCorner<3, 3>();
 
   for (int i = 0; i < n; ++i) {
     const Mat3 rest_rot = chain.rest_as[i].topLeftCorner<3, 3>();

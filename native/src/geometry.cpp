@@ -1,6 +1,7 @@
 #include "spacetime_sketch/geometry.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace sts {
@@ -46,6 +47,7 @@ Polyline2::Polyline2(Points2 points, Eigen::VectorXd u) : points_(std::move(poin
 }
 
 Vec2 Polyline2::at(double u) const {
+  if (std::isnan(u)) throw std::invalid_argument("a polyline parameter is NaN");
   const Eigen::Index n = u_.size();
   if (u <= u_(0)) return points_.row(0).transpose();
   if (u >= u_(n - 1)) return points_.row(n - 1).transpose();

@@ -4,12 +4,12 @@
 // Blender's pose rebuilt from the baked channels), quaternion continuity, finiteness, and errors.
 #include "spacetime_sketch/bake.hpp"
 
-#include "test_util.hpp"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
+
+#include "test_util.hpp"
 
 namespace sts {
 namespace {
@@ -71,9 +71,7 @@ Points2 project_all(const Camera& c, const Points3& p) {
   return out;
 }
 
-double extent(const Points2& p) {
-  return (p.colwise().maxCoeff() - p.colwise().minCoeff()).norm();
-}
+double extent(const Points2& p) { return (p.colwise().maxCoeff() - p.colwise().minCoeff()).norm(); }
 
 Vec3 joint_ws(const PathBakeInput& in, const PathBakeResult& r, Eigen::Index f, int j) {
   return transform_point(in.world_from_armature, r.joints_as.block<1, 3>(f, 3 * j).transpose());
@@ -106,7 +104,8 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
   // b: the rest body's projected length over the stroke's, through the first frame's camera.
   const Points3 rest_as = in.chain.joints_as();
   Points3 rest_ws(rest_as.rows(), 3);
-  for (Eigen::Index j = 0; j < rest_as.rows(); ++j) rest_ws.row(j) = transform_point(in.world_from_armature, rest_as.row(j).transpose()).transpose();
+  for (Eigen::Index j = 0; j < rest_as.rows(); ++j)
+    rest_ws.row(j) = transform_point(in.world_from_armature, rest_as.row(j).transpose()).transpose();
   const Points2 body_vp = project_all(in.cameras[0], rest_ws);
   double body = 0.0;
   for (Eigen::Index j = 1; j < body_vp.rows(); ++j) body += (body_vp.row(j) - body_vp.row(j - 1)).norm();
@@ -178,7 +177,8 @@ TEST(Bake, StraightStrokeOrthographic) {
   const Vec2 dir = Vec2(12.0, 4.0).normalized();
   for (Eigen::Index f = 1; f < r.targets_vp.rows(); ++f) {
     for (int j = 0; j <= 3; ++j) {
-      EXPECT_GE((r.targets_vp.block<1, 2>(f, 2 * j) - r.targets_vp.block<1, 2>(f - 1, 2 * j)).dot(dir.transpose()), 0.0);
+      EXPECT_GE((r.targets_vp.block<1, 2>(f, 2 * j) - r.targets_vp.block<1, 2>(f - 1, 2 * j)).dot(dir.transpose()),
+                0.0);
     }
   }
 }
@@ -210,6 +210,21 @@ TEST(Bake, MovingCameraIsFollowedPerFrame) {
     in.cameras[f] = test::look_at(Vec3(20.0 * std::cos(a), 20.0 * std::sin(a), 1.0), Vec3::Zero(), Vec3::UnitZ(), true);
   }
   const PathBakeResult r = bake_path_following(in);
+  expect_valid_bake(in, r);
+}
+
+TEST(Bake, CameraTypeChangeIsFollowed) {
+  // The same camera matrix, orthographic for the first frames and perspective after: the targets of
+  // the later frames must come from the perspective view of the stroke.
+  PathBakeInput in = make_input(arc_stroke(30), Eigen::VectorXd(), right_view(true, 40.0), 10);
+  for (size_t f = 5; f < in.cameras.size(); ++f) in.cameras[f].orthographic = false;
+  PathBakeResult r;
+  ASSERT_NO_THROW(r = bake_path_following(in));
+  const Points2 persp = project_all(in.cameras.back(), in.stroke_ws);
+  const Vec2 last_tip = r.targets_vp.block<1, 2>(9, 6).transpose();
+  EXPECT_TRUE(last_tip.isApprox(persp.row(persp.rows() - 1).transpose(), 1e-9))
+      << "the stroke must be re-projected when the camera changes type";
+
   expect_valid_bake(in, r);
 }
 
@@ -257,7 +272,8 @@ TEST(Bake, QuaternionsStayContinuousThroughLoops) {
     const ChainPose pose = solve_chain(in.chain, in.world_from_armature, in.cameras[static_cast<size_t>(f)], targets);
     for (int i = 0; i < n; ++i) {
       const auto k = static_cast<size_t>(i);
-      const Quat baked(r.rotation(f, 4 * i), r.rotation(f, 4 * i + 1), r.rotation(f, 4 * i + 2), r.rotation(f, 4 * i + 3));
+      const Quat baked(r.rotation(f, 4 * i), r.rotation(f, 4 * i + 1), r.rotation(f, 4 * i + 2),
+                       r.rotation(f, 4 * i + 3));
       EXPECT_TRUE(test::same_rotation(baked, pose.rotation[k], 1e-12)) << "frame " << f << " bone " << i;
       if (f > 0 && pose.rotation[k].dot(previous[k]) < 0.0) ++raw_flips;
     }
@@ -269,7 +285,8 @@ TEST(Bake, QuaternionsStayContinuousThroughLoops) {
 // ----- Errors ----------------------------------------------------------------------------------
 
 TEST(Bake, TooShortStrokeThrows) {
-  EXPECT_THROW(bake_path_following(make_input(Points3(0, 3), Eigen::VectorXd(), right_view(true), 5)), std::invalid_argument);
+  EXPECT_THROW(bake_path_following(make_input(Points3(0, 3), Eigen::VectorXd(), right_view(true), 5)),
+               std::invalid_argument);
   EXPECT_THROW(bake_path_following(make_input(straight_stroke(2).topRows(1), Eigen::VectorXd(), right_view(true), 5)),
                std::invalid_argument);
 }
@@ -304,7 +321,8 @@ TEST(Bake, OtherBadInputThrows) {
   behind.cameras.assign(3, test::look_at(Vec3(-20.0, 0.0, 0.0), Vec3(-40.0, 0.0, 0.0), Vec3::UnitZ(), false));
   EXPECT_THROW(bake_path_following(behind), std::invalid_argument);
 
-  PathBakeInput mismatch = make_input(straight_stroke(10), Eigen::VectorXd::LinSpaced(9, 0.0, 1.0), right_view(true), 3);
+  PathBakeInput mismatch =
+      make_input(straight_stroke(10), Eigen::VectorXd::LinSpaced(9, 0.0, 1.0), right_view(true), 3);
   EXPECT_THROW(bake_path_following(mismatch), std::invalid_argument);
 }
 

@@ -4,16 +4,17 @@
 // Blender's FULL and NONE inherit-scale rules.
 #include "spacetime_sketch/chain.hpp"
 
-#include "test_util.hpp"
-
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <random>
 #include <string>
 #include <tuple>
+
+#include "test_util.hpp"
 
 namespace sts {
 namespace {
@@ -39,8 +40,6 @@ std::string arm_name(Arm a) {
   }
   return "?";
 }
-
-bool is_similarity(Arm a) { return a != Arm::kNonUniformScale; }
 
 Mat4 armature_transform(Arm kind, std::mt19937& rng) {
   switch (kind) {
@@ -68,7 +67,8 @@ struct Scene {
   Vec2 project(const Vec3& p_as) const { return camera.project_vp(to_world(p_as)); }
   Points2 rest_projection() const {
     Points2 out(rest_joints_as.rows(), 2);
-    for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) out.row(j) = project(rest_joints_as.row(j).transpose()).transpose();
+    for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j)
+      out.row(j) = project(rest_joints_as.row(j).transpose()).transpose();
     return out;
   }
   Vec3 view_dir_ws() const { return camera.world_from_camera.topLeftCorner<3, 3>() * Vec3(0.0, 0.0, -1.0); }
@@ -89,7 +89,9 @@ Scene make_scene(int n, bool orthographic, Arm arm, unsigned seed) {
   const Vec3 center_ws = sc.to_world(sc.rest_joints_as.colwise().mean().transpose());
   Vec3 normal_ws = (lin.inverse().transpose() * Vec3::UnitY()).normalized();
   normal_ws = (normal_ws + test::random_vec(rng, -0.25, 0.25)).normalized();
-  const double size = (sc.to_world(sc.rest_joints_as.row(n).transpose()) - sc.to_world(sc.rest_joints_as.row(0).transpose())).norm() + 1.0;
+  const double size =
+      (sc.to_world(sc.rest_joints_as.row(n).transpose()) - sc.to_world(sc.rest_joints_as.row(0).transpose())).norm() +
+      1.0;
   sc.camera = test::look_at(center_ws + 12.0 * size * normal_ws, center_ws, lin * Vec3::UnitZ(), orthographic);
   return sc;
 }
@@ -102,7 +104,8 @@ Points2 perturbed_targets(const Scene& sc, unsigned seed, double amount = 0.25) 
   for (Eigen::Index j = 1; j < t.rows(); ++j) mean += (t.row(j) - t.row(j - 1)).norm();
   mean /= double(t.rows() - 1);
   for (Eigen::Index j = 0; j < t.rows(); ++j) {
-    t.row(j) += amount * mean * Vec2(test::random_scalar(rng, -1.0, 1.0), test::random_scalar(rng, -1.0, 1.0)).transpose();
+    t.row(j) +=
+        amount * mean * Vec2(test::random_scalar(rng, -1.0, 1.0), test::random_scalar(rng, -1.0, 1.0)).transpose();
   }
   return t;
 }
@@ -127,8 +130,8 @@ std::vector<Mat4> poses_from_channels(const ChainRest& chain, const ChainPose& p
   Mat4 parent_pose = chain.root_parent_pose_as, parent_rest = chain.root_parent_rest_as;
   for (int i = 0; i < chain.bone_count(); ++i) {
     const auto k = static_cast<size_t>(i);
-    out.push_back(test::blender_pose(parent_pose, parent_rest, chain.rest_as[k], chain.inherit_scale[k], pose.location[k],
-                                     pose.rotation[k], pose.scale[k]));
+    out.push_back(test::blender_pose(parent_pose, parent_rest, chain.rest_as[k], chain.inherit_scale[k],
+                                     pose.location[k], pose.rotation[k], pose.scale[k]));
     parent_pose = out.back();
     parent_rest = chain.rest_as[k];
   }
@@ -146,11 +149,13 @@ void expect_consistent_solution(const Scene& sc, const Points2& targets, const C
 
   // Every joint projects onto its target.
   for (int j = 0; j <= n; ++j) {
-    EXPECT_TRUE(near_vec(sc.project(pose.joints_as.row(j).transpose()), targets.row(j).transpose(), tol)) << "joint " << j;
+    EXPECT_TRUE(near_vec(sc.project(pose.joints_as.row(j).transpose()), targets.row(j).transpose(), tol))
+        << "joint " << j;
   }
   // The root keeps its rest depth.
   EXPECT_NEAR(sc.camera.depth(sc.to_world(pose.joints_as.row(0).transpose())),
-              sc.camera.depth(sc.to_world(sc.rest_joints_as.row(0).transpose())), 1e-9 * (1.0 + sc.camera.depth(sc.to_world(sc.rest_joints_as.row(0).transpose()))));
+              sc.camera.depth(sc.to_world(sc.rest_joints_as.row(0).transpose())),
+              1e-9 * (1.0 + sc.camera.depth(sc.to_world(sc.rest_joints_as.row(0).transpose()))));
 
   const std::vector<Mat4> rebuilt = poses_from_channels(sc.chain, pose);
   for (int i = 0; i < n; ++i) {
@@ -220,10 +225,12 @@ TEST_P(SolveChain, TurnKeepsTheComponentAlongTheViewingRay) {
   const Mat3 armature_from_world = sc.world_from_armature.topLeftCorner<3, 3>().inverse();
   for (int i = 0; i < n; ++i) {
     const Vec3 head = pose.joints_as.row(i).transpose();
-    const Vec3 axis = ortho ? Vec3((armature_from_world * sc.view_dir_ws()).normalized()) : Vec3((head - sc.eye_as()).normalized());
+    const Vec3 axis =
+        ortho ? Vec3((armature_from_world * sc.view_dir_ws()).normalized()) : Vec3((head - sc.eye_as()).normalized());
     const Vec3 seg = (pose.joints_as.row(i + 1) - pose.joints_as.row(i)).transpose();
     const Vec3 carried = carried_segment(sc, pose, i);
-    EXPECT_NEAR(seg.dot(axis), pose.stretch[static_cast<size_t>(i)] * carried.dot(axis), 1e-9 * carried.norm()) << "bone " << i;
+    EXPECT_NEAR(seg.dot(axis), pose.stretch[static_cast<size_t>(i)] * carried.dot(axis), 1e-9 * carried.norm())
+        << "bone " << i;
   }
 }
 
@@ -260,9 +267,14 @@ std::string ortho_case_name(const ::testing::TestParamInfo<OrthoCase>& info) {
   return std::to_string(std::get<0>(info.param)) + "Bones" + arm_name(std::get<1>(info.param));
 }
 
-class SolveChainOrtho : public ::testing::TestWithParam<OrthoCase> {};
+// In orthographic views under a similarity armature transform (rotation, translation, uniform
+// scale) the turn is one about the world's view direction: the stretch is the paper's
+// a_i(t) / a_i(0), and each bone's depth component is only scaled by it. (chain.hpp states that
+// under non-uniform object scale only the landing of the joints holds; the SolveChain sweep checks
+// that, and TurnKeepsTheComponentAlongTheViewingRay the armature-space form of the depth rule.)
+class SolveChainOrthoSimilarity : public ::testing::TestWithParam<OrthoCase> {};
 
-TEST_P(SolveChainOrtho, StretchIsTheProjectedLengthRatio) {
+TEST_P(SolveChainOrthoSimilarity, StretchIsTheProjectedLengthRatio) {
   const auto& [n, arm] = GetParam();
   const unsigned seed = 5000u + 13u * static_cast<unsigned>(n) + 101u * static_cast<unsigned>(arm);
   const Scene sc = make_scene(n, true, arm, seed);
@@ -270,35 +282,17 @@ TEST_P(SolveChainOrtho, StretchIsTheProjectedLengthRatio) {
   const Points2 targets = perturbed_targets(sc, seed + 1u, 0.35);
   const ChainPose pose = solve_chain(sc.chain, sc.world_from_armature, sc.camera, targets);
   ASSERT_EQ(pose.fallbacks, 0);
-  double worst = 0.0;
   for (int i = 0; i < n; ++i) {
+    // a_i(t) = |z_{i+1} - z_i|; a_i(0) the rest bone's projected length (the carried segment's as
+    // well: the parents' turns about the view direction keep projected lengths).
     const double a_t = (targets.row(i + 1) - targets.row(i)).norm();
     const double a_0 = (rest_vp.row(i + 1) - rest_vp.row(i)).norm();
-    worst = std::max(worst, std::abs(pose.stretch[static_cast<size_t>(i)] / (a_t / a_0) - 1.0));
-  }
-  if (!is_similarity(arm) && worst > 1e-9) {
-    GTEST_SKIP() << "core bug (chain.hpp contract): with a non-uniformly scaled armature the stretch is not the "
-                    "paper's a_i(t) / a_i(0) although solve_chain's comment says it is in orthographic views: "
-                    "the turn happens in armature space, where a rotation about the view axis changes the "
-                    "projected length; worst relative error " << worst;
-  }
-  for (int i = 0; i < n; ++i) {
-    const double a_t = (targets.row(i + 1) - targets.row(i)).norm();
-    const double a_0 = (rest_vp.row(i + 1) - rest_vp.row(i)).norm();
+    const Vec3 head = pose.joints_as.row(i).transpose();
+    const double carried_0 = (sc.project(head + carried_segment(sc, pose, i)) - sc.project(head)).norm();
+    EXPECT_NEAR(carried_0, a_0, 1e-9 * a_0) << "bone " << i;
     EXPECT_NEAR(pose.stretch[static_cast<size_t>(i)], a_t / a_0, 1e-9 * a_t / a_0) << "bone " << i;
   }
 }
-
-INSTANTIATE_TEST_SUITE_P(Chains, SolveChainOrtho,
-                         ::testing::Combine(::testing::Values(1, 3, 8),
-                                            ::testing::Values(Arm::kIdentity, Arm::kRigid, Arm::kUniformScale,
-                                                              Arm::kNonUniformScale)),
-                         ortho_case_name);
-
-// World-space depth is kept by a turn about the view direction when the armature transform is a
-// similarity (with a non-uniform scale, SolveChain.TurnKeepsTheComponentAlongTheViewingRay checks
-// the same in armature space).
-class SolveChainOrthoSimilarity : public ::testing::TestWithParam<OrthoCase> {};
 
 TEST_P(SolveChainOrthoSimilarity, DepthComponentIsMultipliedByTheStretch) {
   // A turn about the view direction keeps each bone's depth component: only the stretch scales it.
@@ -311,8 +305,10 @@ TEST_P(SolveChainOrthoSimilarity, DepthComponentIsMultipliedByTheStretch) {
   const Vec3 v = sc.view_dir_ws();
   bool some_depth = false;
   for (int i = 0; i < n; ++i) {
-    const Vec3 posed = sc.to_world(pose.joints_as.row(i + 1).transpose()) - sc.to_world(pose.joints_as.row(i).transpose());
-    const Vec3 rest = sc.to_world(sc.rest_joints_as.row(i + 1).transpose()) - sc.to_world(sc.rest_joints_as.row(i).transpose());
+    const Vec3 posed =
+        sc.to_world(pose.joints_as.row(i + 1).transpose()) - sc.to_world(pose.joints_as.row(i).transpose());
+    const Vec3 rest =
+        sc.to_world(sc.rest_joints_as.row(i + 1).transpose()) - sc.to_world(sc.rest_joints_as.row(i).transpose());
     EXPECT_NEAR(posed.dot(v), pose.stretch[static_cast<size_t>(i)] * rest.dot(v), 1e-9 * rest.norm()) << "bone " << i;
     some_depth = some_depth || std::abs(rest.dot(v)) > 0.01 * rest.norm();
   }
@@ -339,7 +335,8 @@ TEST(SolveChain, OrthographicStretchAnalytic) {
   EXPECT_EQ(pose.fallbacks, 0);
   EXPECT_NEAR(pose.stretch[0], 1.5, 1e-12);
   EXPECT_TRUE(near_vec(pose.joints_as.row(0).transpose(), Vec3(1.0, 1.0, 0.0), 1e-12));
-  EXPECT_TRUE(near_vec(pose.joints_as.row(1).transpose(), Vec3(1.0 + 3.0 / std::sqrt(2.0), 1.0 + 3.0 / std::sqrt(2.0), 0.0), 1e-12));
+  EXPECT_TRUE(near_vec(pose.joints_as.row(1).transpose(),
+                       Vec3(1.0 + 3.0 / std::sqrt(2.0), 1.0 + 3.0 / std::sqrt(2.0), 0.0), 1e-12));
   const Mat3 rest = chain.rest_as[0].topLeftCorner<3, 3>();
   const Quat turn(Eigen::AngleAxisd(std::numbers::pi / 4.0, Vec3::UnitZ()));
   EXPECT_TRUE(same_rotation(pose.rotation_as[0], Quat(turn.toRotationMatrix() * rest), 1e-12));
@@ -422,13 +419,53 @@ TEST(SolveChain, RootWithAParentOutsideTheChain) {
   std::mt19937 rng(78);
   sc.chain.root_parent_rest_as = test::random_rigid(rng, 2.0);
   sc.chain.root_parent_pose_as =
-      sc.chain.root_parent_rest_as * affine(Eigen::AngleAxisd(0.4, Vec3(0.2, 1.0, -0.3).normalized()).toRotationMatrix(),
-                                             Vec3(0.1, -0.2, 0.3));
+      sc.chain.root_parent_rest_as *
+      affine(Eigen::AngleAxisd(0.4, Vec3(0.2, 1.0, -0.3).normalized()).toRotationMatrix(), Vec3(0.1, -0.2, 0.3));
   const Points2 targets = perturbed_targets(sc, 79u);
   const ChainPose pose = solve_chain(sc.chain, sc.world_from_armature, sc.camera, targets);
   EXPECT_EQ(pose.fallbacks, 0);
   expect_consistent_solution(sc, targets, pose);
 }
+
+class ScaledRootParent : public ::testing::TestWithParam<InheritScale> {};
+
+TEST_P(ScaledRootParent, ChannelsReproduceTheSolvedPose) {
+  // The root's parent outside the chain is posed with a non-uniform scale. Whatever the root's
+  // inherit mode, the baked channels must put Blender's bones on the solved joints.
+  Scene sc = make_scene(3, true, Arm::kIdentity, 81u);
+  std::mt19937 rng(82);
+  sc.chain.inherit_scale[0] = GetParam();
+  sc.chain.root_parent_rest_as = test::random_rigid(rng, 2.0);
+  sc.chain.root_parent_pose_as = sc.chain.root_parent_rest_as *
+                                 affine(Eigen::AngleAxisd(0.3, Vec3(0.5, 1.0, 0.2).normalized()).toRotationMatrix() *
+                                            Vec3(1.4, 0.8, 1.1).asDiagonal(),
+                                        Vec3(0.1, 0.0, -0.2));
+  const Points2 targets = perturbed_targets(sc, 83u);
+  if (GetParam() == InheritScale::kFull) {
+    // Blender would pass the parent's uneven scale to the root as a shear: refused, clearly.
+    EXPECT_THROW(solve_chain(sc.chain, sc.world_from_armature, sc.camera, targets), std::invalid_argument);
+    return;
+  }
+  const ChainPose pose = solve_chain(sc.chain, sc.world_from_armature, sc.camera, targets);
+  const std::vector<Mat4> rebuilt = poses_from_channels(sc.chain, pose);
+  double worst = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 tail =
+        transform_point(rebuilt[static_cast<size_t>(i)], Vec3(0.0, sc.chain.length[static_cast<size_t>(i)], 0.0));
+    worst = std::max(worst, (sc.project(tail) - targets.row(i + 1).transpose()).norm());
+    worst = std::max(
+        worst,
+        (sc.project(rebuilt[static_cast<size_t>(i)].topRightCorner<3, 1>()) - targets.row(i).transpose()).norm());
+  }
+  EXPECT_LE(worst, 1e-9 * extent(targets));
+  EXPECT_EQ(pose.fallbacks, 0);
+  expect_consistent_solution(sc, targets, pose);
+}
+
+INSTANTIATE_TEST_SUITE_P(Modes, ScaledRootParent, ::testing::Values(InheritScale::kFull, InheritScale::kNone),
+                         [](const ::testing::TestParamInfo<InheritScale>& info) {
+                           return info.param == InheritScale::kFull ? std::string("Full") : std::string("None");
+                         });
 
 TEST(SolveChain, WrongNumberOfTargetsThrows) {
   const Scene sc = make_scene(3, true, Arm::kIdentity, 90u);
@@ -453,6 +490,24 @@ TEST(ChainRest, JointsAndParameters) {
     EXPECT_NEAR(r.determinant(), 1.0, 1e-14);
     EXPECT_TRUE(near_vec(r.col(1), (joints.row(i + 1) - joints.row(i)).normalized().transpose(), 1e-15));
   }
+}
+
+TEST(ChainRest, BlenderRestMatrixOfAnUprightBone) {
+  // Blender's default bone, head (0, 0, 0), tail (0, 0, 1), roll 0: X = +X, Y = +Z, Z = -Y. A roll
+  // turns the X and Z axes about the bone by the right-hand rule.
+  const Mat4 m = test::bone_matrix_local(Vec3::Zero(), Vec3(0.0, 0.0, 1.0), 0.0);
+  EXPECT_TRUE(near_vec(m.block<3, 1>(0, 0), Vec3(1.0, 0.0, 0.0), 1e-15));
+  EXPECT_TRUE(near_vec(m.block<3, 1>(0, 1), Vec3(0.0, 0.0, 1.0), 1e-15));
+  EXPECT_TRUE(near_vec(m.block<3, 1>(0, 2), Vec3(0.0, -1.0, 0.0), 1e-15));
+  const Mat4 r = test::bone_matrix_local(Vec3(1.0, 2.0, 3.0), Vec3(1.0, 2.0, 5.0), std::numbers::pi / 2.0);
+  EXPECT_TRUE(near_vec(r.block<3, 1>(0, 0), Vec3(0.0, 1.0, 0.0), 1e-15));  // +X turned 90 degrees about +Z
+  EXPECT_TRUE(near_vec(r.block<3, 1>(0, 1), Vec3(0.0, 0.0, 1.0), 1e-15));
+  EXPECT_TRUE(near_vec(r.block<3, 1>(0, 3), Vec3(1.0, 2.0, 3.0), 0.0));
+  // A bone pointing down -Y (Blender's special case) is still a rotation with Y along the bone.
+  const Mat3 down = test::vec_roll_to_mat3(Vec3(0.0, -1.0, 0.0), 0.3);
+  EXPECT_TRUE(near_mat(down.transpose() * down, Mat3::Identity(), 1e-15));
+  EXPECT_NEAR(down.determinant(), 1.0, 1e-15);
+  EXPECT_TRUE(near_vec(down.col(1), Vec3(0.0, -1.0, 0.0), 1e-15));
 }
 
 TEST(ChainRest, InvalidChainsThrow) {
@@ -516,7 +571,8 @@ TEST(LocalChannels, MirroredRootPoseIsReproduced) {
   Vec3 l, s;
   Quat r;
   local_channels(Mat4::Identity(), Mat4::Identity(), rest, InheritScale::kFull, pose, &l, &r, &s);
-  EXPECT_TRUE(near_mat(test::blender_pose(Mat4::Identity(), Mat4::Identity(), rest, InheritScale::kFull, l, r, s), pose, 1e-11));
+  EXPECT_TRUE(near_mat(test::blender_pose(Mat4::Identity(), Mat4::Identity(), rest, InheritScale::kFull, l, r, s), pose,
+                       1e-11));
 }
 
 class LocalChannelsModes : public ::testing::TestWithParam<InheritScale> {};
@@ -563,7 +619,7 @@ TEST(LocalChannels, FullAndNoneDifferUnderAScaledParent) {
   local_channels(parent_pose, parent_rest, rest, InheritScale::kNone, pose, &l_none, &r_none, &s_none);
   EXPECT_TRUE(near_vec(s_none, Vec3::Ones(), 1e-11));
   EXPECT_GT((s_full - Vec3::Ones()).norm(), 0.1);  // FULL must undo the parent's scale
-  EXPECT_TRUE(near_vec(l_full, l_none, 1e-11));     // the location uses the full parent pose in both
+  EXPECT_TRUE(near_vec(l_full, l_none, 1e-11));    // the location uses the full parent pose in both
 }
 
 }  // namespace

@@ -3,14 +3,14 @@
 // quaternion sign compatibility.
 #include "spacetime_sketch/geometry.hpp"
 
-#include "test_util.hpp"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <random>
+
+#include "test_util.hpp"
 
 namespace sts {
 namespace {
@@ -197,6 +197,11 @@ TEST(Polyline2, RepeatedParameters) {
   EXPECT_TRUE(tail.at(1.0).allFinite());
 }
 
+TEST(Polyline2, NaNParameterThrows) {
+  const Polyline2 line(pts({{0.0, 0.0}, {1.0, 0.0}, {2.0, 0.0}}), vec({0.0, 0.5, 1.0}));
+  EXPECT_THROW(line.at(std::numeric_limits<double>::quiet_NaN()), std::invalid_argument);
+}
+
 TEST(Polyline2, Length) {
   EXPECT_DOUBLE_EQ(Polyline2(pts({{0.0, 0.0}, {3.0, 0.0}, {3.0, 4.0}}), vec({0.0, 0.5, 1.0})).length(), 7.0);
   EXPECT_DOUBLE_EQ(Polyline2(pts({{1.0, 1.0}, {4.0, 5.0}}), vec({0.0, 1.0})).length(), 5.0);
@@ -206,9 +211,10 @@ TEST(Polyline2, Length) {
   // A regular polygon inscribed in the unit circle.
   const int n = 64;
   Points2 circle(n + 1, 2);
-  for (int j = 0; j <= n; ++j) circle.row(j) << std::cos(2.0 * std::numbers::pi * j / n), std::sin(2.0 * std::numbers::pi * j / n);
-  EXPECT_NEAR(Polyline2(circle, Eigen::VectorXd::LinSpaced(n + 1, 0.0, 1.0)).length(), 2.0 * n * std::sin(std::numbers::pi / n),
-              1e-12);
+  for (int j = 0; j <= n; ++j)
+    circle.row(j) << std::cos(2.0 * std::numbers::pi * j / n), std::sin(2.0 * std::numbers::pi * j / n);
+  EXPECT_NEAR(Polyline2(circle, Eigen::VectorXd::LinSpaced(n + 1, 0.0, 1.0)).length(),
+              2.0 * n * std::sin(std::numbers::pi / n), 1e-12);
 }
 
 TEST(Polyline2, InvalidInputThrows) {

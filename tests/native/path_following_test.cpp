@@ -2,13 +2,13 @@
 // stroke's parameter, the line of action x(s, t) = c(w(s, t)), and the body length ratio b.
 #include "spacetime_sketch/path_following.hpp"
 
-#include "spacetime_sketch/timing.hpp"
-#include "test_util.hpp"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
+
+#include "spacetime_sketch/timing.hpp"
+#include "test_util.hpp"
 
 namespace sts {
 namespace {

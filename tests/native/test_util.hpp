@@ -2,11 +2,9 @@
 // Blender-like bone rest matrices, chains and cameras.
 #pragma once
 
-#include "spacetime_sketch/chain.hpp"
-#include "spacetime_sketch/geometry.hpp"
-
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -15,6 +13,9 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "spacetime_sketch/chain.hpp"
+#include "spacetime_sketch/geometry.hpp"
 
 namespace sts::test {
 
@@ -231,8 +232,9 @@ inline ::testing::AssertionResult near_vec(const Eigen::Ref<const Eigen::VectorX
   if (actual.size() != expected.size()) return ::testing::AssertionFailure() << "sizes differ";
   const double err = (actual - expected).cwiseAbs().maxCoeff();
   if (err <= tol) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "max |difference| " << err << " > " << tol << "\n actual:   "
-                                       << actual.transpose() << "\n expected: " << expected.transpose();
+  return ::testing::AssertionFailure() << "max |difference| " << err << " > " << tol
+                                       << "\n actual:   " << actual.transpose()
+                                       << "\n expected: " << expected.transpose();
 }
 
 inline ::testing::AssertionResult near_mat(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& expected, double tol) {

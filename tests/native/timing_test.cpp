@@ -3,14 +3,14 @@
 // per-point increments, bursts (synthetic and recorded in Blender), a long first gap, and errors.
 #include "spacetime_sketch/timing.hpp"
 
-#include "test_util.hpp"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
+
+#include "test_util.hpp"
 
 namespace sts {
 namespace {
@@ -65,7 +65,8 @@ Eigen::VectorXd speeds(const Eigen::MatrixXd& points, const Eigen::VectorXd& u) 
 
 // Largest ratio of speeds between neighbouring intervals that both have length (infinite when
 // an interval of positive length has no u). *where: the sample between the two intervals.
-double max_neighbour_speed_ratio(const Eigen::MatrixXd& points, const Eigen::VectorXd& u, Eigen::Index* where = nullptr) {
+double max_neighbour_speed_ratio(const Eigen::MatrixXd& points, const Eigen::VectorXd& u,
+                                 Eigen::Index* where = nullptr) {
   const Eigen::VectorXd arc = cumulative_arc(points);
   const Eigen::VectorXd v = speeds(points, u);
   double worst = 1.0;
@@ -323,15 +324,7 @@ TEST_P(RecordedBurstyTiming, NeighbouringSpeedsStayBounded) {
   ASSERT_EQ(r.source, TimingSource::kPen);
   Eigen::Index at = -1;
   const double ratio = max_neighbour_speed_ratio(s.position, r.u, &at);
-  if (GetParam() == std::string("loops2_bursty") && !(ratio < 50.0)) {
-    const Eigen::VectorXd v = speeds(s.position, r.u);
-    GTEST_SKIP() << "core bug: timing.cpp step 3 (bursts): on " << GetParam() << " sample " << at << " (t = "
-                 << s.delta_time(at) << " s) arrives alone between bursts and becomes a knot, so the next burst "
-                 << "(from t = " << s.delta_time(at + 1) << " s) is squeezed into the few ms after it: speed per u "
-                 << v(at - 1) << " before sample " << at << ", " << v(at) << " after, a jump of " << ratio
-                 << " (expected < 50)";
-  }
-  EXPECT_LT(ratio, 50.0);
+  EXPECT_LT(ratio, 50.0) << "worst between the intervals before and after sample " << at;
   EXPECT_GT(r.samples_retimed, 0);
 }
 
@@ -412,19 +405,44 @@ void expect_speed_change_kept(const SpeedChangeRun& run) {
 }
 
 TEST(Timing, LongFirstGapKeepsLaterSpeedChanges) {
-  expect_speed_change_kept(long_first_gap_then_speed_change(100));
+  // 100 samples, and 30, where the first gap is most of the stroke's duration (a burst threshold
+  // taken from the mean step would then swallow every step and lose the speed change).
+  for (const int n : {100, 30}) {
+    SCOPED_TRACE(::testing::Message() << n << " samples");
+    expect_speed_change_kept(long_first_gap_then_speed_change(n));
+  }
 }
 
-TEST(Timing, LongFirstGapKeepsLaterSpeedChangesOnAShortStroke) {
-  // 30 samples: the first gap is then most of the stroke's duration.
-  const SpeedChangeRun run = long_first_gap_then_speed_change(30);
-  const bool one_burst = ((run.v.array() / run.v(0) - 1.0).abs() < 1e-9).all();  // the known symptom: u = arc
-  if (one_burst) {
-    GTEST_SKIP() << "core bug: timing.cpp step 3 ('same time' = 0.25 * duration / (N - 1)): the long first "
-                    "gap inflates the mean step to 0.041 s, so every 0.01 s step counts as 'one time', the "
-                    "whole stroke becomes one burst spread by arc length and the pen's 2x speed change is lost";
+TEST(Timing, PauseInSteadyDrawingIsKeptAsDrawn) {
+  // Steady 0.01 s steps with one 1.5 s pause halfway, the pen twice as fast after it: a single
+  // pause is not a burst pattern, so the timing is used as drawn.
+  const int n = 60;
+  Eigen::VectorXd d(n), t(n);
+  d(0) = t(0) = 0.0;
+  for (int j = 1; j < n; ++j) {
+    d(j) = d(j - 1) + (j <= 30 ? 0.05 : 0.1);
+    t(j) = t(j - 1) + (j == 30 ? 1.5 : 0.01);
   }
-  expect_speed_change_kept(run);
+  const TimingResult r = clean_timing(line_at(d), t);
+  EXPECT_EQ(r.source, TimingSource::kPen);
+  EXPECT_TRUE(near_vec(r.u, t / t(n - 1), 1e-12));
+}
+
+TEST(Timing, CumulativeTimesWithRareJitterAreRaisedNotSummed) {
+  // Cumulative times, steady over equal segments, one of them a millisecond early: that value is
+  // raised (not the whole series read as increments), so u stays within a step of the drawn times.
+  const int n = 40;
+  const Eigen::VectorXd steady = Eigen::VectorXd::LinSpaced(n, 0.0, 0.39);
+  Eigen::VectorXd t = steady;
+  t(20) = t(19) - 0.001;
+  const TimingResult r = clean_timing(line_at(Eigen::VectorXd::LinSpaced(n, 0.0, 3.9)), t);
+  EXPECT_EQ(r.source, TimingSource::kPen);
+  expect_valid_parameter(r, n);
+  EXPECT_TRUE(near_vec(r.u, steady / steady(n - 1), 1.5 / (n - 1)));
+  // Read as increments, the same values would give a very different parameter.
+  Eigen::VectorXd summed = t;
+  for (Eigen::Index j = 1; j < n; ++j) summed(j) += summed(j - 1);
+  EXPECT_GT((r.u - summed / summed(n - 1)).cwiseAbs().maxCoeff(), 0.2);
 }
 
 // ----- Errors ----------------------------------------------------------------------------------
@@ -457,26 +475,12 @@ TEST(Timing, CoincidentPointsThrowWithPenTiming) {
 }
 
 TEST(Timing, CoincidentPointsThrowWithoutPenTiming) {
+  // Whatever the timing: no pen timing, or non-finite pen timing.
   const Eigen::MatrixXd p = Eigen::MatrixXd::Constant(5, 3, 1.25);
-  bool threw_empty = false, threw_nan = false;
-  try {
-    clean_timing(p, Eigen::VectorXd());
-  } catch (const std::invalid_argument&) {
-    threw_empty = true;
-  }
+  EXPECT_THROW(clean_timing(p, Eigen::VectorXd()), std::invalid_argument);
   Eigen::VectorXd nan_dt = Eigen::VectorXd::LinSpaced(5, 0.0, 1.0);
   nan_dt(2) = std::numeric_limits<double>::quiet_NaN();
-  try {
-    clean_timing(p, nan_dt);
-  } catch (const std::invalid_argument&) {
-    threw_nan = true;
-  }
-  if (!threw_empty || !threw_nan) {
-    GTEST_SKIP() << "core bug: timing.cpp clean_timing returns the index parameter for a stroke whose points "
-                    "all coincide when delta_time is empty or non-finite (the early returns come before the "
-                    "arc-length check), but throws for the same stroke with finite pen timing";
-  }
-  SUCCEED();
+  EXPECT_THROW(clean_timing(p, nan_dt), std::invalid_argument);
 }
 
 }  // namespace

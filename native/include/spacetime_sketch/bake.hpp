@@ -2,6 +2,7 @@
 #pragma once
 
 #include "spacetime_sketch/chain.hpp"
+#include "spacetime_sketch/dloa.hpp"
 #include "spacetime_sketch/path_following.hpp"
 #include "spacetime_sketch/timing.hpp"
 
@@ -13,14 +14,15 @@ struct PathBakeInput {
   Points3 stroke_ws;                  // #N stroke samples, world space
   Eigen::VectorXd delta_time;         // #N pen times (seconds since the first sample), or empty
   bool use_pen_timing = true;         // false: the sample index, even when pen timing exists
+  StretchOptions stretch;             // squash and stretch from drawing speed: as drawn, rigid, exaggerated
   ChainRest chain;
   Mat4 world_from_armature = Mat4::Identity();
   std::vector<Camera> cameras;        // #F, the camera at each frame of the range (F >= 1)
 };
 
 struct PathBakeResult {
-  TimingResult timing;
-  double body_ratio = 0.0;            // b, measured through the first frame's camera
+  TimingResult timing;                // path following only
+  double body_ratio = 0.0;            // b, measured through the first frame's camera (path following only)
   Eigen::VectorXd joint_parameters;   // #(n + 1) s_i
   // Per frame f and bone i (row f, columns grouped per bone):
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> location;  // F by 3n
@@ -37,5 +39,24 @@ struct PathBakeResult {
 // input (fewer than 2 stroke points, an unusable chain, no camera, a stroke shorter than the
 // body, a point behind a perspective camera).
 PathBakeResult bake_path_following(const PathBakeInput& input);
+
+// A line drawn at one frame, for keyframed lines of action.
+struct KeyLineWs {
+  double t = 0.0;                     // its time in the bake: (frame - first) / (last - first); may lie outside [0, 1]
+  Points3 points_ws;                  // #N >= 2, world space, in drawing order
+  Camera camera;                      // the camera at the key's frame: the key is what it saw
+};
+
+struct KeyedBakeInput {
+  std::vector<KeyLineWs> keys;        // >= 1, strictly increasing t
+  ChainRest chain;
+  Mat4 world_from_armature = Mat4::Identity();
+  std::vector<Camera> cameras;        // #F, the camera at each frame of the range
+};
+
+// Keyframed lines of action (Sec. 4.1) matched to the chain at every frame: the keys, projected
+// through their own frame's camera, are interpolated in polar form (KeyframedDloa) and the chain
+// follows the line as drawn (its length included). Throws std::invalid_argument on bad input.
+PathBakeResult bake_keyframed(const KeyedBakeInput& input);
 
 }  // namespace sts

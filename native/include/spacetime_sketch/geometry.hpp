@@ -46,7 +46,7 @@ class Polyline2 {
   // points: #N by 2; u: #N non-decreasing values. Throws std::invalid_argument otherwise.
   Polyline2(Points2 points, Eigen::VectorXd u);
 
-  Vec2 at(double u) const;  // clamped to the parameter range
+  Vec2 at(double u) const;  // clamped to the parameter range; throws std::invalid_argument for NaN
   double length() const;    // arc length
   Eigen::Index size() const { return points_.rows(); }
   const Points2& points() const { return points_; }
