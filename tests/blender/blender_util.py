@@ -140,3 +140,25 @@ def all_keys(obj):
         fc.keyframe_points.foreach_get("co", co)
         out[(fc.data_path, fc.array_index)] = co.reshape(n, 2)
     return out
+
+
+def add_key_lines(name, lines, frames):
+    """A Grease Pencil v3 object with one stroke (points N x 3, world = layer space) per keyframe."""
+    data = gp_collection().new(name)
+    obj = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(obj)
+    layer = data.layers.new("Keys")
+    for frame, points in zip(frames, lines):
+        drawing = layer.frames.new(frame).drawing
+        points = np.asarray(points, dtype=np.float32)
+        drawing.add_strokes([len(points)])
+        drawing.attributes["position"].data.foreach_set("vector", points.ravel())
+    return obj
+
+
+def bone_lengths_ws(scene, arm, chain, frame):
+    """Blender's evaluated 3D length of each chain bone at a frame (world space)."""
+    joints = evaluated_joints_ws(scene, arm, chain, frame)
+    m = arm.matrix_world
+    tails = np.array([m @ arm.pose.bones[n].tail for n in chain])
+    return np.linalg.norm(tails - joints[:-1], axis=1)

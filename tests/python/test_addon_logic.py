@@ -49,6 +49,10 @@ def test_command_line_words():
     args = parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "3:9"])
     assert (args.stroke, args.armature, args.chain, args.frames) == ("GP", "Rig", ("a", "b"), (3, 9))
     assert args.camera is None and args.output is None and args.timing == "pen"
+    assert args.lines == "auto" and args.stretch == 1.0 and args.max_stretch is None
+    args = parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--lines", "keys",
+                  "--stretch", "0", "--max-stretch", "1.5"])
+    assert (args.lines, args.stretch, args.max_stretch) == ("keys", 0.0, 1.5)
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -57,6 +61,10 @@ def test_command_line_words():
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "ab"], "ROOT_BONE:TIP_BONE"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "9:3"], "reversed"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--bogus"], "unrecognized"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--stretch", "-1"], "number >= 0"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--stretch", "nan"], "number >= 0"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--max-stretch", "0.5"], "ratio >= 1"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--lines", "both"], "invalid choice"),
 ])
 def test_bad_command_line_words_are_one_line(argv, message):
     with pytest.raises(ArgumentError, match=message) as info:
@@ -69,6 +77,7 @@ def test_help_names_every_option(capsys):
         parse(["bake", "--help"])
     assert info.value.code == 0
     text = capsys.readouterr().out
-    for option in ("--stroke", "--armature", "--chain", "--camera", "--frames", "--timing", "--output"):
+    for option in ("--stroke", "--armature", "--chain", "--camera", "--frames", "--timing", "--output",
+                   "--lines", "--stretch", "--max-stretch"):
         assert option in text
     assert build_parser().prog.endswith("--command spacetime_sketch")

@@ -106,8 +106,8 @@ struct FeatureOptions {
 // contacts; consecutive contacts with no loop between them form a run, and each run is one kBounce
 // part: the hops between its contacts, plus the hop landing on its first contact (back to the
 // take-off) and the hop leaving its last (on to the landing). Take-off and landing are found
-// against the ground line (through the two outermost contacts of the run, or for a lone contact
-// perpendicular to the bisector of its V); a hop that never comes down runs to the stroke's end or
+// against the ground line through the outer contact (along the line to its neighbour in the run,
+// or for a lone contact perpendicular to the bisector of its V); a hop that never comes down runs to the stroke's end or
 // to the neighbouring loop. The rest is kPath; short path stretches next to a bounce are merged
 // into it (min_part_length), and parts that span no u are merged into their neighbours. A cusp
 // inside a loop is still reported in cusps but does not bounce.

@@ -1,0 +1,523 @@
+#include "spacetime_sketch/features.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+namespace sts {
+
+const char* to_string(Behavior behavior) {
+  switch (behavior) {
+    case Behavior::kPath:
+      return "path";
+    case Behavior::kBounce:
+      return "bounce";
+    case Behavior::kRoll:
+      return "roll";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+double cross2(const Vec2& a, const Vec2& b) { return a.x() * b.y() - a.y() * b.x(); }
+
+// An angle brought into (-pi, pi].
+double wrap_angle(double a) {
+  a = std::remainder(a, 2.0 * kPi);
+  return a <= -kPi ? a + 2.0 * kPi : a;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The stroke by arc length.
+
+// The stroke's samples with their cumulative arc length s (s_0 = 0, s_{N-1} = L) and parameter u.
+// Points are stored relative to the first sample, which keeps cross products (areas) accurate far
+// from the origin.
+class ArcStroke {
+ public:
+  explicit ArcStroke(const Polyline2& stroke) : origin_(stroke.points().row(0).transpose()) {
+    const Eigen::Index n = stroke.size();
+    p_.resize(n, 2);
+    for (Eigen::Index k = 0; k < n; ++k) p_.row(k) = stroke.points().row(k) - origin_.transpose();
+    u_ = stroke.parameters();
+    s_.resize(n);
+    s_(0) = 0.0;
+    for (Eigen::Index k = 1; k < n; ++k) s_(k) = s_(k - 1) + (p_.row(k) - p_.row(k - 1)).norm();
+  }
+
+  Eigen::Index size() const { return p_.rows(); }
+  double length() const { return s_(size() - 1); }
+  double s(Eigen::Index k) const { return s_(k); }
+  double segment_length(Eigen::Index k) const { return s_(k + 1) - s_(k); }
+  Vec2 p(Eigen::Index k) const { return p_.row(k).transpose(); }  // relative to origin()
+  const Vec2& origin() const { return origin_; }
+  double u_front() const { return u_(0); }
+  double u_back() const { return u_(size() - 1); }
+
+  // c(s) relative to origin(), clamped to [0, L].
+  Vec2 at(double s) const {
+    const Eigen::Index n = size();
+    if (s <= 0.0) return p(0);
+    if (s >= length()) return p(n - 1);
+    const Eigen::Index j = upper(s);  // s_(j - 1) <= s < s_(j): a segment of positive length
+    const double f = (s - s_(j - 1)) / (s_(j) - s_(j - 1));
+    return (1.0 - f) * p(j - 1) + f * p(j);
+  }
+
+  // u at arc length s. At samples that share one position (a pause), the middle of their u.
+  double u_at(double s) const {
+    const double* b = s_.data();
+    const double* e = b + size();
+    const Eigen::Index lo = std::lower_bound(b, e, s) - b;
+    const Eigen::Index hi = std::upper_bound(b, e, s) - b;
+    if (lo < hi) return 0.5 * (u_(lo) + u_(hi - 1));
+    if (hi == 0) return u_front();
+    if (hi == size()) return u_back();
+    const double f = (s - s_(hi - 1)) / (s_(hi) - s_(hi - 1));
+    return u_(hi - 1) + f * (u_(hi) - u_(hi - 1));
+  }
+
+  // The sample nearest to arc length s (the first of coincident ones).
+  Eigen::Index nearest_sample(double s) const {
+    const double* b = s_.data();
+    Eigen::Index k = std::lower_bound(b, b + size(), s) - b;
+    if (k == size()) return size() - 1;
+    if (k > 0 && s - s_(k - 1) <= s_(k) - s) k = std::lower_bound(b, b + size(), s_(k - 1)) - b;
+    return k;
+  }
+
+ private:
+  Eigen::Index upper(double s) const {
+    const double* b = s_.data();
+    return std::upper_bound(b, b + size(), s) - b;
+  }
+
+  Vec2 origin_;
+  Points2 p_;
+  Eigen::VectorXd u_, s_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Cusps.
+
+// Where a turn is measured: a point (s1 == s2) or a short segment [s1, s2] taken as one corner
+// (a V's tip cut off by coarse sampling).
+struct Probe {
+  double s1 = 0.0, s2 = 0.0;
+  double center() const { return 0.5 * (s1 + s2); }
+};
+
+// The turn in [0, pi] from the chord c(s1 - h) -> c(s1) to the chord c(s2) -> c(s2 + h). A chord
+// shorter than h / 4 (the stroke crumpled within h: a knot, a retrace) gives no direction: 0.
+double chord_turn(const ArcStroke& c, const Probe& at, double h) {
+  const Vec2 in = c.at(at.s1) - c.at(at.s1 - h);
+  const Vec2 out = c.at(at.s2 + h) - c.at(at.s2);
+  if (in.norm() < 0.25 * h || out.norm() < 0.25 * h) return 0.0;
+  return std::atan2(std::abs(cross2(in, out)), in.dot(out));
+}
+
+// Unit vector inside a cusp's V, halving the angle between its two sides (chords of length h).
+Vec2 cusp_bisector(const ArcStroke& c, const Probe& at, double h) {
+  const Vec2 back = (c.at(at.s1 - h) - c.at(at.s1)).normalized();
+  const Vec2 ahead = (c.at(at.s2 + h) - c.at(at.s2)).normalized();
+  return (back + ahead).normalized();  // the sides are < 80 deg apart at a cusp: well defined
+}
+
+struct CuspAt {
+  Probe probe;
+  double turn = 0.0;
+};
+
+// Every position where a cusp could be, ordered by centre: a grid of step h / 8, every sample and
+// every segment no longer than h, each with both chords inside the stroke.
+std::vector<Probe> cusp_probes(const ArcStroke& c, double h) {
+  const double len = c.length();
+  std::vector<Probe> probes;
+  const double step = h / 8.0;
+  const auto grid = static_cast<Eigen::Index>(std::floor((len - 2.0 * h) / step));
+  for (Eigen::Index g = 0; g <= grid; ++g) {
+    const double s = h + double(g) * step;
+    probes.push_back({s, s});
+  }
+  for (Eigen::Index k = 0; k < c.size(); ++k) {
+    if (c.s(k) >= h && c.s(k) <= len - h) probes.push_back({c.s(k), c.s(k)});
+    if (k + 1 < c.size()) {
+      const double seg = c.segment_length(k);
+      if (seg > 0.0 && seg <= h && c.s(k) >= h && c.s(k + 1) <= len - h) probes.push_back({c.s(k), c.s(k + 1)});
+    }
+  }
+  std::sort(probes.begin(), probes.end(), [](const Probe& a, const Probe& b) { return a.center() < b.center(); });
+  return probes;
+}
+
+// Turns of at least min_cusp_turn, grouped when their centres lie within h of each other; the
+// largest turn of each group is a cusp if it is sharp.
+std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOptions& options) {
+  std::vector<CuspAt> cusps;
+  if (!(h > 0.0)) return cusps;
+  std::vector<CuspAt> group;
+  auto close_group = [&]() {
+    if (group.empty()) return;
+    const CuspAt best =
+        *std::max_element(group.begin(), group.end(), [](const CuspAt& a, const CuspAt& b) { return a.turn < b.turn; });
+    if (chord_turn(c, best.probe, h / 3.0) >= options.min_sharpness * best.turn) cusps.push_back(best);
+    group.clear();
+  };
+  for (const Probe& probe : cusp_probes(c, h)) {
+    const double turn = chord_turn(c, probe, h);
+    if (turn < options.min_cusp_turn) continue;
+    if (!group.empty() && probe.center() - group.back().probe.center() > h) close_group();
+    group.push_back({probe, turn});
+  }
+  close_group();
+  return cusps;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Loops.
+
+// A closed piece of the stroke between two passes through a crossing, in arc length, with its
+// closed turning (2 pi times its turning number), signed area and length.
+struct LoopAt {
+  double s_enter = 0.0, s_exit = 0.0;
+  Vec2 crossing{0.0, 0.0};  // relative to the stroke's origin
+  double turning = 0.0, area = 0.0, length = 0.0;
+
+  bool contains(const LoopAt& o) const { return s_enter <= o.s_enter && o.s_exit <= s_exit; }
+  bool disjoint(const LoopAt& o) const { return o.s_exit <= s_enter || o.s_enter >= s_exit; }
+};
+
+// Per segment: the direction's angle, unwrapped along the stroke (each step in (-pi, pi]);
+// segments of zero length take the direction before them (the first one's, at the start).
+Eigen::VectorXd unwrapped_directions(const ArcStroke& c) {
+  const Eigen::Index m = c.size() - 1;
+  Eigen::VectorXd phi = Eigen::VectorXd::Zero(m);
+  Eigen::Index first = 0;
+  while (first < m && !(c.segment_length(first) > 0.0)) ++first;
+  if (first == m) return phi;
+  auto angle = [&](Eigen::Index k) {
+    const Vec2 d = c.p(k + 1) - c.p(k);
+    return std::atan2(d.y(), d.x());
+  };
+  double last = angle(first);
+  for (Eigen::Index k = 0; k <= first; ++k) phi(k) = last;
+  for (Eigen::Index k = first + 1; k < m; ++k) {
+    phi(k) = phi(k - 1);
+    if (c.segment_length(k) > 0.0) {
+      const double a = angle(k);
+      phi(k) += wrap_angle(a - last);
+      last = a;
+    }
+  }
+  return phi;
+}
+
+// Every proper crossing of two non-adjacent segments of positive length, as a loop. Segment
+// parameters are half-open ([0, 1)), so a crossing at a shared sample is counted once; parallel
+// (collinear) segments do not cross.
+std::vector<LoopAt> crossing_loops(const ArcStroke& c) {
+  const Eigen::Index m = c.size() - 1;
+  const Eigen::VectorXd phi = unwrapped_directions(c);
+  // shoelace(k): twice the signed area swept by the edges p_0 -> ... -> p_k, about the origin.
+  Eigen::VectorXd shoelace = Eigen::VectorXd::Zero(c.size());
+  for (Eigen::Index k = 1; k < c.size(); ++k) shoelace(k) = shoelace(k - 1) + cross2(c.p(k - 1), c.p(k));
+
+  std::vector<LoopAt> loops;
+  for (Eigen::Index i = 0; i + 2 < m; ++i) {
+    if (!(c.segment_length(i) > 0.0)) continue;
+    const Vec2 a0 = c.p(i), a1 = c.p(i + 1), r = a1 - a0;
+    const Vec2 lo = a0.cwiseMin(a1), hi = a0.cwiseMax(a1);
+    for (Eigen::Index j = i + 2; j < m; ++j) {
+      const Vec2 b0 = c.p(j), b1 = c.p(j + 1);
+      if ((b0.cwiseMax(b1) - lo).minCoeff() < 0.0 || (hi - b0.cwiseMin(b1)).minCoeff() < 0.0) continue;
+      const Vec2 v = b1 - b0;
+      const double denom = cross2(r, v);
+      if (!(std::abs(denom) > 1e-12 * r.norm() * v.norm())) continue;  // parallel, or v is zero
+      const Vec2 q = b0 - a0;
+      const double t = cross2(q, v) / denom, w = cross2(q, r) / denom;
+      if (!(t >= 0.0 && t < 1.0 && w >= 0.0 && w < 1.0)) continue;
+      LoopAt loop;
+      loop.crossing = a0 + t * r;
+      loop.s_enter = c.s(i) + t * c.segment_length(i);
+      loop.s_exit = c.s(j) + w * c.segment_length(j);
+      loop.length = loop.s_exit - loop.s_enter;
+      // Closed at the crossing: the turn from segment i to segment j, plus the corner back.
+      loop.turning = (phi(j) - phi(i)) + wrap_angle(phi(i) - phi(j));
+      loop.area = 0.5 * ((shoelace(j) - shoelace(i + 1)) + cross2(loop.crossing, c.p(i + 1)) +
+                         cross2(c.p(j), loop.crossing));
+      loops.push_back(loop);
+    }
+  }
+  return loops;
+}
+
+// Jitter knots to cut out: among the short loops, a disjoint set, outermost first. Sorted by s.
+std::vector<LoopAt> choose_knots(std::vector<LoopAt> small) {
+  std::sort(small.begin(), small.end(), [](const LoopAt& a, const LoopAt& b) { return a.length > b.length; });
+  std::vector<LoopAt> knots;
+  for (const LoopAt& k : small) {
+    if (std::all_of(knots.begin(), knots.end(), [&](const LoopAt& o) { return o.disjoint(k); })) knots.push_back(k);
+  }
+  std::sort(knots.begin(), knots.end(), [](const LoopAt& a, const LoopAt& b) { return a.s_enter < b.s_enter; });
+  return knots;
+}
+
+// The loop with the knots that lie inside it cut out (turning, area and length are additive when
+// a loop is cut at its crossing).
+LoopAt without_knots(LoopAt loop, const std::vector<LoopAt>& knots) {
+  auto first = std::lower_bound(knots.begin(), knots.end(), loop.s_enter,
+                                [](const LoopAt& k, double s) { return k.s_enter < s; });
+  for (auto k = first; k != knots.end() && k->s_enter < loop.s_exit; ++k) {
+    if (!loop.contains(*k)) continue;
+    loop.turning -= k->turning;
+    loop.area -= k->area;
+    loop.length -= k->length;
+  }
+  return loop;
+}
+
+// The loops worth a roll: knots cut out, a non-zero turning number, round enough; nested ones
+// give way to the outermost, and of two that partly overlap the shorter stays. Sorted by s.
+std::vector<LoopAt> select_loops(const ArcStroke& c, const FeatureOptions& options) {
+  const double min_length = options.min_loop_length * c.length();
+  std::vector<LoopAt> small, large;
+  for (const LoopAt& loop : crossing_loops(c)) (loop.length < min_length ? small : large).push_back(loop);
+  const std::vector<LoopAt> knots = choose_knots(std::move(small));
+
+  std::vector<LoopAt> candidates;
+  for (const LoopAt& raw : large) {
+    const LoopAt loop = without_knots(raw, knots);
+    const bool turns = std::abs(loop.turning) > kPi;
+    const bool long_enough = loop.length >= min_length && loop.length > 0.0;
+    const bool is_round = long_enough && 4.0 * kPi * std::abs(loop.area) >= options.min_loop_roundness * loop.length * loop.length;
+    if (turns && is_round) candidates.push_back(loop);
+  }
+  std::sort(candidates.begin(), candidates.end(), [](const LoopAt& a, const LoopAt& b) {
+    return a.s_exit - a.s_enter < b.s_exit - b.s_enter;
+  });
+  std::vector<LoopAt> chosen;
+  for (const LoopAt& loop : candidates) {
+    const bool crosses = std::any_of(chosen.begin(), chosen.end(),
+                                     [&](const LoopAt& o) { return !o.disjoint(loop) && !loop.contains(o); });
+    if (crosses) continue;
+    std::erase_if(chosen, [&](const LoopAt& o) { return loop.contains(o); });
+    chosen.push_back(loop);
+  }
+  std::sort(chosen.begin(), chosen.end(), [](const LoopAt& a, const LoopAt& b) { return a.s_enter < b.s_enter; });
+  return chosen;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parts.
+
+struct Span {
+  Behavior behavior = Behavior::kPath;
+  double begin = 0.0, end = 0.0;  // arc length
+};
+
+// Where the hop next to a contact ends, walking from the contact (arc length s0, position origin)
+// in direction dir (+1 ahead, -1 back) no further than limit: where the height above the ground
+// line (through origin, normal up) comes back down to fraction frac of the hop's peak, at least h
+// from the contact. A hop that does not come down ends at limit.
+double hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up, int dir, double limit, double h,
+               double frac) {
+  double peak = 0.0, prev_s = s0, prev_height = 0.0;
+  auto reached = [&](double s) {
+    const double height = (c.at(s) - origin).dot(up);
+    if (std::abs(s - s0) >= h && peak > 0.0 && height <= frac * peak) {
+      const double target = frac * peak;
+      if (prev_height > target) return prev_s + (prev_height - target) / (prev_height - height) * (s - prev_s);
+      return prev_s;
+    }
+    peak = std::max(peak, height);
+    prev_s = s;
+    prev_height = height;
+    return -1.0;
+  };
+  const Eigen::Index n = c.size();
+  if (dir > 0) {
+    for (Eigen::Index k = 0; k < n; ++k) {
+      if (c.s(k) <= s0 || c.s(k) >= limit) continue;
+      if (const double s = reached(c.s(k)); s >= 0.0) return s;
+    }
+  } else {
+    for (Eigen::Index k = n - 1; k >= 0; --k) {
+      if (c.s(k) >= s0 || c.s(k) <= limit) continue;
+      if (const double s = reached(c.s(k)); s >= 0.0) return s;
+    }
+  }
+  if (const double s = reached(limit); s >= 0.0) return s;
+  return limit;
+}
+
+// The upward normal of the ground next to contact `at` of a run: perpendicular to the line to the
+// neighbouring contact `other` of the run (when there is one), on the side the V opens to.
+Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const CuspAt* other, double h) {
+  const Vec2 bisector = cusp_bisector(c, at.probe, h);
+  if (other == nullptr) return bisector;
+  const Vec2 along = c.at(other->probe.center()) - c.at(at.probe.center());
+  if (!(along.norm() > 1e-9 * c.length())) return bisector;
+  Vec2 up(-along.y(), along.x());
+  up.normalize();
+  const double side = up.dot(bisector);
+  if (std::abs(side) < 1e-6) return bisector;
+  return side > 0.0 ? up : Vec2(-up);
+}
+
+// One bounce span per run of contacts (consecutive cusps outside the loops, no loop between).
+std::vector<Span> bounce_spans(const ArcStroke& c, const std::vector<CuspAt>& cusps, const std::vector<LoopAt>& loops,
+                               double h, const FeatureOptions& options) {
+  // The gap between loops that each cusp lies in (loops.size() + 1 gaps), or -1 inside a loop.
+  auto gap_of = [&](double s) -> long {
+    long gap = 0;
+    for (const LoopAt& loop : loops) {
+      if (s >= loop.s_enter && s <= loop.s_exit) return -1;
+      if (loop.s_exit < s) ++gap;
+    }
+    return gap;
+  };
+  std::vector<Span> spans;
+  size_t k = 0;
+  while (k < cusps.size()) {
+    const long gap = gap_of(cusps[k].probe.center());
+    if (gap < 0) {
+      ++k;
+      continue;
+    }
+    size_t last = k;
+    while (last + 1 < cusps.size() && gap_of(cusps[last + 1].probe.center()) == gap) ++last;
+    const double lo = gap == 0 ? 0.0 : loops[static_cast<size_t>(gap - 1)].s_exit;
+    const double hi = static_cast<size_t>(gap) == loops.size() ? c.length() : loops[static_cast<size_t>(gap)].s_enter;
+    const CuspAt& first = cusps[k];
+    const CuspAt& final_contact = cusps[last];
+    const Vec2 up_first = ground_up(c, first, last > k ? &cusps[k + 1] : nullptr, h);
+    const Vec2 up_final = ground_up(c, final_contact, last > k ? &cusps[last - 1] : nullptr, h);
+    const double s_first = first.probe.center(), s_final = final_contact.probe.center();
+    Span span{Behavior::kBounce, 0.0, 0.0};
+    span.begin = hop_end(c, s_first, c.at(s_first), up_first, -1, lo, h, options.hop_end_height);
+    span.end = hop_end(c, s_final, c.at(s_final), up_final, +1, hi, h, options.hop_end_height);
+    spans.push_back(span);
+    k = last + 1;
+  }
+  return spans;
+}
+
+// Rolls and bounces in order, the gaps between them filled with path.
+std::vector<Span> fill_with_path(std::vector<Span> features, double length) {
+  std::sort(features.begin(), features.end(), [](const Span& a, const Span& b) { return a.begin < b.begin; });
+  std::vector<Span> spans;
+  double at = 0.0;
+  for (const Span& f : features) {
+    if (f.begin > at) spans.push_back({Behavior::kPath, at, f.begin});
+    spans.push_back(f);
+    at = std::max(at, f.end);
+  }
+  if (at < length || spans.empty()) spans.push_back({Behavior::kPath, at, length});
+  return spans;
+}
+
+// Path spans shorter than min_length next to a bounce become part of it.
+std::vector<Span> absorb_short_paths(const std::vector<Span>& spans, double min_length) {
+  std::vector<Span> out;
+  for (size_t k = 0; k < spans.size(); ++k) {
+    const Span& s = spans[k];
+    const bool short_path = s.behavior == Behavior::kPath && s.end - s.begin < min_length;
+    const bool after_bounce = !out.empty() && out.back().behavior == Behavior::kBounce;
+    const bool before_bounce = k + 1 < spans.size() && spans[k + 1].behavior == Behavior::kBounce;
+    if (short_path && after_bounce) {
+      out.back().end = s.end;
+    } else if (short_path && before_bounce) {
+      out.push_back({Behavior::kBounce, s.begin, s.end});
+    } else if (s.behavior == Behavior::kBounce && after_bounce) {
+      out.back().end = s.end;
+    } else {
+      out.push_back(s);
+    }
+  }
+  return out;
+}
+
+// The spans in u: parts that span no u are dropped, neighbours of one behaviour (not rolls, one
+// per loop) merged, and the ends set exactly to the stroke's parameter range.
+std::vector<Part> to_parts(const ArcStroke& c, const std::vector<Span>& spans) {
+  std::vector<Part> parts;
+  for (size_t k = 0; k < spans.size(); ++k) {
+    const double ub = k == 0 ? c.u_front() : c.u_at(spans[k].begin);
+    const double ue = k + 1 == spans.size() ? c.u_back() : c.u_at(spans[k].end);
+    if (!(ue > ub)) continue;
+    const Behavior b = spans[k].behavior;
+    if (!parts.empty() && parts.back().behavior == b && b != Behavior::kRoll) {
+      parts.back().u_end = ue;
+    } else {
+      parts.push_back({b, parts.empty() ? c.u_front() : parts.back().u_end, ue});
+    }
+  }
+  if (parts.empty()) parts.push_back({Behavior::kPath, c.u_front(), c.u_back()});  // u spans a range: not reached
+  parts.back().u_end = c.u_back();
+  return parts;
+}
+
+void check_input(const Polyline2& stroke, const FeatureOptions& o) {
+  if (stroke.size() < 2) throw std::invalid_argument("detect_features: a stroke needs at least 2 points");
+  if (!stroke.points().allFinite()) throw std::invalid_argument("detect_features: the stroke has non-finite points");
+  if (!stroke.parameters().allFinite()) {
+    throw std::invalid_argument("detect_features: the stroke has non-finite parameters");
+  }
+  auto in = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
+  if (!(o.neighborhood > 0.0 && o.neighborhood <= 0.25)) {
+    throw std::invalid_argument("detect_features: neighborhood must be in (0, 0.25]");
+  }
+  if (!(o.min_cusp_turn > 0.0 && o.min_cusp_turn < kPi)) {
+    throw std::invalid_argument("detect_features: min_cusp_turn must be in (0, pi)");
+  }
+  if (!in(o.min_sharpness, 0.0, 1.0)) throw std::invalid_argument("detect_features: min_sharpness must be in [0, 1]");
+  if (!in(o.min_loop_length, 0.0, 1.0)) {
+    throw std::invalid_argument("detect_features: min_loop_length must be in [0, 1]");
+  }
+  if (!in(o.min_loop_roundness, 0.0, 1.0)) {
+    throw std::invalid_argument("detect_features: min_loop_roundness must be in [0, 1]");
+  }
+  if (!(o.hop_end_height >= 0.0 && o.hop_end_height < 1.0)) {
+    throw std::invalid_argument("detect_features: hop_end_height must be in [0, 1)");
+  }
+  if (!(o.min_part_length >= 0.0 && o.min_part_length < 1.0)) {
+    throw std::invalid_argument("detect_features: min_part_length must be in [0, 1)");
+  }
+}
+
+}  // namespace
+
+StrokeFeatures detect_features(const Polyline2& stroke_vp, const FeatureOptions& options) {
+  check_input(stroke_vp, options);
+  const ArcStroke c(stroke_vp);
+  StrokeFeatures out;
+  const double len = c.length();
+  if (!(len > 0.0)) {
+    out.parts.push_back({Behavior::kPath, c.u_front(), c.u_back()});
+    return out;
+  }
+  const double h = options.neighborhood * len;
+
+  const std::vector<CuspAt> cusps = find_cusps(c, h, options);
+  for (const CuspAt& k : cusps) {
+    const double s = k.probe.center();
+    out.cusps.push_back({c.u_at(s), c.nearest_sample(s), c.origin() + c.at(s), k.turn});
+  }
+  const std::vector<LoopAt> loops = select_loops(c, options);
+  for (const LoopAt& l : loops) {
+    out.loops.push_back({c.u_at(l.s_enter), c.u_at(l.s_exit), c.origin() + l.crossing, l.turning});
+  }
+
+  std::vector<Span> features = bounce_spans(c, cusps, loops, h, options);
+  for (const LoopAt& l : loops) features.push_back({Behavior::kRoll, l.s_enter, l.s_exit});
+  const std::vector<Span> spans = absorb_short_paths(fill_with_path(std::move(features), len),
+                                                     options.min_part_length * len);
+  out.parts = to_parts(c, spans);
+  return out;
+}
+
+}  // namespace sts
