@@ -27,6 +27,7 @@ class BakeRequest:
     lines: str = "auto"         # "curve", "keys", or "auto": keys when the layer has 2+ keyframes with strokes
     stretch: float = 1.0        # 1 as drawn, 0 rigid, > 1 exaggerated (curves)
     max_stretch: float = None   # clamp of the stretch ratio (>= 1), None: no clamp
+    behavior: str = "auto"      # curves: "auto" (by the stroke's features), "path", "bounce", "roll"
 
 
 @dataclass
@@ -42,6 +43,19 @@ class BakeSummary:
     body_ratio: float
     fallbacks: int
     changed_settings: dict      # {"setting=value": [bone names]}
+    parts: list = None          # curves: [{"behavior", "frames": (first, last), "u": (begin, end)}]
+    contacts: list = None       # bounces: [{"frame", "u", "duration_frames", "point_view_plane"}]
+    cusps: int = 0
+    loops: int = 0
+
+    def report(self):
+        """A dict for --report: what was baked, and what was found where."""
+        return {"armature": self.armature, "chain": self.chain, "stroke": self.stroke,
+                "stroke_where": self.stroke_where, "points": self.points, "frames": list(self.frames),
+                "keys_written": self.keys, "timing": self.timing, "body_ratio": self.body_ratio,
+                "fallbacks": self.fallbacks, "changed_settings": self.changed_settings,
+                "parts": self.parts or [], "contacts": self.contacts or [],
+                "cusps_found": self.cusps, "loops_found": self.loops}
 
     def line(self):
         text = (f"baked {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
@@ -52,6 +66,15 @@ class BakeSummary:
             text += f", body ratio b={self.body_ratio:.3f}"
         if self.fallbacks:
             text += f", {self.fallbacks} bone-frames seen end-on kept unswung"
+        if self.parts:
+            described = []
+            for part in self.parts:
+                text_part = f"{part['behavior']} {part['frames'][0]:g}-{part['frames'][1]:g}"
+                hops = [c for c in self.contacts or [] if part['frames'][0] <= c['frame'] <= part['frames'][1]]
+                if part["behavior"] == "bounce":
+                    text_part += f" ({len(hops)} contacts)"
+                described.append(text_part)
+            text += "; " + ", ".join(described)
         for setting, bones in self.changed_settings.items():
             names = bones[0] if len(bones) == 1 else f"{bones[0]}..{bones[-1]}"
             text += f"; set {setting} on {len(bones)} bone{'s' if len(bones) != 1 else ''} ({names})"
@@ -165,7 +188,7 @@ def bake(context, request):
                                 f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
             result = native.bake_path_following(
                 stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
-                stretch_exaggeration=request.stretch,
+                stretch_exaggeration=request.stretch, behavior=request.behavior,
                 max_stretch=float("inf") if request.max_stretch is None else request.max_stretch, **rig)
             points_count = len(points_ws)
             timing = f"{result['timing_source']} timing"
@@ -182,10 +205,20 @@ def bake(context, request):
             bone.inherit_scale = 'NONE'
             changed.setdefault("inherit_scale=NONE", []).append(bone.name)
     key_count = write_chain_keys(arm, gp.name, chain, frames, result, changed)
+
+    def frame_at(t):  # the DLOA's time t in [0, 1] as a frame of the range (rounded to 0.1)
+        return round(frames[0] + t * (frames[1] - frames[0]), 1)
+
+    parts = [{"behavior": p["behavior"], "frames": (frame_at(p["t_begin"]), frame_at(p["t_end"])),
+              "u": (p["u_begin"], p["u_end"])} for p in result.get("parts", [])]
+    contacts = [{"frame": frame_at(c["t"]), "u": c["u"],
+                 "duration_frames": round(c["duration"] * (frames[1] - frames[0]), 2),
+                 "point_view_plane": list(c["point_vp"])} for c in result.get("contacts", [])]
     return BakeSummary(armature=arm.name, chain=names, stroke=gp.name, stroke_where=where,
                        points=points_count, frames=frames, keys=key_count, timing=timing,
                        body_ratio=result["body_ratio"],
-                       fallbacks=result["fallbacks"], changed_settings=changed)
+                       fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
+                       cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])))
 
 
 def write_chain_keys(arm, stroke_name, chain, frames, result, changed):

@@ -19,6 +19,24 @@ def _fail(message):
     return 1
 
 
+def write_report(path, report):
+    """Writes the report as JSON, whole or not at all (a temporary file renamed into place)."""
+    import json
+    import os
+    import tempfile
+
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".spacetime_sketch-", suffix=".json", dir=folder)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(report, f, indent=2)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def run(argv):
     try:
         args = parse(argv)
@@ -35,7 +53,7 @@ def run(argv):
     root, tip = args.chain
     request = BakeRequest(stroke=args.stroke, armature=args.armature, root=root, tip=tip,
                           camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
-                          stretch=args.stretch, max_stretch=args.max_stretch)
+                          stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior)
     try:
         summary = bake(bpy.context, request)
     except BakeError as exc:
@@ -47,6 +65,11 @@ def run(argv):
         result = bpy.ops.wm.save_as_mainfile(filepath=bpy.path.abspath(output), copy=True)
     if 'FINISHED' not in result:
         return _fail(f"could not save {output or bpy.data.filepath}")
+    if args.report:
+        try:
+            write_report(bpy.path.abspath(args.report), summary.report())
+        except OSError as exc:
+            return _fail(f"could not write the report {args.report}: {exc.strerror}")
     print(f"spacetime_sketch: {summary.line()}; saved {output or bpy.data.filepath}")
     return 0
 

@@ -45,6 +45,13 @@ def build_parser():
                       help="the camera the stroke is seen through (default: the scene's camera)")
     bake.add_argument("--frames", metavar="START:END", type=_frames,
                       help="the frames to bake, both included (default: the scene's frame range)")
+    bake.add_argument("--behavior", choices=("auto", "path", "bounce", "roll"), default="auto",
+                      help="curves: 'auto' (default) reads the stroke's geometry part by part: sharp turns back "
+                           "(cusps) are contacts of a bounce, loops are rolls, the rest is path following; or "
+                           "force one behaviour for the whole stroke")
+    bake.add_argument("--report", metavar="FILE.json",
+                      help="also write what was baked and what was detected where (parts with their frames, "
+                           "contacts, cusps, loops) to this JSON file")
     bake.add_argument("--timing", choices=("pen", "index"), default="pen",
                       help="stroke timing: the pen's recorded timing when usable (default; falls back to the "
                            "sample index when the stroke has none), or the sample index")

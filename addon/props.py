@@ -36,6 +36,14 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
                ("curve", "Space-Time Curve", "The last stroke is a path drawn in time: path following"),
                ("keys", "Key Lines", "One line of action per keyframe of the active layer, interpolated")],
         default="auto")
+    behavior: bpy.props.EnumProperty(
+        name="Behavior",
+        items=[("auto", "Automatic", "From the stroke's geometry, part by part: cusps bounce, loops roll, "
+                                     "the rest follows the path"),
+               ("path", "Path Following", "The body follows the stroke"),
+               ("bounce", "Bounce", "Every cusp of the stroke is a contact"),
+               ("roll", "Roll", "Every loop of the stroke is a roll")],
+        default="auto")
     stretch: bpy.props.FloatProperty(
         name="Stretch", default=1.0, min=0.0, soft_max=3.0,
         description="Squash and stretch from drawing speed: 1 as drawn, 0 rigid, above 1 exaggerated")

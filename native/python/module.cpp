@@ -8,6 +8,7 @@
 #include <pybind11/stl.h>
 
 #include <limits>
+#include <string>
 #include <optional>
 
 namespace py = pybind11;
@@ -90,14 +91,59 @@ py::dict result_dict(const sts::PathBakeResult& r, py::ssize_t frames, py::ssize
   out["joints_as"] = array(r.joints_as.data(), {frames, n + 1, 3});
   out["targets_vp"] = array(r.targets_vp.data(), {frames, n + 1, 2});
   out["fallbacks"] = r.fallbacks;
+  py::list parts, contacts, cusps, loops;
+  for (const sts::TimedPart& p : r.parts) {
+    py::dict d;
+    d["behavior"] = sts::to_string(p.behavior);
+    d["u_begin"] = p.u_begin;
+    d["u_end"] = p.u_end;
+    d["t_begin"] = p.t_begin;
+    d["t_end"] = p.t_end;
+    parts.append(d);
+  }
+  for (const sts::Contact& c : r.contacts) {
+    py::dict d;
+    d["u"] = c.u;
+    d["t"] = c.t;
+    d["duration"] = c.duration;
+    d["point_vp"] = py::make_tuple(c.point.x(), c.point.y());
+    contacts.append(d);
+  }
+  for (const sts::Cusp& c : r.features.cusps) {
+    py::dict d;
+    d["u"] = c.u;
+    d["turn"] = c.turn;
+    d["point_vp"] = py::make_tuple(c.point.x(), c.point.y());
+    cusps.append(d);
+  }
+  for (const sts::Loop& l : r.features.loops) {
+    py::dict d;
+    d["u_enter"] = l.u_enter;
+    d["u_exit"] = l.u_exit;
+    d["turning"] = l.turning;
+    d["crossing_vp"] = py::make_tuple(l.crossing.x(), l.crossing.y());
+    loops.append(d);
+  }
+  out["parts"] = parts;
+  out["contacts"] = contacts;
+  out["cusps"] = cusps;
+  out["loops"] = loops;
   return out;
+}
+
+sts::BehaviorChoice behavior_choice(const std::string& name) {
+  if (name == "auto") return sts::BehaviorChoice::kAuto;
+  if (name == "path") return sts::BehaviorChoice::kPath;
+  if (name == "bounce") return sts::BehaviorChoice::kBounce;
+  if (name == "roll") return sts::BehaviorChoice::kRoll;
+  throw std::invalid_argument("behavior must be auto, path, bounce or roll, not '" + name + "'");
 }
 
 py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
                              const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                              const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
-                             double stretch_exaggeration, double max_stretch) {
+                             double stretch_exaggeration, double max_stretch, const std::string& behavior) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
                          world_from_armature, world_from_camera, orthographic);
@@ -110,6 +156,7 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
   in.use_pen_timing = use_pen_timing;
   in.stretch.exaggeration = stretch_exaggeration;
   in.stretch.max_stretch = max_stretch;
+  in.behavior = behavior_choice(behavior);
   in.chain = std::move(rig.chain);
   in.world_from_armature = rig.world_from_armature;
   in.cameras = std::move(rig.cameras);
@@ -174,8 +221,8 @@ Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
         py::arg("use_pen_timing"), py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"),
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),
         py::arg("world_from_camera"), py::arg("orthographic"), py::arg("stretch_exaggeration") = 1.0,
-        py::arg("max_stretch") = std::numeric_limits<double>::infinity(),
-        R"(Path following from one stroke, matched to a chain of bones at every frame.
+        py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
+        R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
 rest_as: n by 4 by 4 bone rest matrices (Bone.matrix_local), root first; length: n bone lengths;
@@ -186,7 +233,10 @@ Returns a dict: location (F, n, 3), rotation (F, n, 4; w x y z), scale (F, n, 3)
 joints_as (F, n+1, 3) solved joints in armature space; targets_vp (F, n+1, 2); u; body_ratio;
 joint_parameters; timing_source; timing_note; samples_retimed; fallbacks.
 stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
-max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch].
+max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
+behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
+"path", "bounce", "roll" forced. The result also holds parts (behavior, u and t ranges), contacts
+(u, t, duration, point_vp), cusps and loops found in the stroke.
 Raises ValueError with a one-line reason on bad input.)");
   m.def("bake_keyframed", &bake_keyframed, py::arg("keys_ws"), py::arg("key_t"), py::arg("key_world_from_camera"),
         py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"), py::arg("root_parent_pose_as"),

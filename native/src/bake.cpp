@@ -78,7 +78,14 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   }
   Polyline2 stroke_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
   out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
-  auto dloa = std::make_unique<PathFollowingDloa>(std::move(stroke_vp), out.body_ratio, in.stretch);
+  SpaceTimeCurveOptions options;
+  options.behavior = in.behavior;
+  options.stretch = in.stretch;
+  options.contact_fraction = in.contact_fraction;
+  SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options);
+  out.features = curve.features;
+  out.parts = curve.parts;
+  out.contacts = curve.contacts;
   const Eigen::VectorXd s = in.chain.joint_parameters();
   solve_frames(in.chain, in.world_from_armature, in.cameras,
                [&](Eigen::Index f, double t) {
@@ -86,11 +93,12 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
                      f > 0 && (in.cameras[f].orthographic != in.cameras[f - 1].orthographic ||
                                !in.cameras[f].world_from_camera.isApprox(in.cameras[f - 1].world_from_camera, 0.0));
                  if (view_changed) {
-                   // The view at this frame: the stroke as this frame's camera sees it.
-                   dloa = std::make_unique<PathFollowingDloa>(
-                       Polyline2(project_all(in.cameras[f], in.stroke_ws), out.timing.u), out.body_ratio, in.stretch);
+                   // The view at this frame: the stroke as this frame's camera sees it, with the
+                   // features found in the first view.
+                   curve = build_space_time_curve(Polyline2(project_all(in.cameras[f], in.stroke_ws), out.timing.u),
+                                                  out.body_ratio, options, out.features);
                  }
-                 return dloa->at(t, s).points();
+                 return curve.dloa->at(t, s).points();
                },
                &out);
   return out;

@@ -235,20 +235,22 @@ PolarLine KeyframedDloa::at(double t, const Eigen::VectorXd& s) const {
 // --- Blends and corrections ----------------------------------------------------------------------
 
 double Influence::weight(double t) const {
-  if (t == peak) return 1.0;
+  const double fall = peak + hold;
+  if (t >= peak && t <= fall) return 1.0;
   if (t < peak) {
     if (t <= start) return 0.0;
     return std::isinf(start) ? 1.0 : smoothstep((t - start) / (peak - start));
   }
   if (t >= end) return 0.0;
-  return std::isinf(end) ? 1.0 : smoothstep((end - t) / (end - peak));
+  return std::isinf(end) ? 1.0 : smoothstep((end - t) / (end - fall));
 }
 
 BlendDloa::BlendDloa(DloaPtr base, DloaPtr overlay, Influence influence)
     : base_(std::move(base)), overlay_(std::move(overlay)), influence_(influence) {
   if (!base_ || !overlay_) throw std::invalid_argument("a blend needs two lines of action");
-  if (!(influence_.start <= influence_.peak && influence_.peak <= influence_.end)) {
-    throw std::invalid_argument("an interval of influence needs start <= peak <= end");
+  if (!(influence_.start <= influence_.peak && influence_.hold >= 0.0 &&
+        influence_.peak + influence_.hold <= influence_.end)) {
+    throw std::invalid_argument("an interval of influence needs start <= peak <= peak + hold <= end");
   }
 }
 

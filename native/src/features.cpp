@@ -181,47 +181,22 @@ std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOption
 // Loops.
 
 // A closed piece of the stroke between two passes through a crossing, in arc length, with its
-// closed turning (2 pi times its turning number), signed area and length.
+// signed area and length (the turning is measured later, for the loops that pass the other tests).
 struct LoopAt {
   double s_enter = 0.0, s_exit = 0.0;
   Vec2 crossing{0.0, 0.0};  // relative to the stroke's origin
-  double turning = 0.0, area = 0.0, length = 0.0;
+  double area = 0.0, turning = 0.0;
 
+  double length() const { return s_exit - s_enter; }
   bool contains(const LoopAt& o) const { return s_enter <= o.s_enter && o.s_exit <= s_exit; }
   bool disjoint(const LoopAt& o) const { return o.s_exit <= s_enter || o.s_enter >= s_exit; }
 };
-
-// Per segment: the direction's angle, unwrapped along the stroke (each step in (-pi, pi]);
-// segments of zero length take the direction before them (the first one's, at the start).
-Eigen::VectorXd unwrapped_directions(const ArcStroke& c) {
-  const Eigen::Index m = c.size() - 1;
-  Eigen::VectorXd phi = Eigen::VectorXd::Zero(m);
-  Eigen::Index first = 0;
-  while (first < m && !(c.segment_length(first) > 0.0)) ++first;
-  if (first == m) return phi;
-  auto angle = [&](Eigen::Index k) {
-    const Vec2 d = c.p(k + 1) - c.p(k);
-    return std::atan2(d.y(), d.x());
-  };
-  double last = angle(first);
-  for (Eigen::Index k = 0; k <= first; ++k) phi(k) = last;
-  for (Eigen::Index k = first + 1; k < m; ++k) {
-    phi(k) = phi(k - 1);
-    if (c.segment_length(k) > 0.0) {
-      const double a = angle(k);
-      phi(k) += wrap_angle(a - last);
-      last = a;
-    }
-  }
-  return phi;
-}
 
 // Every proper crossing of two non-adjacent segments of positive length, as a loop. Segment
 // parameters are half-open ([0, 1)), so a crossing at a shared sample is counted once; parallel
 // (collinear) segments do not cross.
 std::vector<LoopAt> crossing_loops(const ArcStroke& c) {
   const Eigen::Index m = c.size() - 1;
-  const Eigen::VectorXd phi = unwrapped_directions(c);
   // shoelace(k): twice the signed area swept by the edges p_0 -> ... -> p_k, about the origin.
   Eigen::VectorXd shoelace = Eigen::VectorXd::Zero(c.size());
   for (Eigen::Index k = 1; k < c.size(); ++k) shoelace(k) = shoelace(k - 1) + cross2(c.p(k - 1), c.p(k));
@@ -244,9 +219,6 @@ std::vector<LoopAt> crossing_loops(const ArcStroke& c) {
       loop.crossing = a0 + t * r;
       loop.s_enter = c.s(i) + t * c.segment_length(i);
       loop.s_exit = c.s(j) + w * c.segment_length(j);
-      loop.length = loop.s_exit - loop.s_enter;
-      // Closed at the crossing: the turn from segment i to segment j, plus the corner back.
-      loop.turning = (phi(j) - phi(i)) + wrap_angle(phi(i) - phi(j));
       loop.area = 0.5 * ((shoelace(j) - shoelace(i + 1)) + cross2(loop.crossing, c.p(i + 1)) +
                          cross2(c.p(j), loop.crossing));
       loops.push_back(loop);
@@ -255,50 +227,45 @@ std::vector<LoopAt> crossing_loops(const ArcStroke& c) {
   return loops;
 }
 
-// Jitter knots to cut out: among the short loops, a disjoint set, outermost first. Sorted by s.
-std::vector<LoopAt> choose_knots(std::vector<LoopAt> small) {
-  std::sort(small.begin(), small.end(), [](const LoopAt& a, const LoopAt& b) { return a.length > b.length; });
-  std::vector<LoopAt> knots;
-  for (const LoopAt& k : small) {
-    if (std::all_of(knots.begin(), knots.end(), [&](const LoopAt& o) { return o.disjoint(k); })) knots.push_back(k);
+// The loop's turning, closed at the crossing, from the stroke's tangent smoothed over a window w
+// (the chord from c(s - w/2) to c(s + w/2)), sampled every w/4 from s_enter to s_exit and
+// unwrapped, plus the corner from the exit's direction back to the entry's. That sum is exactly a
+// multiple of 2 pi; the smoothing keeps knots shorter than w from adding their own turns.
+double loop_turning(const ArcStroke& c, const LoopAt& loop, double w) {
+  auto direction = [&](double s, double* angle) {
+    const Vec2 d = c.at(s + 0.5 * w) - c.at(s - 0.5 * w);
+    if (!(d.norm() > 0.25 * w)) return false;  // crumpled at this scale: keep the last direction
+    *angle = std::atan2(d.y(), d.x());
+    return true;
+  };
+  const auto steps = static_cast<Eigen::Index>(std::ceil(loop.length() / (0.25 * w)));
+  double last = 0.0, unwrapped = 0.0;
+  bool started = false;
+  for (Eigen::Index k = 0; k <= steps; ++k) {
+    double angle = 0.0;
+    if (!direction(loop.s_enter + loop.length() * double(k) / double(steps), &angle)) continue;
+    if (started) unwrapped += wrap_angle(angle - last);
+    last = angle;
+    started = true;
   }
-  std::sort(knots.begin(), knots.end(), [](const LoopAt& a, const LoopAt& b) { return a.s_enter < b.s_enter; });
-  return knots;
+  return unwrapped + wrap_angle(-unwrapped);
 }
 
-// The loop with the knots that lie inside it cut out (turning, area and length are additive when
-// a loop is cut at its crossing).
-LoopAt without_knots(LoopAt loop, const std::vector<LoopAt>& knots) {
-  auto first = std::lower_bound(knots.begin(), knots.end(), loop.s_enter,
-                                [](const LoopAt& k, double s) { return k.s_enter < s; });
-  for (auto k = first; k != knots.end() && k->s_enter < loop.s_exit; ++k) {
-    if (!loop.contains(*k)) continue;
-    loop.turning -= k->turning;
-    loop.area -= k->area;
-    loop.length -= k->length;
-  }
-  return loop;
-}
-
-// The loops worth a roll: knots cut out, a non-zero turning number, round enough; nested ones
-// give way to the outermost, and of two that partly overlap the shorter stays. Sorted by s.
-std::vector<LoopAt> select_loops(const ArcStroke& c, const FeatureOptions& options) {
-  const double min_length = options.min_loop_length * c.length();
-  std::vector<LoopAt> small, large;
-  for (const LoopAt& loop : crossing_loops(c)) (loop.length < min_length ? small : large).push_back(loop);
-  const std::vector<LoopAt> knots = choose_knots(std::move(small));
-
+// The loops worth a roll: long enough (shorter ones are jitter knots), round enough, with a
+// non-zero turning number. Nested loops give way to the outermost; of two that partly overlap,
+// the shorter stays. Sorted by s.
+std::vector<LoopAt> select_loops(const ArcStroke& c, double h, const FeatureOptions& options) {
+  const double min_length = std::max(options.min_loop_length * c.length(), 1e-12 * c.length());
   std::vector<LoopAt> candidates;
-  for (const LoopAt& raw : large) {
-    const LoopAt loop = without_knots(raw, knots);
-    const bool turns = std::abs(loop.turning) > kPi;
-    const bool long_enough = loop.length >= min_length && loop.length > 0.0;
-    const bool is_round = long_enough && 4.0 * kPi * std::abs(loop.area) >= options.min_loop_roundness * loop.length * loop.length;
-    if (turns && is_round) candidates.push_back(loop);
+  for (LoopAt loop : crossing_loops(c)) {
+    const double len = loop.length();
+    if (len < min_length) continue;
+    if (4.0 * kPi * std::abs(loop.area) < options.min_loop_roundness * len * len) continue;
+    loop.turning = loop_turning(c, loop, std::min(0.5 * h, len / 8.0));
+    if (std::abs(loop.turning) > kPi) candidates.push_back(loop);
   }
-  std::sort(candidates.begin(), candidates.end(), [](const LoopAt& a, const LoopAt& b) {
-    return a.s_exit - a.s_enter < b.s_exit - b.s_enter;
-  });
+  std::sort(candidates.begin(), candidates.end(),
+            [](const LoopAt& a, const LoopAt& b) { return a.length() < b.length(); });
   std::vector<LoopAt> chosen;
   for (const LoopAt& loop : candidates) {
     const bool crosses = std::any_of(chosen.begin(), chosen.end(),
@@ -319,17 +286,24 @@ struct Span {
   double begin = 0.0, end = 0.0;  // arc length
 };
 
-// Where the hop next to a contact ends, walking from the contact (arc length s0, position origin)
-// in direction dir (+1 ahead, -1 back) no further than limit: where the height above the ground
-// line (through origin, normal up) comes back down to fraction frac of the hop's peak, at least h
-// from the contact. A hop that does not come down ends at limit.
-double hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up, int dir, double limit, double h,
+// The end of the hop next to a contact: where it lands (or takes off, walking back), or where the
+// walk stopped without landing.
+struct HopEnd {
+  double s = 0.0;
+  bool landed = false;
+};
+
+// Walks from a contact (arc length s0, position origin) in direction dir (+1 ahead, -1 back), no
+// further than limit: the hop ends where its height above the ground line (through origin, with
+// normal up) comes back down to fraction frac of the hop's peak, at least h from the contact.
+HopEnd hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up, int dir, double limit, double h,
                double frac) {
   double peak = 0.0, prev_s = s0, prev_height = 0.0;
-  auto reached = [&](double s) {
+  // The landing between the previous step and s, or -1 while the hop is still up.
+  auto landing = [&](double s) {
     const double height = (c.at(s) - origin).dot(up);
-    if (std::abs(s - s0) >= h && peak > 0.0 && height <= frac * peak) {
-      const double target = frac * peak;
+    const double target = frac * peak;
+    if (std::abs(s - s0) >= h && peak > 0.0 && height <= target) {
       if (prev_height > target) return prev_s + (prev_height - target) / (prev_height - height) * (s - prev_s);
       return prev_s;
     }
@@ -339,39 +313,65 @@ double hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up
     return -1.0;
   };
   const Eigen::Index n = c.size();
-  if (dir > 0) {
-    for (Eigen::Index k = 0; k < n; ++k) {
-      if (c.s(k) <= s0 || c.s(k) >= limit) continue;
-      if (const double s = reached(c.s(k)); s >= 0.0) return s;
-    }
-  } else {
-    for (Eigen::Index k = n - 1; k >= 0; --k) {
-      if (c.s(k) >= s0 || c.s(k) <= limit) continue;
-      if (const double s = reached(c.s(k)); s >= 0.0) return s;
-    }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index k = dir > 0 ? i : n - 1 - i;
+    const bool beyond_contact = dir > 0 ? c.s(k) > s0 : c.s(k) < s0;
+    const bool before_limit = dir > 0 ? c.s(k) < limit : c.s(k) > limit;
+    if (!beyond_contact || !before_limit) continue;
+    if (const double s = landing(c.s(k)); s >= 0.0) return {s, true};
   }
-  if (const double s = reached(limit); s >= 0.0) return s;
-  return limit;
+  if (const double s = landing(limit); s >= 0.0) return {s, true};
+  return {limit, false};
 }
 
-// The upward normal of the ground next to contact `at` of a run: perpendicular to the line to the
-// neighbouring contact `other` of the run (when there is one), on the side the V opens to.
-Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const CuspAt* other, double h) {
+// The upward normal of a ground line through contact `at`, running towards `toward` (a point in
+// the view plane relative to the stroke's origin), on the side the contact's V opens to; the
+// bisector of the V when that line is undefined.
+Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const Vec2* toward, double h) {
   const Vec2 bisector = cusp_bisector(c, at.probe, h);
-  if (other == nullptr) return bisector;
-  const Vec2 along = c.at(other->probe.center()) - c.at(at.probe.center());
+  if (toward == nullptr) return bisector;
+  const Vec2 along = *toward - c.at(at.probe.center());
   if (!(along.norm() > 1e-9 * c.length())) return bisector;
-  Vec2 up(-along.y(), along.x());
-  up.normalize();
+  const Vec2 up = Vec2(-along.y(), along.x()).normalized();
   const double side = up.dot(bisector);
   if (std::abs(side) < 1e-6) return bisector;
   return side > 0.0 ? up : Vec2(-up);
 }
 
+// The bounce span of a run of contacts cusps[first..last] between arc lengths lo and hi: the hops
+// between the contacts, the hop before the first and the hop after the last. Ground lines: through
+// the outer contact and its neighbour in the run. A lone contact has no neighbour: its ground is
+// first perpendicular to its V's bisector; when one side lands and the other does not (a V leaning
+// to one side tilts that ground), the other side is walked again along the line from the contact
+// to the landing found.
+Span run_span(const ArcStroke& c, const std::vector<CuspAt>& cusps, size_t first, size_t last, double lo,
+              double hi, double h, double frac) {
+  const CuspAt& a = cusps[first];
+  const CuspAt& b = cusps[last];
+  const double sa = a.probe.center(), sb = b.probe.center();
+  const Vec2 pa = c.at(sa), pb = c.at(sb);
+  if (last > first) {
+    const Vec2 next = c.at(cusps[first + 1].probe.center()), prev = c.at(cusps[last - 1].probe.center());
+    return {Behavior::kBounce, hop_end(c, sa, pa, ground_up(c, a, &next, h), -1, lo, h, frac).s,
+            hop_end(c, sb, pb, ground_up(c, b, &prev, h), +1, hi, h, frac).s};
+  }
+  const Vec2 up = ground_up(c, a, nullptr, h);
+  HopEnd back = hop_end(c, sa, pa, up, -1, lo, h, frac);
+  HopEnd ahead = hop_end(c, sa, pa, up, +1, hi, h, frac);
+  if (back.landed && !ahead.landed) {
+    const Vec2 takeoff = c.at(back.s);
+    ahead = hop_end(c, sa, pa, ground_up(c, a, &takeoff, h), +1, hi, h, frac);
+  } else if (ahead.landed && !back.landed) {
+    const Vec2 landing = c.at(ahead.s);
+    back = hop_end(c, sa, pa, ground_up(c, a, &landing, h), -1, lo, h, frac);
+  }
+  return {Behavior::kBounce, back.s, ahead.s};
+}
+
 // One bounce span per run of contacts (consecutive cusps outside the loops, no loop between).
 std::vector<Span> bounce_spans(const ArcStroke& c, const std::vector<CuspAt>& cusps, const std::vector<LoopAt>& loops,
                                double h, const FeatureOptions& options) {
-  // The gap between loops that each cusp lies in (loops.size() + 1 gaps), or -1 inside a loop.
+  // The gap between loops that arc length s lies in (loops.size() + 1 gaps), or -1 inside a loop.
   auto gap_of = [&](double s) -> long {
     long gap = 0;
     for (const LoopAt& loop : loops) {
@@ -390,17 +390,10 @@ std::vector<Span> bounce_spans(const ArcStroke& c, const std::vector<CuspAt>& cu
     }
     size_t last = k;
     while (last + 1 < cusps.size() && gap_of(cusps[last + 1].probe.center()) == gap) ++last;
-    const double lo = gap == 0 ? 0.0 : loops[static_cast<size_t>(gap - 1)].s_exit;
-    const double hi = static_cast<size_t>(gap) == loops.size() ? c.length() : loops[static_cast<size_t>(gap)].s_enter;
-    const CuspAt& first = cusps[k];
-    const CuspAt& final_contact = cusps[last];
-    const Vec2 up_first = ground_up(c, first, last > k ? &cusps[k + 1] : nullptr, h);
-    const Vec2 up_final = ground_up(c, final_contact, last > k ? &cusps[last - 1] : nullptr, h);
-    const double s_first = first.probe.center(), s_final = final_contact.probe.center();
-    Span span{Behavior::kBounce, 0.0, 0.0};
-    span.begin = hop_end(c, s_first, c.at(s_first), up_first, -1, lo, h, options.hop_end_height);
-    span.end = hop_end(c, s_final, c.at(s_final), up_final, +1, hi, h, options.hop_end_height);
-    spans.push_back(span);
+    const auto g = static_cast<size_t>(gap);
+    const double lo = g == 0 ? 0.0 : loops[g - 1].s_exit;
+    const double hi = g == loops.size() ? c.length() : loops[g].s_enter;
+    spans.push_back(run_span(c, cusps, k, last, lo, hi, h, options.hop_end_height));
     k = last + 1;
   }
   return spans;
@@ -507,7 +500,7 @@ StrokeFeatures detect_features(const Polyline2& stroke_vp, const FeatureOptions&
     const double s = k.probe.center();
     out.cusps.push_back({c.u_at(s), c.nearest_sample(s), c.origin() + c.at(s), k.turn});
   }
-  const std::vector<LoopAt> loops = select_loops(c, options);
+  const std::vector<LoopAt> loops = select_loops(c, h, options);
   for (const LoopAt& l : loops) {
     out.loops.push_back({c.u_at(l.s_enter), c.u_at(l.s_exit), c.origin() + l.crossing, l.turning});
   }

@@ -34,9 +34,9 @@ def build(stroke_points, delta_time, orthographic, bones=4, body=3.0, arm_locati
     return scene, camera, gp, arm
 
 
-def bake_with_operator(scene, gp, arm, root="b0", tip="b3", timing="pen"):
+def bake_with_operator(scene, gp, arm, root="b0", tip="b3", timing="pen", behavior="path"):
     s = scene.spacetime_sketch
-    s.stroke, s.armature, s.root_bone, s.tip_bone, s.timing = gp, arm, root, tip, timing
+    s.stroke, s.armature, s.root_bone, s.tip_bone, s.timing, s.behavior = gp, arm, root, tip, timing, behavior
     with bpy.context.temp_override(scene=scene):
         return bpy.ops.spacetime_sketch.bake()
 

@@ -61,6 +61,7 @@ PathBakeInput make_input(Points3 stroke, Eigen::VectorXd dt, const Camera& camer
   in.stroke_ws = std::move(stroke);
   in.delta_time = std::move(dt);
   in.chain = three_bones();
+  in.behavior = BehaviorChoice::kPath;  // these tests check path following itself
   in.cameras.assign(static_cast<size_t>(frames), camera);
   return in;
 }

@@ -4,6 +4,7 @@
 #include "spacetime_sketch/chain.hpp"
 #include "spacetime_sketch/dloa.hpp"
 #include "spacetime_sketch/path_following.hpp"
+#include "spacetime_sketch/space_time_curve.hpp"
 #include "spacetime_sketch/timing.hpp"
 
 #include <vector>
@@ -15,6 +16,8 @@ struct PathBakeInput {
   Eigen::VectorXd delta_time;         // #N pen times (seconds since the first sample), or empty
   bool use_pen_timing = true;         // false: the sample index, even when pen timing exists
   StretchOptions stretch;             // squash and stretch from drawing speed: as drawn, rigid, exaggerated
+  BehaviorChoice behavior = BehaviorChoice::kAuto;  // path following, bouncing, rolling: by part, or forced
+  double contact_fraction = 0.15;     // how long a bounce's contact lasts (see SpaceTimeCurveOptions)
   ChainRest chain;
   Mat4 world_from_armature = Mat4::Identity();
   std::vector<Camera> cameras;        // #F, the camera at each frame of the range (F >= 1)
@@ -31,10 +34,16 @@ struct PathBakeResult {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> joints_as;  // F by 3(n + 1)
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> targets_vp; // F by 2(n + 1)
   int fallbacks = 0;                  // bone-frames that kept their carried pose (end-on views)
+  // Space-time curves: what was found in the stroke (in the first frame's view) and what each part does.
+  StrokeFeatures features;
+  std::vector<TimedPart> parts;
+  std::vector<Contact> contacts;
 };
 
-// Runs the bake. Frame f of F gets t = f / (F - 1) (t = 0 for a single frame): the body lies on
-// the stroke's start at the first frame and on its end at the last. Quaternions are made
+// Runs the bake of one stroke read as a space-time curve: path following, and bouncing at its
+// cusps and rolling through its loops as the behaviour choice says (build_space_time_curve).
+// Frame f of F gets t = f / (F - 1) (t = 0 for a single frame): the body starts at the stroke's
+// start at the first frame and ends at its end at the last. Quaternions are made
 // continuous in time (no sign flips). Throws std::invalid_argument with a one-line reason on bad
 // input (fewer than 2 stroke points, an unusable chain, no camera, a stroke shorter than the
 // body, a point behind a perspective camera).

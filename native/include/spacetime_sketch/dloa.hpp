@@ -114,11 +114,12 @@ class KeyframedDloa : public Dloa {
 };
 
 // Where a blend applies (the paper's interval of influence): weight 0 up to start, rising smoothly
-// (C1, smoothstep) to 1 at peak, falling back to 0 at end, 0 after. start == peak (or peak == end)
-// gives a step up (down) at peak: use -infinity / +infinity for a blend that holds from the start
-// or to the end.
+// (C1, smoothstep) to 1 at peak, staying 1 for `hold` (a plateau), falling back to 0 at end, 0
+// after. start == peak (or peak + hold == end) gives a step up (down): use -infinity / +infinity
+// for a blend that holds from the start or to the end.
 struct Influence {
   double start = 0.0, peak = 0.5, end = 1.0;
+  double hold = 0.0;  // >= 0; the plateau is [peak, peak + hold], within [start, end]
   double weight(double t) const;
 };
 
