@@ -154,26 +154,33 @@ std::vector<Probe> cusp_probes(const ArcStroke& c, double h) {
   return probes;
 }
 
-// Turns of at least min_cusp_turn, grouped when their centres lie within h of each other; the
-// largest turn of each group is a cusp if it is sharp.
+// Cusps: each run of consecutive probes turning at least min_cusp_turn gives its largest turn, if
+// that is sharp; of two such closer than h, the larger turn stays (noise can split one corner's run).
 std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOptions& options) {
   std::vector<CuspAt> cusps;
   if (!(h > 0.0)) return cusps;
-  std::vector<CuspAt> group;
-  auto close_group = [&]() {
-    if (group.empty()) return;
-    const CuspAt best =
-        *std::max_element(group.begin(), group.end(), [](const CuspAt& a, const CuspAt& b) { return a.turn < b.turn; });
-    if (chord_turn(c, best.probe, h / 3.0) >= options.min_sharpness * best.turn) cusps.push_back(best);
-    group.clear();
+  CuspAt best;
+  bool in_run = false;
+  auto end_run = [&]() {
+    if (!in_run) return;
+    in_run = false;
+    if (chord_turn(c, best.probe, h / 3.0) < options.min_sharpness * best.turn) return;  // smooth
+    if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= h) {
+      if (best.turn > cusps.back().turn) cusps.back() = best;
+    } else {
+      cusps.push_back(best);
+    }
   };
   for (const Probe& probe : cusp_probes(c, h)) {
     const double turn = chord_turn(c, probe, h);
-    if (turn < options.min_cusp_turn) continue;
-    if (!group.empty() && probe.center() - group.back().probe.center() > h) close_group();
-    group.push_back({probe, turn});
+    if (turn < options.min_cusp_turn) {
+      end_run();
+      continue;
+    }
+    if (!in_run || turn > best.turn) best = {probe, turn};
+    in_run = true;
   }
-  close_group();
+  end_run();
   return cusps;
 }
 

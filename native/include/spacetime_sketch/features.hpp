@@ -71,9 +71,10 @@ struct FeatureOptions {
   // about 55 deg (a parabolic hop higher than about 0.45 of its width) make such a V.
   double min_cusp_turn = 100.0 * 3.14159265358979323846 / 180.0;
   // A cusp is sharp: measured over h / 3 it still turns at least this fraction of its turn over
-  // h. A smooth bend of radius r turns about three times less over h / 3 (ratio ~1/3), a corner
-  // with straight or outward-curving sides as much or more (ratio >= 1).
-  double min_sharpness = 0.5;
+  // h. A circular bend turns about three times less over h / 3 (ratio ~1/3), the pointed apex of
+  // a tall parabolic hop about half as much (~0.5), a corner with straight or outward-curving
+  // sides as much or more (>= 1; the recorded hops2 contact ~0.95).
+  double min_sharpness = 0.7;
   // Loops shorter than this (fraction of L, measured along the stroke) are jitter knots: ignored.
   double min_loop_length = 0.03;
   // Loops less round than this are ignored: roundness 4 pi area / length^2 is 1 for a circle,

@@ -1,0 +1,130 @@
+"""Bouncing and rolling from one stroke, chosen automatically, in real Blender: contacts at the
+right frames with the body's base on them, a full turn through a loop, the report, forced choices."""
+
+import json
+import os
+import subprocess
+
+import bpy
+import numpy as np
+
+import blender_util as U
+
+CHAIN = ["b0", "b1", "b2", "b3"]
+
+
+def hops_stroke(count=3, width=5.0, height=3.0, per_hop=40):
+    """Parabolic hops left to right on the ground z = -3, in the plane x = 0 (index timing)."""
+    n = count * per_hop + 1
+    j = np.arange(n)
+    k, x = j // per_hop, (j % per_hop) / per_hop
+    y = width * (k + x) - 0.5 * width * count
+    z = -3.0 + height * 4.0 * x * (1.0 - x)
+    contacts = [(j0 / (n - 1), np.array([0.0, width * (j0 // per_hop) - 0.5 * width * count, -3.0]))
+                for j0 in range(per_hop, n - 1, per_hop)]
+    return np.column_stack([np.zeros(n), y, z]), contacts
+
+
+def loop_stroke(r=2.0, n=400):
+    s = np.linspace(0.0, 1.0, n)
+    y, z = np.empty(n), np.zeros(n)
+    a = 2 * np.pi * (s - 0.3) / 0.4
+    inside = (s >= 0.3) & (s <= 0.7)
+    y[s < 0.3] = 8.0 * s[s < 0.3] / 0.3 - 8.0
+    y[inside] = r * np.sin(a[inside]) + 0.5 * r * (s[inside] - 0.3) / 0.4
+    z[inside] = r * (1 - np.cos(a[inside]))
+    y[s > 0.7] = 8.0 * (s[s > 0.7] - 0.7) / 0.3 + 0.5 * r
+    return np.column_stack([np.zeros(n), y, z - 2.0])
+
+
+def scene_with(points, delta_time=None, frames=(1, 101)):
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = frames
+    camera = U.add_camera(orthographic=True)
+    gp = U.add_stroke("Stroke", points, delta_time)
+    arm = U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0), (0, 1.2, 0)])
+    return scene, camera, gp, arm
+
+
+def bake(scene, gp, arm, behavior="auto"):
+    s = scene.spacetime_sketch
+    s.stroke, s.armature, s.root_bone, s.tip_bone, s.behavior = gp, arm, "b0", "b3", behavior
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+
+
+def body_ratio(scene, camera, arm, points):
+    rest_px = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, scene.frame_start))
+    stroke_px = U.to_pixels(scene, camera, points)
+    return (np.linalg.norm(np.diff(rest_px, axis=0), axis=1).sum()
+            / np.linalg.norm(np.diff(stroke_px, axis=0), axis=1).sum()), stroke_px
+
+
+def test_hops_land_their_base_on_the_contacts_at_the_right_frames(tmp_path):
+    points, contacts = hops_stroke()
+    scene, camera, gp, arm = scene_with(points)
+    b, stroke_px = body_ratio(scene, camera, arm, points)
+    length_px = np.linalg.norm(np.diff(stroke_px, axis=0), axis=1).sum()
+    bake(scene, gp, arm)
+    first, last = scene.frame_start, scene.frame_end
+    for u, contact_ws in contacts:
+        t = np.clip((u - b / 2) / (1 - b), 0, 1)
+        frame = int(round(first + t * (last - first)))  # the contact's frame, within one frame
+        base = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, frame))[0]
+        want = U.to_pixels(scene, camera, [contact_ws])[0]
+        assert np.linalg.norm(base - want) < 1e-3 * length_px, (u, frame)
+    # In flight the body leaves the stroke and its base rises well off the ground.
+    frames = [first + (last - first) * k / 6.0 for k in (1, 3, 5)]  # middles of the three hops
+    ground_px = U.to_pixels(scene, camera, [[0.0, 0.0, -3.0]])[0][1]
+    for frame in frames:
+        base = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, int(round(frame))))[0]
+        assert base[1] - ground_px > 0.5 * (U.to_pixels(scene, camera, [[0, 0, 0]])[0][1] - ground_px), frame
+
+
+def test_a_loop_turns_the_body_through_a_full_turn():
+    points = loop_stroke()
+    scene, camera, gp, arm = scene_with(points, frames=(1, 201))
+    bake(scene, gp, arm)
+    angles = []
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        j = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, frame))
+        d = j[-1] - j[0]
+        angles.append(np.arctan2(d[1], d[0]))
+    turn = np.unwrap(angles)
+    assert abs(turn.max() - turn.min() - 2 * np.pi) < 0.2 * np.pi, turn.max() - turn.min()
+    assert np.abs(np.diff(turn)).max() < 0.5  # no jumps between frames
+
+
+def test_recorded_pen_strokes_are_recognised():
+    for name, behavior, count in [("hops2_steady", "bounce", 1), ("loops2_steady", "roll", 2),
+                                  ("hops2_bursty", "bounce", 1), ("loops2_bursty", "roll", 2)]:
+        points, delta_time = U.recorded_stroke(name)
+        scene, camera, gp, arm = scene_with(points, delta_time)
+        summary = U.addon("bake").bake(bpy.context, U.addon("bake").BakeRequest(
+            stroke="Stroke", armature="Rig", root="b0", tip="b3"))
+        kinds = [p["behavior"] for p in summary.parts]
+        assert kinds.count(behavior) >= count, (name, kinds)
+        assert behavior in summary.line()
+
+
+def test_report_and_forced_choices_from_the_command_line(tmp_path):
+    points, contacts = hops_stroke()
+    scene, camera, gp, arm = scene_with(points)
+    shot = os.path.join(U.tmp_dir(), "hops.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=shot)
+    report = os.path.join(U.tmp_dir(), "hops.json")
+    base = [bpy.app.binary_path, "-b", shot, "--command", "spacetime_sketch", "bake", "--stroke", "Stroke",
+            "--armature", "Rig", "--chain", "b0:b3", "--output", os.path.join(U.tmp_dir(), "out.blend")]
+    r = subprocess.run(base + ["--report", report], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    data = json.load(open(report))
+    assert [p["behavior"] for p in data["parts"]] == ["bounce"]
+    interior = [c for c in data["contacts"] if scene.frame_start < c["frame"] < scene.frame_end]
+    assert len(interior) == len(contacts)
+    assert "bounce 1-101 (4 contacts)" in r.stdout
+    # Forced: rolling needs a loop, and saying so is the whole output.
+    r = subprocess.run(base + ["--behavior", "roll", "--report", report + ".2"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 1 and "no loop to roll through" in r.stderr.strip().splitlines()[-1]
+    assert not os.path.exists(report + ".2")
+    r = subprocess.run(base + ["--behavior", "path", "--report", report], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and [p["behavior"] for p in json.load(open(report))["parts"]] == ["path"]
