@@ -12,6 +12,14 @@ target_compile_options(sts_core_tests PRIVATE ${STS_WARNINGS})
 target_compile_definitions(sts_core_tests PRIVATE STS_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 gtest_discover_tests(sts_core_tests TEST_PREFIX core. DISCOVERY_TIMEOUT 60)
 
+# Benchmarks print figures and ratios from one run; `cmake --build build --target bench` runs them.
+# The ctest entry only checks that the benchmark runs (one repeat), never how fast.
+add_executable(dloa_bench ${CMAKE_CURRENT_SOURCE_DIR}/bench/dloa_bench.cpp)
+target_link_libraries(dloa_bench PRIVATE spacetime_sketch_core)
+target_compile_options(dloa_bench PRIVATE ${STS_WARNINGS})
+add_custom_target(bench COMMAND dloa_bench 25 USES_TERMINAL COMMENT "DLOA evaluation benchmark")
+add_test(NAME bench.dloa_runs COMMAND dloa_bench 1)
+
 add_test(NAME python.plain
   COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
 set_tests_properties(python.plain PROPERTIES

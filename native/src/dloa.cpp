@@ -13,7 +13,12 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
-double wrap_pi(double a) { return a - kTwoPi * std::round(a / kTwoPi); }
+// a brought into [-π, π]. Differences of atan2 results lie within (-2π, 2π): one step does.
+double wrap_pi(double a) {
+  if (a > kPi) return a - kTwoPi;
+  if (a < -kPi) return a + kTwoPi;
+  return a;
+}
 
 double smoothstep(double x) {
   x = std::clamp(x, 0.0, 1.0);
@@ -34,8 +39,11 @@ void check_parameters(const Eigen::VectorXd& s) {
 Points2 PolarLine::points() const {
   Points2 p(angle.size() + 1, 2);
   p.row(0) = root.transpose();
+  const bool known = direction.rows() == angle.size();
   for (Eigen::Index j = 0; j < angle.size(); ++j) {
-    p.row(j + 1) = p.row(j) + length(j) * Eigen::RowVector2d(std::cos(angle(j)), std::sin(angle(j)));
+    const Eigen::RowVector2d d = known ? Eigen::RowVector2d(direction.row(j))
+                                       : Eigen::RowVector2d(std::cos(angle(j)), std::sin(angle(j)));
+    p.row(j + 1) = p.row(j) + length(j) * d;
   }
   return p;
 }
@@ -48,22 +56,46 @@ PolarLine PolarLine::from_points(const Points2& points) {
   line.root = points.row(0).transpose();
   line.angle.resize(m);
   line.length.resize(m);
+  line.direction.resize(m, 2);
+  const double* p = points.data();  // row-major: x0 y0 x1 y1 ...
+  double* angle = line.angle.data();
+  double* length = line.length.data();
+  double* dir = line.direction.data();
+  // Zero-length segments take the previous real segment's angle (before the first real one: the
+  // first real one's); angles are unwrapped raw atan2 against raw atan2, whose difference lies
+  // within (-2π, 2π).
   Eigen::Index first_real = -1;
+  double previous_raw = 0.0;
   for (Eigen::Index j = 0; j < m; ++j) {
-    const Eigen::RowVector2d d = points.row(j + 1) - points.row(j);
-    line.length(j) = d.norm();
-    line.angle(j) = std::atan2(d.y(), d.x());
-    if (first_real < 0 && line.length(j) > 0.0) first_real = j;
+    const double dx = p[2 * j + 2] - p[2 * j], dy = p[2 * j + 3] - p[2 * j + 1];
+    const double len = std::sqrt(dx * dx + dy * dy);
+    length[j] = len;
+    if (len > 0.0) {
+      const double raw = std::atan2(dy, dx);
+      dir[2 * j] = dx / len;
+      dir[2 * j + 1] = dy / len;
+      if (first_real < 0) {
+        first_real = j;
+        angle[j] = raw;
+        for (Eigen::Index k = 0; k < j; ++k) {  // the zero-length segments before it
+          angle[k] = raw;
+          dir[2 * k] = dir[2 * j];
+          dir[2 * k + 1] = dir[2 * j + 1];
+        }
+      } else {
+        angle[j] = angle[j - 1] + wrap_pi(raw - previous_raw);
+      }
+      previous_raw = raw;
+    } else if (first_real >= 0) {
+      angle[j] = angle[j - 1];
+      dir[2 * j] = dir[2 * j - 2];
+      dir[2 * j + 1] = dir[2 * j - 1];
+    }
   }
   if (first_real < 0) {  // no length at all: pointing along x̄
     line.angle.setZero();
-    return line;
-  }
-  // Zero-length segments take a neighbour's angle; then unwrap along the line.
-  for (Eigen::Index j = 0; j < first_real; ++j) line.angle(j) = line.angle(first_real);
-  for (Eigen::Index j = first_real + 1; j < m; ++j) {
-    const double raw = line.length(j) > 0.0 ? line.angle(j) : line.angle(j - 1);
-    line.angle(j) = line.angle(j - 1) + wrap_pi(raw - line.angle(j - 1));
+    line.direction.col(0).setOnes();
+    line.direction.col(1).setZero();
   }
   return line;
 }
@@ -143,11 +175,7 @@ PathFollowingDloa::PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, Str
 
 PolarLine PathFollowingDloa::at(double t, const Eigen::VectorXd& s) const {
   check_parameters(s);
-  Points2 p(s.size(), 2);
-  for (Eigen::Index k = 0; k < s.size(); ++k) {
-    p.row(k) = stroke_.at((1.0 - b_) * t + b_ * s(k)).transpose();
-  }
-  PolarLine line = PolarLine::from_points(p);
+  PolarLine line = PolarLine::from_points(stroke_.at_increasing((1.0 - b_) * t + b_ * s.array()));
   const bool plain = options_.exaggeration == 1.0 && std::isinf(options_.max_stretch);
   if (plain || !(rest_length_ > 0.0)) return line;
   const double clamp_lo = 1.0 / options_.max_stretch, clamp_hi = options_.max_stretch;

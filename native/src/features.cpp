@@ -112,13 +112,21 @@ struct Probe {
 };
 
 // The turn in [0, pi] from the chord c(s1 - h) -> c(s1) to the chord c(s2) -> c(s2 + h). A chord
-// shorter than h / 4 (the stroke crumpled within h: a knot, a retrace) gives no direction: 0.
-double chord_turn(const ArcStroke& c, const Probe& at, double h) {
+// shorter than min_chord * h gives no direction (the stroke folds back within h: a knot, a
+// retrace, a hook at an end): 0.
+double chord_turn(const ArcStroke& c, const Probe& at, double h, double min_chord) {
   const Vec2 in = c.at(at.s1) - c.at(at.s1 - h);
   const Vec2 out = c.at(at.s2 + h) - c.at(at.s2);
-  if (in.norm() < 0.25 * h || out.norm() < 0.25 * h) return 0.0;
+  if (in.norm() < min_chord * h || out.norm() < min_chord * h) return 0.0;
   return std::atan2(std::abs(cross2(in, out)), in.dot(out));
 }
+
+// The sides of a V are nearly straight over h, so its chords are nearly h long; a hook at an end
+// of the stroke shorter than h folds its chord to less than h / 2. Over the short scale of the
+// sharpness test, jitter lengthens the polyline (a jittered stroke is longer than the pen's path)
+// enough that only a stricter fold is refused.
+constexpr double kMinChord = 0.5;
+constexpr double kMinChordSharpness = 0.25;
 
 // Unit vector inside a cusp's V, halving the angle between its two sides (chords of length h).
 Vec2 cusp_bisector(const ArcStroke& c, const Probe& at, double h) {
@@ -133,7 +141,8 @@ struct CuspAt {
 };
 
 // Every position where a cusp could be, ordered by centre: a grid of step h / 8, every sample and
-// every segment no longer than h, each with both chords inside the stroke.
+// every segment no longer than 1.5 h (coarse sampling cuts a V's tip off into one such segment with
+// a corner at each end), each with both chords inside the stroke.
 std::vector<Probe> cusp_probes(const ArcStroke& c, double h) {
   const double len = c.length();
   std::vector<Probe> probes;
@@ -147,7 +156,7 @@ std::vector<Probe> cusp_probes(const ArcStroke& c, double h) {
     if (c.s(k) >= h && c.s(k) <= len - h) probes.push_back({c.s(k), c.s(k)});
     if (k + 1 < c.size()) {
       const double seg = c.segment_length(k);
-      if (seg > 0.0 && seg <= h && c.s(k) >= h && c.s(k + 1) <= len - h) probes.push_back({c.s(k), c.s(k + 1)});
+      if (seg > 0.0 && seg <= 1.5 * h && c.s(k) >= h && c.s(k + 1) <= len - h) probes.push_back({c.s(k), c.s(k + 1)});
     }
   }
   std::sort(probes.begin(), probes.end(), [](const Probe& a, const Probe& b) { return a.center() < b.center(); });
@@ -164,7 +173,7 @@ std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOption
   auto end_run = [&]() {
     if (!in_run) return;
     in_run = false;
-    if (chord_turn(c, best.probe, h / 3.0) < options.min_sharpness * best.turn) return;  // smooth
+    if (chord_turn(c, best.probe, h / 3.0, kMinChordSharpness) < options.min_sharpness * best.turn) return;
     if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= h) {
       if (best.turn > cusps.back().turn) cusps.back() = best;
     } else {
@@ -172,7 +181,7 @@ std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOption
     }
   };
   for (const Probe& probe : cusp_probes(c, h)) {
-    const double turn = chord_turn(c, probe, h);
+    const double turn = chord_turn(c, probe, h, kMinChord);
     if (turn < options.min_cusp_turn) {
       end_run();
       continue;
@@ -293,30 +302,41 @@ struct Span {
   double begin = 0.0, end = 0.0;  // arc length
 };
 
-// The end of the hop next to a contact: where it lands (or takes off, walking back), or where the
-// walk stopped without landing.
-struct HopEnd {
-  double s = 0.0;
-  bool landed = false;
-};
+// How steeply a hop still descends where it lands: below this rate (height lost per length
+// along the stroke, over h) the stroke runs along the ground. [R] 0.35 is about 20 deg: a contact's
+// sides descend at more than 50 deg (its V turns >= 100 deg), a path on a ground line that the
+// estimate tilts by 10 deg at about 10 deg.
+constexpr double kLandingDescent = 0.35;
 
 // Walks from a contact (arc length s0, position origin) in direction dir (+1 ahead, -1 back), no
-// further than limit: the hop ends where its height above the ground line (through origin, with
-// normal up) comes back down to fraction frac of the hop's peak, at least h from the contact.
-HopEnd hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up, int dir, double limit, double h,
+// further than limit, and returns where the hop there ends. Height is measured above the ground
+// line through origin with normal up; the hop lands (takes off, walking back) at the first point
+// at least h from the contact where, after its peak,
+//  - its height is back down to fraction frac of the peak, or
+//  - below half the peak, it stops descending (it runs on along the ground: a path), judged over
+//    the next h of stroke, so the estimate of the ground may be tilted a little.
+// A hop that does neither ends at limit.
+double hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up, int dir, double limit, double h,
                double frac) {
+  auto height = [&](double s) { return (c.at(s) - origin).dot(up); };
   double peak = 0.0, prev_s = s0, prev_height = 0.0;
-  // The landing between the previous step and s, or -1 while the hop is still up.
+  // The landing at or before s, or -1 while the hop is still up.
   auto landing = [&](double s) {
-    const double height = (c.at(s) - origin).dot(up);
+    const double here = height(s);
     const double target = frac * peak;
-    if (std::abs(s - s0) >= h && peak > 0.0 && height <= target) {
-      if (prev_height > target) return prev_s + (prev_height - target) / (prev_height - height) * (s - prev_s);
+    const bool away = std::abs(s - s0) >= h && peak > 0.0;
+    if (away && here <= target) {
+      if (prev_height > target) return prev_s + (prev_height - target) / (prev_height - here) * (s - prev_s);
       return prev_s;
     }
-    peak = std::max(peak, height);
+    const double ahead = dir > 0 ? std::min(s + h, limit) : std::max(s - h, limit);
+    if (away && here <= 0.5 * peak && std::abs(ahead - s) >= 0.5 * h &&
+        (here - height(ahead)) < kLandingDescent * std::abs(ahead - s)) {
+      return s;
+    }
+    peak = std::max(peak, here);
     prev_s = s;
-    prev_height = height;
+    prev_height = here;
     return -1.0;
   };
   const Eigen::Index n = c.size();
@@ -325,19 +345,19 @@ HopEnd hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up
     const bool beyond_contact = dir > 0 ? c.s(k) > s0 : c.s(k) < s0;
     const bool before_limit = dir > 0 ? c.s(k) < limit : c.s(k) > limit;
     if (!beyond_contact || !before_limit) continue;
-    if (const double s = landing(c.s(k)); s >= 0.0) return {s, true};
+    if (const double s = landing(c.s(k)); s >= 0.0) return s;
   }
-  if (const double s = landing(limit); s >= 0.0) return {s, true};
-  return {limit, false};
+  if (const double s = landing(limit); s >= 0.0) return s;
+  return limit;
 }
 
-// The upward normal of a ground line through contact `at`, running towards `toward` (a point in
-// the view plane relative to the stroke's origin), on the side the contact's V opens to; the
-// bisector of the V when that line is undefined.
-Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const Vec2* toward, double h) {
+// The upward normal of the ground line through contact `at`: perpendicular to the line to the
+// neighbouring contact `other` of its run, on the side the V opens to; for a lone contact (or
+// coincident neighbours) the bisector of its V.
+Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const CuspAt* other, double h) {
   const Vec2 bisector = cusp_bisector(c, at.probe, h);
-  if (toward == nullptr) return bisector;
-  const Vec2 along = *toward - c.at(at.probe.center());
+  if (other == nullptr) return bisector;
+  const Vec2 along = c.at(other->probe.center()) - c.at(at.probe.center());
   if (!(along.norm() > 1e-9 * c.length())) return bisector;
   const Vec2 up = Vec2(-along.y(), along.x()).normalized();
   const double side = up.dot(bisector);
@@ -346,33 +366,16 @@ Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const Vec2* toward, double 
 }
 
 // The bounce span of a run of contacts cusps[first..last] between arc lengths lo and hi: the hops
-// between the contacts, the hop before the first and the hop after the last. Ground lines: through
-// the outer contact and its neighbour in the run. A lone contact has no neighbour: its ground is
-// first perpendicular to its V's bisector; when one side lands and the other does not (a V leaning
-// to one side tilts that ground), the other side is walked again along the line from the contact
-// to the landing found.
+// between the contacts, the hop before the first and the hop after the last.
 Span run_span(const ArcStroke& c, const std::vector<CuspAt>& cusps, size_t first, size_t last, double lo,
               double hi, double h, double frac) {
   const CuspAt& a = cusps[first];
   const CuspAt& b = cusps[last];
+  const CuspAt* after_a = last > first ? &cusps[first + 1] : nullptr;
+  const CuspAt* before_b = last > first ? &cusps[last - 1] : nullptr;
   const double sa = a.probe.center(), sb = b.probe.center();
-  const Vec2 pa = c.at(sa), pb = c.at(sb);
-  if (last > first) {
-    const Vec2 next = c.at(cusps[first + 1].probe.center()), prev = c.at(cusps[last - 1].probe.center());
-    return {Behavior::kBounce, hop_end(c, sa, pa, ground_up(c, a, &next, h), -1, lo, h, frac).s,
-            hop_end(c, sb, pb, ground_up(c, b, &prev, h), +1, hi, h, frac).s};
-  }
-  const Vec2 up = ground_up(c, a, nullptr, h);
-  HopEnd back = hop_end(c, sa, pa, up, -1, lo, h, frac);
-  HopEnd ahead = hop_end(c, sa, pa, up, +1, hi, h, frac);
-  if (back.landed && !ahead.landed) {
-    const Vec2 takeoff = c.at(back.s);
-    ahead = hop_end(c, sa, pa, ground_up(c, a, &takeoff, h), +1, hi, h, frac);
-  } else if (ahead.landed && !back.landed) {
-    const Vec2 landing = c.at(ahead.s);
-    back = hop_end(c, sa, pa, ground_up(c, a, &landing, h), -1, lo, h, frac);
-  }
-  return {Behavior::kBounce, back.s, ahead.s};
+  return {Behavior::kBounce, hop_end(c, sa, c.at(sa), ground_up(c, a, after_a, h), -1, lo, h, frac),
+          hop_end(c, sb, c.at(sb), ground_up(c, b, before_b, h), +1, hi, h, frac)};
 }
 
 // One bounce span per run of contacts (consecutive cusps outside the loops, no loop between).

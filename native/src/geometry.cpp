@@ -59,6 +59,32 @@ Vec2 Polyline2::at(double u) const {
   return ((1.0 - f) * points_.row(j - 1) + f * points_.row(j)).transpose();
 }
 
+Points2 Polyline2::at_increasing(const Eigen::VectorXd& u) const {
+  const Eigen::Index n = u_.size();
+  Points2 out(u.size(), 2);
+  if (u.size() == 0) return out;
+  if (std::isnan(u(0))) throw std::invalid_argument("a polyline parameter is NaN");
+  // Start where at() would, then walk forward.
+  Eigen::Index j = std::upper_bound(u_.data(), u_.data() + n, u(0)) - u_.data();
+  for (Eigen::Index k = 0; k < u.size(); ++k) {
+    const double v = u(k);
+    if (std::isnan(v) || (k > 0 && v < u(k - 1))) throw std::invalid_argument("at_increasing needs non-decreasing parameters");
+    if (v <= u_(0)) {
+      out.row(k) = points_.row(0);
+      continue;
+    }
+    if (v >= u_(n - 1)) {
+      out.row(k) = points_.row(n - 1);
+      continue;
+    }
+    while (j < n && u_(j) <= v) ++j;  // first sample with parameter > v
+    const double u0 = u_(j - 1), u1 = u_(j);
+    const double f = u1 > u0 ? (v - u0) / (u1 - u0) : 1.0;
+    out.row(k) = (1.0 - f) * points_.row(j - 1) + f * points_.row(j);
+  }
+  return out;
+}
+
 double Polyline2::length() const {
   double len = 0.0;
   for (Eigen::Index j = 1; j < points_.rows(); ++j) len += (points_.row(j) - points_.row(j - 1)).norm();

@@ -42,6 +42,16 @@ TEST(PolarLine, RoundTripOfRandomPolylines) {
   }
 }
 
+TEST(PolarLine, ASpiralOfSeveralTurnsUnwrapsSmoothly) {
+  // 5 full turns in 200 segments: every step turns by the same small angle, never by ±2π.
+  const Points2 spiral = bent_line(200, 0.3, 0.0, 5.0 * 2.0 * kPi / 199.0);
+  const PolarLine line = PolarLine::from_points(spiral);
+  for (Eigen::Index j = 1; j < line.segments(); ++j) {
+    EXPECT_NEAR(line.angle(j) - line.angle(j - 1), 5.0 * 2.0 * kPi / 199.0, 1e-9) << j;
+  }
+  EXPECT_LT(max_distance(line.points(), spiral), 1e-9);
+}
+
 TEST(PolarLine, CentreOfMassOfAStraightLineIsItsMiddle) {
   const PolarLine line = PolarLine::from_points(bent_line(5, 2.0, 0.3, 0.0, Vec2(1, 1)));
   const Vec2 mid = Vec2(1, 1) + 5.0 * Vec2(std::cos(0.3), std::sin(0.3));

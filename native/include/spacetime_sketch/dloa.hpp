@@ -25,6 +25,9 @@ struct PolarLine {
   Vec2 root = Vec2::Zero();
   Eigen::VectorXd angle;   // #M radians
   Eigen::VectorXd length;  // #M, >= 0
+  // Cache: the unit direction (cos θ, sin θ) of each segment when known (a line made from points
+  // keeps them), else empty. Code that changes `angle` other than by whole turns must clear it.
+  Points2 direction;
 
   Eigen::Index segments() const { return angle.size(); }
   // #(M + 1) points: x_j = x_0 + sum_{n < j} l_n R(θ_n) x̄.

@@ -93,7 +93,7 @@ struct FeatureOptions {
 // repeat).
 //
 // Cusps [R]: at every position s along the stroke (a fine grid, every sample, and every segment
-// no longer than h, which is a V's tip cut off by coarse sampling), the turn between the chord
+// no longer than 1.5 h, taken as one corner: a V's tip cut off by coarse sampling), the turn between the chord
 // from c(s - h) to c(s) and the chord from c(s) to c(s + h); positions where either chord would
 // leave the stroke are skipped, so the stroke's ends are never cusps. Turns of at least
 // min_cusp_turn that are sharp (see min_sharpness) are grouped when closer than h; each group's

@@ -47,6 +47,8 @@ class Polyline2 {
   Polyline2(Points2 points, Eigen::VectorXd u);
 
   Vec2 at(double u) const;  // clamped to the parameter range; throws std::invalid_argument for NaN
+  // at() for #K non-decreasing parameters in one walk along the polyline (#K by 2 out).
+  Points2 at_increasing(const Eigen::VectorXd& u) const;
   double length() const;    // arc length
   Eigen::Index size() const { return points_.rows(); }
   const Points2& points() const { return points_; }
