@@ -23,7 +23,7 @@ class BakeRequest:
     tip: str                    # tip bone name
     camera: str = ""            # camera object name; "" = the scene's camera
     frames: tuple = None        # (start, end), both included; None = the scene's range
-    timing: str = "pen"         # "pen" (when usable) or "index"
+    timing: str = "pen"         # "pen" (when usable), "index", or "arc" (arc length: uniform stretch)
     lines: str = "auto"         # "curve", "keys", or "auto": keys when the layer has 2+ keyframes with strokes
     stretch: float = 1.0        # 1 as drawn, 0 rigid, > 1 exaggerated (curves)
     max_stretch: float = None   # clamp of the stretch ratio (>= 1), None: no clamp
@@ -188,6 +188,7 @@ def bake(context, request):
                                 f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
             result = native.bake_path_following(
                 stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
+                arc_length=request.timing == "arc",
                 stretch_exaggeration=request.stretch, behavior=request.behavior,
                 max_stretch=float("inf") if request.max_stretch is None else request.max_stretch, **rig)
             points_count = len(points_ws)

@@ -52,9 +52,10 @@ def build_parser():
     bake.add_argument("--report", metavar="FILE.json",
                       help="also write what was baked and what was detected where (parts with their frames, "
                            "contacts, cusps, loops) to this JSON file")
-    bake.add_argument("--timing", choices=("pen", "index"), default="pen",
-                      help="stroke timing: the pen's recorded timing when usable (default; falls back to the "
-                           "sample index when the stroke has none), or the sample index")
+    bake.add_argument("--timing", choices=("pen", "index", "arc"), default="pen",
+                      help="curves: the stroke's clock: the pen's recorded timing when usable (default; falls back "
+                           "to the sample index when the stroke has none), the sample index (the paper's default), "
+                           "or arc length (uniform stretch: the body keeps its length)")
     bake.add_argument("--lines", choices=("auto", "curve", "keys"), default="auto",
                       help="what the strokes are: 'curve', one space-time curve (the last stroke; path following); "
                            "'keys', one line of action per Grease Pencil keyframe of the active layer, interpolated "

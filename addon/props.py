@@ -54,7 +54,8 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
     timing: bpy.props.EnumProperty(
         name="Timing",
         items=[("pen", "Pen", "The pen's recorded timing when usable, else the sample index"),
-               ("index", "Sample Index", "One step per sample, as the paper")],
+               ("index", "Sample Index", "One step per sample, as the paper"),
+               ("arc", "Arc Length", "Uniform speed along the stroke: the body keeps its length")],
         default="pen")
 
 

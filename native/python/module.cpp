@@ -143,7 +143,8 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
                              const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                              const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
-                             double stretch_exaggeration, double max_stretch, const std::string& behavior) {
+                             double stretch_exaggeration, double max_stretch, const std::string& behavior,
+                             bool arc_length) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
                          world_from_armature, world_from_camera, orthographic);
@@ -154,6 +155,7 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
     in.delta_time = Eigen::Map<const Eigen::VectorXd>(delta_time->data(), delta_time->shape(0));
   }
   in.use_pen_timing = use_pen_timing;
+  in.use_arc_length = arc_length;
   in.stretch.exaggeration = stretch_exaggeration;
   in.stretch.max_stretch = max_stretch;
   in.behavior = behavior_choice(behavior);
@@ -222,6 +224,7 @@ Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),
         py::arg("world_from_camera"), py::arg("orthographic"), py::arg("stretch_exaggeration") = 1.0,
         py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
+        py::arg("arc_length") = false,
         R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
@@ -235,7 +238,8 @@ joint_parameters; timing_source; timing_note; samples_retimed; fallbacks.
 stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
 max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
 behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
-"path", "bounce", "roll" forced. The result also holds parts (behavior, u and t ranges), contacts
+"path", "bounce", "roll" forced; arc_length: parameterise the stroke by arc length (uniform
+stretch) instead of its timing. The result also holds parts (behavior, u and t ranges), contacts
 (u, t, duration, point_vp), cusps and loops found in the stroke.
 Raises ValueError with a one-line reason on bad input.)");
   m.def("bake_keyframed", &bake_keyframed, py::arg("keys_ws"), py::arg("key_t"), py::arg("key_world_from_camera"),

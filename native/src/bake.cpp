@@ -68,7 +68,8 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   check_common(in.chain, in.world_from_armature, in.cameras);
 
   PathBakeResult out;
-  out.timing = clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
+  out.timing = in.use_arc_length ? arc_length_parameter(in.stroke_ws)
+                                 : clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
 
   // b from the rest pose and the stroke as the first frame's camera sees them.
   const Points3 rest_joints_as = in.chain.joints_as();

@@ -135,6 +135,19 @@ Vec2 cusp_bisector(const ArcStroke& c, const Probe& at, double h) {
   return (back + ahead).normalized();  // the sides are < 80 deg apart at a cusp: well defined
 }
 
+// Where the two sides of a cusp's V (its chords over h) meet: the contact with the ground, below
+// a tip that coarse sampling or a rounded pen stroke cut off. The stroke's own point at the cusp
+// when the sides are nearly parallel (a reversal) or meet further than h away.
+Vec2 cusp_apex(const ArcStroke& c, const Probe& at, double h) {
+  const Vec2 tip = c.at(at.center());
+  const Vec2 a = c.at(at.s1), da = a - c.at(at.s1 - h);  // the side coming in, through a
+  const Vec2 b = c.at(at.s2), db = c.at(at.s2 + h) - b;  // the side going out, through b
+  const double denom = cross2(da, db);
+  if (!(std::abs(denom) > 1e-3 * da.norm() * db.norm())) return tip;
+  const Vec2 apex = a + (cross2(b - a, db) / denom) * da;
+  return (apex - tip).norm() <= h ? apex : tip;
+}
+
 struct CuspAt {
   Probe probe;
   double turn = 0.0;
@@ -142,25 +155,40 @@ struct CuspAt {
 
 // Every position where a cusp could be, ordered by centre: a grid of step h / 8, every sample and
 // every segment no longer than 1.5 h (coarse sampling cuts a V's tip off into one such segment with
-// a corner at each end), each with both chords inside the stroke.
+// a corner at each end), each at least 1.5 h from either end of the stroke: both chords lie inside
+// it with room to spare, so a hook at an end (made longer along the stroke by jitter) is not a V.
 std::vector<Probe> cusp_probes(const ArcStroke& c, double h) {
-  const double len = c.length();
+  const double len = c.length(), margin = 1.5 * h;
   std::vector<Probe> probes;
   const double step = h / 8.0;
-  const auto grid = static_cast<Eigen::Index>(std::floor((len - 2.0 * h) / step));
+  const auto grid = static_cast<Eigen::Index>(std::floor((len - 2.0 * margin) / step));
   for (Eigen::Index g = 0; g <= grid; ++g) {
-    const double s = h + double(g) * step;
+    const double s = margin + double(g) * step;
     probes.push_back({s, s});
   }
+  auto inside = [&](double s) { return s >= margin && s <= len - margin; };
   for (Eigen::Index k = 0; k < c.size(); ++k) {
-    if (c.s(k) >= h && c.s(k) <= len - h) probes.push_back({c.s(k), c.s(k)});
+    if (inside(c.s(k))) probes.push_back({c.s(k), c.s(k)});
     if (k + 1 < c.size()) {
       const double seg = c.segment_length(k);
-      if (seg > 0.0 && seg <= 1.5 * h && c.s(k) >= h && c.s(k + 1) <= len - h) probes.push_back({c.s(k), c.s(k + 1)});
+      if (seg > 0.0 && seg <= 1.5 * h && inside(c.s(k)) && inside(c.s(k + 1))) probes.push_back({c.s(k), c.s(k + 1)});
     }
   }
   std::sort(probes.begin(), probes.end(), [](const Probe& a, const Probe& b) { return a.center() < b.center(); });
   return probes;
+}
+
+// How much more a corner may turn over 2 h than over h and still be a cusp. [R] A V's sides are
+// straight or bend away from it (hops), so over 2 h it turns as much or less; a smooth apex keeps
+// turning (a tall parabolic hop's: 30 deg more), and so does a coarse polygon's rounding of one.
+constexpr double kMaxFurtherTurn = 10.0 * kPi / 180.0;
+
+// Whether a turn is concentrated at a point: it is still most of itself over h / 3 (not a smooth
+// bend) and does not grow over 2 h (not the middle of a longer turn). Where a chord of either test
+// folds back to under a quarter of its length, that test gives no direction and does not refuse.
+bool is_sharp(const ArcStroke& c, const CuspAt& at, double h, const FeatureOptions& options) {
+  if (chord_turn(c, at.probe, h / 3.0, kMinChordSharpness) < options.min_sharpness * at.turn) return false;
+  return chord_turn(c, at.probe, 2.0 * h, kMinChordSharpness) <= at.turn + kMaxFurtherTurn;
 }
 
 // Cusps: each run of consecutive probes turning at least min_cusp_turn gives its largest turn, if
@@ -173,7 +201,7 @@ std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOption
   auto end_run = [&]() {
     if (!in_run) return;
     in_run = false;
-    if (chord_turn(c, best.probe, h / 3.0, kMinChordSharpness) < options.min_sharpness * best.turn) return;
+    if (!is_sharp(c, best, h, options)) return;
     if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= h) {
       if (best.turn > cusps.back().turn) cusps.back() = best;
     } else {
@@ -276,6 +304,8 @@ std::vector<LoopAt> select_loops(const ArcStroke& c, double h, const FeatureOpti
   for (LoopAt loop : crossing_loops(c)) {
     const double len = loop.length();
     if (len < min_length) continue;
+    // Size: the circumference of a circle of the loop's area (a sliver is long but small).
+    if (2.0 * std::sqrt(kPi * std::abs(loop.area)) < min_length) continue;
     if (4.0 * kPi * std::abs(loop.area) < options.min_loop_roundness * len * len) continue;
     loop.turning = loop_turning(c, loop, std::min(0.5 * h, len / 8.0));
     if (std::abs(loop.turning) > kPi) candidates.push_back(loop);
@@ -302,52 +332,32 @@ struct Span {
   double begin = 0.0, end = 0.0;  // arc length
 };
 
-// How steeply a hop still descends where it lands: below this rate (height lost per length
-// along the stroke, over h) the stroke runs along the ground. [R] 0.35 is about 20 deg: a contact's
-// sides descend at more than 50 deg (its V turns >= 100 deg), a path on a ground line that the
-// estimate tilts by 10 deg at about 10 deg.
-constexpr double kLandingDescent = 0.35;
-
-// Walks from a contact (arc length s0, position origin) in direction dir (+1 ahead, -1 back), no
-// further than limit, and returns where the hop there ends. Height is measured above the ground
-// line through origin with normal up; the hop lands (takes off, walking back) at the first point
-// at least h from the contact where, after its peak,
-//  - its height is back down to fraction frac of the peak, or
-//  - below half the peak, it stops descending (it runs on along the ground: a path), judged over
-//    the next h of stroke, so the estimate of the ground may be tilted a little.
-// A hop that does neither ends at limit.
+// Walks from a contact (arc length s0, ground point origin) in direction dir (+1 ahead, -1 back),
+// no further than limit, and returns where the hop there lands (takes off, walking back): the
+// first sample at least h from the contact where the hop, come down to half its peak height above
+// the ground line (through origin, normal up), no longer descends: over the next h of stroke it
+// loses less height than slope times that length (it runs on along the ground, or climbs into the
+// next hop). Judged by slope, the landing does not depend on the ground line's exact height or a
+// small tilt of it. A hop that keeps descending ends at limit (the stroke's end, or a loop).
 double hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up, int dir, double limit, double h,
-               double frac) {
+               double slope) {
   auto height = [&](double s) { return (c.at(s) - origin).dot(up); };
-  double peak = 0.0, prev_s = s0, prev_height = 0.0;
-  // The landing at or before s, or -1 while the hop is still up.
-  auto landing = [&](double s) {
+  double peak = 0.0;
+  auto landed = [&](double s) {
     const double here = height(s);
-    const double target = frac * peak;
-    const bool away = std::abs(s - s0) >= h && peak > 0.0;
-    if (away && here <= target) {
-      if (prev_height > target) return prev_s + (prev_height - target) / (prev_height - here) * (s - prev_s);
-      return prev_s;
-    }
-    const double ahead = dir > 0 ? std::min(s + h, limit) : std::max(s - h, limit);
-    if (away && here <= 0.5 * peak && std::abs(ahead - s) >= 0.5 * h &&
-        (here - height(ahead)) < kLandingDescent * std::abs(ahead - s)) {
-      return s;
-    }
     peak = std::max(peak, here);
-    prev_s = s;
-    prev_height = here;
-    return -1.0;
+    if (std::abs(s - s0) < h || !(peak > 0.0) || here > 0.5 * peak) return false;
+    const double ahead = dir > 0 ? std::min(s + h, limit) : std::max(s - h, limit);
+    const double run = std::abs(ahead - s);
+    return run >= 0.5 * h && here - height(ahead) < slope * run;
   };
   const Eigen::Index n = c.size();
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Index k = dir > 0 ? i : n - 1 - i;
     const bool beyond_contact = dir > 0 ? c.s(k) > s0 : c.s(k) < s0;
     const bool before_limit = dir > 0 ? c.s(k) < limit : c.s(k) > limit;
-    if (!beyond_contact || !before_limit) continue;
-    if (const double s = landing(c.s(k)); s >= 0.0) return s;
+    if (beyond_contact && before_limit && landed(c.s(k))) return c.s(k);
   }
-  if (const double s = landing(limit); s >= 0.0) return s;
   return limit;
 }
 
@@ -357,7 +367,7 @@ double hop_end(const ArcStroke& c, double s0, const Vec2& origin, const Vec2& up
 Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const CuspAt* other, double h) {
   const Vec2 bisector = cusp_bisector(c, at.probe, h);
   if (other == nullptr) return bisector;
-  const Vec2 along = c.at(other->probe.center()) - c.at(at.probe.center());
+  const Vec2 along = cusp_apex(c, other->probe, h) - cusp_apex(c, at.probe, h);
   if (!(along.norm() > 1e-9 * c.length())) return bisector;
   const Vec2 up = Vec2(-along.y(), along.x()).normalized();
   const double side = up.dot(bisector);
@@ -368,14 +378,14 @@ Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const CuspAt* other, double
 // The bounce span of a run of contacts cusps[first..last] between arc lengths lo and hi: the hops
 // between the contacts, the hop before the first and the hop after the last.
 Span run_span(const ArcStroke& c, const std::vector<CuspAt>& cusps, size_t first, size_t last, double lo,
-              double hi, double h, double frac) {
+              double hi, double h, double slope) {
   const CuspAt& a = cusps[first];
   const CuspAt& b = cusps[last];
   const CuspAt* after_a = last > first ? &cusps[first + 1] : nullptr;
   const CuspAt* before_b = last > first ? &cusps[last - 1] : nullptr;
   const double sa = a.probe.center(), sb = b.probe.center();
-  return {Behavior::kBounce, hop_end(c, sa, c.at(sa), ground_up(c, a, after_a, h), -1, lo, h, frac),
-          hop_end(c, sb, c.at(sb), ground_up(c, b, before_b, h), +1, hi, h, frac)};
+  return {Behavior::kBounce, hop_end(c, sa, cusp_apex(c, a.probe, h), ground_up(c, a, after_a, h), -1, lo, h, slope),
+          hop_end(c, sb, cusp_apex(c, b.probe, h), ground_up(c, b, before_b, h), +1, hi, h, slope)};
 }
 
 // One bounce span per run of contacts (consecutive cusps outside the loops, no loop between).
@@ -403,7 +413,7 @@ std::vector<Span> bounce_spans(const ArcStroke& c, const std::vector<CuspAt>& cu
     const auto g = static_cast<size_t>(gap);
     const double lo = g == 0 ? 0.0 : loops[g - 1].s_exit;
     const double hi = g == loops.size() ? c.length() : loops[g].s_enter;
-    spans.push_back(run_span(c, cusps, k, last, lo, hi, h, options.hop_end_height));
+    spans.push_back(run_span(c, cusps, k, last, lo, hi, h, options.landing_slope));
     k = last + 1;
   }
   return spans;
@@ -484,8 +494,8 @@ void check_input(const Polyline2& stroke, const FeatureOptions& o) {
   if (!in(o.min_loop_roundness, 0.0, 1.0)) {
     throw std::invalid_argument("detect_features: min_loop_roundness must be in [0, 1]");
   }
-  if (!(o.hop_end_height >= 0.0 && o.hop_end_height < 1.0)) {
-    throw std::invalid_argument("detect_features: hop_end_height must be in [0, 1)");
+  if (!(o.landing_slope > 0.0 && o.landing_slope < 1.0)) {
+    throw std::invalid_argument("detect_features: landing_slope must be in (0, 1)");
   }
   if (!(o.min_part_length >= 0.0 && o.min_part_length < 1.0)) {
     throw std::invalid_argument("detect_features: min_part_length must be in [0, 1)");

@@ -14,6 +14,8 @@ const char* to_string(TimingSource source) {
       return "pen";
     case TimingSource::kIndex:
       return "index";
+    case TimingSource::kArcLength:
+      return "arc length";
   }
   return "?";
 }
@@ -21,6 +23,22 @@ const char* to_string(TimingSource source) {
 Eigen::VectorXd index_parameter(Eigen::Index n) {
   if (n < 2) throw std::invalid_argument("a stroke needs at least 2 points");
   return Eigen::VectorXd::LinSpaced(n, 0.0, 1.0);
+}
+
+TimingResult arc_length_parameter(const Eigen::Ref<const Eigen::MatrixXd>& points) {
+  const Eigen::Index n = points.rows();
+  if (n < 2) throw std::invalid_argument("a stroke needs at least 2 points");
+  if (!points.allFinite()) throw std::invalid_argument("the stroke has non-finite point positions");
+  TimingResult r;
+  r.u.resize(n);
+  r.u(0) = 0.0;
+  for (Eigen::Index j = 1; j < n; ++j) r.u(j) = r.u(j - 1) + (points.row(j) - points.row(j - 1)).norm();
+  if (!(r.u(n - 1) > 0.0)) throw std::invalid_argument("the stroke has no length: all its points coincide");
+  r.u /= r.u(n - 1);
+  r.u(n - 1) = 1.0;
+  r.source = TimingSource::kArcLength;
+  r.note = "arc length";
+  return r;
 }
 
 namespace {

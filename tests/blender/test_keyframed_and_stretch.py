@@ -87,3 +87,17 @@ def test_rigid_stretch_keeps_bone_lengths_and_exaggeration_grows_them():
     for frame in range(1, 42, 5):
         ratios = U.bone_lengths_ws(scene, arm, CHAIN, frame) / rest
         assert (ratios <= 1.1 + 1e-5).all() and (ratios >= 1 / 1.1 - 1e-5).all(), frame
+
+
+def test_arc_length_timing_keeps_the_body_length():
+    scene, camera, arm = rig_scene()
+    points, delta_time = U.recorded_stroke("arc_steady")
+    gp = U.add_stroke("Stroke", points, delta_time)
+    rest = np.array([arm.data.bones[n].length for n in CHAIN])
+    bake(scene, gp, arm, timing="arc", behavior="path")
+    for frame in range(1, 42, 4):
+        # Uniform stretch: each bone's length stays within the chord error of the drawn polyline.
+        np.testing.assert_allclose(U.bone_lengths_ws(scene, arm, CHAIN, frame), rest, rtol=0.02)
+    bake(scene, gp, arm, timing="pen", behavior="path")
+    pen = np.array([U.bone_lengths_ws(scene, arm, CHAIN, f) / rest for f in range(1, 42, 4)])
+    assert np.ptp(pen) > 0.1  # the pen's timing does stretch it

@@ -485,3 +485,19 @@ TEST(Timing, CoincidentPointsThrowWithoutPenTiming) {
 
 }  // namespace
 }  // namespace sts
+
+namespace sts {
+namespace {
+
+TEST(ArcLengthTiming, FollowsLengthWhateverTheSampling) {
+  // Uneven samples along a straight line: u is the distance travelled over the length.
+  Eigen::MatrixXd p(5, 2);
+  p << 0, 0, 1, 0, 1.5, 0, 4, 0, 10, 0;
+  const TimingResult r = arc_length_parameter(p);
+  EXPECT_EQ(r.source, TimingSource::kArcLength);
+  EXPECT_TRUE(r.u.isApprox((Eigen::VectorXd(5) << 0, 0.1, 0.15, 0.4, 1.0).finished(), 1e-15));
+  EXPECT_THROW(arc_length_parameter(Eigen::MatrixXd::Zero(3, 2)), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace sts

@@ -15,6 +15,7 @@ struct PathBakeInput {
   Points3 stroke_ws;                  // #N stroke samples, world space
   Eigen::VectorXd delta_time;         // #N pen times (seconds since the first sample), or empty
   bool use_pen_timing = true;         // false: the sample index, even when pen timing exists
+  bool use_arc_length = false;        // true: arc length (uniform stretch), whatever the timing
   StretchOptions stretch;             // squash and stretch from drawing speed: as drawn, rigid, exaggerated
   BehaviorChoice behavior = BehaviorChoice::kAuto;  // path following, bouncing, rolling: by part, or forced
   double contact_fraction = 0.15;     // how long a bounce's contact lasts (see SpaceTimeCurveOptions)

@@ -75,14 +75,18 @@ struct FeatureOptions {
   // a tall parabolic hop about half as much (~0.5), a corner with straight or outward-curving
   // sides as much or more (>= 1; the recorded hops2 contact ~0.95).
   double min_sharpness = 0.7;
-  // Loops shorter than this (fraction of L, measured along the stroke) are jitter knots: ignored.
+  // Loops smaller than this (fraction of L) are jitter knots: ignored. Both the loop's length along
+  // the stroke and the circumference of a circle of its area must reach it (the second keeps out
+  // the thin sliver between a hook at an end and the stroke it runs back along).
   double min_loop_length = 0.03;
   // Loops less round than this are ignored: roundness 4 pi area / length^2 is 1 for a circle,
   // about 0.45 for a 4:1 ellipse, and near 0 for the sliver a sharp V makes when its sides cross.
   double min_loop_roundness = 0.2;
-  // A hop before the first contact of a run (after the last) ends where the stroke comes back
-  // down to this fraction of the hop's peak height above the ground line (take-off, landing).
-  double hop_end_height = 0.05;
+  // The hop before the first contact of a run (after the last) takes off (lands) where, below
+  // half its peak height, it descends less steeply than this: height lost per length along the
+  // stroke, over h (0.35: about 20 deg). A contact's sides fall at 50 deg or more (its V turns at
+  // least 100 deg); a path along the ground, even on a ground line estimated 10 deg off, at about 10.
+  double landing_slope = 0.35;
   // Path stretches shorter than this (fraction of L) next to a bounce are given to the bounce.
   double min_part_length = 0.05;
 };

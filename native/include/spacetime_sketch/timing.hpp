@@ -15,6 +15,7 @@ namespace sts {
 enum class TimingSource {
   kPen,    // the pen's delta_time, cleaned
   kIndex,  // the sample index (the paper's default): delta_time missing or degenerate
+  kArcLength,  // arc length along the stroke, on request: uniform stretch (paper Sec. 4.2)
 };
 
 const char* to_string(TimingSource source);
@@ -56,5 +57,11 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
 
 // The paper's default parameter: u_j = j / (N - 1).
 Eigen::VectorXd index_parameter(Eigen::Index n);
+
+// The parameter by arc length, u_j = (length up to sample j) / (stroke length): a window of fixed
+// width then covers a fixed length of stroke, so the body keeps its length (uniform stretch).
+// points: #N by D, N >= 2. Throws std::invalid_argument for fewer than 2 points, non-finite
+// points or a stroke of no length.
+TimingResult arc_length_parameter(const Eigen::Ref<const Eigen::MatrixXd>& points);
 
 }  // namespace sts
