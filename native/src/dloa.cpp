@@ -13,11 +13,15 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
-// a brought into [-π, π]. Differences of atan2 results lie within (-2π, 2π): one step does.
-double wrap_pi(double a) {
-  if (a > kPi) return a - kTwoPi;
-  if (a < -kPi) return a + kTwoPi;
-  return a;
+// atan(x) for |x| <= 0.2 by its odd series to x^21: the error is below 0.2^23 / 23 < 4e-18.
+double small_atan(double x) {
+  static constexpr double kInverseOdd[] = {1.0,        1.0 / 3.0,  1.0 / 5.0,  1.0 / 7.0,
+                                           1.0 / 9.0,  1.0 / 11.0, 1.0 / 13.0, 1.0 / 15.0,
+                                           1.0 / 17.0, 1.0 / 19.0, 1.0 / 21.0};
+  const double x2 = x * x;
+  double sum = kInverseOdd[10];
+  for (int k = 9; k >= 0; --k) sum = kInverseOdd[k] - x2 * sum;
+  return x * sum;
 }
 
 double smoothstep(double x) {
@@ -62,30 +66,35 @@ PolarLine PolarLine::from_points(const Points2& points) {
   double* length = line.length.data();
   double* dir = line.direction.data();
   // Zero-length segments take the previous real segment's angle (before the first real one: the
-  // first real one's); angles are unwrapped raw atan2 against raw atan2, whose difference lies
-  // within (-2π, 2π).
+  // first real one's). Each further angle is the previous one plus the turn between the two
+  // directions, atan2(cross, dot) in (-π, π]: so the angles come out unwrapped. On a drawn line
+  // that turn is small, and a short series is exact and much cheaper than atan2.
   Eigen::Index first_real = -1;
-  double previous_raw = 0.0;
+  Eigen::Index previous_real = -1;
   for (Eigen::Index j = 0; j < m; ++j) {
     const double dx = p[2 * j + 2] - p[2 * j], dy = p[2 * j + 3] - p[2 * j + 1];
     const double len = std::sqrt(dx * dx + dy * dy);
     length[j] = len;
     if (len > 0.0) {
-      const double raw = std::atan2(dy, dx);
-      dir[2 * j] = dx / len;
-      dir[2 * j + 1] = dy / len;
+      const double inverse = 1.0 / len;
+      const double ux = dx * inverse, uy = dy * inverse;
+      dir[2 * j] = ux;
+      dir[2 * j + 1] = uy;
       if (first_real < 0) {
         first_real = j;
-        angle[j] = raw;
+        angle[j] = std::atan2(uy, ux);
         for (Eigen::Index k = 0; k < j; ++k) {  // the zero-length segments before it
-          angle[k] = raw;
-          dir[2 * k] = dir[2 * j];
-          dir[2 * k + 1] = dir[2 * j + 1];
+          angle[k] = angle[j];
+          dir[2 * k] = ux;
+          dir[2 * k + 1] = uy;
         }
       } else {
-        angle[j] = angle[j - 1] + wrap_pi(raw - previous_raw);
+        const double px = dir[2 * previous_real], py = dir[2 * previous_real + 1];
+        const double cross = px * uy - py * ux, dot = px * ux + py * uy;
+        const double turn = (dot > 0.0 && std::abs(cross) <= 0.2 * dot) ? small_atan(cross / dot) : std::atan2(cross, dot);
+        angle[j] = angle[j - 1] + turn;
       }
-      previous_raw = raw;
+      previous_real = j;
     } else if (first_real >= 0) {
       angle[j] = angle[j - 1];
       dir[2 * j] = dir[2 * j - 2];

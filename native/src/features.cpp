@@ -111,6 +111,8 @@ struct Probe {
   double center() const { return 0.5 * (s1 + s2); }
 };
 
+double unsigned_angle(const Vec2& a, const Vec2& b) { return std::atan2(std::abs(cross2(a, b)), a.dot(b)); }
+
 // The turn in [0, pi] from the chord c(s1 - h) -> c(s1) to the chord c(s2) -> c(s2 + h). A chord
 // shorter than min_chord * h gives no direction (the stroke folds back within h: a knot, a
 // retrace, a hook at an end): 0.
@@ -118,7 +120,16 @@ double chord_turn(const ArcStroke& c, const Probe& at, double h, double min_chor
   const Vec2 in = c.at(at.s1) - c.at(at.s1 - h);
   const Vec2 out = c.at(at.s2 + h) - c.at(at.s2);
   if (in.norm() < min_chord * h || out.norm() < min_chord * h) return 0.0;
-  return std::atan2(std::abs(cross2(in, out)), in.dot(out));
+  return unsigned_angle(in, out);
+}
+
+// Whether a segment probe is a cut-off tip: the turn happens at both of its ends (each at least
+// 15% of it). A segment with all the turn at one end is a side of the V next to the tip.
+bool turns_at_both_ends(const ArcStroke& c, const Probe& at, double h) {
+  const Vec2 in = c.at(at.s1) - c.at(at.s1 - h);
+  const Vec2 tip = c.at(at.s2) - c.at(at.s1);
+  const Vec2 out = c.at(at.s2 + h) - c.at(at.s2);
+  return std::min(unsigned_angle(in, tip), unsigned_angle(tip, out)) >= 0.15 * unsigned_angle(in, out);
 }
 
 // The sides of a V are nearly straight over h, so its chords are nearly h long; a hook at an end
@@ -192,7 +203,8 @@ bool is_sharp(const ArcStroke& c, const CuspAt& at, double h, const FeatureOptio
 }
 
 // Cusps: each run of consecutive probes turning at least min_cusp_turn gives its largest turn, if
-// that is sharp; of two such closer than h, the larger turn stays (noise can split one corner's run).
+// that is sharp; of two such closer than 1.5 h, the larger turn stays (noise can split one
+// corner's run, and on a coarse polygon the probe of a side next to a cut tip reads the V too).
 std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOptions& options) {
   std::vector<CuspAt> cusps;
   if (!(h > 0.0)) return cusps;
@@ -202,14 +214,15 @@ std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOption
     if (!in_run) return;
     in_run = false;
     if (!is_sharp(c, best, h, options)) return;
-    if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= h) {
+    if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= 1.5 * h) {
       if (best.turn > cusps.back().turn) cusps.back() = best;
     } else {
       cusps.push_back(best);
     }
   };
   for (const Probe& probe : cusp_probes(c, h)) {
-    const double turn = chord_turn(c, probe, h, kMinChord);
+    const bool cut_tip = probe.s2 == probe.s1 || turns_at_both_ends(c, probe, h);
+    const double turn = cut_tip ? chord_turn(c, probe, h, kMinChord) : 0.0;
     if (turn < options.min_cusp_turn) {
       end_run();
       continue;

@@ -42,6 +42,22 @@ TEST(PolarLine, RoundTripOfRandomPolylines) {
   }
 }
 
+TEST(PolarLine, AnglesMatchAtan2ForSmallAndLargeTurns) {
+  // Turns between segments from tiny to nearly straight back: the series and atan2 both exact.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> turn(-3.1, 3.1), tiny(-0.3, 0.3);
+  for (int trial = 0; trial < 200; ++trial) {
+    PolarLine want;
+    want.root = Vec2(0.1 * trial, 0.0);
+    want.angle.resize(12);
+    want.length = Eigen::VectorXd::Constant(12, 0.7);
+    want.angle(0) = turn(rng);
+    for (int j = 1; j < 12; ++j) want.angle(j) = want.angle(j - 1) + (trial % 2 ? tiny(rng) : turn(rng));
+    const PolarLine got = PolarLine::from_points(want.points());
+    EXPECT_LT((got.angle - want.angle).cwiseAbs().maxCoeff(), 1e-12) << trial;
+  }
+}
+
 TEST(PolarLine, ASpiralOfSeveralTurnsUnwrapsSmoothly) {
   // 5 full turns in 200 segments: every step turns by the same small angle, never by ±2π.
   const Points2 spiral = bent_line(200, 0.3, 0.0, 5.0 * 2.0 * kPi / 199.0);
