@@ -103,6 +103,30 @@ class ArcStroke {
 
 // ---------------------------------------------------------------------------------------------
 // Cusps.
+//
+// [R] The turn is read between two chords of length h, into and out of a point. The constants:
+//  - kMinChord: the sides of a V are nearly straight over h, so its chords are nearly h long; a
+//    chord shorter than h / 2 means the stroke folds back within h (a knot, a retrace, a hook at an
+//    end) and gives no direction. Over the short and long scales of the sharpness tests, jitter
+//    lengthens the polyline (a jittered stroke is longer than the pen's path) and 2 h may reach
+//    over a small hop, so there only a fold to under a quarter is refused (kMinChordLoose).
+//  - kMaxFurtherTurn: a V's sides are straight or bend away from it (hops), so over 2 h it turns
+//    as much or less than over h; a smooth apex keeps turning (a tall parabolic hop's: ~30 deg
+//    more), and so does a coarse polygon's rendering of one (~10-15 deg).
+//  - kMaxTipLength: coarse sampling cuts a V's tip off into one segment with a corner at each end;
+//    segments up to 1.5 h are read as such a tip (20 samples over two hops make one 1.24 h long).
+//  - kEndMargin: probes stay 1.5 h from the stroke's ends, so both chords fit with room to spare
+//    and a hook at an end shorter than h (made longer along the stroke by jitter) is not a V.
+//  - kMergeDistance: turns closer than 1.5 h are one cusp (noise can split one corner's run, and
+//    on a coarse polygon the probe of a side next to a cut tip reads the V too).
+constexpr double kMinChord = 0.5;
+constexpr double kMinChordLoose = 0.25;
+constexpr double kMaxFurtherTurn = 10.0 * kPi / 180.0;
+constexpr double kMaxTipLength = 1.5;
+constexpr double kEndMargin = 1.5;
+constexpr double kMergeDistance = 1.5;
+
+double unsigned_angle(const Vec2& a, const Vec2& b) { return std::atan2(std::abs(cross2(a, b)), a.dot(b)); }
 
 // Where a turn is measured: a point (s1 == s2) or a short segment [s1, s2] taken as one corner
 // (a V's tip cut off by coarse sampling).
@@ -111,11 +135,8 @@ struct Probe {
   double center() const { return 0.5 * (s1 + s2); }
 };
 
-double unsigned_angle(const Vec2& a, const Vec2& b) { return std::atan2(std::abs(cross2(a, b)), a.dot(b)); }
-
-// The turn in [0, pi] from the chord c(s1 - h) -> c(s1) to the chord c(s2) -> c(s2 + h). A chord
-// shorter than min_chord * h gives no direction (the stroke folds back within h: a knot, a
-// retrace, a hook at an end): 0.
+// The turn in [0, pi] from the chord c(s1 - h) -> c(s1) to the chord c(s2) -> c(s2 + h); 0 when a
+// chord is shorter than min_chord * h (no direction).
 double chord_turn(const ArcStroke& c, const Probe& at, double h, double min_chord) {
   const Vec2 in = c.at(at.s1) - c.at(at.s1 - h);
   const Vec2 out = c.at(at.s2 + h) - c.at(at.s2);
@@ -132,97 +153,63 @@ bool turns_at_both_ends(const ArcStroke& c, const Probe& at, double h) {
   return std::min(unsigned_angle(in, tip), unsigned_angle(tip, out)) >= 0.15 * unsigned_angle(in, out);
 }
 
-// The sides of a V are nearly straight over h, so its chords are nearly h long; a hook at an end
-// of the stroke shorter than h folds its chord to less than h / 2. Over the short scale of the
-// sharpness test, jitter lengthens the polyline (a jittered stroke is longer than the pen's path)
-// enough that only a stricter fold is refused.
-constexpr double kMinChord = 0.5;
-constexpr double kMinChordSharpness = 0.25;
-
-// Unit vector inside a cusp's V, halving the angle between its two sides (chords of length h).
-Vec2 cusp_bisector(const ArcStroke& c, const Probe& at, double h) {
-  const Vec2 back = (c.at(at.s1 - h) - c.at(at.s1)).normalized();
-  const Vec2 ahead = (c.at(at.s2 + h) - c.at(at.s2)).normalized();
-  return (back + ahead).normalized();  // the sides are < 80 deg apart at a cusp: well defined
-}
-
-// Where the two sides of a cusp's V (its chords over h) meet: the contact with the ground, below
-// a tip that coarse sampling or a rounded pen stroke cut off. The stroke's own point at the cusp
-// when the sides are nearly parallel (a reversal) or meet further than h away.
-Vec2 cusp_apex(const ArcStroke& c, const Probe& at, double h) {
-  const Vec2 tip = c.at(at.center());
-  const Vec2 a = c.at(at.s1), da = a - c.at(at.s1 - h);  // the side coming in, through a
-  const Vec2 b = c.at(at.s2), db = c.at(at.s2 + h) - b;  // the side going out, through b
-  const double denom = cross2(da, db);
-  if (!(std::abs(denom) > 1e-3 * da.norm() * db.norm())) return tip;
-  const Vec2 apex = a + (cross2(b - a, db) / denom) * da;
-  return (apex - tip).norm() <= h ? apex : tip;
+// The turn a probe reads over h: 0 for a segment probe that is no cut-off tip.
+double probe_turn(const ArcStroke& c, const Probe& at, double h) {
+  if (at.s2 > at.s1 && !turns_at_both_ends(c, at, h)) return 0.0;
+  return chord_turn(c, at, h, kMinChord);
 }
 
 struct CuspAt {
   Probe probe;
-  double turn = 0.0;
+  double turn = 0.0;  // over h
 };
 
+// Whether a turn is concentrated at a point: over h / 3 it is still min_sharpness of itself (not
+// a smooth bend), and over 2 h it grows by at most kMaxFurtherTurn (not the middle of a longer
+// turn). A test whose chords fold back gives no direction and does not refuse.
+bool is_sharp(const ArcStroke& c, const CuspAt& at, double h, double min_sharpness) {
+  if (chord_turn(c, at.probe, h / 3.0, kMinChordLoose) < min_sharpness * at.turn) return false;
+  return chord_turn(c, at.probe, 2.0 * h, kMinChordLoose) <= at.turn + kMaxFurtherTurn;
+}
+
 // Every position where a cusp could be, ordered by centre: a grid of step h / 8, every sample and
-// every segment no longer than 1.5 h (coarse sampling cuts a V's tip off into one such segment with
-// a corner at each end), each at least 1.5 h from either end of the stroke: both chords lie inside
-// it with room to spare, so a hook at an end (made longer along the stroke by jitter) is not a V.
+// every segment no longer than kMaxTipLength h, all kEndMargin h or more from the stroke's ends.
 std::vector<Probe> cusp_probes(const ArcStroke& c, double h) {
-  const double len = c.length(), margin = 1.5 * h;
-  std::vector<Probe> probes;
-  const double step = h / 8.0;
-  const auto grid = static_cast<Eigen::Index>(std::floor((len - 2.0 * margin) / step));
-  for (Eigen::Index g = 0; g <= grid; ++g) {
-    const double s = margin + double(g) * step;
-    probes.push_back({s, s});
-  }
+  const double len = c.length(), margin = kEndMargin * h, step = h / 8.0;
   auto inside = [&](double s) { return s >= margin && s <= len - margin; };
+  std::vector<Probe> probes;
+  const auto grid = static_cast<Eigen::Index>(std::floor((len - 2.0 * margin) / step));
+  for (Eigen::Index g = 0; g <= grid; ++g) probes.push_back({margin + double(g) * step, margin + double(g) * step});
   for (Eigen::Index k = 0; k < c.size(); ++k) {
     if (inside(c.s(k))) probes.push_back({c.s(k), c.s(k)});
-    if (k + 1 < c.size()) {
-      const double seg = c.segment_length(k);
-      if (seg > 0.0 && seg <= 1.5 * h && inside(c.s(k)) && inside(c.s(k + 1))) probes.push_back({c.s(k), c.s(k + 1)});
+    if (k + 1 == c.size()) continue;
+    const double seg = c.segment_length(k);
+    if (seg > 0.0 && seg <= kMaxTipLength * h && inside(c.s(k)) && inside(c.s(k + 1))) {
+      probes.push_back({c.s(k), c.s(k + 1)});
     }
   }
   std::sort(probes.begin(), probes.end(), [](const Probe& a, const Probe& b) { return a.center() < b.center(); });
   return probes;
 }
 
-// How much more a corner may turn over 2 h than over h and still be a cusp. [R] A V's sides are
-// straight or bend away from it (hops), so over 2 h it turns as much or less; a smooth apex keeps
-// turning (a tall parabolic hop's: 30 deg more), and so does a coarse polygon's rounding of one.
-constexpr double kMaxFurtherTurn = 10.0 * kPi / 180.0;
-
-// Whether a turn is concentrated at a point: it is still most of itself over h / 3 (not a smooth
-// bend) and does not grow over 2 h (not the middle of a longer turn). Where a chord of either test
-// folds back to under a quarter of its length, that test gives no direction and does not refuse.
-bool is_sharp(const ArcStroke& c, const CuspAt& at, double h, const FeatureOptions& options) {
-  if (chord_turn(c, at.probe, h / 3.0, kMinChordSharpness) < options.min_sharpness * at.turn) return false;
-  return chord_turn(c, at.probe, 2.0 * h, kMinChordSharpness) <= at.turn + kMaxFurtherTurn;
-}
-
-// Cusps: each run of consecutive probes turning at least min_cusp_turn gives its largest turn, if
-// that is sharp; of two such closer than 1.5 h, the larger turn stays (noise can split one
-// corner's run, and on a coarse polygon the probe of a side next to a cut tip reads the V too).
+// Cusps in order: each run of consecutive probes turning at least min_cusp_turn gives its largest
+// turn, if that is sharp; of two closer than kMergeDistance h, the larger turn stays.
 std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOptions& options) {
   std::vector<CuspAt> cusps;
-  if (!(h > 0.0)) return cusps;
   CuspAt best;
   bool in_run = false;
   auto end_run = [&]() {
     if (!in_run) return;
     in_run = false;
-    if (!is_sharp(c, best, h, options)) return;
-    if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= 1.5 * h) {
+    if (!is_sharp(c, best, h, options.min_sharpness)) return;
+    if (!cusps.empty() && best.probe.center() - cusps.back().probe.center() <= kMergeDistance * h) {
       if (best.turn > cusps.back().turn) cusps.back() = best;
     } else {
       cusps.push_back(best);
     }
   };
   for (const Probe& probe : cusp_probes(c, h)) {
-    const bool cut_tip = probe.s2 == probe.s1 || turns_at_both_ends(c, probe, h);
-    const double turn = cut_tip ? chord_turn(c, probe, h, kMinChord) : 0.0;
+    const double turn = probe_turn(c, probe, h);
     if (turn < options.min_cusp_turn) {
       end_run();
       continue;
@@ -276,8 +263,8 @@ std::vector<LoopAt> crossing_loops(const ArcStroke& c) {
       loop.crossing = a0 + t * r;
       loop.s_enter = c.s(i) + t * c.segment_length(i);
       loop.s_exit = c.s(j) + w * c.segment_length(j);
-      loop.area = 0.5 * ((shoelace(j) - shoelace(i + 1)) + cross2(loop.crossing, c.p(i + 1)) +
-                         cross2(c.p(j), loop.crossing));
+      loop.area =
+          0.5 * ((shoelace(j) - shoelace(i + 1)) + cross2(loop.crossing, c.p(i + 1)) + cross2(c.p(j), loop.crossing));
       loops.push_back(loop);
     }
   }
@@ -345,6 +332,28 @@ struct Span {
   double begin = 0.0, end = 0.0;  // arc length
 };
 
+// Unit vector inside a cusp's V, halving the angle between its two sides (chords of length h);
+// for a V that hardly turns (a low min_cusp_turn), the normal of its incoming side.
+Vec2 cusp_bisector(const ArcStroke& c, const Probe& at, double h) {
+  const Vec2 back = (c.at(at.s1 - h) - c.at(at.s1)).normalized();
+  const Vec2 ahead = (c.at(at.s2 + h) - c.at(at.s2)).normalized();
+  const Vec2 sum = back + ahead;
+  return sum.norm() > 1e-6 ? Vec2(sum.normalized()) : Vec2(-back.y(), back.x());
+}
+
+// Where the two sides of a cusp's V (its chords over h) meet: the contact with the ground, below
+// a tip that coarse sampling or a rounded pen stroke cut off. The stroke's own point at the cusp
+// when the sides are nearly parallel (a reversal) or meet further than h away.
+Vec2 cusp_apex(const ArcStroke& c, const Probe& at, double h) {
+  const Vec2 tip = c.at(at.center());
+  const Vec2 a = c.at(at.s1), da = a - c.at(at.s1 - h);  // the side coming in, through a
+  const Vec2 b = c.at(at.s2), db = c.at(at.s2 + h) - b;  // the side going out, through b
+  const double denom = cross2(da, db);
+  if (!(std::abs(denom) > 1e-3 * da.norm() * db.norm())) return tip;
+  const Vec2 apex = a + (cross2(b - a, db) / denom) * da;
+  return (apex - tip).norm() <= h ? apex : tip;
+}
+
 // Walks from a contact (arc length s0, ground point origin) in direction dir (+1 ahead, -1 back),
 // no further than limit, and returns where the hop there lands (takes off, walking back): the
 // first sample at least h from the contact where the hop, come down to half its peak height above
@@ -390,8 +399,8 @@ Vec2 ground_up(const ArcStroke& c, const CuspAt& at, const CuspAt* other, double
 
 // The bounce span of a run of contacts cusps[first..last] between arc lengths lo and hi: the hops
 // between the contacts, the hop before the first and the hop after the last.
-Span run_span(const ArcStroke& c, const std::vector<CuspAt>& cusps, size_t first, size_t last, double lo,
-              double hi, double h, double slope) {
+Span run_span(const ArcStroke& c, const std::vector<CuspAt>& cusps, size_t first, size_t last, double lo, double hi,
+              double h, double slope) {
   const CuspAt& a = cusps[first];
   const CuspAt& b = cusps[last];
   const CuspAt* after_a = last > first ? &cusps[first + 1] : nullptr;
@@ -540,8 +549,8 @@ StrokeFeatures detect_features(const Polyline2& stroke_vp, const FeatureOptions&
 
   std::vector<Span> features = bounce_spans(c, cusps, loops, h, options);
   for (const LoopAt& l : loops) features.push_back({Behavior::kRoll, l.s_enter, l.s_exit});
-  const std::vector<Span> spans = absorb_short_paths(fill_with_path(std::move(features), len),
-                                                     options.min_part_length * len);
+  const std::vector<Span> spans =
+      absorb_short_paths(fill_with_path(std::move(features), len), options.min_part_length * len);
   out.parts = to_parts(c, spans);
   return out;
 }

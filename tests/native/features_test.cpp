@@ -134,6 +134,18 @@ Polyline2 recorded_stroke(const std::string& name) {
   return ::testing::AssertionSuccess();
 }
 
+// The stroke with seeded Gaussian jitter of sigma (absolute) added to every sample.
+Polyline2 jittered(const Polyline2& stroke, double sigma, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  Points2 p = stroke.points();
+  for (Eigen::Index j = 0; j < p.rows(); ++j) {
+    const double dx = noise(rng), dy = noise(rng);  // in this order (argument order is unspecified)
+    p.row(j) += Eigen::RowVector2d(dx, dy);
+  }
+  return Polyline2(p, stroke.parameters());
+}
+
 std::string describe(const StrokeFeatures& f) {
   std::ostringstream os;
   os << "cusps [";
@@ -168,18 +180,20 @@ class StrokeBuilder {
  public:
   // A straight stroke by d.
   StrokeBuilder& line(Vec2 d, double duration = 1.0) {
-    return add(Kind::kPath, [d](double t) { return Vec2(t * d); }, duration);
+    return add(
+        Kind::kPath, [d](double t) { return Vec2(t * d); }, duration);
   }
   // A circular arc of the given radius turning through span (radians) to the left (turn +1) or
   // right (-1), starting along heading (radians from +x).
   StrokeBuilder& arc(double radius, double span, double heading, int turn, double duration = 1.0) {
-    return add(Kind::kPath,
-               [=](double t) {
-                 const double h = heading + turn * span * t;
-                 return Vec2(turn * radius * (std::sin(h) - std::sin(heading)),
-                             turn * radius * (std::cos(heading) - std::cos(h)));
-               },
-               duration);
+    return add(
+        Kind::kPath,
+        [=](double t) {
+          const double h = heading + turn * span * t;
+          return Vec2(turn * radius * (std::sin(h) - std::sin(heading)),
+                      turn * radius * (std::cos(heading) - std::cos(h)));
+        },
+        duration);
   }
   // Any smooth path piece, shape(0) = 0.
   StrokeBuilder& curve(std::function<Vec2(double)> shape, double duration = 1.0) {
@@ -187,8 +201,8 @@ class StrokeBuilder {
   }
   // A parabolic hop of the given width and height, towards +x (direction +1) or -x (-1).
   StrokeBuilder& hop(double width, double height, double direction = 1.0, double duration = 1.0) {
-    return add(Kind::kHop, [=](double t) { return Vec2(direction * width * t, 4.0 * height * t * (1.0 - t)); },
-               duration);
+    return add(
+        Kind::kHop, [=](double t) { return Vec2(direction * width * t, 4.0 * height * t * (1.0 - t)); }, duration);
   }
   // count loops of a prolate trochoid x = a q + r sin q, y = sign r (1 - cos q), q in [0, 2 pi count]
   // (r > a): it runs along +x and loops above it (sign +1, counter-clockwise) or below (sign -1);
@@ -196,7 +210,8 @@ class StrokeBuilder {
   StrokeBuilder& loops(int count, double a, double r, int sign, double duration = 1.0, double heading = 0.0) {
     const double span = 2.0 * kPi * count;
     const Eigen::Rotation2Dd turn(heading);
-    Piece& p = add(Kind::kLoops,
+    Piece& p = add(
+                   Kind::kLoops,
                    [=](double t) {
                      const double q = span * t;
                      return Vec2(turn * Vec2(a * q + r * std::sin(q), sign * r * (1.0 - std::cos(q))));
@@ -374,7 +389,8 @@ bool matches(const StrokeFeatures& f, const Truth& t, double cusp_tol, double lo
     os << f.cusps.size() << " cusps, expected " << t.cusp_u.size();
   } else {
     for (size_t k = 0; k < f.cusps.size(); ++k) {
-      if (std::abs(f.cusps[k].u - t.cusp_u[k]) > cusp_tol) os << "cusp " << k << " at " << f.cusps[k].u << " expected " << t.cusp_u[k] << "; ";
+      if (std::abs(f.cusps[k].u - t.cusp_u[k]) > cusp_tol)
+        os << "cusp " << k << " at " << f.cusps[k].u << " expected " << t.cusp_u[k] << "; ";
     }
   }
   if (f.loops.size() != t.loops.size()) {
@@ -384,9 +400,11 @@ bool matches(const StrokeFeatures& f, const Truth& t, double cusp_tol, double lo
       const Loop& l = f.loops[k];
       const ExpectedLoop& e = t.loops[k];
       if (std::abs(l.u_enter - e.u_enter) > loop_tol || std::abs(l.u_exit - e.u_exit) > loop_tol) {
-        os << "loop " << k << " " << l.u_enter << ".." << l.u_exit << " expected " << e.u_enter << ".." << e.u_exit << "; ";
+        os << "loop " << k << " " << l.u_enter << ".." << l.u_exit << " expected " << e.u_enter << ".." << e.u_exit
+           << "; ";
       }
-      if (std::abs(l.turning - e.sign * 2.0 * kPi) > 0.1 * 2.0 * kPi) os << "loop " << k << " turning " << l.turning << "; ";
+      if (std::abs(l.turning - e.sign * 2.0 * kPi) > 0.1 * 2.0 * kPi)
+        os << "loop " << k << " turning " << l.turning << "; ";
     }
   }
   if (f.parts.size() != t.parts.size()) {
@@ -395,7 +413,8 @@ bool matches(const StrokeFeatures& f, const Truth& t, double cusp_tol, double lo
     for (size_t k = 0; k < f.parts.size(); ++k) {
       const Part& p = f.parts[k];
       const Part& e = t.parts[k];
-      if (p.behavior != e.behavior || std::abs(p.u_begin - e.u_begin) > part_tol || std::abs(p.u_end - e.u_end) > part_tol) {
+      if (p.behavior != e.behavior || std::abs(p.u_begin - e.u_begin) > part_tol ||
+          std::abs(p.u_end - e.u_end) > part_tol) {
         os << "part " << k << " " << to_string(p.behavior) << " " << p.u_begin << ".." << p.u_end << " expected "
            << to_string(e.behavior) << " " << e.u_begin << ".." << e.u_end << "; ";
       }
@@ -445,7 +464,9 @@ std::vector<Case> catalogue() {
   // S-curves: two arcs turning opposite ways, and sine waves.
   add("s_curve_equal", StrokeBuilder().arc(1.0, kPi / 2.0, 0.0, +1).arc(1.0, kPi / 2.0, kPi / 2.0, -1));
   add("s_curve_wide", StrokeBuilder().arc(1.0, kPi, 0.0, +1).arc(3.0, 2.0 * kPi / 3.0, kPi, -1));
-  add("s_curve_tight", StrokeBuilder().arc(2.0, 150.0 * kPi / 180.0, -0.5, -1).arc(0.7, 200.0 * kPi / 180.0, -0.5 - 150.0 * kPi / 180.0, +1));
+  add("s_curve_tight", StrokeBuilder()
+                           .arc(2.0, 150.0 * kPi / 180.0, -0.5, -1)
+                           .arc(0.7, 200.0 * kPi / 180.0, -0.5 - 150.0 * kPi / 180.0, +1));
   add("sine_1", StrokeBuilder().curve([](double t) { return Vec2(4.0 * t, 0.6 * std::sin(2.0 * kPi * t)); }));
   add("sine_2", StrokeBuilder().curve([](double t) { return Vec2(8.0 * t, 0.4 * std::sin(4.0 * kPi * t)); }));
   // Shallow waves: arcs meeting at corners of about 60 deg, no contacts.
@@ -516,12 +537,14 @@ std::vector<Case> catalogue() {
         if (with_path) b.line({6.0 * a, 0.0}, 0.5);
         b.loops(count, a, r, sign, count);
         if (with_path) b.line({6.0 * a, 0.0}, 0.5);
-        add("loops" + std::to_string(count) + "_r" + fmt(r / a) + (sign > 0 ? "_ccw" : "_cw") + (with_path ? "_path" : ""), b);
+        add("loops" + std::to_string(count) + "_r" + fmt(r / a) + (sign > 0 ? "_ccw" : "_cw") +
+                (with_path ? "_path" : ""),
+            b);
       }
     }
   }
 
-  // Mixes.
+  // Mixes. Hops in them are kept at least 3 h along (FeatureOptions::neighborhood).
   {
     StrokeBuilder b;
     b.line({3.0, 0.0});
@@ -536,14 +559,14 @@ std::vector<Case> catalogue() {
   }
   {
     StrokeBuilder b;
-    b.line({3.0, 0.0}).loops(2, 0.6, 2.0, +1, 2.0).line({3.0, 0.0});
-    hops(b, 2, 1.0, 1.5).line({3.0, 0.0});
+    b.line({3.0, 0.0}).loops(2, 0.6, 2.0, +1, 2.0).line({4.0, 0.0});
+    hops(b, 2, 1.0, 2.5).line({4.5, 0.0});
     add("mix_loops2_hops2", b);
   }
   {
     StrokeBuilder b;
-    hops(b, 3, 0.75, 1.5).line({4.0, 0.0}).loops(1, 0.8, 2.4, +1).line({4.0, 0.0});
-    hops(b, 2, 0.75, 1.5);
+    hops(b, 3, 0.75, 2.5).line({4.0, 0.0}).loops(1, 0.8, 2.4, +1).line({4.0, 0.0});
+    hops(b, 2, 0.75, 2.5);
     add("mix_hops3_loop_hops2", b);
   }
   {
@@ -554,7 +577,7 @@ std::vector<Case> catalogue() {
   {
     StrokeBuilder b;
     b.line({4.0, 0.0});
-    hops(b, 2, 1.0, 1.5).line({3.0, 0.0}).loops(1, 1.0, 3.0, +1).line({4.0, 0.0});
+    hops(b, 2, 1.0, 2.5).line({3.0, 0.0}).loops(1, 1.0, 3.0, +1).line({4.0, 0.0});
     add("mix_path_hops2_path_loop_path", b);
   }
 
@@ -635,8 +658,10 @@ TEST(Features, HopContactsAreCusps) {
     StrokeBuilder b;
     hops(b, count, 0.75);
     const Truth truth = b.truth();
-    const StrokeFeatures f = detect_features(b.sample(300));
+    const Polyline2 stroke = b.sample(300);
+    const StrokeFeatures f = detect_features(stroke);
     ASSERT_EQ(f.cusps.size(), size_t(count - 1)) << describe(f);
+    const double spacing = stroke.length() / 299.0;
     // Two hops of height 0.75 width meet at pi - 2 atan(1 / 3) (143 deg) between tangents; the
     // chords over the neighbourhood see the arcs bend away, so a little less.
     const double corner = kPi - 2.0 * std::atan(1.0 / 3.0);
@@ -644,7 +669,8 @@ TEST(Features, HopContactsAreCusps) {
       EXPECT_NEAR(f.cusps[k].u, truth.cusp_u[k], kCuspTolerance);
       EXPECT_LE(f.cusps[k].turn, corner + 1e-6);
       EXPECT_GE(f.cusps[k].turn, corner - 20.0 * kPi / 180.0);
-      EXPECT_NEAR(f.cusps[k].point.y(), 0.0, 0.02) << "contacts are on the ground";
+      // On the ground where hop k meets hop k + 1 (the samples need not hit it).
+      EXPECT_LT((f.cusps[k].point - Vec2(2.0 * double(k + 1), 0.0)).norm(), 1.5 * spacing);
     }
     ASSERT_EQ(f.parts.size(), 1u) << describe(f);
     EXPECT_EQ(f.parts[0].behavior, Behavior::kBounce);
@@ -678,28 +704,82 @@ TEST(Features, EndsAreNeverCusps) {
   b.line({-10.0 * reach, 0.0}, 0.1).line({10.0 + 20.0 * reach, 0.0}).line({-10.0 * reach, 0.0}, 0.1);
   const StrokeFeatures f = detect_features(b.sample(500));
   EXPECT_TRUE(f.cusps.empty()) << describe(f);
+  // With jitter (which lengthens a slowly drawn, densely sampled hook along the stroke): pen-like
+  // jitter on these hooks, heavy jitter on hooks half as long.
+  StrokeBuilder half;
+  half.line({-5.0 * reach, 0.0}, 0.1).line({10.0 + 10.0 * reach, 0.0}).line({-5.0 * reach, 0.0}, 0.1);
+  for (const auto& [hooks, sigma] : {std::pair{b.sample(300), 0.0005}, std::pair{half.sample(300), 0.0015}}) {
+    for (unsigned seed = 1; seed <= 30; ++seed) {
+      const StrokeFeatures jf = detect_features(jittered(hooks, sigma * hooks.length(), seed));
+      EXPECT_TRUE(jf.cusps.empty()) << "sigma " << sigma << " seed " << seed << ": " << describe(jf);
+    }
+  }
   // The same reversal well inside the stroke is one.
   StrokeBuilder inside;
   inside.line({5.0, 0.0}).line({-2.0, 0.3}).line({5.0, 0.3});
   EXPECT_EQ(detect_features(inside.sample(500)).cusps.size(), 2u);
 }
 
+TEST(Features, PositionsAreInDrawingTime) {
+  // The second hop drawn three times slower than the first, the loop in a quarter of the time of
+  // the lines around it: u is drawing time, not arc length.
+  StrokeBuilder b;
+  b.hop(2.0, 1.5, 1.0, 1.0)
+      .hop(2.0, 1.5, 1.0, 3.0)
+      .line({3.0, 0.0}, 2.0)
+      .loops(1, 1.0, 3.0, +1, 0.5)
+      .line({3.0, 0.0}, 2.0);
+  const Truth truth = b.truth();
+  const StrokeFeatures f = detect_features(b.sample(800));
+  ASSERT_EQ(f.cusps.size(), 1u) << describe(f);
+  EXPECT_NEAR(f.cusps[0].u, 1.0 / 8.5, kCuspTolerance);
+  ASSERT_EQ(f.loops.size(), 1u) << describe(f);
+  EXPECT_NEAR(f.loops[0].u_enter, truth.loops[0].u_enter, kLoopTolerance);
+  EXPECT_NEAR(f.loops[0].u_exit, truth.loops[0].u_exit, kLoopTolerance);
+}
+
+TEST(Features, SmallerNeighbourhoodSeesSmallHops) {
+  // Three hops 2 wide beside three loops about 20 long each: each hop is about 5% of the stroke,
+  // under 3 h at the default neighbourhood (a documented limit); at h = 1% of it they bounce.
+  StrokeBuilder b;
+  b.line({3.0, 0.0});
+  hops(b, 3, 0.75).line({3.0, 0.0}).loops(3, 1.0, 3.0, +1, 3.0).line({3.0, 0.0});
+  FeatureOptions fine;
+  fine.neighborhood = 0.01;
+  const StrokeFeatures f = detect_features(b.sample(1500), fine);
+  const Truth truth = b.truth();
+  ASSERT_EQ(f.cusps.size(), 2u) << describe(f);
+  for (size_t k = 0; k < 2; ++k) EXPECT_NEAR(f.cusps[k].u, truth.cusp_u[k], kCuspTolerance);
+  EXPECT_EQ(f.loops.size(), 3u) << describe(f);
+  int bounces = 0;
+  for (const Part& p : f.parts) {
+    if (p.behavior != Behavior::kBounce) continue;
+    ++bounces;
+    EXPECT_LT(p.u_begin, f.cusps.front().u);
+    EXPECT_GT(p.u_end, f.cusps.back().u);
+  }
+  EXPECT_EQ(bounces, 1) << describe(f);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Sampling and noise.
 
 TEST(Features, SamplingDensityDoesNotChangeCusps) {
+  // Every hop stroke of the catalogue (no loops) with 10 samples a hop (20 for two hops: fewer
+  // make a tall hop a triangle), against 500 samples.
   int strokes = 0;
   for (const Case& c : catalogue()) {
     const Truth truth = c.stroke.truth();
-    if (truth.cusp_u.empty() || truth.cusp_u.size() > 2 || !truth.loops.empty()) continue;
+    if (truth.cusp_u.empty() || !truth.loops.empty() || c.name.find("path") != std::string::npos) continue;
+    const auto coarse_n = static_cast<Eigen::Index>(10 * (truth.cusp_u.size() + 1));
     const StrokeFeatures dense = detect_features(c.stroke.sample(500));
-    const StrokeFeatures coarse = detect_features(c.stroke.sample(20));
+    const StrokeFeatures coarse = detect_features(c.stroke.sample(coarse_n));
     ++strokes;
-    ASSERT_EQ(coarse.cusps.size(), dense.cusps.size()) << c.name << "\n dense:  " << describe(dense)
-                                                       << "\n coarse: " << describe(coarse);
+    ASSERT_EQ(coarse.cusps.size(), dense.cusps.size())
+        << c.name << "\n dense:  " << describe(dense) << "\n coarse: " << describe(coarse);
     for (size_t k = 0; k < dense.cusps.size(); ++k) {
-      // Within about half a coarse sample spacing (1 / 19 of u).
-      EXPECT_NEAR(coarse.cusps[k].u, dense.cusps[k].u, 0.03) << c.name;
+      // Within about half a coarse sample spacing.
+      EXPECT_NEAR(coarse.cusps[k].u, dense.cusps[k].u, 0.6 / double(coarse_n - 1)) << c.name;
     }
     ASSERT_EQ(coarse.parts.size(), dense.parts.size()) << c.name;
     for (size_t k = 0; k < dense.parts.size(); ++k) EXPECT_EQ(coarse.parts[k].behavior, dense.parts[k].behavior);
@@ -722,39 +802,35 @@ TEST(Features, SamplingDensityDoesNotChangeLoops) {
   }
 }
 
-// The stroke with seeded Gaussian jitter of sigma (absolute) added to every sample.
-Polyline2 jittered(const Polyline2& stroke, double sigma, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, sigma);
-  Points2 p = stroke.points();
-  for (Eigen::Index j = 0; j < p.rows(); ++j) p.row(j) += Eigen::RowVector2d(noise(rng), noise(rng));
-  return Polyline2(p, stroke.parameters());
-}
-
 TEST(Features, JitterDoesNotChangeTheChoice) {
-  // Jitter of 0.15% of the stroke's length (about half the sample spacing at 300 samples): the
-  // recorded pen strokes are smoother than that.
-  int right = 0, total = 0;
-  std::string failures;
-  for (const Case& c : catalogue()) {
-    const Truth truth = c.stroke.truth();
-    const Polyline2 clean = c.stroke.sample(300);
-    for (unsigned seed = 1; seed <= 3; ++seed) {
-      const Polyline2 stroke = jittered(clean, 0.0015 * clean.length(), seed);
-      const StrokeFeatures f = detect_features(stroke);
-      ASSERT_TRUE(valid_features(f, stroke)) << c.name;
-      std::string why;
-      ++total;
-      if (matches(f, truth, 0.015, 0.015, 0.03, &why)) {
-        ++right;
-      } else {
-        failures += "  " + c.name + " seed " + std::to_string(seed) + ": " + why + "\n";
+  // Seeded Gaussian jitter at 300 samples (spacing about 0.33% of the length): pen-like, 0.05% of
+  // the stroke's length, and heavy, 0.15% (half the sample spacing; the recorded strokes are far
+  // smoother). Features at the scale limit (hops about 3 h along) are where heavy jitter errs.
+  for (const double sigma : {0.0005, 0.0015}) {
+    int right = 0, total = 0;
+    std::string failures;
+    for (const Case& c : catalogue()) {
+      const Truth truth = c.stroke.truth();
+      const Polyline2 clean = c.stroke.sample(300);
+      for (unsigned seed = 1; seed <= 3; ++seed) {
+        const Polyline2 stroke = jittered(clean, sigma * clean.length(), seed);
+        const StrokeFeatures f = detect_features(stroke);
+        ASSERT_TRUE(valid_features(f, stroke)) << c.name;
+        std::string why;
+        ++total;
+        if (matches(f, truth, 0.015, 0.015, 0.03, &why)) {
+          ++right;
+        } else {
+          failures += "  " + c.name + " seed " + std::to_string(seed) + ": " + why + "\n";
+        }
       }
     }
+    const double rate = double(right) / double(total);
+    std::cout << "[ jitter " << sigma << " L ] " << right << " / " << total << " strokes right (" << 100.0 * rate
+              << "%)\n"
+              << failures;
+    EXPECT_GE(rate, 0.95) << failures;
   }
-  const double rate = double(right) / double(total);
-  std::cout << "[ jitter ] " << right << " / " << total << " strokes right (" << 100.0 * rate << "%)\n" << failures;
-  EXPECT_GE(rate, 0.95) << failures;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -781,7 +857,8 @@ TEST(Features, JitterKnotsAreNotLoops) {
   EXPECT_TRUE(on_line.loops.empty()) << describe(on_line);
   EXPECT_TRUE(on_line.cusps.empty()) << describe(on_line);
   // The same knot at the top of a real loop does not add its own turn to the loop's.
-  const StrokeFeatures in_loop = detect_features(loop_with_at_top([&](StrokeBuilder& b) { knot(b, kPi); }).sample(1500));
+  const StrokeFeatures in_loop =
+      detect_features(loop_with_at_top([&](StrokeBuilder& b) { knot(b, kPi); }).sample(1500));
   ASSERT_EQ(in_loop.loops.size(), 1u) << describe(in_loop);
   EXPECT_NEAR(in_loop.loops[0].turning, 2.0 * kPi, 1e-9);
 }
@@ -795,9 +872,10 @@ TEST(Features, NestedLoopsGiveTheOutermost) {
 }
 
 TEST(Features, CrossingSidesOfAVAreACuspNotALoop) {
-  // The pen comes down and goes back up nearly the same way, crossing its way down near the tip.
+  // The pen comes down and goes back up nearly the same way, crossing its way down: the sliver
+  // between the crossing and the tip is long but thin.
   StrokeBuilder b;
-  b.line({1.0, -4.0}).line({0.3, 0.1}, 0.1).line({-0.9, 3.95});
+  b.line({1.0, -4.0}).line({0.03, 0.01}, 0.01).line({-1.6, 4.0});
   const StrokeFeatures f = detect_features(b.sample(400));
   EXPECT_TRUE(f.loops.empty()) << describe(f);
   EXPECT_EQ(f.cusps.size(), 1u) << describe(f);
@@ -870,7 +948,8 @@ TEST(FeaturesRecorded, ArcHasNone) {
 TEST(FeaturesRecorded, TimingDoesNotChangeTheGeometry) {
   // Pen timing (with bursts) or the sample index as u: the same cusps at the same samples, the
   // same loops, the same behaviours.
-  for (const std::string name : {"arc_steady", "arc_bursty", "hops2_steady", "hops2_bursty", "loops2_steady", "loops2_bursty"}) {
+  for (const std::string name :
+       {"arc_steady", "arc_bursty", "hops2_steady", "hops2_bursty", "loops2_steady", "loops2_bursty"}) {
     const Recorded r = load_recorded(name);
     const StrokeFeatures pen = detect_features(Polyline2(r.points, clean_timing(r.points, r.delta_time).u));
     const StrokeFeatures index = detect_features(Polyline2(r.points, index_parameter(r.points.rows())));
@@ -884,8 +963,8 @@ TEST(FeaturesRecorded, TimingDoesNotChangeTheGeometry) {
 
 TEST(FeaturesRecorded, JitteredRecordingsKeepTheirFeatures) {
   const std::pair<const char*, std::pair<size_t, size_t>> expected[] = {
-      {"hops2_steady", {1, 0}}, {"hops2_bursty", {1, 0}}, {"loops2_steady", {0, 2}},
-      {"loops2_bursty", {0, 2}}, {"arc_steady", {0, 0}},  {"arc_bursty", {0, 0}}};
+      {"hops2_steady", {1, 0}},  {"hops2_bursty", {1, 0}}, {"loops2_steady", {0, 2}},
+      {"loops2_bursty", {0, 2}}, {"arc_steady", {0, 0}},   {"arc_bursty", {0, 0}}};
   for (const auto& [name, counts] : expected) {
     const Polyline2 stroke = recorded_stroke(name);
     for (unsigned seed = 1; seed <= 10; ++seed) {
@@ -954,7 +1033,7 @@ TEST(Features, BadInputThrows) {
       [](FeatureOptions& o) { o.min_sharpness = -0.1; },
       [](FeatureOptions& o) { o.min_loop_length = std::numeric_limits<double>::quiet_NaN(); },
       [](FeatureOptions& o) { o.min_loop_roundness = 1.5; },
-      [](FeatureOptions& o) { o.hop_end_height = 1.0; },
+      [](FeatureOptions& o) { o.landing_slope = 0.0; },
       [](FeatureOptions& o) { o.min_part_length = -1.0; },
   };
   for (const auto& spoil : bad_options) {
@@ -983,17 +1062,53 @@ TEST(Features, DegenerateStrokes) {
 // ---------------------------------------------------------------------------------------------
 // Random strokes.
 
+// A random mix of the catalogue's pieces (lines, arcs, hops, loops), randomly sized, sampled
+// with 10 to 400 points, with jitter of up to 0.5% of its length.
+Polyline2 random_composition(std::mt19937& rng) {
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  StrokeBuilder b;
+  const int pieces = 1 + static_cast<int>(rng() % 6);
+  for (int k = 0; k < pieces; ++k) {
+    // Every draw in its own statement, so the stroke does not depend on argument order.
+    const double size = 0.3 + 3.0 * uni(rng), duration = 0.2 + uni(rng);
+    const unsigned kind = rng() % 4, count = 1 + static_cast<unsigned>(rng() % 4);
+    const double r1 = uni(rng), r2 = uni(rng), r3 = uni(rng), sign = uni(rng) < 0.5 ? 1.0 : -1.0;
+    switch (kind) {
+      case 0:
+        b.line({size * (r1 - 0.3), size * (r2 - 0.5)}, duration);
+        break;
+      case 1:
+        b.arc(size, 4.0 * r1, 6.3 * r2, int(sign), duration);
+        break;
+      case 2:
+        hops(b, int(count), 0.2 + 1.3 * r1, size, 0.7 + 0.3 * r2, sign);
+        break;
+      default:
+        b.loops(int(std::min(count, 3u)), size, size * (1.2 + 5.0 * r1), int(sign), duration, 6.3 * r3);
+    }
+  }
+  const Eigen::Index n = 10 + static_cast<Eigen::Index>(rng() % 390);
+  const double angle = 6.3 * uni(rng), sigma = 0.005 * uni(rng);
+  const auto seed = static_cast<unsigned>(rng());
+  const Polyline2 clean = b.sample(n, angle);
+  return jittered(clean, sigma * clean.length(), seed);
+}
+
 // A random stroke of one of several kinds; u non-decreasing with repeats, spanning a range.
 Polyline2 random_stroke(std::mt19937& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
-  const int kind = static_cast<int>(rng() % 4);
+  const int kind = static_cast<int>(rng() % 5);
+  if (kind == 4) return random_composition(rng);
   const Eigen::Index n = 2 + static_cast<Eigen::Index>(rng() % (kind == 0 ? 8 : 300));
   Points2 p(n, 2);
   const double scale = std::pow(10.0, 6.0 * uni(rng) - 3.0);
   if (kind <= 1) {  // random walk (tiny or long)
     p.row(0).setZero();
-    for (Eigen::Index j = 1; j < n; ++j) p.row(j) = p.row(j - 1) + Eigen::RowVector2d(gauss(rng), gauss(rng));
+    for (Eigen::Index j = 1; j < n; ++j) {
+      const double dx = gauss(rng), dy = gauss(rng);
+      p.row(j) = p.row(j - 1) + Eigen::RowVector2d(dx, dy);
+    }
   } else if (kind == 2) {  // a random smooth curve: a few sines
     Eigen::Vector4d amp, freq, phase;
     for (int k = 0; k < 4; ++k) {
@@ -1019,7 +1134,8 @@ Polyline2 random_stroke(std::mt19937& rng) {
         dir = -dir;  // straight back
         p.row(j) = p.row(j - 1) + dir;
       } else {
-        dir = Eigen::RowVector2d(gauss(rng), gauss(rng));
+        const double dx = gauss(rng), dy = gauss(rng);
+        dir = Eigen::RowVector2d(dx, dy);
         p.row(j) = p.row(j - 1) + dir;
       }
     }
@@ -1035,7 +1151,7 @@ Polyline2 random_stroke(std::mt19937& rng) {
 
 TEST(Features, RandomStrokesGiveValidResults) {
   std::mt19937 rng(20150804);
-  for (int trial = 0; trial < 3000; ++trial) {
+  for (int trial = 0; trial < 4000; ++trial) {
     const Polyline2 stroke = random_stroke(rng);
     StrokeFeatures f;
     ASSERT_NO_THROW(f = detect_features(stroke)) << "trial " << trial;

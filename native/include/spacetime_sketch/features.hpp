@@ -14,16 +14,17 @@
 
 #include "spacetime_sketch/geometry.hpp"
 
+#include <numbers>
 #include <vector>
 
 namespace sts {
 
 // A sharp reversal of direction: the pen coming down and going back up, read as a contact.
 struct Cusp {
-  double u = 0.0;            // where it is, in the stroke's parameter
-  Eigen::Index sample = 0;   // the stroke's sample nearest to it (by arc length)
-  Vec2 point{0.0, 0.0};      // c(u), view plane
-  double turn = 0.0;         // radians in [0, pi] the direction turns through (pi: straight back)
+  double u = 0.0;           // where it is, in the stroke's parameter
+  Eigen::Index sample = 0;  // the stroke's sample nearest to it (by arc length)
+  Vec2 point{0.0, 0.0};     // c(u), view plane
+  double turn = 0.0;        // radians in [0, pi] the direction turns through (pi: straight back)
 };
 
 // A loop: the part of the stroke between its two passes through a self-intersection.
@@ -33,7 +34,9 @@ struct Loop {
   // The loop's total tangent turn, closed at the crossing: the turn of the direction from u_enter
   // to u_exit plus the corner at the crossing from the exit's direction back to the entry's. That
   // is 2 pi times the loop's turning number: +2 pi for a simple counter-clockwise loop (in the view
-  // plane, x right, y up), -2 pi clockwise. Ignored knots inside the loop are cut out of it.
+  // plane, x right, y up), -2 pi clockwise, 4 pi for a loop drawn with a second one inside it. The
+  // tangent is smoothed over min(h / 2, loop length / 8) (h: FeatureOptions::neighborhood), so a
+  // jitter knot shorter than that adds no turn of its own.
   double turning = 0.0;
 };
 
@@ -60,27 +63,31 @@ struct StrokeFeatures {
 // strokes in tests/data/strokes and from the catalogue of synthetic strokes in the tests.
 struct FeatureOptions {
   // The neighbourhood h over which direction is measured, as a fraction of L: the direction into
-  // a point is the chord from h before it, the direction out the chord to h after it. Pen jitter
-  // much smaller than h is averaged out; a hook at either end of the stroke shorter than h is
-  // never a cusp; a smooth bend reads as a cusp only if its radius is under about 0.58 h, and
-  // contacts closer than about h are read as one.
+  // a point is the chord from h before it, the direction out the chord to h after it. Jitter much
+  // smaller than h is averaged out; a hook at either end of the stroke shorter than h is never a
+  // cusp; a smooth bend can read as a cusp only if its radius is under about 0.58 h; contacts
+  // closer than 1.5 h are read as one. Because h scales with the whole stroke, features much
+  // smaller than it are not seen: hops less than about 3 h along (9% of L each; with the default,
+  // a stroke of more than ~10 hops, or small hops beside big loops) need a smaller neighborhood.
+  // Smaller values trade away robustness to jitter and to coarse sampling.
   double neighborhood = 0.03;
   // The least turn (radians) between those two directions for a cusp. A pen-drawn contact meets
-  // at a rounded V: the recorded hops2 contact measures about 121 deg at h = 0.03 L, smooth turns
-  // in the recorded strokes measure at most about 55 deg. Arcs meeting the ground steeper than
-  // about 55 deg (a parabolic hop higher than about 0.45 of its width) make such a V.
-  double min_cusp_turn = 100.0 * 3.14159265358979323846 / 180.0;
+  // at a rounded V: the recorded hops2 contact reads about 124 deg, the smooth turns of the
+  // recorded strokes at most about 55 deg. Two parabolic hops make such a V when higher than about
+  // 0.4 of their width (sides steeper than about 60 deg); flatter hops read as path.
+  double min_cusp_turn = 100.0 * std::numbers::pi / 180.0;
   // A cusp is sharp: measured over h / 3 it still turns at least this fraction of its turn over
   // h. A circular bend turns about three times less over h / 3 (ratio ~1/3), the pointed apex of
   // a tall parabolic hop about half as much (~0.5), a corner with straight or outward-curving
-  // sides as much or more (>= 1; the recorded hops2 contact ~0.95).
+  // sides as much or more (>= 1; the recorded hops2 contact ~0.95). (A second test, fixed: over 2 h
+  // the turn must not grow by more than 10 deg, which a smooth apex does.)
   double min_sharpness = 0.7;
   // Loops smaller than this (fraction of L) are jitter knots: ignored. Both the loop's length along
   // the stroke and the circumference of a circle of its area must reach it (the second keeps out
   // the thin sliver between a hook at an end and the stroke it runs back along).
   double min_loop_length = 0.03;
   // Loops less round than this are ignored: roundness 4 pi area / length^2 is 1 for a circle,
-  // about 0.45 for a 4:1 ellipse, and near 0 for the sliver a sharp V makes when its sides cross.
+  // about 0.54 for a 4:1 ellipse, and near 0 for the sliver a sharp V makes when its sides cross.
   double min_loop_roundness = 0.2;
   // The hop before the first contact of a run (after the last) takes off (lands) where, below
   // half its peak height, it descends less steeply than this: height lost per length along the
@@ -96,26 +103,28 @@ struct FeatureOptions {
 // stroke_vp: the stroke in view-plane coordinates with its parameter u (non-decreasing; it may
 // repeat).
 //
-// Cusps [R]: at every position s along the stroke (a fine grid, every sample, and every segment
-// no longer than 1.5 h, taken as one corner: a V's tip cut off by coarse sampling), the turn between the chord
-// from c(s - h) to c(s) and the chord from c(s) to c(s + h); positions where either chord would
-// leave the stroke are skipped, so the stroke's ends are never cusps. Turns of at least
-// min_cusp_turn that are sharp (see min_sharpness) are grouped when closer than h; each group's
-// largest turn is a cusp.
-// Loops [R]: every crossing of two non-adjacent segments (O(N^2) pairs, with a bounding-box test:
-// fine for a few thousand samples; collinear overlaps are not crossings) is a candidate. Candidates
-// shorter than min_loop_length are jitter knots, cut out of the candidates that contain them; the
-// others must have a non-zero turning number and be round enough. Among nested candidates the
-// outermost is kept; of two that partly overlap, the shorter.
+// Cusps [R]: at positions s along the stroke (a grid of step h / 8, every sample, and every
+// segment up to 1.5 h long read as one corner: a V's tip cut off by coarse sampling), the turn
+// between the chord from c(s - h) to c(s) and the chord from c(s) to c(s + h). Positions closer
+// than 1.5 h to the stroke's ends are not probed, so the ends are never cusps. Each run of turns of
+// at least min_cusp_turn gives its largest; it is a cusp if it is sharp (min_sharpness, and no
+// growth over 2 h). Cusp::turn is that turn over h: a little less than the angle between the
+// tangents at an ideal V whose sides curve away from it, as hops do.
+// Loops [R]: every crossing of two non-adjacent segments (O(N^2) pairs with a bounding-box test,
+// a few ms for a few thousand samples; collinear overlaps are not crossings) is a candidate.
+// Candidates too small or too thin (min_loop_length, min_loop_roundness) or with a turning number
+// of 0 are dropped. Among nested candidates the outermost is kept; of two that partly overlap
+// (neighbouring loops wider than their spacing), the shorter.
 // Parts [R]: each loop is a kRoll part, exactly u_enter..u_exit. Cusps outside the loops are
 // contacts; consecutive contacts with no loop between them form a run, and each run is one kBounce
-// part: the hops between its contacts, plus the hop landing on its first contact (back to the
-// take-off) and the hop leaving its last (on to the landing). Take-off and landing are found
-// against the ground line through the outer contact (along the line to its neighbour in the run,
-// or for a lone contact perpendicular to the bisector of its V); a hop that never comes down runs to the stroke's end or
-// to the neighbouring loop. The rest is kPath; short path stretches next to a bounce are merged
-// into it (min_part_length), and parts that span no u are merged into their neighbours. A cusp
-// inside a loop is still reported in cusps but does not bounce.
+// part: the hops between its contacts, plus the hop landing on its first contact (back to its
+// take-off) and the hop leaving its last (on to its landing). Take-off and landing are where the
+// hop, below half its height above the ground line, stops descending (landing_slope), or the
+// stroke's end or a loop, whichever comes first. The ground line passes through the contact (where
+// the sides of its V meet) along the line to the run's next contact; for a lone contact it is
+// perpendicular to the bisector of its V. The rest is kPath. Path stretches shorter than
+// min_part_length next to a bounce are merged into it, and parts that span no u (a pause) into
+// their neighbours. A cusp inside a loop is still reported in cusps but does not bounce.
 //
 // Throws std::invalid_argument for fewer than 2 samples, non-finite points or parameters, or
 // options outside their ranges (each message one line). A stroke of zero length has no features
