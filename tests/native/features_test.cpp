@@ -8,6 +8,7 @@
 #include "spacetime_sketch/features.hpp"
 
 #include "spacetime_sketch/timing.hpp"
+#include "test_util.hpp"
 
 #include <gtest/gtest.h>
 
@@ -29,63 +30,12 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// ---------------------------------------------------------------------------------------------
-// Recorded strokes (tests/data/strokes/*.json): "position" (N x 3, x = 0: the plane is y, z) and
-// "delta_time", read by a tiny reader of the numbers of one top-level array (after test_util.hpp).
-
-std::vector<double> json_numbers_of(const std::string& text, const std::string& key) {
-  const std::string quoted = "\"" + key + "\"";
-  const size_t at = text.find(quoted);
-  if (at == std::string::npos) throw std::runtime_error("key not found: " + key);
-  size_t i = text.find('[', at + quoted.size());
-  if (i == std::string::npos) throw std::runtime_error("no array after key: " + key);
-  std::vector<double> out;
-  int depth = 0;
-  for (; i < text.size(); ++i) {
-    const char ch = text[i];
-    if (ch == '[') {
-      ++depth;
-    } else if (ch == ']') {
-      if (--depth == 0) return out;
-    } else if (ch == '-' || ch == '+' || ch == '.' || (ch >= '0' && ch <= '9')) {
-      char* end = nullptr;
-      out.push_back(std::strtod(text.c_str() + i, &end));
-      i = static_cast<size_t>(end - text.c_str()) - 1;
-    }
-  }
-  throw std::runtime_error("unterminated array: " + key);
-}
-
-struct Recorded {
-  Points2 points;  // (y, z) of each sample
-  Eigen::VectorXd delta_time;
-};
-
-Recorded load_recorded(const std::string& name) {
-  const std::string path = std::string(STS_TEST_DATA) + "/strokes/" + name + ".json";
-  std::ifstream file(path);
-  if (!file) throw std::runtime_error("cannot open " + path);
-  std::stringstream buffer;
-  buffer << file.rdbuf();
-  const std::vector<double> pos = json_numbers_of(buffer.str(), "position");
-  const std::vector<double> dt = json_numbers_of(buffer.str(), "delta_time");
-  if (pos.size() != 3 * dt.size()) throw std::runtime_error("position and delta_time differ in size: " + path);
-  Recorded r;
-  const auto n = static_cast<Eigen::Index>(dt.size());
-  r.points.resize(n, 2);
-  r.delta_time.resize(n);
-  for (Eigen::Index j = 0; j < n; ++j) {
-    r.points(j, 0) = pos[static_cast<size_t>(3 * j + 1)];
-    r.points(j, 1) = pos[static_cast<size_t>(3 * j + 2)];
-    r.delta_time(j) = dt[static_cast<size_t>(j)];
-  }
-  return r;
-}
-
+// Recorded strokes (tests/data/strokes/*.json, read by test_util.hpp): the plane is (y, z).
 // The recorded stroke with its parameter from the pen's timing, as the add-on makes it.
 Polyline2 recorded_stroke(const std::string& name) {
-  const Recorded r = load_recorded(name);
-  return Polyline2(r.points, clean_timing(r.points, r.delta_time).u);
+  const test::RecordedStroke r = test::load_stroke(name);
+  const Points2 points = r.position.rightCols<2>();
+  return Polyline2(points, clean_timing(points, r.delta_time).u);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -950,9 +900,10 @@ TEST(FeaturesRecorded, TimingDoesNotChangeTheGeometry) {
   // same loops, the same behaviours.
   for (const std::string name :
        {"arc_steady", "arc_bursty", "hops2_steady", "hops2_bursty", "loops2_steady", "loops2_bursty"}) {
-    const Recorded r = load_recorded(name);
-    const StrokeFeatures pen = detect_features(Polyline2(r.points, clean_timing(r.points, r.delta_time).u));
-    const StrokeFeatures index = detect_features(Polyline2(r.points, index_parameter(r.points.rows())));
+    const test::RecordedStroke r = test::load_stroke(name);
+    const Points2 points = r.position.rightCols<2>();
+    const StrokeFeatures pen = detect_features(Polyline2(points, clean_timing(points, r.delta_time).u));
+    const StrokeFeatures index = detect_features(Polyline2(points, index_parameter(points.rows())));
     ASSERT_EQ(pen.cusps.size(), index.cusps.size()) << name;
     for (size_t k = 0; k < pen.cusps.size(); ++k) EXPECT_EQ(pen.cusps[k].sample, index.cusps[k].sample) << name;
     EXPECT_EQ(pen.loops.size(), index.loops.size()) << name;
