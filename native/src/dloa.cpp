@@ -24,6 +24,22 @@ double small_atan(double x) {
   return x * sum;
 }
 
+// (cos x, sin x) for |x| <= 0.2 by their series to x^16 and x^17 (errors below 0.2^18 / 18!).
+void small_cos_sin(double x, double* c, double* s) {
+  static constexpr double kCos[] = {1.0, -1.0 / 2, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 / 3628800,
+                                    1.0 / 479001600, -1.0 / 87178291200.0, 1.0 / 20922789888000.0};
+  static constexpr double kSin[] = {1.0, -1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800,
+                                    1.0 / 6227020800.0, -1.0 / 1307674368000.0, 1.0 / 355687428096000.0};
+  const double x2 = x * x;
+  double cs = kCos[8], sn = kSin[8];
+  for (int k = 7; k >= 0; --k) {
+    cs = kCos[k] + x2 * cs;
+    sn = kSin[k] + x2 * sn;
+  }
+  *c = cs;
+  *s = x * sn;
+}
+
 double smoothstep(double x) {
   x = std::clamp(x, 0.0, 1.0);
   return x * x * (3.0 - 2.0 * x);
@@ -167,6 +183,23 @@ PolarLine blend(const PolarLine& a, const PolarLine& b, double w) {
   out.root = (1.0 - w) * a.root + w * b_near.root;
   out.angle = (1.0 - w) * a.angle + w * b_near.angle;
   out.length = (1.0 - w) * a.length + w * b_near.length;
+  if (a.direction.rows() == a.segments()) {
+    // Keep the directions cached: a's turned by w (θ_b - θ_a), by series where that is small.
+    out.direction.resize(a.segments(), 2);
+    for (Eigen::Index j = 0; j < a.segments(); ++j) {
+      const double turn = w * (b_near.angle(j) - a.angle(j));
+      double c, sn;
+      if (std::abs(turn) <= 0.2) {
+        small_cos_sin(turn, &c, &sn);
+      } else {
+        c = std::cos(turn);
+        sn = std::sin(turn);
+      }
+      const double x = a.direction(j, 0), y = a.direction(j, 1);
+      out.direction(j, 0) = c * x - sn * y;
+      out.direction(j, 1) = sn * x + c * y;
+    }
+  }
   return out;
 }
 

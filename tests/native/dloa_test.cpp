@@ -248,6 +248,28 @@ TEST(Blend, ReproducesEitherSideAndTakesTheShortWayRound) {
   }
 }
 
+TEST(Blend, KeptDirectionsMatchTheBlendedAngles) {
+  // Blended lines keep their segments' directions (a cache); they must be the blended angles'.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g;
+  for (int trial = 0; trial < 100; ++trial) {
+    Points2 pa(9, 2), pb(9, 2);
+    for (int j = 0; j < 9; ++j) {
+      pa.row(j) << j + 0.3 * g(rng), 0.3 * g(rng);
+      pb.row(j) << 0.5 * g(rng), j + 2.0 * g(rng);  // turns far from a's: both series and sin/cos
+    }
+    const PolarLine a = PolarLine::from_points(pa), b = PolarLine::from_points(pb);
+    for (double w : {0.01, 0.3, 0.5, 0.97}) {
+      const PolarLine m = blend(a, b, w);
+      ASSERT_EQ(m.direction.rows(), m.segments());
+      for (Eigen::Index j = 0; j < m.segments(); ++j) {
+        EXPECT_NEAR(m.direction(j, 0), std::cos(m.angle(j)), 1e-14);
+        EXPECT_NEAR(m.direction(j, 1), std::sin(m.angle(j)), 1e-14);
+      }
+    }
+  }
+}
+
 TEST(TrajectoryCorrection, CentreOfMassFollowsTheTrajectory) {
   const auto base = std::make_shared<PathFollowingDloa>(uneven_stroke(), 0.2);
   const auto arc = [](double t) { return Vec2(10.0 * t, 3.0 * std::sin(kPi * t)); };
