@@ -126,12 +126,16 @@ PolarLine PolarLine::from_points(const Points2& points) {
 }
 
 Vec2 PolarLine::centre_of_mass() const {
-  const Points2 p = points();
+  // Walk the line once: no points array (this runs at every frame of a trajectory correction).
+  const bool known = direction.rows() == angle.size();
   double total = 0.0;
-  Vec2 sum = Vec2::Zero();
+  Vec2 at = root, sum = Vec2::Zero();
   for (Eigen::Index j = 0; j < angle.size(); ++j) {
-    sum += length(j) * 0.5 * (p.row(j) + p.row(j + 1)).transpose();
+    const Vec2 d = known ? Vec2(direction(j, 0), direction(j, 1)) : Vec2(std::cos(angle(j)), std::sin(angle(j)));
+    const Vec2 next = at + length(j) * d;
+    sum += length(j) * 0.5 * (at + next);
     total += length(j);
+    at = next;
   }
   return total > 0.0 ? Vec2(sum / total) : root;
 }
