@@ -149,7 +149,7 @@ def bake(context, request):
         raise BakeError(f"root bone {root.name!r} is connected to its parent {root.parent.name!r}, so it cannot "
                         "travel along the stroke: pick a root bone that is not connected")
 
-    keys, layer_name = compat.read_key_lines(gp)
+    keys, layer_name = compat.read_key_lines(gp) if request.lines != "curve" else ([], "")
     use_keys = request.lines == "keys" or (request.lines == "auto" and len(keys) >= 2)
     if use_keys and not keys:
         raise BakeError(f"layer {layer_name!r} of {gp.name!r} has no stroke on any keyframe")

@@ -40,11 +40,4 @@ class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
 classes = (SPACETIME_SKETCH_OT_bake,)
 
 
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -44,11 +44,4 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
 classes = (SPACETIME_SKETCH_PT_bake,)
 
 
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)
