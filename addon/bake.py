@@ -28,6 +28,7 @@ class BakeRequest:
     stretch: float = 1.0        # 1 as drawn, 0 rigid, > 1 exaggerated (curves)
     max_stretch: float = None   # clamp of the stretch ratio (>= 1), None: no clamp
     behavior: str = "auto"      # curves: "auto" (by the stroke's features), "path", "bounce", "roll"
+    joints: str = "length"      # joints along the line: "length" (by rest length) or "even"
 
 
 @dataclass
@@ -166,7 +167,7 @@ def bake(context, request):
                root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
                world_from_armature=np.array(arm.matrix_world, dtype=np.float64),
                world_from_camera=_camera_matrices(scene, cam, range(frames[0], frames[1] + 1)),
-               orthographic=cam.data.type == 'ORTHO')
+               orthographic=cam.data.type == 'ORTHO', even_joints=request.joints == "even")
     try:
         if use_keys:
             for frame, points in keys:

@@ -53,7 +53,8 @@ def run(argv):
     root, tip = args.chain
     request = BakeRequest(stroke=args.stroke, armature=args.armature, root=root, tip=tip,
                           camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
-                          stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior)
+                          stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior,
+                          joints=args.joints)
     try:
         summary = bake(bpy.context, request)
     except BakeError as exc:

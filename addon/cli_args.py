@@ -49,6 +49,8 @@ def build_parser():
                       help="curves: 'auto' (default) reads the stroke's geometry part by part: sharp turns back "
                            "(cusps) are contacts of a bounce, loops are rolls, the rest is path following; or "
                            "force one behaviour for the whole stroke")
+    bake.add_argument("--joints", choices=("length", "even"), default="length",
+                      help="where the joints sit along the line: by the bones' rest lengths (default), or evenly")
     bake.add_argument("--report", metavar="FILE.json",
                       help="also write what was baked and what was detected where (parts with their frames, "
                            "contacts, cusps, loops) to this JSON file")

@@ -44,6 +44,11 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
                ("bounce", "Bounce", "Every cusp of the stroke is a contact"),
                ("roll", "Roll", "Every loop of the stroke is a roll")],
         default="auto")
+    joints: bpy.props.EnumProperty(
+        name="Joints",
+        items=[("length", "By Length", "Joints along the line by the bones' rest lengths"),
+               ("even", "Evenly", "Joints evenly along the line, whatever the bones' lengths")],
+        default="length")
     stretch: bpy.props.FloatProperty(
         name="Stretch", default=1.0, min=0.0, soft_max=3.0,
         description="Squash and stretch from drawing speed: 1 as drawn, 0 rigid, above 1 exaggerated")

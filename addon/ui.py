@@ -26,6 +26,7 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         layout.prop(s, "camera", text="Camera" if s.camera else "Camera (scene's)")
         layout.prop(s, "lines")
         layout.prop(s, "behavior")
+        layout.prop(s, "joints")
         layout.prop(s, "timing")
         layout.prop(s, "stretch")
         row = layout.row(heading="Clamp Stretch")

@@ -50,7 +50,7 @@ struct RigArgs {
 
 RigArgs rig_args(const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
                  const Array& root_parent_pose_as, const Array& root_parent_rest_as, const Array& world_from_armature,
-                 const Array& world_from_camera, bool orthographic) {
+                 const Array& world_from_camera, bool orthographic, bool even_joints) {
   require_shape(rest_as, {-1, 4, 4}, "rest_as (n by 4 by 4)");
   require_shape(length, {rest_as.shape(0)}, "length (n)");
   require_shape(root_parent_pose_as, {4, 4}, "root_parent_pose_as (4 by 4)");
@@ -67,6 +67,7 @@ RigArgs rig_args(const Array& rest_as, const Array& length, const std::vector<bo
   }
   rig.chain.root_parent_pose_as = mat4(root_parent_pose_as, "root_parent_pose_as");
   rig.chain.root_parent_rest_as = mat4(root_parent_rest_as, "root_parent_rest_as");
+  rig.chain.even_joints = even_joints;
   rig.world_from_armature = mat4(world_from_armature, "world_from_armature");
   for (py::ssize_t f = 0; f < world_from_camera.shape(0); ++f) {
     sts::Camera camera;
@@ -144,10 +145,10 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                              const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
                              double stretch_exaggeration, double max_stretch, const std::string& behavior,
-                             bool arc_length) {
+                             bool arc_length, bool even_joints) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
-                         world_from_armature, world_from_camera, orthographic);
+                         world_from_armature, world_from_camera, orthographic, even_joints);
   sts::PathBakeInput in;
   in.stroke_ws = Eigen::Map<const sts::Points3>(stroke_ws.data(), stroke_ws.shape(0), 3);
   if (delta_time) {
@@ -173,12 +174,13 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
 py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
                         const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
                         const Array& root_parent_pose_as, const Array& root_parent_rest_as,
-                        const Array& world_from_armature, const Array& world_from_camera, bool orthographic) {
+                        const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
+                        bool even_joints) {
   const auto k = static_cast<py::ssize_t>(keys_ws.size());
   require_shape(key_t, {k}, "key_t (K)");
   require_shape(key_world_from_camera, {k, 4, 4}, "key_world_from_camera (K by 4 by 4)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
-                         world_from_armature, world_from_camera, orthographic);
+                         world_from_armature, world_from_camera, orthographic, even_joints);
   sts::KeyedBakeInput in;
   for (py::ssize_t j = 0; j < k; ++j) {
     require_shape(keys_ws[j], {-1, 3}, "each key line (N by 3)");
@@ -224,7 +226,7 @@ Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),
         py::arg("world_from_camera"), py::arg("orthographic"), py::arg("stretch_exaggeration") = 1.0,
         py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
-        py::arg("arc_length") = false,
+        py::arg("arc_length") = false, py::arg("even_joints") = false,
         R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
@@ -239,13 +241,13 @@ stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exagge
 max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
 behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
 "path", "bounce", "roll" forced; arc_length: parameterise the stroke by arc length (uniform
-stretch) instead of its timing. The result also holds parts (behavior, u and t ranges), contacts
+stretch) instead of its timing; even_joints: joints evenly along the line instead of by rest length. The result also holds parts (behavior, u and t ranges), contacts
 (u, t, duration, point_vp), cusps and loops found in the stroke.
 Raises ValueError with a one-line reason on bad input.)");
   m.def("bake_keyframed", &bake_keyframed, py::arg("keys_ws"), py::arg("key_t"), py::arg("key_world_from_camera"),
         py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"), py::arg("root_parent_pose_as"),
         py::arg("root_parent_rest_as"), py::arg("world_from_armature"), py::arg("world_from_camera"),
-        py::arg("orthographic"),
+        py::arg("orthographic"), py::arg("even_joints") = false,
         R"(Keyframed lines of action (one line per key) matched to a chain of bones at every frame.
 
 keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increasing key times

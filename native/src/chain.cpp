@@ -67,6 +67,7 @@ Points3 ChainRest::joints_as() const {
 }
 
 Eigen::VectorXd ChainRest::joint_parameters() const {
+  if (even_joints) return Eigen::VectorXd::LinSpaced(bone_count() + 1, 0.0, 1.0);
   const Points3 joints = joints_as();
   Eigen::VectorXd s(joints.rows());
   s(0) = 0.0;

@@ -101,3 +101,18 @@ def test_arc_length_timing_keeps_the_body_length():
     bake(scene, gp, arm, timing="pen", behavior="path")
     pen = np.array([U.bone_lengths_ws(scene, arm, CHAIN, f) / rest for f in range(1, 42, 4)])
     assert np.ptp(pen) > 0.1  # the pen's timing does stretch it
+
+
+def test_even_joints_sit_at_even_fractions_of_the_line():
+    scene, camera, arm = rig_scene()  # bones of rest lengths 1, 1.5, 0.5, 1: uneven
+    key = straight((0, -4, -1), 0.4)
+    gp = U.add_key_lines("Keys", [key], [1])
+    bake(scene, gp, arm, lines="keys", joints="even")
+    key_px = U.to_pixels(scene, camera, key)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(key_px, axis=0), axis=1))])
+    want = U.polyline_at(key_px, arc / arc[-1], np.linspace(0.0, 1.0, 5))
+    got = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, 10))
+    assert np.linalg.norm(got - want, axis=1).max() < 1e-3 * arc[-1]
+    bake(scene, gp, arm, lines="keys", joints="length")
+    got = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, 10))
+    assert np.linalg.norm(got - want, axis=1).max() > 0.05 * arc[-1]  # by length they sit elsewhere

@@ -624,3 +624,23 @@ TEST(LocalChannels, FullAndNoneDifferUnderAScaledParent) {
 
 }  // namespace
 }  // namespace sts
+
+namespace sts {
+namespace {
+
+TEST(JointParameters, ByRestLengthOrEvenly) {
+  ChainRest chain;
+  for (double y : {0.0, 1.0, 4.0}) {  // bones of lengths 1, 3 and 1 along +Y
+    Mat4 m = Mat4::Identity();
+    m(1, 3) = y;
+    chain.rest_as.push_back(m);
+    chain.inherit_scale.push_back(InheritScale::kNone);
+  }
+  chain.length = {1.0, 3.0, 1.0};
+  EXPECT_TRUE(chain.joint_parameters().isApprox((Eigen::VectorXd(4) << 0.0, 0.2, 0.8, 1.0).finished(), 1e-15));
+  chain.even_joints = true;
+  EXPECT_TRUE(chain.joint_parameters().isApprox(Eigen::VectorXd::LinSpaced(4, 0.0, 1.0), 1e-15));
+}
+
+}  // namespace
+}  // namespace sts

@@ -49,7 +49,7 @@ def test_command_line_words():
     args = parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "3:9"])
     assert (args.stroke, args.armature, args.chain, args.frames) == ("GP", "Rig", ("a", "b"), (3, 9))
     assert args.camera is None and args.output is None and args.timing == "pen"
-    assert args.lines == "auto" and args.stretch == 1.0 and args.max_stretch is None
+    assert args.lines == "auto" and args.stretch == 1.0 and args.max_stretch is None and args.joints == "length"
     args = parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--lines", "keys",
                   "--stretch", "0", "--max-stretch", "1.5"])
     assert (args.lines, args.stretch, args.max_stretch) == ("keys", 0.0, 1.5)
@@ -78,6 +78,6 @@ def test_help_names_every_option(capsys):
     assert info.value.code == 0
     text = capsys.readouterr().out
     for option in ("--stroke", "--armature", "--chain", "--camera", "--frames", "--timing", "--output",
-                   "--lines", "--stretch", "--max-stretch"):
+                   "--lines", "--stretch", "--max-stretch", "--joints"):
         assert option in text
     assert build_parser().prog.endswith("--command spacetime_sketch")

@@ -23,13 +23,17 @@ struct ChainRest {
   // taken as fixed for the whole bake. Identity when the root has no parent.
   Mat4 root_parent_pose_as = Mat4::Identity();
   Mat4 root_parent_rest_as = Mat4::Identity();
+  // Where the joints sit along the line: by rest length from the root (false, the default [R]),
+  // or evenly, joint i at i / n whatever the bones' lengths.
+  bool even_joints = false;
 
   int bone_count() const { return static_cast<int>(rest_as.size()); }
   // Throws std::invalid_argument with the reason when the chain is unusable.
   void validate() const;
   // #(n + 1) rest joints in armature space.
   Points3 joints_as() const;
-  // #(n + 1) joint parameters along the line: rest length from the root over the chain's length.
+  // #(n + 1) joint parameters along the line: rest length from the root over the chain's length,
+  // or i / n with even_joints.
   Eigen::VectorXd joint_parameters() const;
 };
 
