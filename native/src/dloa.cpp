@@ -210,18 +210,19 @@ PolarLine blend(const PolarLine& a, const PolarLine& b, double w) {
 // --- Path following ---------------------------------------------------------------------------
 
 PathFollowingDloa::PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, StretchOptions options)
-    : stroke_(std::move(stroke_vp)), b_(body_ratio), options_(options) {
-  if (!(b_ > 0.0 && b_ < 1.0)) throw std::invalid_argument("the body length ratio b must lie in (0, 1)");
+    : path_(std::move(stroke_vp), body_ratio), options_(options) {
   if (!(options_.exaggeration >= 0.0) || !std::isfinite(options_.exaggeration)) {
     throw std::invalid_argument("the stretch exaggeration must be a finite number >= 0");
   }
   if (!(options_.max_stretch >= 1.0)) throw std::invalid_argument("the stretch clamp must be >= 1");
-  rest_length_ = b_ * stroke_.length();
+  rest_length_ = path_.body_ratio() * path_.stroke().length();
 }
 
 PolarLine PathFollowingDloa::at(double t, const Eigen::VectorXd& s) const {
   check_parameters(s);
-  PolarLine line = PolarLine::from_points(stroke_.at_increasing((1.0 - b_) * t + b_ * s.array()));
+  Eigen::VectorXd w(s.size());
+  for (Eigen::Index k = 0; k < s.size(); ++k) w(k) = PathFollowing::window(s(k), t, path_.body_ratio());
+  PolarLine line = PolarLine::from_points(path_.stroke().at_increasing(w));
   const bool plain = options_.exaggeration == 1.0 && std::isinf(options_.max_stretch);
   if (plain || !(rest_length_ > 0.0)) return line;
   const double clamp_lo = 1.0 / options_.max_stretch, clamp_hi = options_.max_stretch;

@@ -76,6 +76,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 }  // namespace
 
 double time_at_parameter(double u, double body_ratio) {
+  // The inverse of PathFollowing::window(0.5, t, b) = u.
   return std::clamp((u - 0.5 * body_ratio) / (1.0 - body_ratio), 0.0, 1.0);
 }
 
@@ -195,7 +196,7 @@ SpaceTimeCurve build_space_time_curve(const Polyline2& stroke_vp, double b, cons
                                            Influence{t - ramp, t, t + ramp});
       }
       // Inside the loop the centre of mass stays on the stroke, at the window's centre.
-      const auto on_stroke = [stroke = stroke_vp, b](double t) { return stroke.at((1.0 - b) * t + 0.5 * b); };
+      const auto on_stroke = [path = PathFollowing(stroke_vp, b)](double t) { return path.at(0.5, t); };
       dloa = std::make_shared<TrajectoryCorrection>(dloa, on_stroke, Influence{t_in - ramp, t_in, t_out + ramp, t_out - t_in});
     }
   }

@@ -10,6 +10,7 @@
 #pragma once
 
 #include "spacetime_sketch/geometry.hpp"
+#include "spacetime_sketch/path_following.hpp"
 
 #include <functional>
 #include <limits>
@@ -77,12 +78,11 @@ class PathFollowingDloa : public Dloa {
   // Throws std::invalid_argument for b outside (0, 1) or bad options.
   PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, StretchOptions options = {});
   PolarLine at(double t, const Eigen::VectorXd& s) const override;
-  const Polyline2& stroke() const { return stroke_; }
-  double body_ratio() const { return b_; }
+  const Polyline2& stroke() const { return path_.stroke(); }
+  double body_ratio() const { return path_.body_ratio(); }
 
  private:
-  Polyline2 stroke_;
-  double b_;
+  PathFollowing path_;  // the window and the stroke (and the check on b)
   double rest_length_;
   StretchOptions options_;
 };
