@@ -41,34 +41,76 @@ py::array_t<double> array(const double* data, std::vector<py::ssize_t> shape) {
   return out;
 }
 
-// The chain, armature and per-frame cameras, as every bake takes them.
+// The body line, armature and per-frame cameras, as every bake takes them.
 struct RigArgs {
   sts::ChainRest chain;
-  sts::Mat4 world_from_armature;
+  sts::Mat4 world_from_armature = sts::Mat4::Identity();
+  std::vector<sts::Mat4> world_from_armature_per_frame;
   std::vector<sts::Camera> cameras;
 };
 
-RigArgs rig_args(const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
-                 const Array& root_parent_pose_as, const Array& root_parent_rest_as, const Array& world_from_armature,
-                 const Array& world_from_camera, bool orthographic, bool even_joints) {
+sts::InheritScale inherit_scale_mode(const py::handle& item) {
+  if (py::isinstance<py::bool_>(item)) return item.cast<bool>() ? sts::InheritScale::kFull : sts::InheritScale::kNone;
+  const auto name = item.cast<std::string>();
+  if (name == "FULL") return sts::InheritScale::kFull;
+  if (name == "FIX_SHEAR") return sts::InheritScale::kFixShear;
+  if (name == "AVERAGE") return sts::InheritScale::kAverage;
+  if (name == "ALIGNED") return sts::InheritScale::kAligned;
+  if (name == "NONE") return sts::InheritScale::kNone;
+  if (name == "NONE_LEGACY") return sts::InheritScale::kNoneLegacy;
+  throw std::invalid_argument("inherit_scale must be FULL, FIX_SHEAR, AVERAGE, ALIGNED, NONE or NONE_LEGACY, not '" +
+                              name + "'");
+}
+
+sts::BoneStretch bone_stretch_mode(const std::string& name) {
+  if (name == "stretch") return sts::BoneStretch::kStretch;
+  if (name == "volume") return sts::BoneStretch::kVolume;
+  if (name == "rigid") return sts::BoneStretch::kRigid;
+  throw std::invalid_argument("bone_stretch must be stretch, volume or rigid, not '" + name + "'");
+}
+
+std::vector<bool> flags(const std::optional<std::vector<bool>>& given, py::ssize_t n, const char* what) {
+  if (!given) return {};
+  if (static_cast<py::ssize_t>(given->size()) != n) throw std::invalid_argument(std::string(what) + " needs one flag per bone");
+  return *given;
+}
+
+RigArgs rig_args(const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
+                 const std::optional<std::vector<bool>>& inherit_rotation,
+                 const std::optional<std::vector<bool>>& local_location,
+                 const std::optional<std::vector<bool>>& connected, int common, const Array& root_parent_pose_as,
+                 const Array& root_parent_rest_as, const Array& world_from_armature, const Array& world_from_camera,
+                 bool orthographic, bool even_joints, const std::string& bone_stretch) {
   require_shape(rest_as, {-1, 4, 4}, "rest_as (n by 4 by 4)");
   require_shape(length, {rest_as.shape(0)}, "length (n)");
   require_shape(root_parent_pose_as, {4, 4}, "root_parent_pose_as (4 by 4)");
   require_shape(root_parent_rest_as, {4, 4}, "root_parent_rest_as (4 by 4)");
-  require_shape(world_from_armature, {4, 4}, "world_from_armature (4 by 4)");
   require_shape(world_from_camera, {-1, 4, 4}, "world_from_camera (F by 4 by 4)");
   const auto n = rest_as.shape(0);
-  if (static_cast<py::ssize_t>(inherit_scale.size()) != n) throw std::invalid_argument("inherit_scale needs one flag per bone");
+  if (static_cast<py::ssize_t>(py::len(inherit_scale)) != n) throw std::invalid_argument("inherit_scale needs one entry per bone");
   RigArgs rig;
   for (py::ssize_t i = 0; i < n; ++i) {
     rig.chain.rest_as.push_back(mat4(rest_as, "rest_as", i));
     rig.chain.length.push_back(length.at(i));
-    rig.chain.inherit_scale.push_back(inherit_scale[i] ? sts::InheritScale::kFull : sts::InheritScale::kNone);
+    rig.chain.inherit_scale.push_back(inherit_scale_mode(inherit_scale[static_cast<size_t>(i)]));
   }
+  rig.chain.inherit_rotation = flags(inherit_rotation, n, "inherit_rotation");
+  rig.chain.local_location = flags(local_location, n, "local_location");
+  rig.chain.connected = flags(connected, n, "connected");
+  rig.chain.common = common;
   rig.chain.root_parent_pose_as = mat4(root_parent_pose_as, "root_parent_pose_as");
   rig.chain.root_parent_rest_as = mat4(root_parent_rest_as, "root_parent_rest_as");
   rig.chain.even_joints = even_joints;
-  rig.world_from_armature = mat4(world_from_armature, "world_from_armature");
+  rig.chain.bone_stretch = bone_stretch_mode(bone_stretch);
+  if (world_from_armature.ndim() == 2) {
+    require_shape(world_from_armature, {4, 4}, "world_from_armature (4 by 4, or F by 4 by 4)");
+    rig.world_from_armature = mat4(world_from_armature, "world_from_armature");
+  } else {
+    require_shape(world_from_armature, {world_from_camera.shape(0), 4, 4}, "world_from_armature (4 by 4, or F by 4 by 4)");
+    for (py::ssize_t f = 0; f < world_from_armature.shape(0); ++f) {
+      rig.world_from_armature_per_frame.push_back(mat4(world_from_armature, "world_from_armature", f));
+    }
+  }
   for (py::ssize_t f = 0; f < world_from_camera.shape(0); ++f) {
     sts::Camera camera;
     camera.world_from_camera = mat4(world_from_camera, "world_from_camera", f);
@@ -78,7 +120,10 @@ RigArgs rig_args(const Array& rest_as, const Array& length, const std::vector<bo
   return rig;
 }
 
-py::dict result_dict(const sts::PathBakeResult& r, py::ssize_t frames, py::ssize_t n) {
+py::dict result_dict(const sts::PathBakeResult& r, const sts::ChainRest& chain, py::ssize_t frames) {
+  const py::ssize_t n = chain.bone_count();
+  const std::vector<sts::ChainRest::JointRef> refs = chain.joint_refs();
+  const auto joints = static_cast<py::ssize_t>(refs.size());
   py::dict out;
   out["u"] = array(r.timing.u.data(), {r.timing.u.size()});
   out["timing_source"] = sts::to_string(r.timing.source);
@@ -89,9 +134,13 @@ py::dict result_dict(const sts::PathBakeResult& r, py::ssize_t frames, py::ssize
   out["location"] = array(r.location.data(), {frames, n, 3});
   out["rotation"] = array(r.rotation.data(), {frames, n, 4});
   out["scale"] = array(r.scale.data(), {frames, n, 3});
-  out["joints_as"] = array(r.joints_as.data(), {frames, n + 1, 3});
-  out["targets_vp"] = array(r.targets_vp.data(), {frames, n + 1, 2});
+  out["joints_as"] = array(r.joints_as.data(), {frames, joints, 3});
+  out["targets_vp"] = array(r.targets_vp.data(), {frames, joints, 2});
+  py::list joint_bones;
+  for (const auto& ref : refs) joint_bones.append(py::make_tuple(ref.bone, ref.tail ? "tail" : "head"));
+  out["joint_bones"] = joint_bones;
   out["fallbacks"] = r.fallbacks;
+  out["out_of_reach"] = r.out_of_reach;
   py::list parts, contacts, cusps, loops;
   for (const sts::TimedPart& p : r.parts) {
     py::dict d;
@@ -141,14 +190,18 @@ sts::BehaviorChoice behavior_choice(const std::string& name) {
 }
 
 py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
-                             const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
+                             const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                              const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
                              double stretch_exaggeration, double max_stretch, const std::string& behavior,
-                             bool arc_length, bool even_joints) {
+                             bool arc_length, bool even_joints, const std::optional<std::vector<bool>>& inherit_rotation,
+                             const std::optional<std::vector<bool>>& local_location,
+                             const std::optional<std::vector<bool>>& connected, int common,
+                             const std::string& bone_stretch) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
-  RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
-                         world_from_armature, world_from_camera, orthographic, even_joints);
+  RigArgs rig = rig_args(rest_as, length, inherit_scale, inherit_rotation, local_location, connected, common,
+                         root_parent_pose_as, root_parent_rest_as, world_from_armature, world_from_camera,
+                         orthographic, even_joints, bone_stretch);
   sts::PathBakeInput in;
   in.stroke_ws = Eigen::Map<const sts::Points3>(stroke_ws.data(), stroke_ws.shape(0), 3);
   if (delta_time) {
@@ -162,25 +215,30 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
   in.behavior = behavior_choice(behavior);
   in.chain = std::move(rig.chain);
   in.world_from_armature = rig.world_from_armature;
+  in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
   in.cameras = std::move(rig.cameras);
   sts::PathBakeResult r;
   {
     py::gil_scoped_release release;
     r = sts::bake_path_following(in);
   }
-  return result_dict(r, static_cast<py::ssize_t>(in.cameras.size()), rest_as.shape(0));
+  return result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
 }
 
 py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
-                        const Array& rest_as, const Array& length, const std::vector<bool>& inherit_scale,
+                        const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
                         const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                         const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
-                        bool even_joints) {
+                        bool even_joints, const std::optional<std::vector<bool>>& inherit_rotation,
+                        const std::optional<std::vector<bool>>& local_location,
+                        const std::optional<std::vector<bool>>& connected, int common,
+                        const std::string& bone_stretch) {
   const auto k = static_cast<py::ssize_t>(keys_ws.size());
   require_shape(key_t, {k}, "key_t (K)");
   require_shape(key_world_from_camera, {k, 4, 4}, "key_world_from_camera (K by 4 by 4)");
-  RigArgs rig = rig_args(rest_as, length, inherit_scale, root_parent_pose_as, root_parent_rest_as,
-                         world_from_armature, world_from_camera, orthographic, even_joints);
+  RigArgs rig = rig_args(rest_as, length, inherit_scale, inherit_rotation, local_location, connected, common,
+                         root_parent_pose_as, root_parent_rest_as, world_from_armature, world_from_camera,
+                         orthographic, even_joints, bone_stretch);
   sts::KeyedBakeInput in;
   for (py::ssize_t j = 0; j < k; ++j) {
     require_shape(keys_ws[j], {-1, 3}, "each key line (N by 3)");
@@ -193,13 +251,14 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
   }
   in.chain = std::move(rig.chain);
   in.world_from_armature = rig.world_from_armature;
+  in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
   in.cameras = std::move(rig.cameras);
   sts::PathBakeResult r;
   {
     py::gil_scoped_release release;
     r = sts::bake_keyframed(in);
   }
-  return result_dict(r, static_cast<py::ssize_t>(in.cameras.size()), rest_as.shape(0));
+  return result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
 }
 
 py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_time) {
@@ -226,17 +285,27 @@ Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),
         py::arg("world_from_camera"), py::arg("orthographic"), py::arg("stretch_exaggeration") = 1.0,
         py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
-        py::arg("arc_length") = false, py::arg("even_joints") = false,
+        py::arg("arc_length") = false, py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
+        py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
         R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
-rest_as: n by 4 by 4 bone rest matrices (Bone.matrix_local), root first; length: n bone lengths;
-inherit_scale: n flags, True where the bone inherits its parent's scale (Blender's FULL), False for NONE.
-root_parent_pose_as / root_parent_rest_as: the root's parent pose and rest matrices (identity if none).
-world_from_armature: the armature object's matrix_world; world_from_camera: F by 4 by 4, one per frame.
+The body line: n bones in line order from the start bone to the end bone; bone `common` is the
+common ancestor of the two ends (0 for a plain chain from a root bone down to a tip bone): bones
+before it are each the child of the next, bones after it each the child of the previous.
+rest_as: n by 4 by 4 bone rest matrices (Bone.matrix_local); length: n bone lengths;
+inherit_scale: n of Bone.inherit_scale ("FULL", "FIX_SHEAR", "AVERAGE", "ALIGNED", "NONE",
+"NONE_LEGACY"; True and False mean FULL and NONE); inherit_rotation, local_location, connected: n
+flags each (Bone.use_inherit_rotation, use_local_location, use_connect), None for Blender's defaults.
+root_parent_pose_as / root_parent_rest_as: the common ancestor's parent's pose and rest matrices
+(identity if none). world_from_armature: the armature object's matrix_world, 4 by 4, or F by 4 by 4
+when it moves; world_from_camera: F by 4 by 4, one per frame.
+bone_stretch: "stretch" (along the bone, the paper), "volume" (the other axes by 1/sqrt) or "rigid"
+(lengths kept, depth solved; out_of_reach counts bone-frames the line was beyond reach).
 Returns a dict: location (F, n, 3), rotation (F, n, 4; w x y z), scale (F, n, 3) local channels;
-joints_as (F, n+1, 3) solved joints in armature space; targets_vp (F, n+1, 2); u; body_ratio;
-joint_parameters; timing_source; timing_note; samples_retimed; fallbacks.
+joints_as (F, J, 3) solved joints in armature space; targets_vp (F, J, 2); joint_bones: J of
+(bone index, "head" or "tail"); u; body_ratio; joint_parameters; timing_source; timing_note;
+samples_retimed; fallbacks; out_of_reach.
 stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
 max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
 behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
@@ -247,7 +316,8 @@ Raises ValueError with a one-line reason on bad input.)");
   m.def("bake_keyframed", &bake_keyframed, py::arg("keys_ws"), py::arg("key_t"), py::arg("key_world_from_camera"),
         py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"), py::arg("root_parent_pose_as"),
         py::arg("root_parent_rest_as"), py::arg("world_from_armature"), py::arg("world_from_camera"),
-        py::arg("orthographic"), py::arg("even_joints") = false,
+        py::arg("orthographic"), py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
+        py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
         R"(Keyframed lines of action (one line per key) matched to a chain of bones at every frame.
 
 keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increasing key times

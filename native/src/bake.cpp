@@ -14,34 +14,44 @@ Points2 project_all(const Camera& camera, const Points3& points_ws) {
   return out;
 }
 
-void check_common(const ChainRest& chain, const Mat4& world_from_armature, const std::vector<Camera>& cameras) {
+// The armature's transform at each frame: one for all, or one per frame.
+std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>& per_frame,
+                                     const std::vector<Camera>& cameras) {
   if (cameras.empty()) throw std::invalid_argument("no frames to bake (no camera per frame)");
-  if (!world_from_armature.allFinite() || std::abs(world_from_armature.topLeftCorner<3, 3>().determinant()) < 1e-15) {
-    throw std::invalid_argument("the armature's transform is degenerate (zero scale)");
+  if (!per_frame.empty() && per_frame.size() != cameras.size()) {
+    throw std::invalid_argument("one armature transform per frame is needed");
   }
-  chain.validate();
+  std::vector<Mat4> out = per_frame.empty() ? std::vector<Mat4>(cameras.size(), single) : per_frame;
+  for (const Mat4& m : out) {
+    if (!m.allFinite() || std::abs(m.topLeftCorner<3, 3>().determinant()) < 1e-15) {
+      throw std::invalid_argument("the armature's transform is degenerate (zero scale)");
+    }
+  }
+  return out;
 }
 
 // Solves the chain at every frame against the targets the line gives, filling the per-frame
 // arrays of out. line(f, t) returns the #(n + 1) view-plane targets at frame f (time t).
 template <typename Line>
-void solve_frames(const ChainRest& chain, const Mat4& world_from_armature, const std::vector<Camera>& cameras,
-                  const Line& line, PathBakeResult* out) {
+void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
+                  const std::vector<Camera>& cameras, const Line& line, PathBakeResult* out) {
   const int n = chain.bone_count();
+  const auto joints = static_cast<int>(chain.joint_refs().size());
   const auto frames = static_cast<Eigen::Index>(cameras.size());
   out->joint_parameters = chain.joint_parameters();
   out->location.resize(frames, 3 * n);
   out->rotation.resize(frames, 4 * n);
   out->scale.resize(frames, 3 * n);
-  out->joints_as.resize(frames, 3 * (n + 1));
-  out->targets_vp.resize(frames, 2 * (n + 1));
+  out->joints_as.resize(frames, 3 * joints);
+  out->targets_vp.resize(frames, 2 * joints);
   std::vector<Quat> previous(n, Quat::Identity());
   for (Eigen::Index f = 0; f < frames; ++f) {
     const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
     const Points2 targets = line(f, t);
     if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
-    const ChainPose pose = solve_chain(chain, world_from_armature, cameras[f], targets);
+    const ChainPose pose = solve_chain(chain, world_from_armature[static_cast<size_t>(f)], cameras[f], targets);
     out->fallbacks += pose.fallbacks;
+    out->out_of_reach += pose.out_of_reach;
     for (int i = 0; i < n; ++i) {
       const Quat q = f > 0 ? compatible(pose.rotation[i], previous[i]) : pose.rotation[i];
       previous[i] = q;
@@ -49,7 +59,7 @@ void solve_frames(const ChainRest& chain, const Mat4& world_from_armature, const
       out->location.block<1, 3>(f, 3 * i) = pose.location[i].transpose();
       out->scale.block<1, 3>(f, 3 * i) = pose.scale[i].transpose();
     }
-    for (int j = 0; j <= n; ++j) {
+    for (int j = 0; j < joints; ++j) {
       out->joints_as.block<1, 3>(f, 3 * j) = pose.joints_as.row(j);
       out->targets_vp.block<1, 2>(f, 2 * j) = targets.row(j);
     }
@@ -65,7 +75,9 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
         << "; at least 2 are needed";
     throw std::invalid_argument(msg.str());
   }
-  check_common(in.chain, in.world_from_armature, in.cameras);
+  in.chain.validate();
+  const std::vector<Mat4> world_from_armature =
+      armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
 
   PathBakeResult out;
   out.timing = in.use_arc_length ? arc_length_parameter(in.stroke_ws)
@@ -75,7 +87,7 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   const Points3 rest_joints_as = in.chain.joints_as();
   Points3 rest_joints_ws(rest_joints_as.rows(), 3);
   for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
-    rest_joints_ws.row(j) = (in.world_from_armature * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
+    rest_joints_ws.row(j) = (world_from_armature[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
   }
   Polyline2 stroke_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
   out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
@@ -88,7 +100,7 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   out.parts = curve.parts;
   out.contacts = curve.contacts;
   const Eigen::VectorXd s = in.chain.joint_parameters();
-  solve_frames(in.chain, in.world_from_armature, in.cameras,
+  solve_frames(in.chain, world_from_armature, in.cameras,
                [&](Eigen::Index f, double t) {
                  const bool view_changed =
                      f > 0 && (in.cameras[f].orthographic != in.cameras[f - 1].orthographic ||
@@ -107,7 +119,9 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
 
 PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
   if (in.keys.empty()) throw std::invalid_argument("no key lines to interpolate");
-  check_common(in.chain, in.world_from_armature, in.cameras);
+  in.chain.validate();
+  const std::vector<Mat4> world_from_armature =
+      armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
   std::vector<KeyLine> keys;
   for (const KeyLineWs& key : in.keys) {
     if (key.points_ws.rows() < 2) throw std::invalid_argument("a key line has fewer than 2 points");
@@ -116,7 +130,7 @@ PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
   const KeyframedDloa dloa(std::move(keys));
   PathBakeResult out;
   const Eigen::VectorXd s = in.chain.joint_parameters();
-  solve_frames(in.chain, in.world_from_armature, in.cameras,
+  solve_frames(in.chain, world_from_armature, in.cameras,
                [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }, &out);
   return out;
 }

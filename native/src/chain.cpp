@@ -1,6 +1,7 @@
 #include "spacetime_sketch/chain.hpp"
 
 #include <cmath>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -8,13 +9,63 @@ namespace sts {
 
 namespace {
 
-Mat3 normalized_columns(const Mat3& m) {
+Mat3 normalized_columns(const Mat3& m, Vec3* lengths = nullptr) {
   Mat3 r;
   for (int k = 0; k < 3; ++k) {
     const double len = m.col(k).norm();
+    if (lengths) (*lengths)(k) = len;
     r.col(k) = len > 0.0 ? Vec3(m.col(k) / len) : Vec3::Zero();
   }
   return r;
+}
+
+Vec3 column_lengths(const Mat3& m) { return Vec3(m.col(0).norm(), m.col(1).norm(), m.col(2).norm()); }
+
+// Blender's mat4_to_size_fix_shear: the column lengths, rescaled so their product is the volume.
+Vec3 size_fix_shear(const Mat3& m) {
+  Vec3 size = column_lengths(m);
+  const double volume = size.prod();
+  if (volume != 0.0) size *= std::cbrt(std::abs(m.determinant() / volume));
+  return size;
+}
+
+// Blender's orthogonalize_m4_stable(m, 1, normalize) on the 3x3 part: the Y column kept in
+// direction, X and Z made orthogonal to it and to each other symmetrically, preserving the
+// determinant unless normalize.
+Mat3 orthogonalize_stable_y(Mat3 m, bool normalize) {
+  Vec3 v1 = m.col(1), v2 = m.col(0), v3 = m.col(2);
+  const double len_sq_v1 = v1.squaredNorm();
+  if (len_sq_v1 > 0.0) {
+    v2 -= v1 * (v2.dot(v1) / len_sq_v1);
+    v3 -= v1 * (v3.dot(v1) / len_sq_v1);
+    if (normalize) v1 /= std::sqrt(len_sq_v1);
+  }
+  const double length_v2 = v2.norm(), length_v3 = v3.norm();
+  Vec3 norm_v2 = length_v2 > 0.0 ? Vec3(v2 / length_v2) : Vec3::Zero();
+  Vec3 norm_v3 = length_v3 > 0.0 ? Vec3(v3 / length_v3) : Vec3::Zero();
+  const double cos_angle = norm_v2.dot(norm_v3);
+  const double abs_cos_angle = std::abs(cos_angle);
+  if (abs_cos_angle > 1e-4 && abs_cos_angle < 1.0 - 1.1920929e-07) {
+    const double angle = std::acos(cos_angle);
+    const double target_angle = angle + (std::numbers::pi / 2.0 - angle) / 2.0;
+    norm_v2 -= norm_v3 * cos_angle;
+    norm_v2 *= std::sin(target_angle) / norm_v2.norm();
+    norm_v2 += norm_v3 * std::cos(target_angle);
+    norm_v3 = norm_v2.cross(norm_v3).cross(norm_v2).normalized();
+    if (!normalize) {
+      const double scale_fac = std::sqrt(std::sin(angle));
+      v2 = norm_v2 * (length_v2 * scale_fac);
+      v3 = norm_v3 * (length_v3 * scale_fac);
+    }
+  }
+  if (normalize) {
+    v2 = norm_v2;
+    v3 = norm_v3;
+  }
+  m.col(1) = v1;
+  m.col(0) = v2;
+  m.col(2) = v3;
+  return m;
 }
 
 Mat4 affine(const Mat3& linear, const Vec3& translation) {
@@ -26,71 +77,118 @@ Mat4 affine(const Mat3& linear, const Vec3& translation) {
 
 Vec3 transform_point(const Mat4& m, const Vec3& p) { return (m * p.homogeneous()).head<3>(); }
 
+Vec3 stretch_scale(BoneStretch mode, double s) {
+  if (mode == BoneStretch::kVolume) {
+    const double k = 1.0 / std::sqrt(s);
+    return Vec3(k, s, k);
+  }
+  return Vec3(1.0, s, 1.0);
+}
+
+// The closest rotation to m (m itself when its columns are orthogonal, as they are unless the bone
+// inherits an uneven scale).
+Quat orientation(const Mat3& m) {
+  const Mat3 r = normalized_columns(m);
+  if ((r.transpose() * r - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-12 && r.determinant() > 0.0) {
+    return Quat(r).normalized();
+  }
+  const Eigen::JacobiSVD<Mat3> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Mat3 u = svd.matrixU();
+  if ((u * svd.matrixV().transpose()).determinant() < 0.0) u.col(2) = -u.col(2);
+  return Quat(u * svd.matrixV().transpose()).normalized();
+}
+
+bool flag(const std::vector<bool>& flags, int i, bool fallback) {
+  return flags.empty() ? fallback : flags[static_cast<size_t>(i)];
+}
+
 }  // namespace
 
-void ChainRest::validate() const {
-  const auto n = rest_as.size();
-  if (n == 0) throw std::invalid_argument("the chain has no bones");
-  if (length.size() != n || inherit_scale.size() != n) {
-    throw std::invalid_argument("chain arrays differ in size");
-  }
-  if (inherit_scale[0] == InheritScale::kFull) {
-    // The root's parent passes its scale to the root in FULL mode; scaled unevenly (or sheared),
-    // that is a shear of the root that a turn and a stretch cannot undo.
-    const Mat3 m = root_parent_pose_as.topLeftCorner<3, 3>() * root_parent_rest_as.topLeftCorner<3, 3>().inverse();
-    const Mat3 gram = m.transpose() * m;
-    const double mean = gram.trace() / 3.0;
-    if (!((gram - mean * Mat3::Identity()).norm() <= 1e-9 * mean)) {
-      throw std::invalid_argument(
-          "the root bone's parent is posed with an uneven scale, which the root inherits (Inherit Scale: Full) "
-          "and the match cannot undo: set the root bone's Inherit Scale to None, or scale its parent evenly");
-    }
-  }
-  for (size_t i = 0; i < n; ++i) {
-    if (!rest_as[i].allFinite() || !std::isfinite(length[i])) {
-      throw std::invalid_argument("a bone of the chain has a non-finite rest matrix or length");
-    }
-    if (!(length[i] > 0.0)) {
-      std::ostringstream msg;
-      msg << "bone " << i << " of the chain has zero length";
-      throw std::invalid_argument(msg.str());
-    }
-  }
+// ----- Blender's parent transform ----------------------------------------------------------------
+
+Mat4 ParentTransform::apply(const Vec3& location, const Quat& rotation, const Vec3& scale) const {
+  Mat4 out = Mat4::Identity();
+  out.topLeftCorner<3, 3>() =
+      rotscale.topLeftCorner<3, 3>() * rotation.normalized().toRotationMatrix() * scale.asDiagonal() *
+      post_scale.asDiagonal();
+  out.topRightCorner<3, 1>() = transform_point(loc, location);
+  return out;
 }
 
-Points3 ChainRest::joints_as() const {
-  const int n = bone_count();
-  Points3 joints(n + 1, 3);
-  for (int i = 0; i < n; ++i) joints.row(i) = rest_as[i].topRightCorner<3, 1>().transpose();
-  joints.row(n) = (rest_as[n - 1].topRightCorner<3, 1>() + rest_as[n - 1].block<3, 1>(0, 1) * length[n - 1]).transpose();
-  return joints;
-}
-
-Eigen::VectorXd ChainRest::joint_parameters() const {
-  if (even_joints) return Eigen::VectorXd::LinSpaced(bone_count() + 1, 0.0, 1.0);
-  const Points3 joints = joints_as();
-  Eigen::VectorXd s(joints.rows());
-  s(0) = 0.0;
-  for (Eigen::Index j = 1; j < joints.rows(); ++j) s(j) = s(j - 1) + (joints.row(j) - joints.row(j - 1)).norm();
-  if (!(s(s.size() - 1) > 0.0)) throw std::invalid_argument("the chain has no length");
-  return s / s(s.size() - 1);
+ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
+                                 InheritScale inherit, bool inherit_rotation, bool local_location) {
+  ParentTransform t;
+  const Mat4 offs = parent_rest_as.inverse() * rest_as;
+  const Mat3 parent_pose = parent_pose_as.topLeftCorner<3, 3>();
+  const bool full_transform = inherit_rotation && inherit == InheritScale::kFull;
+  if (full_transform) {
+    t.rotscale = parent_pose_as * offs;
+  } else {
+    Mat4 tmat;
+    if (inherit_rotation) {
+      tmat = parent_pose_as;
+      Mat3 lin = tmat.topLeftCorner<3, 3>();
+      switch (inherit) {
+        case InheritScale::kFull:
+        case InheritScale::kFixShear:
+          break;
+        case InheritScale::kNone:
+        case InheritScale::kAverage:
+          lin = orthogonalize_stable_y(lin, true);
+          break;
+        case InheritScale::kAligned:
+          lin = normalized_columns(orthogonalize_stable_y(lin, false), &t.post_scale);
+          break;
+        case InheritScale::kNoneLegacy:
+          lin = normalized_columns(lin);
+          break;
+      }
+      tmat.topLeftCorner<3, 3>() = lin;
+    } else {
+      tmat = parent_rest_as;
+      switch (inherit) {
+        case InheritScale::kFull:
+          tmat.topLeftCorner<3, 3>() *= column_lengths(parent_pose).asDiagonal();
+          break;
+        case InheritScale::kFixShear:
+          tmat.topLeftCorner<3, 3>() *= size_fix_shear(parent_pose).asDiagonal();
+          break;
+        case InheritScale::kAligned:
+          t.post_scale = size_fix_shear(parent_pose);
+          break;
+        case InheritScale::kNone:
+        case InheritScale::kAverage:
+        case InheritScale::kNoneLegacy:
+          break;
+      }
+    }
+    if (inherit == InheritScale::kAverage) tmat.topLeftCorner<3, 3>() *= std::cbrt(std::abs(parent_pose.determinant()));
+    t.rotscale = tmat * offs;
+    if (inherit == InheritScale::kFixShear) {
+      t.rotscale.topLeftCorner<3, 3>() = orthogonalize_stable_y(t.rotscale.topLeftCorner<3, 3>(), false);
+    }
+  }
+  if (!local_location) {
+    t.loc = affine(parent_pose, transform_point(parent_pose_as, offs.topRightCorner<3, 1>()));
+  } else if (!full_transform) {
+    t.loc = parent_pose_as * offs;
+  } else {
+    t.loc = t.rotscale;
+  }
+  return t;
 }
 
 void local_channels(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
-                    InheritScale inherit, const Mat4& pose_as, Vec3* location, Quat* rotation, Vec3* scale) {
-  // offs_bone: the bone's rest frame in its parent's rest frame (head offset included).
-  const Mat4 offs = parent_rest_as.inverse() * rest_as;
-  // Location: the bone's channel translation is mapped through the full parent transform.
-  const Mat4 loc_mat = parent_pose_as * offs;
-  Mat3 rotscale = loc_mat.topLeftCorner<3, 3>();
-  if (inherit == InheritScale::kNone) {
-    rotscale = normalized_columns(parent_pose_as.topLeftCorner<3, 3>()) * offs.topLeftCorner<3, 3>();
-  }
-  const Mat3 basis = rotscale.inverse() * pose_as.topLeftCorner<3, 3>();
-  *location = loc_mat.inverse().topLeftCorner<3, 3>() * (pose_as.topRightCorner<3, 1>() - loc_mat.topRightCorner<3, 1>());
+                    InheritScale inherit, const Mat4& pose_as, Vec3* location, Quat* rotation, Vec3* scale,
+                    bool inherit_rotation, bool local_location) {
+  const ParentTransform t =
+      parent_transform(parent_pose_as, parent_rest_as, rest_as, inherit, inherit_rotation, local_location);
+  const Mat3 basis = t.rotscale.topLeftCorner<3, 3>().inverse() * pose_as.topLeftCorner<3, 3>() *
+                     t.post_scale.cwiseInverse().asDiagonal();
+  *location = transform_point(t.loc.inverse(), pose_as.topRightCorner<3, 1>());
   // Blender's mat3_to_rot_size: column lengths are the scale, normalised columns the rotation.
-  Vec3 size(basis.col(0).norm(), basis.col(1).norm(), basis.col(2).norm());
-  Mat3 rot = normalized_columns(basis);
+  Vec3 size;
+  Mat3 rot = normalized_columns(basis, &size);
   if (rot.determinant() < 0.0) {
     rot = -rot;
     size = -size;
@@ -101,100 +199,370 @@ void local_channels(const Mat4& parent_pose_as, const Mat4& parent_rest_as, cons
   *scale = size;
 }
 
+// ----- The body line -----------------------------------------------------------------------------
+
+void ChainRest::validate() const {
+  const auto n = rest_as.size();
+  if (n == 0) throw std::invalid_argument("the body line has no bones");
+  if (length.size() != n || inherit_scale.size() != n) throw std::invalid_argument("body line arrays differ in size");
+  for (const auto* flags : {&inherit_rotation, &local_location, &connected}) {
+    if (!flags->empty() && flags->size() != n) throw std::invalid_argument("body line flag arrays differ in size");
+  }
+  if (common < 0 || common >= static_cast<int>(n)) throw std::invalid_argument("the common ancestor is not on the line");
+  if (!root_parent_pose_as.allFinite() || !root_parent_rest_as.allFinite() ||
+      std::abs(root_parent_pose_as.topLeftCorner<3, 3>().determinant()) < 1e-15) {
+    throw std::invalid_argument("the body line's parent bone has a degenerate (zero-scale) pose");
+  }
+  for (size_t i = 0; i < n; ++i) {
+    if (!rest_as[i].allFinite() || !std::isfinite(length[i])) {
+      throw std::invalid_argument("a bone of the body line has a non-finite rest matrix or length");
+    }
+    if (!(length[i] > 0.0)) {
+      std::ostringstream msg;
+      msg << "bone " << i << " of the body line has zero length";
+      throw std::invalid_argument(msg.str());
+    }
+  }
+}
+
+std::vector<ChainRest::JointRef> ChainRest::joint_refs() const {
+  const int n = bone_count();
+  const int c = common;
+  std::vector<JointRef> refs;
+  auto head_as = [&](int k) -> Vec3 { return rest_as[static_cast<size_t>(k)].topRightCorner<3, 1>(); };
+  auto tail_as = [&](int k) -> Vec3 {
+    const auto i = static_cast<size_t>(k);
+    return rest_as[i].topRightCorner<3, 1>() + rest_as[i].block<3, 1>(0, 1) * length[i];
+  };
+  // The common ancestor's end that lies farther from where the other side attaches.
+  auto far_end = [&](const Vec3& attach) -> JointRef {
+    return {c, (attach - head_as(c)).squaredNorm() > (attach - tail_as(c)).squaredNorm() ? false : true};
+  };
+  if (c > 0) {
+    refs.push_back({0, true});
+    for (int k = 0; k < c; ++k) refs.push_back({k, false});
+  }
+  if (n == 1) {
+    refs = {{0, false}, {0, true}};
+  } else {
+    if (c == 0) refs.push_back(far_end(head_as(1)));
+    if (c == n - 1) refs.push_back(far_end(head_as(c - 1)));
+  }
+  for (int k = c + 1; k < n; ++k) refs.push_back({k, false});
+  if (c < n - 1) refs.push_back({n - 1, true});
+  // Merge coincident neighbours (a side attached at the common ancestor's head, say).
+  double scale = 0.0;
+  for (const double l : length) scale += l;
+  std::vector<JointRef> merged;
+  for (const JointRef& r : refs) {
+    const Vec3 p = r.tail ? tail_as(r.bone) : head_as(r.bone);
+    if (!merged.empty()) {
+      const JointRef& q = merged.back();
+      if ((p - (q.tail ? tail_as(q.bone) : head_as(q.bone))).norm() <= 1e-9 * scale) continue;
+    }
+    merged.push_back(r);
+  }
+  return merged;
+}
+
+Points3 ChainRest::joints_as() const {
+  const std::vector<JointRef> refs = joint_refs();
+  Points3 joints(static_cast<Eigen::Index>(refs.size()), 3);
+  for (size_t j = 0; j < refs.size(); ++j) {
+    const auto i = static_cast<size_t>(refs[j].bone);
+    Vec3 p = rest_as[i].topRightCorner<3, 1>();
+    if (refs[j].tail) p += rest_as[i].block<3, 1>(0, 1) * length[i];
+    joints.row(static_cast<Eigen::Index>(j)) = p.transpose();
+  }
+  return joints;
+}
+
+Eigen::VectorXd ChainRest::joint_parameters() const {
+  const Points3 joints = joints_as();
+  if (joints.rows() < 2) throw std::invalid_argument("the body line has no length");
+  if (even_joints) return Eigen::VectorXd::LinSpaced(joints.rows(), 0.0, 1.0);
+  Eigen::VectorXd s(joints.rows());
+  s(0) = 0.0;
+  for (Eigen::Index j = 1; j < joints.rows(); ++j) s(j) = s(j - 1) + (joints.row(j) - joints.row(j - 1)).norm();
+  if (!(s(s.size() - 1) > 0.0)) throw std::invalid_argument("the body line has no length");
+  return s / s(s.size() - 1);
+}
+
+// ----- Solving -----------------------------------------------------------------------------------
+
+namespace {
+
+struct Turn {
+  Quat rotation = Quat::Identity();  // in the bone's parent space
+  double stretch = 1.0;
+  bool ok = true;
+  bool out_of_reach = false;
+};
+
+// Everything one frame's solve needs about the view, in armature space.
+struct View {
+  const Camera& camera;
+  Mat4 world_from_armature;
+  Mat4 armature_from_world;
+  Vec3 eye_as;
+  Vec3 view_dir_as;
+
+  View(const Camera& cam, const Mat4& world_from_arm)
+      : camera(cam), world_from_armature(world_from_arm), armature_from_world(world_from_arm.inverse()) {
+    eye_as = transform_point(armature_from_world, camera.world_from_camera.topRightCorner<3, 1>());
+    Vec3 unused_origin, view_dir_ws;
+    camera.ray_ws(Vec2::Zero(), &unused_origin, &view_dir_ws);
+    view_dir_as = (armature_from_world.topLeftCorner<3, 3>() * view_dir_ws).normalized();
+  }
+  // The viewing ray's direction through a point (armature space).
+  Vec3 axis_at(const Vec3& p_as) const { return camera.orthographic ? view_dir_as : Vec3((p_as - eye_as).normalized()); }
+  void target_ray(const Vec2& target_vp, Vec3* origin_as, Vec3* dir_as) const {
+    Vec3 origin_ws, dir_ws;
+    camera.ray_ws(target_vp, &origin_ws, &dir_ws);
+    *origin_as = transform_point(armature_from_world, origin_ws);
+    *dir_as = armature_from_world.topLeftCorner<3, 3>() * dir_ws;
+  }
+  Vec3 on_ray_at_depth(const Vec2& target_vp, const Vec3& reference_as) const {
+    const double depth = camera.depth(transform_point(world_from_armature, reference_as));
+    return transform_point(armature_from_world, camera.unproject_ws(target_vp, depth));
+  }
+};
+
+// Turns (and stretches, or in rigid mode turns in depth) the vector segment_l, hanging from
+// origin_as, so that its end lands on the ray through target_vp. The work is done in the bone's
+// parent space, where the segment's pose is parent_lin * turn * stretch: rays stay rays there.
+Turn solve_segment(const View& view, const Mat3& parent_lin, const Vec3& origin_as, const Vec3& segment_l,
+                   const Vec2& target_vp, bool rigid) {
+  Turn out;
+  const Mat3 to_local = parent_lin.inverse();
+  Vec3 ray_origin_as, ray_dir_as;
+  view.target_ray(target_vp, &ray_origin_as, &ray_dir_as);
+  const Vec3 axis = (to_local * view.axis_at(origin_as)).normalized();
+  const Vec3 w = to_local * (ray_origin_as - origin_as);
+  const Vec3 ray_dir = to_local * ray_dir_as;
+  const double seg_len = segment_l.norm();
+  if (!(seg_len > 0.0) || !axis.allFinite() || !w.allFinite()) {
+    out.ok = false;
+    return out;
+  }
+  if (rigid) {
+    // The ray's points at the segment's length from the origin: |w + lambda r|^2 = |segment|^2.
+    const double a = ray_dir.squaredNorm(), b = 2.0 * w.dot(ray_dir), c = w.squaredNorm() - seg_len * seg_len;
+    const double disc = b * b - 4.0 * a * c;
+    Vec3 end;
+    if (disc >= 0.0) {
+      const double root = std::sqrt(disc);
+      const Vec3 e1 = w + ray_dir * ((-b - root) / (2.0 * a)), e2 = w + ray_dir * ((-b + root) / (2.0 * a));
+      // Of the two depths, the one nearer the carried segment's.
+      const double carried = segment_l.dot(axis);
+      end = std::abs(e1.dot(axis) - carried) <= std::abs(e2.dot(axis) - carried) ? e1 : e2;
+    } else {
+      out.out_of_reach = true;
+      end = w - ray_dir * (w.dot(ray_dir) / a);
+      end = end.normalized() * seg_len;
+    }
+    if (!end.allFinite() || end.norm() < 1e-12 * seg_len) {
+      out.ok = false;
+      return out;
+    }
+    out.rotation = Quat::FromTwoVectors(segment_l, end).normalized();
+    return out;
+  }
+  // Work in the plane that holds the axis line and the target ray: coordinates along the axis (a)
+  // and across it towards the target (u).
+  const double p = segment_l.dot(axis);
+  const Vec3 across = segment_l - p * axis;
+  const double q = across.norm();
+  Vec3 v = w - w.dot(axis) * axis;
+  if (v.norm() <= 1e-12 * (w.norm() + 1.0)) v = ray_dir - ray_dir.dot(axis) * axis;
+  bool ok = q > 1e-9 * seg_len && v.norm() > 1e-12 * (ray_dir.norm() + w.norm());
+  if (ok) {
+    const Vec3 u = v.normalized();
+    const double r_a = ray_dir.dot(axis), r_u = ray_dir.dot(u), w_a = w.dot(axis), w_u = w.dot(u);
+    // s (p, q) = (w_a, w_u) + lambda (r_a, r_u): the turned, stretched segment meets the ray.
+    const double det = q * r_a - p * r_u;
+    const double stretch = std::abs(det) > 1e-15 ? (r_a * w_u - r_u * w_a) / det : -1.0;
+    ok = std::isfinite(stretch) && stretch > 1e-6 && stretch < 1e6;
+    if (ok) {
+      const Vec3 from = across / q;
+      const double angle = std::atan2(from.cross(u).dot(axis), from.dot(u));
+      out.rotation = Quat(Eigen::AngleAxisd(angle, axis));
+      out.stretch = stretch;
+    }
+  }
+  out.ok = ok;
+  return out;
+}
+
+bool axial(const Vec3& v) { return std::hypot(v.x(), v.z()) <= 1e-9 * v.norm(); }
+
+}  // namespace
+
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
                       const Points2& targets_vp) {
   chain.validate();
   const int n = chain.bone_count();
-  if (targets_vp.rows() != n + 1) throw std::invalid_argument("one target per joint is needed");
-  const Mat4 armature_from_world = world_from_armature.inverse();
-  const Mat3 armature_from_world_lin = armature_from_world.topLeftCorner<3, 3>();
-  const Points3 rest_joints_as = chain.joints_as();
+  const int c = chain.common;
+  const std::vector<ChainRest::JointRef> refs = chain.joint_refs();
+  const auto joint_count = static_cast<Eigen::Index>(refs.size());
+  if (targets_vp.rows() != joint_count) throw std::invalid_argument("one target per joint is needed");
+  const View view(camera, world_from_armature);
+  const bool rigid = chain.bone_stretch == BoneStretch::kRigid;
+
+  // Joint index of each bone's head and tail, -1 where the line does not pass.
+  std::vector<int> head_joint(static_cast<size_t>(n), -1), tail_joint(static_cast<size_t>(n), -1);
+  for (size_t j = 0; j < refs.size(); ++j) {
+    (refs[j].tail ? tail_joint : head_joint)[static_cast<size_t>(refs[j].bone)] = static_cast<int>(j);
+  }
+  auto rest_local = [&](int bone, const Vec3& p_as) -> Vec3 {
+    return transform_point(chain.rest_as[static_cast<size_t>(bone)].inverse(), p_as);
+  };
+  auto rest_head = [&](int bone) -> Vec3 { return chain.rest_as[static_cast<size_t>(bone)].topRightCorner<3, 1>(); };
+  const Vec3 unit_y = Vec3::UnitY();
 
   ChainPose pose;
-  pose.rotation_as.resize(n);
-  pose.stretch.resize(n);
-  pose.joints_as.resize(n + 1, 3);
-  pose.location.resize(n);
-  pose.rotation.resize(n);
-  pose.scale.resize(n);
+  pose.pose_as.assign(static_cast<size_t>(n), Mat4::Identity());
+  pose.rotation_as.assign(static_cast<size_t>(n), Quat::Identity());
+  pose.stretch.assign(static_cast<size_t>(n), 1.0);
+  pose.location.assign(static_cast<size_t>(n), Vec3::Zero());
+  pose.rotation.assign(static_cast<size_t>(n), Quat::Identity());
+  pose.scale.assign(static_cast<size_t>(n), Vec3::Ones());
+  std::vector<Vec3> head_as(static_cast<size_t>(n), Vec3::Zero());
 
-  // Root: on the ray through z_0, at its rest depth.
-  const Vec3 rest_head_ws = transform_point(world_from_armature, rest_joints_as.row(0).transpose());
-  const Vec3 head_ws = camera.unproject_ws(targets_vp.row(0).transpose(), camera.depth(rest_head_ws));
-  Vec3 joint_as = transform_point(armature_from_world, head_ws);
-  pose.joints_as.row(0) = joint_as.transpose();
+  auto bone_scale = [&](const Turn& turn) {
+    return rigid ? Vec3::Ones() : stretch_scale(chain.bone_stretch, turn.stretch);
+  };
+  auto finish_bone = [&](int k, const ParentTransform& parent, const Turn& turn, const Vec3& head) {
+    const auto i = static_cast<size_t>(k);
+    if (!turn.ok) ++pose.fallbacks;
+    if (turn.out_of_reach) ++pose.out_of_reach;
+    Mat4 m = parent.apply(Vec3::Zero(), turn.rotation, bone_scale(turn));
+    m.topRightCorner<3, 1>() = head;
+    pose.pose_as[i] = m;
+    pose.rotation_as[i] = orientation(m.topLeftCorner<3, 3>());
+    pose.stretch[i] = turn.stretch;
+    pose.rotation[i] = turn.rotation;
+    pose.scale[i] = bone_scale(turn);
+    pose.location[i] = transform_point(parent.loc.inverse(), head);
+    head_as[i] = head;
+  };
 
-  const Vec3 eye_as = transform_point(armature_from_world, camera.world_from_camera.topRightCorner<3, 1>());
-  Vec3 unused_origin, view_dir_ws;
-  camera.ray_ws(Vec2::Zero(), &unused_origin, &view_dir_ws);
-  const Vec3 view_dir_as = (armature_from_world_lin * view_dir_ws).normalized();
-
-  // The orientation each bone would have if it did not turn itself: its parent's turn carried down.
-  // For the root, as Blender does in NONE mode: the parent's pose with its scale taken out, then
-  // the root's rest relative to the parent's rest. (FULL mode under an unevenly scaled parent was
-  // refused by validate().)
-  Mat3 carried = normalized_columns(chain.root_parent_pose_as.topLeftCorner<3, 3>()) *
-                 chain.root_parent_rest_as.topLeftCorner<3, 3>().inverse() * chain.rest_as[0].topLeftCorner<3, 3>();
-
-  for (int i = 0; i < n; ++i) {
-    const Mat3 rest_rot = chain.rest_as[i].topLeftCorner<3, 3>();
-    if (i > 0) {
-      carried = pose.rotation_as[i - 1].toRotationMatrix() * chain.rest_as[i - 1].topLeftCorner<3, 3>().transpose() * rest_rot;
+  // The common ancestor, from its two line points: where the sides attach, or its own ends.
+  {
+    const auto ci = static_cast<size_t>(c);
+    const ParentTransform parent =
+        parent_transform(chain.root_parent_pose_as, chain.root_parent_rest_as, chain.rest_as[ci],
+                         chain.inherit_scale[ci], flag(chain.inherit_rotation, c, true),
+                         flag(chain.local_location, c, true));
+    const Mat4 carried = parent.apply(Vec3::Zero(), Quat::Identity(), Vec3::Ones());
+    const double len = chain.length[ci];
+    const double tiny = 1e-12 * len;
+    // Points in the bone's rest frame, and their joint indices. A side that attaches where the
+    // other does has no joint of its own (merged): both points are then that one joint.
+    auto end_point = [&](const ChainRest::JointRef& r) { return r.tail ? Vec3(len * unit_y) : Vec3::Zero(); };
+    Vec3 a_l = end_point(refs.front()), b_l = end_point(refs.back());
+    int a_j = 0, b_j = static_cast<int>(joint_count) - 1;
+    if (c > 0) {
+      a_l = rest_local(c, rest_head(c - 1));
+      a_j = head_joint[static_cast<size_t>(c - 1)];
     }
-    // The bone's segment (head to next joint) as it lies before this bone turns.
-    const Vec3 segment = carried * rest_rot.transpose() * (rest_joints_as.row(i + 1) - rest_joints_as.row(i)).transpose();
-    // Axis: the viewing ray through the bone's head.
-    const Vec3 axis = camera.orthographic ? view_dir_as : Vec3((joint_as - eye_as).normalized());
-    // The target ray, in armature space (an affine map keeps rays rays).
-    Vec3 origin_ws, dir_ws;
-    camera.ray_ws(targets_vp.row(i + 1).transpose(), &origin_ws, &dir_ws);
-    const Vec3 ray_origin = transform_point(armature_from_world, origin_ws);
-    const Vec3 ray_dir = armature_from_world_lin * dir_ws;
-
-    // Work in the plane that holds the axis line and the target ray: coordinates along the axis
-    // (a) and across it towards the target (u).
-    const double p = segment.dot(axis);
-    const Vec3 across = segment - p * axis;
-    const double q = across.norm();
-    const Vec3 w = ray_origin - joint_as;
-    Vec3 v = w - w.dot(axis) * axis;
-    if (v.norm() <= 1e-12 * (w.norm() + 1.0)) v = ray_dir - ray_dir.dot(axis) * axis;
-    bool ok = q > 1e-9 * segment.norm() && v.norm() > 1e-12 * (ray_dir.norm() + w.norm());
-    double stretch = 1.0;
-    Quat turn = Quat::Identity();
-    if (ok) {
-      const Vec3 u = v.normalized();
-      const double r_a = ray_dir.dot(axis), r_u = ray_dir.dot(u), w_a = w.dot(axis), w_u = w.dot(u);
-      // s (p, q) = (w_a, w_u) + lambda (r_a, r_u): the turned, stretched segment meets the ray.
-      const double det = q * r_a - p * r_u;
-      stretch = std::abs(det) > 1e-15 ? (r_a * w_u - r_u * w_a) / det : -1.0;
-      ok = std::isfinite(stretch) && stretch > 1e-6 && stretch < 1e6;
-      if (ok) {
-        const Vec3 from = across / q;
-        const double angle = std::atan2(from.cross(u).dot(axis), from.dot(u));
-        turn = Quat(Eigen::AngleAxisd(angle, axis));
-      } else {
-        stretch = 1.0;
+    if (c < n - 1) {
+      b_l = rest_local(c, rest_head(c + 1));
+      b_j = head_joint[static_cast<size_t>(c + 1)];
+    }
+    if (b_j < 0) b_j = a_j;
+    const bool free = !flag(chain.connected, c, false);
+    // The pivot: the head when it is one of the points (the stretch then leaves it in place), else
+    // the first point; a bone connected to its parent turns about its fixed head.
+    const bool a_is_pivot = !(a_l.norm() > tiny && b_l.norm() <= tiny);
+    Vec3 pivot_l = a_is_pivot ? a_l : b_l, end_l = a_is_pivot ? b_l : a_l;
+    int pivot_j = a_is_pivot ? a_j : b_j, end_j = a_is_pivot ? b_j : a_j;
+    if (!free && pivot_l.norm() > tiny) {
+      end_l = pivot_l;
+      end_j = pivot_j;
+      pivot_l = Vec3::Zero();
+    }
+    const Vec3 pivot_as = free ? view.on_ray_at_depth(targets_vp.row(pivot_j).transpose(), transform_point(carried, pivot_l))
+                               : Vec3(carried.topRightCorner<3, 1>());
+    const Vec3 segment_l = parent.post_scale.cwiseProduct(end_l - pivot_l);
+    Turn turn;
+    if (a_j != b_j && segment_l.norm() > tiny) {
+      // A segment across the bone (sides attached off its axis) cannot stretch along the bone's
+      // axis: it is kept rigid.
+      turn = solve_segment(view, parent.rotscale.topLeftCorner<3, 3>(), pivot_as, segment_l,
+                           targets_vp.row(end_j).transpose(), rigid || !axial(segment_l));
+    }
+    const Mat3 turned = parent.apply(Vec3::Zero(), turn.rotation, bone_scale(turn)).topLeftCorner<3, 3>();
+    finish_bone(c, parent, turn, pivot_as - turned * pivot_l);
+    for (const int k : {c - 1, c + 1}) {
+      if (k >= 0 && k < n) {
+        head_as[static_cast<size_t>(k)] = transform_point(pose.pose_as[ci], rest_local(c, rest_head(k)));
       }
     }
-    if (!ok) ++pose.fallbacks;  // seen end-on or out of reach: the bone keeps its carried pose
-    pose.rotation_as[i] = Quat(turn.toRotationMatrix() * carried).normalized();
-    pose.stretch[i] = stretch;
-    joint_as = joint_as + stretch * (turn * segment);
-    pose.joints_as.row(i + 1) = joint_as.transpose();
   }
 
-  // Local channels, root to tip.
-  Mat4 parent_pose = chain.root_parent_pose_as, parent_rest = chain.root_parent_rest_as;
-  for (int i = 0; i < n; ++i) {
-    const Mat3 linear = pose.rotation_as[i].toRotationMatrix() * Vec3(1.0, pose.stretch[i], 1.0).asDiagonal();
-    const Mat4 pose_as = affine(linear, pose.joints_as.row(i).transpose());
-    local_channels(parent_pose, parent_rest, chain.rest_as[i], chain.inherit_scale[i], pose_as, &pose.location[i],
-                   &pose.rotation[i], &pose.scale[i]);
-    parent_pose = pose_as;
-    parent_rest = chain.rest_as[i];
+  // Outward along each side: every bone turns about the viewing ray through its head.
+  auto solve_side = [&](int first, int step) {
+    for (int k = first; k >= 0 && k < n; k += step) {
+      const auto i = static_cast<size_t>(k);
+      const int p = k - step;
+      const ParentTransform parent =
+          parent_transform(pose.pose_as[static_cast<size_t>(p)], chain.rest_as[static_cast<size_t>(p)], chain.rest_as[i],
+                           chain.inherit_scale[i], flag(chain.inherit_rotation, k, true),
+                           flag(chain.local_location, k, true));
+      const int next = k + step;
+      const bool next_is_bone = next >= 0 && next < n;
+      const Vec3 next_l = next_is_bone ? rest_local(k, rest_head(next)) : Vec3(chain.length[i] * unit_y);
+      const int next_j = next_is_bone ? head_joint[static_cast<size_t>(next)] : tail_joint[i];
+      const Vec3 head = head_as[i];
+      const Vec3 segment_l = parent.post_scale.cwiseProduct(next_l);
+      Turn turn;
+      if (next_j >= 0 && segment_l.norm() > 1e-12 * chain.length[i]) {
+        turn = solve_segment(view, parent.rotscale.topLeftCorner<3, 3>(), head, segment_l,
+                             targets_vp.row(next_j).transpose(), rigid);
+      }
+      finish_bone(k, parent, turn, head);
+      if (next_is_bone) {
+        // The next head where the turned, stretched segment ends (its location puts it there).
+        head_as[static_cast<size_t>(next)] =
+            head + turn.stretch * (parent.rotscale.topLeftCorner<3, 3>() * (turn.rotation * segment_l));
+      }
+    }
+  };
+  solve_side(c + 1, +1);
+  solve_side(c - 1, -1);
+
+  pose.joints_as.resize(joint_count, 3);
+  for (Eigen::Index j = 0; j < joint_count; ++j) {
+    const ChainRest::JointRef& r = refs[static_cast<size_t>(j)];
+    const auto i = static_cast<size_t>(r.bone);
+    pose.joints_as.row(j) =
+        (r.tail ? transform_point(pose.pose_as[i], chain.length[i] * unit_y) : head_as[i]).transpose();
   }
   return pose;
+}
+
+void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
+                        const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as) {
+  const int n = chain.bone_count();
+  const int c = chain.common;
+  pose_as->assign(static_cast<size_t>(n), Mat4::Identity());
+  auto pose_bone = [&](int k, const Mat4& parent_pose, const Mat4& parent_rest) {
+    const auto i = static_cast<size_t>(k);
+    (*pose_as)[i] = parent_transform(parent_pose, parent_rest, chain.rest_as[i], chain.inherit_scale[i],
+                                     flag(chain.inherit_rotation, k, true), flag(chain.local_location, k, true))
+                        .apply(location[i], rotation[i], scale[i]);
+  };
+  pose_bone(c, chain.root_parent_pose_as, chain.root_parent_rest_as);
+  for (int k = c + 1; k < n; ++k) pose_bone(k, (*pose_as)[static_cast<size_t>(k - 1)], chain.rest_as[static_cast<size_t>(k - 1)]);
+  for (int k = c - 1; k >= 0; --k) pose_bone(k, (*pose_as)[static_cast<size_t>(k + 1)], chain.rest_as[static_cast<size_t>(k + 1)]);
+  const std::vector<ChainRest::JointRef> refs = chain.joint_refs();
+  joints_as->resize(static_cast<Eigen::Index>(refs.size()), 3);
+  for (size_t j = 0; j < refs.size(); ++j) {
+    const auto i = static_cast<size_t>(refs[j].bone);
+    const Vec3 local = refs[j].tail ? Vec3(0.0, chain.length[i], 0.0) : Vec3::Zero();
+    joints_as->row(static_cast<Eigen::Index>(j)) = transform_point((*pose_as)[i], local).transpose();
+  }
 }
 
 }  // namespace sts

@@ -152,10 +152,11 @@ void expect_consistent_solution(const Scene& sc, const Points2& targets, const C
     EXPECT_TRUE(near_vec(sc.project(pose.joints_as.row(j).transpose()), targets.row(j).transpose(), tol))
         << "joint " << j;
   }
-  // The root keeps its rest depth.
+  // The root keeps its carried depth: where its parent's pose puts its rest head.
+  const Vec3 carried_root_as = transform_point(sc.chain.root_parent_pose_as * sc.chain.root_parent_rest_as.inverse(),
+                                               sc.rest_joints_as.row(0).transpose());
   EXPECT_NEAR(sc.camera.depth(sc.to_world(pose.joints_as.row(0).transpose())),
-              sc.camera.depth(sc.to_world(sc.rest_joints_as.row(0).transpose())),
-              1e-9 * (1.0 + sc.camera.depth(sc.to_world(sc.rest_joints_as.row(0).transpose()))));
+              sc.camera.depth(sc.to_world(carried_root_as)), 1e-9 * (1.0 + sc.camera.depth(sc.to_world(carried_root_as))));
 
   const std::vector<Mat4> rebuilt = poses_from_channels(sc.chain, pose);
   for (int i = 0; i < n; ++i) {
@@ -431,7 +432,8 @@ class ScaledRootParent : public ::testing::TestWithParam<InheritScale> {};
 
 TEST_P(ScaledRootParent, ChannelsReproduceTheSolvedPose) {
   // The root's parent outside the chain is posed with a non-uniform scale. Whatever the root's
-  // inherit mode, the baked channels must put Blender's bones on the solved joints.
+  // inherit mode (FULL passes that scale on as a shear of the root), the baked channels must put
+  // Blender's bones on the solved joints.
   Scene sc = make_scene(3, true, Arm::kIdentity, 81u);
   std::mt19937 rng(82);
   sc.chain.inherit_scale[0] = GetParam();
@@ -441,13 +443,14 @@ TEST_P(ScaledRootParent, ChannelsReproduceTheSolvedPose) {
                                             Vec3(1.4, 0.8, 1.1).asDiagonal(),
                                         Vec3(0.1, 0.0, -0.2));
   const Points2 targets = perturbed_targets(sc, 83u);
-  if (GetParam() == InheritScale::kFull) {
-    // Blender would pass the parent's uneven scale to the root as a shear: refused, clearly.
-    EXPECT_THROW(solve_chain(sc.chain, sc.world_from_armature, sc.camera, targets), std::invalid_argument);
-    return;
-  }
   const ChainPose pose = solve_chain(sc.chain, sc.world_from_armature, sc.camera, targets);
-  const std::vector<Mat4> rebuilt = poses_from_channels(sc.chain, pose);
+  // Blender's evaluation of the channels. (With FULL the root is sheared, and the children's NONE
+  // mode then orthogonalises it as Blender's orthogonalize_m4_stable does, which the test's simple
+  // formula does not: the root is checked against it, the rest through forward_kinematics.)
+  std::vector<Mat4> rebuilt;
+  Points3 unused_joints;
+  forward_kinematics(sc.chain, pose.location, pose.rotation, pose.scale, &rebuilt, &unused_joints);
+  EXPECT_TRUE(near_mat(rebuilt[0], poses_from_channels(sc.chain, pose)[0], 1e-9));
   double worst = 0.0;
   for (int i = 0; i < 3; ++i) {
     const Vec3 tail =
@@ -459,7 +462,11 @@ TEST_P(ScaledRootParent, ChannelsReproduceTheSolvedPose) {
   }
   EXPECT_LE(worst, 1e-9 * extent(targets));
   EXPECT_EQ(pose.fallbacks, 0);
-  expect_consistent_solution(sc, targets, pose);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(near_mat(rebuilt[static_cast<size_t>(i)], pose.pose_as[static_cast<size_t>(i)], 1e-9)) << "bone " << i;
+  }
+  // Without the inherited shear, the bones are their rest bones turned and stretched.
+  if (GetParam() == InheritScale::kNone) expect_consistent_solution(sc, targets, pose);
 }
 
 INSTANTIATE_TEST_SUITE_P(Modes, ScaledRootParent, ::testing::Values(InheritScale::kFull, InheritScale::kNone),

@@ -75,7 +75,7 @@ def test_pen_timing_of_a_recorded_stroke(strokes_dir):
     (line(5, 2.0), {}, "shorter than the body"),
     (np.zeros((5, 2)), {}, "wrong shape"),
     (line(), {"delta_time": np.zeros(3)}, "delta_time"),
-    (line(), {"inherit_scale": [True]}, "one flag per bone"),
+    (line(), {"inherit_scale": [True]}, "one entry per bone"),
 ])
 def test_bad_input_raises_value_error(stroke, kw, message):
     with pytest.raises(ValueError, match=message):

@@ -20,21 +20,23 @@ struct PathBakeInput {
   BehaviorChoice behavior = BehaviorChoice::kAuto;  // path following, bouncing, rolling: by part, or forced
   double contact_fraction = 0.15;     // how long a bounce's contact lasts (see SpaceTimeCurveOptions)
   ChainRest chain;
-  Mat4 world_from_armature = Mat4::Identity();
+  Mat4 world_from_armature = Mat4::Identity();  // the armature object's matrix_world...
+  std::vector<Mat4> world_from_armature_per_frame;  // ...or #F of them when the object moves
   std::vector<Camera> cameras;        // #F, the camera at each frame of the range (F >= 1)
 };
 
 struct PathBakeResult {
   TimingResult timing;                // path following only
   double body_ratio = 0.0;            // b, measured through the first frame's camera (path following only)
-  Eigen::VectorXd joint_parameters;   // #(n + 1) s_i
+  Eigen::VectorXd joint_parameters;   // #J s_i, one per joint of the line (ChainRest::joint_refs)
   // Per frame f and bone i (row f, columns grouped per bone):
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> location;  // F by 3n
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rotation;  // F by 4n, w x y z
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> scale;     // F by 3n
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> joints_as;  // F by 3(n + 1)
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> targets_vp; // F by 2(n + 1)
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> joints_as;  // F by 3J
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> targets_vp; // F by 2J
   int fallbacks = 0;                  // bone-frames that kept their carried pose (end-on views)
+  int out_of_reach = 0;               // rigid mode: bone-frames whose target lay beyond the bone's length
   // Space-time curves: what was found in the stroke (in the first frame's view) and what each part does.
   StrokeFeatures features;
   std::vector<TimedPart> parts;
@@ -61,6 +63,7 @@ struct KeyedBakeInput {
   std::vector<KeyLineWs> keys;        // >= 1, strictly increasing t
   ChainRest chain;
   Mat4 world_from_armature = Mat4::Identity();
+  std::vector<Mat4> world_from_armature_per_frame;  // as PathBakeInput
   std::vector<Camera> cameras;        // #F, the camera at each frame of the range
 };
 

@@ -1,4 +1,4 @@
-// Matching a chain of bones to a line of action (paper Sec. 6; notes §5).
+// Matching a body line of a rig to a line of action (paper Sec. 6; notes §5).
 #pragma once
 
 #include "spacetime_sketch/geometry.hpp"
@@ -7,69 +7,119 @@
 
 namespace sts {
 
-// How a bone takes its parent's scale (Blender's Bone.inherit_scale, the two modes solved here).
-enum class InheritScale { kFull, kNone };
+// How a bone takes its parent's scale: Blender's Bone.inherit_scale, all six modes.
+enum class InheritScale { kFull, kFixShear, kAverage, kAligned, kNone, kNoneLegacy };
 
-// A chain of n bones from a root bone to a tip bone, each the parent of the next, in rest pose.
-// Joints are the n heads and the tip's tail: n + 1 points along the body line.
+// How a bone follows its part of the line (squash and stretch).
+enum class BoneStretch {
+  kStretch,  // the paper: the bone turns about the viewing ray and scales along its own axis
+  kVolume,   // as kStretch, with the other two axes scaled by 1 / sqrt(stretch): volume kept
+  kRigid,    // lengths kept: the bone turns (in depth too) so that its end lands on the target ray;
+             // where the ray is out of reach it points at the ray's nearest point ("loose")
+};
+
+// A body line: the bones on the path between two end bones of one armature, in rest pose, in line
+// order from the start bone to the end bone. The bone at index `common` is the common ancestor of
+// the two ends; bones before it each have the next one as parent (the path climbs towards it),
+// bones after it each have the previous one as parent. A plain chain from a root bone to a tip bone
+// is common = 0. The solve goes outward from the common ancestor.
+//
+// The line's joints (joint_refs()) are the points the line passes through: bone heads, and the tails
+// at the two ends. The common ancestor contributes the points where the two sides attach to it
+// (the first side's attach point and the second's), or, at an end of the line, its own head or tail.
 struct ChainRest {
   // #n rest matrices in armature space (Blender's Bone.matrix_local: columns X, Y, Z axes, the
   // bone points along +Y, translation = head).
   std::vector<Mat4> rest_as;
   std::vector<double> length;  // #n rest lengths (Bone.length)
-  // How each bone inherits scale; the root's entry is about its parent outside the chain.
+  // Per bone, about its parent (for the common ancestor: about its parent outside the line). Empty
+  // inherit_rotation / local_location / connected mean Blender's defaults (true, true, false).
   std::vector<InheritScale> inherit_scale;
-  // The root's parent outside the chain, if any: its pose and rest matrices (armature space),
-  // taken as fixed for the whole bake. Identity when the root has no parent.
+  std::vector<bool> inherit_rotation;  // Bone.use_inherit_rotation
+  std::vector<bool> local_location;    // Bone.use_local_location
+  std::vector<bool> connected;         // Bone.use_connect: only the common ancestor's matters (its head
+                                       // is then fixed to its parent); other bones get the location
+                                       // that puts their head on the line
+  int common = 0;
+  // The common ancestor's parent outside the line, if any: its pose and rest matrices (armature
+  // space), taken as fixed for the whole bake. Identity when it has no parent.
   Mat4 root_parent_pose_as = Mat4::Identity();
   Mat4 root_parent_rest_as = Mat4::Identity();
-  // Where the joints sit along the line: by rest length from the root (false, the default [R]),
-  // or evenly, joint i at i / n whatever the bones' lengths.
+  // Where the joints sit along the line: by rest length from the start (false, the default [R]),
+  // or evenly, joint j at j / (J - 1) whatever the bones' lengths.
   bool even_joints = false;
+  BoneStretch bone_stretch = BoneStretch::kStretch;
+
+  // A joint of the line: a point fixed in a bone's rest frame (relative to its head).
+  struct JointRef {
+    int bone = 0;
+    bool tail = false;  // the bone's tail, else its head
+  };
 
   int bone_count() const { return static_cast<int>(rest_as.size()); }
-  // Throws std::invalid_argument with the reason when the chain is unusable.
+  int parent_of(int bone) const { return bone < common ? bone + 1 : (bone > common ? bone - 1 : -1); }
+  // Throws std::invalid_argument with the reason when the line is unusable.
   void validate() const;
-  // #(n + 1) rest joints in armature space.
+  // The #J joints in line order (coincident neighbours merged).
+  std::vector<JointRef> joint_refs() const;
+  // #J rest joints in armature space.
   Points3 joints_as() const;
-  // #(n + 1) joint parameters along the line: rest length from the root over the chain's length,
-  // or i / n with even_joints.
+  // #J joint parameters along the line: rest length from the start over the line's length, or
+  // j / (J - 1) with even_joints.
   Eigen::VectorXd joint_parameters() const;
 };
 
-// The matched chain at one frame.
+// The matched line at one frame.
 struct ChainPose {
-  std::vector<Quat> rotation_as;   // #n bone orientations in armature space
-  std::vector<double> stretch;     // #n scale along each bone's axis
-  Points3 joints_as;               // #(n + 1) joints in armature space
+  std::vector<Mat4> pose_as;       // #n bone pose matrices in armature space (Blender's PoseBone.matrix)
+  std::vector<Quat> rotation_as;   // #n bone orientations in armature space (pose_as without its scale)
+  std::vector<double> stretch;     // #n scale of each bone's part of the line (1 in rigid mode)
+  Points3 joints_as;               // #J joints in armature space
   // Blender's local channels (PoseBone.location, rotation_quaternion, scale) giving that pose.
   std::vector<Vec3> location;
   std::vector<Quat> rotation;
   std::vector<Vec3> scale;
-  int fallbacks = 0;  // bones that could not reach their target (seen end-on): kept unswung
+  int fallbacks = 0;     // bones that could not reach their target (seen end-on): kept unswung
+  int out_of_reach = 0;  // rigid mode: bones whose target ray lies beyond their length
 };
 
-// Solves the chain for targets at one frame, in closed form (no iterations).
-// targets_vp: #(n + 1) view-plane targets z_i, one per joint.
-// The root is placed on the ray through z_0 at its rest depth. Each bone then turns about the
-// viewing ray through its head (for an orthographic camera: about the view direction, as in the
-// paper) and stretches along its axis so that its tail lands on the ray through its target: the
-// joint projects exactly onto the target, for any affine armature transform (the solve works in
-// armature space, where rays stay rays). When the armature's transform is a similarity (rotation,
-// translation, uniform scale), the turn is a turn about the viewing ray in world space too: it
-// leaves the bone's component along that ray unchanged up to the stretch, and in orthographic views
-// the stretch equals the paper's a_i(t) / a_i(0). Under non-uniform object scale the turn is about
-// the ray's image in armature space: joints still land exactly, but depth and stretch differ from
-// the paper's world-space construction.
-// Child bones must not inherit scale (InheritScale::kNone) for the stretch to be exact.
+// Solves the line for targets at one frame, in closed form (no iterations).
+// targets_vp: #J view-plane targets, one per joint (joint_refs()).
+// The common ancestor is placed with its first line point on the ray through its target at its
+// carried depth (unless connected to its parent: then its head stays). Then, outward, each bone
+// turns about the viewing ray through its head (for an orthographic camera: about the view
+// direction, as in the paper) and stretches along its axis so that its next joint lands on the ray
+// through its target: the joint projects exactly onto the target. The turn and stretch are solved
+// in the bone's own parent space (Blender's rotscale matrix), so any inherit mode, inherited
+// rotation or not, and any affine armature transform keep the landing exact; where that space is a
+// similarity (no inherited uneven scale, a similarity object transform) the turn is a turn about
+// the viewing ray in world space too, leaving the bone's depth component unchanged up to the
+// stretch (in orthographic views the stretch is then the paper's a_i(t) / a_i(0)).
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
                       const Points2& targets_vp);
 
+// Blender's pose of the line from local channels (#n each): PoseBone.matrix per bone (armature
+// space) and the #J joints, as Blender evaluates them (quaternions normalised first).
+void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
+                        const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as);
+
+// Blender's parent transform of a bone (BKE_bone_parent_transform_calc_from_matrices): the
+// matrices that take its local channels to armature space.
+struct ParentTransform {
+  Mat4 rotscale = Mat4::Identity();
+  Mat4 loc = Mat4::Identity();
+  Vec3 post_scale = Vec3::Ones();
+  // PoseBone.matrix from channels: rotscale * T R S, translation loc * location, then post_scale.
+  Mat4 apply(const Vec3& location, const Quat& rotation, const Vec3& scale) const;
+};
+ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
+                                 InheritScale inherit, bool inherit_rotation, bool local_location);
+
 // Blender's local channels for a bone whose armature-space pose is pose_as, given the parent's
-// pose and rest matrices (identity for no parent) and the bone's own rest matrix. Follows
-// Blender's BKE_bone_parent_transform_calc_from_matrices for the FULL and NONE scale modes with
-// inherited rotation and local location (checked against Blender 4.3 and 5.2 in tests).
+// pose and rest matrices (identity for no parent) and the bone's own rest matrix: the inverse of
+// ParentTransform::apply, as Blender's BKE_armature_mat_pose_to_bone and mat4_to_loc_rot_size.
 void local_channels(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
-                    InheritScale inherit, const Mat4& pose_as, Vec3* location, Quat* rotation, Vec3* scale);
+                    InheritScale inherit, const Mat4& pose_as, Vec3* location, Quat* rotation, Vec3* scale,
+                    bool inherit_rotation = true, bool local_location = true);
 
 }  // namespace sts
