@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 
 from . import compat
-from .chain import check_frames, resolve_chain
+from .chain import check_frames, resolve_body_line
 from .errors import BakeError
 
 
@@ -19,8 +19,8 @@ from .errors import BakeError
 class BakeRequest:
     stroke: str                 # Grease Pencil object name
     armature: str               # armature object name
-    root: str                   # root bone name
-    tip: str                    # tip bone name
+    root: str                   # the body line's first end bone
+    tip: str                    # its last end bone (below root, above it, or anywhere in the tree)
     camera: str = ""            # camera object name; "" = the scene's camera
     frames: tuple = None        # (start, end), both included; None = the scene's range
     timing: str = "pen"         # "pen" (when usable), "index", or "arc" (arc length: uniform stretch)
@@ -29,6 +29,8 @@ class BakeRequest:
     max_stretch: float = None   # clamp of the stretch ratio (>= 1), None: no clamp
     behavior: str = "auto"      # curves: "auto" (by the stroke's features), "path", "bounce", "roll"
     joints: str = "length"      # joints along the line: "length" (by rest length) or "even"
+    stretch_mode: str = "stretch"  # bones: "stretch" along the bone, "volume" preserving, "rigid" (depth solved)
+    inherit_stretch: bool = False  # keep the rig's Inherit Scale (children inherit the stretch); else set None
 
 
 @dataclass
@@ -48,6 +50,13 @@ class BakeSummary:
     contacts: list = None       # bounces: [{"frame", "u", "duration_frames", "point_view_plane"}]
     cusps: int = 0
     loops: int = 0
+    stretch_mode: str = "stretch"
+    out_of_reach: int = 0       # rigid mode: bone-frames whose part of the line was beyond reach
+    common: str = ""            # the common ancestor the solve went outward from
+    # The core's solution, for checks and tools (not in the report): per frame of the range.
+    joint_bones: list = None    # [(bone name, "head" | "tail")] per joint of the line, in line order
+    joints_as: object = None    # numpy (F, J, 3): solved joints, armature space
+    targets_vp: object = None   # numpy (F, J, 2): the line's targets in the camera's view plane
 
     def report(self):
         """A dict for --report: what was baked, and what was found where."""
@@ -56,7 +65,8 @@ class BakeSummary:
                 "keys_written": self.keys, "timing": self.timing, "body_ratio": self.body_ratio,
                 "fallbacks": self.fallbacks, "changed_settings": self.changed_settings,
                 "parts": self.parts or [], "contacts": self.contacts or [],
-                "cusps_found": self.cusps, "loops_found": self.loops}
+                "cusps_found": self.cusps, "loops_found": self.loops, "stretch_mode": self.stretch_mode,
+                "common_ancestor": self.common, "out_of_reach": self.out_of_reach}
 
     def line(self):
         text = (f"baked {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
@@ -67,6 +77,8 @@ class BakeSummary:
             text += f", body ratio b={self.body_ratio:.3f}"
         if self.fallbacks:
             text += f", {self.fallbacks} bone-frames seen end-on kept unswung"
+        if self.out_of_reach:
+            text += f", {self.out_of_reach} bone-frames out of reach (rigid) pointed at the line"
         if self.parts:
             described = []
             for part in self.parts:
@@ -92,28 +104,37 @@ def _object(name, kind, label):
 
 
 def _animated(obj):
-    """Whether obj's world matrix may change over time (animation, drivers, constraints, parents)."""
+    """Whether obj's world matrix may change over time: its transform animated or driven, NLA
+    strips, constraints, or a parent that may move. (Keys on an armature's bones alone do not move
+    the object.)"""
     while obj is not None:
-        if obj.animation_data is not None or len(obj.constraints):
+        if len(obj.constraints) or compat.transform_animated(obj):
+            return True
+        if obj.parent_type == 'BONE' and obj.parent is not None and obj.parent.animation_data is not None:
             return True
         obj = obj.parent
     return False
 
 
-def _camera_matrices(scene, camera, frame_numbers):
-    """len(frame_numbers) x 4 x 4 world-from-camera matrices (scale removed, as Blender's view does)."""
-    if not _animated(camera):
-        m = np.array(camera.matrix_world.normalized(), dtype=np.float64)
-        return np.repeat(m[None], len(frame_numbers), axis=0)
+def _world_matrices(scene, frame_numbers, *objects):
+    """For each object, len(frame_numbers) x 4 x 4 world matrices, one per frame (the scene is
+    stepped through the frames only when one of them may move). Cameras lose their scale, as
+    Blender's view does."""
+    def matrix(obj):
+        m = obj.matrix_world.normalized() if obj.type == 'CAMERA' else obj.matrix_world
+        return np.array(m, dtype=np.float64)
+    if not any(_animated(obj) for obj in objects):
+        return [np.repeat(matrix(obj)[None], len(frame_numbers), axis=0) for obj in objects]
     current = scene.frame_current, scene.frame_subframe
-    out = []
+    out = [[] for _ in objects]
     try:
         for f in frame_numbers:
             scene.frame_set(int(f))
-            out.append(np.array(camera.matrix_world.normalized(), dtype=np.float64))
+            for k, obj in enumerate(objects):
+                out[k].append(matrix(obj))
     finally:
         scene.frame_set(current[0], subframe=current[1])
-    return np.array(out)
+    return [np.array(m) for m in out]
 
 
 def bake(context, request):
@@ -139,16 +160,10 @@ def bake(context, request):
     check_frames(*frames)
 
     bones = arm.data.bones
-    names = resolve_chain({b.name: (b.parent.name if b.parent else None) for b in bones},
-                          request.root, request.tip, f"armature {arm.name!r}")
+    names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
+                                      request.root, request.tip, f"armature {arm.name!r}")
     chain = [bones[n] for n in names]
-    for bone in chain[1:]:
-        if not bone.use_inherit_rotation:
-            raise BakeError(f"bone {bone.name!r} does not inherit its parent's rotation: not supported yet")
-    root = chain[0]
-    if root.parent is not None and root.use_connect:
-        raise BakeError(f"root bone {root.name!r} is connected to its parent {root.parent.name!r}, so it cannot "
-                        "travel along the stroke: pick a root bone that is not connected")
+    ancestor = chain[common]
 
     keys, layer_name = compat.read_key_lines(gp) if request.lines != "curve" else ([], "")
     use_keys = request.lines == "keys" or (request.lines == "auto" and len(keys) >= 2)
@@ -156,18 +171,25 @@ def bake(context, request):
         raise BakeError(f"layer {layer_name!r} of {gp.name!r} has no stroke on any keyframe")
 
     rest_as = np.array([np.array(b.matrix_local) for b in chain], dtype=np.float64)
-    if root.parent is not None:
-        parent_pose = np.array(arm.pose.bones[root.parent.name].matrix, dtype=np.float64)
-        parent_rest = np.array(root.parent.matrix_local, dtype=np.float64)
+    if ancestor.parent is not None:
+        parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
+        parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
     else:
         parent_pose = parent_rest = np.eye(4)
-    # The stretch of a bone must not pass down the chain: children solve their own.
-    inherit_full = [root.inherit_scale == 'FULL'] + [False] * (len(chain) - 1)
-    rig = dict(rest_as=rest_as, length=np.array([b.length for b in chain]), inherit_scale=inherit_full,
+    # A bone's stretch must not pass down the line unless the user wants it: the children (every
+    # line bone but the common ancestor) get Inherit Scale None when the file is written.
+    inherit_scale = [b.inherit_scale if (k == common or request.inherit_stretch) else 'NONE'
+                     for k, b in enumerate(chain)]
+    frame_numbers = range(frames[0], frames[1] + 1)
+    world_from_camera, world_from_armature = _world_matrices(scene, frame_numbers, cam, arm)
+    rig = dict(rest_as=rest_as, length=np.array([b.length for b in chain]), inherit_scale=inherit_scale,
+               inherit_rotation=[b.use_inherit_rotation for b in chain],
+               local_location=[b.use_local_location for b in chain],
+               connected=[b.use_connect and b.parent is not None for b in chain], common=common,
                root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
-               world_from_armature=np.array(arm.matrix_world, dtype=np.float64),
-               world_from_camera=_camera_matrices(scene, cam, range(frames[0], frames[1] + 1)),
-               orthographic=cam.data.type == 'ORTHO', even_joints=request.joints == "even")
+               world_from_armature=world_from_armature, world_from_camera=world_from_camera,
+               orthographic=cam.data.type == 'ORTHO', even_joints=request.joints == "even",
+               bone_stretch=request.stretch_mode)
     try:
         if use_keys:
             for frame, points in keys:
@@ -177,7 +199,7 @@ def bake(context, request):
             key_frames = np.array([f for f, _ in keys], dtype=np.float64)
             result = native.bake_keyframed(
                 keys_ws=[p for _, p in keys], key_t=(key_frames - frames[0]) / (frames[1] - frames[0]),
-                key_world_from_camera=_camera_matrices(scene, cam, key_frames), **rig)
+                key_world_from_camera=_world_matrices(scene, key_frames, cam)[0], **rig)
             points_count = sum(len(p) for _, p in keys)
             where = f"layer {layer_name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames " + \
                 ", ".join(str(int(f)) for f in key_frames)
@@ -199,14 +221,11 @@ def bake(context, request):
 
     # Everything is solved: from here on the file changes.
     changed = {}
-    if root.parent is not None and root.inherit_scale not in {'FULL', 'NONE'}:
-        changed.setdefault("inherit_scale=FULL", []).append(root.name)
-        root.inherit_scale = 'FULL'
-    for bone in chain[1:]:
-        if bone.inherit_scale != 'NONE':
-            bone.inherit_scale = 'NONE'
-            changed.setdefault("inherit_scale=NONE", []).append(bone.name)
-    key_count = write_chain_keys(arm, gp.name, chain, frames, result, changed)
+    for k, bone in enumerate(chain):
+        if bone.inherit_scale != inherit_scale[k]:
+            bone.inherit_scale = inherit_scale[k]
+            changed.setdefault(f"inherit_scale={inherit_scale[k]}", []).append(bone.name)
+    key_count = write_chain_keys(arm, gp.name, chain, common, frames, result, changed)
 
     def frame_at(t):  # the DLOA's time t in [0, 1] as a frame of the range (rounded to 0.1)
         return round(frames[0] + t * (frames[1] - frames[0]), 1)
@@ -220,10 +239,26 @@ def bake(context, request):
                        points=points_count, frames=frames, keys=key_count, timing=timing,
                        body_ratio=result["body_ratio"],
                        fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
-                       cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])))
+                       cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
+                       stretch_mode=request.stretch_mode, out_of_reach=result["out_of_reach"],
+                       common=names[common],
+                       joint_bones=[(names[b], end) for b, end in result["joint_bones"]],
+                       joints_as=result["joints_as"], targets_vp=result["targets_vp"])
 
 
-def write_chain_keys(arm, stroke_name, chain, frames, result, changed):
+def _moves(chain, common, result, index):
+    """Whether bone `index` of the line needs location keys: the common ancestor when it is free to
+    move; any other free bone only where its solved location leaves its rest place."""
+    bone = chain[index]
+    if bone.use_connect and bone.parent is not None:
+        return False
+    if index == common:
+        return True
+    size = sum(b.length for b in chain)
+    return bool(np.abs(result["location"][:, index, :]).max() > 1e-7 * size)
+
+
+def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
     """Writes the solved channels as F-curve keys; returns how many keys were written."""
     action, slot = compat.ensure_action(arm, f"{stroke_name}Action")
     channels = compat.Channels(action, slot)
@@ -235,7 +270,7 @@ def write_chain_keys(arm, stroke_name, chain, frames, result, changed):
             changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
             pose_bone.rotation_mode = 'QUATERNION'
         columns = [("rotation_quaternion", result["rotation"][:, i, :]), ("scale", result["scale"][:, i, :])]
-        if not bone.use_connect:
+        if _moves(chain, common, result, i):
             columns.append(("location", result["location"][:, i, :]))
         for prop, data in columns:
             path = pose_bone.path_from_id(prop)

@@ -5,10 +5,10 @@ from .errors import BakeError
 
 
 def parse_chain(text):
-    """'ROOT:TIP' -> (root, tip). Bone names may hold any character but ':' separates them."""
+    """'FIRST:LAST' -> (first, last). Bone names may hold any character but ':' separates them."""
     root, sep, tip = text.partition(":")
     if not sep or not root or not tip or ":" in tip:
-        raise BakeError(f"--chain takes ROOT_BONE:TIP_BONE, got {text!r}")
+        raise BakeError(f"--chain takes FIRST_BONE:LAST_BONE, got {text!r}")
     return root, tip
 
 
@@ -30,20 +30,32 @@ def check_frames(first, last):
         raise BakeError(f"the frame range {first}-{last} is empty or reversed: the end must come after the start")
 
 
-def resolve_chain(parents, root, tip, armature_name="the armature"):
-    """The bones from root to tip, root first.
+def resolve_body_line(parents, first, last, armature_name="the armature"):
+    """The bones of the body line from bone `first` to bone `last`, and their common ancestor.
 
     parents: {bone name: parent name or None} for every bone of the armature.
-    Raises BakeError when a bone is missing or the tip does not lie below the root.
+    Returns (names, common): the bones in line order (first .. common ancestor .. last) and the
+    index of the common ancestor among them. When one end is an ancestor of the other the line is a
+    plain chain (common is 0, or the last index when `first` lies below `last`).
+    Raises BakeError when a bone is missing or the two have no common ancestor.
     """
-    for name in (root, tip):
+    for name in (first, last):
         if name not in parents:
             raise BakeError(f"{armature_name} has no bone named {name!r}")
-    path = [tip]
-    while path[-1] != root:
-        parent = parents[path[-1]]
-        if parent is None:
-            raise BakeError(f"bone {tip!r} is not below bone {root!r} in {armature_name}: "
-                            "the tip must be a descendant of the root")
-        path.append(parent)
-    return path[::-1]
+
+    def up(name):  # name, its parent, ..., the root of its tree
+        path = [name]
+        while parents[path[-1]] is not None:
+            path.append(parents[path[-1]])
+        return path
+
+    from_first, from_last = up(first), up(last)
+    on_last = set(from_last)
+    common = next((b for b in from_first if b in on_last), None)
+    if common is None:
+        raise BakeError(f"bones {first!r} and {last!r} of {armature_name} have no common ancestor (they are in "
+                        f"separate trees, under {from_first[-1]!r} and {from_last[-1]!r}): pick two bones "
+                        "connected through a parent")
+    side_a = from_first[:from_first.index(common)]
+    side_b = from_last[:from_last.index(common)]
+    return side_a + [common] + side_b[::-1], len(side_a)

@@ -54,7 +54,7 @@ def run(argv):
     request = BakeRequest(stroke=args.stroke, armature=args.armature, root=root, tip=tip,
                           camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
                           stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior,
-                          joints=args.joints)
+                          joints=args.joints, stretch_mode=args.bone_stretch, inherit_stretch=args.inherit_stretch)
     try:
         summary = bake(bpy.context, request)
     except BakeError as exc:

@@ -28,7 +28,7 @@ def build_parser():
         "bake",
         help="bake a path-following motion from one stroke onto a chain of bones",
         description=(
-            "Bake a path-following motion: the chain of bones from ROOT_BONE to TIP_BONE travels along "
+            "Bake a path-following motion: the body line of bones from FIRST_BONE to LAST_BONE travels along "
             "the last stroke of the Grease Pencil object's active layer (the drawing shown at the scene's "
             "current frame), as the camera sees it, from the stroke's start at the first frame to its end "
             "at the last. Writes one key per frame on each chain bone's rotation_quaternion and scale "
@@ -39,8 +39,17 @@ def build_parser():
     bake.add_argument("--stroke", required=True, metavar="GP_OBJECT",
                       help="the Grease Pencil object holding the stroke")
     bake.add_argument("--armature", required=True, metavar="ARMATURE", help="the armature object to animate")
-    bake.add_argument("--chain", required=True, metavar="ROOT_BONE:TIP_BONE", type=_chain,
-                      help="the body line: from ROOT_BONE down to TIP_BONE, which must be its descendant")
+    bake.add_argument("--chain", required=True, metavar="FIRST_BONE:LAST_BONE", type=_chain,
+                      help="the body line, from FIRST_BONE's end to LAST_BONE's end: down a chain (a root bone "
+                           "to a tip bone), up one, or between two bones of a tree through their common ancestor "
+                           "(a tail tip to the head); one bone alone is one segment")
+    bake.add_argument("--bone-stretch", choices=("stretch", "volume", "rigid"), default="stretch",
+                      help="how bones follow the line's length: 'stretch' along the bone (default, the paper), "
+                           "'volume' also scaling the other two axes by 1/sqrt(stretch), 'rigid' keeping bone "
+                           "lengths and solving depth instead (loose where the line is out of reach)")
+    bake.add_argument("--inherit-stretch", action="store_true",
+                      help="let child bones inherit their parent's stretch as the rig's Inherit Scale settings "
+                           "say (default: the body line's child bones are set to Inherit Scale None, reported)")
     bake.add_argument("--camera", metavar="CAMERA",
                       help="the camera the stroke is seen through (default: the scene's camera)")
     bake.add_argument("--frames", metavar="START:END", type=_frames,

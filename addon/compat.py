@@ -119,6 +119,28 @@ def ensure_action(obj, name):
     return action, slot
 
 
+def transform_animated(obj):
+    """Whether obj's own transform has F-curves or drivers in its animation data, or NLA strips
+    (taken as moving). Reads only: nothing is created."""
+    anim = obj.animation_data
+    if anim is None:
+        return False
+    if any(not d.data_path.startswith("pose.") for d in anim.drivers):
+        return True
+    if any(len(track.strips) for track in anim.nla_tracks):
+        return True
+    action = anim.action
+    if action is None:
+        return False
+    if SLOTTED:
+        from bpy_extras import anim_utils
+        bag = anim_utils.action_get_channelbag_for_slot(action, anim.action_slot)
+        fcurves = bag.fcurves if bag is not None else ()
+    else:
+        fcurves = action.fcurves
+    return any(not fc.data_path.startswith("pose.") for fc in fcurves)
+
+
 class Channels:
     """The F-curves of one action (and slot): find, create in a group, in bulk."""
 

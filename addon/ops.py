@@ -28,7 +28,9 @@ class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
                 stroke=s.stroke.name, armature=s.armature.name, root=s.root_bone, tip=s.tip_bone,
                 camera=s.camera.name if s.camera else "",
                 frames=None if s.use_scene_range else (s.frame_start, s.frame_end), timing=s.timing,
-                lines=s.lines, behavior=s.behavior, joints=s.joints, stretch=s.stretch, max_stretch=s.max_stretch if s.use_max_stretch else None)
+                lines=s.lines, behavior=s.behavior, joints=s.joints, stretch=s.stretch,
+                max_stretch=s.max_stretch if s.use_max_stretch else None, stretch_mode=s.bone_stretch,
+                inherit_stretch=s.inherit_stretch)
             summary = bake(context, request)
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))

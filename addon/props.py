@@ -21,8 +21,10 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
                                       description="Grease Pencil object: its active layer's last stroke is used")
     armature: bpy.props.PointerProperty(name="Armature", type=bpy.types.Object, poll=_is_armature,
                                         description="The armature to animate")
-    root_bone: bpy.props.StringProperty(name="Root", description="First bone of the body line")
-    tip_bone: bpy.props.StringProperty(name="Tip", description="Last bone of the body line (below the root)")
+    root_bone: bpy.props.StringProperty(name="From", description="The bone at the body line's start")
+    tip_bone: bpy.props.StringProperty(
+        name="To", description="The bone at the body line's end: below the first, above it, or anywhere in the "
+                               "tree (the line then runs through their common ancestor); the same bone for one segment")
     camera: bpy.props.PointerProperty(name="Camera", type=bpy.types.Object, poll=_is_camera,
                                       description="The camera the stroke is seen through (empty: the scene's camera)")
     use_scene_range: bpy.props.BoolProperty(name="Scene Range", default=True,
@@ -49,6 +51,16 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
         items=[("length", "By Length", "Joints along the line by the bones' rest lengths"),
                ("even", "Evenly", "Joints evenly along the line, whatever the bones' lengths")],
         default="length")
+    bone_stretch: bpy.props.EnumProperty(
+        name="Bones",
+        items=[("stretch", "Stretch", "Bones stretch along their axis to follow the line's length (the paper)"),
+               ("volume", "Keep Volume", "As Stretch, the other two axes scaled by 1/sqrt(stretch)"),
+               ("rigid", "Rigid", "Bone lengths kept; they turn in depth to reach the line (loose where out of reach)")],
+        default="stretch")
+    inherit_stretch: bpy.props.BoolProperty(
+        name="Inherit Stretch", default=False,
+        description="Children inherit their parent's stretch as the rig's Inherit Scale says; off: the line's "
+                    "child bones are set to Inherit Scale None (reported)")
     stretch: bpy.props.FloatProperty(
         name="Stretch", default=1.0, min=0.0, soft_max=3.0,
         description="Squash and stretch from drawing speed: 1 as drawn, 0 rigid, above 1 exaggerated")

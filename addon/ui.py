@@ -28,6 +28,8 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         layout.prop(s, "behavior")
         layout.prop(s, "joints")
         layout.prop(s, "timing")
+        layout.prop(s, "bone_stretch")
+        layout.prop(s, "inherit_stretch")
         layout.prop(s, "stretch")
         row = layout.row(heading="Clamp Stretch")
         row.prop(s, "use_max_stretch", text="")

@@ -394,8 +394,6 @@ Turn solve_segment(const View& view, const Mat3& parent_lin, const Vec3& origin_
   return out;
 }
 
-bool axial(const Vec3& v) { return std::hypot(v.x(), v.z()) <= 1e-9 * v.norm(); }
-
 }  // namespace
 
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
@@ -429,20 +427,25 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
   pose.scale.assign(static_cast<size_t>(n), Vec3::Ones());
   std::vector<Vec3> head_as(static_cast<size_t>(n), Vec3::Zero());
 
-  auto bone_scale = [&](const Turn& turn) {
-    return rigid ? Vec3::Ones() : stretch_scale(chain.bone_stretch, turn.stretch);
+  // The bone's scale channel: the segment's stretch along the bone's axis, when the segment runs
+  // mostly along it (a segment across the bone, to an off-axis child, moves the child instead).
+  auto bone_scale = [&](const Turn& turn, const Vec3& segment_l) {
+    const bool along = std::abs(segment_l.y()) >= std::hypot(segment_l.x(), segment_l.z());
+    return rigid || !along ? Vec3::Ones() : stretch_scale(chain.bone_stretch, turn.stretch);
   };
-  auto finish_bone = [&](int k, const ParentTransform& parent, const Turn& turn, const Vec3& head) {
+  auto finish_bone = [&](int k, const ParentTransform& parent, const Turn& turn, const Vec3& segment_l,
+                         const Vec3& head) {
     const auto i = static_cast<size_t>(k);
     if (!turn.ok) ++pose.fallbacks;
     if (turn.out_of_reach) ++pose.out_of_reach;
-    Mat4 m = parent.apply(Vec3::Zero(), turn.rotation, bone_scale(turn));
+    const Vec3 scale = bone_scale(turn, segment_l);
+    Mat4 m = parent.apply(Vec3::Zero(), turn.rotation, scale);
     m.topRightCorner<3, 1>() = head;
     pose.pose_as[i] = m;
     pose.rotation_as[i] = orientation(m.topLeftCorner<3, 3>());
     pose.stretch[i] = turn.stretch;
     pose.rotation[i] = turn.rotation;
-    pose.scale[i] = bone_scale(turn);
+    pose.scale[i] = scale;
     pose.location[i] = transform_point(parent.loc.inverse(), head);
     head_as[i] = head;
   };
@@ -477,28 +480,35 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
     const bool a_is_pivot = !(a_l.norm() > tiny && b_l.norm() <= tiny);
     Vec3 pivot_l = a_is_pivot ? a_l : b_l, end_l = a_is_pivot ? b_l : a_l;
     int pivot_j = a_is_pivot ? a_j : b_j, end_j = a_is_pivot ? b_j : a_j;
+    // What each side's start is: 'p' the pivot, 'e' the segment's end, 'n' neither (it rides on
+    // the bone: a connected bone whose head is not a line point pivots about the head instead).
+    char a_role = a_is_pivot ? 'p' : 'e', b_role = a_is_pivot ? 'e' : 'p';
     if (!free && pivot_l.norm() > tiny) {
       end_l = pivot_l;
       end_j = pivot_j;
       pivot_l = Vec3::Zero();
+      (a_is_pivot ? a_role : b_role) = 'e';
+      (a_is_pivot ? b_role : a_role) = 'n';
     }
     const Vec3 pivot_as = free ? view.on_ray_at_depth(targets_vp.row(pivot_j).transpose(), transform_point(carried, pivot_l))
                                : Vec3(carried.topRightCorner<3, 1>());
     const Vec3 segment_l = parent.post_scale.cwiseProduct(end_l - pivot_l);
     Turn turn;
     if (a_j != b_j && segment_l.norm() > tiny) {
-      // A segment across the bone (sides attached off its axis) cannot stretch along the bone's
-      // axis: it is kept rigid.
       turn = solve_segment(view, parent.rotscale.topLeftCorner<3, 3>(), pivot_as, segment_l,
-                           targets_vp.row(end_j).transpose(), rigid || !axial(segment_l));
+                           targets_vp.row(end_j).transpose(), rigid);
     }
-    const Mat3 turned = parent.apply(Vec3::Zero(), turn.rotation, bone_scale(turn)).topLeftCorner<3, 3>();
-    finish_bone(c, parent, turn, pivot_as - turned * pivot_l);
-    for (const int k : {c - 1, c + 1}) {
-      if (k >= 0 && k < n) {
-        head_as[static_cast<size_t>(k)] = transform_point(pose.pose_as[ci], rest_local(c, rest_head(k)));
-      }
-    }
+    const Mat3 turned =
+        parent.apply(Vec3::Zero(), turn.rotation, bone_scale(turn, segment_l)).topLeftCorner<3, 3>();
+    finish_bone(c, parent, turn, segment_l, pivot_as - turned * pivot_l);
+    // Where the sides start (a side's first bone gets the location that puts its head there).
+    const Vec3 end_as =
+        pivot_as + turn.stretch * (parent.rotscale.topLeftCorner<3, 3>() * (turn.rotation * segment_l));
+    auto start_of_side = [&](char role, const Vec3& point_l) -> Vec3 {
+      return role == 'p' ? pivot_as : role == 'e' ? end_as : transform_point(pose.pose_as[ci], point_l);
+    };
+    if (c > 0) head_as[static_cast<size_t>(c - 1)] = start_of_side(a_role, a_l);
+    if (c < n - 1) head_as[static_cast<size_t>(c + 1)] = start_of_side(b_role, b_l);
   }
 
   // Outward along each side: every bone turns about the viewing ray through its head.
@@ -521,7 +531,7 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
         turn = solve_segment(view, parent.rotscale.topLeftCorner<3, 3>(), head, segment_l,
                              targets_vp.row(next_j).transpose(), rigid);
       }
-      finish_bone(k, parent, turn, head);
+      finish_bone(k, parent, turn, segment_l, head);
       if (next_is_bone) {
         // The next head where the turned, stretched segment ends (its location puts it there).
         head_as[static_cast<size_t>(next)] =

@@ -163,7 +163,7 @@ TEST_P(LineCases, SharkLandsOnPerturbedTargets) {
   }
 }
 
-TEST_P(LineCases, HipsLandOnPerturbedTargetsWithTheAncestorRigid) {
+TEST_P(LineCases, HipsLandOnPerturbedTargetsWithTheAncestorUnstretched) {
   const Line s = hips(GetParam());
   // The body turned a little about the vertical through the hips (so their part of the line is
   // within reach on screen), the feet moved.
@@ -179,8 +179,8 @@ TEST_P(LineCases, HipsLandOnPerturbedTargetsWithTheAncestorRigid) {
     EXPECT_EQ(pose.fallbacks, 0);
     EXPECT_EQ(pose.out_of_reach, 0);
     expect_solution(s, targets, pose);
-    // The hips cannot stretch across their axis: their part of the line keeps its length.
-    EXPECT_NEAR((pose.joints_as.row(3) - pose.joints_as.row(2)).norm(), 0.6, 1e-9);
+    // The hips do not stretch along their own (vertical) axis for a line across them: the thighs
+    // move apart or together through their location instead.
     EXPECT_TRUE(near_vec(pose.scale[2], Vec3::Ones(), 1e-12));
   }
 }

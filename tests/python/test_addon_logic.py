@@ -2,7 +2,7 @@
 
 import pytest
 
-from spacetime_sketch.chain import parse_chain, parse_frames, resolve_chain
+from spacetime_sketch.chain import parse_chain, parse_frames, resolve_body_line
 from spacetime_sketch.cli_args import ArgumentError, build_parser, parse
 from spacetime_sketch.errors import BakeError
 
@@ -11,25 +11,33 @@ PARENTS = {"root": None, "spine": "root", "neck": "spine", "head": "neck", "arm.
            "tail.001": None, "tail.002": "tail.001"}
 
 
-def test_resolve_chain_root_first():
-    assert resolve_chain(PARENTS, "spine", "head") == ["spine", "neck", "head"]
-    assert resolve_chain(PARENTS, "root", "arm.L") == ["root", "spine", "arm.L"]
+def test_body_line_down_a_chain():
+    assert resolve_body_line(PARENTS, "spine", "head") == (["spine", "neck", "head"], 0)
+    assert resolve_body_line(PARENTS, "root", "arm.L") == (["root", "spine", "arm.L"], 0)
 
 
-def test_single_bone_chain():
-    assert resolve_chain(PARENTS, "neck", "neck") == ["neck"]
+def test_body_line_up_a_chain_ends_at_the_ancestor():
+    assert resolve_body_line(PARENTS, "head", "spine") == (["head", "neck", "spine"], 2)
 
 
-@pytest.mark.parametrize("root, tip, message", [
+def test_body_line_through_the_common_ancestor():
+    # arm.L -> spine (the common ancestor) -> neck -> head: the solve goes outward from spine.
+    assert resolve_body_line(PARENTS, "arm.L", "head") == (["arm.L", "spine", "neck", "head"], 1)
+    assert resolve_body_line(PARENTS, "head", "arm.L") == (["head", "neck", "spine", "arm.L"], 2)
+
+
+def test_single_bone_line():
+    assert resolve_body_line(PARENTS, "neck", "neck") == (["neck"], 0)
+
+
+@pytest.mark.parametrize("first, last, message", [
     ("spine", "nope", "no bone named 'nope'"),
     ("nope", "head", "no bone named 'nope'"),
-    ("head", "spine", "'spine' is not below bone 'head'"),
-    ("arm.L", "head", "'head' is not below bone 'arm.L'"),
-    ("tail.001", "head", "not below"),
+    ("tail.002", "head", "'tail.002' and 'head' of armature 'Rig' have no common ancestor .*'tail.001' and 'root'"),
 ])
-def test_resolve_chain_errors(root, tip, message):
+def test_body_line_errors(first, last, message):
     with pytest.raises(BakeError, match=message):
-        resolve_chain(PARENTS, root, tip, "armature 'Rig'")
+        resolve_body_line(PARENTS, first, last, "armature 'Rig'")
 
 
 def test_parse_chain_and_frames():
@@ -38,7 +46,7 @@ def test_parse_chain_and_frames():
     assert parse_frames("1:250") == (1, 250)
     assert parse_frames("-10:10") == (-10, 10)
     for bad in ("spine", ":head", "spine:", "a:b:c"):
-        with pytest.raises(BakeError, match="ROOT_BONE:TIP_BONE"):
+        with pytest.raises(BakeError, match="FIRST_BONE:LAST_BONE"):
             parse_chain(bad)
     for bad in ("1", "a:b", "1.5:3", "10:5", "5:5"):
         with pytest.raises(BakeError):
@@ -58,7 +66,7 @@ def test_command_line_words():
 @pytest.mark.parametrize("argv, message", [
     ([], "required"),
     (["bake", "--armature", "Rig", "--chain", "a:b"], "--stroke"),
-    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "ab"], "ROOT_BONE:TIP_BONE"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "ab"], "FIRST_BONE:LAST_BONE"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "9:3"], "reversed"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--bogus"], "unrecognized"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--stretch", "-1"], "number >= 0"),
