@@ -116,6 +116,32 @@ def _camera_matrices(scene, camera, frame_numbers):
     return np.array(out)
 
 
+def _check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
+    """A perspective camera sees only what lies in front of it: every point must be beyond its clip
+    start at every frame (world_from_camera: F x 4 x 4 without scale, one per frame)."""
+    if cam.data.type != 'PERSP':
+        return
+    forward_ws = -world_from_camera[:, :3, 2]
+    depth = np.asarray(points_ws) @ forward_ws.T - np.einsum("fk,fk->f", world_from_camera[:, :3, 3], forward_ws)
+    near = cam.data.clip_start
+    if depth.min() >= near:
+        return
+    point, frame = np.unravel_index(np.argmin(depth), depth.shape)
+    depth_min = float(depth[point, frame])
+    verb = "reaches behind" if depth_min <= 0.0 else "comes closer than the clip start to"
+    raise BakeError(f"{what} {verb} camera {cam.name!r} (point {point} at depth {depth_min:.3g} at frame "
+                    f"{list(frame_numbers)[frame]}; clip start {near:g}): move the camera back so that the whole "
+                    "stroke lies in front of it")
+
+
+def _core_message(message, cam):
+    """The core's message, with the camera named where it is the camera's doing."""
+    if "camera's plane" in message:
+        return (f"{message} (camera {cam.name!r}): move the camera so that the stroke and the armature are "
+                "in front of it")
+    return message
+
+
 def bake(context, request):
     """Runs one bake; returns a BakeSummary. Raises BakeError on bad input, before writing."""
     import spacetime_sketch_native as native
@@ -136,7 +162,8 @@ def bake(context, request):
     if arm.mode == 'EDIT':
         raise BakeError(f"armature {arm.name!r} is in edit mode: leave edit mode first")
     frames = tuple(request.frames) if request.frames else (scene.frame_start, scene.frame_end)
-    check_frames(*frames)
+    check_frames(*frames, scene_range=(scene.frame_start, scene.frame_end))
+    compat.scene_to_action(arm)(np.arange(frames[0], frames[1] + 1.0))  # NLA tweak mode: keyable there?
 
     bones = arm.data.bones
     names = resolve_chain({b.name: (b.parent.name if b.parent else None) for b in bones},
@@ -175,9 +202,12 @@ def bake(context, request):
                     raise BakeError(f"the key line at frame {frame} of {gp.name!r} has {len(points)} point"
                                     f"{'' if len(points) == 1 else 's'}: at least 2 are needed")
             key_frames = np.array([f for f, _ in keys], dtype=np.float64)
+            key_cameras = _camera_matrices(scene, cam, key_frames)
+            for (frame, points), camera_ws in zip(keys, key_cameras):
+                _check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
             result = native.bake_keyframed(
                 keys_ws=[p for _, p in keys], key_t=(key_frames - frames[0]) / (frames[1] - frames[0]),
-                key_world_from_camera=_camera_matrices(scene, cam, key_frames), **rig)
+                key_world_from_camera=key_cameras, **rig)
             points_count = sum(len(p) for _, p in keys)
             where = f"layer {layer_name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames " + \
                 ", ".join(str(int(f)) for f in key_frames)
@@ -187,6 +217,8 @@ def bake(context, request):
             if len(points_ws) < 2:
                 raise BakeError(f"the stroke of {gp.name!r} ({where}) has {len(points_ws)} point"
                                 f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+            _check_in_front(cam, rig["world_from_camera"], range(frames[0], frames[1] + 1), points_ws,
+                            f"the stroke of {gp.name!r}")
             result = native.bake_path_following(
                 stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
                 arc_length=request.timing == "arc",
@@ -195,7 +227,7 @@ def bake(context, request):
             points_count = len(points_ws)
             timing = f"{result['timing_source']} timing"
     except ValueError as exc:
-        raise BakeError(str(exc)) from None
+        raise BakeError(_core_message(str(exc), cam)) from None
 
     # Everything is solved: from here on the file changes.
     changed = {}
@@ -225,9 +257,13 @@ def bake(context, request):
 
 def write_chain_keys(arm, stroke_name, chain, frames, result, changed):
     """Writes the solved channels as F-curve keys; returns how many keys were written."""
-    action, slot = compat.ensure_action(arm, f"{stroke_name}Action")
+    action, slot, to_action = compat.key_target(arm, f"{stroke_name}Action")
     channels = compat.Channels(action, slot)
     frame_numbers = np.arange(frames[0], frames[1] + 1, dtype=np.float64)
+    # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip).
+    action_frames = to_action(frame_numbers)
+    order = np.argsort(action_frames, kind="stable")
+    action_frames = action_frames[order]
     keys = 0
     for i, bone in enumerate(chain):
         pose_bone = arm.pose.bones[bone.name]
@@ -241,6 +277,6 @@ def write_chain_keys(arm, stroke_name, chain, frames, result, changed):
             path = pose_bone.path_from_id(prop)
             for index in range(data.shape[1]):
                 fc = channels.ensure(path, index, bone.name)
-                compat.replace_keys(fc, frame_numbers, data[:, index])
+                compat.replace_keys(fc, action_frames, data[order, index])
                 keys += len(frame_numbers)
     return keys

@@ -25,9 +25,15 @@ def parse_frames(text):
     return first, last
 
 
-def check_frames(first, last):
+def check_frames(first, last, scene_range=None):
+    """A bake's frames: increasing and, given the scene's (start, end), inside it."""
     if last <= first:
         raise BakeError(f"the frame range {first}-{last} is empty or reversed: the end must come after the start")
+    if scene_range is not None:
+        start, end = scene_range
+        if first < start or last > end:
+            raise BakeError(f"the frame range {first}-{last} goes outside the scene's frames {start}-{end}: "
+                            "bake inside them, or widen the scene's frame range")
 
 
 def resolve_chain(parents, root, tip, armature_name="the armature"):

@@ -9,6 +9,7 @@ action/F-curve containers. Everything above this module sees plain numpy arrays.
 import bpy
 import numpy as np
 
+from . import nla
 from .errors import BakeError
 
 VERSION = bpy.app.version
@@ -36,13 +37,31 @@ def layer_to_world(obj, layer):
 
 
 def _active_layer(obj):
+    """The layer a bake reads: the active one (else the first); it must be shown and unlocked."""
     if obj.type != 'GREASEPENCIL':
         raise BakeError(f"object {obj.name!r} is not a Grease Pencil object (it is a {obj.type.lower()})")
     layers = obj.data.layers
     layer = layers.active if layers.active is not None else (layers[0] if len(layers) else None)
     if layer is None:
         raise BakeError(f"Grease Pencil object {obj.name!r} has no layer")
+    _check_usable(obj, layer)
     return layer
+
+
+def _check_usable(obj, layer):
+    """A hidden or locked layer (or one in a hidden or locked group) is not baked from: what the
+    user cannot see or has protected is not what they mean to animate."""
+    for state, verb in (("hide", "hidden"), ("lock", "locked")):
+        if getattr(layer, state):
+            raise BakeError(f"layer {layer.name!r} of {obj.name!r} is {verb}: "
+                            f"{'show' if state == 'hide' else 'unlock'} it, or make another layer active")
+        group = layer.parent_group
+        while group is not None:
+            if getattr(group, state):
+                raise BakeError(f"layer {layer.name!r} of {obj.name!r} is in the {verb} layer group "
+                                f"{group.name!r}: {'show' if state == 'hide' else 'unlock'} the group, "
+                                "or make another layer active")
+            group = group.parent_group
 
 
 def _last_stroke(obj, layer, gp_frame):
@@ -99,24 +118,81 @@ def read_key_lines(obj):
 # --- Actions and F-curves -------------------------------------------------------------------------
 
 def ensure_action(obj, name):
-    """The object's active action (a new one named `name` if it has none) and, 4.4+, its slot.
+    """The action and, 4.4+, the slot a bake writes into; creates what is missing.
 
-    Respects NLA tweak mode: there the tweaked strip's action is the active one.
+    In NLA tweak mode: the tweaked strip's action and slot. Else the object's active action, or a
+    new one named `name`. 4.4+: the slot assigned to the object; else the action's slot meant for
+    this object (by the identifier it last had, or its name); else a new slot for it. So the slot
+    of another object, or of another kind of data, is not taken over.
     """
     anim = obj.animation_data or obj.animation_data_create()
     action = anim.action
-    if action is None:
+    if action is None:  # never in tweak mode: there the tweaked strip's action is the active one
         action = bpy.data.actions.new(name)
         anim.action = action
     slot = None
     if SLOTTED:
         slot = anim.action_slot
         if slot is None:
-            slot = next((s for s in action.slots if s.target_id_type in {'OBJECT', 'UNSPECIFIED'}), None)
+            wanted = {anim.last_slot_identifier, "OB" + obj.name} - {""}
+            slot = next((s for s in action.slots if s.identifier in wanted
+                         and s.target_id_type in {'OBJECT', 'UNSPECIFIED'}), None)
             if slot is None:
                 slot = action.slots.new(id_type='OBJECT', name=obj.name)
             anim.action_slot = slot
     return action, slot
+
+
+def _tweaked_strip(obj, anim):
+    """The NLA strip being tweaked: the one playing the active action (and slot) whose placement
+    is the one Blender's own tweak-mode remapping uses (the same action may be in several strips)."""
+    handle = anim.action_slot_handle if SLOTTED else None
+    candidates = [strip for track in anim.nla_tracks for strip in track.strips
+                  if strip.type == 'CLIP' and strip.action == anim.action
+                  and (handle is None or strip.action_slot_handle == handle)]
+    if len(candidates) == 1:
+        return candidates[0], _strip_time(candidates[0])
+    for strip in candidates:
+        timing = _strip_time(strip)
+        scale = abs(timing.scale) or 1.0
+        base, sign = (timing.frame_end, -1.0) if timing.reverse else (timing.frame_start, 1.0)
+        probes = (timing.action_frame_start, timing.action_frame_end)
+        if all(abs(anim.nla_tweak_strip_time_to_scene(t) - (base + sign * scale * (t - probes[0]))) < 1e-3
+               for t in probes):
+            return strip, timing
+    raise BakeError(f"{obj.name!r} is in NLA tweak mode but the strip being tweaked was not found: "
+                    "leave tweak mode and enter it again")
+
+
+def _strip_time(strip):
+    return nla.StripTime(strip.name, strip.frame_start, strip.frame_end, strip.action_frame_start,
+                         strip.action_frame_end, strip.scale, strip.repeat, strip.use_reverse)
+
+
+def scene_to_action(obj):
+    """The frames of the action a bake writes into, as a function of scene frames (F floats to F floats).
+
+    Writes nothing, so a bake can check its range first. In NLA tweak mode the tweaked strip's time
+    (offset, scale, repeats, reversal): keys there play at the scene frames they were baked for.
+    Raises BakeError when that cannot be (a strip timed by an F-curve); the function raises
+    BakeError for frames outside the strip or over two of its repeats.
+    """
+    anim = obj.animation_data
+    if anim is None or not anim.use_tweak_mode or anim.action is None:
+        return nla.identity
+    strip, timing = _tweaked_strip(obj, anim)
+    if strip.use_animated_time:
+        raise BakeError(f"the strip {strip.name!r} being tweaked has an animated strip time: turn off "
+                        "Animated Strip Time, or leave NLA tweak mode")
+    return timing.scene_to_action
+
+
+def key_target(obj, name):
+    """(action, slot or None, scene_to_action) a bake writes its keys into: see ensure_action and
+    scene_to_action. Creates the action and slot if needed."""
+    to_action = scene_to_action(obj)
+    action, slot = ensure_action(obj, name)
+    return action, slot, to_action
 
 
 class Channels:
@@ -136,12 +212,13 @@ class Channels:
         return self._index.get((path, index))
 
     def ensure(self, path, index, group_name):
+        """The F-curve (found or new) in a group: its own if it has one, else `group_name`'s."""
         fc = self._index.get((path, index))
         if fc is None:
             fc = self._fcurves.new(path, index=index)
-            group = self._groups.get(group_name) or self._groups.new(group_name)
-            fc.group = group
             self._index[(path, index)] = fc
+        if fc.group is None:
+            fc.group = self._groups.get(group_name) or self._groups.new(group_name)
         return fc
 
     def all(self):

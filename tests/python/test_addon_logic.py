@@ -1,10 +1,12 @@
 """The add-on's logic that needs no Blender: chains, frame ranges, command-line words."""
 
+import numpy as np
 import pytest
 
-from spacetime_sketch.chain import parse_chain, parse_frames, resolve_chain
+from spacetime_sketch.chain import check_frames, parse_chain, parse_frames, resolve_chain
 from spacetime_sketch.cli_args import ArgumentError, build_parser, parse
 from spacetime_sketch.errors import BakeError
+from spacetime_sketch.nla import StripTime, identity
 
 # A tree: root -> spine -> neck -> head, spine -> arm.L; tail.001 -> tail.002 (separate).
 PARENTS = {"root": None, "spine": "root", "neck": "spine", "head": "neck", "arm.L": "spine",
@@ -81,3 +83,47 @@ def test_help_names_every_option(capsys):
                    "--lines", "--stretch", "--max-stretch", "--joints"):
         assert option in text
     assert build_parser().prog.endswith("--command spacetime_sketch")
+
+
+def test_frames_inside_the_scene():
+    check_frames(1, 48, scene_range=(1, 48))
+    check_frames(10, 20, scene_range=(1, 48))
+    for first, last in ((0, 30), (40, 49), (-5, 100)):
+        with pytest.raises(BakeError, match=f"frame range {first}-{last} goes outside the scene's frames 1-48") as info:
+            check_frames(first, last, scene_range=(1, 48))
+        assert "\n" not in str(info.value)
+    with pytest.raises(BakeError, match="empty or reversed"):
+        check_frames(30, 10, scene_range=(1, 48))
+
+
+# The action frames an NLA strip shows at scene frames, computed by hand from Blender's rule:
+# action_start + ((f - start) mod (length * scale)) / scale, or from the action's end when reversed,
+# and the last repeat's end at the strip's end when the repeats are whole.
+@pytest.mark.parametrize("timing, frames, expected", [
+    (StripTime("S", 20, 78, 1, 30, scale=2.0), [20, 21, 50, 78], [1, 1.5, 16, 30]),
+    (StripTime("S", 20, 78, 1, 30, scale=2.0), [25, 26, 70], [3.5, 4, 26]),
+    (StripTime("S", 10, 40, 1, 11, repeat=3.0), [20, 25, 29], [1, 6, 10]),       # the second repeat
+    (StripTime("S", 10, 40, 1, 11, repeat=3.0), [31, 35, 40], [2, 6, 11]),       # the last, to its end
+    (StripTime("S", 0, 15, 0, 10, repeat=1.5), [10, 12, 15], [0, 2, 5]),         # half a repeat: no end rule
+    (StripTime("S", 0, 10, 0, 10, reverse=True), [0, 3, 10], [10, 7, 0]),
+    (StripTime("S", 5, 20, 2, 12, scale=-1.5, reverse=True), [5, 8, 20], [12, 10, 2]),  # |scale|
+])
+def test_strip_time_maps_scene_frames_to_action_frames(timing, frames, expected):
+    np.testing.assert_allclose(timing.scene_to_action(frames), expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("timing, frames, message", [
+    (StripTime("Walk", 20, 78, 1, 30, scale=2.0), [1, 30], "frames 1-30 are not all inside the strip 'Walk'"),
+    (StripTime("Walk", 20, 78, 1, 30, scale=2.0), [70, 79], "not all inside the strip 'Walk' being tweaked "
+                                                           r"\(frames 20-78\)"),
+    (StripTime("Walk", 10, 40, 1, 11, repeat=3.0), [15, 25], "more than one repeat of the strip 'Walk'"),
+    (StripTime("Walk", 10, 40, 1, 11, repeat=3.0), [10, 20], "more than one repeat"),  # 20 starts the second
+])
+def test_strip_time_refuses_frames_it_cannot_key(timing, frames, message):
+    with pytest.raises(BakeError, match=message) as info:
+        timing.scene_to_action(np.arange(frames[0], frames[1] + 1.0))
+    assert "\n" not in str(info.value)
+
+
+def test_identity_time():
+    np.testing.assert_array_equal(identity([3, 4, 5]), [3.0, 4.0, 5.0])
