@@ -1,5 +1,6 @@
 """Bad input gets one line naming the problem and leaves the .blend as it was (byte for byte), run
-headless as a render farm would; bone names Blender must escape in data paths bake like any other."""
+headless as a render farm would; bone names Blender must escape in data paths bake like any other;
+the body line from the bones selected in pose mode, of one armature."""
 
 import hashlib
 import os
@@ -177,3 +178,80 @@ def test_bone_names_blender_escapes_bake_from_the_command_line():
     arm = bpy.data.objects["Rig"]
     quaternion_path = arm.pose.bones[NAMES[1]].path_from_id("rotation_quaternion")
     assert '\\"' in quaternion_path and len(U.all_keys(arm)[(quaternion_path, 0)]) == 20
+
+
+# --- The body line from the selection ---------------------------------------------------------------
+
+def select_bones(selected, active=None):
+    """Pose mode on every armature of the scene, with exactly the given (object, bone) pairs selected."""
+    arms = [o for o in bpy.context.scene.objects if o.type == 'ARMATURE']
+    for o in bpy.context.scene.objects:
+        o.select_set(o in arms)
+    bpy.context.view_layer.objects.active = arms[0]
+    bpy.ops.object.mode_set(mode='POSE')
+    assert all(o.mode == 'POSE' for o in arms)
+    for o in arms:
+        for pb in o.pose.bones:
+            target = pb if bpy.app.version >= (5, 0, 0) else pb.bone
+            target.select = (o.name, pb.name) in selected
+    if active is not None:
+        obj = bpy.data.objects[active[0]]
+        bpy.context.view_layer.objects.active = obj
+        obj.data.bones.active = obj.data.bones[active[1]]
+
+
+def chain_from_selection():
+    return U.addon("selection").chain_from_selection(bpy.context)
+
+
+def test_chain_from_two_selected_bones_of_one_armature():
+    build_shot()
+    U.add_chain("Other", [(0, 0, 5), (0, 1, 5), (0, 2, 5)])
+    select_bones({("Rig", "b2"), ("Rig", "b0")})
+    assert chain_from_selection() == ("Rig", "b0", "b2")   # the ancestor first, whichever is active
+    select_bones({("Rig", "b2"), ("Rig", "b0")}, active=("Rig", "b0"))
+    assert chain_from_selection() == ("Rig", "b0", "b2")
+    select_bones({("Other", "b1"), ("Other", "b0")}, active=("Other", "b1"))
+    assert chain_from_selection() == ("Other", "b0", "b1")
+
+
+def test_chain_from_selection_without_ancestry_ends_at_the_active_bone():
+    arm = build_shot()
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode='EDIT')
+    side = arm.data.edit_bones.new("side")
+    side.head, side.tail = (0, 1, 0), (1, 1, 0)
+    side.parent = arm.data.edit_bones["b0"]
+    bpy.ops.object.mode_set(mode='OBJECT')
+    select_bones({("Rig", "b2"), ("Rig", "side")}, active=("Rig", "side"))
+    assert chain_from_selection() == ("Rig", "b2", "side")
+    select_bones({("Rig", "b2"), ("Rig", "side")}, active=("Rig", "b2"))
+    assert chain_from_selection() == ("Rig", "side", "b2")
+
+
+@pytest.mark.parametrize("selected, message", [
+    ({("Rig", "b1"), ("Other", "b0")},
+     "bones 'b1' and 'b0' are in different armatures 'Rig' and 'Other': pick two bones of one armature"),
+    ({("Rig", "b1")}, "select exactly two bones, 1 is selected"),
+    ({("Rig", "b1"), ("Rig", "b2"), ("Other", "b0")}, "select exactly two bones, 3 are selected"),
+    (set(), "select exactly two bones (in pose mode), 0 are selected"),
+])
+def test_chain_from_selection_refuses_anything_but_two_bones_of_one_armature(selected, message):
+    build_shot()
+    U.add_chain("Other", [(0, 0, 5), (0, 1, 5), (0, 2, 5)])
+    select_bones(selected)
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        chain_from_selection()
+    text = str(info.value)
+    if "different armatures" in message:  # either bone may come first
+        assert text in {message, message.replace("'b1' and 'b0'", "'b0' and 'b1'")
+                        .replace("'Rig' and 'Other'", "'Other' and 'Rig'")}, text
+    else:
+        assert text == message
+
+
+def test_chain_from_selection_in_object_mode_is_none_selected():
+    build_shot()
+    assert bpy.context.mode == 'OBJECT'
+    with pytest.raises(U.addon("errors").BakeError, match=r"0 are selected"):
+        chain_from_selection()
