@@ -214,6 +214,8 @@ py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_ti
 
 }  // namespace
 
+void bind_key_fit(py::module_& m);  // key_fit_binding.cpp
+
 PYBIND11_MODULE(spacetime_sketch_native, m) {
   m.doc() = "Space-Time Sketch core: dynamic lines of action from strokes, matched to bone chains.";
   m.attr("__version__") = STS_VERSION;
@@ -254,4 +256,5 @@ keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increas
 ((frame - first) / (last - first)); key_world_from_camera: K by 4 by 4, the camera at each key's frame.
 Other arguments and the result as bake_path_following (no timing or body ratio).
 Raises ValueError with a one-line reason on bad input.)");
+  bind_key_fit(m);
 }
