@@ -7,6 +7,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <string>
 #include <optional>
@@ -189,6 +191,54 @@ sts::BehaviorChoice behavior_choice(const std::string& name) {
   throw std::invalid_argument("behavior must be auto, path, bounce or roll, not '" + name + "'");
 }
 
+// Sparse keys for a bake, added to its result dict as "sparse" (see fit_bake_keys): key frame
+// indices, and per channel group (rotation, scale, location) the values and the ALIGNED handles.
+void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::ChainRest& chain,
+                     const sts::Mat4& world_from_armature, const std::vector<sts::Mat4>& per_frame,
+                     const std::vector<sts::Camera>& cameras, double tolerance) {
+  const auto frames = static_cast<int>(cameras.size());
+  std::vector<int> forced;
+  auto frame_of = [&](double t) { return std::clamp(static_cast<int>(std::lround(t * (frames - 1))), 0, frames - 1); };
+  for (const sts::Contact& c : r.contacts) forced.push_back(frame_of(c.t));
+  for (const sts::TimedPart& p : r.parts) {
+    forced.push_back(frame_of(p.t_begin));
+    forced.push_back(frame_of(p.t_end));
+  }
+  sts::SparseBakeKeys keys;
+  {
+    py::gil_scoped_release release;
+    keys = sts::fit_bake_keys(r, chain, world_from_armature, per_frame, cameras, tolerance, forced);
+  }
+  const auto k = static_cast<py::ssize_t>(keys.fit.keys.frames.size());
+  const py::ssize_t n = chain.bone_count();
+  py::dict sparse;
+  py::array_t<int> key_frames(k);
+  std::copy(keys.fit.keys.frames.begin(), keys.fit.keys.frames.end(), key_frames.mutable_data());
+  sparse["frames"] = key_frames;
+  sparse["left_frame"] = array(keys.handles.left_frame.data(), {k});
+  sparse["right_frame"] = array(keys.handles.right_frame.data(), {k});
+  // (K, 10 n) -> per group (K, n, width).
+  auto group = [&](const sts::Channels& m, int offset, int width) {
+    py::array_t<double> a({k, n, static_cast<py::ssize_t>(width)});
+    double* d = a.mutable_data();
+    for (py::ssize_t row = 0; row < k; ++row)
+      for (py::ssize_t i = 0; i < n; ++i)
+        for (int c = 0; c < width; ++c) *d++ = m(row, 10 * i + offset + c);
+    return a;
+  };
+  const std::pair<const char*, std::pair<int, int>> groups[] = {{"rotation", {0, 4}}, {"scale", {4, 3}}, {"location", {7, 3}}};
+  for (const auto& [name, range] : groups) {
+    py::dict g;
+    g["value"] = group(keys.fit.keys.value, range.first, range.second);
+    g["left_value"] = group(keys.handles.left_value, range.first, range.second);
+    g["right_value"] = group(keys.handles.right_value, range.first, range.second);
+    sparse[name] = g;
+  }
+  sparse["max_error"] = keys.fit.max_error;
+  sparse["tolerance"] = tolerance;
+  out["sparse"] = sparse;
+}
+
 py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
                              const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
@@ -197,7 +247,7 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
                              bool arc_length, bool even_joints, const std::optional<std::vector<bool>>& inherit_rotation,
                              const std::optional<std::vector<bool>>& local_location,
                              const std::optional<std::vector<bool>>& connected, int common,
-                             const std::string& bone_stretch) {
+                             const std::string& bone_stretch, const std::optional<double>& key_tolerance) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, inherit_rotation, local_location, connected, common,
                          root_parent_pose_as, root_parent_rest_as, world_from_armature, world_from_camera,
@@ -222,7 +272,12 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
     py::gil_scoped_release release;
     r = sts::bake_path_following(in);
   }
-  return result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  py::dict out = result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  if (key_tolerance) {
+    add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
+                    *key_tolerance);
+  }
+  return out;
 }
 
 py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
@@ -232,7 +287,7 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
                         bool even_joints, const std::optional<std::vector<bool>>& inherit_rotation,
                         const std::optional<std::vector<bool>>& local_location,
                         const std::optional<std::vector<bool>>& connected, int common,
-                        const std::string& bone_stretch) {
+                        const std::string& bone_stretch, const std::optional<double>& key_tolerance) {
   const auto k = static_cast<py::ssize_t>(keys_ws.size());
   require_shape(key_t, {k}, "key_t (K)");
   require_shape(key_world_from_camera, {k, 4, 4}, "key_world_from_camera (K by 4 by 4)");
@@ -258,7 +313,12 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
     py::gil_scoped_release release;
     r = sts::bake_keyframed(in);
   }
-  return result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  py::dict out = result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  if (key_tolerance) {
+    add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
+                    *key_tolerance);
+  }
+  return out;
 }
 
 py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_time) {
@@ -289,6 +349,7 @@ Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
         py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
         py::arg("arc_length") = false, py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
         py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
+        py::arg("key_tolerance") = py::none(),
         R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
@@ -308,6 +369,11 @@ Returns a dict: location (F, n, 3), rotation (F, n, 4; w x y z), scale (F, n, 3)
 joints_as (F, J, 3) solved joints in armature space; targets_vp (F, J, 2); joint_bones: J of
 (bone index, "head" or "tail"); u; body_ratio; joint_parameters; timing_source; timing_note;
 samples_retimed; fallbacks; out_of_reach.
+key_tolerance: when given, also fit sparse Bezier keys (one set of key frames for the whole line)
+keeping every joint within key_tolerance of the line's length in the view of the dense solution;
+the result's "sparse" then holds frames (K,) frame indices, left_frame / right_frame (K,) handle
+frame indices, and for "rotation", "scale", "location" dicts of value, left_value, right_value
+(K, n, width), plus max_error.
 stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
 max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
 behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
@@ -320,6 +386,7 @@ Raises ValueError with a one-line reason on bad input.)");
         py::arg("root_parent_rest_as"), py::arg("world_from_armature"), py::arg("world_from_camera"),
         py::arg("orthographic"), py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
         py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
+        py::arg("key_tolerance") = py::none(),
         R"(Keyframed lines of action (one line per key) matched to a chain of bones at every frame.
 
 keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increasing key times

@@ -135,4 +135,67 @@ PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
   return out;
 }
 
+SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain, const Mat4& world_from_armature,
+                             const std::vector<Mat4>& world_from_armature_per_frame,
+                             const std::vector<Camera>& cameras, double tolerance,
+                             const std::vector<int>& forced_frames) {
+  const std::vector<Mat4> arm = armature_per_frame(world_from_armature, world_from_armature_per_frame, cameras);
+  const int n = chain.bone_count();
+  const auto frames = static_cast<Eigen::Index>(cameras.size());
+  if (dense.rotation.rows() != frames || dense.rotation.cols() != 4 * n) {
+    throw std::invalid_argument("the dense bake does not match the body line and frames");
+  }
+  // The dense channels, per bone: rotation (4), scale (3), location (3).
+  Channels channels(frames, 10 * n);
+  for (int i = 0; i < n; ++i) {
+    channels.block(0, 10 * i, frames, 4) = dense.rotation.block(0, 4 * i, frames, 4);
+    channels.block(0, 10 * i + 4, frames, 3) = dense.scale.block(0, 3 * i, frames, 3);
+    channels.block(0, 10 * i + 7, frames, 3) = dense.location.block(0, 3 * i, frames, 3);
+  }
+  // The dense joints as each frame's camera sees them, and the line's length there.
+  const auto joints = dense.joints_as.cols() / 3;
+  Eigen::MatrixXd seen(frames, 2 * joints);
+  Eigen::VectorXd line_length(frames);
+  for (Eigen::Index f = 0; f < frames; ++f) {
+    double length = 0.0;
+    for (Eigen::Index j = 0; j < joints; ++j) {
+      const Vec3 p_as = dense.joints_as.block<1, 3>(f, 3 * j).transpose();
+      seen.block<1, 2>(f, 2 * j) = cameras[static_cast<size_t>(f)].project_vp((arm[static_cast<size_t>(f)] * p_as.homogeneous()).head<3>()).transpose();
+      if (j > 0) length += (seen.block<1, 2>(f, 2 * j) - seen.block<1, 2>(f, 2 * (j - 1))).norm();
+    }
+    line_length(f) = length > 0.0 ? length : 1.0;
+  }
+  std::vector<Vec3> location(static_cast<size_t>(n)), scale(static_cast<size_t>(n));
+  std::vector<Quat> rotation(static_cast<size_t>(n));
+  std::vector<Mat4> pose;
+  Points3 fk_joints;
+  const KeyFitError error = [&](int first, const Eigen::Ref<const Channels>& block) {
+    Eigen::VectorXd out(block.rows());
+    for (Eigen::Index r = 0; r < block.rows(); ++r) {
+      const auto f = static_cast<size_t>(first + r);
+      for (int i = 0; i < n; ++i) {
+        const auto k = static_cast<size_t>(i);
+        const auto row = block.row(r);
+        rotation[k] = Quat(row(10 * i), row(10 * i + 1), row(10 * i + 2), row(10 * i + 3));
+        scale[k] = Vec3(row(10 * i + 4), row(10 * i + 5), row(10 * i + 6));
+        location[k] = Vec3(row(10 * i + 7), row(10 * i + 8), row(10 * i + 9));
+      }
+      forward_kinematics(chain, location, rotation, scale, &pose, &fk_joints);
+      double worst = 0.0;
+      for (Eigen::Index j = 0; j < joints; ++j) {
+        const Vec2 p = cameras[f].project_vp((arm[f] * fk_joints.row(j).transpose().homogeneous()).head<3>());
+        worst = std::max(worst, (p - seen.block<1, 2>(static_cast<Eigen::Index>(f), 2 * j).transpose()).norm());
+      }
+      out(r) = worst / line_length(static_cast<Eigen::Index>(f));
+    }
+    return out;
+  };
+  KeyFitOptions options;
+  options.forced_frames = forced_frames;
+  SparseBakeKeys out;
+  out.fit = fit_keys(channels, error, tolerance, options);
+  out.handles = handles(out.fit.keys);
+  return out;
+}
+
 }  // namespace sts

@@ -3,6 +3,7 @@
 
 #include "spacetime_sketch/chain.hpp"
 #include "spacetime_sketch/dloa.hpp"
+#include "spacetime_sketch/key_fit.hpp"
 #include "spacetime_sketch/path_following.hpp"
 #include "spacetime_sketch/space_time_curve.hpp"
 #include "spacetime_sketch/timing.hpp"
@@ -71,5 +72,21 @@ struct KeyedBakeInput {
 // through their own frame's camera, are interpolated in polar form (KeyframedDloa) and the chain
 // follows the line as drawn (its length included). Throws std::invalid_argument on bad input.
 PathBakeResult bake_keyframed(const KeyedBakeInput& input);
+
+// Sparse Bezier keys for a bake (keys an animator can edit): one set of key frames for the whole
+// body line, fitted to the dense per-frame channels (KeyFitResult) so that Blender's evaluation of
+// the keys keeps every joint within `tolerance` of the dense solution in the camera's view, as a
+// fraction of the body line's length in the view at that frame. The channels, C = 10 n, are per bone
+// rotation w x y z, scale x y z, location x y z (bone i at columns 10 i ..). The error goes through
+// forward kinematics (quaternions normalised as Blender does) and each frame's camera.
+// forced_frames: frame indices that must be keys (contacts, part boundaries).
+struct SparseBakeKeys {
+  KeyFitResult fit;
+  BezierHandles handles;
+};
+SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain, const Mat4& world_from_armature,
+                             const std::vector<Mat4>& world_from_armature_per_frame,
+                             const std::vector<Camera>& cameras, double tolerance,
+                             const std::vector<int>& forced_frames = {});
 
 }  // namespace sts
