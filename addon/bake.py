@@ -31,6 +31,8 @@ class BakeRequest:
     joints: str = "length"      # joints along the line: "length" (by rest length) or "even"
     stretch_mode: str = "stretch"  # bones: "stretch" along the bone, "volume" preserving, "rigid" (depth solved)
     inherit_stretch: bool = False  # keep the rig's Inherit Scale (children inherit the stretch); else set None
+    keys: str = "dense"         # "dense": a key on every frame (exact); "sparse": Bezier keys within tolerance
+    tolerance: float = 0.002    # sparse keys: the joints' largest drift on screen, over the line's length
 
 
 @dataclass
@@ -54,6 +56,8 @@ class BakeSummary:
     out_of_reach: int = 0       # rigid mode: bone-frames whose part of the line was beyond reach
     common: str = ""            # the common ancestor the solve went outward from
     # The core's solution, for checks and tools (not in the report): per frame of the range.
+    key_frames: int = 0         # sparse keys: how many key frames (each bone channel has one key on each)
+    key_error: float = 0.0      # sparse keys: the largest drift of a joint on screen over the line's length
     joint_bones: list = None    # [(bone name, "head" | "tail")] per joint of the line, in line order
     joints_as: object = None    # numpy (F, J, 3): solved joints, armature space
     targets_vp: object = None   # numpy (F, J, 2): the line's targets in the camera's view plane
@@ -66,13 +70,17 @@ class BakeSummary:
                 "fallbacks": self.fallbacks, "changed_settings": self.changed_settings,
                 "parts": self.parts or [], "contacts": self.contacts or [],
                 "cusps_found": self.cusps, "loops_found": self.loops, "stretch_mode": self.stretch_mode,
-                "common_ancestor": self.common, "out_of_reach": self.out_of_reach}
+                "common_ancestor": self.common, "out_of_reach": self.out_of_reach,
+                "key_frames": self.key_frames or (self.frames[1] - self.frames[0] + 1),
+                "key_error": self.key_error}
 
     def line(self):
         text = (f"baked {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
                 f"({self.chain[0]}..{self.chain[-1]}) of {self.armature!r} along {self.stroke!r} "
                 f"({self.points} points, {self.timing}) over frames {self.frames[0]}-{self.frames[1]}: "
                 f"{self.keys} keys")
+        if self.key_frames:
+            text += f" (sparse: {self.key_frames} key frames, drift {self.key_error:.2g} of the line)"
         if self.body_ratio:
             text += f", body ratio b={self.body_ratio:.3f}"
         if self.fallbacks:
@@ -216,7 +224,8 @@ def bake(context, request):
                root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
                world_from_armature=world_from_armature, world_from_camera=world_from_camera,
                orthographic=cam.data.type == 'ORTHO', even_joints=request.joints == "even",
-               bone_stretch=request.stretch_mode)
+               bone_stretch=request.stretch_mode,
+               key_tolerance=request.tolerance if request.keys == "sparse" else None)
     try:
         if use_keys:
             for frame, points in keys:
@@ -275,7 +284,9 @@ def bake(context, request):
                        stretch_mode=request.stretch_mode, out_of_reach=result["out_of_reach"],
                        common=names[common],
                        joint_bones=[(names[b], end) for b, end in result["joint_bones"]],
-                       joints_as=result["joints_as"], targets_vp=result["targets_vp"])
+                       joints_as=result["joints_as"], targets_vp=result["targets_vp"],
+                       key_frames=len(result["sparse"]["frames"]) if "sparse" in result else 0,
+                       key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
 
 
 def _moves(chain, common, result, index):
@@ -291,27 +302,47 @@ def _moves(chain, common, result, index):
 
 
 def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
-    """Writes the solved channels as F-curve keys; returns how many keys were written."""
+    """Writes the solved channels as F-curve keys (one per frame, or the sparse Bezier keys);
+    returns how many keys were written."""
     action, slot, to_action = compat.key_target(arm, f"{stroke_name}Action")
     channels = compat.Channels(action, slot)
-    frame_numbers = np.arange(frames[0], frames[1] + 1, dtype=np.float64)
-    # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip).
-    action_frames = to_action(frame_numbers)
+    sparse = result.get("sparse")
+    if sparse is None:
+        key_frames = np.arange(frames[0], frames[1] + 1, dtype=np.float64)
+        rows = slice(None)
+    else:
+        key_frames = frames[0] + sparse["frames"].astype(np.float64)
+        rows = sparse["frames"]
+    # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip
+    # reverses the keys and swaps their handles).
+    action_frames = to_action(key_frames)
     order = np.argsort(action_frames, kind="stable")
     action_frames = action_frames[order]
+    if sparse is not None:
+        left_frames = to_action(frames[0] + sparse["left_frame"])[order]
+        right_frames = to_action(frames[0] + sparse["right_frame"])[order]
+        reversed_time = len(key_frames) > 1 and action_frames[0] != to_action(key_frames[:1])[0]
     keys = 0
     for i, bone in enumerate(chain):
         pose_bone = arm.pose.bones[bone.name]
         if pose_bone.rotation_mode != 'QUATERNION':
             changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
             pose_bone.rotation_mode = 'QUATERNION'
-        columns = [("rotation_quaternion", result["rotation"][:, i, :]), ("scale", result["scale"][:, i, :])]
+        props = [("rotation_quaternion", "rotation"), ("scale", "scale")]
         if _moves(chain, common, result, i):
-            columns.append(("location", result["location"][:, i, :]))
-        for prop, data in columns:
+            props.append(("location", "location"))
+        for prop, name in props:
             path = pose_bone.path_from_id(prop)
-            for index in range(data.shape[1]):
+            values = result[name][rows, i, :]
+            for index in range(values.shape[1]):
                 fc = channels.ensure(path, index, bone.name)
-                compat.replace_keys(fc, action_frames, data[order, index])
-                keys += len(frame_numbers)
+                if sparse is None:
+                    compat.replace_keys(fc, action_frames, values[order, index])
+                else:
+                    left = np.column_stack([left_frames, sparse[name]["left_value"][order, i, index]])
+                    right = np.column_stack([right_frames, sparse[name]["right_value"][order, i, index]])
+                    if reversed_time:
+                        left, right = right, left
+                    compat.replace_keys(fc, action_frames, values[order, index], left, right)
+                keys += len(action_frames)
     return keys

@@ -54,7 +54,8 @@ def run(argv):
     request = BakeRequest(stroke=args.stroke, armature=args.armature, root=root, tip=tip,
                           camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
                           stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior,
-                          joints=args.joints, stretch_mode=args.bone_stretch, inherit_stretch=args.inherit_stretch)
+                          joints=args.joints, stretch_mode=args.bone_stretch, inherit_stretch=args.inherit_stretch,
+                          keys="sparse" if args.keys == "sparse" else "dense", tolerance=args.tolerance)
     try:
         summary = bake(bpy.context, request)
     except BakeError as exc:

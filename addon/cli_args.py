@@ -60,6 +60,12 @@ def build_parser():
                            "force one behaviour for the whole stroke")
     bake.add_argument("--joints", choices=("length", "even"), default="length",
                       help="where the joints sit along the line: by the bones' rest lengths (default), or evenly")
+    bake.add_argument("--keys", choices=("every-frame", "sparse"), default="every-frame",
+                      help="'every-frame' (default): a key on every frame, exact; 'sparse': Bezier keys an animator "
+                           "can edit in the Graph Editor, as few as keep every joint within --tolerance on screen")
+    bake.add_argument("--tolerance", metavar="FRACTION", type=_positive, default=0.002,
+                      help="sparse keys: how far a joint may drift on screen from the exact solution, as a fraction "
+                           "of the body line's length in the view (default 0.002)")
     bake.add_argument("--report", metavar="FILE.json",
                       help="also write what was baked and what was detected where (parts with their frames, "
                            "contacts, cusps, loops) to this JSON file")
@@ -96,6 +102,16 @@ def _non_negative(text):
         value = -1.0
     if not (value >= 0.0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"takes a number >= 0, got {text!r}")
+    return value
+
+
+def _positive(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"takes a number > 0, got {text!r}")
     return value
 
 

@@ -270,20 +270,28 @@ def _enum_value(prop, identifier):
     return _ENUM_VALUES[key]
 
 
-def replace_keys(fc, frames, values):
-    """Puts one LINEAR key per frame on fc, replacing its keys in [frames[0], frames[-1]] and
-    keeping every key outside that range as it was (position, handles, interpolation, type).
-    frames: F increasing floats; values: F floats. Bulk: foreach_get/foreach_set only."""
+def replace_keys(fc, frames, values, handle_left=None, handle_right=None):
+    """Puts keys on fc, replacing its keys in [frames[0], frames[-1]] and keeping every key outside
+    that range as it was (position, handles, interpolation, type). frames: K increasing floats;
+    values: K floats. Without handles: LINEAR keys (one per frame). With handle_left and
+    handle_right ((K, 2) arrays of (frame, value)): ALIGNED Bezier keys with those handles.
+    Bulk: foreach_get/foreach_set only."""
     lo, hi = frames[0] - 0.5, frames[-1] + 0.5
     old = _read_keys(fc) if len(fc.keyframe_points) else None
     n_new = len(frames)
+    frames = np.asarray(frames, dtype=np.float64)
+    bezier = handle_left is not None
+    if not bezier:
+        handle_left = np.column_stack([frames - 1.0 / 3.0, values])
+        handle_right = np.column_stack([frames + 1.0 / 3.0, values])
+    handle_type = 'ALIGNED' if bezier else 'AUTO_CLAMPED'
     new = {
         "co": np.column_stack([frames, values]).astype(np.float32),
-        "handle_left": np.column_stack([np.asarray(frames) - 1.0 / 3.0, values]).astype(np.float32),
-        "handle_right": np.column_stack([np.asarray(frames) + 1.0 / 3.0, values]).astype(np.float32),
-        "interpolation": np.full(n_new, _enum_value("interpolation", 'LINEAR'), np.int32),
-        "handle_left_type": np.full(n_new, _enum_value("handle_left_type", 'AUTO_CLAMPED'), np.int32),
-        "handle_right_type": np.full(n_new, _enum_value("handle_right_type", 'AUTO_CLAMPED'), np.int32),
+        "handle_left": np.asarray(handle_left, dtype=np.float32),
+        "handle_right": np.asarray(handle_right, dtype=np.float32),
+        "interpolation": np.full(n_new, _enum_value("interpolation", 'BEZIER' if bezier else 'LINEAR'), np.int32),
+        "handle_left_type": np.full(n_new, _enum_value("handle_left_type", handle_type), np.int32),
+        "handle_right_type": np.full(n_new, _enum_value("handle_right_type", handle_type), np.int32),
         "easing": np.full(n_new, _enum_value("easing", 'AUTO'), np.int32),
         "type": np.full(n_new, _enum_value("type", 'KEYFRAME'), np.int32),
     }

@@ -61,6 +61,16 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
         name="Inherit Stretch", default=False,
         description="Children inherit their parent's stretch as the rig's Inherit Scale says; off: the line's "
                     "child bones are set to Inherit Scale None (reported)")
+    keys: bpy.props.EnumProperty(
+        name="Keys",
+        items=[("dense", "Every Frame", "A key on every frame: exact"),
+               ("sparse", "Sparse Bezier", "As few Bezier keys as keep every joint within the tolerance on screen: "
+                                           "editable in the Graph Editor")],
+        default="dense")
+    tolerance: bpy.props.FloatProperty(
+        name="Tolerance", default=0.002, min=1e-6, soft_max=0.05, precision=4,
+        description="Sparse keys: how far a joint may drift on screen from the exact solution, as a fraction of "
+                    "the body line's length")
     stretch: bpy.props.FloatProperty(
         name="Stretch", default=1.0, min=0.0, soft_max=3.0,
         description="Squash and stretch from drawing speed: 1 as drawn, 0 rigid, above 1 exaggerated")

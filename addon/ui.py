@@ -30,6 +30,9 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         layout.prop(s, "timing")
         layout.prop(s, "bone_stretch")
         layout.prop(s, "inherit_stretch")
+        layout.prop(s, "keys")
+        if s.keys == "sparse":
+            layout.prop(s, "tolerance")
         layout.prop(s, "stretch")
         row = layout.row(heading="Clamp Stretch")
         row.prop(s, "use_max_stretch", text="")

@@ -504,9 +504,11 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
         np.testing.assert_allclose(channel[:, :, [0, 2]], np.repeat(1 / np.sqrt(channel[:, :, 1:2]), 2, axis=2),
                                    rtol=1e-6)
         assert (np.abs(axes[:, :, [0, 2]] * np.sqrt(axes[:, :, 1:2]) - 1) <= 2 * axes_tol).all()
-    if mode == "stretch" and case.orthographic:
+    if mode == "stretch" and case.orthographic and not case.inherit_stretch:
         # The swing turns about the view direction: each bone's depth is its stretch times its rest
         # depth. With non-uniform object scale the turn is about the view's image in armature space.
+        # (With inherited stretch a child's parent space is itself stretched: a turn there is not a
+        # turn in the world, and only the landing on the line holds.)
         v_rest = np.array([bones[n].tail_local - bones[n].head_local for n in chain], dtype=np.float64)
         for f in range(F):
             m = ev["world_from_armature"][f][:3, :3]
