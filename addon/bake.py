@@ -13,6 +13,7 @@ import numpy as np
 from . import compat
 from .chain import check_frames, resolve_chain
 from .errors import BakeError
+from .keys import replace_keys
 
 
 @dataclass
@@ -241,6 +242,6 @@ def write_chain_keys(arm, stroke_name, chain, frames, result, changed):
             path = pose_bone.path_from_id(prop)
             for index in range(data.shape[1]):
                 fc = channels.ensure(path, index, bone.name)
-                compat.replace_keys(fc, frame_numbers, data[:, index])
+                replace_keys(fc, frame_numbers, data[:, index])
                 keys += len(frame_numbers)
     return keys

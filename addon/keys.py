@@ -1,0 +1,167 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Writing F-curve keys in bulk: one key per frame (LINEAR) or Bezier keys with given handles.
+
+The Keyframe API used here is the same in Blender 4.3 to 5.2, so this module knows no versions.
+
+Speed: every key is written with foreach_set on float32/int32 arrays, and only the properties
+that differ from what `keyframe_points.add()` gives a new key. Its defaults are fixed, not taken
+from the user preferences (ED_keyframes_add, called by rna_FKeyframe_points_add in 4.3 to 5.2):
+the new memory is zeroed (handles at (0, 0), easing AUTO, type KEYFRAME, back/amplitude/period 0),
+the key and its handles are selected, interpolation is BEZIER and both handle types AUTO_CLAMPED.
+The F-curve's keys are therefore cleared and added again rather than overwritten in place, so no
+property of a replaced key survives. When keys outside the baked range must be kept, every
+property of every key is written (the slow path, only taken when such keys exist).
+"""
+
+import bpy
+import numpy as np
+
+_KEY_FLOAT2 = ("co", "handle_left", "handle_right")
+_KEY_ENUM = ("interpolation", "handle_left_type", "handle_right_type", "easing", "type")
+_KEY_FLOAT = ("back", "amplitude", "period")
+_KEY_BOOL = ("select_control_point", "select_left_handle", "select_right_handle")
+
+_ENUM_VALUES = {}
+_CONSTANTS = {}
+
+
+def _enum_value(prop, identifier):
+    key = (prop, identifier)
+    if key not in _ENUM_VALUES:
+        _ENUM_VALUES[key] = bpy.types.Keyframe.bl_rna.properties[prop].enum_items[identifier].value
+    return _ENUM_VALUES[key]
+
+
+def _constant(prop, identifier, count):
+    """A cached read-only int32 array of `count` times an enum's value (for foreach_set)."""
+    key = (prop, identifier, count)
+    array = _CONSTANTS.get(key)
+    if array is None:
+        if len(_CONSTANTS) > 64:
+            _CONSTANTS.clear()
+        array = np.full(count, _enum_value(prop, identifier), np.int32)
+        array.flags.writeable = False
+        _CONSTANTS[key] = array
+    return array
+
+
+def _get(points, prop, count, width, dtype):
+    buf = np.empty(count * width, dtype)
+    points.foreach_get(prop, buf)
+    return buf.reshape(count, width) if width > 1 else buf
+
+
+def _read_keys(fc):
+    """Every property of fc's keys that a kept key must keep, as arrays by property name."""
+    points = fc.keyframe_points
+    n = len(points)
+    keys = {prop: _get(points, prop, n, 2, np.float32) for prop in _KEY_FLOAT2}
+    keys.update({prop: _get(points, prop, n, 1, np.int32) for prop in _KEY_ENUM})
+    keys.update({prop: _get(points, prop, n, 1, np.float32) for prop in _KEY_FLOAT})
+    keys.update({prop: _get(points, prop, n, 1, bool) for prop in _KEY_BOOL})
+    return keys
+
+
+def _pairs(x, y):
+    """F x 2 float32 (x, y), C-contiguous, for foreach_set."""
+    out = np.empty((len(x), 2), np.float32)
+    out[:, 0] = x
+    out[:, 1] = y
+    return out
+
+
+def _check(frames, values, name):
+    if frames.ndim != 1 or values.shape != frames.shape or len(frames) == 0:
+        raise ValueError(f"{name}: frames and values must be two 1-D arrays of the same non-zero length")
+    if len(frames) > 1 and not np.all(np.diff(frames) > 0):
+        raise ValueError(f"{name}: frames must increase")
+
+
+def _write(fc, new):
+    """Replaces fc's keys in [first - 0.5, last + 0.5] of new["co"] by the new keys.
+
+    new: {property: array} of the new keys, holding only the properties that differ from
+    keyframe_points.add()'s defaults (the others are written only when kept keys force every
+    property of every key to be written).
+    """
+    points = fc.keyframe_points
+    co = new["co"]
+    n_new = len(co)
+    n_old = len(points)
+    old = None
+    if n_old:
+        old_frames = _get(points, "co", n_old, 2, np.float32)[:, 0]
+        keep = (old_frames < co[0, 0] - 0.5) | (old_frames > co[-1, 0] + 0.5)
+        if keep.any():
+            old = {prop: data[keep] for prop, data in _read_keys(fc).items()}
+        points.clear()
+    if old is None:  # fast path: fresh keys, only the properties that differ from the defaults
+        points.add(n_new)
+        for prop, data in new.items():
+            points.foreach_set(prop, data.ravel())
+        fc.update()
+        return
+    full = dict(new)
+    for prop, (value, dtype) in _defaults().items():
+        if prop not in full:
+            full[prop] = np.full((n_new, 2) if prop in _KEY_FLOAT2 else n_new, value, dtype)
+    merged = {prop: np.concatenate([old[prop], full[prop]]) for prop in old}
+    order = np.argsort(merged["co"][:, 0], kind="stable")
+    points.add(len(order))
+    for prop, data in merged.items():
+        points.foreach_set(prop, np.ascontiguousarray(data[order]).ravel())
+    fc.update()
+
+
+def _defaults():
+    """{property: (value, dtype)} of a key fresh from keyframe_points.add()."""
+    return {"handle_left": (0.0, np.float32), "handle_right": (0.0, np.float32),
+            "interpolation": (_enum_value("interpolation", 'BEZIER'), np.int32),
+            "handle_left_type": (_enum_value("handle_left_type", 'AUTO_CLAMPED'), np.int32),
+            "handle_right_type": (_enum_value("handle_right_type", 'AUTO_CLAMPED'), np.int32),
+            "easing": (_enum_value("easing", 'AUTO'), np.int32),
+            "type": (_enum_value("type", 'KEYFRAME'), np.int32),
+            "back": (0.0, np.float32), "amplitude": (0.0, np.float32), "period": (0.0, np.float32),
+            "select_control_point": (True, bool), "select_left_handle": (True, bool),
+            "select_right_handle": (True, bool)}
+
+
+def replace_keys(fc, frames, values):
+    """Puts one LINEAR key per frame on fc, replacing its keys in [frames[0] - 0.5, frames[-1] + 0.5]
+    and keeping every key outside that range as it was (position, handles, interpolation, type).
+
+    frames: F increasing floats (scene frames); values: F floats. The keys' handles are
+    AUTO_CLAMPED, placed by fc.update() (they do not change a LINEAR curve; they are there for
+    when the user switches the keys to Bezier).
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    _check(frames, values, "replace_keys")
+    new = {"co": _pairs(frames, values),
+           "interpolation": _constant("interpolation", 'LINEAR', len(frames))}
+    _write(fc, new)
+
+
+def replace_keys_bezier(fc, frames, values, handle_left, handle_right):
+    """Puts Bezier keys with ALIGNED handles at the given places on fc, replacing its keys in
+    [frames[0] - 0.5, frames[-1] + 0.5] and keeping every key outside that range as it was.
+
+    frames: F increasing floats (scene frames, not necessarily whole); values: F floats;
+    handle_left, handle_right: F x 2 floats, (frame, value) of each key's handles. For the handles
+    to stay where they are put (fc.update() and Blender's editing re-align ALIGNED handles), each
+    key's two handles must be on one line through the key.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    _check(frames, values, "replace_keys_bezier")
+    handle_left = np.asarray(handle_left, dtype=np.float64)
+    handle_right = np.asarray(handle_right, dtype=np.float64)
+    if handle_left.shape != (len(frames), 2) or handle_right.shape != (len(frames), 2):
+        raise ValueError("replace_keys_bezier: handle_left and handle_right must be F x 2 (frame, value)")
+    count = len(frames)
+    new = {"co": _pairs(frames, values),
+           "handle_left": np.ascontiguousarray(handle_left, dtype=np.float32),
+           "handle_right": np.ascontiguousarray(handle_right, dtype=np.float32),
+           "handle_left_type": _constant("handle_left_type", 'ALIGNED', count),
+           "handle_right_type": _constant("handle_right_type", 'ALIGNED', count)}
+    _write(fc, new)
