@@ -3,14 +3,23 @@
 
 The Keyframe API used here is the same in Blender 4.3 to 5.2, so this module knows no versions.
 
-Speed: every key is written with foreach_set on float32/int32 arrays, and only the properties
-that differ from what `keyframe_points.add()` gives a new key. Its defaults are fixed, not taken
-from the user preferences (ED_keyframes_add, called by rna_FKeyframe_points_add in 4.3 to 5.2):
-the new memory is zeroed (handles at (0, 0), easing AUTO, type KEYFRAME, back/amplitude/period 0),
-the key and its handles are selected, interpolation is BEZIER and both handle types AUTO_CLAMPED.
-The F-curve's keys are therefore cleared and added again rather than overwritten in place, so no
-property of a replaced key survives. When keys outside the baked range must be kept, every
-property of every key is written (the slow path, only taken when such keys exist).
+Speed (tests/bench/blender_bake_bench.py measures it): per F-curve, one keyframe_points.add and
+as few foreach_set calls as possible, on float32/int32 arrays (float64 would be converted item by
+item). Each call costs about as much as writing the keys' positions, so only the properties that
+differ from what keyframe_points.add() gives a new key are written. Those defaults are fixed, not
+taken from the user preferences (ED_keyframes_add, called by rna_FKeyframe_points_add, the same in
+4.3 to 5.2): zeroed memory (handles at (0, 0), easing AUTO, type KEYFRAME, back/amplitude/period
+0), the key and its handles selected, interpolation BEZIER, both handle types AUTO_CLAMPED. So the
+F-curve's keys are cleared and added again, never overwritten in place: nothing of a replaced key
+survives.
+
+fc.update() (sort, recalculate handles) is not called on the fast path: the keys are written in
+order, LINEAR keys are evaluated without their handles (as Blender's own bake,
+bpy_extras.anim_utils, writes them), given Bezier handles are already where they belong, and
+keyframe_points.add/clear tag the animation for re-evaluation themselves. Blender recalculates the
+handles when the keys are edited (changing the interpolation included). When keys outside the
+baked range are kept, every property of every key is written and fc.update() is called, so that
+the kept keys' automatic handles follow their new neighbours (the slow path, only then).
 """
 
 import bpy
@@ -73,7 +82,7 @@ def _pairs(x, y):
 def _check(frames, values, name):
     if frames.ndim != 1 or values.shape != frames.shape or len(frames) == 0:
         raise ValueError(f"{name}: frames and values must be two 1-D arrays of the same non-zero length")
-    if len(frames) > 1 and not np.all(np.diff(frames) > 0):
+    if (frames[1:] <= frames[:-1]).any():
         raise ValueError(f"{name}: frames must increase")
 
 
@@ -99,7 +108,6 @@ def _write(fc, new):
         points.add(n_new)
         for prop, data in new.items():
             points.foreach_set(prop, data.ravel())
-        fc.update()
         return
     full = dict(new)
     for prop, (value, dtype) in _defaults().items():
@@ -130,9 +138,8 @@ def replace_keys(fc, frames, values):
     """Puts one LINEAR key per frame on fc, replacing its keys in [frames[0] - 0.5, frames[-1] + 0.5]
     and keeping every key outside that range as it was (position, handles, interpolation, type).
 
-    frames: F increasing floats (scene frames); values: F floats. The keys' handles are
-    AUTO_CLAMPED, placed by fc.update() (they do not change a LINEAR curve; they are there for
-    when the user switches the keys to Bezier).
+    frames: F increasing floats (scene frames); values: F floats. The new keys' handles are
+    AUTO_CLAMPED, placed by Blender when the keys are edited (a LINEAR curve does not use them).
     """
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
@@ -148,7 +155,7 @@ def replace_keys_bezier(fc, frames, values, handle_left, handle_right):
 
     frames: F increasing floats (scene frames, not necessarily whole); values: F floats;
     handle_left, handle_right: F x 2 floats, (frame, value) of each key's handles. For the handles
-    to stay where they are put (fc.update() and Blender's editing re-align ALIGNED handles), each
+    to stay where they are put when Blender re-aligns ALIGNED handles (fc.update(), editing), each
     key's two handles must be on one line through the key.
     """
     frames = np.asarray(frames, dtype=np.float64)

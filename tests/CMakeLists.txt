@@ -73,6 +73,34 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
   endif()
 endforeach()
 
+# The Blender-side benchmark: an end-to-end bake against the floor of writing the same keys and against
+# Blender's Spline IK baked with nla.bake, through the extension as installed from the zip, in every
+# Blender. `cmake --build build --target bench-blender` prints its figures; the ctest entry runs it once
+# in a tiny size to check that it runs and writes what it should (never on time).
+set(_bench_blender_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/blender_bake_bench.py)
+set(_bench_blender_commands)
+set(_bench_blender_depends extension_zip)
+foreach(label IN LISTS STS_BLENDER_LABELS)
+  set(user ${CMAKE_BINARY_DIR}/bench-user/${label})
+  list(APPEND _bench_blender_commands
+    COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_BLENDER_${label}} -DUSER_RESOURCES=${user} -DZIP=${STS_ZIP}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
+    COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_blender_script} -- --repeats 7)
+  list(APPEND _bench_blender_depends ${STS_BLENDER_${label}_DEPENDS})
+endforeach()
+add_custom_target(bench-blender ${_bench_blender_commands} USES_TERMINAL VERBATIM
+  COMMENT "Blender bake benchmark (each Blender in turn)")
+add_dependencies(bench-blender ${_bench_blender_depends})
+list(GET STS_BLENDER_LABELS 0 _bench_label)
+add_test(NAME bench.blender_bake_runs
+  COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${CMAKE_BINARY_DIR}/blender-user/${_bench_label}
+          STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+          ${STS_BLENDER_${_bench_label}} -b --python-exit-code 1 -P ${_bench_blender_script}
+          -- --repeats 1 --frames 12 --bones 4 --points 40)
+set_tests_properties(bench.blender_bake_runs PROPERTIES FIXTURES_REQUIRED blender_${_bench_label}
+  LABELS "blender;bench" TIMEOUT 300)
+
 # The demo: the bundled example shot baked headless by the installed extension's command line.
 set(_demo ${CMAKE_BINARY_DIR}/demo)
 add_custom_command(OUTPUT ${_demo}/demo.blend ${_demo}/demo.png

@@ -101,10 +101,15 @@ def kept(keys, frames):
 
 def test_dense_keys_evaluate_to_the_values_in_blender():
     fc = fcurve()
+    scene = bpy.context.scene
+    scene.frame_set(7)
     frames = np.arange(1.0, 41.0)
     values = np.sin(frames * 0.37) * 3.0 + 0.01 * frames**2
     U.addon("keys").replace_keys(fc, frames, values)
     assert len(fc.keyframe_points) == len(frames)
+    # The scene sees the new keys (keyframe_points.add tags the animation; no fc.update() needed).
+    bpy.context.view_layer.update()
+    assert abs(bpy.data.objects["Target"].location.x - values[6]) < 2e-6
     np.testing.assert_allclose(evaluate(fc, frames), values.astype(np.float32), rtol=0, atol=2e-6)
     # LINEAR between frames, whatever the handles are.
     half = frames[:-1] + 0.5
@@ -113,7 +118,13 @@ def test_dense_keys_evaluate_to_the_values_in_blender():
     assert set(keys["interpolation_id"]) == {'LINEAR'}
     assert set(keys["handle_left_type_id"]) == set(keys["handle_right_type_id"]) == {'AUTO_CLAMPED'}
     assert set(keys["type_id"]) == {'KEYFRAME'} and set(keys["easing_id"]) == {'AUTO'}
-    # Handles were placed by Blender: on each side of their key, not left at the origin.
+    # What Blender does when the keys are edited (handles recalculated) changes nothing of the curve,
+    # and then the handles sit on each side of their key.
+    xs = np.concatenate([frames, half, [-3.0, 50.0]])
+    before = evaluate(fc, xs)
+    fc.update()
+    np.testing.assert_array_equal(evaluate(fc, xs), before)
+    keys = read(fc)
     assert np.all(keys["handle_left"][:, 0] < frames) and np.all(keys["handle_right"][:, 0] > frames)
 
 

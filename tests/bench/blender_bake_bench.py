@@ -1,0 +1,512 @@
+"""Benchmark, Blender side: an end-to-end bake against the floor of writing keys and Blender's Spline IK.
+
+    blender -b --python-exit-code 1 -P tests/bench/blender_bake_bench.py -- [options]
+
+  --repeats K   best of K runs of each method (default 5)
+  --frames F    frames baked (default 250)     --bones B   bones in the chain (default 32)
+  --points P    points of the stroke (default 300)         --camera ortho|persp (default ortho)
+
+The extension must be installed and enabled for this Blender (BLENDER_USER_RESOURCES), as for the
+Blender tests: `cmake --build build --target bench-blender` does that and runs this in 5.2 and 4.3.
+Each method runs in its own Blender process (so its peak memory is its own); this process only
+prints the figures and ratios from that one run. Nothing here fails on time: the machine is shared,
+and timings are noisy, which is why each figure is the best of K.
+
+Methods (every run starts from the same state: no action on the armature):
+  floor        the same F-curves as the bake (B x (4 quaternion + 3 scale) + 3 root location, F keys
+               each) created in a new action, then keyframe_points.add + foreach_set("co") alone;
+               also with Spline IK's F-curve count (B x 10), and what each extra call costs.
+  bake         bake.bake(context, BakeRequest(...)): read the stroke, solve, write keys; its time by
+               phase, and a profile.
+  sparse       the same with BakeRequest(keys="sparse", tolerance=...), when BakeRequest has them.
+  splineik     what a user would do instead: a curve from the same stroke points, a short curve
+               that travels along it (Curve modifier, its location animated), Spline IK on the tip
+               bone (chain_count=B), then bpy.ops.nla.bake(visual_keying=True, bake_types={'POSE'}).
+"""
+
+import argparse
+import cProfile
+import io
+import json
+import os
+import pstats
+import resource
+import subprocess
+import sys
+import time
+import tracemalloc
+
+import bpy
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+os.environ.setdefault("STS_SOURCE_DIR", os.path.dirname(os.path.dirname(HERE)))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "blender"))
+import blender_util as U  # noqa: E402
+
+BONE_LENGTH = 0.25
+SPARSE_TOLERANCE = 1e-3  # hook: the sparse bake's tolerance (fraction of the body line's length)
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="blender_bake_bench.py")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--frames", type=int, default=250)
+    p.add_argument("--bones", type=int, default=32)
+    p.add_argument("--points", type=int, default=300)
+    p.add_argument("--camera", choices=("ortho", "persp"), default="ortho")
+    p.add_argument("--child", choices=("floor", "floor_linear", "floor_splineik", "anatomy", "bake", "sparse",
+                                       "splineik"))
+    args = p.parse_args(argv)
+    args.repeats = max(1, args.repeats)
+    return args
+
+
+# --- The scene ---------------------------------------------------------------------------------
+
+def stroke_points(n):
+    """A pen stroke in the plane x = 0, left to right with two humps, 40 units across; the pen
+    slows down and speeds up (delta_time in seconds since the first point)."""
+    s = np.linspace(0.0, 1.0, n)
+    points = np.column_stack([np.zeros(n), -20.0 + 40.0 * s, 3.0 * np.sin(2.0 * np.pi * s) + 1.5 * np.sin(5.0 * s)])
+    step = 0.01 * (1.0 + 0.6 * np.sin(7.0 * s))
+    return points, np.concatenate([[0.0], np.cumsum(step[1:])])
+
+
+def build_scene(args):
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = 1, args.frames
+    if args.camera == "ortho":
+        camera = U.add_camera(orthographic=True, location=(60, 0, 0), ortho_scale=50.0)
+    else:
+        camera = U.add_camera(location=(60, 0, 0))
+    heads = [(0.0, -20.0 + BONE_LENGTH * i, 0.0) for i in range(args.bones + 1)]
+    arm = U.add_chain("Rig", heads)  # connected bones; the root b0 has no parent
+    points, delta_time = stroke_points(args.points)
+    gp = U.add_stroke("Stroke", points, delta_time)
+    return scene, camera, arm, gp, points
+
+
+def clear_action(obj):
+    """Removes obj's action. (Unassigning it, anim.action = None, crashes Debian's 5.2.2 once a slot
+    is assigned; removing the action does not.)"""
+    anim = obj.animation_data
+    if anim is not None and anim.action is not None:
+        bpy.data.actions.remove(anim.action)
+
+
+def count_keys(obj):
+    return sum(len(k) for k in U.all_keys(obj).values())
+
+
+# --- Measuring -----------------------------------------------------------------------------------
+
+def rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def maxrss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure(run, reset, repeats, count):
+    """Best time of `repeats` runs, then one more under tracemalloc (Python allocations' peak).
+    reset() puts the scene back and count() counts the keys written, both untimed."""
+    reset()
+    rss_before, maxrss_before = rss_mb(), maxrss_mb()
+    times, keys = [], 0
+    for _ in range(repeats):
+        reset()
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+        keys = count()
+    maxrss_after = maxrss_mb()
+    reset()
+    tracemalloc.start()
+    run()
+    py_peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    return {"seconds": min(times), "median": float(np.median(times)), "keys": keys, "py_peak_mb": py_peak,
+            "rss_before_mb": rss_before, "maxrss_growth_mb": max(0.0, maxrss_after - maxrss_before),
+            "maxrss_mb": maxrss_after}
+
+
+def profile_text(run, reset, lines=18):
+    reset()
+    prof = cProfile.Profile()
+    prof.enable()
+    run()
+    prof.disable()
+    out = io.StringIO()
+    stats = pstats.Stats(prof, stream=out)
+    stats.sort_stats("tottime").print_stats(lines)
+    text = out.getvalue()
+    return text[text.find("   ncalls"):].rstrip()
+
+
+# --- Children: one method each -------------------------------------------------------------------
+
+def bake_channels(bones):
+    """(data_path, index, group) of the F-curves a bake writes: quaternion and scale of every bone,
+    location of the root (the only unconnected bone)."""
+    out = []
+    for i in range(bones):
+        name = f"b{i}"
+        props = [("rotation_quaternion", 4), ("scale", 3)] + ([("location", 3)] if i == 0 else [])
+        for prop, width in props:
+            out += [(f'pose.bones["{name}"].{prop}', k, name) for k in range(width)]
+    return out
+
+
+def splineik_channels(bones):
+    return [(f'pose.bones["b{i}"].{prop}', k, f"b{i}") for i in range(bones)
+            for prop, width in (("location", 3), ("rotation_quaternion", 4), ("scale", 3)) for k in range(width)]
+
+
+def child_floor(args, variant):
+    """One floor variant: "floor" (add + co), "floor_linear" (+ interpolation LINEAR, what the dense
+    bake and Blender's own bake write), "floor_splineik" (add + co on Spline IK's channels), or the
+    call-by-call "anatomy"."""
+    _, _, arm, _, _ = build_scene(args)
+    compat = U.addon("compat")
+    frames = np.arange(1, args.frames + 1, dtype=np.float32)
+    if variant == "anatomy":
+        return {"anatomy": key_writing_anatomy(arm, bake_channels(args.bones), frames, args.repeats)}
+    channels = splineik_channels(args.bones) if variant == "floor_splineik" else bake_channels(args.bones)
+    rng = np.random.default_rng(1)
+    co = [np.column_stack([frames, rng.random(len(frames))]).astype(np.float32).ravel() for _ in channels]
+    linear = np.full(len(frames), bpy.types.Keyframe.bl_rna.properties["interpolation"]
+                     .enum_items["LINEAR"].value, np.int32) if variant == "floor_linear" else None
+
+    def run():
+        action, slot = compat.ensure_action(arm, "Floor")
+        ch = compat.Channels(action, slot)
+        for (path, index, group), values in zip(channels, co):
+            points = ch.ensure(path, index, group).keyframe_points
+            points.add(len(frames))
+            points.foreach_set("co", values)
+            if linear is not None:
+                points.foreach_set("interpolation", linear)
+
+    return {variant: measure(run, lambda: clear_action(arm), args.repeats, lambda: count_keys(arm))}
+
+
+def key_writing_anatomy(arm, channels, frames, repeats):
+    """What each call of a dense write costs, summed over all F-curves (best of `repeats`)."""
+    compat = U.addon("compat")
+    linear = np.full(len(frames), bpy.types.Keyframe.bl_rna.properties["interpolation"]
+                     .enum_items["LINEAR"].value, np.int32)
+    co32 = np.column_stack([frames, frames * 0.5]).astype(np.float32).ravel()
+    co64 = co32.astype(np.float64)
+    steps = {
+        "fcurves.new + group": None,
+        "keyframe_points.add": lambda p, fc: p.add(len(frames)),
+        "foreach_set co (float32)": lambda p, fc: p.foreach_set("co", co32),
+        "foreach_set co (float64: converted)": lambda p, fc: p.foreach_set("co", co64),
+        "foreach_set interpolation": lambda p, fc: p.foreach_set("interpolation", linear),
+        "foreach_set handle_left": lambda p, fc: p.foreach_set("handle_left", co32),
+        "foreach_set handle_left_type": lambda p, fc: p.foreach_set("handle_left_type", linear),
+        "fc.update()": lambda p, fc: fc.update(),
+        "keyframe_points.clear": lambda p, fc: p.clear(),
+    }
+    best = {name: float("inf") for name in steps}
+    for _ in range(repeats):
+        clear_action(arm)
+        start = time.perf_counter()
+        action, slot = compat.ensure_action(arm, "Anatomy")
+        ch = compat.Channels(action, slot)
+        fcs = [ch.ensure(path, index, group) for path, index, group in channels]
+        best["fcurves.new + group"] = min(best["fcurves.new + group"], time.perf_counter() - start)
+        pairs = [(fc.keyframe_points, fc) for fc in fcs]
+        for name, step in steps.items():
+            if step is None:
+                continue
+            start = time.perf_counter()
+            for p, fc in pairs:
+                step(p, fc)
+            best[name] = min(best[name], time.perf_counter() - start)
+    clear_action(arm)
+    return best
+
+
+def bake_request_fields():
+    return set(U.addon("bake").BakeRequest.__dataclass_fields__)
+
+
+def child_bake(args, sparse=False):
+    bake = U.addon("bake")
+    scene, camera, arm, gp, _ = build_scene(args)
+    extra = {}
+    if sparse:
+        # SPARSE HOOK (issue 4 point 5): the sparse bake runs here once BakeRequest has the fields
+        # keys="sparse" and tolerance=...; until then it is skipped with a note.
+        missing = {"keys", "tolerance"} - bake_request_fields()
+        if missing:
+            return {"skipped": f"BakeRequest has no {', '.join(sorted(missing))} field yet"}
+        extra = {"keys": "sparse", "tolerance": SPARSE_TOLERANCE}
+    request = bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip=f"b{args.bones - 1}",
+                               camera=camera.name, frames=(1, args.frames), **extra)
+    state = {}
+
+    def run():
+        state["summary"] = bake.bake(bpy.context, request)
+
+    def reset():
+        clear_action(arm)
+
+    result = {"bake": measure(run, reset, args.repeats, lambda: state["summary"].keys)}
+    result["bake"]["keys_in_action"] = count_keys(arm)
+    result["summary"] = state["summary"].line()
+    result["phases"] = phases(bake, run, reset, args.repeats)
+    result["profile"] = profile_text(run, reset)
+    return result
+
+
+def phases(bake, run, reset, repeats):
+    """Best time of each phase of a bake, by wrapping the functions it calls (where they exist)."""
+    import spacetime_sketch_native as native
+    compat = U.addon("compat")
+    targets = [("read stroke", compat, "read_stroke"), ("camera matrices", bake, "_camera_matrices"),
+               ("core solve (native call)", native, "bake_path_following"),
+               ("write keys (write_chain_keys)", bake, "write_chain_keys"),
+               ("  of which replace_keys", bake, "replace_keys")]
+    spent = {}
+    originals = []
+    for label, module, name in targets:
+        original = getattr(module, name, None)
+        if original is None:
+            continue
+
+        def wrapped(*a, _original=original, _label=label, **k):
+            start = time.perf_counter()
+            try:
+                return _original(*a, **k)
+            finally:
+                spent[_label] = spent.get(_label, 0.0) + time.perf_counter() - start
+        originals.append((module, name, original))
+        setattr(module, name, wrapped)
+    best = {}
+    order = [label for label, _, _ in targets]
+    try:
+        for _ in range(repeats):
+            reset()
+            spent.clear()
+            start = time.perf_counter()
+            run()
+            total = time.perf_counter() - start
+            if not best or total < best["total"]:
+                best = dict(spent, total=total)
+    finally:
+        for module, name, original in originals:
+            setattr(module, name, original)
+    accounted = sum(v for k, v in best.items() if k != "total" and not k.startswith("  "))
+    out = {label: best[label] for label in order if label in best}
+    out["other (checks, rig arrays, settings)"] = best["total"] - accounted
+    out["total"] = best["total"]
+    return out
+
+
+def child_splineik(args):
+    scene, camera, arm, gp, points = build_scene(args)
+    # The stroke as a curve object (a poly spline through the same points).
+    path_data = bpy.data.curves.new("StrokePath", 'CURVE')
+    path_data.dimensions = '3D'
+    spline = path_data.splines.new('POLY')
+    spline.points.add(len(points) - 1)
+    spline.points.foreach_set("co", np.column_stack([points, np.ones(len(points))]).astype(np.float32).ravel())
+    path = bpy.data.objects.new("StrokePath", path_data)
+    scene.collection.objects.link(path)
+    # The body: a poly curve whose points are hooked to empties that follow the stroke (Follow Path,
+    # fixed positions, their offsets animated linearly), so the curve is the stretch of the stroke
+    # the body covers at each frame and travels from the stroke's start to its end.
+    body_length = BONE_LENGTH * args.bones
+    stroke_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    body_share = body_length / stroke_length
+    count = min(args.bones, 8) + 1
+    body_data = bpy.data.curves.new("Body", 'CURVE')
+    body_data.dimensions = '3D'
+    body_spline = body_data.splines.new('POLY')
+    body_spline.points.add(count - 1)  # all at the origin: each hook puts its point at its empty
+    body = bpy.data.objects.new("Body", body_data)
+    scene.collection.objects.link(body)
+    for j in range(count):
+        empty = bpy.data.objects.new(f"Along.{j}", None)
+        scene.collection.objects.link(empty)
+        follow = empty.constraints.new('FOLLOW_PATH')
+        follow.target, follow.use_fixed_location = path, True
+        for frame, start in ((1, 0.0), (args.frames, 1.0 - body_share)):
+            follow.offset_factor = start + body_share * j / (count - 1)
+            follow.keyframe_insert("offset_factor", frame=frame)
+        set_linear(empty)
+        hook = body.modifiers.new(f"Hook.{j}", 'HOOK')
+        hook.object = empty
+        hook.vertex_indices_set([j])
+    tip = arm.pose.bones[f"b{args.bones - 1}"]
+    constraint = tip.constraints.new('SPLINE_IK')
+    constraint.target, constraint.chain_count = body, args.bones
+    for bone in arm.pose.bones:
+        bone.rotation_mode = 'QUATERNION'
+    bpy.context.view_layer.objects.active = arm
+    arm.select_set(True)
+    bpy.ops.object.mode_set(mode='POSE')
+    travel, off_stroke = travel_check(scene, arm, points, args.frames, args.bones)
+
+    def run():
+        assert bpy.ops.nla.bake(frame_start=1, frame_end=args.frames, only_selected=False, visual_keying=True,
+                                bake_types={'POSE'}) == {'FINISHED'}
+
+    def reset():
+        clear_action(arm)
+        scene.frame_set(1)
+
+    result = {"splineik": measure(run, reset, args.repeats, lambda: count_keys(arm)), "root_travel": travel,
+              "off_stroke": off_stroke}
+    result["profile"] = profile_text(run, reset, lines=12)
+    return result
+
+
+def set_linear(obj):
+    anim = obj.animation_data
+    if bpy.app.version >= (4, 4, 0):
+        from bpy_extras import anim_utils
+        fcurves = anim_utils.action_get_channelbag_for_slot(anim.action, anim.action_slot).fcurves
+    else:
+        fcurves = anim.action.fcurves
+    for fc in fcurves:
+        for key in fc.keyframe_points:
+            key.interpolation = 'LINEAR'
+
+
+def travel_check(scene, arm, points, frames, bones):
+    """(how far the chain's root moves from the first frame to the last, the farthest any joint is
+    from the stroke at the middle frame), in world units: a check that the Spline IK setup follows
+    the stroke."""
+    def joints(frame):
+        scene.frame_set(frame)
+        pose = [arm.pose.bones[f"b{i}"] for i in range(bones)]
+        return np.array([arm.matrix_world @ b.head for b in pose] + [arm.matrix_world @ pose[-1].tail])
+    first, middle, last = joints(1), joints((1 + frames) // 2), joints(frames)
+    scene.frame_set(1)
+    a, d = points[:-1], np.diff(points, axis=0)
+    t = np.clip(np.einsum("jsk,sk->js", middle[:, None] - a, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
+    off = np.linalg.norm(middle[:, None] - (a + t[..., None] * d), axis=2).min(axis=1)
+    return float(np.linalg.norm(last[0] - first[0])), float(off.max())
+
+
+CHILDREN = {"floor": lambda a: child_floor(a, "floor"), "floor_linear": lambda a: child_floor(a, "floor_linear"),
+            "floor_splineik": lambda a: child_floor(a, "floor_splineik"),
+            "anatomy": lambda a: child_floor(a, "anatomy"), "bake": child_bake,
+            "sparse": lambda a: child_bake(a, sparse=True), "splineik": child_splineik}
+
+
+# --- The parent: run every method in its own Blender, print the figures ---------------------------
+
+def run_child(method, argv):
+    command = [bpy.app.binary_path, "-b", "--python-exit-code", "1", "-P", os.path.abspath(__file__), "--",
+               *argv, "--child", method]
+    done = subprocess.run(command, capture_output=True, text=True)
+    for line in done.stdout.splitlines():
+        if line.startswith("BENCH_JSON "):
+            return json.loads(line[len("BENCH_JSON "):])
+    sys.stderr.write(done.stdout[-4000:] + done.stderr[-4000:])
+    raise SystemExit(f"blender_bake_bench: the {method} run failed (exit {done.returncode})")
+
+
+def mb(x):
+    return f"{x:7.1f}"
+
+
+def report(args, results):
+    floor = results["floor"]["floor"]
+    print(f"\n{bpy.app.version_string}: {args.bones}-bone chain, {args.frames} frames, "
+          f"{args.points}-point stroke, {args.camera} camera; best of {args.repeats}, each method in its own "
+          "Blender process")
+    print(f"{'method':46s} {'seconds':>9s} {'median':>8s} {'keys':>7s} {'us/key':>7s} {'x floor':>8s} "
+          f"{'py peak MB':>10s} {'maxRSS +MB':>10s}")
+
+    def row(label, r, reference):
+        per_key = 1e6 * r["seconds"] / r["keys"] if r["keys"] else float("nan")
+        print(f"{label:46s} {r['seconds']:9.4f} {r['median']:8.4f} {r['keys']:7d} {per_key:7.3f} "
+              f"{r['seconds'] / reference:8.2f} "
+              f"{mb(r['py_peak_mb']):>10s} {mb(r['maxrss_growth_mb']):>10s}")
+
+    row("(a) floor: add + foreach_set co", floor, floor["seconds"])
+    row("    floor + foreach_set interpolation LINEAR", results["floor"]["floor_linear"], floor["seconds"])
+    bake = results["bake"]
+    row("bake, dense (read stroke, solve, write keys)", bake["bake"], floor["seconds"])
+    sparse = results["sparse"]
+    if "skipped" in sparse:
+        print(f"{'bake, sparse':46s} skipped: {sparse['skipped']}")
+    else:
+        row("bake, sparse", sparse["bake"], floor["seconds"])
+    floor_b = results["floor"]["floor_splineik"]
+    row("(a') floor with Spline IK's channels", floor_b, floor_b["seconds"])
+    spline = results["splineik"]
+    row("(b) Spline IK + nla.bake (visual keying)", spline["splineik"], floor_b["seconds"])
+    print(f"goal: dense bake within 1.5x of the floor: {bake['bake']['seconds'] / floor['seconds']:.2f}x; "
+          f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
+          f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")
+    print(f"(Spline IK check: the chain's root travels {spline['root_travel']:.2f} units over the shot, its joints "
+          f"are within {spline['off_stroke']:.3f} of the stroke at the middle frame; "
+          f"keys in the bake's action {bake['bake']['keys_in_action']}, reported {bake['bake']['keys']})")
+    print(f"memory: py peak = tracemalloc peak of one run (Python and numpy allocations); maxRSS +MB = growth of "
+          f"the process's peak RSS over the timed runs (processes start at {results['bake']['bake']['maxrss_mb'] - results['bake']['bake']['maxrss_growth_mb']:.0f} MB)")
+    print("\nwhere the dense bake's time goes (best run, seconds, share of the bake):")
+    phases = bake["phases"]
+    for label, seconds in phases.items():
+        if label != "total":
+            print(f"  {label:40s} {seconds:9.4f} {100 * seconds / phases['total']:5.1f}%")
+    print(f"  {'total':40s} {phases['total']:9.4f}")
+    print("\nkey writing, call by call, summed over the bake's F-curves (best of the repeats, seconds):")
+    for label, seconds in results["floor"]["anatomy"].items():
+        print(f"  {label:40s} {seconds:9.4f}")
+    print("\nprofiles (cProfile, by own time; Blender's RNA functions such as keyframe_points.add/clear and "
+          "fc.update() are not listed: their time counts in their caller's own time)")
+    print(f"\nprofile of one dense bake:\n{bake['profile']}")
+    print(f"\nprofile of one Spline IK nla.bake:\n{spline['profile']}")
+    print(f"\nlast bake: {bake['summary']}")
+
+
+def check(args, results):
+    """What must hold whatever the timings: every method wrote the keys it should, and the Spline IK
+    chain really follows the stroke. Returns the problems found."""
+    problems = []
+    dense = (args.bones * 7 + 3) * args.frames
+    bake = results["bake"]["bake"]
+    if not bake["keys"] == bake["keys_in_action"] == dense:
+        problems.append(f"the bake reported {bake['keys']} keys, its action has {bake['keys_in_action']}, "
+                        f"expected {dense}")
+    for name, want in (("floor", dense), ("floor_linear", dense), ("floor_splineik", args.bones * 10 * args.frames)):
+        if results["floor"][name]["keys"] != want:
+            problems.append(f"{name} wrote {results['floor'][name]['keys']} keys, expected {want}")
+    spline = results["splineik"]
+    if spline["splineik"]["keys"] != args.bones * 10 * args.frames:
+        problems.append(f"the Spline IK bake wrote {spline['splineik']['keys']} keys, expected {args.bones * 10 * args.frames}")
+    if spline["off_stroke"] > 0.05 * BONE_LENGTH * args.bones or spline["root_travel"] < BONE_LENGTH:
+        problems.append(f"the Spline IK chain does not follow the stroke (travels {spline['root_travel']:.3f}, "
+                        f"{spline['off_stroke']:.3f} off it)")
+    return problems
+
+
+def main():
+    args = parse_args()
+    if args.child:
+        print("BENCH_JSON " + json.dumps(CHILDREN[args.child](args)), flush=True)
+        return
+    argv = [f"--repeats={args.repeats}", f"--frames={args.frames}", f"--bones={args.bones}",
+            f"--points={args.points}", f"--camera={args.camera}"]
+    results = {"floor": {}}
+    for method in ("floor", "floor_linear", "floor_splineik", "anatomy"):
+        results["floor"].update(run_child(method, argv))
+    for method in ("bake", "sparse", "splineik"):
+        results[method] = run_child(method, argv)
+    report(args, results)
+    problems = check(args, results)
+    if problems:
+        raise SystemExit("blender_bake_bench: " + "; ".join(problems))
+
+
+main()
