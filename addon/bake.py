@@ -13,6 +13,7 @@ import numpy as np
 from . import compat
 from .chain import check_frames, resolve_body_line
 from .errors import BakeError
+from .keys import replace_keys, replace_keys_bezier
 
 
 @dataclass
@@ -337,12 +338,12 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
             for index in range(values.shape[1]):
                 fc = channels.ensure(path, index, bone.name)
                 if sparse is None:
-                    compat.replace_keys(fc, action_frames, values[order, index])
+                    replace_keys(fc, action_frames, values[order, index])
                 else:
                     left = np.column_stack([left_frames, sparse[name]["left_value"][order, i, index]])
                     right = np.column_stack([right_frames, sparse[name]["right_value"][order, i, index]])
                     if reversed_time:
                         left, right = right, left
-                    compat.replace_keys(fc, action_frames, values[order, index], left, right)
+                    replace_keys_bezier(fc, action_frames, values[order, index], left, right)
                 keys += len(action_frames)
     return keys
