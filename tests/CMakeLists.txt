@@ -20,10 +20,14 @@ target_compile_options(dloa_bench PRIVATE ${STS_WARNINGS})
 add_executable(key_fit_bench ${CMAKE_CURRENT_SOURCE_DIR}/bench/key_fit_bench.cpp)
 target_link_libraries(key_fit_bench PRIVATE spacetime_sketch_core)
 target_compile_options(key_fit_bench PRIVATE ${STS_WARNINGS})
-add_custom_target(bench COMMAND dloa_bench 25 COMMAND key_fit_bench 15 USES_TERMINAL
+add_executable(bake_bench ${CMAKE_CURRENT_SOURCE_DIR}/bench/bake_bench.cpp)
+target_link_libraries(bake_bench PRIVATE spacetime_sketch_core)
+target_compile_options(bake_bench PRIVATE ${STS_WARNINGS})
+add_custom_target(bench COMMAND dloa_bench 25 COMMAND key_fit_bench 15 COMMAND bake_bench 15 USES_TERMINAL
   COMMENT "DLOA evaluation and key fit benchmarks")
 add_test(NAME bench.dloa_runs COMMAND dloa_bench 1)
 add_test(NAME bench.key_fit_runs COMMAND key_fit_bench 1)
+add_test(NAME bench.bake_runs COMMAND bake_bench 1)
 
 add_test(NAME python.plain
   COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)

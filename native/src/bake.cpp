@@ -35,8 +35,9 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
 template <typename Line>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
                   const std::vector<Camera>& cameras, const Line& line, PathBakeResult* out) {
+  const ChainSolver solver(chain);
   const int n = chain.bone_count();
-  const auto joints = static_cast<int>(chain.joint_refs().size());
+  const auto joints = static_cast<int>(solver.joint_refs().size());
   const auto frames = static_cast<Eigen::Index>(cameras.size());
   out->joint_parameters = chain.joint_parameters();
   out->location.resize(frames, 3 * n);
@@ -49,7 +50,7 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
     const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
     const Points2 targets = line(f, t);
     if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
-    const ChainPose pose = solve_chain(chain, world_from_armature[static_cast<size_t>(f)], cameras[f], targets);
+    const ChainPose pose = solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[f], targets);
     out->fallbacks += pose.fallbacks;
     out->out_of_reach += pose.out_of_reach;
     for (int i = 0; i < n; ++i) {
@@ -169,6 +170,7 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   std::vector<Quat> rotation(static_cast<size_t>(n));
   std::vector<Mat4> pose;
   Points3 fk_joints;
+  const ChainSolver solver(chain);
   const KeyFitError error = [&](int first, const Eigen::Ref<const Channels>& block) {
     Eigen::VectorXd out(block.rows());
     for (Eigen::Index r = 0; r < block.rows(); ++r) {
@@ -180,7 +182,7 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
         scale[k] = Vec3(row(10 * i + 4), row(10 * i + 5), row(10 * i + 6));
         location[k] = Vec3(row(10 * i + 7), row(10 * i + 8), row(10 * i + 9));
       }
-      forward_kinematics(chain, location, rotation, scale, &pose, &fk_joints);
+      solver.forward_kinematics(location, rotation, scale, &pose, &fk_joints);
       double worst = 0.0;
       for (Eigen::Index j = 0; j < joints; ++j) {
         const Vec2 p = cameras[f].project_vp((arm[f] * fk_joints.row(j).transpose().homogeneous()).head<3>());

@@ -4,6 +4,7 @@
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 namespace sts {
 
@@ -33,6 +34,13 @@ Vec3 size_fix_shear(const Mat3& m) {
 // direction, X and Z made orthogonal to it and to each other symmetrically, preserving the
 // determinant unless normalize.
 Mat3 orthogonalize_stable_y(Mat3 m, bool normalize) {
+  // Columns already orthogonal (a parent turned and scaled along its axes, as a bake poses it):
+  // nothing to straighten.
+  const double tiny = 1e-14 * m.squaredNorm();
+  if (std::abs(m.col(0).dot(m.col(1))) <= tiny && std::abs(m.col(1).dot(m.col(2))) <= tiny &&
+      std::abs(m.col(0).dot(m.col(2))) <= tiny) {
+    return normalize ? normalized_columns(m) : m;
+  }
   Vec3 v1 = m.col(1), v2 = m.col(0), v3 = m.col(2);
   const double len_sq_v1 = v1.squaredNorm();
   if (len_sq_v1 > 0.0) {
@@ -115,10 +123,12 @@ Mat4 ParentTransform::apply(const Vec3& location, const Quat& rotation, const Ve
   return out;
 }
 
-ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
-                                 InheritScale inherit, bool inherit_rotation, bool local_location) {
+namespace {
+
+// parent_transform with the bone's rest offset from its parent (parent_rest^-1 rest) given.
+ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& offs,
+                                      InheritScale inherit, bool inherit_rotation, bool local_location) {
   ParentTransform t;
-  const Mat4 offs = parent_rest_as.inverse() * rest_as;
   const Mat3 parent_pose = parent_pose_as.topLeftCorner<3, 3>();
   const bool full_transform = inherit_rotation && inherit == InheritScale::kFull;
   if (full_transform) {
@@ -176,6 +186,23 @@ ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_
     t.loc = t.rotscale;
   }
   return t;
+}
+
+Mat4 rest_offset(const Mat4& parent_rest_as, const Mat4& rest_as) {
+  return Eigen::Affine3d(parent_rest_as).inverse(Eigen::Affine) * rest_as;
+}
+
+// The point whose image under the affine m is p.
+Vec3 inverse_point(const Mat4& m, const Vec3& p) {
+  return m.topLeftCorner<3, 3>().partialPivLu().solve(p - m.topRightCorner<3, 1>());
+}
+
+}  // namespace
+
+ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
+                                 InheritScale inherit, bool inherit_rotation, bool local_location) {
+  return parent_transform_offs(parent_pose_as, parent_rest_as, rest_offset(parent_rest_as, rest_as), inherit,
+                               inherit_rotation, local_location);
 }
 
 void local_channels(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
@@ -396,24 +423,55 @@ Turn solve_segment(const View& view, const Mat3& parent_lin, const Vec3& origin_
 
 }  // namespace
 
+ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
+  chain_.validate();
+  refs_ = chain_.joint_refs();
+  const auto n = static_cast<size_t>(chain_.bone_count());
+  head_joint_.assign(n, -1);
+  tail_joint_.assign(n, -1);
+  for (size_t j = 0; j < refs_.size(); ++j) {
+    (refs_[j].tail ? tail_joint_ : head_joint_)[static_cast<size_t>(refs_[j].bone)] = static_cast<int>(j);
+  }
+  for (size_t i = 0; i < n; ++i) {
+    rest_inverse_.push_back(Eigen::Affine3d(chain_.rest_as[i]).inverse(Eigen::Affine).matrix());
+    const int p = chain_.parent_of(static_cast<int>(i));
+    offs_.push_back(p < 0 ? rest_offset(chain_.root_parent_rest_as, chain_.rest_as[i])
+                          : rest_offset(chain_.rest_as[static_cast<size_t>(p)], chain_.rest_as[i]));
+  }
+}
+
+ParentTransform ChainSolver::parent_of(int bone, const std::vector<Mat4>& pose_as) const {
+  const auto i = static_cast<size_t>(bone);
+  const int p = chain_.parent_of(bone);
+  const Mat4& parent_pose = p < 0 ? chain_.root_parent_pose_as : pose_as[static_cast<size_t>(p)];
+  const Mat4& parent_rest = p < 0 ? chain_.root_parent_rest_as : chain_.rest_as[static_cast<size_t>(p)];
+  return parent_transform_offs(parent_pose, parent_rest, offs_[i], chain_.inherit_scale[i],
+                               flag(chain_.inherit_rotation, bone, true), flag(chain_.local_location, bone, true));
+}
+
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
                       const Points2& targets_vp) {
-  chain.validate();
+  return ChainSolver(chain).solve(world_from_armature, camera, targets_vp);
+}
+
+void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
+                        const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as) {
+  ChainSolver(chain).forward_kinematics(location, rotation, scale, pose_as, joints_as);
+}
+
+ChainPose ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp) const {
+  const ChainRest& chain = chain_;
   const int n = chain.bone_count();
   const int c = chain.common;
-  const std::vector<ChainRest::JointRef> refs = chain.joint_refs();
+  const std::vector<ChainRest::JointRef>& refs = refs_;
   const auto joint_count = static_cast<Eigen::Index>(refs.size());
   if (targets_vp.rows() != joint_count) throw std::invalid_argument("one target per joint is needed");
   const View view(camera, world_from_armature);
   const bool rigid = chain.bone_stretch == BoneStretch::kRigid;
-
-  // Joint index of each bone's head and tail, -1 where the line does not pass.
-  std::vector<int> head_joint(static_cast<size_t>(n), -1), tail_joint(static_cast<size_t>(n), -1);
-  for (size_t j = 0; j < refs.size(); ++j) {
-    (refs[j].tail ? tail_joint : head_joint)[static_cast<size_t>(refs[j].bone)] = static_cast<int>(j);
-  }
+  const std::vector<int>& head_joint = head_joint_;
+  const std::vector<int>& tail_joint = tail_joint_;
   auto rest_local = [&](int bone, const Vec3& p_as) -> Vec3 {
-    return transform_point(chain.rest_as[static_cast<size_t>(bone)].inverse(), p_as);
+    return transform_point(rest_inverse_[static_cast<size_t>(bone)], p_as);
   };
   auto rest_head = [&](int bone) -> Vec3 { return chain.rest_as[static_cast<size_t>(bone)].topRightCorner<3, 1>(); };
   const Vec3 unit_y = Vec3::UnitY();
@@ -446,17 +504,14 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
     pose.stretch[i] = turn.stretch;
     pose.rotation[i] = turn.rotation;
     pose.scale[i] = scale;
-    pose.location[i] = transform_point(parent.loc.inverse(), head);
+    pose.location[i] = inverse_point(parent.loc, head);
     head_as[i] = head;
   };
 
   // The common ancestor, from its two line points: where the sides attach, or its own ends.
   {
     const auto ci = static_cast<size_t>(c);
-    const ParentTransform parent =
-        parent_transform(chain.root_parent_pose_as, chain.root_parent_rest_as, chain.rest_as[ci],
-                         chain.inherit_scale[ci], flag(chain.inherit_rotation, c, true),
-                         flag(chain.local_location, c, true));
+    const ParentTransform parent = parent_of(c, pose.pose_as);
     const Mat4 carried = parent.apply(Vec3::Zero(), Quat::Identity(), Vec3::Ones());
     const double len = chain.length[ci];
     const double tiny = 1e-12 * len;
@@ -515,11 +570,7 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
   auto solve_side = [&](int first, int step) {
     for (int k = first; k >= 0 && k < n; k += step) {
       const auto i = static_cast<size_t>(k);
-      const int p = k - step;
-      const ParentTransform parent =
-          parent_transform(pose.pose_as[static_cast<size_t>(p)], chain.rest_as[static_cast<size_t>(p)], chain.rest_as[i],
-                           chain.inherit_scale[i], flag(chain.inherit_rotation, k, true),
-                           flag(chain.local_location, k, true));
+      const ParentTransform parent = parent_of(k, pose.pose_as);
       const int next = k + step;
       const bool next_is_bone = next >= 0 && next < n;
       const Vec3 next_l = next_is_bone ? rest_local(k, rest_head(next)) : Vec3(chain.length[i] * unit_y);
@@ -552,25 +603,23 @@ ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, c
   return pose;
 }
 
-void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
-                        const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as) {
-  const int n = chain.bone_count();
-  const int c = chain.common;
+void ChainSolver::forward_kinematics(const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
+                                     const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as,
+                                     Points3* joints_as) const {
+  const int n = chain_.bone_count();
+  const int c = chain_.common;
   pose_as->assign(static_cast<size_t>(n), Mat4::Identity());
-  auto pose_bone = [&](int k, const Mat4& parent_pose, const Mat4& parent_rest) {
+  auto pose_bone = [&](int k) {
     const auto i = static_cast<size_t>(k);
-    (*pose_as)[i] = parent_transform(parent_pose, parent_rest, chain.rest_as[i], chain.inherit_scale[i],
-                                     flag(chain.inherit_rotation, k, true), flag(chain.local_location, k, true))
-                        .apply(location[i], rotation[i], scale[i]);
+    (*pose_as)[i] = parent_of(k, *pose_as).apply(location[i], rotation[i], scale[i]);
   };
-  pose_bone(c, chain.root_parent_pose_as, chain.root_parent_rest_as);
-  for (int k = c + 1; k < n; ++k) pose_bone(k, (*pose_as)[static_cast<size_t>(k - 1)], chain.rest_as[static_cast<size_t>(k - 1)]);
-  for (int k = c - 1; k >= 0; --k) pose_bone(k, (*pose_as)[static_cast<size_t>(k + 1)], chain.rest_as[static_cast<size_t>(k + 1)]);
-  const std::vector<ChainRest::JointRef> refs = chain.joint_refs();
-  joints_as->resize(static_cast<Eigen::Index>(refs.size()), 3);
-  for (size_t j = 0; j < refs.size(); ++j) {
-    const auto i = static_cast<size_t>(refs[j].bone);
-    const Vec3 local = refs[j].tail ? Vec3(0.0, chain.length[i], 0.0) : Vec3::Zero();
+  pose_bone(c);
+  for (int k = c + 1; k < n; ++k) pose_bone(k);
+  for (int k = c - 1; k >= 0; --k) pose_bone(k);
+  joints_as->resize(static_cast<Eigen::Index>(refs_.size()), 3);
+  for (size_t j = 0; j < refs_.size(); ++j) {
+    const auto i = static_cast<size_t>(refs_[j].bone);
+    const Vec3 local = refs_[j].tail ? Vec3(0.0, chain_.length[i], 0.0) : Vec3::Zero();
     joints_as->row(static_cast<Eigen::Index>(j)) = transform_point((*pose_as)[i], local).transpose();
   }
 }

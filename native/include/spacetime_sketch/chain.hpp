@@ -98,11 +98,6 @@ struct ChainPose {
 ChainPose solve_chain(const ChainRest& chain, const Mat4& world_from_armature, const Camera& camera,
                       const Points2& targets_vp);
 
-// Blender's pose of the line from local channels (#n each): PoseBone.matrix per bone (armature
-// space) and the #J joints, as Blender evaluates them (quaternions normalised first).
-void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
-                        const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as);
-
 // Blender's parent transform of a bone (BKE_bone_parent_transform_calc_from_matrices): the
 // matrices that take its local channels to armature space.
 struct ParentTransform {
@@ -112,6 +107,34 @@ struct ParentTransform {
   // PoseBone.matrix from channels: rotscale * T R S, translation loc * location, then post_scale.
   Mat4 apply(const Vec3& location, const Quat& rotation, const Vec3& scale) const;
 };
+
+// A body line prepared for many frames: validated once, its joints and the bones' rest offsets
+// worked out once. solve() and forward_kinematics() are solve_chain() and forward_kinematics().
+class ChainSolver {
+ public:
+  explicit ChainSolver(ChainRest chain);  // throws std::invalid_argument as ChainRest::validate()
+  const ChainRest& chain() const { return chain_; }
+  const std::vector<ChainRest::JointRef>& joint_refs() const { return refs_; }
+  ChainPose solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp) const;
+  void forward_kinematics(const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
+                          const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as) const;
+
+ private:
+  // The bone's parent transform, its parent posed as pose_as says (outside the line: fixed).
+  ParentTransform parent_of(int bone, const std::vector<Mat4>& pose_as) const;
+
+  ChainRest chain_;
+  std::vector<ChainRest::JointRef> refs_;
+  std::vector<int> head_joint_, tail_joint_;  // joint index of each bone's head and tail, or -1
+  std::vector<Mat4> rest_inverse_;            // rest_as^-1 per bone
+  std::vector<Mat4> offs_;                    // parent rest^-1 * rest per bone
+};
+
+// Blender's pose of the line from local channels (#n each): PoseBone.matrix per bone (armature
+// space) and the #J joints, as Blender evaluates them (quaternions normalised first).
+void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
+                        const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as);
+
 ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
                                  InheritScale inherit, bool inherit_rotation, bool local_location);
 

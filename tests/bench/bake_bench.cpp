@@ -1,0 +1,81 @@
+// Benchmark: the core of a bake (bake_path_following: timing, DLOA, the solve of every frame), for
+// a 32-bone chain over 250 frames, as the Blender benchmark's end-to-end bake runs it; and the
+// sparse key fit on top. From one run, printed as figures and ratios (never a timed test).
+//
+//   bake_bench [repeats]
+#include "spacetime_sketch/bake.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <numbers>
+
+namespace {
+
+using namespace sts;
+
+PathBakeInput make_input(int bones, int frames) {
+  PathBakeInput in;
+  const int m = 300;
+  in.stroke_ws.resize(m, 3);
+  for (int j = 0; j < m; ++j) {
+    const double x = double(j) / (m - 1);
+    in.stroke_ws.row(j) << 0.0, -20.0 + 40.0 * x, 4.0 * std::sin(3.0 * std::numbers::pi * x);
+  }
+  const double seg = 8.0 / bones;
+  for (int i = 0; i < bones; ++i) {
+    Mat4 rest = Mat4::Identity();
+    rest(1, 3) = seg * i;  // along +Y (matrix_local of a bone along +Y is identity)
+    in.chain.rest_as.push_back(rest);
+    in.chain.length.push_back(seg);
+    in.chain.inherit_scale.push_back(i == 0 ? InheritScale::kFull : InheritScale::kNone);
+  }
+  Camera cam;
+  cam.orthographic = true;
+  cam.world_from_camera << 0, 0, 1, 30, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1;
+  in.cameras.assign(static_cast<size_t>(frames), cam);
+  in.behavior = BehaviorChoice::kPath;
+  return in;
+}
+
+template <typename F>
+double best_ms(int repeats, F&& run) {
+  double best = 1e300;
+  for (int r = 0; r < repeats; ++r) {
+    const auto start = std::chrono::steady_clock::now();
+    run();
+    const std::chrono::duration<double, std::milli> took = std::chrono::steady_clock::now() - start;
+    best = std::min(best, took.count());
+  }
+  return best;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int repeats = argc > 1 ? std::max(1, std::atoi(argv[1])) : 15;
+  double checksum = 0.0;
+  auto bake_ms = [&](int bones, int frames) {
+    const PathBakeInput in = make_input(bones, frames);
+    return best_ms(repeats, [&] { checksum += bake_path_following(in).rotation(frames / 2, 0); });
+  };
+  const double base = bake_ms(32, 250);
+  const double twice_frames = bake_ms(32, 500);
+  const double twice_bones = bake_ms(64, 250);
+  const PathBakeInput in = make_input(32, 250);
+  const PathBakeResult dense = bake_path_following(in);
+  int keys = 0;
+  const double sparse = best_ms(repeats, [&] {
+    const SparseBakeKeys k = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+    keys = static_cast<int>(k.fit.keys.frames.size());
+  });
+  std::printf("core bake, 32 bones x 250 frames: %.2f ms (best of %d); %.2f us per bone-frame\n", base, repeats,
+              1000.0 * base / (32 * 250));
+  std::printf("  ratio for twice the frames: %.2f, twice the bones: %.2f (2 = linear)\n", twice_frames / base,
+              twice_bones / base);
+  std::printf("sparse key fit on top (tolerance 0.002): %.2f ms, %d key frames of 250 (%.1fx fewer)\n", sparse, keys,
+              250.0 / keys);
+  return std::isfinite(checksum) ? 0 : 1;
+}
