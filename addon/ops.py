@@ -39,7 +39,33 @@ class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
         return {'FINISHED'}
 
 
-classes = (SPACETIME_SKETCH_OT_bake,)
+class SPACETIME_SKETCH_OT_use_selected_bones(bpy.types.Operator):
+    """Make the two bones selected in pose mode the body line's ends (the active one is the To bone)"""
+
+    bl_idname = "spacetime_sketch.use_selected_bones"
+    bl_label = "From Selected Bones"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode == 'POSE'
+
+    def execute(self, context):
+        from .selection import chain_from_selection
+
+        try:
+            armature, first, last = chain_from_selection(context)
+        except BakeError as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        s = context.scene.spacetime_sketch
+        s.armature = bpy.data.objects[armature]
+        s.root_bone, s.tip_bone = first, last
+        self.report({'INFO'}, f"body line of {armature!r}: from {first!r} to {last!r}")
+        return {'FINISHED'}
+
+
+classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_use_selected_bones)
 
 
 register, unregister = bpy.utils.register_classes_factory(classes)

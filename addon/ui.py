@@ -23,6 +23,7 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         else:
             layout.prop(s, "root_bone")
             layout.prop(s, "tip_bone")
+        layout.operator("spacetime_sketch.use_selected_bones", icon='BONE_DATA')
         layout.prop(s, "camera", text="Camera" if s.camera else "Camera (scene's)")
         layout.prop(s, "lines")
         layout.prop(s, "behavior")

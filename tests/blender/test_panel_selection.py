@@ -1,0 +1,37 @@
+"""The panel's From Selected Bones button: two bones picked in pose mode become the body line's ends."""
+
+import bpy
+import pytest
+
+import blender_util as U
+
+
+def pose_mode_with(arm, names, active):
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode='POSE')
+    for pose_bone in arm.pose.bones:
+        # Selection lives on the pose bone in 5.0+, on the bone before.
+        holder = pose_bone if hasattr(pose_bone, "select") else pose_bone.bone
+        holder.select = pose_bone.name in names
+    arm.data.bones.active = arm.data.bones[active]
+
+
+def test_selected_bones_fill_the_line_ends():
+    U.new_scene()
+    arm = U.add_chain("Rig", [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0, 3, 0)])
+    pose_mode_with(arm, {"b0", "b2"}, active="b0")
+    assert bpy.ops.spacetime_sketch.use_selected_bones() == {'FINISHED'}
+    s = bpy.context.scene.spacetime_sketch
+    # b0 is b2's ancestor: it is the From end whichever was picked last.
+    assert (s.armature, s.root_bone, s.tip_bone) == (arm, "b0", "b2")
+
+
+def test_one_selected_bone_is_refused_and_changes_nothing():
+    U.new_scene()
+    arm = U.add_chain("Rig", [(0, 0, 0), (0, 1, 0), (0, 2, 0)])
+    s = bpy.context.scene.spacetime_sketch
+    s.root_bone, s.tip_bone = "keep", "these"
+    pose_mode_with(arm, {"b1"}, active="b1")
+    with pytest.raises(RuntimeError, match="select exactly two bones, 1 is selected"):
+        bpy.ops.spacetime_sketch.use_selected_bones()
+    assert (s.armature, s.root_bone, s.tip_bone) == (None, "keep", "these")
