@@ -1,6 +1,7 @@
 #include "spacetime_sketch/bake.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -153,6 +154,16 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
     channels.block(0, 10 * i + 4, frames, 3) = dense.scale.block(0, 3 * i, frames, 3);
     channels.block(0, 10 * i + 7, frames, 3) = dense.location.block(0, 3 * i, frames, 3);
   }
+  // Each frame's view of armature space (the camera's inverse once per frame, not per point).
+  std::vector<Mat4> camera_from_armature(static_cast<size_t>(frames));
+  for (Eigen::Index f = 0; f < frames; ++f) {
+    const auto k = static_cast<size_t>(f);
+    camera_from_armature[k] = cameras[k].world_from_camera.inverse() * arm[k];
+  }
+  auto seen_at = [&](size_t f, const Vec3& p_as) -> Vec2 {
+    const Vec3 p_cs = (camera_from_armature[f] * p_as.homogeneous()).head<3>();
+    return cameras[f].orthographic ? Vec2(p_cs.head<2>()) : Vec2(p_cs.head<2>() / -p_cs.z());
+  };
   // The dense joints as each frame's camera sees them, and the line's length there.
   const auto joints = dense.joints_as.cols() / 3;
   Eigen::MatrixXd seen(frames, 2 * joints);
@@ -160,24 +171,24 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   for (Eigen::Index f = 0; f < frames; ++f) {
     double length = 0.0;
     for (Eigen::Index j = 0; j < joints; ++j) {
-      const Vec3 p_as = dense.joints_as.block<1, 3>(f, 3 * j).transpose();
-      seen.block<1, 2>(f, 2 * j) = cameras[static_cast<size_t>(f)].project_vp((arm[static_cast<size_t>(f)] * p_as.homogeneous()).head<3>()).transpose();
+      seen.block<1, 2>(f, 2 * j) = seen_at(static_cast<size_t>(f), dense.joints_as.block<1, 3>(f, 3 * j).transpose()).transpose();
       if (j > 0) length += (seen.block<1, 2>(f, 2 * j) - seen.block<1, 2>(f, 2 * (j - 1))).norm();
     }
     line_length(f) = length > 0.0 ? length : 1.0;
   }
-  std::vector<Vec3> location(static_cast<size_t>(n)), scale(static_cast<size_t>(n));
-  std::vector<Quat> rotation(static_cast<size_t>(n));
-  std::vector<Mat4> pose;
-  Points3 fk_joints;
   const ChainSolver solver(chain);
-  const KeyFitError error = [&](int first, const Eigen::Ref<const Channels>& block) {
-    Eigen::VectorXd out(block.rows());
-    for (Eigen::Index r = 0; r < block.rows(); ++r) {
+  // The error of rows [begin, end) of a block starting at frame `first`, into out.
+  auto error_rows = [&](int first, const Eigen::Ref<const Channels>& block, Eigen::Index begin, Eigen::Index end,
+                        Eigen::VectorXd* out) {
+    std::vector<Vec3> location(static_cast<size_t>(n)), scale(static_cast<size_t>(n));
+    std::vector<Quat> rotation(static_cast<size_t>(n));
+    std::vector<Mat4> pose;
+    Points3 fk_joints;
+    for (Eigen::Index r = begin; r < end; ++r) {
       const auto f = static_cast<size_t>(first + r);
+      const auto row = block.row(r);
       for (int i = 0; i < n; ++i) {
         const auto k = static_cast<size_t>(i);
-        const auto row = block.row(r);
         rotation[k] = Quat(row(10 * i), row(10 * i + 1), row(10 * i + 2), row(10 * i + 3));
         scale[k] = Vec3(row(10 * i + 4), row(10 * i + 5), row(10 * i + 6));
         location[k] = Vec3(row(10 * i + 7), row(10 * i + 8), row(10 * i + 9));
@@ -185,11 +196,15 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
       solver.forward_kinematics(location, rotation, scale, &pose, &fk_joints);
       double worst = 0.0;
       for (Eigen::Index j = 0; j < joints; ++j) {
-        const Vec2 p = cameras[f].project_vp((arm[f] * fk_joints.row(j).transpose().homogeneous()).head<3>());
+        const Vec2 p = seen_at(f, fk_joints.row(j).transpose());
         worst = std::max(worst, (p - seen.block<1, 2>(static_cast<Eigen::Index>(f), 2 * j).transpose()).norm());
       }
-      out(r) = worst / line_length(static_cast<Eigen::Index>(f));
+      (*out)(r) = worst / line_length(static_cast<Eigen::Index>(f));
     }
+  };
+  const KeyFitError error = [&](int first, const Eigen::Ref<const Channels>& block) {
+    Eigen::VectorXd out(block.rows());
+    error_rows(first, block, 0, block.rows(), &out);
     return out;
   };
   KeyFitOptions options;

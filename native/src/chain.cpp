@@ -76,13 +76,6 @@ Mat3 orthogonalize_stable_y(Mat3 m, bool normalize) {
   return m;
 }
 
-Mat4 affine(const Mat3& linear, const Vec3& translation) {
-  Mat4 m = Mat4::Identity();
-  m.topLeftCorner<3, 3>() = linear;
-  m.topRightCorner<3, 1>() = translation;
-  return m;
-}
-
 Vec3 transform_point(const Mat4& m, const Vec3& p) { return (m * p.homogeneous()).head<3>(); }
 
 Vec3 stretch_scale(BoneStretch mode, double s) {
@@ -116,10 +109,9 @@ bool flag(const std::vector<bool>& flags, int i, bool fallback) {
 
 Mat4 ParentTransform::apply(const Vec3& location, const Quat& rotation, const Vec3& scale) const {
   Mat4 out = Mat4::Identity();
-  out.topLeftCorner<3, 3>() =
-      rotscale.topLeftCorner<3, 3>() * rotation.normalized().toRotationMatrix() * scale.asDiagonal() *
-      post_scale.asDiagonal();
-  out.topRightCorner<3, 1>() = transform_point(loc, location);
+  out.topLeftCorner<3, 3>() = (rotscale.topLeftCorner<3, 3>() * rotation.normalized().toRotationMatrix()) *
+                              scale.cwiseProduct(post_scale).asDiagonal();
+  out.topRightCorner<3, 1>() = loc.topLeftCorner<3, 3>() * location + loc.topRightCorner<3, 1>();
   return out;
 }
 
@@ -128,16 +120,25 @@ namespace {
 // parent_transform with the bone's rest offset from its parent (parent_rest^-1 rest) given.
 ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& offs,
                                       InheritScale inherit, bool inherit_rotation, bool local_location) {
+  // The matrices are affine: products are done on their 3x3 parts and translations.
   ParentTransform t;
   const Mat3 parent_pose = parent_pose_as.topLeftCorner<3, 3>();
+  const Vec3 parent_t = parent_pose_as.topRightCorner<3, 1>();
+  const Mat3 offs_lin = offs.topLeftCorner<3, 3>();
+  const Vec3 offs_t = offs.topRightCorner<3, 1>();
+  auto set = [](Mat4* m, const Mat3& lin, const Vec3& translation) {
+    m->topLeftCorner<3, 3>() = lin;
+    m->topRightCorner<3, 1>() = translation;
+  };
   const bool full_transform = inherit_rotation && inherit == InheritScale::kFull;
   if (full_transform) {
-    t.rotscale = parent_pose_as * offs;
+    set(&t.rotscale, parent_pose * offs_lin, parent_pose * offs_t + parent_t);
   } else {
-    Mat4 tmat;
+    Mat3 lin;
+    Vec3 translation;
     if (inherit_rotation) {
-      tmat = parent_pose_as;
-      Mat3 lin = tmat.topLeftCorner<3, 3>();
+      lin = parent_pose;
+      translation = parent_t;
       switch (inherit) {
         case InheritScale::kFull:
         case InheritScale::kFixShear:
@@ -153,15 +154,15 @@ ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& pa
           lin = normalized_columns(lin);
           break;
       }
-      tmat.topLeftCorner<3, 3>() = lin;
     } else {
-      tmat = parent_rest_as;
+      lin = parent_rest_as.topLeftCorner<3, 3>();
+      translation = parent_rest_as.topRightCorner<3, 1>();
       switch (inherit) {
         case InheritScale::kFull:
-          tmat.topLeftCorner<3, 3>() *= column_lengths(parent_pose).asDiagonal();
+          lin *= column_lengths(parent_pose).asDiagonal();
           break;
         case InheritScale::kFixShear:
-          tmat.topLeftCorner<3, 3>() *= size_fix_shear(parent_pose).asDiagonal();
+          lin *= size_fix_shear(parent_pose).asDiagonal();
           break;
         case InheritScale::kAligned:
           t.post_scale = size_fix_shear(parent_pose);
@@ -172,16 +173,16 @@ ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& pa
           break;
       }
     }
-    if (inherit == InheritScale::kAverage) tmat.topLeftCorner<3, 3>() *= std::cbrt(std::abs(parent_pose.determinant()));
-    t.rotscale = tmat * offs;
+    if (inherit == InheritScale::kAverage) lin *= std::cbrt(std::abs(parent_pose.determinant()));
+    set(&t.rotscale, lin * offs_lin, lin * offs_t + translation);
     if (inherit == InheritScale::kFixShear) {
       t.rotscale.topLeftCorner<3, 3>() = orthogonalize_stable_y(t.rotscale.topLeftCorner<3, 3>(), false);
     }
   }
   if (!local_location) {
-    t.loc = affine(parent_pose, transform_point(parent_pose_as, offs.topRightCorner<3, 1>()));
+    set(&t.loc, parent_pose, parent_pose * offs_t + parent_t);
   } else if (!full_transform) {
-    t.loc = parent_pose_as * offs;
+    set(&t.loc, parent_pose * offs_lin, parent_pose * offs_t + parent_t);
   } else {
     t.loc = t.rotscale;
   }

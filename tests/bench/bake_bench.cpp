@@ -66,16 +66,18 @@ int main(int argc, char** argv) {
   const double twice_bones = bake_ms(64, 250);
   const PathBakeInput in = make_input(32, 250);
   const PathBakeResult dense = bake_path_following(in);
-  int keys = 0;
+  int keys = 0, error_frames = 0;
   const double sparse = best_ms(repeats, [&] {
     const SparseBakeKeys k = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
     keys = static_cast<int>(k.fit.keys.frames.size());
+    error_frames = k.fit.error_frames;
   });
   std::printf("core bake, 32 bones x 250 frames: %.2f ms (best of %d); %.2f us per bone-frame\n", base, repeats,
               1000.0 * base / (32 * 250));
   std::printf("  ratio for twice the frames: %.2f, twice the bones: %.2f (2 = linear)\n", twice_frames / base,
               twice_bones / base);
-  std::printf("sparse key fit on top (tolerance 0.002): %.2f ms, %d key frames of 250 (%.1fx fewer)\n", sparse, keys,
-              250.0 / keys);
+  std::printf("sparse key fit on top (tolerance 0.002): %.2f ms, %d key frames of 250 (%.1fx fewer); the error "
+              "was measured on %d frames (%.2f us each)\n",
+              sparse, keys, 250.0 / keys, error_frames, 1000.0 * sparse / error_frames);
   return std::isfinite(checksum) ? 0 : 1;
 }
