@@ -112,3 +112,37 @@ def test_no_camera_is_an_error(shot):
     r = run(shot, *BAKE)
     assert r.returncode == 1 and "has no camera" in r.stderr, r.stderr
     assert digest(shot) == before
+
+
+def test_sparse_volume_bake_from_the_command_line(shot):
+    """--keys sparse --bone-stretch volume --inherit-stretch: fewer Bezier keys, volume scale, settings kept,
+    and the report says so."""
+    report = os.path.join(os.path.dirname(shot), "report-" + os.path.basename(shot) + ".json")
+    r = run(shot, *BAKE, "--frames", "1:48", "--keys", "sparse", "--tolerance", "0.005", "--bone-stretch",
+            "volume", "--inherit-stretch", "--report", report)
+    assert r.returncode == 0, r.stderr
+    assert "sparse:" in r.stdout and "set inherit_scale" not in r.stdout, r.stdout
+    import json
+    with open(report) as f:
+        data = json.load(f)
+    assert data["stretch_mode"] == "volume" and 2 <= data["key_frames"] < 48 and data["key_error"] <= 0.005
+    bpy.ops.wm.open_mainfile(filepath=shot)
+    arm = bpy.data.objects["Rig"]
+    assert [arm.data.bones[n].inherit_scale for n in ("b1", "b2")] == ['FULL', 'FULL']  # as the rig had them
+    anim = arm.animation_data
+    if bpy.app.version >= (4, 4, 0):
+        from bpy_extras import anim_utils
+        fcurves = anim_utils.action_get_channelbag_for_slot(anim.action, anim.action_slot).fcurves
+    else:
+        fcurves = anim.action.fcurves
+    fc = fcurves.find('pose.bones["b1"].scale', index=1)
+    points = fc.keyframe_points
+    assert len(points) == data["key_frames"]
+    assert {p.interpolation for p in points} == {'BEZIER'} and {p.handle_left_type for p in points} == {'ALIGNED'}
+    stretched = False
+    for point in points:  # at the keys, the volume is kept exactly
+        bpy.context.scene.frame_set(int(round(point.co.x)))
+        sx, sy, sz = arm.pose.bones["b1"].scale
+        assert abs(sx - sy ** -0.5) < 1e-5 and abs(sz - sy ** -0.5) < 1e-5
+        stretched = stretched or abs(sy - 1.0) > 0.01
+    assert stretched

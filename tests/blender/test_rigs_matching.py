@@ -38,10 +38,6 @@ import blender_util as U
 import rig_util as R
 
 bake = U.addon("bake")
-HAS_INTERFACE = "stretch_mode" in {f.name for f in dataclasses.fields(bake.BakeRequest)}
-needs_interface = pytest.mark.skipif(
-    not HAS_INTERFACE, reason="addon/bake.py's BakeRequest has no stretch_mode yet (the generalised "
-    "interface: stretch_mode, inherit_stretch, keys; summary chain, joint_bones, joints_as, targets_vp)")
 
 SCENE_FRAMES = (1, 48)
 BAKE_FRAMES = (5, 40)      # keys at 2 and 45 are outside it
@@ -398,7 +394,6 @@ def distance_to_ray_as(ev, f, point_as, target_vp, orthographic):
     return np.linalg.norm(np.cross(point_as - o_as, d_as))
 
 
-@needs_interface
 @pytest.mark.parametrize("name,mode", [(n, m) for n in sorted(CASES) for m in CASES[n].modes])
 def test_blender_evaluation_matches_the_solved_line(name, mode):
     case, s = CASES[name], build_case(name)
