@@ -1,13 +1,15 @@
 """Scene builders and measurements for the Blender tests (test code, not shipped)."""
 
+import hashlib
 import importlib
 import json
 import os
+import subprocess
 
 import bpy
 import numpy as np
 from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Matrix, Vector
+from mathutils import Vector
 
 SOURCE = os.environ["STS_SOURCE_DIR"]
 STROKES = os.path.join(SOURCE, "tests", "data", "strokes")
@@ -17,6 +19,18 @@ EXTENSION = "bl_ext.user_default.spacetime_sketch"
 def addon(module=""):
     """A module of the installed extension (never the source tree)."""
     return importlib.import_module(EXTENSION + ("." + module if module else ""))
+
+
+def run_command(blend, *args):
+    """`blender -b blend --command spacetime_sketch ARGS` in a separate process, as a render farm runs it."""
+    cmd = [bpy.app.binary_path, "-b", blend, "--command", "spacetime_sketch", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
+
+
+def digest(path):
+    """SHA-256 of a file's bytes: to show a file was left untouched."""
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
 
 
 def tmp_dir():

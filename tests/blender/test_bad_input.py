@@ -2,9 +2,7 @@
 headless as a render farm would; bone names Blender must escape in data paths bake like any other;
 the body line from the bones selected in pose mode, of one armature."""
 
-import hashlib
 import os
-import subprocess
 
 import bpy
 import numpy as np
@@ -15,14 +13,7 @@ import blender_util as U
 BAKE = ["bake", "--stroke", "Stroke", "--armature", "Rig", "--chain", "b0:b2"]
 
 
-def run(blend, *args):
-    cmd = [bpy.app.binary_path, "-b", blend, "--command", "spacetime_sketch", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
-
-
-def digest(path):
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
+run, digest = U.run_command, U.digest
 
 
 def build_shot(names=("b0", "b1", "b2", "b3")):

@@ -1,9 +1,7 @@
 """The headless command: `blender -b shot.blend --command spacetime_sketch bake ...`, run as a
 render farm would, in a separate Blender process using the installed extension."""
 
-import hashlib
 import os
-import subprocess
 
 import bpy
 import numpy as np
@@ -12,14 +10,7 @@ import pytest
 import blender_util as U
 
 
-def run(blend, *args):
-    cmd = [bpy.app.binary_path, "-b", blend, "--command", "spacetime_sketch", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
-
-
-def digest(path):
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
+run, digest = U.run_command, U.digest
 
 
 @pytest.fixture
