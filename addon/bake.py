@@ -330,7 +330,11 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
             changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
             pose_bone.rotation_mode = 'QUATERNION'
         props = [("rotation_quaternion", "rotation"), ("scale", "scale")]
-        if _moves(chain, common, result, i):
+        # Location keys where the bone moves, and wherever a location of its own (keys, or a
+        # value) would otherwise pull its head off the line.
+        location_path = pose_bone.path_from_id("location")
+        has_location = any(pose_bone.location) or any(channels.get(location_path, k) for k in range(3))
+        if _moves(chain, common, result, i) or (has_location and not (bone.use_connect and bone.parent)):
             props.append(("location", "location"))
         for prop, name in props:
             path = pose_bone.path_from_id(prop)

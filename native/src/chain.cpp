@@ -530,6 +530,7 @@ ChainPose ChainSolver::solve(const Mat4& world_from_armature, const Camera& came
       b_j = head_joint[static_cast<size_t>(c + 1)];
     }
     if (b_j < 0) b_j = a_j;
+    if (a_j < 0) a_j = b_j;
     const bool free = !flag(chain.connected, c, false);
     // The pivot: the head when it is one of the points (the stretch then leaves it in place), else
     // the first point; a bone connected to its parent turns about its fixed head.

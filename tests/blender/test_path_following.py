@@ -146,3 +146,22 @@ def test_operator_is_one_undo_step_and_reports_errors():
     with pytest.raises(RuntimeError, match="no bone named 'nope'"):
         bake_with_operator(scene, gp, arm, tip="nope")
     assert arm.animation_data is None  # nothing written
+
+
+def test_a_free_bone_with_location_keys_of_its_own_stays_on_the_line():
+    """An unconnected middle bone the animator had moved (location keys in the range): the bake keys its
+    location too, so Blender's joints are the solved ones, not pulled off by the old keys."""
+    scene, camera, gp, arm = build(arc_points(), None, True, connected=False)
+    b1 = arm.pose.bones["b1"]
+    for frame, x in ((10, 0.3), (30, -0.2)):
+        b1.location = (x, 0.0, 0.1)
+        b1.keyframe_insert("location", frame=frame)
+    bake = U.addon("bake")
+    summary = bake.bake(bpy.context, bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip="b3",
+                                                       behavior="path"))
+    chain = ["b0", "b1", "b2", "b3"]
+    assert [j for j in summary.joint_bones] == [(n, "head") for n in chain] + [("b3", "tail")]
+    for frame in (5, 10, 20, 30, 40):
+        scene.frame_set(frame)
+        got = np.array([arm.pose.bones[n].head for n in chain] + [arm.pose.bones["b3"].tail])
+        np.testing.assert_allclose(got, summary.joints_as[frame - scene.frame_start], atol=1e-5 * 3.0)
