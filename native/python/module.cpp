@@ -122,22 +122,31 @@ RigArgs rig_args(const Array& rest_as, const Array& length, const py::sequence& 
   return rig;
 }
 
-py::dict result_dict(const sts::PathBakeResult& r, const sts::ChainRest& chain, py::ssize_t frames) {
+// A numpy array that takes over a result matrix's buffer (no copy: the per-frame arrays are large,
+// and fresh pages cost more than the copy itself).
+using ResultMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+py::array_t<double> adopt(ResultMatrix&& m, std::vector<py::ssize_t> shape) {
+  auto* heap = new ResultMatrix(std::move(m));
+  py::capsule owner(heap, [](void* p) { delete static_cast<ResultMatrix*>(p); });
+  return py::array_t<double>(shape, heap->data(), owner);
+}
+
+// Fills out with a bake's result; r's per-frame matrices move into the arrays.
+void result_dict(py::dict& out, sts::PathBakeResult&& r, const sts::ChainRest& chain, py::ssize_t frames) {
   const py::ssize_t n = chain.bone_count();
   const std::vector<sts::ChainRest::JointRef> refs = chain.joint_refs();
   const auto joints = static_cast<py::ssize_t>(refs.size());
-  py::dict out;
   out["u"] = array(r.timing.u.data(), {r.timing.u.size()});
   out["timing_source"] = sts::to_string(r.timing.source);
   out["timing_note"] = r.timing.note;
   out["samples_retimed"] = r.timing.samples_retimed;
   out["body_ratio"] = r.body_ratio;
   out["joint_parameters"] = array(r.joint_parameters.data(), {r.joint_parameters.size()});
-  out["location"] = array(r.location.data(), {frames, n, 3});
-  out["rotation"] = array(r.rotation.data(), {frames, n, 4});
-  out["scale"] = array(r.scale.data(), {frames, n, 3});
-  out["joints_as"] = array(r.joints_as.data(), {frames, joints, 3});
-  out["targets_vp"] = array(r.targets_vp.data(), {frames, joints, 2});
+  out["location"] = adopt(std::move(r.location), {frames, n, 3});
+  out["rotation"] = adopt(std::move(r.rotation), {frames, n, 4});
+  out["scale"] = adopt(std::move(r.scale), {frames, n, 3});
+  out["joints_as"] = adopt(std::move(r.joints_as), {frames, joints, 3});
+  out["targets_vp"] = adopt(std::move(r.targets_vp), {frames, joints, 2});
   py::list joint_bones;
   for (const auto& ref : refs) joint_bones.append(py::make_tuple(ref.bone, ref.tail ? "tail" : "head"));
   out["joint_bones"] = joint_bones;
@@ -180,7 +189,6 @@ py::dict result_dict(const sts::PathBakeResult& r, const sts::ChainRest& chain, 
   out["contacts"] = contacts;
   out["cusps"] = cusps;
   out["loops"] = loops;
-  return out;
 }
 
 sts::BehaviorChoice behavior_choice(const std::string& name) {
@@ -272,11 +280,12 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
     py::gil_scoped_release release;
     r = sts::bake_path_following(in);
   }
-  py::dict out = result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  py::dict out;
   if (key_tolerance) {
     add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
                     *key_tolerance);
   }
+  result_dict(out, std::move(r), in.chain, static_cast<py::ssize_t>(in.cameras.size()));
   return out;
 }
 
@@ -313,11 +322,12 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
     py::gil_scoped_release release;
     r = sts::bake_keyframed(in);
   }
-  py::dict out = result_dict(r, in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  py::dict out;
   if (key_tolerance) {
     add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
                     *key_tolerance);
   }
+  result_dict(out, std::move(r), in.chain, static_cast<py::ssize_t>(in.cameras.size()));
   return out;
 }
 
