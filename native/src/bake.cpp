@@ -137,6 +137,8 @@ PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
   return out;
 }
 
+constexpr int kSeedSpacing = 16;
+
 SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain, const Mat4& world_from_armature,
                              const std::vector<Mat4>& world_from_armature_per_frame,
                              const std::vector<Camera>& cameras, double tolerance,
@@ -207,8 +209,14 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
     error_rows(first, block, 0, block.rows(), &out);
     return out;
   };
+  // Keys every 16 frames to start from: the fit then mostly checks and refines, instead of
+  // finding each of them by halving (about 3x fewer frames go through forward kinematics; a key
+  // every 16 frames is 16x fewer keys than frames, below what the tolerance usually needs anyway).
   KeyFitOptions options;
   options.forced_frames = forced_frames;
+  for (int f = kSeedSpacing; f < static_cast<int>(frames) - kSeedSpacing / 2; f += kSeedSpacing) {
+    options.forced_frames.push_back(f);
+  }
   SparseBakeKeys out;
   out.fit = fit_keys(channels, error, tolerance, options);
   out.handles = handles(out.fit.keys);
