@@ -95,34 +95,23 @@ def _chain(text):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _non_negative(text):
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not (value >= 0.0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"takes a number >= 0, got {text!r}")
-    return value
+def _number(low, strict=False, what="a number", finite=True):
+    """An argparse type: a float >= low (> low when strict), finite unless finite=False."""
+    def convert(text):
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        ok = (value > low if strict else value >= low) and (not finite or value < float("inf"))
+        if not ok:
+            raise argparse.ArgumentTypeError(f"takes {what} {'>' if strict else '>='} {low:g}, got {text!r}")
+        return value
+    return convert
 
 
-def _positive(text):
-    try:
-        value = float(text)
-    except ValueError:
-        value = 0.0
-    if not (value > 0.0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"takes a number > 0, got {text!r}")
-    return value
-
-
-def _at_least_one(text):
-    try:
-        value = float(text)
-    except ValueError:
-        value = 0.0
-    if not value >= 1.0:
-        raise argparse.ArgumentTypeError(f"takes a ratio >= 1, got {text!r}")
-    return value
+_non_negative = _number(0.0)
+_positive = _number(0.0, strict=True)
+_at_least_one = _number(1.0, what="a ratio", finite=False)
 
 
 def _frames(text):

@@ -247,6 +247,29 @@ void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::Cha
   out["sparse"] = sparse;
 }
 
+// Runs a bake (without the GIL) on its input completed with the rig, and gives its result dict,
+// with sparse keys when key_tolerance is given.
+template <typename Input>
+py::dict run_bake(Input& in, RigArgs&& rig, sts::PathBakeResult (*bake)(const Input&),
+                  const std::optional<double>& key_tolerance) {
+  in.chain = std::move(rig.chain);
+  in.world_from_armature = rig.world_from_armature;
+  in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
+  in.cameras = std::move(rig.cameras);
+  sts::PathBakeResult r;
+  {
+    py::gil_scoped_release release;
+    r = bake(in);
+  }
+  py::dict out;
+  if (key_tolerance) {
+    add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
+                    *key_tolerance);
+  }
+  result_dict(out, std::move(r), in.chain, static_cast<py::ssize_t>(in.cameras.size()));
+  return out;
+}
+
 py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
                              const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
@@ -271,22 +294,7 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
   in.stretch.exaggeration = stretch_exaggeration;
   in.stretch.max_stretch = max_stretch;
   in.behavior = behavior_choice(behavior);
-  in.chain = std::move(rig.chain);
-  in.world_from_armature = rig.world_from_armature;
-  in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
-  in.cameras = std::move(rig.cameras);
-  sts::PathBakeResult r;
-  {
-    py::gil_scoped_release release;
-    r = sts::bake_path_following(in);
-  }
-  py::dict out;
-  if (key_tolerance) {
-    add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
-                    *key_tolerance);
-  }
-  result_dict(out, std::move(r), in.chain, static_cast<py::ssize_t>(in.cameras.size()));
-  return out;
+  return run_bake(in, std::move(rig), sts::bake_path_following, key_tolerance);
 }
 
 py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
@@ -313,22 +321,7 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
     key.camera.orthographic = orthographic;
     in.keys.push_back(std::move(key));
   }
-  in.chain = std::move(rig.chain);
-  in.world_from_armature = rig.world_from_armature;
-  in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
-  in.cameras = std::move(rig.cameras);
-  sts::PathBakeResult r;
-  {
-    py::gil_scoped_release release;
-    r = sts::bake_keyframed(in);
-  }
-  py::dict out;
-  if (key_tolerance) {
-    add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
-                    *key_tolerance);
-  }
-  result_dict(out, std::move(r), in.chain, static_cast<py::ssize_t>(in.cameras.size()));
-  return out;
+  return run_bake(in, std::move(rig), sts::bake_keyframed, key_tolerance);
 }
 
 py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_time) {

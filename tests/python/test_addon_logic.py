@@ -135,3 +135,24 @@ def test_strip_time_refuses_frames_it_cannot_key(timing, frames, message):
 
 def test_identity_time():
     np.testing.assert_array_equal(identity([3, 4, 5]), [3.0, 4.0, 5.0])
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("--stretch", "-1", "takes a number >= 0"),
+    ("--stretch", "inf", "takes a number >= 0"),
+    ("--tolerance", "0", "takes a number > 0"),
+    ("--tolerance", "nan", "takes a number > 0"),
+    ("--max-stretch", "0.5", "takes a ratio >= 1"),
+    ("--bone-stretch", "soft", "invalid choice"),
+    ("--keys", "some", "invalid choice"),
+])
+def test_bad_numbers_and_choices(option, value, message):
+    with pytest.raises(ArgumentError, match=message):
+        parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", option, value])
+
+
+def test_new_options_parse():
+    args = parse(["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--keys", "sparse",
+                  "--tolerance", "0.01", "--bone-stretch", "rigid", "--inherit-stretch", "--max-stretch", "inf"])
+    assert (args.keys, args.tolerance, args.bone_stretch, args.inherit_stretch) == ("sparse", 0.01, "rigid", True)
+    assert args.max_stretch == float("inf")
