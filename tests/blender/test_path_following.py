@@ -165,3 +165,37 @@ def test_a_free_bone_with_location_keys_of_its_own_stays_on_the_line():
         scene.frame_set(frame)
         got = np.array([arm.pose.bones[n].head for n in chain] + [arm.pose.bones["b3"].tail])
         np.testing.assert_allclose(got, summary.joints_as[frame - scene.frame_start], atol=1e-5 * 3.0)
+
+
+@pytest.mark.parametrize("orthographic", [True, False])
+def test_an_armature_object_that_moves_and_turns_still_lies_on_the_line(orthographic):
+    """The armature object is animated (location and rotation keys over the range): the solve reads its
+    transform at every frame, so Blender's joints still project onto the sketched line."""
+    points = arc_points()
+    scene, camera, gp, arm = build(points, None, orthographic)
+    for frame, location, angle in ((scene.frame_start, (0.0, -2.0, 0.5), 0.0),
+                                   (scene.frame_end, (1.5, 2.0, -0.5), 0.6)):
+        arm.location, arm.rotation_euler = location, (angle, 0.2 * angle, 0.0)
+        arm.keyframe_insert("location", frame=frame)
+        arm.keyframe_insert("rotation_euler", frame=frame)
+    bake = U.addon("bake")
+    summary = bake.bake(bpy.context, bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip="b3",
+                                                       timing="index", behavior="path"))
+    chain = ["b0", "b1", "b2", "b3"]
+    stroke_px = U.to_pixels(scene, camera, points)
+    line_length = np.linalg.norm(np.diff(stroke_px, axis=0), axis=1).sum()
+    moved = []
+    for frame in range(scene.frame_start, scene.frame_end + 1, 5):
+        joints_ws = U.evaluated_joints_ws(scene, arm, chain, frame)
+        moved.append(np.array(arm.matrix_world.translation))
+        got_as = np.array([arm.pose.bones[n].head for n in chain] + [arm.pose.bones["b3"].tail])
+        np.testing.assert_allclose(got_as, summary.joints_as[frame - scene.frame_start], atol=1e-5 * 3.0)
+        # On the stroke as the camera sees it: each joint's distance to the stroke's polyline.
+        joints_px = U.to_pixels(scene, camera, joints_ws)
+        for p in joints_px:
+            d = np.min([np.linalg.norm(np.cross(b - a, p - a)) / max(np.linalg.norm(b - a), 1e-12)
+                        if 0 <= np.dot(p - a, b - a) <= np.dot(b - a, b - a) else
+                        min(np.linalg.norm(p - a), np.linalg.norm(p - b))
+                        for a, b in zip(stroke_px[:-1], stroke_px[1:])])
+            assert d < 1e-3 * line_length, (frame, d / line_length)
+    assert np.linalg.norm(moved[-1] - moved[0]) > 1.0  # the object did move
