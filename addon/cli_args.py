@@ -62,7 +62,8 @@ def build_parser():
                       help="where the joints sit along the line: by the bones' rest lengths (default), or evenly")
     bake.add_argument("--keys", choices=("every-frame", "sparse"), default="every-frame",
                       help="'every-frame' (default): a key on every frame, exact; 'sparse': Bezier keys an animator "
-                           "can edit in the Graph Editor, as few as keep every joint within --tolerance on screen")
+                           "can edit in the Graph Editor: one at least every 16 frames, more where needed to keep "
+                           "every joint within --tolerance on screen")
     bake.add_argument("--tolerance", metavar="FRACTION", type=_positive, default=0.002,
                       help="sparse keys: how far a joint may drift on screen from the exact solution, as a fraction "
                            "of the body line's length in the view (default 0.002)")

@@ -64,8 +64,8 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
     keys: bpy.props.EnumProperty(
         name="Keys",
         items=[("dense", "Every Frame", "A key on every frame: exact"),
-               ("sparse", "Sparse Bezier", "As few Bezier keys as keep every joint within the tolerance on screen: "
-                                           "editable in the Graph Editor")],
+               ("sparse", "Sparse Bezier", "Bezier keys editable in the Graph Editor: one at least every 16 frames, "
+                                           "more where needed to keep every joint within the tolerance on screen")],
         default="dense")
     tolerance: bpy.props.FloatProperty(
         name="Tolerance", default=0.002, min=1e-6, soft_max=0.05, precision=4,
