@@ -221,7 +221,7 @@ def bake(context, request):
     rig = dict(rest_as=rest_as, length=np.array([b.length for b in chain]), inherit_scale=inherit_scale,
                inherit_rotation=[b.use_inherit_rotation for b in chain],
                local_location=[b.use_local_location for b in chain],
-               connected=[b.use_connect and b.parent is not None for b in chain], common=common,
+               connected=[_connected(b) for b in chain], common=common,
                root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
                world_from_armature=world_from_armature, world_from_camera=world_from_camera,
                orthographic=cam.data.type == 'ORTHO', even_joints=request.joints == "even",
@@ -290,13 +290,20 @@ def bake(context, request):
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
 
 
-def _moves(chain, common, result, index):
-    """Whether bone `index` of the line needs location keys: the common ancestor when it is free to
-    move; any other free bone only where its solved location leaves its rest place."""
+def _connected(bone):
+    """Whether the bone's head is held at its parent's tail (its location does not move it there)."""
+    return bone.use_connect and bone.parent is not None
+
+
+def _moves(chain, common, result, index, has_location):
+    """Whether bone `index` of the line needs location keys: never when connected; the common
+    ancestor when it is free to move; any other free bone where its solved location leaves its rest
+    place, or where a location of its own (has_location: keys, or a value) would pull its head off
+    the line."""
     bone = chain[index]
-    if bone.use_connect and bone.parent is not None:
+    if _connected(bone):
         return False
-    if index == common:
+    if index == common or has_location:
         return True
     size = sum(b.length for b in chain)
     return bool(np.abs(result["location"][:, index, :]).max() > 1e-7 * size)
@@ -322,7 +329,7 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
     if sparse is not None:
         left_frames = to_action(frames[0] + sparse["left_frame"])[order]
         right_frames = to_action(frames[0] + sparse["right_frame"])[order]
-        reversed_time = len(key_frames) > 1 and action_frames[0] != to_action(key_frames[:1])[0]
+        reversed_time = order[0] != 0
     keys = 0
     for i, bone in enumerate(chain):
         pose_bone = arm.pose.bones[bone.name]
@@ -330,11 +337,9 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
             changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
             pose_bone.rotation_mode = 'QUATERNION'
         props = [("rotation_quaternion", "rotation"), ("scale", "scale")]
-        # Location keys where the bone moves, and wherever a location of its own (keys, or a
-        # value) would otherwise pull its head off the line.
         location_path = pose_bone.path_from_id("location")
         has_location = any(pose_bone.location) or any(channels.get(location_path, k) for k in range(3))
-        if _moves(chain, common, result, i) or (has_location and not (bone.use_connect and bone.parent)):
+        if _moves(chain, common, result, i, has_location):
             props.append(("location", "location"))
         for prop, name in props:
             path = pose_bone.path_from_id(prop)
