@@ -5,6 +5,8 @@
 //   bake_bench [repeats]
 #include "spacetime_sketch/bake.hpp"
 
+#include "bench_util.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -40,18 +42,6 @@ PathBakeInput make_input(int bones, int frames) {
   return in;
 }
 
-template <typename F>
-double best_ms(int repeats, F&& run) {
-  double best = 1e300;
-  for (int r = 0; r < repeats; ++r) {
-    const auto start = std::chrono::steady_clock::now();
-    run();
-    const std::chrono::duration<double, std::milli> took = std::chrono::steady_clock::now() - start;
-    best = std::min(best, took.count());
-  }
-  return best;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -59,7 +49,7 @@ int main(int argc, char** argv) {
   double checksum = 0.0;
   auto bake_ms = [&](int bones, int frames) {
     const PathBakeInput in = make_input(bones, frames);
-    return best_ms(repeats, [&] { checksum += bake_path_following(in).rotation(frames / 2, 0); });
+    return bench::best_ms(repeats, [&] { checksum += bake_path_following(in).rotation(frames / 2, 0); });
   };
   const double base = bake_ms(32, 250);
   const double twice_frames = bake_ms(32, 500);
@@ -67,7 +57,7 @@ int main(int argc, char** argv) {
   const PathBakeInput in = make_input(32, 250);
   const PathBakeResult dense = bake_path_following(in);
   int keys = 0, error_frames = 0;
-  const double sparse = best_ms(repeats, [&] {
+  const double sparse = bench::best_ms(repeats, [&] {
     const SparseBakeKeys k = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
     keys = static_cast<int>(k.fit.keys.frames.size());
     error_frames = k.fit.error_frames;

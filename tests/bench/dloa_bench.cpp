@@ -10,6 +10,8 @@
 // samples (ratios near 2 mean linear).
 #include "spacetime_sketch/space_time_curve.hpp"
 
+#include "bench_util.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -41,17 +43,12 @@ Polyline2 stroke_with_hops_and_a_loop() {
 // Best wall time (ms) of `repeats` evaluations of the whole shot; checksum keeps the work alive.
 double best_ms(const Dloa& dloa, int frames, int samples, int repeats, double* checksum) {
   const Eigen::VectorXd s = Eigen::VectorXd::LinSpaced(samples, 0.0, 1.0);
-  double best = 1e300;
-  for (int r = 0; r < repeats; ++r) {
-    const auto start = std::chrono::steady_clock::now();
+  return bench::best_ms(repeats, [&] {
     for (int f = 0; f < frames; ++f) {
       const PolarLine line = dloa.at(double(f) / (frames - 1), s);
       *checksum += line.root.x() + line.angle(samples / 2);
     }
-    const std::chrono::duration<double, std::milli> took = std::chrono::steady_clock::now() - start;
-    best = std::min(best, took.count());
-  }
-  return best;
+  });
 }
 
 }  // namespace
