@@ -13,7 +13,7 @@ import numpy as np
 from . import compat
 from .chain import check_frames, resolve_body_line
 from .errors import BakeError
-from .keys import replace_keys, replace_keys_bezier
+from .keys import replace_keys_bezier_many, replace_keys_many
 
 
 @dataclass
@@ -206,7 +206,8 @@ def bake(context, request):
     if use_keys and not keys:
         raise BakeError(f"layer {layer_name!r} of {gp.name!r} has no stroke on any keyframe")
 
-    rest_as = np.array([np.array(b.matrix_local) for b in chain], dtype=np.float64)
+    line = _line_arrays(bones, names)
+    rest_as = line["matrix_local"]
     if ancestor.parent is not None:
         parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
         parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
@@ -214,13 +215,13 @@ def bake(context, request):
         parent_pose = parent_rest = np.eye(4)
     # A bone's stretch must not pass down the line unless the user wants it: the children (every
     # line bone but the common ancestor) get Inherit Scale None when the file is written.
-    inherit_scale = [b.inherit_scale if (k == common or request.inherit_stretch) else 'NONE'
-                     for k, b in enumerate(chain)]
+    inherit_scale = [mode if (k == common or request.inherit_stretch) else 'NONE'
+                     for k, mode in enumerate(line["inherit_scale"])]
     frame_numbers = range(frames[0], frames[1] + 1)
     world_from_camera, world_from_armature = _world_matrices(scene, frame_numbers, cam, arm)
-    rig = dict(rest_as=rest_as, length=np.array([b.length for b in chain]), inherit_scale=inherit_scale,
-               inherit_rotation=[b.use_inherit_rotation for b in chain],
-               local_location=[b.use_local_location for b in chain],
+    rig = dict(rest_as=rest_as, length=line["length"], inherit_scale=inherit_scale,
+               inherit_rotation=line["use_inherit_rotation"].tolist(),
+               local_location=line["use_local_location"].tolist(),
                connected=[_connected(b) for b in chain], common=common,
                root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
                world_from_armature=world_from_armature, world_from_camera=world_from_camera,
@@ -290,6 +291,28 @@ def bake(context, request):
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
 
 
+def _line_arrays(bones, names):
+    """The rest settings of the line's bones (in line order), read in bulk from every bone of the
+    armature: matrix_local (n x 4 x 4, armature space, row-major), length, use_inherit_rotation and
+    use_local_location (n flags), and inherit_scale (n identifiers)."""
+    row_of = {name: k for k, name in enumerate(bones.keys())}
+    rows = [row_of[name] for name in names]
+    count = len(row_of)
+
+    def get(prop, width, dtype):
+        buf = np.empty(count * width, dtype)
+        bones.foreach_get(prop, buf)
+        return buf.reshape(count, width)[rows] if width > 1 else buf[rows]
+    # foreach_get hands out Blender's float[4][4] as stored, column by column: transposed here.
+    out = {"matrix_local": get("matrix_local", 16, np.float32).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64),
+           "length": get("length", 1, np.float32).astype(np.float64)}
+    for prop in ("use_inherit_rotation", "use_local_location"):
+        out[prop] = get(prop, 1, bool)
+    modes = {item.value: item.identifier for item in bpy.types.Bone.bl_rna.properties["inherit_scale"].enum_items}
+    out["inherit_scale"] = [modes[int(v)] for v in get("inherit_scale", 1, np.uint8)]
+    return out
+
+
 def _connected(bone):
     """Whether the bone's head is held at its parent's tail (its location does not move it there)."""
     return bone.use_connect and bone.parent is not None
@@ -330,29 +353,37 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
         left_frames = to_action(frames[0] + sparse["left_frame"])[order]
         right_frames = to_action(frames[0] + sparse["right_frame"])[order]
         reversed_time = order[0] != 0
-    keys = 0
+    fcurves, columns = [], []  # the F-curves written, and (result name, bone, component) of each
     for i, bone in enumerate(chain):
         pose_bone = arm.pose.bones[bone.name]
         if pose_bone.rotation_mode != 'QUATERNION':
             changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
             pose_bone.rotation_mode = 'QUATERNION'
-        props = [("rotation_quaternion", "rotation"), ("scale", "scale")]
+        props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
         location_path = pose_bone.path_from_id("location")
         has_location = any(pose_bone.location) or any(channels.get(location_path, k) for k in range(3))
         if _moves(chain, common, result, i, has_location):
-            props.append(("location", "location"))
-        for prop, name in props:
+            props.append(("location", "location", 3))
+        for prop, name, width in props:
             path = pose_bone.path_from_id(prop)
-            values = result[name][rows, i, :]
-            for index in range(values.shape[1]):
-                fc = channels.ensure(path, index, bone.name)
-                if sparse is None:
-                    replace_keys(fc, action_frames, values[order, index])
-                else:
-                    left = np.column_stack([left_frames, sparse[name]["left_value"][order, i, index]])
-                    right = np.column_stack([right_frames, sparse[name]["right_value"][order, i, index]])
-                    if reversed_time:
-                        left, right = right, left
-                    replace_keys_bezier(fc, action_frames, values[order, index], left, right)
-                keys += len(action_frames)
-    return keys
+            for index in range(width):
+                fcurves.append(channels.ensure(path, index, bone.name))
+                columns.append((name, i, index))
+    if sparse is None:
+        # Every written channel of every frame in one gather: C x F, rows in F-curve order.
+        offsets = {"rotation": 0, "scale": 4, "location": 7}
+        flat = [10 * i + offsets[name] + index for name, i, index in columns]
+        values = result["channels"].reshape(len(key_frames), -1)[:, flat].T
+        replace_keys_many(fcurves, action_frames, values[:, ::-1] if order[0] != 0 else values)
+    else:
+        # C x K values and C x K x 2 handles, rows in F-curve order, keys in the action's order.
+        def gather(field):
+            return np.stack([sparse[name][field][:, i, index] for name, i, index in columns])[:, order]
+        count = (len(fcurves), len(action_frames))
+        left, right = np.empty(count + (2,)), np.empty(count + (2,))
+        left[:, :, 0], left[:, :, 1] = left_frames, gather("left_value")
+        right[:, :, 0], right[:, :, 1] = right_frames, gather("right_value")
+        if reversed_time:
+            left, right = right, left
+        replace_keys_bezier_many(fcurves, action_frames, gather("value"), left, right)
+    return len(fcurves) * len(action_frames)

@@ -4,8 +4,10 @@
 The Keyframe API used here is the same in Blender 4.3 to 5.2, so this module knows no versions.
 
 Speed (tests/bench/blender_bake_bench.py measures it): per F-curve, one keyframe_points.add and
-as few foreach_set calls as possible, on float32/int32 arrays (float64 would be converted item by
-item). Each call costs about as much as writing the keys' positions, so only the properties that
+as few foreach_set calls as possible, each on an array of the type Blender stores: float32 for
+co and the handles (float64 is converted item by item, 2.7x slower), uint8 for the enums
+(interpolation, handle types, easing, type: Blender keeps them in bytes and copies a uint8 array
+straight in, 6x faster than an int32 one, which goes item by item). Only the properties that
 differ from what keyframe_points.add() gives a new key are written. Those defaults are fixed, not
 taken from the user preferences (ED_keyframes_add, called by rna_FKeyframe_points_add, the same in
 4.3 to 5.2): zeroed memory (handles at (0, 0), easing AUTO, type KEYFRAME, back/amplitude/period
@@ -42,13 +44,13 @@ def _enum_value(prop, identifier):
 
 
 def _constant(prop, identifier, count):
-    """A cached read-only int32 array of `count` times an enum's value (for foreach_set)."""
+    """A cached read-only uint8 array of `count` times an enum's value (for foreach_set)."""
     key = (prop, identifier, count)
     array = _CONSTANTS.get(key)
     if array is None:
         if len(_CONSTANTS) > 64:
             _CONSTANTS.clear()
-        array = np.full(count, _enum_value(prop, identifier), np.int32)
+        array = np.full(count, _enum_value(prop, identifier), np.uint8)
         array.flags.writeable = False
         _CONSTANTS[key] = array
     return array
@@ -65,7 +67,7 @@ def _read_keys(fc):
     points = fc.keyframe_points
     n = len(points)
     keys = {prop: _get(points, prop, n, 2, np.float32) for prop in _KEY_FLOAT2}
-    keys.update({prop: _get(points, prop, n, 1, np.int32) for prop in _KEY_ENUM})
+    keys.update({prop: _get(points, prop, n, 1, np.uint8) for prop in _KEY_ENUM})
     keys.update({prop: _get(points, prop, n, 1, np.float32) for prop in _KEY_FLOAT})
     keys.update({prop: _get(points, prop, n, 1, bool) for prop in _KEY_BOOL})
     return keys
@@ -124,11 +126,11 @@ def _write(fc, new):
 def _defaults():
     """{property: (value, dtype)} of a key fresh from keyframe_points.add()."""
     return {"handle_left": (0.0, np.float32), "handle_right": (0.0, np.float32),
-            "interpolation": (_enum_value("interpolation", 'BEZIER'), np.int32),
-            "handle_left_type": (_enum_value("handle_left_type", 'AUTO_CLAMPED'), np.int32),
-            "handle_right_type": (_enum_value("handle_right_type", 'AUTO_CLAMPED'), np.int32),
-            "easing": (_enum_value("easing", 'AUTO'), np.int32),
-            "type": (_enum_value("type", 'KEYFRAME'), np.int32),
+            "interpolation": (_enum_value("interpolation", 'BEZIER'), np.uint8),
+            "handle_left_type": (_enum_value("handle_left_type", 'AUTO_CLAMPED'), np.uint8),
+            "handle_right_type": (_enum_value("handle_right_type", 'AUTO_CLAMPED'), np.uint8),
+            "easing": (_enum_value("easing", 'AUTO'), np.uint8),
+            "type": (_enum_value("type", 'KEYFRAME'), np.uint8),
             "back": (0.0, np.float32), "amplitude": (0.0, np.float32), "period": (0.0, np.float32),
             "select_control_point": (True, bool), "select_left_handle": (True, bool),
             "select_right_handle": (True, bool)}
@@ -147,6 +149,58 @@ def replace_keys(fc, frames, values):
     new = {"co": _pairs(frames, values),
            "interpolation": _constant("interpolation", 'LINEAR', len(frames))}
     _write(fc, new)
+
+
+def replace_keys_many(fcurves, frames, values):
+    """replace_keys for many F-curves sharing their frames, in one pass: values is C x F, row c for
+    fcurves[c]. The (frame, value) pairs of every F-curve are made in one float32 block; an F-curve
+    without keys then costs one keyframe_points.add and two foreach_set calls."""
+    frames = np.asarray(frames, dtype=np.float64)
+    values = np.asarray(values)
+    if values.ndim != 2 or values.shape != (len(fcurves), len(frames)):
+        raise ValueError("replace_keys_many: values must be C x F (one row per F-curve, one column per frame)")
+    _check(frames, values[0] if len(values) else frames, "replace_keys_many")
+    co = np.empty((len(fcurves), len(frames), 2), np.float32)
+    co[:, :, 0] = frames
+    co[:, :, 1] = values
+    linear = _constant("interpolation", 'LINEAR', len(frames))
+    for fc, pairs in zip(fcurves, co):
+        points = fc.keyframe_points
+        if len(points):
+            _write(fc, {"co": pairs, "interpolation": linear})
+        else:
+            points.add(len(pairs))
+            points.foreach_set("co", pairs.ravel())
+            points.foreach_set("interpolation", linear)
+
+
+def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right):
+    """replace_keys_bezier for many F-curves sharing their key frames, in one pass: values is C x K
+    (row c for fcurves[c]); handle_left and handle_right are C x K x 2 (frame, value)."""
+    frames = np.asarray(frames, dtype=np.float64)
+    values = np.asarray(values)
+    shape = (len(fcurves), len(frames))
+    if values.shape != shape or np.shape(handle_left) != shape + (2,) or np.shape(handle_right) != shape + (2,):
+        raise ValueError("replace_keys_bezier_many: values must be C x K and the handles C x K x 2")
+    _check(frames, frames, "replace_keys_bezier_many")
+    co = np.empty(shape + (2,), np.float32)
+    co[:, :, 0] = frames
+    co[:, :, 1] = values
+    left = np.ascontiguousarray(handle_left, dtype=np.float32)
+    right = np.ascontiguousarray(handle_right, dtype=np.float32)
+    aligned = _constant("handle_left_type", 'ALIGNED', len(frames))  # the same value for both sides
+    for fc, pairs, lh, rh in zip(fcurves, co, left, right):
+        points = fc.keyframe_points
+        if len(points):
+            _write(fc, {"co": pairs, "handle_left": lh, "handle_right": rh, "handle_left_type": aligned,
+                        "handle_right_type": aligned})
+        else:
+            points.add(len(pairs))
+            points.foreach_set("co", pairs.ravel())
+            points.foreach_set("handle_left", lh.ravel())
+            points.foreach_set("handle_right", rh.ravel())
+            points.foreach_set("handle_left_type", aligned)
+            points.foreach_set("handle_right_type", aligned)
 
 
 def replace_keys_bezier(fc, frames, values, handle_left, handle_right):

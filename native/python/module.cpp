@@ -142,9 +142,12 @@ void result_dict(py::dict& out, sts::PathBakeResult&& r, const sts::ChainRest& c
   out["samples_retimed"] = r.timing.samples_retimed;
   out["body_ratio"] = r.body_ratio;
   out["joint_parameters"] = array(r.joint_parameters.data(), {r.joint_parameters.size()});
-  out["location"] = adopt(std::move(r.location), {frames, n, 3});
-  out["rotation"] = adopt(std::move(r.rotation), {frames, n, 4});
-  out["scale"] = adopt(std::move(r.scale), {frames, n, 3});
+  // One (F, n, 10) array, and views of it per channel group (no copies).
+  const py::array_t<double> channels = adopt(std::move(r.channels), {frames, n, 10});
+  out["channels"] = channels;
+  out["rotation"] = channels[py::make_tuple(py::ellipsis(), py::slice(0, 4, 1))];
+  out["scale"] = channels[py::make_tuple(py::ellipsis(), py::slice(4, 7, 1))];
+  out["location"] = channels[py::make_tuple(py::ellipsis(), py::slice(7, 10, 1))];
   out["joints_as"] = adopt(std::move(r.joints_as), {frames, joints, 3});
   out["targets_vp"] = adopt(std::move(r.targets_vp), {frames, joints, 2});
   py::list joint_bones;

@@ -1,5 +1,8 @@
 #include "spacetime_sketch/bake.hpp"
 
+#include "spacetime_sketch/parallel.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -32,7 +35,10 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
 }
 
 // Solves the chain at every frame against the targets the line gives, filling the per-frame
-// arrays of out. line(f, t) returns the #(n + 1) view-plane targets at frame f (time t).
+// arrays of out. line(f, t) returns the #(n + 1) view-plane targets at frame f (time t); it is
+// called for every frame in order, on this thread. The frames are then solved in parallel chunks
+// (each frame on its own: the result does not depend on the threads), and the quaternions made
+// continuous from frame to frame last.
 template <typename Line>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
                   const std::vector<Camera>& cameras, const Line& line, PathBakeResult* out) {
@@ -41,29 +47,51 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
   const auto joints = static_cast<int>(solver.joint_refs().size());
   const auto frames = static_cast<Eigen::Index>(cameras.size());
   out->joint_parameters = chain.joint_parameters();
-  out->location.resize(frames, 3 * n);
-  out->rotation.resize(frames, 4 * n);
-  out->scale.resize(frames, 3 * n);
+  out->channels.resize(frames, 10 * n);
   out->joints_as.resize(frames, 3 * joints);
   out->targets_vp.resize(frames, 2 * joints);
-  std::vector<Quat> previous(n, Quat::Identity());
   for (Eigen::Index f = 0; f < frames; ++f) {
     const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
     const Points2 targets = line(f, t);
     if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
-    const ChainPose pose = solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[f], targets);
-    out->fallbacks += pose.fallbacks;
-    out->out_of_reach += pose.out_of_reach;
-    for (int i = 0; i < n; ++i) {
-      const Quat q = f > 0 ? compatible(pose.rotation[i], previous[i]) : pose.rotation[i];
-      previous[i] = q;
-      out->rotation.block<1, 4>(f, 4 * i) << q.w(), q.x(), q.y(), q.z();
-      out->location.block<1, 3>(f, 3 * i) = pose.location[i].transpose();
-      out->scale.block<1, 3>(f, 3 * i) = pose.scale[i].transpose();
+    out->targets_vp.row(f) = Eigen::Map<const Eigen::RowVectorXd>(targets.data(), 2 * joints);
+  }
+  // Enough work per chunk to outweigh waking a worker (about 30 us).
+  const int min_chunk = std::max(1, 2000 / std::max(1, n));
+  std::vector<int> fallbacks(static_cast<size_t>(frames), 0), out_of_reach(static_cast<size_t>(frames), 0);
+  parallel_chunks(static_cast<int>(frames), min_chunk, [&](int begin, int end) {
+    ChainPose pose;  // reused from frame to frame (no allocation per frame)
+    Points2 targets(joints, 2);
+    for (int f = begin; f < end; ++f) {
+      targets = Eigen::Map<const Points2>(out->targets_vp.row(f).data(), joints, 2);
+      solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose, false);
+      fallbacks[static_cast<size_t>(f)] = pose.fallbacks;
+      out_of_reach[static_cast<size_t>(f)] = pose.out_of_reach;
+      double* row = out->channels.row(f).data();
+      for (int i = 0; i < n; ++i, row += 10) {
+        const Quat& q = pose.rotation[static_cast<size_t>(i)];
+        const Vec3& s = pose.scale[static_cast<size_t>(i)];
+        const Vec3& l = pose.location[static_cast<size_t>(i)];
+        row[0] = q.w(), row[1] = q.x(), row[2] = q.y(), row[3] = q.z();
+        row[4] = s.x(), row[5] = s.y(), row[6] = s.z();
+        row[7] = l.x(), row[8] = l.y(), row[9] = l.z();
+      }
+      out->joints_as.row(f) = Eigen::Map<const Eigen::RowVectorXd>(pose.joints_as.data(), 3 * joints);
     }
-    for (int j = 0; j < joints; ++j) {
-      out->joints_as.block<1, 3>(f, 3 * j) = pose.joints_as.row(j);
-      out->targets_vp.block<1, 2>(f, 2 * j) = targets.row(j);
+  });
+  for (Eigen::Index f = 0; f < frames; ++f) {
+    out->fallbacks += fallbacks[static_cast<size_t>(f)];
+    out->out_of_reach += out_of_reach[static_cast<size_t>(f)];
+  }
+  // Continuous quaternions: each the sign nearer the previous frame's (q and -q are one rotation).
+  for (Eigen::Index f = 1; f < frames; ++f) {
+    double* row = out->channels.row(f).data();
+    const double* before = out->channels.row(f - 1).data();
+    for (int i = 0; i < n; ++i, row += 10, before += 10) {
+      const double dot = row[0] * before[0] + row[1] * before[1] + row[2] * before[2] + row[3] * before[3];
+      if (dot < 0.0) {
+        for (int k = 0; k < 4; ++k) row[k] = -row[k];
+      }
     }
   }
 }
@@ -146,16 +174,10 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   const std::vector<Mat4> arm = armature_per_frame(world_from_armature, world_from_armature_per_frame, cameras);
   const int n = chain.bone_count();
   const auto frames = static_cast<Eigen::Index>(cameras.size());
-  if (dense.rotation.rows() != frames || dense.rotation.cols() != 4 * n) {
+  if (dense.channels.rows() != frames || dense.channels.cols() != 10 * n) {
     throw std::invalid_argument("the dense bake does not match the body line and frames");
   }
-  // The dense channels, per bone: rotation (4), scale (3), location (3).
-  Channels channels(frames, 10 * n);
-  for (int i = 0; i < n; ++i) {
-    channels.block(0, 10 * i, frames, 4) = dense.rotation.block(0, 4 * i, frames, 4);
-    channels.block(0, 10 * i + 4, frames, 3) = dense.scale.block(0, 3 * i, frames, 3);
-    channels.block(0, 10 * i + 7, frames, 3) = dense.location.block(0, 3 * i, frames, 3);
-  }
+  const Channels& channels = dense.channels;
   // Each frame's view of armature space (the camera's inverse once per frame, not per point).
   std::vector<Mat4> camera_from_armature(static_cast<size_t>(frames));
   for (Eigen::Index f = 0; f < frames; ++f) {

@@ -195,7 +195,7 @@ Mat4 rest_offset(const Mat4& parent_rest_as, const Mat4& rest_as) {
 
 // The point whose image under the affine m is p.
 Vec3 inverse_point(const Mat4& m, const Vec3& p) {
-  return m.topLeftCorner<3, 3>().partialPivLu().solve(p - m.topRightCorner<3, 1>());
+  return m.topLeftCorner<3, 3>().inverse() * (p - m.topRightCorner<3, 1>());
 }
 
 }  // namespace
@@ -327,13 +327,15 @@ struct Turn {
   bool out_of_reach = false;
 };
 
-// Everything one frame's solve needs about the view, in armature space.
+// Everything one frame's solve needs about the view, in armature space (worked out once per frame:
+// the rays through the targets then cost a matrix-vector product each).
 struct View {
   const Camera& camera;
   Mat4 world_from_armature;
   Mat4 armature_from_world;
   Vec3 eye_as;
-  Vec3 view_dir_as;
+  Vec3 view_dir_as;   // unit, the camera's -Z
+  Mat3 camera_lin_as;  // the camera's axes (world_from_camera's 3x3) taken to armature space
 
   View(const Camera& cam, const Mat4& world_from_arm)
       : camera(cam), world_from_armature(world_from_arm), armature_from_world(world_from_arm.inverse()) {
@@ -341,14 +343,19 @@ struct View {
     Vec3 unused_origin, view_dir_ws;
     camera.ray_ws(Vec2::Zero(), &unused_origin, &view_dir_ws);
     view_dir_as = (armature_from_world.topLeftCorner<3, 3>() * view_dir_ws).normalized();
+    camera_lin_as = armature_from_world.topLeftCorner<3, 3>() * camera.world_from_camera.topLeftCorner<3, 3>();
   }
   // The viewing ray's direction through a point (armature space).
   Vec3 axis_at(const Vec3& p_as) const { return camera.orthographic ? view_dir_as : Vec3((p_as - eye_as).normalized()); }
+  // The ray of points that project to target_vp: its origin and direction (not unit), armature space.
   void target_ray(const Vec2& target_vp, Vec3* origin_as, Vec3* dir_as) const {
-    Vec3 origin_ws, dir_ws;
-    camera.ray_ws(target_vp, &origin_ws, &dir_ws);
-    *origin_as = transform_point(armature_from_world, origin_ws);
-    *dir_as = armature_from_world.topLeftCorner<3, 3>() * dir_ws;
+    if (camera.orthographic) {
+      *origin_as = eye_as + camera_lin_as * Vec3(target_vp.x(), target_vp.y(), 0.0);
+      *dir_as = view_dir_as;
+    } else {
+      *origin_as = eye_as;
+      *dir_as = camera_lin_as * Vec3(target_vp.x(), target_vp.y(), -1.0);
+    }
   }
   Vec3 on_ray_at_depth(const Vec2& target_vp, const Vec3& reference_as) const {
     const double depth = camera.depth(transform_point(world_from_armature, reference_as));
@@ -461,6 +468,14 @@ void forward_kinematics(const ChainRest& chain, const std::vector<Vec3>& locatio
 }
 
 ChainPose ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp) const {
+  ChainPose pose;
+  solve(world_from_armature, camera, targets_vp, &pose);
+  return pose;
+}
+
+void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp,
+                        ChainPose* out, bool orientations) const {
+  ChainPose& pose = *out;
   const ChainRest& chain = chain_;
   const int n = chain.bone_count();
   const int c = chain.common;
@@ -477,14 +492,15 @@ ChainPose ChainSolver::solve(const Mat4& world_from_armature, const Camera& came
   auto rest_head = [&](int bone) -> Vec3 { return chain.rest_as[static_cast<size_t>(bone)].topRightCorner<3, 1>(); };
   const Vec3 unit_y = Vec3::UnitY();
 
-  ChainPose pose;
+  pose.fallbacks = pose.out_of_reach = 0;
   pose.pose_as.assign(static_cast<size_t>(n), Mat4::Identity());
   pose.rotation_as.assign(static_cast<size_t>(n), Quat::Identity());
   pose.stretch.assign(static_cast<size_t>(n), 1.0);
   pose.location.assign(static_cast<size_t>(n), Vec3::Zero());
   pose.rotation.assign(static_cast<size_t>(n), Quat::Identity());
   pose.scale.assign(static_cast<size_t>(n), Vec3::Ones());
-  std::vector<Vec3> head_as(static_cast<size_t>(n), Vec3::Zero());
+  thread_local std::vector<Vec3> head_as;
+  head_as.assign(static_cast<size_t>(n), Vec3::Zero());
 
   // The bone's scale channel: the segment's stretch along the bone's axis, when the segment runs
   // mostly along it (a segment across the bone, to an off-axis child, moves the child instead).
@@ -501,7 +517,7 @@ ChainPose ChainSolver::solve(const Mat4& world_from_armature, const Camera& came
     Mat4 m = parent.apply(Vec3::Zero(), turn.rotation, scale);
     m.topRightCorner<3, 1>() = head;
     pose.pose_as[i] = m;
-    pose.rotation_as[i] = orientation(m.topLeftCorner<3, 3>());
+    if (orientations) pose.rotation_as[i] = orientation(m.topLeftCorner<3, 3>());
     pose.stretch[i] = turn.stretch;
     pose.rotation[i] = turn.rotation;
     pose.scale[i] = scale;
@@ -602,7 +618,6 @@ ChainPose ChainSolver::solve(const Mat4& world_from_armature, const Camera& came
     pose.joints_as.row(j) =
         (r.tail ? transform_point(pose.pose_as[i], chain.length[i] * unit_y) : head_as[i]).transpose();
   }
-  return pose;
 }
 
 void ChainSolver::forward_kinematics(const std::vector<Vec3>& location, const std::vector<Quat>& rotation,

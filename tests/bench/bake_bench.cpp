@@ -6,6 +6,7 @@
 #include "spacetime_sketch/bake.hpp"
 
 #include "bench_util.hpp"
+#include "spacetime_sketch/parallel.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -49,8 +50,12 @@ int main(int argc, char** argv) {
   double checksum = 0.0;
   auto bake_ms = [&](int bones, int frames) {
     const PathBakeInput in = make_input(bones, frames);
-    return bench::best_ms(repeats, [&] { checksum += bake_path_following(in).rotation(frames / 2, 0); });
+    return bench::best_ms(repeats, [&] { checksum += bake_path_following(in).channels(frames / 2, 0); });
   };
+  set_max_threads(1);
+  const double one_thread = bake_ms(32, 250);
+  set_max_threads(0);
+  const int threads = max_threads();
   const double base = bake_ms(32, 250);
   const double twice_frames = bake_ms(32, 500);
   const double twice_bones = bake_ms(64, 250);
@@ -64,6 +69,8 @@ int main(int argc, char** argv) {
   });
   std::printf("core bake, 32 bones x 250 frames: %.2f ms (best of %d); %.2f us per bone-frame\n", base, repeats,
               1000.0 * base / (32 * 250));
+  std::printf("  on one thread: %.2f ms; on up to %d threads the bake takes %.2f of that\n", one_thread,
+              threads, base / one_thread);
   std::printf("  ratio for twice the frames: %.2f, twice the bones: %.2f (2 = linear)\n", twice_frames / base,
               twice_bones / base);
   std::printf("sparse key fit on top (tolerance 0.002): %.2f ms, %d key frames of 250 (%.1fx fewer); the error "

@@ -179,7 +179,7 @@ def child_floor(args, variant):
     rng = np.random.default_rng(1)
     co = [np.column_stack([frames, rng.random(len(frames))]).astype(np.float32).ravel() for _ in channels]
     linear = np.full(len(frames), bpy.types.Keyframe.bl_rna.properties["interpolation"]
-                     .enum_items["LINEAR"].value, np.int32) if variant == "floor_linear" else None
+                     .enum_items["LINEAR"].value, np.uint8) if variant == "floor_linear" else None
 
     def run():
         action, slot = compat.ensure_action(arm, "Floor")
@@ -198,7 +198,8 @@ def key_writing_anatomy(arm, channels, frames, repeats):
     """What each call of a dense write costs, summed over all F-curves (best of `repeats`)."""
     compat = U.addon("compat")
     linear = np.full(len(frames), bpy.types.Keyframe.bl_rna.properties["interpolation"]
-                     .enum_items["LINEAR"].value, np.int32)
+                     .enum_items["LINEAR"].value, np.uint8)
+    linear32 = linear.astype(np.int32)
     co32 = np.column_stack([frames, frames * 0.5]).astype(np.float32).ravel()
     co64 = co32.astype(np.float64)
     steps = {
@@ -206,9 +207,10 @@ def key_writing_anatomy(arm, channels, frames, repeats):
         "keyframe_points.add": lambda p, fc: p.add(len(frames)),
         "foreach_set co (float32)": lambda p, fc: p.foreach_set("co", co32),
         "foreach_set co (float64: converted)": lambda p, fc: p.foreach_set("co", co64),
-        "foreach_set interpolation": lambda p, fc: p.foreach_set("interpolation", linear),
+        "foreach_set interpolation (uint8)": lambda p, fc: p.foreach_set("interpolation", linear),
+        "foreach_set interpolation (int32: item by item)": lambda p, fc: p.foreach_set("interpolation", linear32),
         "foreach_set handle_left": lambda p, fc: p.foreach_set("handle_left", co32),
-        "foreach_set handle_left_type": lambda p, fc: p.foreach_set("handle_left_type", linear),
+        "foreach_set handle_left_type (uint8)": lambda p, fc: p.foreach_set("handle_left_type", linear),
         "fc.update()": lambda p, fc: fc.update(),
         "keyframe_points.clear": lambda p, fc: p.clear(),
     }
@@ -272,7 +274,7 @@ def phases(bake, run, reset, repeats):
     targets = [("read stroke", compat, "read_stroke"), ("camera matrices", bake, "_camera_matrices"),
                ("core solve (native call)", native, "bake_path_following"),
                ("write keys (write_chain_keys)", bake, "write_chain_keys"),
-               ("  of which replace_keys", bake, "replace_keys")]
+               ("  of which replace_keys_many", bake, "replace_keys_many")]
     spent = {}
     originals = []
     for label, module, name in targets:

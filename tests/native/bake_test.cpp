@@ -82,16 +82,12 @@ Vec3 joint_ws(const PathBakeInput& in, const PathBakeResult& r, Eigen::Index f, 
 void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
   const int n = in.chain.bone_count();
   const auto frames = static_cast<Eigen::Index>(in.cameras.size());
-  ASSERT_EQ(r.location.rows(), frames);
-  ASSERT_EQ(r.location.cols(), 3 * n);
-  ASSERT_EQ(r.rotation.cols(), 4 * n);
-  ASSERT_EQ(r.scale.cols(), 3 * n);
+  ASSERT_EQ(r.channels.rows(), frames);
+  ASSERT_EQ(r.channels.cols(), 10 * n);
   ASSERT_EQ(r.joints_as.cols(), 3 * (n + 1));
   ASSERT_EQ(r.targets_vp.cols(), 2 * (n + 1));
   ASSERT_EQ(r.targets_vp.rows(), frames);
-  EXPECT_TRUE(r.location.allFinite());
-  EXPECT_TRUE(r.rotation.allFinite());
-  EXPECT_TRUE(r.scale.allFinite());
+  EXPECT_TRUE(r.channels.allFinite());
   EXPECT_TRUE(r.joints_as.allFinite());
   EXPECT_TRUE(r.targets_vp.allFinite());
   EXPECT_EQ(r.fallbacks, 0);
@@ -135,11 +131,10 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
     Mat4 parent_pose = in.chain.root_parent_pose_as, parent_rest = in.chain.root_parent_rest_as;
     for (int i = 0; i < n; ++i) {
       const auto k = static_cast<size_t>(i);
-      const Quat q(r.rotation(f, 4 * i), r.rotation(f, 4 * i + 1), r.rotation(f, 4 * i + 2), r.rotation(f, 4 * i + 3));
+      const Quat q = r.rotation(f, i);
       EXPECT_NEAR(q.norm(), 1.0, 1e-12);
       const Mat4 pose = test::blender_pose(parent_pose, parent_rest, in.chain.rest_as[k], in.chain.inherit_scale[k],
-                                           r.location.block<1, 3>(f, 3 * i).transpose(), q,
-                                           r.scale.block<1, 3>(f, 3 * i).transpose());
+                                           r.location(f, i), q, r.scale(f, i));
       const double scale_tol = 1e-9 * (1.0 + r.joints_as.row(f).cwiseAbs().maxCoeff());
       EXPECT_TRUE(near_vec(pose.topRightCorner<3, 1>(), r.joints_as.block<1, 3>(f, 3 * i).transpose(), scale_tol))
           << "head of bone " << i;
@@ -152,7 +147,7 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
     // Continuous quaternions: no sign flips between frames.
     if (f > 0) {
       for (int i = 0; i < n; ++i) {
-        const double dot = r.rotation.block<1, 4>(f, 4 * i).dot(r.rotation.block<1, 4>(f - 1, 4 * i));
+        const double dot = r.rotation(f, i).coeffs().dot(r.rotation(f - 1, i).coeffs());
         EXPECT_GE(dot, 0.0) << "bone " << i;
       }
     }
@@ -273,8 +268,7 @@ TEST(Bake, QuaternionsStayContinuousThroughLoops) {
     const ChainPose pose = solve_chain(in.chain, in.world_from_armature, in.cameras[static_cast<size_t>(f)], targets);
     for (int i = 0; i < n; ++i) {
       const auto k = static_cast<size_t>(i);
-      const Quat baked(r.rotation(f, 4 * i), r.rotation(f, 4 * i + 1), r.rotation(f, 4 * i + 2),
-                       r.rotation(f, 4 * i + 3));
+      const Quat baked = r.rotation(f, i);
       EXPECT_TRUE(test::same_rotation(baked, pose.rotation[k], 1e-12)) << "frame " << f << " bone " << i;
       if (f > 0 && pose.rotation[k].dot(previous[k]) < 0.0) ++raw_flips;
     }

@@ -30,10 +30,16 @@ struct PathBakeResult {
   TimingResult timing;                // path following only
   double body_ratio = 0.0;            // b, measured through the first frame's camera (path following only)
   Eigen::VectorXd joint_parameters;   // #J s_i, one per joint of the line (ChainRest::joint_refs)
-  // Per frame f and bone i (row f, columns grouped per bone):
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> location;  // F by 3n
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rotation;  // F by 4n, w x y z
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> scale;     // F by 3n
+  // Blender's local channels, per frame f (row) and bone i (columns 10 i to 10 i + 9): rotation
+  // w x y z (rotation_quaternion), scale x y z, location x y z. F by 10 n: the layout the sparse
+  // key fit works in, and one gather away from the F-curves.
+  Channels channels;
+  Quat rotation(Eigen::Index f, int bone) const {
+    const auto r = channels.block<1, 4>(f, 10 * bone);
+    return Quat(r(0), r(1), r(2), r(3));
+  }
+  Vec3 scale(Eigen::Index f, int bone) const { return channels.block<1, 3>(f, 10 * bone + 4).transpose(); }
+  Vec3 location(Eigen::Index f, int bone) const { return channels.block<1, 3>(f, 10 * bone + 7).transpose(); }
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> joints_as;  // F by 3J
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> targets_vp; // F by 2J
   int fallbacks = 0;                  // bone-frames that kept their carried pose (end-on views)

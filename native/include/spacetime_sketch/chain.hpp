@@ -116,6 +116,10 @@ class ChainSolver {
   const ChainRest& chain() const { return chain_; }
   const std::vector<ChainRest::JointRef>& joint_refs() const { return refs_; }
   ChainPose solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp) const;
+  // The same into *pose, reusing its storage (a solve per frame then allocates nothing). Without
+  // orientations, pose->rotation_as is left as it was (a bake needs only the channels and joints).
+  void solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp, ChainPose* pose,
+             bool orientations = true) const;
   void forward_kinematics(const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
                           const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as) const;
 
