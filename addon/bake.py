@@ -340,19 +340,28 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
     sparse = result.get("sparse")
     if sparse is None:
         key_frames = np.arange(frames[0], frames[1] + 1, dtype=np.float64)
-        rows = slice(None)
     else:
         key_frames = frames[0] + sparse["frames"].astype(np.float64)
-        rows = sparse["frames"]
     # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip
     # reverses the keys and swaps their handles).
-    action_frames = to_action(key_frames)
+    scene_frames = key_frames
+    action_frames = to_action(scene_frames)
     order = np.argsort(action_frames, kind="stable")
-    action_frames = action_frames[order]
+    identity = bool((order == np.arange(len(order))).all())
     if sparse is not None:
-        left_frames = to_action(frames[0] + sparse["left_frame"])[order]
-        right_frames = to_action(frames[0] + sparse["right_frame"])[order]
+        # Handles lie beyond the first and last keys, maybe outside the strip: they take the keys'
+        # time map (affine within the repeat the keys are in), not a check of the strip's range.
+        if len(scene_frames) > 1:
+            rate = (action_frames[-1] - action_frames[0]) / (scene_frames[-1] - scene_frames[0])
+        else:
+            rate = 1.0
+
+        def handle_frames(offsets):
+            return (action_frames[0] + rate * (frames[0] + offsets - scene_frames[0]))[order]
+        left_frames = handle_frames(sparse["left_frame"])
+        right_frames = handle_frames(sparse["right_frame"])
         reversed_time = order[0] != 0
+    action_frames = action_frames[order]
     fcurves, columns = [], []  # the F-curves written, and (result name, bone, component) of each
     for i, bone in enumerate(chain):
         pose_bone = arm.pose.bones[bone.name]
@@ -369,21 +378,22 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
             for index in range(width):
                 fcurves.append(channels.ensure(path, index, bone.name))
                 columns.append((name, i, index))
+    # Every written channel in one gather from a (frames, bones, 10) block: C x frames, rows in
+    # F-curve order, keys in the action's order.
+    offsets = {"rotation": 0, "scale": 4, "location": 7}
+    flat = [10 * i + offsets[name] + index for name, i, index in columns]
+
+    def gather(block):
+        values = block.reshape(block.shape[0], -1)[:, flat].T
+        return values if identity else values[:, order]
     if sparse is None:
-        # Every written channel of every frame in one gather: C x F, rows in F-curve order.
-        offsets = {"rotation": 0, "scale": 4, "location": 7}
-        flat = [10 * i + offsets[name] + index for name, i, index in columns]
-        values = result["channels"].reshape(len(key_frames), -1)[:, flat].T
-        replace_keys_many(fcurves, action_frames, values[:, ::-1] if order[0] != 0 else values)
+        replace_keys_many(fcurves, action_frames, gather(result["channels"]))
     else:
-        # C x K values and C x K x 2 handles, rows in F-curve order, keys in the action's order.
-        def gather(field):
-            return np.stack([sparse[name][field][:, i, index] for name, i, index in columns])[:, order]
         count = (len(fcurves), len(action_frames))
         left, right = np.empty(count + (2,)), np.empty(count + (2,))
-        left[:, :, 0], left[:, :, 1] = left_frames, gather("left_value")
-        right[:, :, 0], right[:, :, 1] = right_frames, gather("right_value")
+        left[:, :, 0], left[:, :, 1] = left_frames, gather(sparse["channels"]["left_value"])
+        right[:, :, 0], right[:, :, 1] = right_frames, gather(sparse["channels"]["right_value"])
         if reversed_time:
             left, right = right, left
-        replace_keys_bezier_many(fcurves, action_frames, gather("value"), left, right)
+        replace_keys_bezier_many(fcurves, action_frames, gather(sparse["channels"]["value"]), left, right)
     return len(fcurves) * len(action_frames)

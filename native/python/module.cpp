@@ -228,21 +228,18 @@ void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::Cha
   sparse["frames"] = key_frames;
   sparse["left_frame"] = array(keys.handles.left_frame.data(), {k});
   sparse["right_frame"] = array(keys.handles.right_frame.data(), {k});
-  // (K, 10 n) -> per group (K, n, width).
-  auto group = [&](const sts::Channels& m, int offset, int width) {
-    py::array_t<double> a({k, n, static_cast<py::ssize_t>(width)});
-    double* d = a.mutable_data();
-    for (py::ssize_t row = 0; row < k; ++row)
-      for (py::ssize_t i = 0; i < n; ++i)
-        for (int c = 0; c < width; ++c) *d++ = m(row, 10 * i + offset + c);
-    return a;
-  };
-  const std::pair<const char*, std::pair<int, int>> groups[] = {{"rotation", {0, 4}}, {"scale", {4, 3}}, {"location", {7, 3}}};
+  // Per field, one (K, n, 10) array laid out as the dense channels, and per group views of it.
+  auto block = [&](sts::Channels m) { return adopt(std::move(m), {k, n, 10}); };
+  const std::pair<const char*, py::array_t<double>> fields[] = {{"value", block(keys.fit.keys.value)},
+                                                                {"left_value", block(keys.handles.left_value)},
+                                                                {"right_value", block(keys.handles.right_value)}};
+  py::dict all;
+  for (const auto& [field, a] : fields) all[field] = a;
+  sparse["channels"] = all;
+  const std::pair<const char*, std::pair<int, int>> groups[] = {{"rotation", {0, 4}}, {"scale", {4, 7}}, {"location", {7, 10}}};
   for (const auto& [name, range] : groups) {
     py::dict g;
-    g["value"] = group(keys.fit.keys.value, range.first, range.second);
-    g["left_value"] = group(keys.handles.left_value, range.first, range.second);
-    g["right_value"] = group(keys.handles.right_value, range.first, range.second);
+    for (const auto& [field, a] : fields) g[field] = a[py::make_tuple(py::ellipsis(), py::slice(range.first, range.second, 1))];
     sparse[name] = g;
   }
   sparse["max_error"] = keys.fit.max_error;

@@ -226,9 +226,12 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
       (*out)(r) = worst / line_length(static_cast<Eigen::Index>(f));
     }
   };
+  // Rows are independent: long blocks (the first pass over every frame) are split between threads.
+  const int min_rows = std::max(1, 2000 / std::max(1, n));
   const KeyFitError error = [&](int first, const Eigen::Ref<const Channels>& block) {
     Eigen::VectorXd out(block.rows());
-    error_rows(first, block, 0, block.rows(), &out);
+    parallel_chunks(static_cast<int>(block.rows()), min_rows,
+                    [&](int begin, int end) { error_rows(first, block, begin, end, &out); });
     return out;
   };
   // Keys every 16 frames to start from: the fit then mostly checks and refines, instead of

@@ -57,7 +57,7 @@ def parse_args():
     p.add_argument("--points", type=int, default=300)
     p.add_argument("--camera", choices=("ortho", "persp"), default="ortho")
     p.add_argument("--child", choices=("floor", "floor_linear", "floor_splineik", "anatomy", "bake", "sparse",
-                                       "splineik"))
+                                       "splineik", "paired"))
     args = p.parse_args(argv)
     args.repeats = max(1, args.repeats)
     return args
@@ -171,10 +171,18 @@ def child_floor(args, variant):
     bake and Blender's own bake write), "floor_splineik" (add + co on Spline IK's channels), or the
     call-by-call "anatomy"."""
     _, _, arm, _, _ = build_scene(args)
-    compat = U.addon("compat")
     frames = np.arange(1, args.frames + 1, dtype=np.float32)
     if variant == "anatomy":
         return {"anatomy": key_writing_anatomy(arm, bake_channels(args.bones), frames, args.repeats)}
+    run = floor_run(args, arm, variant)
+    return {variant: measure(run, lambda: clear_action(arm), args.repeats, lambda: count_keys(arm))}
+
+
+def floor_run(args, arm, variant):
+    """The floor's write, as a function: a new action, then each F-curve's keys with add + co
+    (+ interpolation for "floor_linear")."""
+    compat = U.addon("compat")
+    frames = np.arange(1, args.frames + 1, dtype=np.float32)
     channels = splineik_channels(args.bones) if variant == "floor_splineik" else bake_channels(args.bones)
     rng = np.random.default_rng(1)
     co = [np.column_stack([frames, rng.random(len(frames))]).astype(np.float32).ravel() for _ in channels]
@@ -191,7 +199,7 @@ def child_floor(args, variant):
             if linear is not None:
                 points.foreach_set("interpolation", linear)
 
-    return {variant: measure(run, lambda: clear_action(arm), args.repeats, lambda: count_keys(arm))}
+    return run
 
 
 def key_writing_anatomy(arm, channels, frames, repeats):
@@ -311,6 +319,29 @@ def phases(bake, run, reset, repeats):
     return out
 
 
+def child_paired(args):
+    """The timings the ratios are made of, from one process and interleaved: each round runs the
+    floor, the dense bake, the floor with interpolation and the sparse bake one after the other, so
+    that the machine's load, which drifts on a shared machine, weighs on all of them alike. Best
+    of the rounds."""
+    bake = U.addon("bake")
+    scene, camera, arm, gp, _ = build_scene(args)
+    request = bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip=f"b{args.bones - 1}",
+                               camera=camera.name, frames=(1, args.frames))
+    sparse = bake.BakeRequest(**{**request.__dict__, "keys": "sparse", "tolerance": SPARSE_TOLERANCE})
+    runs = {"floor": floor_run(args, arm, "floor"), "floor_linear": floor_run(args, arm, "floor_linear"),
+            "bake": lambda: bake.bake(bpy.context, request), "sparse": lambda: bake.bake(bpy.context, sparse)}
+    times = {name: [] for name in runs}
+    for _ in range(args.repeats):
+        for name, run in runs.items():
+            clear_action(arm)
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    clear_action(arm)
+    return {name: {"seconds": min(t), "median": float(np.median(t))} for name, t in times.items()}
+
+
 def child_splineik(args):
     scene, camera, arm, gp, points = build_scene(args)
     # The stroke as a curve object (a poly spline through the same points).
@@ -401,7 +432,7 @@ def travel_check(scene, arm, points, frames, bones):
 CHILDREN = {"floor": lambda a: child_floor(a, "floor"), "floor_linear": lambda a: child_floor(a, "floor_linear"),
             "floor_splineik": lambda a: child_floor(a, "floor_splineik"),
             "anatomy": lambda a: child_floor(a, "anatomy"), "bake": child_bake,
-            "sparse": lambda a: child_bake(a, sparse=True), "splineik": child_splineik}
+            "sparse": lambda a: child_bake(a, sparse=True), "splineik": child_splineik, "paired": child_paired}
 
 
 # --- The parent: run every method in its own Blender, print the figures ---------------------------
@@ -448,7 +479,17 @@ def report(args, results):
     row("(a') floor with Spline IK's channels", floor_b, floor_b["seconds"])
     spline = results["splineik"]
     row("(b) Spline IK + nla.bake (visual keying)", spline["splineik"], floor_b["seconds"])
-    print(f"goal: dense bake within 1.5x of the floor: {bake['bake']['seconds'] / floor['seconds']:.2f}x; "
+    paired = results["paired"]
+    print(f"\ninterleaved in one process (each round runs all four in turn; best of {args.repeats} rounds, "
+          "the figures the goals are read from):")
+    for name, label in (("floor", "(a) floor: add + foreach_set co"), ("floor_linear", "    floor + interpolation LINEAR"),
+                        ("bake", "bake, dense"), ("sparse", "bake, sparse")):
+        print(f"  {label:44s} {paired[name]['seconds']:9.4f} {paired[name]['median']:8.4f} "
+              f"{paired[name]['seconds'] / paired['floor']['seconds']:8.2f}x floor")
+    print(f"goal: dense bake within 1.5x of the floor: {paired['bake']['seconds'] / paired['floor']['seconds']:.2f}x "
+          f"(interleaved); sparse / dense: {paired['sparse']['seconds'] / paired['bake']['seconds']:.2f}x "
+          f"(faster when below 1)")
+    print(f"separate processes: dense bake {bake['bake']['seconds'] / floor['seconds']:.2f}x the floor; "
           f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
           f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")
     print(f"(Spline IK check: the chain's root travels {spline['root_travel']:.2f} units over the shot, its joints "
@@ -503,7 +544,7 @@ def main():
     results = {"floor": {}}
     for method in ("floor", "floor_linear", "floor_splineik", "anatomy"):
         results["floor"].update(run_child(method, argv))
-    for method in ("bake", "sparse", "splineik"):
+    for method in ("bake", "sparse", "splineik", "paired"):
         results[method] = run_child(method, argv)
     report(args, results)
     problems = check(args, results)

@@ -27,10 +27,10 @@ def scene(frame_end=120):
     return s, arm
 
 
-def bake(frames):
+def bake(frames, **options):
     mod = U.addon("bake")
     return mod.bake(bpy.context, mod.BakeRequest(stroke="Stroke", armature="Rig", root="b0", tip="b2",
-                                                 frames=frames))
+                                                 frames=frames, **options))
 
 
 def posed(s, arm, frames):
@@ -153,6 +153,25 @@ def test_tweak_mode_keys_the_tweaked_strip_at_its_own_time(placement, frames):
     anim.use_tweak_mode = False
     assert anim.action is None
     np.testing.assert_allclose(posed(s, arm, frames), expected, atol=TOL)
+
+
+@pytest.mark.parametrize("placement, frames", [
+    (dict(start=5, scale=1.5, reverse=True), (10, 48)),  # the last key's handle lies beyond the strip's end
+    (dict(start=20, scale=2.0), (20, 70)),               # the first key's handle lies before its start
+])
+def test_tweak_mode_sparse_keys_play_as_a_plain_sparse_bake(placement, frames):
+    # Sparse Bezier keys written at the strip's time (a reversed strip swaps each key's handles) play
+    # at the scene frames as the same keys baked without NLA: the time map is affine, and a Bezier
+    # curve mapped by it is the same curve.
+    s, arm = scene()
+    plain = bake(frames, keys="sparse")
+    assert 2 < plain.key_frames < frames[1] - frames[0] + 1
+    expected = posed(s, arm, frames)
+    s, arm = scene()
+    walk_in_tweak_mode(arm, **placement)
+    tweaked = bake(frames, keys="sparse")
+    assert tweaked.key_frames == plain.key_frames
+    np.testing.assert_allclose(posed(s, arm, frames), expected, atol=20 * TOL)
 
 
 def test_tweak_mode_finds_the_tweaked_one_of_two_strips_of_one_action():
