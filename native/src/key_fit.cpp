@@ -46,14 +46,16 @@ class Fitter {
         frames_(static_cast<int>(dense.rows())),
         prev_(static_cast<size_t>(frames_), -1),
         next_(static_cast<size_t>(frames_), -1),
-        slope_(Channels::Zero(frames_, dense.cols())),
+        // Rows of slope_ and seg_rhs_* are written (at keys and segment starts) before they are
+        // read: left uninitialised, only those rows' pages are ever touched.
+        slope_(frames_, dense.cols()),
         recon_(dense),
         error_at_(Eigen::VectorXd::Zero(frames_)),
         seg_aa_(Eigen::VectorXd::Zero(frames_)),
         seg_ab_(Eigen::VectorXd::Zero(frames_)),
         seg_bb_(Eigen::VectorXd::Zero(frames_)),
-        seg_rhs_a_(Channels::Zero(frames_, dense.cols())),
-        seg_rhs_b_(Channels::Zero(frames_, dense.cols())),
+        seg_rhs_a_(frames_, dense.cols()),
+        seg_rhs_b_(frames_, dense.cols()),
         seg_worst_frame_(static_cast<size_t>(frames_), -1),
         seg_worst_error_(static_cast<size_t>(frames_), 0.0) {}
 
