@@ -91,13 +91,22 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
     rest_joints_ws.row(j) = (world_from_armature[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
   }
-  Polyline2 stroke_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
-  out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
+  // The features are found on the stroke as drawn (first view); the line follows a C1 curve
+  // through its samples (smooth_polyline), keeping corners at the cusps.
   SpaceTimeCurveOptions options;
   options.behavior = in.behavior;
   options.stretch = in.stretch;
   options.contact_fraction = in.contact_fraction;
-  SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options);
+  const Polyline2 drawn_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
+  const StrokeFeatures features = detect_features(drawn_vp, options.features);
+  std::vector<Eigen::Index> corners;
+  for (const Cusp& cusp : features.cusps) corners.push_back(cusp.sample);
+  const auto followed = [&](const Camera& camera) {
+    return smooth_polyline(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), corners);
+  };
+  const Polyline2 stroke_vp = followed(in.cameras[0]);
+  out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
+  SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options, features);
   out.features = curve.features;
   out.parts = curve.parts;
   out.contacts = curve.contacts;
@@ -110,8 +119,7 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
                  if (view_changed) {
                    // The view at this frame: the stroke as this frame's camera sees it, with the
                    // features found in the first view.
-                   curve = build_space_time_curve(Polyline2(project_all(in.cameras[f], in.stroke_ws), out.timing.u),
-                                                  out.body_ratio, options, out.features);
+                   curve = build_space_time_curve(followed(in.cameras[f]), out.body_ratio, options, out.features);
                  }
                  return curve.dloa->at(t, s).points();
                },

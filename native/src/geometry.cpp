@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <utility>
 
 namespace sts {
 
@@ -89,6 +90,166 @@ double Polyline2::length() const {
   double len = 0.0;
   for (Eigen::Index j = 1; j < points_.rows(); ++j) len += (points_.row(j) - points_.row(j - 1)).norm();
   return len;
+}
+
+namespace {
+
+// The point at t of the centripetal Catmull-Rom piece from p1 (knot t1) to p2 (t2), with its
+// neighbours p0 (t0) and p3 (t3): the Barry-Goldman pyramid.
+Vec2 catmull_rom(const Vec2& p0, const Vec2& p1, const Vec2& p2, const Vec2& p3, double t0, double t1, double t2,
+                 double t3, double t) {
+  const Vec2 a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0);
+  const Vec2 a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1);
+  const Vec2 a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2);
+  const Vec2 b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0);
+  const Vec2 b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1);
+  return ((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1);
+}
+
+// The angle in [0, pi] between two directions (0 when either has no length).
+double turn_between(const Vec2& a, const Vec2& b) {
+  const double cross = a.x() * b.y() - a.y() * b.x(), dot = a.dot(b);
+  return (cross == 0.0 && dot == 0.0) ? 0.0 : std::abs(std::atan2(cross, dot));
+}
+
+}  // namespace
+
+Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::Index>& corners, double max_turn) {
+  if (!(max_turn > 0.0)) throw std::invalid_argument("the largest turn of a piece must be > 0");
+  const Points2& p = polyline.points();
+  const Eigen::VectorXd& u = polyline.parameters();
+  const Eigen::Index n = p.rows();
+  const auto point = [&](Eigen::Index j) { return Vec2(p.row(j).transpose()); };
+  // Runs of coincident samples: first[j] is the first sample at j's position, last[j] the last.
+  std::vector<Eigen::Index> first(static_cast<size_t>(n)), last(static_cast<size_t>(n));
+  for (Eigen::Index j = 0; j < n; ++j) {
+    first[static_cast<size_t>(j)] = (j > 0 && point(j) == point(j - 1)) ? first[static_cast<size_t>(j - 1)] : j;
+  }
+  for (Eigen::Index j = n - 1; j >= 0; --j) {
+    last[static_cast<size_t>(j)] = (j + 1 < n && point(j) == point(j + 1)) ? last[static_cast<size_t>(j + 1)] : j;
+  }
+  std::vector<bool> corner(static_cast<size_t>(n), false);
+  for (const Eigen::Index c : corners) {
+    if (c < 0 || c >= n) continue;
+    for (Eigen::Index j = first[static_cast<size_t>(c)]; j <= last[static_cast<size_t>(c)]; ++j) corner[static_cast<size_t>(j)] = true;
+  }
+  // The distinct samples before and after sample j's position (-1: none, or a corner there).
+  const auto before = [&](Eigen::Index j) -> Eigen::Index {
+    const Eigen::Index k = first[static_cast<size_t>(j)] - 1;
+    return (k < 0 || corner[static_cast<size_t>(j)]) ? -1 : k;
+  };
+  const auto after = [&](Eigen::Index j) -> Eigen::Index {
+    const Eigen::Index k = last[static_cast<size_t>(j)] + 1;
+    return (k >= n || corner[static_cast<size_t>(j)]) ? -1 : k;
+  };
+  // The turn of the polyline at each sample (0 at ends and corners: the curve keeps those).
+  const auto turn_at = [&](Eigen::Index j) {
+    const Eigen::Index a = before(j), b = after(j);
+    return (a < 0 || b < 0) ? 0.0 : turn_between(point(j) - point(a), point(b) - point(j));
+  };
+
+  // Slopes du/da at the samples over the polyline's arc length a: Fritsch-Carlson (Brodlie's
+  // weighted harmonic mean of the neighbouring segments' slopes), one-sided at the ends and next to
+  // pauses, 0 where u turns flat.
+  std::vector<double> knot(static_cast<size_t>(n), 0.0);
+  for (Eigen::Index j = 1; j < n; ++j) knot[static_cast<size_t>(j)] = knot[static_cast<size_t>(j - 1)] + (point(j) - point(j - 1)).norm();
+  const auto secant = [&](Eigen::Index j) {  // segment j to j + 1: its length and slope
+    const double h = knot[static_cast<size_t>(j + 1)] - knot[static_cast<size_t>(j)];
+    return std::pair{h, h > 0.0 ? (u(j + 1) - u(j)) / h : 0.0};
+  };
+  std::vector<double> slope(static_cast<size_t>(n), 0.0);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const auto [h0, d0] = j > 0 ? secant(j - 1) : std::pair{0.0, 0.0};
+    const auto [h1, d1] = j + 1 < n ? secant(j) : std::pair{0.0, 0.0};
+    double d = 0.0;
+    if (h0 > 0.0 && h1 > 0.0) {
+      if (d0 > 0.0 && d1 > 0.0) {
+        const double w0 = 2.0 * h1 + h0, w1 = h1 + 2.0 * h0;
+        d = (w0 + w1) / (w0 / d0 + w1 / d1);
+      }
+    } else if (h0 > 0.0) {
+      d = d0;
+    } else if (h1 > 0.0) {
+      d = d1;
+    }
+    slope[static_cast<size_t>(j)] = d;
+  }
+
+  // The curve's points: each segment cut into enough pieces that each turns by about max_turn or
+  // less and that u, linear along each piece, follows its cubic (a piece per eighth of the change
+  // of slope across the segment).
+  std::vector<Vec2> pts;
+  std::vector<Eigen::Index> sample_at;  // where each sample lands in pts
+  pts.reserve(static_cast<size_t>(4 * n));
+  for (Eigen::Index i = 0; i + 1 < n; ++i) {
+    sample_at.push_back(static_cast<Eigen::Index>(pts.size()));
+    const Vec2 p1 = point(i), p2 = point(i + 1);
+    pts.push_back(p1);
+    if (p1 == p2) continue;  // a pause: nothing between
+    const double h = knot[static_cast<size_t>(i + 1)] - knot[static_cast<size_t>(i)], du = u(i + 1) - u(i);
+    const double bend = du > 0.0 ? std::max(std::abs(h * slope[static_cast<size_t>(i)] - du),
+                                            std::abs(h * slope[static_cast<size_t>(i + 1)] - du)) / du
+                                 : 0.0;
+    const double wanted = std::max(0.5 * (turn_at(i) + turn_at(i + 1)) / max_turn, 8.0 * bend);
+    int pieces = static_cast<int>(std::clamp(std::ceil(wanted), 1.0, 64.0));
+    if (pieces == 1) continue;
+    // Neighbours beyond an end or a corner: p1 (p2) mirrored, so the piece leaves along its chord.
+    const Eigen::Index a = before(i), b = after(i + 1);
+    const Vec2 p0 = a >= 0 ? point(a) : Vec2(2.0 * p1 - p2);
+    const Vec2 p3 = b >= 0 ? point(b) : Vec2(2.0 * p2 - p1);
+    const double t0 = 0.0, t1 = t0 + std::sqrt((p1 - p0).norm()), t2 = t1 + std::sqrt((p2 - p1).norm()),
+                 t3 = t2 + std::sqrt((p3 - p2).norm());
+    // The estimate from the polyline's turns is short where neighbouring segments differ much in
+    // length (the curve bends more on the short side): twice the pieces until each turns little.
+    std::vector<Vec2> inner;
+    for (;;) {
+      inner.assign(1, p1);
+      for (int q = 1; q < pieces; ++q) {
+        inner.push_back(catmull_rom(p0, p1, p2, p3, t0, t1, t2, t3, t1 + (t2 - t1) * double(q) / pieces));
+      }
+      inner.push_back(p2);
+      double worst = 0.0;
+      for (size_t q = 1; q + 1 < inner.size(); ++q) {
+        worst = std::max(worst, turn_between(inner[q] - inner[q - 1], inner[q + 1] - inner[q]));
+      }
+      if (worst <= 1.5 * max_turn || pieces >= 512) break;
+      pieces *= 2;
+    }
+    pts.insert(pts.end(), inner.begin() + 1, inner.end() - 1);
+  }
+  sample_at.push_back(static_cast<Eigen::Index>(pts.size()));
+  pts.push_back(point(n - 1));
+
+  // u along each segment: the cubic Hermite of the fraction of the segment's arc length along the
+  // curve, with the slopes above (monotone: Fritsch-Carlson's condition holds for any scale).
+  const auto m = static_cast<Eigen::Index>(pts.size());
+  Points2 out(m, 2);
+  Eigen::VectorXd out_u(m);
+  for (Eigen::Index i = 0; i + 1 < n; ++i) {
+    const Eigen::Index begin = sample_at[static_cast<size_t>(i)], end = sample_at[static_cast<size_t>(i + 1)];
+    const double h = knot[static_cast<size_t>(i + 1)] - knot[static_cast<size_t>(i)];
+    const double m0 = h * slope[static_cast<size_t>(i)], m1 = h * slope[static_cast<size_t>(i + 1)];
+    std::vector<double> along(static_cast<size_t>(end - begin + 1), 0.0);  // arc from the segment's start
+    for (Eigen::Index j = begin + 1; j <= end; ++j) {
+      along[static_cast<size_t>(j - begin)] =
+          along[static_cast<size_t>(j - begin - 1)] + (pts[static_cast<size_t>(j)] - pts[static_cast<size_t>(j - 1)]).norm();
+    }
+    const double total = along.back();
+    for (Eigen::Index j = begin; j < end; ++j) {
+      out.row(j) = pts[static_cast<size_t>(j)].transpose();
+      if (j == begin || !(total > 0.0)) {
+        out_u(j) = u(i);
+        continue;
+      }
+      const double x = along[static_cast<size_t>(j - begin)] / total, x2 = x * x, x3 = x2 * x;
+      const double v = (2.0 * x3 - 3.0 * x2 + 1.0) * u(i) + (x3 - 2.0 * x2 + x) * m0 + (3.0 * x2 - 2.0 * x3) * u(i + 1) +
+                       (x3 - x2) * m1;
+      out_u(j) = std::clamp(v, u(i), u(i + 1));  // rounding only: the cubic is monotone
+    }
+  }
+  out.row(m - 1) = point(n - 1).transpose();
+  out_u(m - 1) = u(n - 1);
+  return Polyline2(std::move(out), std::move(out_u));
 }
 
 }  // namespace sts

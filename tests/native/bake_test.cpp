@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "test_util.hpp"
@@ -110,10 +112,14 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
   const Points2 body_vp = project_all(in.cameras[0], rest_ws);
   double body = 0.0;
   for (Eigen::Index j = 1; j < body_vp.rows(); ++j) body += (body_vp.row(j) - body_vp.row(j - 1)).norm();
+  // The line follows the C1 curve through the stroke's samples (smooth_polyline, corners at the
+  // cusps found on the stroke as drawn in the first view): b is measured on that curve.
   const Points2 stroke_vp0 = project_all(in.cameras[0], in.stroke_ws);
-  double stroke_len = 0.0;
-  for (Eigen::Index j = 1; j < stroke_vp0.rows(); ++j) stroke_len += (stroke_vp0.row(j) - stroke_vp0.row(j - 1)).norm();
-  EXPECT_NEAR(r.body_ratio, body / stroke_len, 1e-12);
+  std::vector<Eigen::Index> corners;
+  for (const Cusp& c : detect_features(Polyline2(stroke_vp0, r.timing.u)).cusps) corners.push_back(c.sample);
+  EXPECT_EQ(r.features.cusps.size(), corners.size());
+  const auto followed = [&](const Points2& drawn) { return smooth_polyline(Polyline2(drawn, r.timing.u), corners); };
+  EXPECT_NEAR(r.body_ratio, body / followed(stroke_vp0).length(), 1e-12);
 
   for (Eigen::Index f = 0; f < frames; ++f) {
     SCOPED_TRACE(::testing::Message() << "frame " << f);
@@ -121,11 +127,22 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
     const Points2 stroke_vp = project_all(cam, in.stroke_ws);
     const double tol = 1e-9 * extent(stroke_vp);
     const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
-    const Polyline2 line(stroke_vp, r.timing.u);
+    const Polyline2 line = followed(stroke_vp);
     for (int j = 0; j <= n; ++j) {
-      // The target is the stroke at the sliding window, x(s_j, t) = c((1 - b) t + b s_j) ...
+      // The target is the followed curve at the sliding window, x(s_j, t) = c((1 - b) t + b s_j),
+      // and lies on the stroke as drawn up to the curve's bulge: within 0.3% of the stroke's extent
+      // (the recorded strokes' curves stay within 0.11 of a segment's length of it, 1.3e-3 of
+      // their length) ...
       const double w = (1.0 - r.body_ratio) * t + r.body_ratio * r.joint_parameters(j);
-      EXPECT_TRUE(near_vec(r.targets_vp.block<1, 2>(f, 2 * j).transpose(), line.at(w), tol)) << "target " << j;
+      const Vec2 target = r.targets_vp.block<1, 2>(f, 2 * j).transpose();
+      EXPECT_TRUE(near_vec(target, line.at(w), tol)) << "target " << j;
+      double off = std::numeric_limits<double>::infinity();
+      for (Eigen::Index k = 0; k + 1 < stroke_vp.rows(); ++k) {
+        const Vec2 a = stroke_vp.row(k).transpose(), d = (stroke_vp.row(k + 1) - stroke_vp.row(k)).transpose();
+        const double x = d.squaredNorm() > 0.0 ? std::clamp((target - a).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+        off = std::min(off, (target - a - x * d).norm());
+      }
+      EXPECT_LE(off, 3e-3 * extent(stroke_vp)) << "target " << j << " off the drawn stroke";
       // ... and the joint lands on it.
       EXPECT_TRUE(near_vec(cam.project_vp(joint_ws(in, r, f, j)), r.targets_vp.block<1, 2>(f, 2 * j).transpose(), tol))
           << "joint " << j;

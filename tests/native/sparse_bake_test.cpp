@@ -65,9 +65,10 @@ double independent_max_drift(const PathBakeResult& dense, const SparseBakeKeys& 
 struct SparseCase {
   std::string stroke;  // a recorded stroke, or "arc"
   bool moving_camera;
-  // Smooth motions need at least 4x fewer keys than frames at the default tolerance. (The loop
-  // strokes, recorded with few samples, turn sharply at every sample: the joints' paths have a
-  // kink every frame or two, and the keys follow them; see the README's limits.)
+  // Smooth motions need at least 4x fewer keys than frames at the default tolerance. (Not yet
+  // loops2_steady: the line follows a C1 curve through the samples (smooth_polyline), but the
+  // recorded steady pen timing makes the speed along it swing 2-7x from sample to sample, and the
+  // keys follow that: 143 key frames of 250 at 0.002; with arc-length timing it needs 60.)
   bool four_times_fewer = true;
 };
 

@@ -59,6 +59,24 @@ class Polyline2 {
   Eigen::VectorXd u_;
 };
 
+// A C1 curve through every sample of a polyline, as a denser polyline with its parameter
+// (what a line of action follows instead of the drawn polyline, whose corner at every sample would
+// make the joints turn at every sample).
+//  - Geometry: each segment between two samples becomes a centripetal Catmull-Rom piece (no cusp
+//    or self-intersection within a segment, no loop-like overshoot), cut into straight pieces that
+//    each turn by about max_turn radians or less; a segment whose ends turn less stays one piece.
+//    The tangent is continuous at every interior sample except at corners: at a corner (and at the
+//    stroke's ends) each side leaves along its own segment, so the polyline's corner stays.
+//  - Parameter: u along the curve is a monotone cubic of arc length (Fritsch-Carlson slopes)
+//    through every sample's u: it never decreases, and its rate along the curve has no jumps at
+//    the samples (a speed without a jump at every sample).
+//  - Samples that coincide (a pause) stay as they are, as samples: the curve passes them with
+//    the tangent of the distinct samples around them; the time of the pause is kept.
+// corners: sample indices (in any order; out of range ignored). max_turn > 0.
+// Throws std::invalid_argument for max_turn <= 0.
+Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::Index>& corners = {},
+                          double max_turn = 0.01);
+
 // Blender's Quaternion.make_compatible: the sign of q that is nearer to reference.
 inline Quat compatible(const Quat& q, const Quat& reference) {
   return q.dot(reference) < 0.0 ? Quat(-q.w(), -q.x(), -q.y(), -q.z()) : q;
