@@ -68,7 +68,7 @@ struct SparseCase {
   // Smooth motions need at least 4x fewer keys than frames at the default tolerance. (Not yet
   // loops2_steady: the line follows a C1 curve through the samples (smooth_polyline), but the
   // recorded steady pen timing makes the speed along it swing 2-7x from sample to sample, and the
-  // keys follow that: 143 key frames of 250 at 0.002; with arc-length timing it needs 60.)
+  // keys follow that: 140-141 key frames of 250 at 0.002; with arc-length timing it needs 60.)
   bool four_times_fewer = true;
 };
 
