@@ -100,18 +100,20 @@ double burst_threshold(const Eigen::VectorXd& time, double duration) {
 }
 
 // A non-decreasing function f of arc length, sampled at arc (non-decreasing), convolved with a
-// Gaussian of deviation sigma (arc-length units). Ends are mirrored oddly (f(-x) = 2 f(0) - f(x)),
-// so f keeps its end values and stays non-decreasing.
+// Gaussian of deviation sigma (arc-length units). Ends are mirrored oddly (f(-x) = 2 f(0) - f(x),
+// and so at the far end, again and again where the Gaussian reaches past both), so f keeps its end
+// values, stays non-decreasing, and a linear f stays as it is.
 Eigen::VectorXd smooth_along(const Eigen::VectorXd& arc, const Eigen::VectorXd& f, double sigma) {
   const Eigen::Index n = arc.size();
   const double length = arc(n - 1);
   if (!(sigma > 1e-9 * length)) return f;
   const Eigen::Index grid = std::clamp<Eigen::Index>(static_cast<Eigen::Index>(8.0 * length / sigma), 64, 8192);
   const double h = length / double(grid - 1);
-  auto sample = [&](double a) {  // f by linear interpolation in arc, odd mirror outside [0, length]
-    if (a < 0.0) return 2.0 * f(0) - sample_linear(arc, f, -a);
-    if (a > length) return 2.0 * f(n - 1) - sample_linear(arc, f, 2.0 * length - a);
-    return sample_linear(arc, f, a);
+  auto sample = [&](double a) {  // f by linear interpolation in arc, odd mirrors outside [0, length]
+    // The mirrored f repeats every 2 lengths, rising by 2 (f(end) - f(0)) each time.
+    const double period = std::floor(a / (2.0 * length)), r = a - 2.0 * length * period;
+    const double base = r <= length ? sample_linear(arc, f, r) : 2.0 * f(n - 1) - sample_linear(arc, f, 2.0 * length - r);
+    return base + 2.0 * period * (f(n - 1) - f(0));
   };
   const Eigen::Index reach = static_cast<Eigen::Index>(std::ceil(3.0 * sigma / h));
   std::vector<double> weights(static_cast<size_t>(2 * reach + 1));
@@ -134,11 +136,54 @@ Eigen::VectorXd smooth_along(const Eigen::VectorXd& arc, const Eigen::VectorXd& 
   return out;
 }
 
+// Step 6's constants: the Gaussian's deviation in median segment lengths (the smallest whole
+// number with which the recorded steady strokes need 4x fewer keys than frames, with a margin:
+// 2 gives 66-67 key frames of 250 on loops2_steady, 3 gives 56-57, the limit being 62), and how many
+// times slower than the median a segment is to be a pause.
+constexpr double kJitterSegments = 3.0;
+constexpr double kPauseSpeedRatio = 10.0;
+
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
   std::nth_element(v.begin(), mid, v.end());
   return *mid;
+}
+
+// Step 6 (see timing.hpp): the pen's sample-to-sample speed jitter removed, pauses kept.
+//
+// time: non-decreasing times at the samples; arc: their cumulative arc length. A segment between
+// neighbouring samples is a pause when its speed is below 1/kPauseSpeedRatio of the median speed
+// of the segments that move (a segment of no length that takes time is one too): pauses keep their
+// durations exactly. Between pauses, each run of segments has its time, as a function of arc
+// length, smoothed with a Gaussian of deviation sigma (smooth_along: the run's end times stay, and
+// so does a constant speed): the speed is averaged over a few segments' length, while the time of
+// the run, and any change of speed that lasts longer than the Gaussian's reach (3 sigma), stay.
+Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::VectorXd& time, int* pauses) {
+  const Eigen::Index n = arc.size();
+  *pauses = 0;
+  std::vector<double> speeds, lengths;
+  for (Eigen::Index j = 1; j < n; ++j) {
+    const double len = arc(j) - arc(j - 1), dt = time(j) - time(j - 1);
+    if (len > 0.0 && dt > 0.0) speeds.push_back(len / dt);
+    if (len > 0.0) lengths.push_back(len);
+  }
+  if (speeds.empty()) return time;
+  const double slow = median(speeds) / kPauseSpeedRatio, sigma = kJitterSegments * median(lengths);
+  Eigen::VectorXd out = time;
+  Eigen::Index start = 0;  // the first sample of the current run
+  for (Eigen::Index j = 1; j <= n; ++j) {
+    const bool pause = j < n && (arc(j) - arc(j - 1)) < slow * (time(j) - time(j - 1));
+    if (j < n && !pause) continue;
+    const Eigen::Index count = j - start;  // the run is samples start .. j - 1
+    if (count >= 3 && arc(j - 1) > arc(start)) {
+      const Eigen::VectorXd run_arc = arc.segment(start, count).array() - arc(start);
+      out.segment(start, count) = smooth_along(run_arc, time.segment(start, count), sigma);
+    }
+    if (pause) ++*pauses;
+    start = j;
+  }
+  return out;
 }
 
 }  // namespace
@@ -235,14 +280,20 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   // Step 5: where bursts were found (fewer knots than 3/4 of the samples), smooth the time along
   // the stroke over about half a knot interval, so that a sample processed alone in the middle of
   // a redraw gap does not split that gap into a crawl and a dash.
-  // Only bursty timing is smoothed: steady pen timing is kept as it was drawn.
+  // (Step 6 then removes the jitter left, in bursty and steady timing alike.)
   if (knots.size() < static_cast<size_t>(n) * 3 / 4) {
     std::vector<double> knot_arcs;
     for (size_t k = 0; k + 1 < knots.size(); ++k) knot_arcs.push_back(arc(knots[k + 1]) - arc(knots[k]));
     cleaned = smooth_along(arc, cleaned, 0.5 * median(knot_arcs));
     note << "bursts smoothed; ";
   }
+  // Step 6: the speed's jitter from sample to sample removed; pauses kept.
+  int pauses = 0;
+  cleaned = remove_speed_jitter(arc, cleaned, &pauses);
   for (Eigen::Index j = 1; j < n; ++j) cleaned(j) = std::max(cleaned(j), cleaned(j - 1));  // rounding
+  note << "speed jitter smoothed";
+  if (pauses > 0) note << ", " << pauses << (pauses == 1 ? " pause" : " pauses") << " kept";
+  note << "; ";
 
   TimingResult r;
   r.source = TimingSource::kPen;

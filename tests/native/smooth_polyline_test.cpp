@@ -115,8 +115,10 @@ TEST_P(SmoothRecorded, RecordedStrokeWithCornersAtItsCusps) {
   std::vector<Eigen::Index> corners;
   for (const Cusp& c : detect_features(raw).cusps) corners.push_back(c.sample);
   const double raw_jump = expect_smooth(raw, corners);
+  // With the cleaned timing (its speed jitter removed) the drawn polyline's rate of u still changes
+  // at the samples (by up to 1.17-1.61x on the steady strokes); the curve's does not.
   if (GetParam().find("steady") != std::string::npos) {
-    EXPECT_GT(raw_jump, 2.0) << "the drawn speed jumps";
+    EXPECT_GT(raw_jump, 1.1) << "the drawn rate changes at the samples";
   }
 }
 

@@ -1,6 +1,8 @@
 // Stroke timing (timing.hpp): clean_timing turns the pen's delta_time into the stroke parameter u.
 // Covers the index fallback, the invariants of u, steady timing (u proportional to arc length),
-// per-point increments, bursts (synthetic and recorded in Blender), a long first gap, and errors.
+// per-point increments, bursts (synthetic and recorded in Blender), a long first gap, the speed
+// jitter filter (jitter within a few samples removed; pauses, the time of each run between pauses
+// and speed changes that last longer kept), and errors.
 #include "spacetime_sketch/timing.hpp"
 
 #include <gtest/gtest.h>
@@ -9,6 +11,8 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "test_util.hpp"
 
@@ -190,32 +194,147 @@ TEST(Timing, RandomInputsGiveValidParameters) {
 // ----- Pen timing ------------------------------------------------------------------------------
 
 TEST(Timing, SteadyPenOnStraightLineGivesArcLengthParameter) {
-  // Constant speed over uneven spacing: time is proportional to distance, and so must be u.
-  const Eigen::VectorXd d = uneven_distances(12);
-  const Eigen::MatrixXd p = line_at(d);
-  const double speed = 37.0;  // units per second
-  const TimingResult r = clean_timing(p, d / speed);
-  EXPECT_EQ(r.source, TimingSource::kPen);
-  expect_valid_parameter(r, 12);
-  EXPECT_TRUE(near_vec(r.u, d / d(11), 1e-12));
-  // The index parameter would differ clearly on this spacing.
-  EXPECT_GT((Eigen::VectorXd::LinSpaced(12, 0.0, 1.0) - d / d(11)).cwiseAbs().maxCoeff(), 0.05);
+  // Constant speed over uneven spacing: time is proportional to distance, and so must be u (the
+  // jitter filter keeps a constant speed, also on 4 samples, shorter than its Gaussian's reach).
+  for (const int n : {12, 4}) {
+    SCOPED_TRACE(::testing::Message() << n << " samples");
+    const Eigen::VectorXd d = uneven_distances(n);
+    const Eigen::MatrixXd p = line_at(d);
+    const double speed = 37.0;  // units per second
+    const TimingResult r = clean_timing(p, d / speed);
+    EXPECT_EQ(r.source, TimingSource::kPen);
+    expect_valid_parameter(r, n);
+    EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 1e-12));
+    // The index parameter would differ clearly on this spacing.
+    EXPECT_GT((Eigen::VectorXd::LinSpaced(n, 0.0, 1.0) - d / d(n - 1)).cwiseAbs().maxCoeff(), 0.05);
+  }
 }
 
+// The jitter filter's reach: its Gaussian's deviation is 3 median segment lengths, cut at 3 deviations.
+constexpr double kReachSegments = 9.0;
+
 TEST(Timing, PenTimingSpeedChangesAreKept) {
-  // Equal segments, the pen twice as fast on the second half: u advances half as much per segment there.
-  const int n = 21;
-  Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 20.0), t(n);
-  for (int j = 0; j < n; ++j) t(j) = j <= 10 ? 0.02 * j : 0.2 + 0.01 * (j - 10);
-  const TimingResult r = clean_timing(line_at(d), t);
+  // 40 equal segments slow, 40 twice as fast: a change that lasts longer than the filter's reach.
+  // u stays the drawn time wherever the reach sees one speed only (the ends of the stroke, the
+  // time of each half), and across the change the speed goes from slow to fast without overshoot.
+  const int n = 81, change = 40;
+  Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 80.0), t(n);
+  for (int j = 0; j < n; ++j) t(j) = j <= change ? 0.02 * j : 0.02 * change + 0.01 * (j - change);
+  const Eigen::MatrixXd p = line_at(d);
+  const TimingResult r = clean_timing(p, t);
   EXPECT_EQ(r.source, TimingSource::kPen);
-  EXPECT_TRUE(near_vec(r.u, t / t(n - 1), 1e-12));
+  expect_valid_parameter(r, n);
+  const Eigen::VectorXd drawn = t / t(n - 1), v = speeds(p, r.u);
+  const double slow = t(n - 1) / 0.02, fast = t(n - 1) / 0.01;  // length per unit of u
+  for (int j = 0; j < n; ++j) {
+    if (std::abs(j - change) > kReachSegments + 1) {
+      EXPECT_NEAR(r.u(j), drawn(j), 1e-12) << "sample " << j;
+    }
+  }
+  for (Eigen::Index k = 0; k < v.size(); ++k) {
+    EXPECT_GE(v(k), slow * (1.0 - 1e-9)) << k;
+    EXPECT_LE(v(k), fast * (1.0 + 1e-9)) << k;
+    if (k > 0) {
+      EXPECT_GE(v(k), v(k - 1) * (1.0 - 1e-9)) << k;
+    }
+  }
+  // The filter works here: the change is spread over a few segments on either side (and the
+  // sample at the change moves by about 1% of the stroke's time).
+  EXPECT_GT((r.u - drawn).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+TEST(Timing, PenTimingSpeedChangesAreKeptThroughJitter) {
+  // The same slow and fast halves, the time of every other segment 30% longer and of the others
+  // 30% shorter (raw speeds jump 1.86x at every sample): away from the change and the ends the
+  // speed is its half's, within 1%, the two halves twice as fast as each other.
+  const int n = 81, change = 40;
+  Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 80.0), t(n);
+  t(0) = 0.0;
+  for (int j = 1; j < n; ++j) t(j) = t(j - 1) + (j <= change ? 0.02 : 0.01) * (j % 2 ? 1.3 : 0.7);
+  const Eigen::MatrixXd p = line_at(d);
+  ASSERT_GT(max_neighbour_speed_ratio(p, t / t(n - 1)), 1.8);
+  const TimingResult r = clean_timing(p, t);
+  EXPECT_EQ(r.source, TimingSource::kPen);
+  expect_valid_parameter(r, n);
+  const Eigen::VectorXd v = speeds(p, r.u);
+  const double slow = t(n - 1) / 0.02, fast = t(n - 1) / 0.01;  // length per unit of u, on average
+  for (Eigen::Index k = 0; k < v.size(); ++k) {
+    const double from_change = std::abs(double(k) + 0.5 - change), from_ends = std::min(double(k), double(n - 2 - k));
+    if (from_change < kReachSegments + 1 || from_ends < kReachSegments) continue;
+    EXPECT_NEAR(v(k) / (k < change ? slow : fast), 1.0, 0.01) << "segment " << k;
+  }
+  // Beyond the reach of the change, u is the drawn time to within the jitter (6 ms of 1.2 s).
+  for (int j = 0; j < n; ++j) {
+    if (std::abs(j - change) > kReachSegments + 1) {
+      EXPECT_NEAR(r.u(j), t(j) / t(n - 1), 0.006 / 1.2) << "sample " << j;
+    }
+  }
+}
+
+TEST(Timing, AlternatingSpeedsComeOutUniform) {
+  // Equal segments taking alternately 10 and 30 ms (the speed 3x and 1x), the first 18 ms (near
+  // the mean, so that step 4 leaves it): the speed comes out uniform within 1% beyond the filter's
+  // reach from the ends, and within 8% at the ends, where whether the jitter started fast or slow
+  // is not known (the end times stay).
+  for (const int n : {12, 30, 101}) {
+    SCOPED_TRACE(::testing::Message() << n << " samples");
+    const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 0.4 * (n - 1));
+    Eigen::VectorXd t(n);
+    t(0) = 0.0;
+    for (int j = 1; j < n; ++j) t(j) = t(j - 1) + (j == 1 ? 0.018 : 0.01 * (j % 2 ? 1.0 : 3.0));
+    const Eigen::MatrixXd p = line_at(d);
+    ASSERT_NEAR(max_neighbour_speed_ratio(p, t / t(n - 1)), 3.0, 1e-9);
+    const TimingResult r = clean_timing(p, t);
+    EXPECT_EQ(r.source, TimingSource::kPen);
+    expect_valid_parameter(r, n);
+    EXPECT_NE(r.note.find("speed jitter smoothed"), std::string::npos) << r.note;
+    EXPECT_EQ(r.note.find("first gap"), std::string::npos) << r.note;
+    const Eigen::VectorXd v = speeds(p, r.u) / d(n - 1);  // the mean speed is 1
+    EXPECT_LT(max_neighbour_speed_ratio(p, r.u), 1.03);
+    for (Eigen::Index k = 0; k < v.size(); ++k) {
+      const bool inner = std::min(double(k), double(v.size() - 1 - k)) >= kReachSegments;
+      EXPECT_NEAR(v(k), 1.0, inner ? 0.01 : 0.08) << "segment " << k;
+    }
+  }
+}
+
+TEST(Timing, UnevenSpacingAtEvenTimesComesOutSteady) {
+  // As Blender records a steady pen: an event every 46 ms, the distance between events jumping
+  // (0.15 to 0.75, the speed 5x from one sample to the next); on a curve. The speed comes out
+  // within 1.1x from each sample to the next (raw: up to 5x) and within 15% of the mean (away from
+  // the ends).
+  const int n = 80;
+  const double gaps[] = {0.3, 0.75, 0.15, 0.5, 0.2, 0.6, 0.35};
+  Eigen::MatrixXd p(n, 2);
+  Eigen::VectorXd t(n);
+  double along = 0.0;
+  for (int j = 0; j < n; ++j) {
+    if (j > 0) along += gaps[j % 7];
+    p.row(j) << 4.0 * std::cos(along / 4.0), 4.0 * std::sin(along / 4.0);  // on a circle of radius 4
+    t(j) = 0.046 * j;
+  }
+  ASSERT_GT(max_neighbour_speed_ratio(p, t / t(n - 1)), 4.0);
+  const TimingResult r = clean_timing(p, t);
+  expect_valid_parameter(r, n);
+  EXPECT_LT(max_neighbour_speed_ratio(p, r.u), 1.1);
+  const Eigen::VectorXd v = speeds(p, r.u) / cumulative_arc(p)(n - 1);
+  for (Eigen::Index k = 10; k + 10 < v.size(); ++k) EXPECT_NEAR(v(k), 1.0, 0.15) << "segment " << k;
+}
+
+// Per-point increments over 41 equal segments: 10 ms on the first half, 30 ms on the second, each
+// alternately 20% longer (so they go down at every other step); first: the first value.
+Eigen::VectorXd slow_second_half_increments(double first) {
+  Eigen::VectorXd inc(41);
+  inc(0) = first;
+  for (int j = 1; j < 41; ++j) inc(j) = (j <= 20 ? 0.01 : 0.03) * (j % 2 ? 1.0 : 1.2);
+  return inc;
 }
 
 TEST(Timing, PerPointIncrementsAreSummed) {
-  // Per-point increments (non-monotone, all >= 0) over equal segments: the pen's speed varies, and
-  // u must be the summed times (neither the index nor the arc length, which agree here).
-  const Eigen::VectorXd inc = (Eigen::VectorXd(9) << 0.0, 0.02, 0.01, 0.03, 0.015, 0.02, 0.01, 0.025, 0.012).finished();
+  // Per-point increments (non-monotone, all >= 0) over equal segments, the pen three times slower
+  // over the second half: u must be the summed times (neither the index nor the arc length, which
+  // agree here), to within what the jitter filter moves (the 20% jitter, the change's rounding).
+  const Eigen::VectorXd inc = slow_second_half_increments(0.0);
   Eigen::VectorXd summed(inc.size());
   summed(0) = 0.0;
   for (Eigen::Index j = 1; j < inc.size(); ++j) summed(j) = summed(j - 1) + inc(j);
@@ -223,10 +342,10 @@ TEST(Timing, PerPointIncrementsAreSummed) {
   const TimingResult r = clean_timing(p, inc);
   EXPECT_EQ(r.source, TimingSource::kPen);
   expect_valid_parameter(r, inc.size());
-  EXPECT_TRUE(near_vec(r.u, summed / summed(summed.size() - 1), 1e-12));
+  EXPECT_TRUE(near_vec(r.u, summed / summed(summed.size() - 1), 0.04));
   // The fixture tells the readings apart: the index (= arc length here), or the values read as
   // times raised where they go down, would give a clearly different parameter.
-  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.03);
+  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(inc.size(), 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.2);
   Eigen::VectorXd raised = inc;
   for (Eigen::Index j = 1; j < raised.size(); ++j) raised(j) = std::max(raised(j), raised(j - 1));
   EXPECT_GT((r.u - raised / raised.maxCoeff()).cwiseAbs().maxCoeff(), 0.3);
@@ -234,14 +353,11 @@ TEST(Timing, PerPointIncrementsAreSummed) {
 
 TEST(Timing, PerPointIncrementsWithNonZeroFirstValue) {
   // The first value is the first point's offset from the stroke's start: it does not move u.
-  const Eigen::VectorXd inc = (Eigen::VectorXd(6) << 0.3, 0.02, 0.015, 0.03, 0.012, 0.02).finished();
-  Eigen::VectorXd summed(6);
-  summed(0) = 0.0;
-  for (int j = 1; j < 6; ++j) summed(j) = summed(j - 1) + inc(j);
-  const TimingResult r = clean_timing(line_at(Eigen::VectorXd::LinSpaced(6, 0.0, 5.0)), inc);
+  const Eigen::MatrixXd p = line_at(Eigen::VectorXd::LinSpaced(41, 0.0, 4.0));
+  const TimingResult r = clean_timing(p, slow_second_half_increments(0.3));
   EXPECT_EQ(r.source, TimingSource::kPen);
-  EXPECT_TRUE(near_vec(r.u, summed / summed(5), 1e-12));
-  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(6, 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.05);
+  EXPECT_TRUE(near_vec(r.u, clean_timing(p, slow_second_half_increments(0.0)).u, 1e-12));
+  EXPECT_GT((r.u - Eigen::VectorXd::LinSpaced(41, 0.0, 1.0)).cwiseAbs().maxCoeff(), 0.2);
 }
 
 // Distances of a stroke drawn at constant speed in groups: group k covers [k, k + 1] with its
@@ -328,6 +444,25 @@ TEST_P(RecordedBurstyTiming, NeighbouringSpeedsStayBounded) {
   EXPECT_GT(r.samples_retimed, 0);
 }
 
+// The recorded steady strokes: an event every ~46 ms, the distance between events jumping, so the
+// raw speed jumps 2.5-7x (and more) between neighbouring segments; cleaned, less than 2x (measured:
+// 1.17x on arc_steady, 1.25x on hops2_steady, 1.61x on loops2_steady).
+class RecordedSteadyTiming : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RecordedSteadyTiming, SpeedJitterIsRemoved) {
+  const test::RecordedStroke s = load_stroke(GetParam());
+  const Eigen::Index n = s.position.rows();
+  const Eigen::VectorXd raw_u = s.delta_time / s.delta_time(n - 1);
+  EXPECT_GT(max_neighbour_speed_ratio(s.position, raw_u), 2.5);
+  const TimingResult r = clean_timing(s.position, s.delta_time);
+  ASSERT_EQ(r.source, TimingSource::kPen);
+  EXPECT_EQ(r.note.find("pause"), std::string::npos) << "no pause drawn: " << r.note;
+  Eigen::Index at = -1;
+  EXPECT_LT(max_neighbour_speed_ratio(s.position, r.u, &at), 2.0) << "worst around sample " << at;
+}
+
+INSTANTIATE_TEST_SUITE_P(Steady, RecordedSteadyTiming, ::testing::Values("arc_steady", "hops2_steady", "loops2_steady"));
+
 INSTANTIATE_TEST_SUITE_P(Bursty, RecordedBurstyTiming,
                          ::testing::Values("arc_bursty", "hops2_bursty", "loops2_bursty"));
 
@@ -362,14 +497,21 @@ TEST(Timing, LongFirstGapIsRetimed) {
 }
 
 TEST(Timing, OrdinaryFirstIntervalIsNotRetimed) {
-  // A first interval only 1.5 times slower than the rest is within the factor of 2: kept.
-  const int n = 12;
-  const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, 11.0);
+  // A first interval only 1.5 times slower than the rest is within the factor of 2: not re-timed.
+  // Its extra 5 ms stay in the stroke (re-timing would take them out and move every later u);
+  // as jitter within one sample they are spread over the first few samples only.
+  const int n = 30;
+  const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 0.0, n - 1.0);
   Eigen::VectorXd t(n);
   t(0) = 0.0;
   for (int j = 1; j < n; ++j) t(j) = 0.015 + 0.01 * (j - 1);
-  const TimingResult r = clean_timing(line_at(d), t);
-  EXPECT_TRUE(near_vec(r.u, t / t(n - 1), 1e-12));
+  const Eigen::MatrixXd p = line_at(d);
+  const TimingResult r = clean_timing(p, t);
+  EXPECT_EQ(r.note.find("first gap"), std::string::npos) << r.note;
+  for (int j = 2 + static_cast<int>(kReachSegments); j < n; ++j) EXPECT_NEAR(r.u(j), t(j) / t(n - 1), 1e-12) << j;
+  const Eigen::VectorXd v = speeds(p, r.u);
+  EXPECT_LT(v(0), v(n - 2) / 1.1) << "slower at the start";
+  EXPECT_GT(v(0), v(n - 2) / 1.5) << "the jitter filter spreads the first interval's extra time";
 }
 
 // A long first gap (0.9 s), then 0.01 s steps, the pen twice as fast over the second half of the
@@ -394,12 +536,19 @@ SpeedChangeRun long_first_gap_then_speed_change(int n) {
   return {speeds(p, r.u), half};
 }
 
+// The speed change kept: beyond the jitter filter's reach of the change (9 median segment lengths,
+// the slow segments' length here: 9 slow segments, 4.5 fast ones, a segment more for the grid),
+// each half keeps its own speed.
 void expect_speed_change_kept(const SpeedChangeRun& run) {
   const Eigen::VectorXd& v = run.v;
   const double slow = v(1), fast = v(v.size() - 1);
   EXPECT_NEAR(fast / slow, 2.0, 1e-6);
-  for (int k = 1; k < run.half; ++k) EXPECT_NEAR(v(k) / slow, 1.0, 1e-6) << k;
-  for (Eigen::Index k = run.half; k < v.size(); ++k) EXPECT_NEAR(v(k) / fast, 1.0, 1e-6) << k;
+  for (int k = 1; k < run.half - 10; ++k) EXPECT_NEAR(v(k) / slow, 1.0, 1e-6) << k;
+  for (Eigen::Index k = run.half + 6; k < v.size(); ++k) EXPECT_NEAR(v(k) / fast, 1.0, 1e-6) << k;
+  for (Eigen::Index k = 1; k < v.size(); ++k) {
+    EXPECT_GE(v(k), slow * (1.0 - 1e-6)) << k;
+    EXPECT_LE(v(k), fast * (1.0 + 1e-6)) << k;
+  }
   EXPECT_LT(v(0), 2.0 * slow);
   EXPECT_GT(v(0), 0.5 * slow);
 }
@@ -415,7 +564,8 @@ TEST(Timing, LongFirstGapKeepsLaterSpeedChanges) {
 
 TEST(Timing, PauseInSteadyDrawingIsKeptAsDrawn) {
   // Steady 0.01 s steps with one 1.5 s pause halfway, the pen twice as fast after it: a single
-  // pause is not a burst pattern, so the timing is used as drawn.
+  // pause is not a burst pattern, so the timing is used as drawn (each half at one speed: nothing
+  // for the jitter filter to do), the pause included.
   const int n = 60;
   Eigen::VectorXd d(n), t(n);
   d(0) = t(0) = 0.0;
@@ -426,6 +576,49 @@ TEST(Timing, PauseInSteadyDrawingIsKeptAsDrawn) {
   const TimingResult r = clean_timing(line_at(d), t);
   EXPECT_EQ(r.source, TimingSource::kPen);
   EXPECT_TRUE(near_vec(r.u, t / t(n - 1), 1e-12));
+  EXPECT_NE(r.note.find("1 pause kept"), std::string::npos) << r.note;
+}
+
+TEST(Timing, PausesInJitteryDrawingKeepTheirTime) {
+  // Jittery steady drawing (every other step 2.5x as long; the first near their mean, so that
+  // step 4 leaves it) with two pauses: the pen creeping
+  // 0.05 over 1.2 s, and held still for three events 0.4 s apart (coincident samples). Each pause
+  // keeps its drawn duration, and so does every run between pauses (u at their ends is the drawn
+  // time); inside the runs the jitter is gone.
+  const int n = 90;
+  Eigen::MatrixXd p(n, 2);
+  Eigen::VectorXd t(n);
+  std::vector<int> pause_ends;  // the samples at the end of a pause segment
+  double along = 0.0, time = 0.0;
+  for (int j = 0; j < n; ++j) {
+    if (j > 0) {
+      const bool creep = j == 30, still = j >= 60 && j < 63;
+      along += still ? 0.0 : (creep ? 0.05 : 0.2);
+      time += creep ? 1.2 : (still ? 0.4 : (j == 1 ? 0.0175 : 0.01 * (j % 2 ? 1.0 : 2.5)));
+      if (creep || still) pause_ends.push_back(j);
+    }
+    p.row(j) << along, 0.1 * std::sin(along);
+    t(j) = time;
+  }
+  ASSERT_GT(max_neighbour_speed_ratio(p, t / t(n - 1)), 2.4);
+  const TimingResult r = clean_timing(p, t);
+  EXPECT_EQ(r.source, TimingSource::kPen);
+  expect_valid_parameter(r, n);
+  EXPECT_NE(r.note.find("4 pauses kept"), std::string::npos) << r.note;
+  EXPECT_EQ(r.note.find("first gap"), std::string::npos) << r.note;
+  for (const int j : pause_ends) {
+    EXPECT_NEAR(r.u(j - 1), t(j - 1) / t(n - 1), 1e-12) << "start of the pause ending at " << j;
+    EXPECT_NEAR(r.u(j), t(j) / t(n - 1), 1e-12) << "end of the pause ending at " << j;
+  }
+  // Jitter removed inside the runs (checked away from the pauses, which are themselves jumps).
+  const Eigen::VectorXd v = speeds(p, r.u);
+  for (Eigen::Index k = 1; k < v.size(); ++k) {
+    bool near_pause = false;
+    for (const int j : pause_ends) near_pause = near_pause || std::abs(k - (j - 1)) <= 1;
+    if (!near_pause) {
+      EXPECT_NEAR(v(k) / v(k - 1), 1.0, 0.05) << "segments " << k - 1 << " and " << k;
+    }
+  }
 }
 
 TEST(Timing, CumulativeTimesWithRareJitterAreRaisedNotSummed) {

@@ -24,9 +24,11 @@ struct TimingResult {
   // #N parameters in [0, 1], non-decreasing, u(0) = 0 and u(N-1) = 1.
   Eigen::VectorXd u;
   TimingSource source = TimingSource::kIndex;
-  // Why the index was used, or what cleaning did to the pen timing (human readable, one line).
+  // Why the index was used, or what cleaning did to the pen timing (human readable, one line), e.g.
+  // "pen timing: first gap re-timed; speed jitter smoothed, 1 pause kept".
   std::string note;
-  // Pen timing only: how many samples had their time re-estimated (bursts, first gap, disorder).
+  // Pen timing only: how many samples had their time re-estimated (bursts, first gap, disorder;
+  // not the speed jitter filter of step 6, which moves nearly every sample a little).
   int samples_retimed = 0;
 };
 
@@ -49,7 +51,23 @@ struct TimingResult {
 //     next intervals when its own speed differs from that by more than a factor of 2.
 //  5. Bursty timing only (fewer knots than 3/4 of the samples): the time is smoothed along the
 //     stroke (a Gaussian half a knot interval wide), so a lone sample processed in the middle of a
-//     redraw gap does not split it into a crawl and a dash. Steady timing is kept as drawn.
+//     redraw gap does not split it into a crawl and a dash.
+//  6. Speed jitter, all pen timing: the pen's speed from one sample to the next swings 2-7x in
+//     steady recordings (event timing, not the animator's intent), and the line of action would
+//     jerk at every sample. What the animator means by timing is kept:
+//      - pauses: a segment between neighbouring samples that is over 10x slower than the median
+//        segment (the pen held still; a segment of no length that takes time too) keeps its
+//        duration exactly, and the runs between pauses are filtered each on its own;
+//      - in a run, the time as a function of arc length is smoothed with a Gaussian whose
+//        deviation is K = 3 median segment lengths, its ends mirrored so that the run's start and
+//        end times stay. So the time of every run is kept, a constant speed stays exactly, and a
+//        change of speed is kept exactly wherever it is more than 3K = 9 median segment lengths
+//        from any other change (a slow half and a fast half: both speeds, away from the
+//        transition, which spreads over about 2K segments either side); jitter within K
+//        segments is averaged away (speeds alternating 1x and 3x come out uniform within a few
+//        percent).
+//     The note says so, with the number of pauses kept; samples_retimed does not count this step
+//     (it moves nearly every sample a little).
 // Throws std::invalid_argument for fewer than 2 samples, a size mismatch, non-finite points or
 // points that all coincide (whatever the timing).
 TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
