@@ -65,11 +65,6 @@ double independent_max_drift(const PathBakeResult& dense, const SparseBakeKeys& 
 struct SparseCase {
   std::string stroke;  // a recorded stroke, or "arc"
   bool moving_camera;
-  // Smooth motions need at least 4x fewer keys than frames at the default tolerance. (Not yet
-  // loops2_steady: the line follows a C1 curve through the samples (smooth_polyline), but the
-  // recorded steady pen timing makes the speed along it swing 2-7x from sample to sample, and the
-  // keys follow that: 140-141 key frames of 250 at 0.002; with arc-length timing it needs 60.)
-  bool four_times_fewer = true;
 };
 
 class SparseBake : public ::testing::TestWithParam<SparseCase> {};
@@ -103,7 +98,7 @@ TEST_P(SparseBake, WithinToleranceWithFourTimesFewerKeys) {
     const auto k = static_cast<int>(keys.fit.keys.frames.size());
     EXPECT_LE(keys.fit.max_error, tolerance);
     EXPECT_LE(independent_max_drift(dense, keys, in.chain, in), tolerance * (1.0 + 1e-9));
-    if (tolerance == 0.002 && c.four_times_fewer) {
+    if (tolerance == 0.002) {
       EXPECT_LE(4 * k, frames) << k << " keys for " << frames << " frames";
     }
     EXPECT_EQ(keys.fit.keys.frames.front(), 0);
@@ -112,9 +107,15 @@ TEST_P(SparseBake, WithinToleranceWithFourTimesFewerKeys) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Strokes, SparseBake,
+                         // Key frames of 250 at 0.01 / 0.002 / 0.0005, measured: arc 17/17/17 both,
+                         // arc_steady 17/30/56, arc_bursty (moving) 17/17/26, hops2_steady 26/43/69,
+                         // hops2_bursty (moving) 28/43/65, loops2_steady 30/57/109 (moving 30/56/107),
+                         // loops2_bursty 34/56/112; the limit at 0.002 is 62.
                          ::testing::Values(SparseCase{"arc", false}, SparseCase{"arc", true},
-                                           SparseCase{"arc_steady", false}, SparseCase{"hops2_bursty", true},
-                                           SparseCase{"loops2_steady", false, false}),
+                                           SparseCase{"arc_steady", false}, SparseCase{"arc_bursty", true},
+                                           SparseCase{"hops2_steady", false}, SparseCase{"hops2_bursty", true},
+                                           SparseCase{"loops2_steady", false}, SparseCase{"loops2_steady", true},
+                                           SparseCase{"loops2_bursty", false}),
                          [](const ::testing::TestParamInfo<SparseCase>& info) {
                            return info.param.stroke + (info.param.moving_camera ? "Moving" : "Fixed");
                          });
