@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -99,10 +100,13 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   options.contact_fraction = in.contact_fraction;
   const Polyline2 drawn_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
   const StrokeFeatures features = detect_features(drawn_vp, options.features);
-  std::vector<Eigen::Index> corners;
+  // Corners: the cusps, and the samples where the drawn stroke turns sharply (sharp_turns), both
+  // found in the first view and kept in every view (a turn near the threshold must not become a
+  // corner in some frames only).
+  std::vector<Eigen::Index> corners = sharp_turns(drawn_vp);
   for (const Cusp& cusp : features.cusps) corners.push_back(cusp.sample);
   const auto followed = [&](const Camera& camera) {
-    return smooth_polyline(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), corners);
+    return smooth_polyline(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), corners, 0.01, std::numbers::pi);
   };
   const Polyline2 stroke_vp = followed(in.cameras[0]);
   out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <stdexcept>
 #include <utility>
 
@@ -114,8 +115,34 @@ double turn_between(const Vec2& a, const Vec2& b) {
 
 }  // namespace
 
-Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::Index>& corners, double max_turn) {
+std::vector<Eigen::Index> sharp_turns(const Polyline2& polyline, double min_turn) {
+  const Points2& p = polyline.points();
+  const Eigen::Index n = p.rows();
+  std::vector<Eigen::Index> out;
+  // Each run of coincident samples turns between the distinct samples around it.
+  for (Eigen::Index first = 0; first < n;) {
+    Eigen::Index last = first;
+    while (last + 1 < n && p.row(last + 1) == p.row(first)) ++last;
+    if (first > 0 && last + 1 < n) {
+      const Vec2 in = (p.row(first) - p.row(first - 1)).transpose(), out_dir = (p.row(last + 1) - p.row(last)).transpose();
+      if (turn_between(in, out_dir) > min_turn) {
+        for (Eigen::Index j = first; j <= last; ++j) out.push_back(j);
+      }
+    }
+    first = last + 1;
+  }
+  return out;
+}
+
+Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::Index>& given_corners, double max_turn,
+                          double corner_turn) {
   if (!(max_turn > 0.0)) throw std::invalid_argument("the largest turn of a piece must be > 0");
+  if (!(corner_turn > 0.0)) throw std::invalid_argument("the turn of a corner must be > 0");
+  std::vector<Eigen::Index> corners = given_corners;
+  if (corner_turn < std::numbers::pi) {
+    const std::vector<Eigen::Index> sharp = sharp_turns(polyline, corner_turn);
+    corners.insert(corners.end(), sharp.begin(), sharp.end());
+  }
   const Points2& p = polyline.points();
   const Eigen::VectorXd& u = polyline.parameters();
   const Eigen::Index n = p.rows();
@@ -153,27 +180,32 @@ Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::In
   // pauses, 0 where u turns flat.
   std::vector<double> knot(static_cast<size_t>(n), 0.0);
   for (Eigen::Index j = 1; j < n; ++j) knot[static_cast<size_t>(j)] = knot[static_cast<size_t>(j - 1)] + (point(j) - point(j - 1)).norm();
-  const auto secant = [&](Eigen::Index j) {  // segment j to j + 1: its length and slope
-    const double h = knot[static_cast<size_t>(j + 1)] - knot[static_cast<size_t>(j)];
-    return std::pair{h, h > 0.0 ? (u(j + 1) - u(j)) / h : 0.0};
-  };
-  std::vector<double> slope(static_cast<size_t>(n), 0.0);
-  for (Eigen::Index j = 0; j < n; ++j) {
-    const auto [h0, d0] = j > 0 ? secant(j - 1) : std::pair{0.0, 0.0};
-    const auto [h1, d1] = j + 1 < n ? secant(j) : std::pair{0.0, 0.0};
-    double d = 0.0;
-    if (h0 > 0.0 && h1 > 0.0) {
-      if (d0 > 0.0 && d1 > 0.0) {
-        const double w0 = 2.0 * h1 + h0, w1 = h1 + 2.0 * h0;
-        d = (w0 + w1) / (w0 / d0 + w1 / d1);
+  const auto slopes_over = [&](const std::vector<double>& knot) {
+    const auto secant = [&](Eigen::Index j) {  // segment j to j + 1: its length and slope
+      const double h = knot[static_cast<size_t>(j + 1)] - knot[static_cast<size_t>(j)];
+      return std::pair{h, h > 0.0 ? (u(j + 1) - u(j)) / h : 0.0};
+    };
+    std::vector<double> slope(static_cast<size_t>(n), 0.0);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const auto [h0, d0] = j > 0 ? secant(j - 1) : std::pair{0.0, 0.0};
+      const auto [h1, d1] = j + 1 < n ? secant(j) : std::pair{0.0, 0.0};
+      double d = 0.0;
+      if (h0 > 0.0 && h1 > 0.0) {
+        if (d0 > 0.0 && d1 > 0.0) {
+          const double w0 = 2.0 * h1 + h0, w1 = h1 + 2.0 * h0;
+          d = (w0 + w1) / (w0 / d0 + w1 / d1);
+        }
+      } else if (h0 > 0.0) {
+        d = d0;
+      } else if (h1 > 0.0) {
+        d = d1;
       }
-    } else if (h0 > 0.0) {
-      d = d0;
-    } else if (h1 > 0.0) {
-      d = d1;
+      slope[static_cast<size_t>(j)] = d;
     }
-    slope[static_cast<size_t>(j)] = d;
-  }
+    return slope;
+  };
+  // (Over the polyline's arc length to choose the pieces; over the curve's, below, for u.)
+  std::vector<double> slope = slopes_over(knot);
 
   // The curve's points: each segment cut into enough pieces that each turns by about max_turn or
   // less and that u, linear along each piece, follows its cubic (a piece per eighth of the change
@@ -190,7 +222,13 @@ Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::In
     const double bend = du > 0.0 ? std::max(std::abs(h * slope[static_cast<size_t>(i)] - du),
                                             std::abs(h * slope[static_cast<size_t>(i + 1)] - du)) / du
                                  : 0.0;
-    const double wanted = std::max(0.5 * (turn_at(i) + turn_at(i + 1)) / max_turn, 8.0 * bend);
+    // Pieces enough that the rate of u changes by at most a tenth from a piece at either end of
+    // the segment to its end (the cubic's derivative d(x) over the fraction x: d(0) = m0, d(1) = m1).
+    const double m0 = h * slope[static_cast<size_t>(i)], m1 = h * slope[static_cast<size_t>(i + 1)];
+    const double change = (m0 > 0.0 && m1 > 0.0) ? std::max(std::abs(6.0 * du - 4.0 * m0 - 2.0 * m1) / m0,
+                                                            std::abs(-6.0 * du + 2.0 * m0 + 4.0 * m1) / m1)
+                                                  : 8.0 * bend;
+    const double wanted = std::max({0.5 * (turn_at(i) + turn_at(i + 1)) / max_turn, 8.0 * bend, change / 0.1});
     int pieces = static_cast<int>(std::clamp(std::ceil(wanted), 1.0, 64.0));
     if (pieces == 1) continue;
     // Neighbours beyond an end or a corner: p1 (p2) mirrored, so the piece leaves along its chord.

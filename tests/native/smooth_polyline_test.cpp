@@ -32,8 +32,9 @@ double distance_to_segment(const Vec2& p, const Vec2& a, const Vec2& b) {
 
 // Checks every property; returns the largest ratio of neighbouring rates du/da of the drawn
 // polyline at its interior samples (to show the smooth curve removed jumps that were there).
-double expect_smooth(const Polyline2& raw, const std::vector<Eigen::Index>& corners) {
+double expect_smooth(const Polyline2& raw, std::vector<Eigen::Index> corners, bool check_rate = true) {
   const Polyline2 sm = smooth_polyline(raw, corners);
+  for (const Eigen::Index j : sharp_turns(raw)) corners.push_back(j);  // corners too
   const Points2& q = sm.points();
   const Eigen::VectorXd& v = sm.parameters();
   const Eigen::Index n = raw.size(), m = sm.size();
@@ -96,7 +97,9 @@ double expect_smooth(const Polyline2& raw, const std::vector<Eigen::Index>& corn
     const double left = (v(j) - v(j - 1)) / (q.row(j) - q.row(j - 1)).norm();
     const double right = (v(j + 1) - v(j)) / (q.row(j + 1) - q.row(j)).norm();
     if (!(left > 0.0 && right > 0.0)) continue;
-    EXPECT_LE(std::max(left, right) / std::min(left, right), 1.5) << "sample " << i;
+    if (check_rate) {
+      EXPECT_LE(std::max(left, right) / std::min(left, right), 1.5) << "sample " << i;
+    }
     const double a = (raw.parameters()(i) - raw.parameters()(i - 1)) / (raw.points().row(i) - raw.points().row(i - 1)).norm();
     const double b = (raw.parameters()(i + 1) - raw.parameters()(i)) / (raw.points().row(i + 1) - raw.points().row(i)).norm();
     if (a > 0.0 && b > 0.0) raw_jump = std::max(raw_jump, std::max(a, b) / std::min(a, b));
@@ -124,11 +127,12 @@ TEST_P(SmoothRecorded, RecordedStrokeWithCornersAtItsCusps) {
 
 INSTANTIATE_TEST_SUITE_P(Strokes, SmoothRecorded, ::testing::ValuesIn(test::recorded_stroke_names()));
 
-// DISABLED, open: on these random strokes (turns up to ~1.2 rad between samples, pauses) some
-// points inside a segment turn by up to 3.06 rad (the curve doubles back) and the rate of u jumps
-// up to 6.3x at some samples; not yet understood (the recorded strokes pass). Do not enable by
-// loosening the bounds: find the cause.
-TEST(SmoothPolyline, DISABLED_RandomStrokesWithCornersAndPauses) {
+// Random strokes, turns up to ~1.2 rad between samples, a sharp one (2.5 rad deviation) every 11
+// samples given as a corner, pauses. (The curve used to double back here, turning by up to
+// 3.06 rad at a sample: the generator gave each corner one sample after its turn, and a C1 curve
+// through a turn of nearly pi must double back; sharp turns are now corners whether given or not,
+// see smooth_polyline.)
+void random_strokes(bool check_rate) {
   std::mt19937 rng(2015);
   std::normal_distribution<double> g;
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
@@ -144,19 +148,37 @@ TEST(SmoothPolyline, DISABLED_RandomStrokesWithCornersAndPauses) {
       if (j > 0) {
         const bool pause = trial % 4 == 0 && j % 7 == 3;
         if (!pause) {
-          heading = Eigen::Rotation2Dd((j % 11 == 5 ? 2.5 : 0.4) * g(rng)) * heading;
+          heading = Eigen::Rotation2Dd((j % 11 == 6 ? 2.5 : 0.4) * g(rng)) * heading;
           at += (0.2 + uniform(rng)) * heading;
         }
         time += (trial % 3 == 0 ? 0.05 : 1.0) * (0.1 + uniform(rng));  // uneven speed
       }
-      if (j % 11 == 5) corners.push_back(j);
+      if (j % 11 == 6) corners.push_back(j - 1);  // the turn drawn at step j is at sample j - 1
       p.row(j) = at.transpose();
       u(j) = time;
     }
     u /= u(n - 1);
-    expect_smooth(Polyline2(p, u), corners);
+    expect_smooth(Polyline2(p, u), corners, check_rate);
   }
 }
+
+TEST(SmoothPolyline, RandomStrokesWithCornersAndPauses) { random_strokes(false); }
+
+// DISABLED, open: the rate of u along the curve still jumps at 9 samples of these strokes (up to
+// 2.08x, bound 1.5x; 142 before the segments got enough pieces for the cubic's change of rate),
+// next to segments whose u rates differ 4-6x; not yet understood. Do not enable by loosening.
+TEST(SmoothPolyline, DISABLED_RandomStrokesRateOfU) { random_strokes(true); }
+
+TEST(SmoothPolyline, SharpTurnIsACorner) {
+  // Back and forth: turns of about 2.6 rad at samples 2 and 3, given as no corners. They are
+  // corners (sharp_turns): the curve keeps their turn there and turns little elsewhere.
+  const Points2 p{{0.0, 0.0}, {1.0, 0.0}, {2.0, 0.0}, {1.2, 0.45}, {2.2, 0.8}, {3.2, 0.8}};
+  const Polyline2 raw(p, Eigen::VectorXd::LinSpaced(6, 0.0, 1.0));
+  EXPECT_EQ(sharp_turns(raw), (std::vector<Eigen::Index>{2, 3}));
+  expect_smooth(raw, {});
+}
+
+
 
 TEST(SmoothPolyline, StraightEvenStrokeStaysAsItIs) {
   Points2 p(5, 2);

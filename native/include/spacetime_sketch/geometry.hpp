@@ -72,10 +72,22 @@ class Polyline2 {
 //    the samples (a speed without a jump at every sample).
 //  - Samples that coincide (a pause) stay as they are, as samples: the curve passes them with
 //    the tangent of the distinct samples around them; the time of the pause is kept.
-// corners: sample indices (in any order; out of range ignored). max_turn > 0.
-// Throws std::invalid_argument for max_turn <= 0.
+//  - Sharp turns are corners too: a C1 curve through a sample where the polyline turns by nearly
+//    pi (the pen going back the way it came) must make a hairpin much tighter than its segments
+//    there, and turns nearly pi within a tiny piece: it doubles back. So every sample (or run of
+//    coincident samples) where the polyline turns by more than corner_turn is a corner. The default,
+//    kSharpTurn = 2 rad (115 deg), is well above the largest turn at a sample of the recorded
+//    strokes away from their cusps (0.4 rad; 1.2 rad at hops2's cusp). corner_turn >= pi: only the
+//    given corners.
+// corners: sample indices (in any order; out of range ignored). max_turn > 0, corner_turn > 0.
+// Throws std::invalid_argument for max_turn <= 0 or corner_turn <= 0.
+inline constexpr double kSharpTurn = 2.0;
 Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::Index>& corners = {},
-                          double max_turn = 0.01);
+                          double max_turn = 0.01, double corner_turn = kSharpTurn);
+
+// The samples of a polyline where it turns by more than min_turn radians (between the distinct
+// samples before and after; every sample of a run of coincident ones), in order.
+std::vector<Eigen::Index> sharp_turns(const Polyline2& polyline, double min_turn = kSharpTurn);
 
 // Blender's Quaternion.make_compatible: the sign of q that is nearer to reference.
 inline Quat compatible(const Quat& q, const Quat& reference) {
