@@ -109,6 +109,7 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
     return smooth_polyline(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), corners, 0.01, std::numbers::pi);
   };
   const Polyline2 stroke_vp = followed(in.cameras[0]);
+  out.line_vp = stroke_vp;
   out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
   SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options, features);
   out.features = curve.features;

@@ -42,6 +42,9 @@ struct PathBakeResult {
   StrokeFeatures features;
   std::vector<TimedPart> parts;
   std::vector<Contact> contacts;
+  // Path following: the line the body follows in the first frame's view (smooth_polyline through
+  // the stroke's samples, corners kept), with its parameter u (the stroke's u at the samples).
+  Polyline2 line_vp;
 };
 
 // Runs the bake of one stroke read as a space-time curve: path following, and bouncing at its
