@@ -189,6 +189,9 @@ void result_dict(py::dict& out, sts::PathBakeResult&& r, const sts::ChainRest& c
   out["contacts"] = contacts;
   out["cusps"] = cusps;
   out["loops"] = loops;
+  // The line followed (first view): N x 2 view-plane points and their u.
+  out["line_vp"] = array(r.line_vp.points().data(), {r.line_vp.size(), py::ssize_t(2)});
+  out["line_u"] = array(r.line_vp.parameters().data(), {r.line_vp.size()});
 }
 
 sts::BehaviorChoice behavior_choice(const std::string& name) {
