@@ -109,8 +109,8 @@ TEST_P(SparseBake, WithinToleranceWithFourTimesFewerKeys) {
 INSTANTIATE_TEST_SUITE_P(Strokes, SparseBake,
                          // Key frames of 250 at 0.01 / 0.002 / 0.0005, measured: arc 17/17/17 both,
                          // arc_steady 17/30/56, arc_bursty (moving) 17/17/26, hops2_steady 26/43/69,
-                         // hops2_bursty (moving) 28/43/65, loops2_steady 30/57/109 (moving 30/56/107),
-                         // loops2_bursty 34/56/112; the limit at 0.002 is 62.
+                         // hops2_bursty (moving) 28/43/65, loops2_steady 30/57/112 (moving 30/56/111),
+                         // loops2_bursty 34/55/104; the limit at 0.002 is 62.
                          ::testing::Values(SparseCase{"arc", false}, SparseCase{"arc", true},
                                            SparseCase{"arc_steady", false}, SparseCase{"arc_bursty", true},
                                            SparseCase{"hops2_steady", false}, SparseCase{"hops2_bursty", true},
