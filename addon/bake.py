@@ -62,6 +62,8 @@ class BakeSummary:
     joint_bones: list = None    # [(bone name, "head" | "tail")] per joint of the line, in line order
     joints_as: object = None    # numpy (F, J, 3): solved joints, armature space
     targets_vp: object = None   # numpy (F, J, 2): the line's targets in the camera's view plane
+    line_vp: object = None      # curves: numpy (M, 2): the line followed, in the first frame's view plane
+    line_corners: list = None   # curves: the stroke samples that line keeps as corners
 
     def report(self):
         """A dict for --report: what was baked, and what was found where."""
@@ -287,6 +289,7 @@ def bake(context, request):
                        common=names[common],
                        joint_bones=[(names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
+                       line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),
                        key_frames=len(result["sparse"]["frames"]) if "sparse" in result else 0,
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
 

@@ -195,6 +195,7 @@ void result_dict(py::dict& out, sts::PathBakeResult&& r, const sts::ChainRest& c
   // The line followed (first view): N x 2 view-plane points and their u.
   out["line_vp"] = array(r.line_vp.points().data(), {r.line_vp.size(), py::ssize_t(2)});
   out["line_u"] = array(r.line_vp.parameters().data(), {r.line_vp.size()});
+  out["line_corners"] = r.line_corners;
 }
 
 sts::BehaviorChoice behavior_choice(const std::string& name) {
@@ -327,6 +328,19 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
   return run_bake(in, std::move(rig), sts::bake_keyframed, key_tolerance);
 }
 
+// The line a path-following bake follows in one view (sts::followed_line), from the stroke in
+// that view and its u; corners: the bake's line_corners, or None to find them in this view.
+py::tuple followed_line(const Array& points_vp, const Array& u, const std::optional<std::vector<Eigen::Index>>& corners) {
+  require_shape(points_vp, {-1, 2}, "points_vp (N by 2)");
+  require_shape(u, {points_vp.shape(0)}, "u (N)");
+  const sts::Polyline2 drawn(Eigen::Map<const sts::Points2>(points_vp.data(), points_vp.shape(0), 2),
+                             Eigen::Map<const Eigen::VectorXd>(u.data(), u.shape(0)));
+  const std::vector<Eigen::Index> at = corners ? *corners : sts::line_corners(drawn, sts::detect_features(drawn));
+  const sts::Polyline2 line = sts::followed_line(drawn, at);
+  return py::make_tuple(array(line.points().data(), {line.size(), py::ssize_t(2)}),
+                        array(line.parameters().data(), {line.size()}), at);
+}
+
 py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_time) {
   if (points.ndim() != 2) throw std::invalid_argument("points must be N by D");
   Eigen::MatrixXd p = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
@@ -348,6 +362,12 @@ PYBIND11_MODULE(spacetime_sketch_native, m) {
         R"(Parameter u in [0, 1] of each stroke sample, from the pen's timing when it is usable.
 
 Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
+  m.def("followed_line", &followed_line, py::arg("points_vp"), py::arg("u"), py::arg("corners") = py::none(),
+        R"(The line a path-following bake makes the body follow, in one view: a C1 curve through the
+stroke's samples (N x 2 view-plane points, their u), with corners at the given samples (a bake's
+"line_corners"; None: the cusps and sharp turns found here).
+
+Returns (points M x 2, u M, corners).)");
   m.def("bake_path_following", &bake_path_following, py::arg("stroke_ws"), py::arg("delta_time"),
         py::arg("use_pen_timing"), py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"),
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),

@@ -99,6 +99,18 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
 
 }  // namespace
 
+std::vector<Eigen::Index> line_corners(const Polyline2& drawn_vp, const StrokeFeatures& features) {
+  std::vector<Eigen::Index> corners = sharp_turns(drawn_vp);
+  for (const Cusp& cusp : features.cusps) corners.push_back(cusp.sample);
+  std::sort(corners.begin(), corners.end());
+  corners.erase(std::unique(corners.begin(), corners.end()), corners.end());
+  return corners;
+}
+
+Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Index>& corners) {
+  return smooth_polyline(stroke_vp, corners, 0.01, std::numbers::pi);
+}
+
 PathBakeResult bake_path_following(const PathBakeInput& in) {
   if (in.stroke_ws.rows() < 2) {
     std::ostringstream msg;
@@ -128,13 +140,11 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   options.contact_fraction = in.contact_fraction;
   const Polyline2 drawn_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
   const StrokeFeatures features = detect_features(drawn_vp, options.features);
-  // Corners: the cusps, and the samples where the drawn stroke turns sharply (sharp_turns), both
-  // found in the first view and kept in every view (a turn near the threshold must not become a
-  // corner in some frames only).
-  std::vector<Eigen::Index> corners = sharp_turns(drawn_vp);
-  for (const Cusp& cusp : features.cusps) corners.push_back(cusp.sample);
+  // Corners: found in the first view and kept in every view (a turn near the threshold must not
+  // become a corner in some frames only).
+  out.line_corners = line_corners(drawn_vp, features);
   const auto followed = [&](const Camera& camera) {
-    return smooth_polyline(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), corners, 0.01, std::numbers::pi);
+    return followed_line(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), out.line_corners);
   };
   const Polyline2 stroke_vp = followed(in.cameras[0]);
   out.line_vp = stroke_vp;

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import blender_util as U
+import rig_util as R
 
 
 def test_extension_comes_from_the_installed_zip():
@@ -42,15 +43,19 @@ def bake_with_operator(scene, gp, arm, root="b0", tip="b3", timing="pen", behavi
 
 
 def expected_targets(scene, camera, gp_points, delta_time, chain_rest_ws, t, timing="pen"):
-    """The sketched line at time t in pixels, at the joints' parameters: x(s_i, t) = c(w(s_i, t))."""
+    """The sketched line at time t in pixels, at the joints' parameters: x(s_i, t) = c(w(s_i, t)),
+    c the line the bake follows (the C1 curve through the stroke's samples, `followed_line`: pixels
+    are a similarity of the view plane, which that curve does not depend on). Also the stroke in
+    pixels."""
     import spacetime_sketch_native as native
     u = native.clean_timing(gp_points, delta_time if timing == "pen" else None)[0]
     stroke_px = U.to_pixels(scene, camera, gp_points)
+    line_px, line_u, _ = native.followed_line(stroke_px, u)
     rest_px = U.to_pixels(scene, camera, chain_rest_ws)
-    b = np.linalg.norm(np.diff(rest_px, axis=0), axis=1).sum() / np.linalg.norm(np.diff(stroke_px, axis=0), axis=1).sum()
+    b = R.polyline_length(rest_px) / R.polyline_length(line_px)
     seg = np.linalg.norm(np.diff(chain_rest_ws, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum()
-    return U.polyline_at(stroke_px, u, (1 - b) * t + b * s), stroke_px
+    return U.polyline_at(line_px, line_u, (1 - b) * t + b * s), stroke_px, line_px
 
 
 CASES = {
@@ -76,10 +81,13 @@ def test_joints_lie_on_the_sketched_line(case):
     for frame in range(first, last + 1, 3):
         t = (frame - first) / (last - first)
         joints_px = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, chain, frame))
-        want_px, stroke_px = expected_targets(scene, camera, points, delta_time, rest_ws, t)
-        line_length = np.linalg.norm(np.diff(stroke_px, axis=0), axis=1).sum()
+        want_px, stroke_px, line_px = expected_targets(scene, camera, points, delta_time, rest_ws, t)
+        line_length = R.polyline_length(stroke_px)
         error = np.linalg.norm(joints_px - want_px, axis=1).max()
         assert error < 1e-3 * line_length, (case, frame, error / line_length)
+    # The line followed stays on the sketched stroke (through its samples, bending between them).
+    off = R.locate_on_polyline(stroke_px, np.linspace(0, 1, len(stroke_px)), line_px)[0]
+    assert off.max() < 2e-3 * line_length, (case, off.max() / line_length)
     # The body travels the stroke: root on its start at the first frame, tip on its end at the last.
     start_px = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, chain, first))
     end_px = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, chain, last))

@@ -434,11 +434,24 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
         error = np.linalg.norm(got_as - joints_as, axis=2).max()
         assert error <= 1e-5 * size, error / size
 
-    # The targets: on the stroke as each frame's camera sees it, at u = (1 - b) t + b s_i.
+    # The targets: on the line followed (the C1 curve through the stroke's samples, corners where
+    # the first view sees them) as each frame's camera sees it, at u = (1 - b) t + b s_i.
+    import spacetime_sketch_native as native
     rest_ws0 = rest_as @ ev["world_from_armature"][0][:3, :3].T + ev["world_from_armature"][0][:3, 3]
     stroke_vp0 = R.to_view_plane(ev["world_from_camera"][0], s.stroke_ws, case.orthographic)
+    # (The bake's corners: a cusp found between two samples may land on either of them when the
+    # stroke is read back from the file in float32.)
+    corners = list(summary.line_corners)
+    line_vp0 = native.followed_line(stroke_vp0, s.stroke_u, corners)[0]
+    # The bake's line is that curve (its pieces may differ where the stroke's float32 copy in the
+    # file tips a subdivision), and it stays on the stroke.
+    bake_line = np.asarray(summary.line_vp)
+    assert R.locate_on_polyline(line_vp0, np.linspace(0, 1, len(line_vp0)), bake_line)[0].max() <= \
+        1e-5 * R.polyline_length(line_vp0)
+    off = R.locate_on_polyline(stroke_vp0, s.stroke_u, line_vp0)[0]
+    assert off.max() <= 2e-3 * R.polyline_length(stroke_vp0), off.max() / R.polyline_length(stroke_vp0)
     b_expected = R.polyline_length(R.to_view_plane(ev["world_from_camera"][0], rest_ws0, case.orthographic)) / \
-        R.polyline_length(stroke_vp0)
+        R.polyline_length(bake_line)
     if not case.pinned:
         assert abs(summary.body_ratio - b_expected) <= 1e-6 * b_expected, (summary.body_ratio, b_expected)
     b = summary.body_ratio
@@ -446,8 +459,9 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
         np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(rest_as, axis=0), axis=1))]) / size
     for f in range(F):
         stroke_vp = R.to_view_plane(ev["world_from_camera"][f], s.stroke_ws, case.orthographic)
-        dist, u = R.locate_on_polyline(stroke_vp, s.stroke_u, targets_vp[f, first:])
-        assert dist.max() <= 1e-6 * R.polyline_length(stroke_vp), (f, dist.max())
+        line_vp, line_u, _ = native.followed_line(stroke_vp, s.stroke_u, corners)
+        dist, u = R.locate_on_polyline(line_vp, line_u, targets_vp[f, first:])
+        assert dist.max() <= 1e-6 * R.polyline_length(line_vp), (f, dist.max())
         if mode != "rigid" and not case.pinned:
             t = f / (F - 1)
             np.testing.assert_allclose(u, (1 - b) * t + b * s_joint, atol=1e-6, err_msg=f"frame {frames[f]}")

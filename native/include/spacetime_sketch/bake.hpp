@@ -51,7 +51,15 @@ struct PathBakeResult {
   // Path following: the line the body follows in the first frame's view (smooth_polyline through
   // the stroke's samples, corners kept), with its parameter u (the stroke's u at the samples).
   Polyline2 line_vp;
+  std::vector<Eigen::Index> line_corners;  // the stroke samples the line keeps as corners (line_corners())
 };
+
+// The line a path-following bake makes its body follow, in one view: a C1 curve through the
+// stroke's samples in that view (smooth_polyline), with a corner at each of `corners`, which are
+// line_corners() of the stroke as the first view saw it: its cusps (features) and its sharp turns
+// (sharp_turns), sorted.
+std::vector<Eigen::Index> line_corners(const Polyline2& drawn_vp, const StrokeFeatures& features);
+Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Index>& corners);
 
 // Runs the bake of one stroke read as a space-time curve: path following, and bouncing at its
 // cusps and rolling through its loops as the behaviour choice says (build_space_time_curve).
