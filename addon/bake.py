@@ -391,12 +391,23 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
         return values if identity else values[:, order]
     if sparse is None:
         replace_keys_many(fcurves, action_frames, gather(result["channels"]))
-    else:
-        count = (len(fcurves), len(action_frames))
-        left, right = np.empty(count + (2,)), np.empty(count + (2,))
-        left[:, :, 0], left[:, :, 1] = left_frames, gather(sparse["channels"]["left_value"])
-        right[:, :, 0], right[:, :, 1] = right_frames, gather(sparse["channels"]["right_value"])
-        if reversed_time:
-            left, right = right, left
-        replace_keys_bezier_many(fcurves, action_frames, gather(sparse["channels"]["value"]), left, right)
-    return len(fcurves) * len(action_frames)
+        return len(fcurves) * len(action_frames)
+    values = gather(sparse["channels"]["value"])
+    left_values, right_values = gather(sparse["channels"]["left_value"]), gather(sparse["channels"]["right_value"])
+    # A channel that does not change over the range (a bone's side scales in stretch mode) gets a
+    # key at each end only, LINEAR: flat, as an animator would key it.
+    flat_channel = np.zeros(len(fcurves), bool)
+    if len(action_frames) > 2:
+        dense = result["channels"].reshape(result["channels"].shape[0], -1)[:, flat]  # every frame
+        flat_channel = (dense == dense[:1]).all(axis=0)
+    ends = [0, len(action_frames) - 1]
+    replace_keys_many([fc for fc, f in zip(fcurves, flat_channel) if f], action_frames[ends], values[flat_channel][:, ends])
+    varying = ~flat_channel
+    count = (int(varying.sum()), len(action_frames))
+    left, right = np.empty(count + (2,)), np.empty(count + (2,))
+    left[:, :, 0], left[:, :, 1] = left_frames, left_values[varying]
+    right[:, :, 0], right[:, :, 1] = right_frames, right_values[varying]
+    if reversed_time:
+        left, right = right, left
+    replace_keys_bezier_many([fc for fc, v in zip(fcurves, varying) if v], action_frames, values[varying], left, right)
+    return int(varying.sum()) * len(action_frames) + 2 * int(flat_channel.sum())

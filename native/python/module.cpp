@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <string>
 #include <optional>
 
@@ -122,13 +123,84 @@ RigArgs rig_args(const Array& rest_as, const Array& length, const py::sequence& 
   return rig;
 }
 
-// A numpy array that takes over a result matrix's buffer (no copy: the per-frame arrays are large,
-// and fresh pages cost more than the copy itself).
 using ResultMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Result buffers given back when their numpy arrays die, for the next bake to write into: a
+// repeated bake (the panel's Bake pressed again, a pipeline baking shot after shot) then touches no
+// fresh memory, which costs more than the solve in a virtual machine (each first touch of a page
+// faults). Holds at most kMostBytes, newest first; never destroyed (arrays may die at exit).
+class BufferPool {
+ public:
+  static BufferPool& get() {
+    static BufferPool* pool = new BufferPool();
+    return *pool;
+  }
+  // A buffer of exactly `size` doubles, or an empty matrix when none is kept.
+  ResultMatrix take(Eigen::Index size) {
+    const std::lock_guard lock(mutex_);
+    for (auto it = kept_.begin(); it != kept_.end(); ++it) {
+      if (it->size() == size) {
+        ResultMatrix m = std::move(*it);
+        bytes_ -= static_cast<size_t>(size) * sizeof(double);
+        kept_.erase(it);
+        return m;
+      }
+    }
+    return {};
+  }
+  void give(ResultMatrix&& m) {
+    const size_t bytes = static_cast<size_t>(m.size()) * sizeof(double);
+    if (bytes == 0 || bytes > kMostBytes / 4) return;  // freed (m goes out of scope)
+    const std::lock_guard lock(mutex_);
+    kept_.insert(kept_.begin(), std::move(m));
+    bytes_ += bytes;
+    while (bytes_ > kMostBytes) {
+      bytes_ -= static_cast<size_t>(kept_.back().size()) * sizeof(double);
+      kept_.pop_back();
+    }
+  }
+
+ private:
+  static constexpr size_t kMostBytes = size_t(32) << 20;
+  std::mutex mutex_;
+  std::vector<ResultMatrix> kept_;
+  size_t bytes_ = 0;
+};
+
+// A numpy array that takes over a result matrix's buffer (no copy), and gives it to the pool when
+// the array dies.
 py::array_t<double> adopt(ResultMatrix&& m, std::vector<py::ssize_t> shape) {
   auto* heap = new ResultMatrix(std::move(m));
-  py::capsule owner(heap, [](void* p) { delete static_cast<ResultMatrix*>(p); });
+  py::capsule owner(heap, [](void* p) {
+    auto* matrix = static_cast<ResultMatrix*>(p);
+    BufferPool::get().give(std::move(*matrix));
+    delete matrix;
+  });
   return py::array_t<double>(shape, heap->data(), owner);
+}
+
+// A spent result whose per-frame matrices come from the pool, sized for a bake of `frames` frames
+// of this body line (see sts::bake_path_following's storage).
+sts::PathBakeResult pooled_storage(const sts::ChainRest& chain, Eigen::Index frames) {
+  sts::PathBakeResult storage;
+  Eigen::Index joints = 0;
+  try {
+    joints = static_cast<Eigen::Index>(chain.joint_refs().size());
+  } catch (const std::exception&) {  // an unusable line: the bake says why
+    return storage;
+  }
+  BufferPool& pool = BufferPool::get();
+  auto fill = [&](ResultMatrix* m, Eigen::Index cols) {
+    ResultMatrix kept = pool.take(frames * cols);
+    if (kept.size() == frames * cols) {
+      *m = std::move(kept);
+      m->resize(frames, cols);  // same size: the memory stays
+    }
+  };
+  fill(&storage.channels, 10 * chain.bone_count());
+  fill(&storage.joints_as, 3 * joints);
+  fill(&storage.targets_vp, 2 * joints);
+  return storage;
 }
 
 // Fills out with a bake's result; r's per-frame matrices move into the arrays.
@@ -254,16 +326,17 @@ void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::Cha
 // Runs a bake (without the GIL) on its input completed with the rig, and gives its result dict,
 // with sparse keys when key_tolerance is given.
 template <typename Input>
-py::dict run_bake(Input& in, RigArgs&& rig, sts::PathBakeResult (*bake)(const Input&),
+py::dict run_bake(Input& in, RigArgs&& rig, sts::PathBakeResult (*bake)(const Input&, sts::PathBakeResult&&),
                   const std::optional<double>& key_tolerance) {
   in.chain = std::move(rig.chain);
   in.world_from_armature = rig.world_from_armature;
   in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
   in.cameras = std::move(rig.cameras);
+  sts::PathBakeResult storage = pooled_storage(in.chain, static_cast<Eigen::Index>(in.cameras.size()));
   sts::PathBakeResult r;
   {
     py::gil_scoped_release release;
-    r = bake(in);
+    r = bake(in, std::move(storage));
   }
   py::dict out;
   if (key_tolerance) {

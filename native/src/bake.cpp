@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
@@ -36,13 +37,14 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
 }
 
 // Solves the chain at every frame against the targets the line gives, filling the per-frame
-// arrays of out. line(f, t) returns the #(n + 1) view-plane targets at frame f (time t); it is
-// called for every frame in order, on this thread. The frames are then solved in parallel chunks
-// (each frame on its own: the result does not depend on the threads), and the quaternions made
-// continuous from frame to frame last.
-template <typename Line>
+// arrays of out. The frames are cut into chunks solved in parallel: make_line() gives each chunk
+// its own line, a callable line(f, t) returning the #J view-plane targets at frame f (time t),
+// called for the chunk's frames in order. Each frame is worked out on its own (the result does not
+// depend on the threads); the quaternions are made continuous from frame to frame last. An error
+// is the one the first failing frame throws, as if the frames were solved in order.
+template <typename MakeLine>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
-                  const std::vector<Camera>& cameras, const Line& line, PathBakeResult* out) {
+                  const std::vector<Camera>& cameras, const MakeLine& make_line, PathBakeResult* out) {
   const ChainSolver solver(chain);
   const int n = chain.bone_count();
   const auto joints = static_cast<int>(solver.joint_refs().size());
@@ -51,20 +53,17 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
   out->channels.resize(frames, 10 * n);
   out->joints_as.resize(frames, 3 * joints);
   out->targets_vp.resize(frames, 2 * joints);
-  for (Eigen::Index f = 0; f < frames; ++f) {
-    const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
-    const Points2 targets = line(f, t);
-    if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
-    out->targets_vp.row(f) = Eigen::Map<const Eigen::RowVectorXd>(targets.data(), 2 * joints);
-  }
   // Enough work per chunk to outweigh waking a worker (about 30 us).
   const int min_chunk = std::max(1, 2000 / std::max(1, n));
   std::vector<int> fallbacks(static_cast<size_t>(frames), 0), out_of_reach(static_cast<size_t>(frames), 0);
   parallel_chunks(static_cast<int>(frames), min_chunk, [&](int begin, int end) {
+    auto line = make_line();
     ChainPose pose;  // reused from frame to frame (no allocation per frame)
-    Points2 targets(joints, 2);
     for (int f = begin; f < end; ++f) {
-      targets = Eigen::Map<const Points2>(out->targets_vp.row(f).data(), joints, 2);
+      const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
+      const Points2 targets = line(f, t);
+      if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
+      out->targets_vp.row(f) = Eigen::Map<const Eigen::RowVectorXd>(targets.data(), 2 * joints);
       solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose, false);
       fallbacks[static_cast<size_t>(f)] = pose.fallbacks;
       out_of_reach[static_cast<size_t>(f)] = pose.out_of_reach;
@@ -111,7 +110,20 @@ Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Ind
   return smooth_polyline(stroke_vp, corners, 0.01, std::numbers::pi);
 }
 
-PathBakeResult bake_path_following(const PathBakeInput& in) {
+namespace {
+
+// A fresh result holding storage's per-frame matrices (to be resized: kept when the size fits).
+PathBakeResult reuse(PathBakeResult&& storage) {
+  PathBakeResult out;
+  out.channels = std::move(storage.channels);
+  out.joints_as = std::move(storage.joints_as);
+  out.targets_vp = std::move(storage.targets_vp);
+  return out;
+}
+
+}  // namespace
+
+PathBakeResult bake_path_following(const PathBakeInput& in, PathBakeResult&& storage) {
   if (in.stroke_ws.rows() < 2) {
     std::ostringstream msg;
     msg << "the stroke has " << in.stroke_ws.rows() << " point" << (in.stroke_ws.rows() == 1 ? "" : "s")
@@ -122,7 +134,7 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   const std::vector<Mat4> world_from_armature =
       armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
 
-  PathBakeResult out;
+  PathBakeResult out = reuse(std::move(storage));
   out.timing = in.use_arc_length ? arc_length_parameter(in.stroke_ws)
                                  : clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
 
@@ -149,28 +161,35 @@ PathBakeResult bake_path_following(const PathBakeInput& in) {
   const Polyline2 stroke_vp = followed(in.cameras[0]);
   out.line_vp = stroke_vp;
   out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
-  SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options, features);
+  const SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options, features);
   out.features = curve.features;
   out.parts = curve.parts;
   out.contacts = curve.contacts;
   const Eigen::VectorXd s = in.chain.joint_parameters();
+  // Each chunk of frames follows the line in its frames' views: the first view's curve (shared:
+  // evaluating a DLOA is safe from several threads), or its own, built for a view that differs,
+  // with the features found in the first view.
+  const auto same_view = [](const Camera& a, const Camera& b) {
+    return a.orthographic == b.orthographic && a.world_from_camera.isApprox(b.world_from_camera, 0.0);
+  };
   solve_frames(in.chain, world_from_armature, in.cameras,
-               [&](Eigen::Index f, double t) {
-                 const bool view_changed =
-                     f > 0 && (in.cameras[f].orthographic != in.cameras[f - 1].orthographic ||
-                               !in.cameras[f].world_from_camera.isApprox(in.cameras[f - 1].world_from_camera, 0.0));
-                 if (view_changed) {
-                   // The view at this frame: the stroke as this frame's camera sees it, with the
-                   // features found in the first view.
-                   curve = build_space_time_curve(followed(in.cameras[f]), out.body_ratio, options, out.features);
-                 }
-                 return curve.dloa->at(t, s).points();
+               [&] {
+                 return [&, own = std::optional<SpaceTimeCurve>(), own_view = Eigen::Index(-1)](
+                            Eigen::Index f, double t) mutable {
+                   const Camera& view = in.cameras[static_cast<size_t>(f)];
+                   if (same_view(view, in.cameras[0])) return curve.dloa->at(t, s).points();
+                   if (own_view < 0 || !same_view(view, in.cameras[static_cast<size_t>(own_view)])) {
+                     own = build_space_time_curve(followed(view), out.body_ratio, options, out.features);
+                     own_view = f;
+                   }
+                   return own->dloa->at(t, s).points();
+                 };
                },
                &out);
   return out;
 }
 
-PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
+PathBakeResult bake_keyframed(const KeyedBakeInput& in, PathBakeResult&& storage) {
   if (in.keys.empty()) throw std::invalid_argument("no key lines to interpolate");
   in.chain.validate();
   const std::vector<Mat4> world_from_armature =
@@ -181,10 +200,10 @@ PathBakeResult bake_keyframed(const KeyedBakeInput& in) {
     keys.push_back({key.t, project_all(key.camera, key.points_ws)});
   }
   const KeyframedDloa dloa(std::move(keys));
-  PathBakeResult out;
+  PathBakeResult out = reuse(std::move(storage));
   const Eigen::VectorXd s = in.chain.joint_parameters();
   solve_frames(in.chain, world_from_armature, in.cameras,
-               [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }, &out);
+               [&] { return [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }; }, &out);
   return out;
 }
 
@@ -262,6 +281,7 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   // every 16 frames is 16x fewer keys than frames, below what the tolerance usually needs anyway).
   KeyFitOptions options;
   options.forced_frames = forced_frames;
+  options.keep_reconstruction = false;
   for (int f = kSeedSpacing; f < static_cast<int>(frames) - kSeedSpacing / 2; f += kSeedSpacing) {
     options.forced_frames.push_back(f);
   }

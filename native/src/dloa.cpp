@@ -261,21 +261,27 @@ KeyframedDloa::KeyframedDloa(std::vector<KeyLine> keys) : keys_(std::move(keys))
   }
 }
 
-const std::vector<PolarLine>& KeyframedDloa::keys_at(const Eigen::VectorXd& s) const {
-  if (cached_s_.size() == s.size() && cached_s_ == s) return cached_;
-  cached_.clear();
+std::shared_ptr<const KeyframedDloa::Resampled> KeyframedDloa::keys_at(const Eigen::VectorXd& s) const {
+  {
+    const std::lock_guard lock(cache_mutex_);
+    if (cache_ && cache_->s.size() == s.size() && cache_->s == s) return cache_;
+  }
+  auto fresh = std::make_shared<Resampled>();
+  fresh->s = s;
   for (const KeyLine& key : keys_) {
     PolarLine line = PolarLine::from_points(points_at_fractions(key.points_vp, s));
-    if (!cached_.empty()) line.unwrap_to(cached_.back());
-    cached_.push_back(std::move(line));
+    if (!fresh->lines.empty()) line.unwrap_to(fresh->lines.back());
+    fresh->lines.push_back(std::move(line));
   }
-  cached_s_ = s;
-  return cached_;
+  const std::lock_guard lock(cache_mutex_);
+  cache_ = fresh;
+  return fresh;
 }
 
 PolarLine KeyframedDloa::at(double t, const Eigen::VectorXd& s) const {
   check_parameters(s);
-  const std::vector<PolarLine>& k = keys_at(s);
+  const std::shared_ptr<const Resampled> resampled = keys_at(s);
+  const std::vector<PolarLine>& k = resampled->lines;
   const size_t n = k.size();
   if (n == 1 || t <= keys_.front().t) return k.front();
   if (t >= keys_.back().t) return k.back();

@@ -39,25 +39,45 @@ void check_keys(const BezierKeys& keys) {
 // per segment (named by its first key) its normal-equation contribution and its worst frame.
 class Fitter {
  public:
-  Fitter(const Eigen::Ref<const Channels>& dense, const KeyFitError& error, double tolerance)
+  // Per thread, the F by C matrices of the last fit, reused by the next one (kept while small).
+  struct Scratch {
+    Channels slope, recon, rhs_a, rhs_b;
+  };
+  static Scratch& scratch() {
+    thread_local Scratch s;
+    return s;
+  }
+  static constexpr Eigen::Index kKeptSize = Eigen::Index(1) << 20;  // doubles per matrix (8 MB)
+
+  Fitter(const Eigen::Ref<const Channels>& dense, const KeyFitError& error, double tolerance, bool keep_reconstruction)
       : dense_(dense),
+        keep_reconstruction_(keep_reconstruction),
         error_(error),
         tolerance_(tolerance),
         frames_(static_cast<int>(dense.rows())),
         prev_(static_cast<size_t>(frames_), -1),
         next_(static_cast<size_t>(frames_), -1),
         // Rows of slope_ and seg_rhs_* are written (at keys and segment starts) before they are
-        // read: left uninitialised, only those rows' pages are ever touched.
-        slope_(frames_, dense.cols()),
-        recon_(dense),
+        // read: left uninitialised.
+        slope_(scratch().slope),
+        recon_(scratch().recon),
         error_at_(Eigen::VectorXd::Zero(frames_)),
         seg_aa_(Eigen::VectorXd::Zero(frames_)),
         seg_ab_(Eigen::VectorXd::Zero(frames_)),
         seg_bb_(Eigen::VectorXd::Zero(frames_)),
-        seg_rhs_a_(frames_, dense.cols()),
-        seg_rhs_b_(frames_, dense.cols()),
+        seg_rhs_a_(scratch().rhs_a),
+        seg_rhs_b_(scratch().rhs_b),
         seg_worst_frame_(static_cast<size_t>(frames_), -1),
-        seg_worst_error_(static_cast<size_t>(frames_), 0.0) {}
+        seg_worst_error_(static_cast<size_t>(frames_), 0.0) {
+    for (Channels* m : {&slope_, &seg_rhs_a_, &seg_rhs_b_}) m->resize(frames_, dense.cols());
+    recon_ = dense;
+  }
+
+  ~Fitter() {
+    for (Channels* m : {&slope_, &recon_, &seg_rhs_a_, &seg_rhs_b_}) {
+      if (m->size() > kKeptSize) m->resize(0, 0);
+    }
+  }
 
   KeyFitResult run(std::vector<int> initial) {
     std::sort(initial.begin(), initial.end());
@@ -240,7 +260,7 @@ class Fitter {
       out.keys.value.row(j) = dense_.row(out.keys.frames[static_cast<size_t>(j)]);
       out.keys.slope.row(j) = slope_.row(out.keys.frames[static_cast<size_t>(j)]);
     }
-    out.reconstruction = std::move(recon_);
+    if (keep_reconstruction_) out.reconstruction = recon_;
     out.error = std::move(error_at_);
     out.max_error = out.error.maxCoeff();
     out.error_calls = calls_;
@@ -252,17 +272,18 @@ class Fitter {
   static constexpr double kRankTolerance = 1e-12;
 
   const Eigen::Ref<const Channels>& dense_;
+  const bool keep_reconstruction_;
   const KeyFitError& error_;
   const double tolerance_;
   const int frames_;
   std::vector<int> prev_, next_;
-  Channels slope_;  // at key rows
-  Channels recon_;  // the keys' curves at every frame
+  Channels& slope_;  // at key rows
+  Channels& recon_;  // the keys' curves at every frame
   Eigen::VectorXd error_at_;
   // Per segment, by its first key: the normal terms (sums of products of the slope weights) and
   // right-hand sides for its start and end slopes.
   Eigen::VectorXd seg_aa_, seg_ab_, seg_bb_;
-  Channels seg_rhs_a_, seg_rhs_b_;
+  Channels &seg_rhs_a_, &seg_rhs_b_;
   std::vector<int> seg_worst_frame_;
   std::vector<double> seg_worst_error_;
   // Segments with a frame above tolerance, worst first, then the earliest: (-error, first key).
@@ -332,7 +353,7 @@ KeyFitResult fit_keys(const Eigen::Ref<const Channels>& dense, const KeyFitError
     }
     initial.push_back(f);
   }
-  return Fitter(dense, error, tolerance).run(std::move(initial));
+  return Fitter(dense, error, tolerance, options.keep_reconstruction).run(std::move(initial));
 }
 
 KeyFitError channel_max_abs_error(const Eigen::Ref<const Channels>& dense) {

@@ -122,10 +122,15 @@ Eigen::VectorXd smooth_along(const Eigen::VectorXd& arc, const Eigen::VectorXd& 
     const double x = double(k) * h / sigma;
     total += weights[static_cast<size_t>(k + reach)] = std::exp(-0.5 * x * x);
   }
+  // f on the grid and reach points beyond each end, sampled once (ext[i] is f at (i - reach) h),
+  // then convolved.
+  std::vector<double> ext(static_cast<size_t>(grid + 2 * reach));
+  for (Eigen::Index i = 0; i < grid + 2 * reach; ++i) ext[static_cast<size_t>(i)] = sample(double(i - reach) * h);
   Eigen::VectorXd grid_f(grid);
   for (Eigen::Index g = 0; g < grid; ++g) {
     double acc = 0.0;
-    for (Eigen::Index k = -reach; k <= reach; ++k) acc += weights[static_cast<size_t>(k + reach)] * sample(double(g + k) * h);
+    const double* at = ext.data() + g;  // at[k + reach] = f((g + k) h)
+    for (Eigen::Index k = -reach; k <= reach; ++k) acc += weights[static_cast<size_t>(k + reach)] * at[k + reach];
     grid_f(g) = acc / total;
   }
   Eigen::VectorXd out(n);

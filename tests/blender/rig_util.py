@@ -474,6 +474,11 @@ KEY_FLOATS = ("co", "handle_left", "handle_right")
 KEY_ENUMS = ("interpolation", "handle_left_type", "handle_right_type", "easing", "type")
 
 
+def enum_value(prop, identifier):
+    """The integer a Keyframe enum property (as key_snapshot reads it) has for an identifier."""
+    return bpy.types.Keyframe.bl_rna.properties[prop].enum_items[identifier].value
+
+
 def key_snapshot(obj):
     """{(data_path, index): {prop: array}} of every key of the active action, read with foreach_get:
     co and handles (float32, compared bit for bit) and the enum settings (as integers)."""

@@ -330,7 +330,7 @@ def settings(arm, chain):
     return {n: (arm.data.bones[n].use_inherit_rotation, arm.data.bones[n].inherit_scale) for n in chain}
 
 
-def check_keys(pre, post, chain, frames, dense):
+def check_keys(pre, post, chain, frames, dense, key_frames=0):
     chain_set = set(chain)
     for key, old in pre.items():
         assert key in post, key
@@ -360,8 +360,18 @@ def check_keys(pre, post, chain, frames, dense):
                 inside = co[(co[:, 0] >= frames[0]) & (co[:, 0] <= frames[1]), 0]
                 if dense:
                     np.testing.assert_array_equal(inside, np.arange(frames[0], frames[1] + 1))
+                    continue
+                # Sparse: the line's key frames, ALIGNED Bezier handles; a channel that stays flat
+                # over the range (a bone's side scales in stretch mode): its two ends, LINEAR.
+                key = post[(f'pose.bones["{bone}"].{prop}', k)]
+                at = (co[:, 0] >= frames[0]) & (co[:, 0] <= frames[1])
+                values = co[at, 1]
+                if len(inside) == 2 and values[0] == values[1]:
+                    assert inside.tolist() == [frames[0], frames[1]], (bone, prop, k)
+                    assert (key["interpolation"][at] == R.enum_value("interpolation", "LINEAR")).all()
                 else:
-                    assert 1 <= len(inside) < frame_count, (bone, prop, len(inside))
+                    assert len(inside) == key_frames < frame_count, (bone, prop, k, len(inside))
+                    assert (key["handle_left_type"][at] == R.enum_value("handle_left_type", "ALIGNED")).all()
 
 
 def same_keys(a, b):
@@ -541,4 +551,10 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
         assert after_settings[n][0] == before_settings[n][0], n
         if case.inherit_stretch:
             assert after_settings[n] == before_settings[n], n
-    check_keys(pre, post, chain, BAKE_FRAMES, case.keys == "dense")
+    check_keys(pre, post, chain, BAKE_FRAMES, case.keys == "dense", summary.key_frames)
+    if case.keys == "sparse" and mode == "stretch" and not case.inherit_stretch:
+        # The side scales stay 1 in stretch mode: flat channels, two keys each.
+        for bone in chain:
+            for k in (0, 2):
+                co = post[(f'pose.bones["{bone}"].scale', k)]["co"]
+                assert ((co[:, 0] >= BAKE_FRAMES[0]) & (co[:, 0] <= BAKE_FRAMES[1])).sum() == 2, (bone, k)

@@ -68,7 +68,10 @@ Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Ind
 // continuous in time (no sign flips). Throws std::invalid_argument with a one-line reason on bad
 // input (fewer than 2 stroke points, an unusable chain, no camera, a stroke shorter than the
 // body, a point behind a perspective camera).
-PathBakeResult bake_path_following(const PathBakeInput& input);
+// storage: a spent result whose per-frame matrices (channels, joints_as, targets_vp) the bake may
+// write into when they have the right sizes, instead of allocating (a repeated bake then touches
+// no fresh memory).
+PathBakeResult bake_path_following(const PathBakeInput& input, PathBakeResult&& storage = {});
 
 // A line drawn at one frame, for keyframed lines of action.
 struct KeyLineWs {
@@ -88,7 +91,7 @@ struct KeyedBakeInput {
 // Keyframed lines of action (Sec. 4.1) matched to the chain at every frame: the keys, projected
 // through their own frame's camera, are interpolated in polar form (KeyframedDloa) and the chain
 // follows the line as drawn (its length included). Throws std::invalid_argument on bad input.
-PathBakeResult bake_keyframed(const KeyedBakeInput& input);
+PathBakeResult bake_keyframed(const KeyedBakeInput& input, PathBakeResult&& storage = {});
 
 // Sparse Bezier keys for a bake (keys an animator can edit): one set of key frames for the whole
 // body line, fitted to the dense per-frame channels (KeyFitResult) so that Blender's evaluation of

@@ -15,6 +15,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 namespace sts {
@@ -108,12 +109,17 @@ class KeyframedDloa : public Dloa {
   const std::vector<KeyLine>& keys() const { return keys_; }
 
  private:
-  const std::vector<PolarLine>& keys_at(const Eigen::VectorXd& s) const;
+  struct Resampled {
+    Eigen::VectorXd s;
+    std::vector<PolarLine> lines;
+  };
+  std::shared_ptr<const Resampled> keys_at(const Eigen::VectorXd& s) const;
 
   std::vector<KeyLine> keys_;
-  // Keys resampled at the last query's s (queries usually share one s). Not thread-safe.
-  mutable Eigen::VectorXd cached_s_;
-  mutable std::vector<PolarLine> cached_;
+  // Keys resampled at the last query's s (queries usually share one s). Safe to query from several
+  // threads: the cache is replaced whole, under the mutex, and each query keeps the one it read.
+  mutable std::mutex cache_mutex_;
+  mutable std::shared_ptr<const Resampled> cache_;
 };
 
 // Where a blend applies (the paper's interval of influence): weight 0 up to start, rising smoothly

@@ -67,11 +67,14 @@ struct KeyFitOptions {
   // Frames that must be keys whatever the error (contacts, part boundaries), in any order; 0 and
   // F - 1 are always keys.
   std::vector<int> forced_frames;
+  // Whether the result holds the F by C reconstruction (a bake does not need it; without it the
+  // fit works in memory kept from one fit to the next on its thread, touching no fresh pages).
+  bool keep_reconstruction = true;
 };
 
 struct KeyFitResult {
   BezierKeys keys;
-  Channels reconstruction;  // #F by #C: evaluate_hermite(keys, F)
+  Channels reconstruction;  // #F by #C: evaluate_hermite(keys, F) (empty without keep_reconstruction)
   // #F: the callback's error at each frame of the reconstruction. At keys the reconstruction is the
   // dense row itself, so a sound callback gives 0 there; keys are never refined further.
   Eigen::VectorXd error;
