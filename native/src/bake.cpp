@@ -221,7 +221,14 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   }
   const Channels& channels = dense.channels;
   // Each frame's view of armature space (the camera's inverse once per frame, not per point).
-  std::vector<Mat4> camera_from_armature(static_cast<size_t>(frames));
+  // Per-frame scratch kept on the calling thread from one fit to the next (no fresh pages). Named
+  // through plain references: a lambda run on a worker thread that named the thread_local itself
+  // would see that worker's own copy.
+  thread_local std::vector<Mat4> camera_from_armature_kept;
+  thread_local Eigen::MatrixXd seen_kept;
+  std::vector<Mat4>& camera_from_armature = camera_from_armature_kept;
+  Eigen::MatrixXd& seen = seen_kept;
+  camera_from_armature.resize(static_cast<size_t>(frames));
   for (Eigen::Index f = 0; f < frames; ++f) {
     const auto k = static_cast<size_t>(f);
     camera_from_armature[k] = cameras[k].world_from_camera.inverse() * arm[k];
@@ -232,7 +239,7 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   };
   // The dense joints as each frame's camera sees them, and the line's length there.
   const auto joints = dense.joints_as.cols() / 3;
-  Eigen::MatrixXd seen(frames, 2 * joints);
+  seen.resize(frames, 2 * joints);
   Eigen::VectorXd line_length(frames);
   for (Eigen::Index f = 0; f < frames; ++f) {
     double length = 0.0;

@@ -69,8 +69,8 @@ class Fitter {
         seg_rhs_b_(scratch().rhs_b),
         seg_worst_frame_(static_cast<size_t>(frames_), -1),
         seg_worst_error_(static_cast<size_t>(frames_), 0.0) {
-    for (Channels* m : {&slope_, &seg_rhs_a_, &seg_rhs_b_}) m->resize(frames_, dense.cols());
-    recon_ = dense;
+    // recon_'s key rows are the dense ones (set as keys are made), the others evaluated.
+    for (Channels* m : {&slope_, &recon_, &seg_rhs_a_, &seg_rhs_b_}) m->resize(frames_, dense.cols());
   }
 
   ~Fitter() {
@@ -87,6 +87,7 @@ class Fitter {
       if (j > 0) prev_[static_cast<size_t>(f)] = initial[j - 1];
       if (j + 1 < initial.size()) next_[static_cast<size_t>(f)] = initial[j + 1];
     }
+    for (int f : initial) recon_.row(f) = dense_.row(f);
     for (size_t j = 0; j + 1 < initial.size(); ++j) accumulate_segment(initial[j]);
     for (int f : initial) solve_slope(f);
     for (size_t j = 0; j + 1 < initial.size(); ++j) evaluate_segment(initial[j]);

@@ -166,5 +166,28 @@ TEST(Parallel, BakeOnSeveralThreadsEqualsBakeOnOne) {
   }
 }
 
+TEST(Parallel, SparseKeysOnSeveralThreadsEqualOne) {
+  // The key fit measures its error on worker threads: the same keys, bit for bit.
+  const PathBakeInput in = big_bake(false);
+  const PathBakeResult dense = bake_path_following(in);
+  SparseBakeKeys one, several;
+  {
+    const Threads threads(1);
+    one = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+  }
+  {
+    const Threads threads(4);
+    several = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+    // Twice: what a fit keeps for the next one on its thread must not leak into it.
+    several = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+  }
+  EXPECT_EQ(one.fit.keys.frames, several.fit.keys.frames);
+  EXPECT_TRUE((one.fit.keys.value.array() == several.fit.keys.value.array()).all());
+  EXPECT_TRUE((one.handles.left_value.array() == several.handles.left_value.array()).all());
+  EXPECT_EQ(one.fit.max_error, several.fit.max_error);
+  EXPECT_TRUE((one.fit.error.array() == several.fit.error.array()).all());
+  EXPECT_GT(one.fit.error.maxCoeff(), 0.0);
+}
+
 }  // namespace
 }  // namespace sts
