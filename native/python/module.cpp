@@ -1,6 +1,7 @@
 // spacetime_sketch_native: the Python face of the core. Arrays in and out are numpy arrays of
 // float64; matrices are row-major 4x4 (numpy's layout of Blender's Matrix).
 #include "spacetime_sketch/bake.hpp"
+#include "spacetime_sketch/parallel.hpp"
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
@@ -9,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <mutex>
 #include <string>
@@ -431,6 +433,12 @@ void bind_key_fit(py::module_& m);  // key_fit_binding.cpp
 PYBIND11_MODULE(spacetime_sketch_native, m) {
   m.doc() = "Space-Time Sketch core: dynamic lines of action from strokes, matched to bone chains.";
   m.attr("__version__") = STS_VERSION;
+  // SPACETIME_SKETCH_THREADS: the most threads a bake uses (a render farm running a Blender per
+  // core sets 1); unset or 0: the machine's threads, at most 4.
+  if (const char* threads = std::getenv("SPACETIME_SKETCH_THREADS")) sts::set_max_threads(std::atoi(threads));
+  m.def("max_threads", &sts::max_threads, "The most threads a bake uses (SPACETIME_SKETCH_THREADS, or set_max_threads).");
+  m.def("set_max_threads", &sts::set_max_threads, py::arg("threads"),
+        "Sets the most threads a bake uses (at most 4; 0 or less: the default). Results do not depend on it.");
   m.def("clean_timing", &clean_timing, py::arg("points"), py::arg("delta_time") = py::none(),
         R"(Parameter u in [0, 1] of each stroke sample, from the pen's timing when it is usable.
 

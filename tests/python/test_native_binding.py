@@ -80,3 +80,53 @@ def test_pen_timing_of_a_recorded_stroke(strokes_dir):
 def test_bad_input_raises_value_error(stroke, kw, message):
     with pytest.raises(ValueError, match=message):
         bake(stroke, **kw)
+
+
+def arc(n=120, radius=40.0):
+    a = np.linspace(np.pi, 0.0, n)
+    return np.column_stack([np.zeros(n), radius * np.cos(a), 0.6 * radius * np.sin(a)])
+
+
+def test_results_do_not_depend_on_the_threads():
+    default = native.max_threads()
+    try:
+        native.set_max_threads(1)
+        assert native.max_threads() == 1
+        one = bake(arc(), frames=250, n=32, key_tolerance=0.002)
+        native.set_max_threads(4)
+        several = bake(arc(), frames=250, n=32, key_tolerance=0.002)
+    finally:
+        native.set_max_threads(0)
+    assert native.max_threads() == default
+    for name in ("channels", "joints_as", "targets_vp"):
+        np.testing.assert_array_equal(one[name], several[name])
+    np.testing.assert_array_equal(one["sparse"]["frames"], several["sparse"]["frames"])
+    np.testing.assert_array_equal(one["sparse"]["channels"]["value"], several["sparse"]["channels"]["value"])
+
+
+@pytest.mark.parametrize("value, expected", [("1", 1), ("3", 3), ("99", 4)])
+def test_threads_from_the_environment(value, expected):
+    import subprocess
+    import sys
+    env = dict(os.environ, SPACETIME_SKETCH_THREADS=value)
+    out = subprocess.run([sys.executable, "-c", "import spacetime_sketch_native as n; print(n.max_threads())"],
+                         env=env, capture_output=True, text=True, check=True)
+    assert int(out.stdout) == expected
+
+
+def test_a_kept_result_is_not_overwritten_by_the_next_bake():
+    # Result buffers are reused by later bakes only once their arrays are gone.
+    first = bake(arc(), frames=60, n=8)
+    kept = {name: first[name].copy() for name in ("channels", "joints_as", "targets_vp")}
+    views = {name: first[name] for name in kept}
+    del first
+    for _ in range(3):  # same sizes, another stroke: would land in the same buffers if they were free
+        other = bake(arc(radius=50.0), frames=60, n=8)
+        assert not np.array_equal(other["channels"], kept["channels"])
+    for name, array in views.items():
+        np.testing.assert_array_equal(array, kept[name])
+    # Freed buffers are reused, and the results are the same as from fresh memory.
+    del views, other
+    again = bake(arc(), frames=60, n=8)
+    for name in kept:
+        np.testing.assert_array_equal(again[name], kept[name])
