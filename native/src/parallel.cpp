@@ -7,6 +7,10 @@
 #include <mutex>
 #include <system_error>
 #include <thread>
+
+#if !defined(_WIN32)
+#include <unistd.h>
+#endif
 #include <vector>
 
 namespace sts {
@@ -14,6 +18,15 @@ namespace sts {
 namespace {
 
 constexpr int kMostThreads = 4;
+
+// This process (a child made by fork() is another one; Windows has no fork()).
+long current_process() {
+#if defined(_WIN32)
+  return 0;
+#else
+  return static_cast<long>(getpid());
+#endif
+}
 
 int default_threads() {
   const unsigned hw = std::thread::hardware_concurrency();
@@ -26,9 +39,21 @@ std::atomic<int> g_max_threads{default_threads()};
 // process (they sleep when idle), so nothing has to be joined while Python or Blender shuts down.
 class Workers {
  public:
+  // The process's workers. A child made by fork() has none of its parent's threads (and maybe a
+  // lock a parent's thread held): it starts a set of its own, leaving the parent's untouched.
   static Workers& get() {
-    static Workers* workers = new Workers();
-    return *workers;
+    static std::atomic<Workers*> workers{nullptr};
+    Workers* w = workers.load();
+    if (w == nullptr || w->pid_ != current_process()) {
+      static std::mutex* creating = new std::mutex();
+      const std::lock_guard lock(*creating);
+      w = workers.load();
+      if (w == nullptr || w->pid_ != current_process()) {
+        w = new Workers();
+        workers.store(w);
+      }
+    }
+    return *w;
   }
 
   // The lock a caller holds while it uses the workers (try_lock: a second caller runs alone).
@@ -82,6 +107,7 @@ class Workers {
     }
   }
 
+  const long pid_ = current_process();
   std::mutex user_;
   std::mutex mutex_;
   std::condition_variable wake_, done_;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <mutex>
 #include <numbers>
@@ -13,6 +14,12 @@
 #include <stdexcept>
 #include <thread>
 #include <vector>
+
+#if !defined(_WIN32)
+#include <csignal>
+#include <sys/wait.h>
+#include <unistd.h>
+#endif
 
 #include "test_util.hpp"
 
@@ -116,6 +123,44 @@ TEST(Parallel, CallersAtOnceAllFinish) {
   for (std::thread& t : callers) t.join();
   EXPECT_EQ(total, 4L * 200 * 64);
 }
+
+#if !defined(_WIN32)
+TEST(Parallel, AForkedChildHasWorkersOfItsOwn) {
+  // A pipeline may fork after a bake (Python's multiprocessing): the child has none of the
+  // parent's threads, and must not wait for them.
+  const Threads threads(2);
+  std::atomic<int> sum{0};
+  parallel_chunks(100, 1, [&](int begin, int end) { sum += end - begin; });  // the parent's workers exist
+  ASSERT_EQ(sum, 100);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    std::atomic<int> in_child{0};
+    std::set<std::thread::id> ids;
+    std::mutex m;
+    for (int round = 0; round < 5; ++round) {
+      parallel_chunks(100, 1, [&](int begin, int end) {
+        in_child += end - begin;
+        const std::lock_guard lock(m);
+        ids.insert(std::this_thread::get_id());
+      });
+    }
+    _exit(in_child == 500 && ids.size() == 2 ? 0 : 1);
+  }
+  int status = 0;
+  for (int waited = 0; waited < 200; ++waited) {  // at most 10 s: a child that hangs fails the test
+    if (waitpid(child, &status, WNOHANG) == child) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (waited == 199) {
+      kill(child, SIGKILL);
+      waitpid(child, &status, 0);
+      FAIL() << "the forked child hung in parallel_chunks";
+    }
+  }
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+}
+#endif
 
 // ----- A bake on several threads is the bake on one --------------------------------------------
 
