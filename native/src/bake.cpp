@@ -229,26 +229,29 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   std::vector<Mat4>& camera_from_armature = camera_from_armature_kept;
   Eigen::MatrixXd& seen = seen_kept;
   camera_from_armature.resize(static_cast<size_t>(frames));
-  for (Eigen::Index f = 0; f < frames; ++f) {
-    const auto k = static_cast<size_t>(f);
-    camera_from_armature[k] = cameras[k].world_from_camera.inverse() * arm[k];
-  }
   auto seen_at = [&](size_t f, const Vec3& p_as) -> Vec2 {
     const Vec3 p_cs = (camera_from_armature[f] * p_as.homogeneous()).head<3>();
     return cameras[f].orthographic ? Vec2(p_cs.head<2>()) : Vec2(p_cs.head<2>() / -p_cs.z());
   };
-  // The dense joints as each frame's camera sees them, and the line's length there.
+  // The dense joints as each frame's camera sees them, and the line's length there (frames are
+  // independent: split between threads).
   const auto joints = dense.joints_as.cols() / 3;
   seen.resize(frames, 2 * joints);
   Eigen::VectorXd line_length(frames);
-  for (Eigen::Index f = 0; f < frames; ++f) {
-    double length = 0.0;
-    for (Eigen::Index j = 0; j < joints; ++j) {
-      seen.block<1, 2>(f, 2 * j) = seen_at(static_cast<size_t>(f), dense.joints_as.block<1, 3>(f, 3 * j).transpose()).transpose();
-      if (j > 0) length += (seen.block<1, 2>(f, 2 * j) - seen.block<1, 2>(f, 2 * (j - 1))).norm();
-    }
-    line_length(f) = length > 0.0 ? length : 1.0;
-  }
+  parallel_chunks(static_cast<int>(frames), std::max(1, 4000 / static_cast<int>(std::max<Eigen::Index>(1, joints))),
+                  [&](int begin, int end) {
+                    for (int f = begin; f < end; ++f) {
+                      const auto k = static_cast<size_t>(f);
+                      camera_from_armature[k] = cameras[k].world_from_camera.inverse() * arm[k];
+                      double length = 0.0;
+                      for (Eigen::Index j = 0; j < joints; ++j) {
+                        seen.block<1, 2>(f, 2 * j) =
+                            seen_at(k, dense.joints_as.block<1, 3>(f, 3 * j).transpose()).transpose();
+                        if (j > 0) length += (seen.block<1, 2>(f, 2 * j) - seen.block<1, 2>(f, 2 * (j - 1))).norm();
+                      }
+                      line_length(f) = length > 0.0 ? length : 1.0;
+                    }
+                  });
   const ChainSolver solver(chain);
   // The error of rows [begin, end) of a block starting at frame `first`, into out.
   auto error_rows = [&](int first, const Eigen::Ref<const Channels>& block, Eigen::Index begin, Eigen::Index end,
