@@ -35,6 +35,10 @@ if(NOT STS_BUILD_TESTS)
 endif()
 
 enable_testing()
+if(STS_BLENDER AND NOT STS_BUILD_PYTHON)
+  message(FATAL_ERROR "STS_BLENDER needs STS_BUILD_PYTHON: the extension holds the pybind11 module. "
+                      "For the core and its tests alone, pass -DSTS_BLENDER=OFF -DSTS_BUILD_PYTHON=OFF")
+endif()
 if(STS_BLENDER)
   include(native/packaging/Blender.cmake)
 endif()

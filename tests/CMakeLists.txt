@@ -29,10 +29,12 @@ add_test(NAME bench.dloa_runs COMMAND dloa_bench 1)
 add_test(NAME bench.key_fit_runs COMMAND key_fit_bench 1)
 add_test(NAME bench.bake_runs COMMAND bake_bench 1)
 
-add_test(NAME python.plain
-  COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
-set_tests_properties(python.plain PROPERTIES
-  ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR};STS_CACHE_DIR=${STS_CACHE_DIR}")
+if(STS_BUILD_PYTHON)
+  add_test(NAME python.plain
+    COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python.plain PROPERTIES
+    ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR};STS_CACHE_DIR=${STS_CACHE_DIR}")
+endif()
 
 if(NOT STS_BLENDER)
   return()
