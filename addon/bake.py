@@ -347,20 +347,19 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
         key_frames = frames[0] + sparse["frames"].astype(np.float64)
     # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip
     # reverses the keys and swaps their handles).
-    scene_frames = key_frames
-    action_frames = to_action(scene_frames)
+    action_frames = to_action(key_frames)
     order = np.argsort(action_frames, kind="stable")
     identity = bool((order == np.arange(len(order))).all())
     if sparse is not None:
         # Handles lie beyond the first and last keys, maybe outside the strip: they take the keys'
         # time map (affine within the repeat the keys are in), not a check of the strip's range.
-        if len(scene_frames) > 1:
-            rate = (action_frames[-1] - action_frames[0]) / (scene_frames[-1] - scene_frames[0])
+        if len(key_frames) > 1:
+            rate = (action_frames[-1] - action_frames[0]) / (key_frames[-1] - key_frames[0])
         else:
             rate = 1.0
 
         def handle_frames(offsets):
-            return (action_frames[0] + rate * (frames[0] + offsets - scene_frames[0]))[order]
+            return (action_frames[0] + rate * (frames[0] + offsets - key_frames[0]))[order]
         left_frames = handle_frames(sparse["left_frame"])
         right_frames = handle_frames(sparse["right_frame"])
         reversed_time = order[0] != 0
@@ -398,8 +397,8 @@ def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
     # key at each end only, LINEAR: flat, as an animator would key it.
     flat_channel = np.zeros(len(fcurves), bool)
     if len(action_frames) > 2:
-        dense = result["channels"].reshape(result["channels"].shape[0], -1)[:, flat]  # every frame
-        flat_channel = (dense == dense[:1]).all(axis=0)
+        dense = gather(result["channels"])  # every frame
+        flat_channel = (dense == dense[:, :1]).all(axis=1)
     ends = [0, len(action_frames) - 1]
     replace_keys_many([fc for fc, f in zip(fcurves, flat_channel) if f], action_frames[ends], values[flat_channel][:, ends])
     varying = ~flat_channel

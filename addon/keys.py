@@ -73,14 +73,6 @@ def _read_keys(fc):
     return keys
 
 
-def _pairs(x, y):
-    """F x 2 float32 (x, y), C-contiguous, for foreach_set."""
-    out = np.empty((len(x), 2), np.float32)
-    out[:, 0] = x
-    out[:, 1] = y
-    return out
-
-
 def _check(frames, values, name):
     if frames.ndim != 1 or values.shape != frames.shape or len(frames) == 0:
         raise ValueError(f"{name}: frames and values must be two 1-D arrays of the same non-zero length")
@@ -146,9 +138,7 @@ def replace_keys(fc, frames, values):
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     _check(frames, values, "replace_keys")
-    new = {"co": _pairs(frames, values),
-           "interpolation": _constant("interpolation", 'LINEAR', len(frames))}
-    _write(fc, new)
+    replace_keys_many([fc], frames, values[None])
 
 
 def replace_keys_many(fcurves, frames, values):
@@ -165,13 +155,7 @@ def replace_keys_many(fcurves, frames, values):
     co[:, :, 1] = values
     linear = _constant("interpolation", 'LINEAR', len(frames))
     for fc, pairs in zip(fcurves, co):
-        points = fc.keyframe_points
-        if len(points):
-            _write(fc, {"co": pairs, "interpolation": linear})
-        else:
-            points.add(len(pairs))
-            points.foreach_set("co", pairs.ravel())
-            points.foreach_set("interpolation", linear)
+        _write(fc, {"co": pairs, "interpolation": linear})
 
 
 def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right):
@@ -190,17 +174,8 @@ def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right)
     right = np.ascontiguousarray(handle_right, dtype=np.float32)
     aligned = _constant("handle_left_type", 'ALIGNED', len(frames))  # the same value for both sides
     for fc, pairs, lh, rh in zip(fcurves, co, left, right):
-        points = fc.keyframe_points
-        if len(points):
-            _write(fc, {"co": pairs, "handle_left": lh, "handle_right": rh, "handle_left_type": aligned,
-                        "handle_right_type": aligned})
-        else:
-            points.add(len(pairs))
-            points.foreach_set("co", pairs.ravel())
-            points.foreach_set("handle_left", lh.ravel())
-            points.foreach_set("handle_right", rh.ravel())
-            points.foreach_set("handle_left_type", aligned)
-            points.foreach_set("handle_right_type", aligned)
+        _write(fc, {"co": pairs, "handle_left": lh, "handle_right": rh, "handle_left_type": aligned,
+                    "handle_right_type": aligned})
 
 
 def replace_keys_bezier(fc, frames, values, handle_left, handle_right):
@@ -219,10 +194,4 @@ def replace_keys_bezier(fc, frames, values, handle_left, handle_right):
     handle_right = np.asarray(handle_right, dtype=np.float64)
     if handle_left.shape != (len(frames), 2) or handle_right.shape != (len(frames), 2):
         raise ValueError("replace_keys_bezier: handle_left and handle_right must be F x 2 (frame, value)")
-    count = len(frames)
-    new = {"co": _pairs(frames, values),
-           "handle_left": np.ascontiguousarray(handle_left, dtype=np.float32),
-           "handle_right": np.ascontiguousarray(handle_right, dtype=np.float32),
-           "handle_left_type": _constant("handle_left_type", 'ALIGNED', count),
-           "handle_right_type": _constant("handle_right_type", 'ALIGNED', count)}
-    _write(fc, new)
+    replace_keys_bezier_many([fc], frames, values[None], handle_left[None], handle_right[None])
