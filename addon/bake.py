@@ -1,8 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The path-following bake, Blender side: gather the scene into arrays, run the core, write keys.
 
-Nothing in the file is changed until the core has solved every frame: bad input raises BakeError
-with one line and leaves the file as it was.
+Bad input raises BakeError with one line and leaves the file as it was. The core checks its input
+before it solves; the frames are then solved on a background thread while the F-curves and keys
+are made here (ChainKeys), and their values are written once the solve is done. Should the solve
+still fail, what was made is taken back before BakeError is raised.
 """
 
 from dataclasses import dataclass
@@ -13,7 +15,7 @@ import numpy as np
 from . import compat
 from .chain import check_frames, resolve_body_line
 from .errors import BakeError
-from .keys import replace_keys_bezier_many, replace_keys_many
+from .keys import LinearKeys, replace_keys_bezier_many, replace_keys_many
 
 
 @dataclass
@@ -240,9 +242,9 @@ def bake(context, request):
             key_cameras = _world_matrices(scene, key_frames, cam)[0]
             for (frame, points), camera_ws in zip(keys, key_cameras):
                 _check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
-            result = native.bake_keyframed(
+            pending = native.bake_keyframed(
                 keys_ws=[p for _, p in keys], key_t=(key_frames - frames[0]) / (frames[1] - frames[0]),
-                key_world_from_camera=key_cameras, **rig)
+                key_world_from_camera=key_cameras, background=True, **rig)
             points_count = sum(len(p) for _, p in keys)
             where = f"layer {layer_name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames " + \
                 ", ".join(str(int(f)) for f in key_frames)
@@ -254,23 +256,35 @@ def bake(context, request):
                                 f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
             _check_in_front(cam, rig["world_from_camera"], range(frames[0], frames[1] + 1), points_ws,
                             f"the stroke of {gp.name!r}")
-            result = native.bake_path_following(
+            pending = native.bake_path_following(
                 stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
                 arc_length=request.timing == "arc",
                 stretch_exaggeration=request.stretch, behavior=request.behavior,
-                max_stretch=float("inf") if request.max_stretch is None else request.max_stretch, **rig)
+                max_stretch=float("inf") if request.max_stretch is None else request.max_stretch,
+                background=True, **rig)
             points_count = len(points_ws)
-            timing = f"{result['timing_source']} timing"
     except ValueError as exc:
         raise BakeError(_core_message(str(exc), cam)) from None
 
-    # Everything is solved: from here on the file changes.
+    # The input is accepted and the frames are being solved: the file changes from here on. The
+    # F-curves and keys are made meanwhile, and taken back should the solve fail.
+    keys_out = ChainKeys(arm, gp.name, chain, common, frames, sparse=request.keys == "sparse")
+    try:
+        result = pending.result()
+    except ValueError as exc:
+        keys_out.discard()
+        raise BakeError(_core_message(str(exc), cam)) from None
+    except BaseException:
+        keys_out.discard()
+        raise
+    if not use_keys:
+        timing = f"{result['timing_source']} timing"
     changed = {}
     for k, bone in enumerate(chain):
         if bone.inherit_scale != inherit_scale[k]:
             bone.inherit_scale = inherit_scale[k]
             changed.setdefault(f"inherit_scale={inherit_scale[k]}", []).append(bone.name)
-    key_count = write_chain_keys(arm, gp.name, chain, common, frames, result, changed)
+    key_count = keys_out.write(result, changed)
 
     def frame_at(t):  # the DLOA's time t in [0, 1] as a frame of the range (rounded to 0.1)
         return round(frames[0] + t * (frames[1] - frames[0]), 1)
@@ -321,92 +335,144 @@ def _connected(bone):
     return bone.use_connect and bone.parent is not None
 
 
-def _moves(chain, common, result, index, has_location):
+def _moves(chain, common, index, has_location):
     """Whether bone `index` of the line needs location keys: never when connected; the common
-    ancestor when it is free to move; any other free bone where its solved location leaves its rest
-    place, or where a location of its own (has_location: keys, or a value) would pull its head off
-    the line."""
+    ancestor when it is free to move; any other free bone where a location of its own
+    (has_location: keys, or a value) would pull its head off the line. None: it depends on the
+    solve (the bone needs them where its solved location leaves its rest place; _moves_in)."""
     bone = chain[index]
     if _connected(bone):
         return False
     if index == common or has_location:
         return True
+    return None
+
+
+def _moves_in(chain, result, index):
     size = sum(b.length for b in chain)
     return bool(np.abs(result["location"][:, index, :]).max() > 1e-7 * size)
 
 
-def write_chain_keys(arm, stroke_name, chain, common, frames, result, changed):
-    """Writes the solved channels as F-curve keys (one per frame, or the sparse Bezier keys);
-    returns how many keys were written."""
-    action, slot, to_action = compat.key_target(arm, f"{stroke_name}Action")
-    channels = compat.Channels(action, slot)
-    sparse = result.get("sparse")
-    if sparse is None:
-        key_frames = np.arange(frames[0], frames[1] + 1, dtype=np.float64)
-    else:
-        key_frames = frames[0] + sparse["frames"].astype(np.float64)
-    # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip
-    # reverses the keys and swaps their handles).
-    action_frames = to_action(key_frames)
-    order = np.argsort(action_frames, kind="stable")
-    identity = bool((order == np.arange(len(order))).all())
-    if sparse is not None:
-        # Handles lie beyond the first and last keys, maybe outside the strip: they take the keys'
-        # time map (affine within the repeat the keys are in), not a check of the strip's range.
-        if len(key_frames) > 1:
-            rate = (action_frames[-1] - action_frames[0]) / (key_frames[-1] - key_frames[0])
+class ChainKeys:
+    """A bake's keys in two steps. ChainKeys(...) makes, before the solve's result is known, what
+    does not depend on it: the action and slot, the F-curves (grouped per bone), and for dense keys
+    the keys themselves (LINEAR, one per frame, keys.LinearKeys). write(result, changed) then puts
+    the solved values in place (one key per frame, or the sparse Bezier keys) and sets the bones'
+    rotation mode. discard() instead takes back everything made (a solve that failed)."""
+
+    def __init__(self, arm, stroke_name, chain, common, frames, sparse):
+        self.made = []
+        try:
+            self._make(arm, stroke_name, chain, common, frames, sparse)
+        except BaseException:
+            self.discard()
+            raise
+
+    def _make(self, arm, stroke_name, chain, common, frames, sparse):
+        self._arm, self._chain, self._frames, self._sparse = arm, chain, frames, sparse
+        action, slot, self._to_action = compat.key_target(arm, f"{stroke_name}Action", self.made)
+        self._channels = compat.Channels(action, slot, self.made)
+        self._fcurves, self._columns = [], []  # the F-curves written, and (result name, bone, component) of each
+        self._maybe_location = []  # bones whose location keys depend on the solve
+        for i, bone in enumerate(chain):
+            base = arm.pose.bones[bone.name].path_from_id()
+            location_path = base + ".location"
+            has_location = any(arm.pose.bones[bone.name].location) or \
+                any(self._channels.get(location_path, k) for k in range(3))
+            props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
+            moves = _moves(chain, common, i, has_location)
+            if moves:
+                props.append(("location", "location", 3))
+            elif moves is None:
+                self._maybe_location.append(i)
+            for prop, name, width in props:
+                self._add_channel(base + "." + prop, name, i, width)
+        self._linear = None
+        if not sparse:
+            action_frames = self._to_action(np.arange(frames[0], frames[1] + 1, dtype=np.float64))
+            if (np.diff(action_frames) > 0).all():  # else (a reversed strip) written in write()
+                self._linear = LinearKeys(self._fcurves, action_frames, self.made)
+
+    def _add_channel(self, path, name, i, width):
+        for index in range(width):
+            self._fcurves.append(self._channels.ensure(path, index, self._chain[i].name))
+            self._columns.append((name, i, index))
+
+    def discard(self):
+        compat.discard(self.made)
+
+    def write(self, result, changed):
+        """Writes the solved channels; returns how many keys were written."""
+        self.made = []  # kept from here on, whatever happens
+        chain, frames = self._chain, self._frames
+        for bone in chain:
+            pose_bone = self._arm.pose.bones[bone.name]
+            if pose_bone.rotation_mode != 'QUATERNION':
+                changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
+                pose_bone.rotation_mode = 'QUATERNION'
+        prepared = len(self._fcurves)
+        for i in self._maybe_location:
+            if _moves_in(chain, result, i):
+                self._add_channel(self._arm.pose.bones[chain[i].name].path_from_id("location"), "location", i, 3)
+        fcurves, columns = self._fcurves, self._columns
+        sparse = result.get("sparse")
+        if sparse is None:
+            key_frames = np.arange(frames[0], frames[1] + 1, dtype=np.float64)
         else:
-            rate = 1.0
+            key_frames = frames[0] + sparse["frames"].astype(np.float64)
+        # The action's own frames (NLA tweak mode: the strip's time), increasing (a reversed strip
+        # reverses the keys and swaps their handles).
+        action_frames = self._to_action(key_frames)
+        order = np.argsort(action_frames, kind="stable")
+        identity = bool((order == np.arange(len(order))).all())
+        if sparse is not None:
+            # Handles lie beyond the first and last keys, maybe outside the strip: they take the
+            # keys' time map (affine within the repeat the keys are in), not a check of the strip's range.
+            if len(key_frames) > 1:
+                rate = (action_frames[-1] - action_frames[0]) / (key_frames[-1] - key_frames[0])
+            else:
+                rate = 1.0
 
-        def handle_frames(offsets):
-            return (action_frames[0] + rate * (frames[0] + offsets - key_frames[0]))[order]
-        left_frames = handle_frames(sparse["left_frame"])
-        right_frames = handle_frames(sparse["right_frame"])
-        reversed_time = order[0] != 0
-    action_frames = action_frames[order]
-    fcurves, columns = [], []  # the F-curves written, and (result name, bone, component) of each
-    for i, bone in enumerate(chain):
-        pose_bone = arm.pose.bones[bone.name]
-        if pose_bone.rotation_mode != 'QUATERNION':
-            changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
-            pose_bone.rotation_mode = 'QUATERNION'
-        props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
-        location_path = pose_bone.path_from_id("location")
-        has_location = any(pose_bone.location) or any(channels.get(location_path, k) for k in range(3))
-        if _moves(chain, common, result, i, has_location):
-            props.append(("location", "location", 3))
-        for prop, name, width in props:
-            path = pose_bone.path_from_id(prop)
-            for index in range(width):
-                fcurves.append(channels.ensure(path, index, bone.name))
-                columns.append((name, i, index))
-    # Every written channel in one gather from a (frames, bones, 10) block: C x frames, rows in
-    # F-curve order, keys in the action's order.
-    offsets = {"rotation": 0, "scale": 4, "location": 7}
-    flat = [10 * i + offsets[name] + index for name, i, index in columns]
+            def handle_frames(offsets):
+                return (action_frames[0] + rate * (frames[0] + offsets - key_frames[0]))[order]
+            left_frames = handle_frames(sparse["left_frame"])
+            right_frames = handle_frames(sparse["right_frame"])
+            reversed_time = order[0] != 0
+        action_frames = action_frames[order]
+        # Every written channel in one gather from a (frames, bones, 10) block: C x frames, rows in
+        # F-curve order, keys in the action's order.
+        offsets = {"rotation": 0, "scale": 4, "location": 7}
+        flat = [10 * i + offsets[name] + index for name, i, index in columns]
 
-    def gather(block):
-        values = block.reshape(block.shape[0], -1)[:, flat].T
-        return values if identity else values[:, order]
-    if sparse is None:
-        replace_keys_many(fcurves, action_frames, gather(result["channels"]))
-        return len(fcurves) * len(action_frames)
-    values = gather(sparse["channels"]["value"])
-    left_values, right_values = gather(sparse["channels"]["left_value"]), gather(sparse["channels"]["right_value"])
-    # A channel that does not change over the range (a bone's side scales in stretch mode) gets a
-    # key at each end only, LINEAR: flat, as an animator would key it.
-    flat_channel = np.zeros(len(fcurves), bool)
-    if len(action_frames) > 2:
-        dense = gather(result["channels"])  # every frame
-        flat_channel = (dense == dense[:, :1]).all(axis=1)
-    ends = [0, len(action_frames) - 1]
-    replace_keys_many([fc for fc, f in zip(fcurves, flat_channel) if f], action_frames[ends], values[flat_channel][:, ends])
-    varying = ~flat_channel
-    count = (int(varying.sum()), len(action_frames))
-    left, right = np.empty(count + (2,)), np.empty(count + (2,))
-    left[:, :, 0], left[:, :, 1] = left_frames, left_values[varying]
-    right[:, :, 0], right[:, :, 1] = right_frames, right_values[varying]
-    if reversed_time:
-        left, right = right, left
-    replace_keys_bezier_many([fc for fc, v in zip(fcurves, varying) if v], action_frames, values[varying], left, right)
-    return int(varying.sum()) * len(action_frames) + 2 * int(flat_channel.sum())
+        def gather(block):
+            values = block.reshape(block.shape[0], -1)[:, flat].T
+            return values if identity else values[:, order]
+        if sparse is None:
+            values = gather(result["channels"])
+            if self._linear is not None:
+                self._linear.write(values[:prepared])
+                replace_keys_many(fcurves[prepared:], action_frames, values[prepared:])
+            else:
+                replace_keys_many(fcurves, action_frames, values)
+            return len(fcurves) * len(action_frames)
+        values = gather(sparse["channels"]["value"])
+        left_values, right_values = gather(sparse["channels"]["left_value"]), gather(sparse["channels"]["right_value"])
+        # A channel that does not change over the range (a bone's side scales in stretch mode) gets a
+        # key at each end only, LINEAR: flat, as an animator would key it.
+        flat_channel = np.zeros(len(fcurves), bool)
+        if len(action_frames) > 2:
+            dense = gather(result["channels"])  # every frame
+            flat_channel = (dense == dense[:, :1]).all(axis=1)
+        ends = [0, len(action_frames) - 1]
+        replace_keys_many([fc for fc, f in zip(fcurves, flat_channel) if f], action_frames[ends],
+                          values[flat_channel][:, ends])
+        varying = ~flat_channel
+        count = (int(varying.sum()), len(action_frames))
+        left, right = np.empty(count + (2,)), np.empty(count + (2,))
+        left[:, :, 0], left[:, :, 1] = left_frames, left_values[varying]
+        right[:, :, 0], right[:, :, 1] = right_frames, right_values[varying]
+        if reversed_time:
+            left, right = right, left
+        replace_keys_bezier_many([fc for fc, v in zip(fcurves, varying) if v], action_frames, values[varying],
+                                 left, right)
+        return int(varying.sum()) * len(action_frames) + 2 * int(flat_channel.sum())

@@ -117,19 +117,26 @@ def read_key_lines(obj):
 
 # --- Actions and F-curves -------------------------------------------------------------------------
 
-def ensure_action(obj, name):
+def ensure_action(obj, name, made=None):
     """The action and, 4.4+, the slot a bake writes into; creates what is missing.
 
     In NLA tweak mode: the tweaked strip's action and slot. Else the object's active action, or a
     new one named `name`. 4.4+: the slot assigned to the object; else the action's slot meant for
     this object (by the identifier it last had, or its name); else a new slot for it. So the slot
     of another object, or of another kind of data, is not taken over.
+
+    made: a list that gets, for each thing created, a function taking it back (see discard).
     """
-    anim = obj.animation_data or obj.animation_data_create()
+    made = [] if made is None else made
+    anim = obj.animation_data
+    if anim is None:
+        anim = obj.animation_data_create()
+        made.append(obj.animation_data_clear)
     action = anim.action
     if action is None:  # never in tweak mode: there the tweaked strip's action is the active one
         action = bpy.data.actions.new(name)
         anim.action = action
+        made.append(lambda: bpy.data.actions.remove(action))  # unassigned with it
     slot = None
     if SLOTTED:
         slot = anim.action_slot
@@ -139,8 +146,16 @@ def ensure_action(obj, name):
                          and s.target_id_type in {'OBJECT', 'UNSPECIFIED'}), None)
             if slot is None:
                 slot = action.slots.new(id_type='OBJECT', name=obj.name)
+                made.append(lambda: action.slots.remove(slot))
             anim.action_slot = slot
     return action, slot
+
+
+def discard(made):
+    """Takes back what ensure_action and Channels created, newest first (a bake whose solve
+    failed after its F-curves were made)."""
+    while made:
+        made.pop()()
 
 
 def transform_animated(obj):
@@ -209,26 +224,40 @@ def scene_to_action(obj):
     return timing.scene_to_action
 
 
-def key_target(obj, name):
+def key_target(obj, name, made=None):
     """(action, slot or None, scene_to_action) a bake writes its keys into: see ensure_action and
-    scene_to_action. Creates the action and slot if needed."""
+    scene_to_action. Creates the action and slot if needed (noted in made)."""
     to_action = scene_to_action(obj)
-    action, slot = ensure_action(obj, name)
+    action, slot = ensure_action(obj, name, made)
     return action, slot, to_action
 
 
 class Channels:
-    """The F-curves of one action (and slot): find, create in a group, in bulk."""
+    """The F-curves of one action (and slot): find, create in a group, in bulk. What it creates is
+    noted in made (see discard)."""
 
-    def __init__(self, action, slot):
+    def __init__(self, action, slot, made=None):
+        self._made = [] if made is None else made
         if SLOTTED:
-            layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
-            strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type='KEYFRAME')
-            bag = strip.channelbag(slot, ensure=True)
+            if len(action.layers):
+                layer = action.layers[0]
+            else:
+                layer = action.layers.new("Layer")
+                self._made.append(lambda: action.layers.remove(layer))
+            if len(layer.strips):
+                strip = layer.strips[0]
+            else:
+                strip = layer.strips.new(type='KEYFRAME')
+                self._made.append(lambda: layer.strips.remove(strip))
+            bag = strip.channelbag(slot)
+            if bag is None:
+                bag = strip.channelbag(slot, ensure=True)
+                self._made.append(lambda: strip.channelbags.remove(bag))
             self._fcurves, self._groups = bag.fcurves, bag.groups
         else:
             self._fcurves, self._groups = action.fcurves, action.groups
         self._index = {(fc.data_path, fc.array_index): fc for fc in self._fcurves}
+        self._group_of = {}
 
     def get(self, path, index):
         return self._index.get((path, index))
@@ -239,8 +268,17 @@ class Channels:
         if fc is None:
             fc = self._fcurves.new(path, index=index)
             self._index[(path, index)] = fc
-        if fc.group is None:
-            fc.group = self._groups.get(group_name) or self._groups.new(group_name)
+            self._made.append(lambda: self._fcurves.remove(fc))
+        elif fc.group is not None:
+            return fc
+        group = self._group_of.get(group_name)
+        if group is None:
+            group = self._groups.get(group_name)
+            if group is None:
+                group = self._groups.new(group_name)
+                self._made.append(lambda: self._groups.remove(group))
+            self._group_of[group_name] = group
+        fc.group = group
         return fc
 
     def all(self):

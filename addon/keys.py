@@ -147,15 +147,48 @@ def replace_keys_many(fcurves, frames, values):
     without keys then costs one keyframe_points.add and two foreach_set calls."""
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values)
-    if values.ndim != 2 or values.shape != (len(fcurves), len(frames)):
+    if frames.ndim != 1 or values.ndim != 2 or values.shape != (len(fcurves), len(frames)):
         raise ValueError("replace_keys_many: values must be C x F (one row per F-curve, one column per frame)")
-    _check(frames, values[0] if len(values) else frames, "replace_keys_many")
-    co = np.empty((len(fcurves), len(frames), 2), np.float32)
-    co[:, :, 0] = frames
-    co[:, :, 1] = values
-    linear = _constant("interpolation", 'LINEAR', len(frames))
-    for fc, pairs in zip(fcurves, co):
-        _write(fc, {"co": pairs, "interpolation": linear})
+    LinearKeys(fcurves, frames).write(values)
+
+
+class LinearKeys:
+    """replace_keys_many in two steps, so that the keys can be made before their values are known
+    (a bake makes them while the core solves its frames). LinearKeys(fcurves, frames) adds the keys
+    of every F-curve that has none, LINEAR, at (0, 0); write(values) then puts their frames and
+    values in place, and replaces the keys of the other F-curves as replace_keys_many does. Until
+    then the new keys are not meant to be seen; made gets, per F-curve, a function that clears them
+    (see compat.discard)."""
+
+    def __init__(self, fcurves, frames, made=None):
+        self._fcurves = list(fcurves)
+        self._frames = np.asarray(frames, dtype=np.float64)
+        _check(self._frames, self._frames, "replace_keys_many")
+        self._linear = _constant("interpolation", 'LINEAR', len(self._frames))
+        self._ready = []
+        for fc in self._fcurves:
+            points = fc.keyframe_points
+            ready = len(points) == 0
+            if ready:  # the fast path of _write, less the co written last
+                points.add(len(self._frames))
+                points.foreach_set("interpolation", self._linear)
+                if made is not None:
+                    made.append(points.clear)
+            self._ready.append(ready)
+
+    def write(self, values):
+        """values: C x F, row c for fcurves[c]."""
+        values = np.asarray(values)
+        if values.shape != (len(self._fcurves), len(self._frames)):
+            raise ValueError("replace_keys_many: values must be C x F (one row per F-curve, one column per frame)")
+        co = np.empty((len(self._fcurves), len(self._frames), 2), np.float32)
+        co[:, :, 0] = self._frames
+        co[:, :, 1] = values
+        for fc, pairs, ready in zip(self._fcurves, co, self._ready):
+            if ready:
+                fc.keyframe_points.foreach_set("co", pairs.ravel())
+            else:
+                _write(fc, {"co": pairs, "interpolation": self._linear})
 
 
 def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right):

@@ -8,13 +8,21 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
 #include <cstdlib>
+#include <deque>
+#include <exception>
+#include <functional>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <optional>
+#include <thread>
 
 namespace py = pybind11;
 
@@ -280,11 +288,11 @@ sts::BehaviorChoice behavior_choice(const std::string& name) {
   throw std::invalid_argument("behavior must be auto, path, bounce or roll, not '" + name + "'");
 }
 
-// Sparse keys for a bake, added to its result dict as "sparse" (see fit_bake_keys): key frame
-// indices, and per channel group (rotation, scale, location) the values and the ALIGNED handles.
-void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::ChainRest& chain,
-                     const sts::Mat4& world_from_armature, const std::vector<sts::Mat4>& per_frame,
-                     const std::vector<sts::Camera>& cameras, double tolerance) {
+// Sparse keys for a bake (fit_bake_keys), with contacts and part boundaries as forced key frames.
+// Needs no Python (runs without the GIL).
+sts::SparseBakeKeys fit_sparse_keys(const sts::PathBakeResult& r, const sts::ChainRest& chain,
+                                    const sts::Mat4& world_from_armature, const std::vector<sts::Mat4>& per_frame,
+                                    const std::vector<sts::Camera>& cameras, double tolerance) {
   const auto frames = static_cast<int>(cameras.size());
   std::vector<int> forced;
   auto frame_of = [&](double t) { return std::clamp(static_cast<int>(std::lround(t * (frames - 1))), 0, frames - 1); };
@@ -293,11 +301,12 @@ void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::Cha
     forced.push_back(frame_of(p.t_begin));
     forced.push_back(frame_of(p.t_end));
   }
-  sts::SparseBakeKeys keys;
-  {
-    py::gil_scoped_release release;
-    keys = sts::fit_bake_keys(r, chain, world_from_armature, per_frame, cameras, tolerance, forced);
-  }
+  return sts::fit_bake_keys(r, chain, world_from_armature, per_frame, cameras, tolerance, forced);
+}
+
+// Sparse keys added to a result dict as "sparse": key frame indices, and per channel group
+// (rotation, scale, location) the values and the ALIGNED handles.
+void add_sparse_keys(py::dict& out, sts::SparseBakeKeys&& keys, const sts::ChainRest& chain, double tolerance) {
   const auto k = static_cast<py::ssize_t>(keys.fit.keys.frames.size());
   const py::ssize_t n = chain.bone_count();
   py::dict sparse;
@@ -307,7 +316,7 @@ void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::Cha
   sparse["left_frame"] = array(keys.handles.left_frame.data(), {k});
   sparse["right_frame"] = array(keys.handles.right_frame.data(), {k});
   // Per field, one (K, n, 10) array laid out as the dense channels, and per group views of it.
-  auto block = [&](sts::Channels m) { return adopt(std::move(m), {k, n, 10}); };
+  auto block = [&](sts::Channels& m) { return adopt(std::move(m), {k, n, 10}); };
   const std::pair<const char*, py::array_t<double>> fields[] = {{"value", block(keys.fit.keys.value)},
                                                                 {"left_value", block(keys.handles.left_value)},
                                                                 {"right_value", block(keys.handles.right_value)}};
@@ -325,31 +334,173 @@ void add_sparse_keys(py::dict& out, const sts::PathBakeResult& r, const sts::Cha
   out["sparse"] = sparse;
 }
 
-// Runs a bake (without the GIL) on its input completed with the rig, and gives its result dict,
-// with sparse keys when key_tolerance is given.
-template <typename Input>
-py::dict run_bake(Input& in, RigArgs&& rig, sts::PathBakeResult (*bake)(const Input&, sts::PathBakeResult&&),
-                  const std::optional<double>& key_tolerance) {
+// Tests only (_fail_next_solve): the next bake's solve fails with this message, as a solve that
+// fails after its input was accepted would.
+std::mutex fail_next_mutex;
+std::optional<std::string> fail_next;
+
+// What a bake's solve gives: the dense result, and the sparse keys when asked for.
+struct Solved {
+  sts::PathBakeResult result;
+  std::optional<sts::SparseBakeKeys> keys;
+};
+
+// Solves a prepared bake (sts::PathBake or sts::KeyedBake) and fits its sparse keys: no Python.
+template <typename Bake>
+Solved solve_bake(Bake& bake, const std::optional<double>& key_tolerance) {
+  {
+    const std::lock_guard lock(fail_next_mutex);
+    if (fail_next) {
+      const std::string message = *fail_next;
+      fail_next.reset();
+      throw std::invalid_argument(message);
+    }
+  }
+  Solved solved;
+  solved.result = bake.solve();
+  if (key_tolerance) {
+    const auto& in = bake.input();
+    solved.keys = fit_sparse_keys(solved.result, in.chain, in.world_from_armature, in.world_from_armature_per_frame,
+                                  in.cameras, *key_tolerance);
+  }
+  return solved;
+}
+
+// The result dict of a solved bake.
+py::dict solved_dict(Solved&& solved, const sts::ChainRest& chain, py::ssize_t frames,
+                     const std::optional<double>& key_tolerance) {
+  py::dict out;
+  if (solved.keys) add_sparse_keys(out, std::move(*solved.keys), chain, *key_tolerance);
+  result_dict(out, std::move(solved.result), chain, frames);
+  return out;
+}
+
+// One persistent thread that runs bakes in the background, in the order given (a fresh thread per
+// bake would cost as much as solving a hundred frames, and lose the key fit's per-thread scratch).
+// A forked child starts its own.
+class Runner {
+ public:
+  static Runner& get() {
+    static std::mutex mutex;
+    static Runner* runner = nullptr;
+    const std::lock_guard lock(mutex);
+    if (runner == nullptr || runner->pid_ != getpid()) runner = new Runner();  // never destroyed: it may be busy at exit
+    return *runner;
+  }
+  void submit(std::function<void()> job) {
+    {
+      const std::lock_guard lock(mutex_);
+      jobs_.push_back(std::move(job));
+    }
+    wake_.notify_one();
+  }
+
+ private:
+  Runner() : pid_(getpid()) { std::thread([this] { loop(); }).detach(); }
+  void loop() {
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock lock(mutex_);
+        wake_.wait(lock, [this] { return !jobs_.empty(); });
+        job = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      job();  // catches everything itself
+    }
+  }
+  pid_t pid_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::function<void()>> jobs_;
+};
+
+// A bake whose input was accepted and whose frames are being solved on the Runner's thread.
+// result() waits for it (without the GIL) and gives the result dict, or raises the solve's error.
+class PendingBake {
+ public:
+  template <typename Bake>
+  static PendingBake launch(std::shared_ptr<Bake> bake, std::optional<double> key_tolerance) {
+    auto state = std::make_shared<State>();
+    auto solved = std::make_shared<std::optional<Solved>>();
+    state->to_dict = [bake, solved, key_tolerance] {
+      const auto frames = static_cast<py::ssize_t>(bake->input().cameras.size());
+      return solved_dict(std::move(**solved), bake->input().chain, frames, key_tolerance);
+    };
+    Runner::get().submit([state, bake, solved, key_tolerance] {
+      std::exception_ptr error;
+      try {
+        *solved = solve_bake(*bake, key_tolerance);
+      } catch (...) {
+        error = std::current_exception();
+      }
+      {
+        const std::lock_guard lock(state->mutex);
+        state->error = error;
+        state->finished = true;
+      }
+      state->done.notify_all();
+    });
+    return PendingBake(std::move(state));
+  }
+
+  bool done() const {
+    const std::lock_guard lock(state_->mutex);
+    return state_->finished;
+  }
+
+  py::dict result() {
+    {
+      py::gil_scoped_release release;
+      std::unique_lock lock(state_->mutex);
+      state_->done.wait(lock, [this] { return state_->finished; });
+    }
+    if (state_->taken) throw std::runtime_error("this bake's result was already taken");
+    state_->taken = true;
+    if (state_->error) std::rethrow_exception(state_->error);
+    std::function<py::dict()> to_dict = std::move(state_->to_dict);
+    return to_dict();
+  }
+
+ private:
+  struct State {
+    std::mutex mutex;
+    std::condition_variable done;
+    bool finished = false;
+    bool taken = false;
+    std::exception_ptr error;
+    std::function<py::dict()> to_dict;  // with the GIL, once solved
+  };
+  explicit PendingBake(std::shared_ptr<State> state) : state_(std::move(state)) {}
+  std::shared_ptr<State> state_;
+};
+
+// Runs a bake on its input completed with the rig: its input is checked here (ValueError on bad
+// input), then its frames are solved, here without the GIL (a result dict), or, with background,
+// on the Runner's thread while the caller goes on (a PendingBake).
+template <typename Bake, typename Input>
+py::object run_bake(Input& in, RigArgs&& rig, const std::optional<double>& key_tolerance, bool background) {
   in.chain = std::move(rig.chain);
   in.world_from_armature = rig.world_from_armature;
   in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
   in.cameras = std::move(rig.cameras);
   sts::PathBakeResult storage = pooled_storage(in.chain, static_cast<Eigen::Index>(in.cameras.size()));
-  sts::PathBakeResult r;
+  std::shared_ptr<Bake> bake;
   {
     py::gil_scoped_release release;
-    r = bake(in, std::move(storage));
+    bake = std::make_shared<Bake>(std::move(in), std::move(storage));
   }
-  py::dict out;
-  if (key_tolerance) {
-    add_sparse_keys(out, r, in.chain, in.world_from_armature, in.world_from_armature_per_frame, in.cameras,
-                    *key_tolerance);
+  if (background) return py::cast(PendingBake::launch(std::move(bake), key_tolerance));
+  std::optional<Solved> solved;
+  {
+    py::gil_scoped_release release;
+    solved = solve_bake(*bake, key_tolerance);
   }
-  result_dict(out, std::move(r), in.chain, static_cast<py::ssize_t>(in.cameras.size()));
-  return out;
+  const auto frames = static_cast<py::ssize_t>(bake->input().cameras.size());
+  return solved_dict(std::move(*solved), bake->input().chain, frames, key_tolerance);
 }
 
-py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
+py::object bake_path_following(const Array& stroke_ws, const std::optional<Array>& delta_time, bool use_pen_timing,
                              const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
                              const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                              const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
@@ -357,7 +508,8 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
                              bool arc_length, bool even_joints, const std::optional<std::vector<bool>>& inherit_rotation,
                              const std::optional<std::vector<bool>>& local_location,
                              const std::optional<std::vector<bool>>& connected, int common,
-                             const std::string& bone_stretch, const std::optional<double>& key_tolerance) {
+                             const std::string& bone_stretch, const std::optional<double>& key_tolerance,
+                             bool background) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, inherit_rotation, local_location, connected, common,
                          root_parent_pose_as, root_parent_rest_as, world_from_armature, world_from_camera,
@@ -373,17 +525,18 @@ py::dict bake_path_following(const Array& stroke_ws, const std::optional<Array>&
   in.stretch.exaggeration = stretch_exaggeration;
   in.stretch.max_stretch = max_stretch;
   in.behavior = behavior_choice(behavior);
-  return run_bake(in, std::move(rig), sts::bake_path_following, key_tolerance);
+  return run_bake<sts::PathBake>(in, std::move(rig), key_tolerance, background);
 }
 
-py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
+py::object bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
                         const Array& rest_as, const Array& length, const py::sequence& inherit_scale,
                         const Array& root_parent_pose_as, const Array& root_parent_rest_as,
                         const Array& world_from_armature, const Array& world_from_camera, bool orthographic,
                         bool even_joints, const std::optional<std::vector<bool>>& inherit_rotation,
                         const std::optional<std::vector<bool>>& local_location,
                         const std::optional<std::vector<bool>>& connected, int common,
-                        const std::string& bone_stretch, const std::optional<double>& key_tolerance) {
+                        const std::string& bone_stretch, const std::optional<double>& key_tolerance,
+                        bool background) {
   const auto k = static_cast<py::ssize_t>(keys_ws.size());
   require_shape(key_t, {k}, "key_t (K)");
   require_shape(key_world_from_camera, {k, 4, 4}, "key_world_from_camera (K by 4 by 4)");
@@ -400,7 +553,7 @@ py::dict bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, c
     key.camera.orthographic = orthographic;
     in.keys.push_back(std::move(key));
   }
-  return run_bake(in, std::move(rig), sts::bake_keyframed, key_tolerance);
+  return run_bake<sts::KeyedBake>(in, std::move(rig), key_tolerance, background);
 }
 
 // The line a path-following bake follows in one view (sts::followed_line), from the stroke in
@@ -449,6 +602,15 @@ stroke's samples (N x 2 view-plane points, their u), with corners at the given s
 "line_corners"; None: the cusps and sharp turns found here).
 
 Returns (points M x 2, u M, corners).)");
+  py::class_<PendingBake>(m, "PendingBake",
+                          "A bake whose input was accepted and whose frames are being solved in the background.")
+      .def("done", &PendingBake::done, "Whether the solve has finished (result() would not wait).")
+      .def("result", &PendingBake::result,
+           "Waits for the solve (releasing the GIL) and gives the bake's result dict, once; raises ValueError if the solve failed.");
+  m.def("_fail_next_solve", [](const std::string& message) {
+    const std::lock_guard lock(fail_next_mutex);
+    fail_next = message;
+  }, py::arg("message"), "Tests only: the next bake's solve (after its input is checked) raises ValueError(message).");
   m.def("bake_path_following", &bake_path_following, py::arg("stroke_ws"), py::arg("delta_time"),
         py::arg("use_pen_timing"), py::arg("rest_as"), py::arg("length"), py::arg("inherit_scale"),
         py::arg("root_parent_pose_as"), py::arg("root_parent_rest_as"), py::arg("world_from_armature"),
@@ -456,7 +618,7 @@ Returns (points M x 2, u M, corners).)");
         py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
         py::arg("arc_length") = false, py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
         py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
-        py::arg("key_tolerance") = py::none(),
+        py::arg("key_tolerance") = py::none(), py::arg("background") = false,
         R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
@@ -481,6 +643,9 @@ keeping every joint within key_tolerance of the line's length in the view of the
 the result's "sparse" then holds frames (K,) frame indices, left_frame / right_frame (K,) handle
 frame indices, and for "rotation", "scale", "location" dicts of value, left_value, right_value
 (K, n, width), plus max_error.
+background: when true, the input is checked here (ValueError on bad input), then the frames are
+solved on a background thread and a PendingBake is returned at once: its result() waits for the
+solve and gives the dict (or raises ValueError), so the caller can do other work meanwhile.
 stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
 max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
 behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
@@ -493,7 +658,7 @@ Raises ValueError with a one-line reason on bad input.)");
         py::arg("root_parent_rest_as"), py::arg("world_from_armature"), py::arg("world_from_camera"),
         py::arg("orthographic"), py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
         py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
-        py::arg("key_tolerance") = py::none(),
+        py::arg("key_tolerance") = py::none(), py::arg("background") = false,
         R"(Keyframed lines of action (one line per key) matched to a chain of bones at every frame.
 
 keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increasing key times

@@ -123,7 +123,8 @@ PathBakeResult reuse(PathBakeResult&& storage) {
 
 }  // namespace
 
-PathBakeResult bake_path_following(const PathBakeInput& in, PathBakeResult&& storage) {
+PathBake::PathBake(PathBakeInput input, PathBakeResult&& storage) : in_(std::move(input)) {
+  const PathBakeInput& in = in_;
   if (in.stroke_ws.rows() < 2) {
     std::ostringstream msg;
     msg << "the stroke has " << in.stroke_ws.rows() << " point" << (in.stroke_ws.rows() == 1 ? "" : "s")
@@ -131,10 +132,10 @@ PathBakeResult bake_path_following(const PathBakeInput& in, PathBakeResult&& sto
     throw std::invalid_argument(msg.str());
   }
   in.chain.validate();
-  const std::vector<Mat4> world_from_armature =
-      armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
+  world_from_armature_ = armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
 
-  PathBakeResult out = reuse(std::move(storage));
+  PathBakeResult& out = out_;
+  out = reuse(std::move(storage));
   out.timing = in.use_arc_length ? arc_length_parameter(in.stroke_ws)
                                  : clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
 
@@ -142,69 +143,88 @@ PathBakeResult bake_path_following(const PathBakeInput& in, PathBakeResult&& sto
   const Points3 rest_joints_as = in.chain.joints_as();
   Points3 rest_joints_ws(rest_joints_as.rows(), 3);
   for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
-    rest_joints_ws.row(j) = (world_from_armature[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
+    rest_joints_ws.row(j) = (world_from_armature_[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
   }
   // The features are found on the stroke as drawn (first view); the line follows a C1 curve
   // through its samples (smooth_polyline), keeping corners at the cusps.
-  SpaceTimeCurveOptions options;
-  options.behavior = in.behavior;
-  options.stretch = in.stretch;
-  options.contact_fraction = in.contact_fraction;
+  options_.behavior = in.behavior;
+  options_.stretch = in.stretch;
+  options_.contact_fraction = in.contact_fraction;
   const Polyline2 drawn_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
-  const StrokeFeatures features = detect_features(drawn_vp, options.features);
+  const StrokeFeatures features = detect_features(drawn_vp, options_.features);
   // Corners: found in the first view and kept in every view (a turn near the threshold must not
   // become a corner in some frames only).
   out.line_corners = line_corners(drawn_vp, features);
+  out.line_vp = followed_line(Polyline2(project_all(in.cameras[0], in.stroke_ws), out.timing.u), out.line_corners);
+  out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), out.line_vp);
+  curve_ = build_space_time_curve(out.line_vp, out.body_ratio, options_, features);
+  out.features = curve_.features;
+  out.parts = curve_.parts;
+  out.contacts = curve_.contacts;
+  s_ = in.chain.joint_parameters();
+}
+
+PathBakeResult PathBake::solve() {
+  if (solved_) throw std::logic_error("PathBake::solve: already solved");
+  solved_ = true;
+  const PathBakeInput& in = in_;
+  PathBakeResult& out = out_;
   const auto followed = [&](const Camera& camera) {
     return followed_line(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), out.line_corners);
   };
-  const Polyline2 stroke_vp = followed(in.cameras[0]);
-  out.line_vp = stroke_vp;
-  out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), stroke_vp);
-  const SpaceTimeCurve curve = build_space_time_curve(stroke_vp, out.body_ratio, options, features);
-  out.features = curve.features;
-  out.parts = curve.parts;
-  out.contacts = curve.contacts;
-  const Eigen::VectorXd s = in.chain.joint_parameters();
   // Each chunk of frames follows the line in its frames' views: the first view's curve (shared:
   // evaluating a DLOA is safe from several threads), or its own, built for a view that differs,
   // with the features found in the first view.
   const auto same_view = [](const Camera& a, const Camera& b) {
     return a.orthographic == b.orthographic && a.world_from_camera.isApprox(b.world_from_camera, 0.0);
   };
-  solve_frames(in.chain, world_from_armature, in.cameras,
+  solve_frames(in.chain, world_from_armature_, in.cameras,
                [&] {
                  return [&, own = std::optional<SpaceTimeCurve>(), own_view = Eigen::Index(-1)](
                             Eigen::Index f, double t) mutable {
                    const Camera& view = in.cameras[static_cast<size_t>(f)];
-                   if (same_view(view, in.cameras[0])) return curve.dloa->at(t, s).points();
+                   if (same_view(view, in.cameras[0])) return curve_.dloa->at(t, s_).points();
                    if (own_view < 0 || !same_view(view, in.cameras[static_cast<size_t>(own_view)])) {
-                     own = build_space_time_curve(followed(view), out.body_ratio, options, out.features);
+                     own = build_space_time_curve(followed(view), out.body_ratio, options_, out.features);
                      own_view = f;
                    }
-                   return own->dloa->at(t, s).points();
+                   return own->dloa->at(t, s_).points();
                  };
                },
                &out);
-  return out;
+  return std::move(out);
 }
 
-PathBakeResult bake_keyframed(const KeyedBakeInput& in, PathBakeResult&& storage) {
+PathBakeResult bake_path_following(const PathBakeInput& in, PathBakeResult&& storage) {
+  return PathBake(in, std::move(storage)).solve();
+}
+
+KeyedBake::KeyedBake(KeyedBakeInput input, PathBakeResult&& storage) : in_(std::move(input)) {
+  const KeyedBakeInput& in = in_;
   if (in.keys.empty()) throw std::invalid_argument("no key lines to interpolate");
   in.chain.validate();
-  const std::vector<Mat4> world_from_armature =
-      armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
+  world_from_armature_ = armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
   std::vector<KeyLine> keys;
   for (const KeyLineWs& key : in.keys) {
     if (key.points_ws.rows() < 2) throw std::invalid_argument("a key line has fewer than 2 points");
     keys.push_back({key.t, project_all(key.camera, key.points_ws)});
   }
-  const KeyframedDloa dloa(std::move(keys));
-  PathBakeResult out = reuse(std::move(storage));
-  const Eigen::VectorXd s = in.chain.joint_parameters();
-  solve_frames(in.chain, world_from_armature, in.cameras,
-               [&] { return [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }; }, &out);
-  return out;
+  dloa_ = std::make_unique<const KeyframedDloa>(std::move(keys));
+  out_ = reuse(std::move(storage));
+}
+
+PathBakeResult KeyedBake::solve() {
+  if (solved_) throw std::logic_error("KeyedBake::solve: already solved");
+  solved_ = true;
+  const Eigen::VectorXd s = in_.chain.joint_parameters();
+  const KeyframedDloa& dloa = *dloa_;
+  solve_frames(in_.chain, world_from_armature_, in_.cameras,
+               [&] { return [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }; }, &out_);
+  return std::move(out_);
+}
+
+PathBakeResult bake_keyframed(const KeyedBakeInput& in, PathBakeResult&& storage) {
+  return KeyedBake(in, std::move(storage)).solve();
 }
 
 constexpr int kSeedSpacing = 16;

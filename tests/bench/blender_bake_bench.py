@@ -279,10 +279,12 @@ def phases(bake, run, reset, repeats):
     """Best time of each phase of a bake, by wrapping the functions it calls (where they exist)."""
     import spacetime_sketch_native as native
     compat = U.addon("compat")
-    targets = [("read stroke", compat, "read_stroke"), ("camera matrices", bake, "_camera_matrices"),
-               ("core solve (native call)", native, "bake_path_following"),
-               ("write keys (write_chain_keys)", bake, "write_chain_keys"),
-               ("  of which replace_keys_many", bake, "replace_keys_many")]
+    targets = [("read stroke", compat, "read_stroke"), ("camera matrices", bake, "_world_matrices"),
+               ("core: check the input, start the solve", native, "bake_path_following"),
+               ("make F-curves and keys (ChainKeys, during the solve)", bake.ChainKeys, "_make"),
+               ("wait for the rest of the solve", native.PendingBake, "result"),
+               ("write the values (ChainKeys.write)", bake.ChainKeys, "write"),
+               ("  of which LinearKeys.write", U.addon("keys").LinearKeys, "write")]
     spent = {}
     originals = []
     for label, module, name in targets:
@@ -497,12 +499,13 @@ def report(args, results):
           f"keys in the bake's action {bake['bake']['keys_in_action']}, reported {bake['bake']['keys']})")
     print(f"memory: py peak = tracemalloc peak of one run (Python and numpy allocations); maxRSS +MB = growth of "
           f"the process's peak RSS over the timed runs (processes start at {results['bake']['bake']['maxrss_mb'] - results['bake']['bake']['maxrss_growth_mb']:.0f} MB)")
-    print("\nwhere the dense bake's time goes (best run, seconds, share of the bake):")
+    print("\nwhere the dense bake's time goes (best run, seconds, share of the bake; the solve runs on another "
+          "thread while the F-curves are made):")
     phases = bake["phases"]
     for label, seconds in phases.items():
         if label != "total":
-            print(f"  {label:40s} {seconds:9.4f} {100 * seconds / phases['total']:5.1f}%")
-    print(f"  {'total':40s} {phases['total']:9.4f}")
+            print(f"  {label:52s} {seconds:9.4f} {100 * seconds / phases['total']:5.1f}%")
+    print(f"  {'total':52s} {phases['total']:9.4f}")
     print("\nkey writing, call by call, summed over the bake's F-curves (best of the repeats, seconds):")
     for label, seconds in results["floor"]["anatomy"].items():
         print(f"  {label:40s} {seconds:9.4f}")

@@ -335,3 +335,81 @@ def test_an_action_with_slots_for_other_data_only_gets_a_new_slot():
     after = keys(action, other_slot)
     assert after.keys() == other_before.keys()
     np.testing.assert_allclose(posed(s, arm, frames), expected, atol=TOL)
+
+
+def animation_state():
+    """Everything a bake may create or change in the file's animation, as plain values: every
+    action with its slots, layers, strips, channelbags, groups and F-curves (with their keys), and
+    each object's assigned action and slot."""
+    def keys(fc):
+        co = np.empty(2 * len(fc.keyframe_points), np.float32)
+        fc.keyframe_points.foreach_get("co", co)
+        return (fc.data_path, fc.array_index, fc.group.name if fc.group else None, co.tobytes())
+
+    def bag_state(bag):
+        return ([g.name for g in bag.groups], [keys(fc) for fc in bag.fcurves])
+    actions = {}
+    for action in bpy.data.actions:
+        if SLOTTED:
+            actions[action.name] = ([s.identifier for s in action.slots],
+                                    [[[(bag.slot.identifier, bag_state(bag)) for bag in strip.channelbags]
+                                      for strip in layer.strips] for layer in action.layers])
+        else:
+            actions[action.name] = bag_state(action)
+    objects = {}
+    for obj in bpy.data.objects:
+        anim = obj.animation_data
+        objects[obj.name] = None if anim is None else (
+            anim.action.name if anim.action else None, anim.action_slot.identifier if SLOTTED and anim.action_slot else None)
+    bones = {b.name: (b.rotation_mode, b.bone.inherit_scale) for b in bpy.data.objects["Rig"].pose.bones}
+    return actions, objects, bones
+
+
+def no_animation(arm):
+    pass
+
+
+def keys_on_another_bone(arm):
+    """An action with keys on b3 (outside the line) and on b0's location (inside it)."""
+    arm.pose.bones["b3"].rotation_mode = 'XYZ'
+    arm.keyframe_insert('pose.bones["b3"].rotation_euler', frame=4)
+    arm.keyframe_insert('pose.bones["b0"].location', frame=200)
+
+
+def empty_channels(arm):
+    """The line's own F-curves already there, without keys (the bake would add its keys to them)."""
+    keys_on_another_bone(arm)
+    for index in range(4):
+        fc = arm.keyframe_insert('pose.bones["b1"].rotation_quaternion', index=index, frame=1)
+    action = arm.animation_data.action
+    for fc in fcurves(action, arm.animation_data.action_slot if SLOTTED else None):
+        if fc.data_path.endswith('["b1"].rotation_quaternion'):
+            fc.keyframe_points.clear()
+
+
+def action_without_a_slot(arm):
+    """4.4+: an assigned action with no slot for the armature yet (the bake makes one)."""
+    arm.animation_data_create()
+    arm.animation_data.action = bpy.data.actions.new("Handmade")
+
+
+@pytest.mark.parametrize("keys", ["dense", "sparse"])
+@pytest.mark.parametrize("setup", [no_animation, keys_on_another_bone, empty_channels, action_without_a_slot])
+def test_a_solve_that_fails_after_the_keys_were_made_takes_them_back(setup, keys):
+    """The core checks its input before anything is written; the F-curves and keys are then made
+    while it solves. Should the solve still fail (forced here), all of that is taken back: the
+    file's animation is as it was, and the error is one line."""
+    import spacetime_sketch_native as native
+    s, arm = scene()
+    for bone in arm.pose.bones:
+        bone.rotation_mode = 'XYZ'
+    setup(arm)
+    before = animation_state()
+    native._fail_next_solve("the solve failed on purpose")
+    with pytest.raises(U.addon("errors").BakeError, match="^the solve failed on purpose$"):
+        bake((1, 120), keys=keys)
+    assert animation_state() == before
+    # The next bake is not disturbed, and plays as a plain one.
+    bake((1, 120), keys=keys)
+    if keys == "dense" and setup is no_animation:
+        np.testing.assert_allclose(posed(s, arm, (1, 120)), reference((1, 120)), atol=TOL)

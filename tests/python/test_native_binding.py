@@ -130,3 +130,66 @@ def test_a_kept_result_is_not_overwritten_by_the_next_bake():
     again = bake(arc(), frames=60, n=8)
     for name in kept:
         np.testing.assert_array_equal(again[name], kept[name])
+
+
+def assert_same_result(a, b):
+    assert a.keys() == b.keys()
+    for name in ("channels", "joints_as", "targets_vp", "line_vp", "u"):
+        np.testing.assert_array_equal(a[name], b[name])
+    for name in ("fallbacks", "out_of_reach", "body_ratio", "parts", "contacts", "line_corners"):
+        assert a[name] == b[name]
+
+
+@pytest.mark.parametrize("kw", [{}, {"key_tolerance": 0.002}], ids=["dense", "sparse"])
+def test_a_background_bake_gives_the_same_result(kw):
+    pending = bake(arc(), frames=250, n=32, background=True, **kw)
+    assert isinstance(pending, native.PendingBake)
+    in_background = pending.result()
+    assert pending.done()
+    at_once = bake(arc(), frames=250, n=32, **kw)
+    assert_same_result(in_background, at_once)
+    if kw:
+        np.testing.assert_array_equal(in_background["sparse"]["frames"], at_once["sparse"]["frames"])
+        np.testing.assert_array_equal(in_background["sparse"]["channels"]["value"], at_once["sparse"]["channels"]["value"])
+    with pytest.raises(RuntimeError, match="already taken"):
+        pending.result()
+
+
+def test_a_background_keyframed_bake_gives_the_same_result():
+    rest, length = chain_rest(3)
+    keys = [np.column_stack([np.zeros(5), np.linspace(0, 3, 5), z * np.linspace(0, 1, 5) ** 2]) for z in (0.0, 1.0)]
+    args = dict(keys_ws=keys, key_t=np.array([0.0, 1.0]), key_world_from_camera=ortho_camera_looking_down_minus_x(2),
+                rest_as=rest, length=length, inherit_scale=[True, False, False], root_parent_pose_as=np.eye(4),
+                root_parent_rest_as=np.eye(4), world_from_armature=np.eye(4),
+                world_from_camera=ortho_camera_looking_down_minus_x(24), orthographic=True)
+    in_background = native.bake_keyframed(**args, background=True).result()
+    at_once = native.bake_keyframed(**args)
+    for name in ("channels", "joints_as", "targets_vp"):
+        np.testing.assert_array_equal(in_background[name], at_once[name])
+
+
+def test_bad_input_is_refused_before_a_background_bake_starts():
+    # The input is checked when the bake is asked for, not when its result is taken.
+    with pytest.raises(ValueError, match="shorter than the body"):
+        bake(line(5, 2.0), background=True)
+
+
+@pytest.mark.parametrize("background", [False, True])
+def test_a_failing_solve_raises_value_error(background):
+    native._fail_next_solve("the solve failed on purpose")
+    with pytest.raises(ValueError, match="on purpose"):
+        r = bake(arc(), frames=30, n=4, background=background)
+        r.result()
+    # The failure was for that bake only.
+    assert_same_result(bake(arc(), frames=30, n=4, background=background).result() if background
+                       else bake(arc(), frames=30, n=4), bake(arc(), frames=30, n=4))
+
+
+def test_background_bakes_run_in_turn_and_each_gets_its_own_result():
+    pending = [bake(arc(radius=r), frames=120, n=8, background=True) for r in (40.0, 50.0, 60.0)]
+    results = [p.result() for p in reversed(pending)][::-1]
+    for r, radius in zip(results, (40.0, 50.0, 60.0)):
+        assert_same_result(r, bake(arc(radius=radius), frames=120, n=8))
+    # A pending bake dropped without its result does not disturb the next ones.
+    bake(arc(), frames=120, n=8, background=True)
+    assert_same_result(bake(arc(), frames=120, n=8, background=True).result(), bake(arc(), frames=120, n=8))

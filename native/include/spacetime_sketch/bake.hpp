@@ -8,6 +8,7 @@
 #include "spacetime_sketch/space_time_curve.hpp"
 #include "spacetime_sketch/timing.hpp"
 
+#include <memory>
 #include <vector>
 
 namespace sts {
@@ -73,6 +74,28 @@ Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Ind
 // no fresh memory).
 PathBakeResult bake_path_following(const PathBakeInput& input, PathBakeResult&& storage = {});
 
+// bake_path_following in two steps, for a caller with other work to do while the frames are solved
+// (the add-on creates its F-curves then). The constructor does everything but the per-frame
+// solve: it checks the input, throwing std::invalid_argument on bad input as bake_path_following
+// does, and works out the timing, the stroke's features, the line followed and the DLOA. solve()
+// then solves every frame and gives the result (once; it touches nothing but this object, so it
+// may run on another thread). Both steps together give exactly bake_path_following's result.
+class PathBake {
+ public:
+  explicit PathBake(PathBakeInput input, PathBakeResult&& storage = {});
+  PathBakeResult solve();
+  const PathBakeInput& input() const { return in_; }
+
+ private:
+  PathBakeInput in_;
+  std::vector<Mat4> world_from_armature_;  // one per frame
+  SpaceTimeCurveOptions options_;
+  SpaceTimeCurve curve_;                   // in the first frame's view
+  Eigen::VectorXd s_;                      // the joints' parameters along the line
+  PathBakeResult out_;                     // filled up to the per-frame matrices
+  bool solved_ = false;
+};
+
 // A line drawn at one frame, for keyframed lines of action.
 struct KeyLineWs {
   double t = 0.0;                     // its time in the bake: (frame - first) / (last - first); may lie outside [0, 1]
@@ -92,6 +115,22 @@ struct KeyedBakeInput {
 // through their own frame's camera, are interpolated in polar form (KeyframedDloa) and the chain
 // follows the line as drawn (its length included). Throws std::invalid_argument on bad input.
 PathBakeResult bake_keyframed(const KeyedBakeInput& input, PathBakeResult&& storage = {});
+
+// bake_keyframed in two steps, as PathBake: the constructor checks the input (throwing
+// std::invalid_argument) and builds the DLOA; solve() solves every frame, once.
+class KeyedBake {
+ public:
+  explicit KeyedBake(KeyedBakeInput input, PathBakeResult&& storage = {});
+  PathBakeResult solve();
+  const KeyedBakeInput& input() const { return in_; }
+
+ private:
+  KeyedBakeInput in_;
+  std::vector<Mat4> world_from_armature_;
+  std::unique_ptr<const KeyframedDloa> dloa_;
+  PathBakeResult out_;
+  bool solved_ = false;
+};
 
 // Sparse Bezier keys for a bake (keys an animator can edit): one set of key frames for the whole
 // body line, fitted to the dense per-frame channels (KeyFitResult) so that Blender's evaluation of
