@@ -205,7 +205,10 @@ def bake(context, request):
     chain = [bones[n] for n in names]
     ancestor = chain[common]
 
-    keys, layer_name = compat.read_key_lines(gp) if request.lines != "curve" else ([], "")
+    if request.lines == "curve" or (request.lines == "auto" and compat.key_frame_count(gp) < 2):
+        keys, layer_name = [], ""  # (auto: key lines need two keyframes; no need to read one)
+    else:
+        keys, layer_name = compat.read_key_lines(gp)
     use_keys = request.lines == "keys" or (request.lines == "auto" and len(keys) >= 2)
     if use_keys and not keys:
         raise BakeError(f"layer {layer_name!r} of {gp.name!r} has no stroke on any keyframe")
@@ -325,9 +328,35 @@ def _line_arrays(bones, names):
            "length": get("length", 1, np.float32).astype(np.float64)}
     for prop in ("use_inherit_rotation", "use_local_location"):
         out[prop] = get(prop, 1, bool)
-    modes = {item.value: item.identifier for item in bpy.types.Bone.bl_rna.properties["inherit_scale"].enum_items}
+    modes = _enum_identifiers(bpy.types.Bone, "inherit_scale")
     out["inherit_scale"] = [modes[int(v)] for v in get("inherit_scale", 1, np.uint8)]
     return out
+
+
+_ENUMS = {}
+
+
+def _enum_identifiers(struct, prop):
+    """{value: identifier} of an enum property of a Blender type (read once)."""
+    key = (struct, prop)
+    if key not in _ENUMS:
+        _ENUMS[key] = {item.value: item.identifier for item in struct.bl_rna.properties[prop].enum_items}
+    return _ENUMS[key]
+
+
+def _pose_arrays(arm, names):
+    """The line's pose bones' base data paths (pose.bones["name"], escaped), their location
+    values (n x 3) and rotation modes (n identifiers), read in bulk from every pose bone."""
+    pose_bones = arm.pose.bones
+    row_of = {name: k for k, name in enumerate(pose_bones.keys())}
+    rows = [row_of[name] for name in names]
+    location = np.empty(3 * len(row_of), np.float32)
+    pose_bones.foreach_get("location", location)
+    modes = np.empty(len(row_of), np.uint8)
+    pose_bones.foreach_get("rotation_mode", modes)
+    identifiers = _enum_identifiers(bpy.types.PoseBone, "rotation_mode")
+    paths = [f'pose.bones["{bpy.utils.escape_identifier(name)}"]' for name in names]
+    return paths, location.reshape(-1, 3)[rows], [identifiers[int(modes[r])] for r in rows]
 
 
 def _connected(bone):
@@ -374,11 +403,10 @@ class ChainKeys:
         self._channels = compat.Channels(action, slot, self.made)
         self._fcurves, self._columns = [], []  # the F-curves written, and (result name, bone, component) of each
         self._maybe_location = []  # bones whose location keys depend on the solve
-        for i, bone in enumerate(chain):
-            base = arm.pose.bones[bone.name].path_from_id()
+        self._paths, location, self._rotation_modes = _pose_arrays(arm, [b.name for b in chain])
+        for i, base in enumerate(self._paths):
             location_path = base + ".location"
-            has_location = any(arm.pose.bones[bone.name].location) or \
-                any(self._channels.get(location_path, k) for k in range(3))
+            has_location = bool(location[i].any()) or any(self._channels.get(location_path, k) for k in range(3))
             props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
             moves = _moves(chain, common, i, has_location)
             if moves:
@@ -405,15 +433,14 @@ class ChainKeys:
         """Writes the solved channels; returns how many keys were written."""
         self.made = []  # kept from here on, whatever happens
         chain, frames = self._chain, self._frames
-        for bone in chain:
-            pose_bone = self._arm.pose.bones[bone.name]
-            if pose_bone.rotation_mode != 'QUATERNION':
+        for bone, mode in zip(chain, self._rotation_modes):
+            if mode != 'QUATERNION':
                 changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
-                pose_bone.rotation_mode = 'QUATERNION'
+                self._arm.pose.bones[bone.name].rotation_mode = 'QUATERNION'
         prepared = len(self._fcurves)
         for i in self._maybe_location:
             if _moves_in(chain, result, i):
-                self._add_channel(self._arm.pose.bones[chain[i].name].path_from_id("location"), "location", i, 3)
+                self._add_channel(self._paths[i] + ".location", "location", i, 3)
         fcurves, columns = self._fcurves, self._columns
         sparse = result.get("sparse")
         if sparse is None:

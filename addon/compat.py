@@ -101,6 +101,11 @@ def read_stroke(obj, frame):
     return stroke[0], stroke[1], f"layer {layer.name!r}, frame {gp_frame.frame_number}"
 
 
+def key_frame_count(obj):
+    """How many keyframes the active layer has (with a stroke or not): key lines need two."""
+    return len(_active_layer(obj).frames)
+
+
 def read_key_lines(obj):
     """The last stroke of every keyframe of the active layer that has one, in frame order.
 

@@ -165,7 +165,7 @@ class LinearKeys:
         self._frames = np.asarray(frames, dtype=np.float64)
         _check(self._frames, self._frames, "replace_keys_many")
         self._linear = _constant("interpolation", 'LINEAR', len(self._frames))
-        self._ready = []
+        self._ready = []  # per F-curve: its keyframe_points when its keys were added here, else None
         for fc in self._fcurves:
             points = fc.keyframe_points
             ready = len(points) == 0
@@ -174,7 +174,7 @@ class LinearKeys:
                 points.foreach_set("interpolation", self._linear)
                 if made is not None:
                     made.append(points.clear)
-            self._ready.append(ready)
+            self._ready.append(points if ready else None)
 
     def write(self, values):
         """values: C x F, row c for fcurves[c]."""
@@ -184,9 +184,9 @@ class LinearKeys:
         co = np.empty((len(self._fcurves), len(self._frames), 2), np.float32)
         co[:, :, 0] = self._frames
         co[:, :, 1] = values
-        for fc, pairs, ready in zip(self._fcurves, co, self._ready):
-            if ready:
-                fc.keyframe_points.foreach_set("co", pairs.ravel())
+        for fc, pairs, points in zip(self._fcurves, co, self._ready):
+            if points is not None:
+                points.foreach_set("co", pairs.ravel())
             else:
                 _write(fc, {"co": pairs, "interpolation": self._linear})
 

@@ -245,12 +245,34 @@ std::vector<LoopAt> crossing_loops(const ArcStroke& c) {
   Eigen::VectorXd shoelace = Eigen::VectorXd::Zero(c.size());
   for (Eigen::Index k = 1; k < c.size(); ++k) shoelace(k) = shoelace(k - 1) + cross2(c.p(k - 1), c.p(k));
 
+  // The bounding box of each block of kBlock segments: a block whose box misses segment i's box
+  // holds no segment that crosses it, and is skipped whole (the same crossings, found in the same
+  // order, as testing every pair; far fewer tests on a long stroke).
+  constexpr Eigen::Index kBlock = 16;
+  const Eigen::Index blocks = (m + kBlock - 1) / kBlock;
+  std::vector<Vec2> block_lo(static_cast<size_t>(blocks)), block_hi(static_cast<size_t>(blocks));
+  for (Eigen::Index b = 0; b < blocks; ++b) {
+    Vec2 lo = c.p(b * kBlock), hi = lo;
+    for (Eigen::Index k = b * kBlock + 1; k <= std::min(m, (b + 1) * kBlock); ++k) {
+      lo = lo.cwiseMin(c.p(k));
+      hi = hi.cwiseMax(c.p(k));
+    }
+    block_lo[static_cast<size_t>(b)] = lo;
+    block_hi[static_cast<size_t>(b)] = hi;
+  }
   std::vector<LoopAt> loops;
   for (Eigen::Index i = 0; i + 2 < m; ++i) {
     if (!(c.segment_length(i) > 0.0)) continue;
     const Vec2 a0 = c.p(i), a1 = c.p(i + 1), r = a1 - a0;
     const Vec2 lo = a0.cwiseMin(a1), hi = a0.cwiseMax(a1);
     for (Eigen::Index j = i + 2; j < m; ++j) {
+      if (j % kBlock == 0) {
+        const auto b = static_cast<size_t>(j / kBlock);
+        if ((block_hi[b] - lo).minCoeff() < 0.0 || (hi - block_lo[b]).minCoeff() < 0.0) {
+          j += kBlock - 1;
+          continue;
+        }
+      }
       const Vec2 b0 = c.p(j), b1 = c.p(j + 1);
       if ((b0.cwiseMax(b1) - lo).minCoeff() < 0.0 || (hi - b0.cwiseMin(b1)).minCoeff() < 0.0) continue;
       const Vec2 v = b1 - b0;

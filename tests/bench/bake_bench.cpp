@@ -60,6 +60,9 @@ int main(int argc, char** argv) {
   const double twice_frames = bake_ms(32, 500);
   const double twice_bones = bake_ms(64, 250);
   const PathBakeInput in = make_input(32, 250);
+  // The first step alone (PathBake's constructor: checks, timing, features, the line, the DLOA):
+  // what a caller waits for before the frames are solved in the background.
+  const double prepare = bench::best_ms(repeats, [&] { checksum += PathBake(in).input().cameras.size(); });
   const PathBakeResult dense = bake_path_following(in);
   int keys = 0, error_frames = 0;
   const double sparse = bench::best_ms(repeats, [&] {
@@ -71,6 +74,7 @@ int main(int argc, char** argv) {
               1000.0 * base / (32 * 250));
   std::printf("  on one thread: %.2f ms; on up to %d threads the bake takes %.2f of that\n", one_thread,
               threads, base / one_thread);
+  std::printf("  of which the first step (check the input, timing, features, line, DLOA): %.3f ms\n", prepare);
   std::printf("  ratio for twice the frames: %.2f, twice the bones: %.2f (2 = linear)\n", twice_frames / base,
               twice_bones / base);
   std::printf("sparse key fit on top (tolerance 0.002): %.2f ms, %d key frames of 250 (%.1fx fewer); the error "
