@@ -153,10 +153,24 @@ bool turns_at_both_ends(const ArcStroke& c, const Probe& at, double h) {
   return std::min(unsigned_angle(in, tip), unsigned_angle(tip, out)) >= 0.15 * unsigned_angle(in, out);
 }
 
-// The turn a probe reads over h: 0 for a segment probe that is no cut-off tip.
-double probe_turn(const ArcStroke& c, const Probe& at, double h) {
+// Whether the angle between a and b (unsigned_angle) is surely below the angle whose cosine and
+// sine are given (in (0, pi)), without an atan2: r sin(t - phi) > 0 exactly when phi < t. Near the
+// boundary it answers false, and unsigned_angle decides.
+bool surely_below(const Vec2& a, const Vec2& b, double cos_t, double sin_t) {
+  const double y = std::abs(cross2(a, b)), x = a.dot(b);
+  return sin_t * x - cos_t * y > 1e-9 * (std::abs(x) + y);
+}
+
+// The turn a probe reads over h: 0 for a segment probe that is no cut-off tip, and 0 for a turn
+// below min_turn (whose value does not matter: no cusp there; cos_min and sin_min are its cosine
+// and sine).
+double probe_turn(const ArcStroke& c, const Probe& at, double h, double min_turn, double cos_min, double sin_min) {
+  const Vec2 in = c.at(at.s1) - c.at(at.s1 - h);
+  const Vec2 out = c.at(at.s2 + h) - c.at(at.s2);
+  if (in.norm() < kMinChord * h || out.norm() < kMinChord * h) return 0.0;
+  if (min_turn > 0.0 && min_turn < kPi && surely_below(in, out, cos_min, sin_min)) return 0.0;
   if (at.s2 > at.s1 && !turns_at_both_ends(c, at, h)) return 0.0;
-  return chord_turn(c, at, h, kMinChord);
+  return unsigned_angle(in, out);
 }
 
 struct CuspAt {
@@ -208,8 +222,9 @@ std::vector<CuspAt> find_cusps(const ArcStroke& c, double h, const FeatureOption
       cusps.push_back(best);
     }
   };
+  const double cos_min = std::cos(options.min_cusp_turn), sin_min = std::sin(options.min_cusp_turn);
   for (const Probe& probe : cusp_probes(c, h)) {
-    const double turn = probe_turn(c, probe, h);
+    const double turn = probe_turn(c, probe, h, options.min_cusp_turn, cos_min, sin_min);
     if (turn < options.min_cusp_turn) {
       end_run();
       continue;
