@@ -237,6 +237,11 @@ def key_target(obj, name, made=None):
     return action, slot, to_action
 
 
+# The keyword of fcurves.new that puts the new F-curve in a group (by name, made if missing), or
+# None (4.4 and 4.5: the channelbag's fcurves.new takes none).
+_NEW_FCURVE_GROUP = "action_group" if not SLOTTED else ("group_name" if bpy.app.version >= (5, 0, 0) else None)
+
+
 class Channels:
     """The F-curves of one action (and slot): find, create in a group, in bulk. What it creates is
     noted in made (see discard)."""
@@ -270,21 +275,34 @@ class Channels:
     def ensure(self, path, index, group_name):
         """The F-curve (found or new) in a group: its own if it has one, else `group_name`'s."""
         fc = self._index.get((path, index))
-        if fc is None:
-            fc = self._fcurves.new(path, index=index)
-            self._index[(path, index)] = fc
-            self._made.append(lambda: self._fcurves.remove(fc))
-        elif fc.group is not None:
+        if fc is not None and fc.group is not None:
             return fc
         group = self._group_of.get(group_name)
         if group is None:
             group = self._groups.get(group_name)
             if group is None:
                 group = self._groups.new(group_name)
-                self._made.append(lambda: self._groups.remove(group))
+                self._made.append(lambda: self._remove_group(group_name))
             self._group_of[group_name] = group
+        if fc is None:
+            # Made in its group where fcurves.new takes one (4.3: action_group, 5.0+: group_name;
+            # one call instead of two).
+            if _NEW_FCURVE_GROUP is None:
+                fc = self._fcurves.new(path, index=index)
+            else:
+                fc = self._fcurves.new(path, index=index, **{_NEW_FCURVE_GROUP: group_name})
+            self._index[(path, index)] = fc
+            self._made.append(lambda: self._fcurves.remove(fc))
+            if _NEW_FCURVE_GROUP is not None:
+                return fc
         fc.group = group
         return fc
+
+    def _remove_group(self, name):
+        # By name: 5.x removes a channelbag's group with its last F-curve.
+        group = self._groups.get(name)
+        if group is not None:
+            self._groups.remove(group)
 
     def all(self):
         return list(self._fcurves)
