@@ -193,3 +193,21 @@ def test_background_bakes_run_in_turn_and_each_gets_its_own_result():
     # A pending bake dropped without its result does not disturb the next ones.
     bake(arc(), frames=120, n=8, background=True)
     assert_same_result(bake(arc(), frames=120, n=8, background=True).result(), bake(arc(), frames=120, n=8))
+
+
+def test_a_forked_child_runs_background_bakes_of_its_own():
+    # The parent's background thread is not in the child (fork copies only the calling thread):
+    # the child starts its own.
+    expected = bake(arc(), frames=60, n=8, background=True).result()
+    pid = os.fork()
+    if pid == 0:  # the child: exit status 0 only if its background bake gives the parent's result
+        import signal
+        signal.alarm(30)  # a bake waiting for a thread that is not there ends the child (a failure)
+        ok = False
+        try:
+            assert_same_result(bake(arc(), frames=60, n=8, background=True).result(), expected)
+            ok = True
+        finally:
+            os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
