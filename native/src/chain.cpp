@@ -117,22 +117,27 @@ Mat4 ParentTransform::apply(const Vec3& location, const Quat& rotation, const Ve
 
 namespace {
 
-// parent_transform with the bone's rest offset from its parent (parent_rest^-1 rest) given.
-ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& offs,
-                                      InheritScale inherit, bool inherit_rotation, bool local_location) {
-  // The matrices are affine: products are done on their 3x3 parts and translations.
-  ParentTransform t;
-  const Mat3 parent_pose = parent_pose_as.topLeftCorner<3, 3>();
-  const Vec3 parent_t = parent_pose_as.topRightCorner<3, 1>();
-  const Mat3 offs_lin = offs.topLeftCorner<3, 3>();
-  const Vec3 offs_t = offs.topRightCorner<3, 1>();
-  auto set = [](Mat4* m, const Mat3& lin, const Vec3& translation) {
-    m->topLeftCorner<3, 3>() = lin;
-    m->topRightCorner<3, 1>() = translation;
-  };
+// Blender's parent transform as 3x3 parts and translations (the matrices are affine: no 4x4
+// arithmetic). The solve never needs rotscale's translation; ParentTransform has it.
+struct ParentAffine {
+  Mat3 rotscale;   // parent space -> armature space
+  Vec3 rotscale_t;
+  Mat3 loc;        // location channel -> armature space
+  Vec3 loc_t;
+  Vec3 post_scale = Vec3::Ones();
+  bool loc_is_rotscale = false;  // loc == rotscale (the full transform with a local location)
+};
+
+// parent_transform with the bone's rest offset from its parent (parent_rest^-1 rest: offs_lin,
+// offs_t) given, and the parent's pose as its 3x3 part and translation.
+ParentAffine parent_affine(const Mat3& parent_pose, const Vec3& parent_t, const Mat4& parent_rest_as,
+                           const Mat3& offs_lin, const Vec3& offs_t, InheritScale inherit, bool inherit_rotation,
+                           bool local_location) {
+  ParentAffine t;
   const bool full_transform = inherit_rotation && inherit == InheritScale::kFull;
   if (full_transform) {
-    set(&t.rotscale, parent_pose * offs_lin, parent_pose * offs_t + parent_t);
+    t.rotscale = parent_pose * offs_lin;
+    t.rotscale_t = parent_pose * offs_t + parent_t;
   } else {
     Mat3 lin;
     Vec3 translation;
@@ -174,28 +179,45 @@ ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& pa
       }
     }
     if (inherit == InheritScale::kAverage) lin *= std::cbrt(std::abs(parent_pose.determinant()));
-    set(&t.rotscale, lin * offs_lin, lin * offs_t + translation);
-    if (inherit == InheritScale::kFixShear) {
-      t.rotscale.topLeftCorner<3, 3>() = orthogonalize_stable_y(t.rotscale.topLeftCorner<3, 3>(), false);
-    }
+    t.rotscale = lin * offs_lin;
+    t.rotscale_t = lin * offs_t + translation;
+    if (inherit == InheritScale::kFixShear) t.rotscale = orthogonalize_stable_y(t.rotscale, false);
   }
   if (!local_location) {
-    set(&t.loc, parent_pose, parent_pose * offs_t + parent_t);
+    t.loc = parent_pose;
+    t.loc_t = parent_pose * offs_t + parent_t;
   } else if (!full_transform) {
-    set(&t.loc, parent_pose * offs_lin, parent_pose * offs_t + parent_t);
+    t.loc = parent_pose * offs_lin;
+    t.loc_t = parent_pose * offs_t + parent_t;
   } else {
     t.loc = t.rotscale;
+    t.loc_t = t.rotscale_t;
+    t.loc_is_rotscale = true;
   }
+  return t;
+}
+
+Mat4 affine(const Mat3& lin, const Vec3& translation) {
+  Mat4 m = Mat4::Identity();
+  m.topLeftCorner<3, 3>() = lin;
+  m.topRightCorner<3, 1>() = translation;
+  return m;
+}
+
+ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& offs,
+                                      InheritScale inherit, bool inherit_rotation, bool local_location) {
+  const ParentAffine a = parent_affine(parent_pose_as.topLeftCorner<3, 3>(), parent_pose_as.topRightCorner<3, 1>(),
+                                       parent_rest_as, offs.topLeftCorner<3, 3>(), offs.topRightCorner<3, 1>(),
+                                       inherit, inherit_rotation, local_location);
+  ParentTransform t;
+  t.rotscale = affine(a.rotscale, a.rotscale_t);
+  t.loc = affine(a.loc, a.loc_t);
+  t.post_scale = a.post_scale;
   return t;
 }
 
 Mat4 rest_offset(const Mat4& parent_rest_as, const Mat4& rest_as) {
   return Eigen::Affine3d(parent_rest_as).inverse(Eigen::Affine) * rest_as;
-}
-
-// The point whose image under the affine m is p.
-Vec3 inverse_point(const Mat4& m, const Vec3& p) {
-  return m.topLeftCorner<3, 3>().inverse() * (p - m.topRightCorner<3, 1>());
 }
 
 }  // namespace
@@ -363,19 +385,18 @@ struct View {
   }
 };
 
-// Turns (and stretches, or in rigid mode turns in depth) the vector segment_l, hanging from
-// origin_as, so that its end lands on the ray through target_vp. The work is done in the bone's
-// parent space, where the segment's pose is parent_lin * turn * stretch: rays stay rays there.
-Turn solve_segment(const View& view, const Mat3& parent_lin, const Vec3& origin_as, const Vec3& segment_l,
-                   const Vec2& target_vp, bool rigid) {
+// Turns (and stretches, or in rigid mode turns in depth) the vector segment_l (length seg_len),
+// hanging from origin_as, so that its end lands on the ray through target_vp. The work is done in
+// the bone's parent space, where the segment's pose is rotscale * turn * stretch: rays stay rays
+// there. to_parent = rotscale^-1 takes armature-space vectors there.
+Turn solve_segment(const View& view, const Mat3& to_parent, const Vec3& origin_as, const Vec3& segment_l,
+                   double seg_len, const Vec2& target_vp, bool rigid) {
   Turn out;
-  const Mat3 to_local = parent_lin.inverse();
   Vec3 ray_origin_as, ray_dir_as;
   view.target_ray(target_vp, &ray_origin_as, &ray_dir_as);
-  const Vec3 axis = (to_local * view.axis_at(origin_as)).normalized();
-  const Vec3 w = to_local * (ray_origin_as - origin_as);
-  const Vec3 ray_dir = to_local * ray_dir_as;
-  const double seg_len = segment_l.norm();
+  const Vec3 axis = (to_parent * view.axis_at(origin_as)).normalized();
+  const Vec3 w = to_parent * (ray_origin_as - origin_as);
+  const Vec3 ray_dir = to_parent * ray_dir_as;
   if (!(seg_len > 0.0) || !axis.allFinite() || !w.allFinite()) {
     out.ok = false;
     return out;
@@ -409,19 +430,22 @@ Turn solve_segment(const View& view, const Mat3& parent_lin, const Vec3& origin_
   const Vec3 across = segment_l - p * axis;
   const double q = across.norm();
   Vec3 v = w - w.dot(axis) * axis;
-  if (v.norm() <= 1e-12 * (w.norm() + 1.0)) v = ray_dir - ray_dir.dot(axis) * axis;
-  bool ok = q > 1e-9 * seg_len && v.norm() > 1e-12 * (ray_dir.norm() + w.norm());
+  double v_len = v.norm();
+  if (v_len <= 1e-12 * (w.norm() + 1.0)) {
+    v = ray_dir - ray_dir.dot(axis) * axis;
+    v_len = v.norm();
+  }
+  bool ok = q > 1e-9 * seg_len && v_len > 1e-12 * (ray_dir.norm() + w.norm());
   if (ok) {
-    const Vec3 u = v.normalized();
+    const Vec3 u = v / v_len;
     const double r_a = ray_dir.dot(axis), r_u = ray_dir.dot(u), w_a = w.dot(axis), w_u = w.dot(u);
     // s (p, q) = (w_a, w_u) + lambda (r_a, r_u): the turned, stretched segment meets the ray.
     const double det = q * r_a - p * r_u;
     const double stretch = std::abs(det) > 1e-15 ? (r_a * w_u - r_u * w_a) / det : -1.0;
     ok = std::isfinite(stretch) && stretch > 1e-6 && stretch < 1e6;
     if (ok) {
-      const Vec3 from = across / q;
-      const double angle = std::atan2(from.cross(u).dot(axis), from.dot(u));
-      out.rotation = Quat(Eigen::AngleAxisd(angle, axis));
+      // The turn about the axis taking the across part to u: its cosine and sine, times q.
+      out.rotation = detail::turn_about(axis, across.dot(u), across.cross(u).dot(axis));
       out.stretch = stretch;
     }
   }
@@ -429,12 +453,82 @@ Turn solve_segment(const View& view, const Mat3& parent_lin, const Vec3& origin_
   return out;
 }
 
+// Whether a bone's segment (bone-local) runs mostly along the bone's Y: then the segment's stretch
+// is the bone's scale channel (a segment across the bone, to an off-axis child, moves the child).
+bool runs_along(const Vec3& segment_l) { return std::abs(segment_l.y()) >= std::hypot(segment_l.x(), segment_l.z()); }
+
 }  // namespace
+
+namespace detail {
+
+Quat turn_about(const Vec3& axis, double c, double s) {
+  // With r = |(c, s)| and the turn's angle t (cos t = c / r, sin t = s / r), both
+  //   (r + c, s)              = 2 r cos(t/2) (cos t/2, sin t/2)   (used for c >= 0: no cancellation)
+  //   sign(s) (s, r - c)      = 2 r |sin(t/2)| (cos t/2, sin t/2)  (c < 0: none near a half turn)
+  // point along the half angle; normalised, they are the quaternion's w (>= 0) and sine part.
+  const double r = std::sqrt(c * c + s * s);
+  if (!(r > 0.0) || !std::isfinite(r)) return Quat::Identity();
+  double cos_part, sin_part;
+  if (c >= 0.0) {
+    cos_part = r + c;
+    sin_part = s;
+  } else {
+    cos_part = std::abs(s);
+    sin_part = std::copysign(r - c, s);
+  }
+  const double k = 1.0 / std::sqrt(cos_part * cos_part + sin_part * sin_part);
+  const double h = sin_part * k;
+  return Quat(cos_part * k, h * axis.x(), h * axis.y(), h * axis.z());
+}
+
+bool none_frame_fast(const Mat4& parent_pose_as, const Mat3& offs_lin, const Vec3& offs_t,
+                     const Mat3& offs_lin_inverse, bool local_location, Mat3* rotscale, Mat3* to_parent,
+                     Mat3* loc_inverse, Vec3* loc_t) {
+  // The parent's pose P = N diag(l): N its columns normalised, l their lengths. Blender's NONE
+  // takes rotscale = N offs (orthogonalize_stable_y leaves columns that are orthogonal as they are
+  // and normalises them). Where N is orthonormal, N^-1 = N^T, and P^-1 = diag(1 / l) N^T.
+  const Mat3 p = parent_pose_as.topLeftCorner<3, 3>();
+  const double sq0 = p.col(0).squaredNorm(), sq1 = p.col(1).squaredNorm(), sq2 = p.col(2).squaredNorm();
+  const double d01 = p.col(0).dot(p.col(1)), d12 = p.col(1).dot(p.col(2)), d02 = p.col(0).dot(p.col(2));
+  // orthogonalize_stable_y's test for columns left as they are, and a tighter one on the cosines
+  // between columns so that N^T is N^-1 to within 1e-14 (else the general path).
+  const double tiny = 1e-14 * (sq0 + sq1 + sq2);
+  if (!(std::abs(d01) <= tiny && std::abs(d12) <= tiny && std::abs(d02) <= tiny)) return false;
+  const double tight = 1e-28;
+  if (!(sq0 > 0.0 && sq1 > 0.0 && sq2 > 0.0) || !(d01 * d01 <= tight * sq0 * sq1) ||
+      !(d12 * d12 <= tight * sq1 * sq2) || !(d02 * d02 <= tight * sq0 * sq2)) {
+    return false;
+  }
+  const Vec3 inv_l(1.0 / std::sqrt(sq0), 1.0 / std::sqrt(sq1), 1.0 / std::sqrt(sq2));
+  const Mat3 n = p * inv_l.asDiagonal();
+  *rotscale = n * offs_lin;
+  *to_parent = offs_lin_inverse * n.transpose();
+  // loc = P offs (or P without a local location); loc^-1 = offs^-1 diag(1 / l) N^T.
+  const Mat3 p_inverse = inv_l.asDiagonal() * n.transpose();
+  *loc_inverse = local_location ? Mat3(offs_lin_inverse * p_inverse) : p_inverse;
+  *loc_t = p * offs_t + parent_pose_as.topRightCorner<3, 1>();
+  return true;
+}
+
+}  // namespace detail
+
+// A bone's parent transform as the solve uses it: Blender's rotscale matrix (parent space ->
+// armature space) with its inverse, the post scale, and the location matrix inverted.
+struct ChainSolver::Frame {
+  Mat3 rotscale;
+  Mat3 to_parent;    // rotscale^-1: armature space -> parent space
+  Mat3 loc_inverse;  // loc's 3x3 part inverted: an armature-space offset from loc_t -> location channel
+  Vec3 loc_t;        // loc's translation (armature space)
+  Vec3 post_scale = Vec3::Ones();
+  bool unit_post_scale = true;  // post_scale is (1, 1, 1)
+  Vec3 location(const Vec3& head_as) const { return loc_inverse * (head_as - loc_t); }
+};
 
 ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
   chain_.validate();
   refs_ = chain_.joint_refs();
   const auto n = static_cast<size_t>(chain_.bone_count());
+  const int c = chain_.common;
   head_joint_.assign(n, -1);
   tail_joint_.assign(n, -1);
   for (size_t j = 0; j < refs_.size(); ++j) {
@@ -446,6 +540,51 @@ ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
     offs_.push_back(p < 0 ? rest_offset(chain_.root_parent_rest_as, chain_.rest_as[i])
                           : rest_offset(chain_.rest_as[static_cast<size_t>(p)], chain_.rest_as[i]));
   }
+  for (size_t i = 0; i < n; ++i) {
+    const int k = static_cast<int>(i);
+    BoneRest b;
+    b.offs_lin = offs_[i].topLeftCorner<3, 3>();
+    b.offs_t = offs_[i].topRightCorner<3, 1>();
+    b.offs_lin_inverse = b.offs_lin.inverse();
+    b.inherit = chain_.inherit_scale[i];
+    b.inherit_rotation = flag(chain_.inherit_rotation, k, true);
+    b.local_location = flag(chain_.local_location, k, true);
+    if (k != c) {
+      // A side bone's segment: to the next bone's head, or at the line's end to its own tail.
+      const int next = k + (k > c ? 1 : -1);
+      const bool next_is_bone = next >= 0 && next < static_cast<int>(n);
+      b.segment_l = next_is_bone
+                        ? transform_point(rest_inverse_[i], chain_.rest_as[static_cast<size_t>(next)].topRightCorner<3, 1>())
+                        : Vec3(chain_.length[i] * Vec3::UnitY());
+      b.segment_joint = next_is_bone ? head_joint_[static_cast<size_t>(next)] : tail_joint_[i];
+      b.segment_length = b.segment_l.norm();
+      b.along = runs_along(b.segment_l);
+    }
+    bone_rest_.push_back(b);
+  }
+}
+
+ChainSolver::Frame ChainSolver::frame_of(int bone, const std::vector<Mat4>& pose_as) const {
+  const int p = chain_.parent_of(bone);
+  const Mat4& parent_pose = p < 0 ? chain_.root_parent_pose_as : pose_as[static_cast<size_t>(p)];
+  const Mat4& parent_rest = p < 0 ? chain_.root_parent_rest_as : chain_.rest_as[static_cast<size_t>(p)];
+  const BoneRest& b = bone_rest_[static_cast<size_t>(bone)];
+  Frame f;
+  if (b.inherit == InheritScale::kNone && b.inherit_rotation &&
+      detail::none_frame_fast(parent_pose, b.offs_lin, b.offs_t, b.offs_lin_inverse, b.local_location, &f.rotscale,
+                              &f.to_parent, &f.loc_inverse, &f.loc_t)) {
+    return f;  // post_scale (1, 1, 1)
+  }
+  const ParentAffine a = parent_affine(parent_pose.topLeftCorner<3, 3>(), parent_pose.topRightCorner<3, 1>(),
+                                       parent_rest, b.offs_lin, b.offs_t, b.inherit, b.inherit_rotation,
+                                       b.local_location);
+  f.rotscale = a.rotscale;
+  f.to_parent = a.rotscale.inverse();
+  f.loc_inverse = a.loc_is_rotscale ? f.to_parent : Mat3(a.loc.inverse());
+  f.loc_t = a.loc_t;
+  f.post_scale = a.post_scale;
+  f.unit_post_scale = (a.post_scale.array() == 1.0).all();
+  return f;
 }
 
 ParentTransform ChainSolver::parent_of(int bone, const std::vector<Mat4>& pose_as) const {
@@ -485,51 +624,61 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
   const View view(camera, world_from_armature);
   const bool rigid = chain.bone_stretch == BoneStretch::kRigid;
   const std::vector<int>& head_joint = head_joint_;
-  const std::vector<int>& tail_joint = tail_joint_;
   auto rest_local = [&](int bone, const Vec3& p_as) -> Vec3 {
     return transform_point(rest_inverse_[static_cast<size_t>(bone)], p_as);
   };
   auto rest_head = [&](int bone) -> Vec3 { return chain.rest_as[static_cast<size_t>(bone)].topRightCorner<3, 1>(); };
   const Vec3 unit_y = Vec3::UnitY();
 
+  // Every bone's entries are written below (finish_bone): no need to clear them.
+  const auto nn = static_cast<size_t>(n);
   pose.fallbacks = pose.out_of_reach = 0;
-  pose.pose_as.assign(static_cast<size_t>(n), Mat4::Identity());
-  pose.rotation_as.assign(static_cast<size_t>(n), Quat::Identity());
-  pose.stretch.assign(static_cast<size_t>(n), 1.0);
-  pose.location.assign(static_cast<size_t>(n), Vec3::Zero());
-  pose.rotation.assign(static_cast<size_t>(n), Quat::Identity());
-  pose.scale.assign(static_cast<size_t>(n), Vec3::Ones());
+  pose.pose_as.resize(nn);
+  if (orientations) {
+    pose.rotation_as.resize(nn);
+  } else {
+    pose.rotation_as.assign(nn, Quat::Identity());
+  }
+  pose.stretch.resize(nn);
+  pose.location.resize(nn);
+  pose.rotation.resize(nn);
+  pose.scale.resize(nn);
   thread_local std::vector<Vec3> head_as;
-  head_as.assign(static_cast<size_t>(n), Vec3::Zero());
+  head_as.assign(nn, Vec3::Zero());
 
   // The bone's scale channel: the segment's stretch along the bone's axis, when the segment runs
-  // mostly along it (a segment across the bone, to an off-axis child, moves the child instead).
-  auto bone_scale = [&](const Turn& turn, const Vec3& segment_l) {
-    const bool along = std::abs(segment_l.y()) >= std::hypot(segment_l.x(), segment_l.z());
+  // mostly along it.
+  auto bone_scale = [&](const Turn& turn, bool along) {
     return rigid || !along ? Vec3::Ones() : stretch_scale(chain.bone_stretch, turn.stretch);
   };
-  auto finish_bone = [&](int k, const ParentTransform& parent, const Turn& turn, const Vec3& segment_l,
+  // Bone k's pose and channels: turned = rotscale * turn (armature space from the bone's rest
+  // frame before the scale), its head at head (armature space).
+  auto finish_bone = [&](int k, const Frame& parent, const Turn& turn, const Vec3& scale, const Mat3& turned,
                          const Vec3& head) {
     const auto i = static_cast<size_t>(k);
     if (!turn.ok) ++pose.fallbacks;
     if (turn.out_of_reach) ++pose.out_of_reach;
-    const Vec3 scale = bone_scale(turn, segment_l);
-    Mat4 m = parent.apply(Vec3::Zero(), turn.rotation, scale);
+    Mat4& m = pose.pose_as[i];
+    const Mat3 lin = turned * (parent.unit_post_scale ? scale : Vec3(scale.cwiseProduct(parent.post_scale))).asDiagonal();
+    m.topLeftCorner<3, 3>() = lin;
     m.topRightCorner<3, 1>() = head;
-    pose.pose_as[i] = m;
-    if (orientations) pose.rotation_as[i] = orientation(m.topLeftCorner<3, 3>());
+    m.row(3) << 0.0, 0.0, 0.0, 1.0;
+    if (orientations) pose.rotation_as[i] = orientation(lin);
     pose.stretch[i] = turn.stretch;
     pose.rotation[i] = turn.rotation;
     pose.scale[i] = scale;
-    pose.location[i] = inverse_point(parent.loc, head);
+    pose.location[i] = parent.location(head);
     head_as[i] = head;
   };
 
   // The common ancestor, from its two line points: where the sides attach, or its own ends.
   {
     const auto ci = static_cast<size_t>(c);
-    const ParentTransform parent = parent_of(c, pose.pose_as);
-    const Mat4 carried = parent.apply(Vec3::Zero(), Quat::Identity(), Vec3::Ones());
+    const Frame parent = frame_of(c, pose.pose_as);
+    // Where the parent carries a point of the bone's rest frame (the bone unturned, unscaled).
+    auto carried = [&](const Vec3& p_l) -> Vec3 {
+      return parent.rotscale * parent.post_scale.cwiseProduct(p_l) + parent.loc_t;
+    };
     const double len = chain.length[ci];
     const double tiny = 1e-12 * len;
     // Points in the bone's rest frame, and their joint indices. A side that attaches where the
@@ -563,20 +712,20 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
       (a_is_pivot ? a_role : b_role) = 'e';
       (a_is_pivot ? b_role : a_role) = 'n';
     }
-    const Vec3 pivot_as = free ? view.on_ray_at_depth(targets_vp.row(pivot_j).transpose(), transform_point(carried, pivot_l))
-                               : Vec3(carried.topRightCorner<3, 1>());
+    const Vec3 pivot_as =
+        free ? view.on_ray_at_depth(targets_vp.row(pivot_j).transpose(), carried(pivot_l)) : parent.loc_t;
     const Vec3 segment_l = parent.post_scale.cwiseProduct(end_l - pivot_l);
     Turn turn;
     if (a_j != b_j && segment_l.norm() > tiny) {
-      turn = solve_segment(view, parent.rotscale.topLeftCorner<3, 3>(), pivot_as, segment_l,
+      turn = solve_segment(view, parent.to_parent, pivot_as, segment_l, segment_l.norm(),
                            targets_vp.row(end_j).transpose(), rigid);
     }
-    const Mat3 turned =
-        parent.apply(Vec3::Zero(), turn.rotation, bone_scale(turn, segment_l)).topLeftCorner<3, 3>();
-    finish_bone(c, parent, turn, segment_l, pivot_as - turned * pivot_l);
+    const Vec3 scale = bone_scale(turn, runs_along(segment_l));
+    const Mat3 turned = parent.rotscale * turn.rotation.toRotationMatrix();
+    finish_bone(c, parent, turn, scale, turned,
+                pivot_as - turned * scale.cwiseProduct(parent.post_scale).cwiseProduct(pivot_l));
     // Where the sides start (a side's first bone gets the location that puts its head there).
-    const Vec3 end_as =
-        pivot_as + turn.stretch * (parent.rotscale.topLeftCorner<3, 3>() * (turn.rotation * segment_l));
+    const Vec3 end_as = pivot_as + turn.stretch * (turned * segment_l);
     auto start_of_side = [&](char role, const Vec3& point_l) -> Vec3 {
       return role == 'p' ? pivot_as : role == 'e' ? end_as : transform_point(pose.pose_as[ci], point_l);
     };
@@ -588,23 +737,25 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
   auto solve_side = [&](int first, int step) {
     for (int k = first; k >= 0 && k < n; k += step) {
       const auto i = static_cast<size_t>(k);
-      const ParentTransform parent = parent_of(k, pose.pose_as);
-      const int next = k + step;
-      const bool next_is_bone = next >= 0 && next < n;
-      const Vec3 next_l = next_is_bone ? rest_local(k, rest_head(next)) : Vec3(chain.length[i] * unit_y);
-      const int next_j = next_is_bone ? head_joint[static_cast<size_t>(next)] : tail_joint[i];
+      const BoneRest& b = bone_rest_[i];
+      const Frame parent = frame_of(k, pose.pose_as);
       const Vec3 head = head_as[i];
-      const Vec3 segment_l = parent.post_scale.cwiseProduct(next_l);
+      // The segment as the parent's post scale leaves it (bone-local).
+      const bool unit = parent.unit_post_scale;
+      const Vec3 segment_l = unit ? b.segment_l : Vec3(parent.post_scale.cwiseProduct(b.segment_l));
+      const double seg_len = unit ? b.segment_length : segment_l.norm();
       Turn turn;
-      if (next_j >= 0 && segment_l.norm() > 1e-12 * chain.length[i]) {
-        turn = solve_segment(view, parent.rotscale.topLeftCorner<3, 3>(), head, segment_l,
-                             targets_vp.row(next_j).transpose(), rigid);
+      if (b.segment_joint >= 0 && seg_len > 1e-12 * chain.length[i]) {
+        turn = solve_segment(view, parent.to_parent, head, segment_l, seg_len,
+                             targets_vp.row(b.segment_joint).transpose(), rigid);
       }
-      finish_bone(k, parent, turn, segment_l, head);
-      if (next_is_bone) {
+      const Vec3 scale = bone_scale(turn, unit ? b.along : runs_along(segment_l));
+      const Mat3 turned = parent.rotscale * turn.rotation.toRotationMatrix();
+      finish_bone(k, parent, turn, scale, turned, head);
+      const int next = k + step;
+      if (next >= 0 && next < n) {
         // The next head where the turned, stretched segment ends (its location puts it there).
-        head_as[static_cast<size_t>(next)] =
-            head + turn.stretch * (parent.rotscale.topLeftCorner<3, 3>() * (turn.rotation * segment_l));
+        head_as[static_cast<size_t>(next)] = head + turn.stretch * (turned * segment_l);
       }
     }
   };

@@ -651,3 +651,124 @@ TEST(JointParameters, ByRestLengthOrEvenly) {
 
 }  // namespace
 }  // namespace sts
+
+// ----- The solve's short paths against the general formulas ------------------------------------
+
+namespace sts {
+namespace {
+
+// turn_about(axis, c, s) against Eigen's AngleAxis of atan2(s, c), over random axes and angles,
+// angles near 0, near a quarter turn and near a half turn from either side (and exactly there, for
+// both signs of zero), and (c, s) of any length.
+TEST(TurnAbout, MatchesTheAngleAxisOfAtan2) {
+  std::mt19937 rng(401);
+  const double pi = std::numbers::pi;
+  std::vector<double> angles = {0.0, -0.0, 1e-300, -1e-300, 1e-17, -1e-17, 1e-9, -1e-9, 1e-4, -1e-4,
+                                pi / 2, -pi / 2, pi / 2 + 1e-13, pi / 2 - 1e-13, -pi / 2 + 1e-13, -pi / 2 - 1e-13,
+                                pi, -pi, pi - 1e-15, -pi + 1e-15, pi - 1e-9, -pi + 1e-9, pi - 1e-4, -pi + 1e-4};
+  for (int k = 0; k < 2000; ++k) angles.push_back(test::random_scalar(rng, -pi, pi));
+  int checked = 0;
+  for (const double angle : angles) {
+    const Vec3 axis = test::random_rotation(rng) * Vec3::UnitX();
+    for (const double r : {1.0, 3e-7, 2.5e5}) {
+      const double c = r * std::cos(angle), s = r * std::sin(angle);
+      const Quat want(Eigen::AngleAxisd(std::atan2(s, c), axis));
+      const Quat got = detail::turn_about(axis, c, s);
+      SCOPED_TRACE(::testing::Message() << "angle " << angle << " r " << r);
+      ASSERT_TRUE(got.coeffs().allFinite());
+      EXPECT_GE(got.w(), 0.0);
+      EXPECT_NEAR(got.norm(), 1.0, 1e-15);
+      EXPECT_LE((got.coeffs() - want.coeffs()).cwiseAbs().maxCoeff(), 1e-15)
+          << "got " << got.coeffs().transpose() << " want " << want.coeffs().transpose();
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 3 * static_cast<int>(angles.size()));
+  // The exact half turn: c < 0, s = +0 or -0 (atan2 gives +pi or -pi).
+  const Vec3 axis = Vec3(1.0, 2.0, 2.0) / 3.0;
+  const Eigen::Vector4d half_turn(axis.x(), axis.y(), axis.z(), 0.0);  // coeffs(): x y z w
+  EXPECT_LE((detail::turn_about(axis, -2.0, 0.0).coeffs() - half_turn).norm(), 1e-15);
+  EXPECT_LE((detail::turn_about(axis, -2.0, -0.0).coeffs() + half_turn).norm(), 1e-15);
+}
+
+TEST(TurnAbout, NoLengthOrNotFiniteIsNoTurn) {
+  const Vec3 axis = Vec3::UnitZ();
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& [c, s] : std::vector<std::pair<double, double>>{{0.0, 0.0}, {-0.0, 0.0}, {0.0, -0.0}, {nan, 1.0},
+                                                                    {1.0, nan}, {inf, 1.0}, {-inf, 0.0}, {1.0, -inf}}) {
+    const Quat q = detail::turn_about(axis, c, s);
+    EXPECT_TRUE(q.coeffs() == Quat::Identity().coeffs()) << c << " " << s;
+  }
+}
+
+// The short path for NONE (orthogonal parent columns) against parent_transform's general formula:
+// random parents turned and scaled along their axes (scales from 1e-3 to 1e3), random rest offsets,
+// with and without a local location.
+TEST(NoneFrameFast, MatchesTheGeneralParentTransform) {
+  std::mt19937 rng(402);
+  int fast = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const bool extreme = trial % 4 == 3;
+    const Vec3 scale = extreme ? Vec3(std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)),
+                                      std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)),
+                                      std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)))
+                               : random_scale(rng);
+    const Mat4 parent_pose = test::random_rigid(rng, 4.0) * affine(scale.asDiagonal(), Vec3::Zero());
+    const Mat4 parent_rest = test::random_rigid(rng, 3.0);
+    const Mat4 rest = parent_rest * test::random_rigid(rng, 1.5);
+    const Mat4 offs = parent_rest.inverse() * rest;
+    const Mat3 offs_lin = offs.topLeftCorner<3, 3>();
+    for (const bool local_location : {true, false}) {
+      SCOPED_TRACE(::testing::Message() << "trial " << trial << " local_location " << local_location);
+      const ParentTransform t =
+          parent_transform(parent_pose, parent_rest, rest, InheritScale::kNone, true, local_location);
+      Mat3 rotscale, to_parent, loc_inverse;
+      Vec3 loc_t;
+      ASSERT_TRUE(detail::none_frame_fast(parent_pose, offs_lin, offs.topRightCorner<3, 1>(), offs_lin.inverse(),
+                                          local_location, &rotscale, &to_parent, &loc_inverse, &loc_t));
+      ++fast;
+      EXPECT_TRUE(near_mat(rotscale, t.rotscale.topLeftCorner<3, 3>(), 1e-15));
+      EXPECT_TRUE(near_vec(t.post_scale, Vec3::Ones(), 0.0));
+      const Mat3 loc = t.loc.topLeftCorner<3, 3>();
+      EXPECT_TRUE(near_vec(loc_t, t.loc.topRightCorner<3, 1>(), 1e-14 * (1.0 + loc_t.norm())));
+      // The inverses: as the general inverse, to rounding. rotscale is a rotation; loc has the
+      // parent's scales, so its inverse is compared by residual (X loc - I) against the general
+      // inverse's, and allowed the rounding of its condition (largest scale over smallest).
+      EXPECT_TRUE(near_mat(to_parent, t.rotscale.topLeftCorner<3, 3>().inverse(), 1e-14));
+      EXPECT_TRUE(near_mat(to_parent * rotscale, Mat3::Identity(), 1e-14));
+      const double condition = scale.maxCoeff() / scale.minCoeff();
+      const double general_residual = (loc.inverse() * loc - Mat3::Identity()).cwiseAbs().maxCoeff();
+      const double residual = (loc_inverse * loc - Mat3::Identity()).cwiseAbs().maxCoeff();
+      EXPECT_LE(residual, 2.0 * general_residual + 1e-15 * condition);
+      // And it is an inverse, not just accurate: off by far more, these fail.
+      if (!extreme) {
+        EXPECT_TRUE(near_mat(loc_inverse, loc.inverse(), 1e-13));
+      }
+    }
+  }
+  EXPECT_EQ(fast, 800);
+}
+
+TEST(NoneFrameFast, ShearedParentsTakeTheGeneralPath) {
+  // Columns not orthogonal (a non-uniform scale across the parent's axes): Blender straightens
+  // them (orthogonalize_stable_y), which the short path does not do.
+  std::mt19937 rng(403);
+  Mat3 rotscale, to_parent, loc_inverse;
+  Vec3 loc_t;
+  for (const double skew : {0.3, 1e-6, 1e-12}) {
+    const Mat4 parent_pose = test::random_rigid(rng, 2.0) * affine(Vec3(1.5, 0.5, 1.0).asDiagonal(), Vec3::Zero()) *
+                             affine(Eigen::AngleAxisd(skew, Vec3(1.0, 1.0, 0.0).normalized()).toRotationMatrix(),
+                                    Vec3::Zero());
+    EXPECT_FALSE(detail::none_frame_fast(parent_pose, Mat3::Identity(), Vec3::Zero(), Mat3::Identity(), true,
+                                         &rotscale, &to_parent, &loc_inverse, &loc_t))
+        << skew;
+  }
+  // A zero-length column cannot be normalised: the general path (which leaves it zero).
+  Mat4 flat = Mat4::Identity();
+  flat(1, 1) = 0.0;
+  EXPECT_FALSE(detail::none_frame_fast(flat, Mat3::Identity(), Vec3::Zero(), Mat3::Identity(), true, &rotscale,
+                                       &to_parent, &loc_inverse, &loc_t));
+}
+
+}  // namespace
+}  // namespace sts

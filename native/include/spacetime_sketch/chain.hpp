@@ -127,11 +127,27 @@ class ChainSolver {
   // The bone's parent transform, its parent posed as pose_as says (outside the line: fixed).
   ParentTransform parent_of(int bone, const std::vector<Mat4>& pose_as) const;
 
+  // Per bone, what every frame's solve reads of the rest pose (worked out once).
+  struct BoneRest {
+    Mat3 offs_lin;              // the rest offset from the parent (parent rest^-1 rest): 3x3 part,
+    Vec3 offs_t;                // its translation,
+    Mat3 offs_lin_inverse;      // and offs_lin^-1
+    Vec3 segment_l;             // bone-local: a side bone's segment, to the next bone's head or its tail
+    double segment_length = 0;  // |segment_l|
+    bool along = true;          // segment_l runs mostly along the bone's Y (the stretch scales the bone)
+    int segment_joint = -1;     // the joint the segment ends at (-1: none)
+    InheritScale inherit = InheritScale::kFull;
+    bool inherit_rotation = true, local_location = true;
+  };
+  struct Frame;  // a bone's parent transform as the solve uses it (chain.cpp)
+  Frame frame_of(int bone, const std::vector<Mat4>& pose_as) const;
+
   ChainRest chain_;
   std::vector<ChainRest::JointRef> refs_;
   std::vector<int> head_joint_, tail_joint_;  // joint index of each bone's head and tail, or -1
   std::vector<Mat4> rest_inverse_;            // rest_as^-1 per bone
   std::vector<Mat4> offs_;                    // parent rest^-1 * rest per bone
+  std::vector<BoneRest> bone_rest_;
 };
 
 // Blender's pose of the line from local channels (#n each): PoseBone.matrix per bone (armature
@@ -148,5 +164,23 @@ ParentTransform parent_transform(const Mat4& parent_pose_as, const Mat4& parent_
 void local_channels(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& rest_as,
                     InheritScale inherit, const Mat4& pose_as, Vec3* location, Quat* rotation, Vec3* scale,
                     bool inherit_rotation = true, bool local_location = true);
+
+namespace detail {
+// Pieces of the solve, exposed for tests.
+
+// The rotation by the angle atan2(s, c) about the unit axis, as Eigen's AngleAxis gives it (w >= 0),
+// worked out from the cosine and sine directly (no atan2, no sin / cos). c and s need not be
+// normalised; (0, 0) (or non-finite) gives the identity.
+Quat turn_about(const Vec3& axis, double c, double s);
+
+// The solve's short path for a bone that inherits its parent's rotation but not its scale
+// (InheritScale::kNone, as a bake's children do), taken where the parent pose's columns are
+// orthogonal (within 1e-14 of their lengths): rotscale and loc_t as parent_transform gives them,
+// to_parent = rotscale^-1 and loc_inverse = (loc's 3x3)^-1 without a general inverse. offs: the
+// bone's rest offset from its parent. False (nothing written): the general path is needed.
+bool none_frame_fast(const Mat4& parent_pose_as, const Mat3& offs_lin, const Vec3& offs_t,
+                     const Mat3& offs_lin_inverse, bool local_location, Mat3* rotscale, Mat3* to_parent,
+                     Mat3* loc_inverse, Vec3* loc_t);
+}  // namespace detail
 
 }  // namespace sts
