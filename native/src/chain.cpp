@@ -15,7 +15,7 @@ Mat3 normalized_columns(const Mat3& m, Vec3* lengths = nullptr) {
   for (int k = 0; k < 3; ++k) {
     const double len = m.col(k).norm();
     if (lengths) (*lengths)(k) = len;
-    r.col(k) = len > 0.0 ? Vec3(m.col(k) / len) : Vec3::Zero();
+    r.col(k) = len > 0.0 ? Vec3(m.col(k) * (1.0 / len)) : Vec3::Zero();
   }
   return r;
 }
@@ -37,20 +37,21 @@ Mat3 orthogonalize_stable_y(Mat3 m, bool normalize) {
   // Columns already orthogonal (a parent turned and scaled along its axes, as a bake poses it):
   // nothing to straighten.
   const double tiny = 1e-14 * m.squaredNorm();
-  if (std::abs(m.col(0).dot(m.col(1))) <= tiny && std::abs(m.col(1).dot(m.col(2))) <= tiny &&
-      std::abs(m.col(0).dot(m.col(2))) <= tiny) {
+  const double d01 = m.col(0).dot(m.col(1)), d12 = m.col(1).dot(m.col(2));
+  if (std::abs(d01) <= tiny && std::abs(d12) <= tiny && std::abs(m.col(0).dot(m.col(2))) <= tiny) {
     return normalize ? normalized_columns(m) : m;
   }
   Vec3 v1 = m.col(1), v2 = m.col(0), v3 = m.col(2);
   const double len_sq_v1 = v1.squaredNorm();
   if (len_sq_v1 > 0.0) {
-    v2 -= v1 * (v2.dot(v1) / len_sq_v1);
-    v3 -= v1 * (v3.dot(v1) / len_sq_v1);
-    if (normalize) v1 /= std::sqrt(len_sq_v1);
+    const double inv_len_sq_v1 = 1.0 / len_sq_v1;
+    v2 -= v1 * (d01 * inv_len_sq_v1);  // d01 = v2 . v1, d12 = v3 . v1
+    v3 -= v1 * (d12 * inv_len_sq_v1);
+    if (normalize) v1 *= 1.0 / std::sqrt(len_sq_v1);
   }
   const double length_v2 = v2.norm(), length_v3 = v3.norm();
-  Vec3 norm_v2 = length_v2 > 0.0 ? Vec3(v2 / length_v2) : Vec3::Zero();
-  Vec3 norm_v3 = length_v3 > 0.0 ? Vec3(v3 / length_v3) : Vec3::Zero();
+  Vec3 norm_v2 = length_v2 > 0.0 ? Vec3(v2 * (1.0 / length_v2)) : Vec3::Zero();
+  Vec3 norm_v3 = length_v3 > 0.0 ? Vec3(v3 * (1.0 / length_v3)) : Vec3::Zero();
   const double cos_angle = norm_v2.dot(norm_v3);
   const double abs_cos_angle = std::abs(cos_angle);
   if (abs_cos_angle > 1e-4 && abs_cos_angle < 1.0 - 1.1920929e-07) {
@@ -118,82 +119,69 @@ Mat4 ParentTransform::apply(const Vec3& location, const Quat& rotation, const Ve
 namespace {
 
 // Blender's parent transform as 3x3 parts and translations (the matrices are affine: no 4x4
-// arithmetic). The solve never needs rotscale's translation; ParentTransform has it.
-struct ParentAffine {
-  Mat3 rotscale;   // parent space -> armature space
-  Vec3 rotscale_t;
-  Mat3 loc;        // location channel -> armature space
-  Vec3 loc_t;
+// arithmetic). Its loc matrix is always the parent's pose times the rest offset (the pose alone
+// without a local location): loc = [P offs_lin | P offs_t + P_t], or [P | P offs_t + P_t].
+struct ParentRotscale {
+  Mat3 lin;  // rotscale: parent space -> armature space
+  Vec3 t;
   Vec3 post_scale = Vec3::Ones();
-  bool loc_is_rotscale = false;  // loc == rotscale (the full transform with a local location)
 };
 
-// parent_transform with the bone's rest offset from its parent (parent_rest^-1 rest: offs_lin,
-// offs_t) given, and the parent's pose as its 3x3 part and translation.
-ParentAffine parent_affine(const Mat3& parent_pose, const Vec3& parent_t, const Mat4& parent_rest_as,
-                           const Mat3& offs_lin, const Vec3& offs_t, InheritScale inherit, bool inherit_rotation,
-                           bool local_location) {
-  ParentAffine t;
-  const bool full_transform = inherit_rotation && inherit == InheritScale::kFull;
-  if (full_transform) {
-    t.rotscale = parent_pose * offs_lin;
-    t.rotscale_t = parent_pose * offs_t + parent_t;
-  } else {
-    Mat3 lin;
-    Vec3 translation;
-    if (inherit_rotation) {
-      lin = parent_pose;
-      translation = parent_t;
-      switch (inherit) {
-        case InheritScale::kFull:
-        case InheritScale::kFixShear:
-          break;
-        case InheritScale::kNone:
-        case InheritScale::kAverage:
-          lin = orthogonalize_stable_y(lin, true);
-          break;
-        case InheritScale::kAligned:
-          lin = normalized_columns(orthogonalize_stable_y(lin, false), &t.post_scale);
-          break;
-        case InheritScale::kNoneLegacy:
-          lin = normalized_columns(lin);
-          break;
-      }
-    } else {
-      lin = parent_rest_as.topLeftCorner<3, 3>();
-      translation = parent_rest_as.topRightCorner<3, 1>();
-      switch (inherit) {
-        case InheritScale::kFull:
-          lin *= column_lengths(parent_pose).asDiagonal();
-          break;
-        case InheritScale::kFixShear:
-          lin *= size_fix_shear(parent_pose).asDiagonal();
-          break;
-        case InheritScale::kAligned:
-          t.post_scale = size_fix_shear(parent_pose);
-          break;
-        case InheritScale::kNone:
-        case InheritScale::kAverage:
-        case InheritScale::kNoneLegacy:
-          break;
-      }
+// parent_transform's rotscale and post scale, with the bone's rest offset from its parent
+// (parent_rest^-1 rest: offs_lin, offs_t) given and the parent's pose as its 3x3 part and
+// translation.
+ParentRotscale parent_rotscale(const Mat3& parent_pose, const Vec3& parent_t, const Mat4& parent_rest_as,
+                               const Mat3& offs_lin, const Vec3& offs_t, InheritScale inherit,
+                               bool inherit_rotation) {
+  ParentRotscale t;
+  if (inherit_rotation && inherit == InheritScale::kFull) {  // the full transform
+    t.lin = parent_pose * offs_lin;
+    t.t = parent_pose * offs_t + parent_t;
+    return t;
+  }
+  Mat3 lin;
+  Vec3 translation;
+  if (inherit_rotation) {
+    lin = parent_pose;
+    translation = parent_t;
+    switch (inherit) {
+      case InheritScale::kFull:
+      case InheritScale::kFixShear:
+        break;
+      case InheritScale::kNone:
+      case InheritScale::kAverage:
+        lin = orthogonalize_stable_y(lin, true);
+        break;
+      case InheritScale::kAligned:
+        lin = normalized_columns(orthogonalize_stable_y(lin, false), &t.post_scale);
+        break;
+      case InheritScale::kNoneLegacy:
+        lin = normalized_columns(lin);
+        break;
     }
-    if (inherit == InheritScale::kAverage) lin *= std::cbrt(std::abs(parent_pose.determinant()));
-    t.rotscale = lin * offs_lin;
-    t.rotscale_t = lin * offs_t + translation;
-    if (inherit == InheritScale::kFixShear) t.rotscale = orthogonalize_stable_y(t.rotscale, false);
-  }
-  if (!local_location) {
-    t.loc = parent_pose;
-    t.loc_t = parent_pose * offs_t + parent_t;
-  } else if (!full_transform) {
-    t.loc = parent_pose * offs_lin;
-    t.loc_t = parent_pose * offs_t + parent_t;
   } else {
-    t.loc = t.rotscale;
-    t.loc_t = t.rotscale_t;
-    t.loc_is_rotscale = true;
+    lin = parent_rest_as.topLeftCorner<3, 3>();
+    translation = parent_rest_as.topRightCorner<3, 1>();
+    switch (inherit) {
+      case InheritScale::kFull:
+        lin *= column_lengths(parent_pose).asDiagonal();
+        break;
+      case InheritScale::kFixShear:
+        lin *= size_fix_shear(parent_pose).asDiagonal();
+        break;
+      case InheritScale::kAligned:
+        t.post_scale = size_fix_shear(parent_pose);
+        break;
+      case InheritScale::kNone:
+      case InheritScale::kAverage:
+      case InheritScale::kNoneLegacy:
+        break;
+    }
   }
+  if (inherit == InheritScale::kAverage) lin *= std::cbrt(std::abs(parent_pose.determinant()));
+  t.lin = lin * offs_lin;
+  t.t = lin * offs_t + translation;
+  if (inherit == InheritScale::kFixShear) t.lin = orthogonalize_stable_y(t.lin, false);
   return t;
 }
 
@@ -206,13 +194,16 @@ Mat4 affine(const Mat3& lin, const Vec3& translation) {
 
 ParentTransform parent_transform_offs(const Mat4& parent_pose_as, const Mat4& parent_rest_as, const Mat4& offs,
                                       InheritScale inherit, bool inherit_rotation, bool local_location) {
-  const ParentAffine a = parent_affine(parent_pose_as.topLeftCorner<3, 3>(), parent_pose_as.topRightCorner<3, 1>(),
-                                       parent_rest_as, offs.topLeftCorner<3, 3>(), offs.topRightCorner<3, 1>(),
-                                       inherit, inherit_rotation, local_location);
+  const Mat3 parent_pose = parent_pose_as.topLeftCorner<3, 3>();
+  const Vec3 parent_t = parent_pose_as.topRightCorner<3, 1>();
+  const Mat3 offs_lin = offs.topLeftCorner<3, 3>();
+  const Vec3 offs_t = offs.topRightCorner<3, 1>();
+  const ParentRotscale r =
+      parent_rotscale(parent_pose, parent_t, parent_rest_as, offs_lin, offs_t, inherit, inherit_rotation);
   ParentTransform t;
-  t.rotscale = affine(a.rotscale, a.rotscale_t);
-  t.loc = affine(a.loc, a.loc_t);
-  t.post_scale = a.post_scale;
+  t.rotscale = affine(r.lin, r.t);
+  t.loc = affine(local_location ? Mat3(parent_pose * offs_lin) : parent_pose, parent_pose * offs_t + parent_t);
+  t.post_scale = r.post_scale;
   return t;
 }
 
@@ -437,15 +428,18 @@ Turn solve_segment(const View& view, const Mat3& to_parent, const Vec3& origin_a
   }
   bool ok = q > 1e-9 * seg_len && v_len > 1e-12 * (ray_dir.norm() + w.norm());
   if (ok) {
-    const Vec3 u = v / v_len;
-    const double r_a = ray_dir.dot(axis), r_u = ray_dir.dot(u), w_a = w.dot(axis), w_u = w.dot(u);
+    // u = v / |v| is the unit across the axis towards the target; the products below take v
+    // itself (r_v = |v| r_u, w_v = |v| w_u), which spares dividing by |v|.
+    const double r_a = ray_dir.dot(axis), r_v = ray_dir.dot(v), w_a = w.dot(axis), w_v = w.dot(v);
     // s (p, q) = (w_a, w_u) + lambda (r_a, r_u): the turned, stretched segment meets the ray.
-    const double det = q * r_a - p * r_u;
-    const double stretch = std::abs(det) > 1e-15 ? (r_a * w_u - r_u * w_a) / det : -1.0;
+    // det |v| with det = q r_a - p r_u, and the stretch (r_a w_u - r_u w_a) / det.
+    const double det_v = q * r_a * v_len - p * r_v;
+    const double stretch = std::abs(det_v) > 1e-15 * v_len ? (r_a * w_v - r_v * w_a) / det_v : -1.0;
     ok = std::isfinite(stretch) && stretch > 1e-6 && stretch < 1e6;
     if (ok) {
-      // The turn about the axis taking the across part to u: its cosine and sine, times q.
-      out.rotation = detail::turn_about(axis, across.dot(u), across.cross(u).dot(axis));
+      // The turn about the axis taking the across part to u: its cosine and sine times q |v|
+      // (|across| |v|: across and v lie across the axis).
+      out.rotation = detail::turn_about(axis, across.dot(v), across.cross(v).dot(axis), q * v_len);
       out.stretch = stretch;
     }
   }
@@ -461,13 +455,15 @@ bool runs_along(const Vec3& segment_l) { return std::abs(segment_l.y()) >= std::
 
 namespace detail {
 
-Quat turn_about(const Vec3& axis, double c, double s) {
+Quat turn_about(const Vec3& axis, double c, double s) { return turn_about(axis, c, s, std::sqrt(c * c + s * s)); }
+
+Quat turn_about(const Vec3& axis, double c, double s, double r) {
   // With r = |(c, s)| and the turn's angle t (cos t = c / r, sin t = s / r), both
   //   (r + c, s)              = 2 r cos(t/2) (cos t/2, sin t/2)   (used for c >= 0: no cancellation)
   //   sign(s) (s, r - c)      = 2 r |sin(t/2)| (cos t/2, sin t/2)  (c < 0: none near a half turn)
   // point along the half angle; normalised, they are the quaternion's w (>= 0) and sine part.
-  const double r = std::sqrt(c * c + s * s);
-  if (!(r > 0.0) || !std::isfinite(r)) return Quat::Identity();
+  // (Neither has length 0 for r > 0: r + c >= r, r - c > r.)
+  if (!(r > 0.0) || !std::isfinite(r) || !std::isfinite(c) || !std::isfinite(s)) return Quat::Identity();
   double cos_part, sin_part;
   if (c >= 0.0) {
     cos_part = r + c;
@@ -481,13 +477,12 @@ Quat turn_about(const Vec3& axis, double c, double s) {
   return Quat(cos_part * k, h * axis.x(), h * axis.y(), h * axis.z());
 }
 
-bool none_frame_fast(const Mat4& parent_pose_as, const Mat3& offs_lin, const Vec3& offs_t,
-                     const Mat3& offs_lin_inverse, bool local_location, Mat3* rotscale, Mat3* to_parent,
-                     Mat3* loc_inverse, Vec3* loc_t) {
+bool none_frame_fast(const Mat3& parent_pose, const Mat3& offs_lin, const Mat3& offs_lin_inverse, Mat3* rotscale,
+                     Mat3* to_parent) {
   // The parent's pose P = N diag(l): N its columns normalised, l their lengths. Blender's NONE
   // takes rotscale = N offs (orthogonalize_stable_y leaves columns that are orthogonal as they are
-  // and normalises them). Where N is orthonormal, N^-1 = N^T, and P^-1 = diag(1 / l) N^T.
-  const Mat3 p = parent_pose_as.topLeftCorner<3, 3>();
+  // and normalises them). Where N is orthonormal, N^-1 = N^T.
+  const Mat3& p = parent_pose;
   const double sq0 = p.col(0).squaredNorm(), sq1 = p.col(1).squaredNorm(), sq2 = p.col(2).squaredNorm();
   const double d01 = p.col(0).dot(p.col(1)), d12 = p.col(1).dot(p.col(2)), d02 = p.col(0).dot(p.col(2));
   // orthogonalize_stable_y's test for columns left as they are, and a tighter one on the cosines
@@ -503,26 +498,36 @@ bool none_frame_fast(const Mat4& parent_pose_as, const Mat3& offs_lin, const Vec
   const Mat3 n = p * inv_l.asDiagonal();
   *rotscale = n * offs_lin;
   *to_parent = offs_lin_inverse * n.transpose();
-  // loc = P offs (or P without a local location); loc^-1 = offs^-1 diag(1 / l) N^T.
-  const Mat3 p_inverse = inv_l.asDiagonal() * n.transpose();
-  *loc_inverse = local_location ? Mat3(offs_lin_inverse * p_inverse) : p_inverse;
-  *loc_t = p * offs_t + parent_pose_as.topRightCorner<3, 1>();
   return true;
 }
 
 }  // namespace detail
 
 // A bone's parent transform as the solve uses it: Blender's rotscale matrix (parent space ->
-// armature space) with its inverse, the post scale, and the location matrix inverted.
+// armature space) with its inverse, the post scale, and loc's translation. (loc's 3x3 part is the
+// parent's pose times the rest offset, or the pose alone: the location channel is worked out from
+// the parent's PoseInverse.)
 struct ChainSolver::Frame {
   Mat3 rotscale;
-  Mat3 to_parent;    // rotscale^-1: armature space -> parent space
-  Mat3 loc_inverse;  // loc's 3x3 part inverted: an armature-space offset from loc_t -> location channel
-  Vec3 loc_t;        // loc's translation (armature space)
+  Mat3 to_parent;  // rotscale^-1: armature space -> parent space
+  Vec3 loc_t;      // loc's translation: where a location channel of zero puts the head (armature space)
   Vec3 post_scale = Vec3::Ones();
   bool unit_post_scale = true;  // post_scale is (1, 1, 1)
-  Vec3 location(const Vec3& head_as) const { return loc_inverse * (head_as - loc_t); }
 };
+
+namespace {
+
+// A bone's pose (3x3 part P, armature space) inverted, from what the solve has at hand: P =
+// rotscale R diag(d) (its parent's rotscale, its turn, its scale times the post scale), so P^-1 y =
+// diag(1 / d) R^T rotscale^-1 y, without a general inverse. Or P^-1 given (R identity, d ones).
+struct PoseInverse {
+  Mat3 to_parent = Mat3::Identity();  // rotscale^-1
+  Mat3 rotation = Mat3::Identity();   // R
+  Vec3 inv_d = Vec3::Ones();          // 1 / d
+  Vec3 apply(const Vec3& y_as) const { return inv_d.cwiseProduct(rotation.transpose() * (to_parent * y_as)); }
+};
+
+}  // namespace
 
 ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
   chain_.validate();
@@ -562,28 +567,28 @@ ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
     }
     bone_rest_.push_back(b);
   }
+  root_parent_inverse_ = chain_.root_parent_pose_as.topLeftCorner<3, 3>().inverse();
 }
 
 ChainSolver::Frame ChainSolver::frame_of(int bone, const std::vector<Mat4>& pose_as) const {
   const int p = chain_.parent_of(bone);
-  const Mat4& parent_pose = p < 0 ? chain_.root_parent_pose_as : pose_as[static_cast<size_t>(p)];
+  const Mat4& parent_pose_as = p < 0 ? chain_.root_parent_pose_as : pose_as[static_cast<size_t>(p)];
   const Mat4& parent_rest = p < 0 ? chain_.root_parent_rest_as : chain_.rest_as[static_cast<size_t>(p)];
+  const Mat3 parent_pose = parent_pose_as.topLeftCorner<3, 3>();
+  const Vec3 parent_t = parent_pose_as.topRightCorner<3, 1>();
   const BoneRest& b = bone_rest_[static_cast<size_t>(bone)];
   Frame f;
+  f.loc_t = parent_pose * b.offs_t + parent_t;
   if (b.inherit == InheritScale::kNone && b.inherit_rotation &&
-      detail::none_frame_fast(parent_pose, b.offs_lin, b.offs_t, b.offs_lin_inverse, b.local_location, &f.rotscale,
-                              &f.to_parent, &f.loc_inverse, &f.loc_t)) {
+      detail::none_frame_fast(parent_pose, b.offs_lin, b.offs_lin_inverse, &f.rotscale, &f.to_parent)) {
     return f;  // post_scale (1, 1, 1)
   }
-  const ParentAffine a = parent_affine(parent_pose.topLeftCorner<3, 3>(), parent_pose.topRightCorner<3, 1>(),
-                                       parent_rest, b.offs_lin, b.offs_t, b.inherit, b.inherit_rotation,
-                                       b.local_location);
-  f.rotscale = a.rotscale;
-  f.to_parent = a.rotscale.inverse();
-  f.loc_inverse = a.loc_is_rotscale ? f.to_parent : Mat3(a.loc.inverse());
-  f.loc_t = a.loc_t;
-  f.post_scale = a.post_scale;
-  f.unit_post_scale = (a.post_scale.array() == 1.0).all();
+  const ParentRotscale r =
+      parent_rotscale(parent_pose, parent_t, parent_rest, b.offs_lin, b.offs_t, b.inherit, b.inherit_rotation);
+  f.rotscale = r.lin;
+  f.to_parent = r.lin.inverse();
+  f.post_scale = r.post_scale;
+  f.unit_post_scale = (r.post_scale.array() == 1.0).all();
   return f;
 }
 
@@ -645,21 +650,32 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
   pose.scale.resize(nn);
   thread_local std::vector<Vec3> head_as;
   head_as.assign(nn, Vec3::Zero());
+  // Each solved bone's pose inverted (for its children's locations); the root's parent's is fixed.
+  thread_local std::vector<PoseInverse> pose_inverse;
+  pose_inverse.resize(nn);
+  PoseInverse root_parent_inverse;
+  root_parent_inverse.to_parent = root_parent_inverse_;
+  auto parent_inverse = [&](int k) -> const PoseInverse& {
+    const int p = chain.parent_of(k);
+    return p < 0 ? root_parent_inverse : pose_inverse[static_cast<size_t>(p)];
+  };
 
   // The bone's scale channel: the segment's stretch along the bone's axis, when the segment runs
   // mostly along it.
   auto bone_scale = [&](const Turn& turn, bool along) {
     return rigid || !along ? Vec3::Ones() : stretch_scale(chain.bone_stretch, turn.stretch);
   };
-  // Bone k's pose and channels: turned = rotscale * turn (armature space from the bone's rest
-  // frame before the scale), its head at head (armature space).
-  auto finish_bone = [&](int k, const Frame& parent, const Turn& turn, const Vec3& scale, const Mat3& turned,
-                         const Vec3& head) {
+  // Bone k's pose and channels: rotation = the turn's matrix, turned = rotscale * rotation
+  // (armature space from the bone's rest frame before the scale), its head at head (armature space).
+  auto finish_bone = [&](int k, const Frame& parent, const Turn& turn, const Vec3& scale, const Mat3& rotation,
+                         const Mat3& turned, const Vec3& head) {
     const auto i = static_cast<size_t>(k);
+    const BoneRest& b = bone_rest_[i];
     if (!turn.ok) ++pose.fallbacks;
     if (turn.out_of_reach) ++pose.out_of_reach;
+    const Vec3 d = parent.unit_post_scale ? scale : Vec3(scale.cwiseProduct(parent.post_scale));
+    const Mat3 lin = turned * d.asDiagonal();
     Mat4& m = pose.pose_as[i];
-    const Mat3 lin = turned * (parent.unit_post_scale ? scale : Vec3(scale.cwiseProduct(parent.post_scale))).asDiagonal();
     m.topLeftCorner<3, 3>() = lin;
     m.topRightCorner<3, 1>() = head;
     m.row(3) << 0.0, 0.0, 0.0, 1.0;
@@ -667,8 +683,22 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
     pose.stretch[i] = turn.stretch;
     pose.rotation[i] = turn.rotation;
     pose.scale[i] = scale;
-    pose.location[i] = parent.location(head);
+    // The location channel: loc^-1 (head - loc_t), loc = P offs_lin (P without a local location)
+    // for the parent's pose P.
+    const Vec3 in_parent = parent_inverse(k).apply(head - parent.loc_t);
+    pose.location[i] = b.local_location ? Vec3(b.offs_lin_inverse * in_parent) : in_parent;
     head_as[i] = head;
+    // This pose inverted, for the children: by its factors where d has no zero, else directly.
+    PoseInverse& inverse = pose_inverse[i];
+    if ((d.array() != 0.0).all() && d.allFinite()) {
+      inverse.to_parent = parent.to_parent;
+      inverse.rotation = rotation;
+      inverse.inv_d = d.cwiseInverse();
+    } else {
+      inverse.to_parent = lin.inverse();
+      inverse.rotation.setIdentity();
+      inverse.inv_d.setOnes();
+    }
   };
 
   // The common ancestor, from its two line points: where the sides attach, or its own ends.
@@ -721,8 +751,9 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
                            targets_vp.row(end_j).transpose(), rigid);
     }
     const Vec3 scale = bone_scale(turn, runs_along(segment_l));
-    const Mat3 turned = parent.rotscale * turn.rotation.toRotationMatrix();
-    finish_bone(c, parent, turn, scale, turned,
+    const Mat3 rotation = turn.rotation.toRotationMatrix();
+    const Mat3 turned = parent.rotscale * rotation;
+    finish_bone(c, parent, turn, scale, rotation, turned,
                 pivot_as - turned * scale.cwiseProduct(parent.post_scale).cwiseProduct(pivot_l));
     // Where the sides start (a side's first bone gets the location that puts its head there).
     const Vec3 end_as = pivot_as + turn.stretch * (turned * segment_l);
@@ -750,8 +781,9 @@ void ChainSolver::solve(const Mat4& world_from_armature, const Camera& camera, c
                              targets_vp.row(b.segment_joint).transpose(), rigid);
       }
       const Vec3 scale = bone_scale(turn, unit ? b.along : runs_along(segment_l));
-      const Mat3 turned = parent.rotscale * turn.rotation.toRotationMatrix();
-      finish_bone(k, parent, turn, scale, turned, head);
+      const Mat3 rotation = turn.rotation.toRotationMatrix();
+      const Mat3 turned = parent.rotscale * rotation;
+      finish_bone(k, parent, turn, scale, rotation, turned, head);
       const int next = k + step;
       if (next >= 0 && next < n) {
         // The next head where the turned, stretched segment ends (its location puts it there).

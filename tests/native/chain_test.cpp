@@ -702,12 +702,11 @@ TEST(TurnAbout, NoLengthOrNotFiniteIsNoTurn) {
 }
 
 // The short path for NONE (orthogonal parent columns) against parent_transform's general formula:
-// random parents turned and scaled along their axes (scales from 1e-3 to 1e3), random rest offsets,
-// with and without a local location.
+// random parents turned and scaled along their axes (scales from 1e-3 to 1e3), random rest offsets.
 TEST(NoneFrameFast, MatchesTheGeneralParentTransform) {
   std::mt19937 rng(402);
-  int fast = 0;
   for (int trial = 0; trial < 400; ++trial) {
+    SCOPED_TRACE(::testing::Message() << "trial " << trial);
     const bool extreme = trial % 4 == 3;
     const Vec3 scale = extreme ? Vec3(std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)),
                                       std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)),
@@ -716,58 +715,36 @@ TEST(NoneFrameFast, MatchesTheGeneralParentTransform) {
     const Mat4 parent_pose = test::random_rigid(rng, 4.0) * affine(scale.asDiagonal(), Vec3::Zero());
     const Mat4 parent_rest = test::random_rigid(rng, 3.0);
     const Mat4 rest = parent_rest * test::random_rigid(rng, 1.5);
-    const Mat4 offs = parent_rest.inverse() * rest;
-    const Mat3 offs_lin = offs.topLeftCorner<3, 3>();
-    for (const bool local_location : {true, false}) {
-      SCOPED_TRACE(::testing::Message() << "trial " << trial << " local_location " << local_location);
-      const ParentTransform t =
-          parent_transform(parent_pose, parent_rest, rest, InheritScale::kNone, true, local_location);
-      Mat3 rotscale, to_parent, loc_inverse;
-      Vec3 loc_t;
-      ASSERT_TRUE(detail::none_frame_fast(parent_pose, offs_lin, offs.topRightCorner<3, 1>(), offs_lin.inverse(),
-                                          local_location, &rotscale, &to_parent, &loc_inverse, &loc_t));
-      ++fast;
-      EXPECT_TRUE(near_mat(rotscale, t.rotscale.topLeftCorner<3, 3>(), 1e-15));
-      EXPECT_TRUE(near_vec(t.post_scale, Vec3::Ones(), 0.0));
-      const Mat3 loc = t.loc.topLeftCorner<3, 3>();
-      EXPECT_TRUE(near_vec(loc_t, t.loc.topRightCorner<3, 1>(), 1e-14 * (1.0 + loc_t.norm())));
-      // The inverses: as the general inverse, to rounding. rotscale is a rotation; loc has the
-      // parent's scales, so its inverse is compared by residual (X loc - I) against the general
-      // inverse's, and allowed the rounding of its condition (largest scale over smallest).
-      EXPECT_TRUE(near_mat(to_parent, t.rotscale.topLeftCorner<3, 3>().inverse(), 1e-14));
-      EXPECT_TRUE(near_mat(to_parent * rotscale, Mat3::Identity(), 1e-14));
-      const double condition = scale.maxCoeff() / scale.minCoeff();
-      const double general_residual = (loc.inverse() * loc - Mat3::Identity()).cwiseAbs().maxCoeff();
-      const double residual = (loc_inverse * loc - Mat3::Identity()).cwiseAbs().maxCoeff();
-      EXPECT_LE(residual, 2.0 * general_residual + 1e-15 * condition);
-      // And it is an inverse, not just accurate: off by far more, these fail.
-      if (!extreme) {
-        EXPECT_TRUE(near_mat(loc_inverse, loc.inverse(), 1e-13));
-      }
-    }
+    const Mat3 offs_lin = (parent_rest.inverse() * rest).topLeftCorner<3, 3>();
+    const ParentTransform t = parent_transform(parent_pose, parent_rest, rest, InheritScale::kNone, true, true);
+    Mat3 rotscale, to_parent;
+    ASSERT_TRUE(detail::none_frame_fast(parent_pose.topLeftCorner<3, 3>(), offs_lin, offs_lin.inverse(), &rotscale,
+                                        &to_parent));
+    EXPECT_TRUE(near_mat(rotscale, t.rotscale.topLeftCorner<3, 3>(), 1e-15));
+    EXPECT_TRUE(near_vec(t.post_scale, Vec3::Ones(), 0.0));
+    // The inverse: as the general one, to rounding (rotscale is a rotation).
+    EXPECT_TRUE(near_mat(to_parent, t.rotscale.topLeftCorner<3, 3>().inverse(), 1e-14));
+    EXPECT_TRUE(near_mat(to_parent * rotscale, Mat3::Identity(), 1e-14));
   }
-  EXPECT_EQ(fast, 800);
 }
 
 TEST(NoneFrameFast, ShearedParentsTakeTheGeneralPath) {
   // Columns not orthogonal (a non-uniform scale across the parent's axes): Blender straightens
   // them (orthogonalize_stable_y), which the short path does not do.
   std::mt19937 rng(403);
-  Mat3 rotscale, to_parent, loc_inverse;
-  Vec3 loc_t;
+  Mat3 rotscale, to_parent;
   for (const double skew : {0.3, 1e-6, 1e-12}) {
     const Mat4 parent_pose = test::random_rigid(rng, 2.0) * affine(Vec3(1.5, 0.5, 1.0).asDiagonal(), Vec3::Zero()) *
                              affine(Eigen::AngleAxisd(skew, Vec3(1.0, 1.0, 0.0).normalized()).toRotationMatrix(),
                                     Vec3::Zero());
-    EXPECT_FALSE(detail::none_frame_fast(parent_pose, Mat3::Identity(), Vec3::Zero(), Mat3::Identity(), true,
-                                         &rotscale, &to_parent, &loc_inverse, &loc_t))
+    EXPECT_FALSE(detail::none_frame_fast(parent_pose.topLeftCorner<3, 3>(), Mat3::Identity(), Mat3::Identity(),
+                                         &rotscale, &to_parent))
         << skew;
   }
   // A zero-length column cannot be normalised: the general path (which leaves it zero).
-  Mat4 flat = Mat4::Identity();
+  Mat3 flat = Mat3::Identity();
   flat(1, 1) = 0.0;
-  EXPECT_FALSE(detail::none_frame_fast(flat, Mat3::Identity(), Vec3::Zero(), Mat3::Identity(), true, &rotscale,
-                                       &to_parent, &loc_inverse, &loc_t));
+  EXPECT_FALSE(detail::none_frame_fast(flat, Mat3::Identity(), Mat3::Identity(), &rotscale, &to_parent));
 }
 
 }  // namespace

@@ -148,6 +148,7 @@ class ChainSolver {
   std::vector<Mat4> rest_inverse_;            // rest_as^-1 per bone
   std::vector<Mat4> offs_;                    // parent rest^-1 * rest per bone
   std::vector<BoneRest> bone_rest_;
+  Mat3 root_parent_inverse_;  // root_parent_pose_as^-1, 3x3 part
 };
 
 // Blender's pose of the line from local channels (#n each): PoseBone.matrix per bone (armature
@@ -172,15 +173,17 @@ namespace detail {
 // worked out from the cosine and sine directly (no atan2, no sin / cos). c and s need not be
 // normalised; (0, 0) (or non-finite) gives the identity.
 Quat turn_about(const Vec3& axis, double c, double s);
+// The same with r = |(c, s)| known (as the solve knows it, to rounding).
+Quat turn_about(const Vec3& axis, double c, double s, double r);
 
 // The solve's short path for a bone that inherits its parent's rotation but not its scale
 // (InheritScale::kNone, as a bake's children do), taken where the parent pose's columns are
-// orthogonal (within 1e-14 of their lengths): rotscale and loc_t as parent_transform gives them,
-// to_parent = rotscale^-1 and loc_inverse = (loc's 3x3)^-1 without a general inverse. offs: the
-// bone's rest offset from its parent. False (nothing written): the general path is needed.
-bool none_frame_fast(const Mat4& parent_pose_as, const Mat3& offs_lin, const Vec3& offs_t,
-                     const Mat3& offs_lin_inverse, bool local_location, Mat3* rotscale, Mat3* to_parent,
-                     Mat3* loc_inverse, Vec3* loc_t);
+// orthogonal (their cosines within 1e-14): rotscale as parent_transform gives it, and to_parent =
+// rotscale^-1 without a general inverse. parent_pose: the parent's pose, 3x3 part; offs_lin: the
+// 3x3 part of the bone's rest offset from its parent, and its inverse. False (nothing written):
+// the general path is needed.
+bool none_frame_fast(const Mat3& parent_pose, const Mat3& offs_lin, const Mat3& offs_lin_inverse, Mat3* rotscale,
+                     Mat3* to_parent);
 }  // namespace detail
 
 }  // namespace sts
