@@ -749,3 +749,62 @@ TEST(NoneFrameFast, ShearedParentsTakeTheGeneralPath) {
 
 }  // namespace
 }  // namespace sts
+
+namespace sts {
+namespace {
+
+// The solve's channels against local_channels (Blender's general formulas, general inverses) for
+// the pose it solved, bone by bone: random lines of up to 8 bones in every inherit mode, with
+// inherited rotation and local location on or off, connected or not, the common ancestor anywhere,
+// under a root parent that is scaled or sheared, all three stretch modes, both cameras. What the
+// solve takes as short paths (NONE's inverse by transpose, each location from the parent's pose
+// inverted by its factors) must agree with them to rounding.
+TEST(SolveChain, ChannelsAreLocalChannelsOfTheSolvedPose) {
+  std::mt19937 rng(404);
+  int bones_checked = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 1 + trial % 8;
+    Scene sc = make_scene(n, trial % 2 == 0, static_cast<Arm>(trial % 4), 5000u + static_cast<unsigned>(trial));
+    ChainRest& chain = sc.chain;
+    chain.common = static_cast<int>(test::random_scalar(rng, 0.0, n - 1e-9));
+    chain.bone_stretch = static_cast<BoneStretch>(trial % 3);
+    chain.inherit_rotation.clear();
+    chain.local_location.clear();
+    chain.connected.clear();
+    for (int i = 0; i < n; ++i) {
+      chain.inherit_scale[static_cast<size_t>(i)] = static_cast<InheritScale>(static_cast<int>(test::random_scalar(rng, 0.0, 5.999)));
+      chain.inherit_rotation.push_back(test::random_scalar(rng, 0.0, 1.0) > 0.2);
+      chain.local_location.push_back(test::random_scalar(rng, 0.0, 1.0) > 0.2);
+      chain.connected.push_back(test::random_scalar(rng, 0.0, 1.0) < 0.3);
+    }
+    if (trial % 3 != 0) {
+      chain.root_parent_rest_as = test::random_rigid(rng, 2.0);
+      Mat3 lin = test::random_rotation(rng).toRotationMatrix() * Vec3(1.4, 0.8, 1.1).asDiagonal();
+      if (trial % 3 == 2) lin *= test::random_rotation(rng).toRotationMatrix();  // shear
+      chain.root_parent_pose_as = chain.root_parent_rest_as * affine(lin, test::random_vec(rng, -0.3, 0.3));
+    }
+    const Points2 targets = perturbed_targets(sc, 6000u + static_cast<unsigned>(trial), 0.2);
+    const ChainPose pose = solve_chain(chain, sc.world_from_armature, sc.camera, targets);
+    const double size = 1.0 + pose.joints_as.cwiseAbs().maxCoeff();
+    for (int i = 0; i < n; ++i) {
+      SCOPED_TRACE(::testing::Message() << "trial " << trial << " bone " << i);
+      const auto k = static_cast<size_t>(i);
+      const int p = chain.parent_of(i);
+      const Mat4& parent_pose = p < 0 ? chain.root_parent_pose_as : pose.pose_as[static_cast<size_t>(p)];
+      const Mat4& parent_rest = p < 0 ? chain.root_parent_rest_as : chain.rest_as[static_cast<size_t>(p)];
+      Vec3 location, scale;
+      Quat rotation;
+      local_channels(parent_pose, parent_rest, chain.rest_as[k], chain.inherit_scale[k], pose.pose_as[k], &location,
+                     &rotation, &scale, chain.inherit_rotation[k], chain.local_location[k]);
+      const double stretch = std::max(1.0, pose.stretch[k]);
+      EXPECT_TRUE(near_vec(pose.location[k], location, 1e-10 * size * stretch));
+      EXPECT_TRUE(near_vec(pose.scale[k], scale, 1e-10 * stretch));
+      EXPECT_TRUE(same_rotation(pose.rotation[k], rotation, 1e-10));
+      ++bones_checked;
+    }
+  }
+  EXPECT_GT(bones_checked, 1000);
+}
+
+}  // namespace
+}  // namespace sts
