@@ -358,8 +358,9 @@ struct View {
     view_dir_as = (armature_from_world.topLeftCorner<3, 3>() * view_dir_ws).normalized();
     camera_lin_as = armature_from_world.topLeftCorner<3, 3>() * camera.world_from_camera.topLeftCorner<3, 3>();
   }
-  // The viewing ray's direction through a point (armature space).
-  Vec3 axis_at(const Vec3& p_as) const { return camera.orthographic ? view_dir_as : Vec3((p_as - eye_as).normalized()); }
+  // The viewing ray's direction through a point (armature space; unit for an orthographic camera,
+  // else of any length: zero at the eye).
+  Vec3 axis_at(const Vec3& p_as) const { return camera.orthographic ? view_dir_as : Vec3(p_as - eye_as); }
   // The ray of points that project to target_vp: its origin and direction (not unit), armature space.
   void target_ray(const Vec2& target_vp, Vec3* origin_as, Vec3* dir_as) const {
     if (camera.orthographic) {
@@ -385,7 +386,10 @@ Turn solve_segment(const View& view, const Mat3& to_parent, const Vec3& origin_a
   Turn out;
   Vec3 ray_origin_as, ray_dir_as;
   view.target_ray(target_vp, &ray_origin_as, &ray_dir_as);
-  const Vec3 axis = (to_parent * view.axis_at(origin_as)).normalized();
+  // The axis normalised (zero stays zero) by a square root and a reciprocal side by side.
+  const Vec3 axis_raw = to_parent * view.axis_at(origin_as);
+  const double axis_sq = axis_raw.squaredNorm();
+  const Vec3 axis = axis_sq > 0.0 ? Vec3(axis_raw * (std::sqrt(axis_sq) * (1.0 / axis_sq))) : axis_raw;
   const Vec3 w = to_parent * (ray_origin_as - origin_as);
   const Vec3 ray_dir = to_parent * ray_dir_as;
   if (!(seg_len > 0.0) || !axis.allFinite() || !w.allFinite()) {
