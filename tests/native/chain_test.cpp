@@ -651,3 +651,160 @@ TEST(JointParameters, ByRestLengthOrEvenly) {
 
 }  // namespace
 }  // namespace sts
+
+// ----- The solve's short paths against the general formulas ------------------------------------
+
+namespace sts {
+namespace {
+
+// turn_about(axis, c, s) against Eigen's AngleAxis of atan2(s, c), over random axes and angles,
+// angles near 0, near a quarter turn and near a half turn from either side (and exactly there, for
+// both signs of zero), and (c, s) of any length.
+TEST(TurnAbout, MatchesTheAngleAxisOfAtan2) {
+  std::mt19937 rng(401);
+  const double pi = std::numbers::pi;
+  std::vector<double> angles = {0.0, -0.0, 1e-300, -1e-300, 1e-17, -1e-17, 1e-9, -1e-9, 1e-4, -1e-4,
+                                pi / 2, -pi / 2, pi / 2 + 1e-13, pi / 2 - 1e-13, -pi / 2 + 1e-13, -pi / 2 - 1e-13,
+                                pi, -pi, pi - 1e-15, -pi + 1e-15, pi - 1e-9, -pi + 1e-9, pi - 1e-4, -pi + 1e-4};
+  for (int k = 0; k < 2000; ++k) angles.push_back(test::random_scalar(rng, -pi, pi));
+  int checked = 0;
+  for (const double angle : angles) {
+    const Vec3 axis = test::random_rotation(rng) * Vec3::UnitX();
+    for (const double r : {1.0, 3e-7, 2.5e5}) {
+      const double c = r * std::cos(angle), s = r * std::sin(angle);
+      const Quat want(Eigen::AngleAxisd(std::atan2(s, c), axis));
+      const Quat got = detail::turn_about(axis, c, s);
+      SCOPED_TRACE(::testing::Message() << "angle " << angle << " r " << r);
+      ASSERT_TRUE(got.coeffs().allFinite());
+      EXPECT_GE(got.w(), 0.0);
+      EXPECT_NEAR(got.norm(), 1.0, 1e-15);
+      EXPECT_LE((got.coeffs() - want.coeffs()).cwiseAbs().maxCoeff(), 1e-15)
+          << "got " << got.coeffs().transpose() << " want " << want.coeffs().transpose();
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 3 * static_cast<int>(angles.size()));
+  // The exact half turn: c < 0, s = +0 or -0 (atan2 gives +pi or -pi).
+  const Vec3 axis = Vec3(1.0, 2.0, 2.0) / 3.0;
+  const Eigen::Vector4d half_turn(axis.x(), axis.y(), axis.z(), 0.0);  // coeffs(): x y z w
+  EXPECT_LE((detail::turn_about(axis, -2.0, 0.0).coeffs() - half_turn).norm(), 1e-15);
+  EXPECT_LE((detail::turn_about(axis, -2.0, -0.0).coeffs() + half_turn).norm(), 1e-15);
+}
+
+TEST(TurnAbout, NoLengthOrNotFiniteIsNoTurn) {
+  const Vec3 axis = Vec3::UnitZ();
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& [c, s] : std::vector<std::pair<double, double>>{{0.0, 0.0}, {-0.0, 0.0}, {0.0, -0.0}, {nan, 1.0},
+                                                                    {1.0, nan}, {inf, 1.0}, {-inf, 0.0}, {1.0, -inf}}) {
+    const Quat q = detail::turn_about(axis, c, s);
+    EXPECT_TRUE(q.coeffs() == Quat::Identity().coeffs()) << c << " " << s;
+  }
+}
+
+// The short path for NONE (orthogonal parent columns) against parent_transform's general formula:
+// random parents turned and scaled along their axes (scales from 1e-3 to 1e3), random rest offsets.
+TEST(NoneFrameFast, MatchesTheGeneralParentTransform) {
+  std::mt19937 rng(402);
+  for (int trial = 0; trial < 400; ++trial) {
+    SCOPED_TRACE(::testing::Message() << "trial " << trial);
+    const bool extreme = trial % 4 == 3;
+    const Vec3 scale = extreme ? Vec3(std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)),
+                                      std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)),
+                                      std::pow(10.0, test::random_scalar(rng, -3.0, 3.0)))
+                               : random_scale(rng);
+    const Mat4 parent_pose = test::random_rigid(rng, 4.0) * affine(scale.asDiagonal(), Vec3::Zero());
+    const Mat4 parent_rest = test::random_rigid(rng, 3.0);
+    const Mat4 rest = parent_rest * test::random_rigid(rng, 1.5);
+    const Mat3 offs_lin = (parent_rest.inverse() * rest).topLeftCorner<3, 3>();
+    const ParentTransform t = parent_transform(parent_pose, parent_rest, rest, InheritScale::kNone, true, true);
+    Mat3 rotscale, to_parent;
+    ASSERT_TRUE(detail::none_frame_fast(parent_pose.topLeftCorner<3, 3>(), offs_lin, offs_lin.inverse(), &rotscale,
+                                        &to_parent));
+    EXPECT_TRUE(near_mat(rotscale, t.rotscale.topLeftCorner<3, 3>(), 1e-15));
+    EXPECT_TRUE(near_vec(t.post_scale, Vec3::Ones(), 0.0));
+    // The inverse: as the general one, to rounding (rotscale is a rotation).
+    EXPECT_TRUE(near_mat(to_parent, t.rotscale.topLeftCorner<3, 3>().inverse(), 1e-14));
+    EXPECT_TRUE(near_mat(to_parent * rotscale, Mat3::Identity(), 1e-14));
+  }
+}
+
+TEST(NoneFrameFast, ShearedParentsTakeTheGeneralPath) {
+  // Columns not orthogonal (a non-uniform scale across the parent's axes): Blender straightens
+  // them (orthogonalize_stable_y), which the short path does not do.
+  std::mt19937 rng(403);
+  Mat3 rotscale, to_parent;
+  for (const double skew : {0.3, 1e-6, 1e-12}) {
+    const Mat4 parent_pose = test::random_rigid(rng, 2.0) * affine(Vec3(1.5, 0.5, 1.0).asDiagonal(), Vec3::Zero()) *
+                             affine(Eigen::AngleAxisd(skew, Vec3(1.0, 1.0, 0.0).normalized()).toRotationMatrix(),
+                                    Vec3::Zero());
+    EXPECT_FALSE(detail::none_frame_fast(parent_pose.topLeftCorner<3, 3>(), Mat3::Identity(), Mat3::Identity(),
+                                         &rotscale, &to_parent))
+        << skew;
+  }
+  // A zero-length column cannot be normalised: the general path (which leaves it zero).
+  Mat3 flat = Mat3::Identity();
+  flat(1, 1) = 0.0;
+  EXPECT_FALSE(detail::none_frame_fast(flat, Mat3::Identity(), Mat3::Identity(), &rotscale, &to_parent));
+}
+
+}  // namespace
+}  // namespace sts
+
+namespace sts {
+namespace {
+
+// The solve's channels against local_channels (Blender's general formulas, general inverses) for
+// the pose it solved, bone by bone: random lines of up to 8 bones in every inherit mode, with
+// inherited rotation and local location on or off, connected or not, the common ancestor anywhere,
+// under a root parent that is scaled or sheared, all three stretch modes, both cameras. What the
+// solve takes as short paths (NONE's inverse by transpose, each location from the parent's pose
+// inverted by its factors) must agree with them to rounding.
+TEST(SolveChain, ChannelsAreLocalChannelsOfTheSolvedPose) {
+  std::mt19937 rng(404);
+  int bones_checked = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 1 + trial % 8;
+    Scene sc = make_scene(n, trial % 2 == 0, static_cast<Arm>(trial % 4), 5000u + static_cast<unsigned>(trial));
+    ChainRest& chain = sc.chain;
+    chain.common = static_cast<int>(test::random_scalar(rng, 0.0, n - 1e-9));
+    chain.bone_stretch = static_cast<BoneStretch>(trial % 3);
+    chain.inherit_rotation.clear();
+    chain.local_location.clear();
+    chain.connected.clear();
+    for (int i = 0; i < n; ++i) {
+      chain.inherit_scale[static_cast<size_t>(i)] = static_cast<InheritScale>(static_cast<int>(test::random_scalar(rng, 0.0, 5.999)));
+      chain.inherit_rotation.push_back(test::random_scalar(rng, 0.0, 1.0) > 0.2);
+      chain.local_location.push_back(test::random_scalar(rng, 0.0, 1.0) > 0.2);
+      chain.connected.push_back(test::random_scalar(rng, 0.0, 1.0) < 0.3);
+    }
+    if (trial % 3 != 0) {
+      chain.root_parent_rest_as = test::random_rigid(rng, 2.0);
+      Mat3 lin = test::random_rotation(rng).toRotationMatrix() * Vec3(1.4, 0.8, 1.1).asDiagonal();
+      if (trial % 3 == 2) lin *= test::random_rotation(rng).toRotationMatrix();  // shear
+      chain.root_parent_pose_as = chain.root_parent_rest_as * affine(lin, test::random_vec(rng, -0.3, 0.3));
+    }
+    const Points2 targets = perturbed_targets(sc, 6000u + static_cast<unsigned>(trial), 0.2);
+    const ChainPose pose = solve_chain(chain, sc.world_from_armature, sc.camera, targets);
+    const double size = 1.0 + pose.joints_as.cwiseAbs().maxCoeff();
+    for (int i = 0; i < n; ++i) {
+      SCOPED_TRACE(::testing::Message() << "trial " << trial << " bone " << i);
+      const auto k = static_cast<size_t>(i);
+      const int p = chain.parent_of(i);
+      const Mat4& parent_pose = p < 0 ? chain.root_parent_pose_as : pose.pose_as[static_cast<size_t>(p)];
+      const Mat4& parent_rest = p < 0 ? chain.root_parent_rest_as : chain.rest_as[static_cast<size_t>(p)];
+      Vec3 location, scale;
+      Quat rotation;
+      local_channels(parent_pose, parent_rest, chain.rest_as[k], chain.inherit_scale[k], pose.pose_as[k], &location,
+                     &rotation, &scale, chain.inherit_rotation[k], chain.local_location[k]);
+      const double stretch = std::max(1.0, pose.stretch[k]);
+      EXPECT_TRUE(near_vec(pose.location[k], location, 1e-10 * size * stretch));
+      EXPECT_TRUE(near_vec(pose.scale[k], scale, 1e-10 * stretch));
+      EXPECT_TRUE(same_rotation(pose.rotation[k], rotation, 1e-10));
+      ++bones_checked;
+    }
+  }
+  EXPECT_GT(bones_checked, 1000);
+}
+
+}  // namespace
+}  // namespace sts
