@@ -1,10 +1,11 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The path-following bake, Blender side: gather the scene into arrays, run the core, write keys.
 
-Bad input raises BakeError with one line and leaves the file as it was. The core checks its input
-before it solves; the frames are then solved on a background thread while the F-curves and keys
-are made here (ChainKeys), and their values are written once the solve is done. Should the solve
-still fail, what was made is taken back before BakeError is raised.
+Bad input raises BakeError with one line and leaves the file as it was. What this module checks, it
+checks before anything is made. The core then checks the rest and solves the frames on a
+background thread while the action, F-curves and keys are made here (ChainKeys); the solved
+values are written once it is done. Should the core refuse the input or its solve fail, all that
+was made is taken back (compat.discard) before BakeError is raised.
 """
 
 from dataclasses import dataclass
@@ -177,7 +178,7 @@ def _core_message(message, cam):
 
 
 def bake(context, request):
-    """Runs one bake; returns a BakeSummary. Raises BakeError on bad input, before writing."""
+    """Runs one bake; returns a BakeSummary. Raises BakeError on bad input, leaving the file as it was."""
     import spacetime_sketch_native as native
 
     scene = context.scene
@@ -247,7 +248,7 @@ def bake(context, request):
                 _check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
             pending = native.bake_keyframed(
                 keys_ws=[p for _, p in keys], key_t=(key_frames - frames[0]) / (frames[1] - frames[0]),
-                key_world_from_camera=key_cameras, background=True, **rig)
+                key_world_from_camera=key_cameras, background=True, check_first=False, **rig)
             points_count = sum(len(p) for _, p in keys)
             where = f"layer {layer_name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames " + \
                 ", ".join(str(int(f)) for f in key_frames)
@@ -264,13 +265,13 @@ def bake(context, request):
                 arc_length=request.timing == "arc",
                 stretch_exaggeration=request.stretch, behavior=request.behavior,
                 max_stretch=float("inf") if request.max_stretch is None else request.max_stretch,
-                background=True, **rig)
+                background=True, check_first=False, **rig)
             points_count = len(points_ws)
     except ValueError as exc:
         raise BakeError(_core_message(str(exc), cam)) from None
 
-    # The input is accepted and the frames are being solved: the file changes from here on. The
-    # F-curves and keys are made meanwhile, and taken back should the solve fail.
+    # The core checks the rest of the input and solves the frames meanwhile: the F-curves and keys
+    # are made now, and taken back should it refuse the input or its solve fail.
     keys_out = ChainKeys(arm, gp.name, chain, common, frames, sparse=request.keys == "sparse")
     try:
         result = pending.result()

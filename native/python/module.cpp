@@ -419,18 +419,22 @@ class Runner {
 // result() waits for it (without the GIL) and gives the result dict, or raises the solve's error.
 class PendingBake {
  public:
+  // make() gives the prepared bake (sts::PathBake or sts::KeyedBake): here already made
+  // (check_first), or made on the Runner's thread too, where its input errors then arise.
   template <typename Bake>
-  static PendingBake launch(std::shared_ptr<Bake> bake, std::optional<double> key_tolerance) {
+  static PendingBake launch(std::function<std::shared_ptr<Bake>()> make, std::optional<double> key_tolerance) {
     auto state = std::make_shared<State>();
+    auto bake = std::make_shared<std::shared_ptr<Bake>>();
     auto solved = std::make_shared<std::optional<Solved>>();
     state->to_dict = [bake, solved, key_tolerance] {
-      const auto frames = static_cast<py::ssize_t>(bake->input().cameras.size());
-      return solved_dict(std::move(**solved), bake->input().chain, frames, key_tolerance);
+      const auto& in = (*bake)->input();
+      return solved_dict(std::move(**solved), in.chain, static_cast<py::ssize_t>(in.cameras.size()), key_tolerance);
     };
-    Runner::get().submit([state, bake, solved, key_tolerance] {
+    Runner::get().submit([state, make = std::move(make), bake, solved, key_tolerance] {
       std::exception_ptr error;
       try {
-        *solved = solve_bake(*bake, key_tolerance);
+        *bake = make();
+        *solved = solve_bake(**bake, key_tolerance);
       } catch (...) {
         error = std::current_exception();
       }
@@ -475,22 +479,30 @@ class PendingBake {
   std::shared_ptr<State> state_;
 };
 
-// Runs a bake on its input completed with the rig: its input is checked here (ValueError on bad
-// input), then its frames are solved, here without the GIL (a result dict), or, with background,
-// on the Runner's thread while the caller goes on (a PendingBake).
+// Runs a bake on its input completed with the rig: its input is checked (ValueError on bad input),
+// then its frames are solved, here without the GIL (a result dict), or, with background, on the
+// Runner's thread while the caller goes on (a PendingBake). A background bake's input is checked
+// here first (check_first), or on that thread too, its errors then raised by result().
 template <typename Bake, typename Input>
-py::object run_bake(Input& in, RigArgs&& rig, const std::optional<double>& key_tolerance, bool background) {
+py::object run_bake(Input& in, RigArgs&& rig, const std::optional<double>& key_tolerance, bool background,
+                    bool check_first) {
   in.chain = std::move(rig.chain);
   in.world_from_armature = rig.world_from_armature;
   in.world_from_armature_per_frame = std::move(rig.world_from_armature_per_frame);
   in.cameras = std::move(rig.cameras);
-  sts::PathBakeResult storage = pooled_storage(in.chain, static_cast<Eigen::Index>(in.cameras.size()));
+  auto storage = std::make_shared<sts::PathBakeResult>(
+      pooled_storage(in.chain, static_cast<Eigen::Index>(in.cameras.size())));
+  if (background && !check_first) {
+    auto input = std::make_shared<Input>(std::move(in));
+    return py::cast(PendingBake::launch<Bake>(
+        [input, storage] { return std::make_shared<Bake>(std::move(*input), std::move(*storage)); }, key_tolerance));
+  }
   std::shared_ptr<Bake> bake;
   {
     py::gil_scoped_release release;
-    bake = std::make_shared<Bake>(std::move(in), std::move(storage));
+    bake = std::make_shared<Bake>(std::move(in), std::move(*storage));
   }
-  if (background) return py::cast(PendingBake::launch(std::move(bake), key_tolerance));
+  if (background) return py::cast(PendingBake::launch<Bake>([bake] { return bake; }, key_tolerance));
   std::optional<Solved> solved;
   {
     py::gil_scoped_release release;
@@ -509,7 +521,7 @@ py::object bake_path_following(const Array& stroke_ws, const std::optional<Array
                              const std::optional<std::vector<bool>>& local_location,
                              const std::optional<std::vector<bool>>& connected, int common,
                              const std::string& bone_stretch, const std::optional<double>& key_tolerance,
-                             bool background) {
+                             bool background, bool check_first) {
   require_shape(stroke_ws, {-1, 3}, "stroke_ws (N by 3)");
   RigArgs rig = rig_args(rest_as, length, inherit_scale, inherit_rotation, local_location, connected, common,
                          root_parent_pose_as, root_parent_rest_as, world_from_armature, world_from_camera,
@@ -525,7 +537,7 @@ py::object bake_path_following(const Array& stroke_ws, const std::optional<Array
   in.stretch.exaggeration = stretch_exaggeration;
   in.stretch.max_stretch = max_stretch;
   in.behavior = behavior_choice(behavior);
-  return run_bake<sts::PathBake>(in, std::move(rig), key_tolerance, background);
+  return run_bake<sts::PathBake>(in, std::move(rig), key_tolerance, background, check_first);
 }
 
 py::object bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t, const Array& key_world_from_camera,
@@ -536,7 +548,7 @@ py::object bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t,
                         const std::optional<std::vector<bool>>& local_location,
                         const std::optional<std::vector<bool>>& connected, int common,
                         const std::string& bone_stretch, const std::optional<double>& key_tolerance,
-                        bool background) {
+                        bool background, bool check_first) {
   const auto k = static_cast<py::ssize_t>(keys_ws.size());
   require_shape(key_t, {k}, "key_t (K)");
   require_shape(key_world_from_camera, {k, 4, 4}, "key_world_from_camera (K by 4 by 4)");
@@ -553,7 +565,7 @@ py::object bake_keyframed(const std::vector<Array>& keys_ws, const Array& key_t,
     key.camera.orthographic = orthographic;
     in.keys.push_back(std::move(key));
   }
-  return run_bake<sts::KeyedBake>(in, std::move(rig), key_tolerance, background);
+  return run_bake<sts::KeyedBake>(in, std::move(rig), key_tolerance, background, check_first);
 }
 
 // The line a path-following bake follows in one view (sts::followed_line), from the stroke in
@@ -618,7 +630,7 @@ Returns (points M x 2, u M, corners).)");
         py::arg("max_stretch") = std::numeric_limits<double>::infinity(), py::arg("behavior") = "auto",
         py::arg("arc_length") = false, py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
         py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
-        py::arg("key_tolerance") = py::none(), py::arg("background") = false,
+        py::arg("key_tolerance") = py::none(), py::arg("background") = false, py::arg("check_first") = true,
         R"(One stroke read as a space-time curve, matched to a chain of bones at every frame.
 
 stroke_ws: N by 3 world-space samples; delta_time: N pen times or None.
@@ -646,6 +658,8 @@ frame indices, and for "rotation", "scale", "location" dicts of value, left_valu
 background: when true, the input is checked here (ValueError on bad input), then the frames are
 solved on a background thread and a PendingBake is returned at once: its result() waits for the
 solve and gives the dict (or raises ValueError), so the caller can do other work meanwhile.
+check_first: false to check the input on the background thread too (only the arrays' shapes are
+checked here): its errors are then raised by result(), and the caller's work starts sooner.
 stretch_exaggeration: 1 as drawn, 0 rigid (no squash or stretch), above 1 exaggerated;
 max_stretch: stretch ratios clamped to [1/max_stretch, max_stretch];
 behavior: "auto" (path following, bouncing at cusps, rolling through loops, part by part), or
@@ -658,7 +672,7 @@ Raises ValueError with a one-line reason on bad input.)");
         py::arg("root_parent_rest_as"), py::arg("world_from_armature"), py::arg("world_from_camera"),
         py::arg("orthographic"), py::arg("even_joints") = false, py::arg("inherit_rotation") = py::none(), py::arg("local_location") = py::none(),
         py::arg("connected") = py::none(), py::arg("common") = 0, py::arg("bone_stretch") = "stretch",
-        py::arg("key_tolerance") = py::none(), py::arg("background") = false,
+        py::arg("key_tolerance") = py::none(), py::arg("background") = false, py::arg("check_first") = true,
         R"(Keyframed lines of action (one line per key) matched to a chain of bones at every frame.
 
 keys_ws: K arrays (N_k by 3) of world-space key lines; key_t: K strictly increasing key times

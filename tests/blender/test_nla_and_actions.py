@@ -413,3 +413,22 @@ def test_a_solve_that_fails_after_the_keys_were_made_takes_them_back(setup, keys
     bake((1, 120), keys=keys)
     if keys == "dense" and setup is no_animation:
         np.testing.assert_allclose(posed(s, arm, (1, 120)), reference((1, 120)), atol=TOL)
+
+
+@pytest.mark.parametrize("setup", [no_animation, keys_on_another_bone, action_without_a_slot])
+@pytest.mark.parametrize("stroke, options, message", [
+    ("Stroke", {"behavior": "bounce"}, "the stroke has no cusp"),
+    ("Short", {}, "shorter than the body"),
+], ids=["no-cusp-to-bounce-on", "stroke-shorter-than-the-body"])
+def test_input_the_core_refuses_leaves_the_animation_as_it_was(setup, stroke, options, message):
+    """The core checks its part of the input on its own thread while the F-curves are made: what
+    it refuses is taken back like a failed solve."""
+    s, arm = scene()
+    U.add_stroke("Short", np.column_stack([np.zeros(5), np.linspace(0, 1, 5), np.zeros(5)]))
+    setup(arm)
+    before = animation_state()
+    mod = U.addon("bake")
+    with pytest.raises(U.addon("errors").BakeError, match=message):
+        mod.bake(bpy.context, mod.BakeRequest(stroke=stroke, armature="Rig", root="b0", tip="b2", frames=(1, 120),
+                                              **options))
+    assert animation_state() == before

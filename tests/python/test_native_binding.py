@@ -211,3 +211,15 @@ def test_a_forked_child_runs_background_bakes_of_its_own():
             os._exit(0 if ok else 1)
     _, status = os.waitpid(pid, 0)
     assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+
+
+def test_a_background_bake_can_check_its_input_on_its_thread():
+    # check_first=False: the caller goes on at once; bad input is raised by result().
+    pending = bake(line(5, 2.0), background=True, check_first=False)
+    with pytest.raises(ValueError, match="shorter than the body"):
+        pending.result()
+    # Shapes are still checked at the call.
+    with pytest.raises(ValueError, match="wrong shape"):
+        bake(np.zeros((5, 2)), background=True, check_first=False)
+    assert_same_result(bake(arc(), frames=120, n=8, background=True, check_first=False).result(),
+                       bake(arc(), frames=120, n=8))
