@@ -274,6 +274,8 @@ def bake(context, request):
     # are made now, and taken back should it refuse the input or its solve fail.
     keys_out = ChainKeys(arm, gp.name, chain, common, frames, sparse=request.keys == "sparse")
     try:
+        if request.keys == "sparse":  # its flat channels' keys while the key fit runs
+            keys_out.write_constant(*pending.constant_channels())
         result = pending.result()
     except ValueError as exc:
         keys_out.discard()
@@ -417,6 +419,7 @@ class ChainKeys:
             for prop, name, width in props:
                 self._add_channel(base + "." + prop, name, i, width)
         self._linear = None
+        self._early = set()  # sparse: F-curves whose keys write_constant wrote
         if not sparse:
             action_frames = self._to_action(np.arange(frames[0], frames[1] + 1, dtype=np.float64))
             if (np.diff(action_frames) > 0).all():  # else (a reversed strip) written in write()
@@ -429,6 +432,27 @@ class ChainKeys:
 
     def discard(self):
         compat.discard(self.made)
+
+    def _flat_columns(self):
+        """Per F-curve made, its column in the result's (F, n x 10) channel block."""
+        offsets = {"rotation": 0, "scale": 4, "location": 7}
+        return [10 * i + offsets[name] + index for name, i, index in self._columns]
+
+    def write_constant(self, constant, value):
+        """Sparse keys, before the key fit is done: every channel that keeps one value over the
+        range (constant, value: per column of the result's channel block) and whose F-curve has
+        no keys gets its two LINEAR keys at the range's ends now (noted in made)."""
+        frames = self._frames
+        if self._linear is not None or frames[1] - frames[0] < 2:
+            return
+        columns = self._flat_columns()
+        picked = [c for c, fc in enumerate(self._fcurves) if constant[columns[c]] and not len(fc.keyframe_points)]
+        if not picked:
+            return
+        ends = np.sort(self._to_action(np.array(frames, dtype=np.float64)))
+        values = np.repeat(np.asarray(value)[[columns[c] for c in picked]][:, None], 2, axis=1)
+        LinearKeys([self._fcurves[c] for c in picked], ends, self.made).write(values)
+        self._early = set(picked)
 
     def write(self, result, changed):
         """Writes the solved channels; returns how many keys were written."""
@@ -469,8 +493,7 @@ class ChainKeys:
         action_frames = action_frames[order]
         # Every written channel in one gather from a (frames, bones, 10) block: C x frames, rows in
         # F-curve order, keys in the action's order.
-        offsets = {"rotation": 0, "scale": 4, "location": 7}
-        flat = [10 * i + offsets[name] + index for name, i, index in columns]
+        flat = self._flat_columns()
 
         def gather(block):
             values = block.reshape(block.shape[0], -1)[:, flat].T
@@ -491,10 +514,13 @@ class ChainKeys:
         if len(action_frames) > 2:
             dense = gather(result["channels"])  # every frame
             flat_channel = (dense == dense[:, :1]).all(axis=1)
+        early = np.zeros(len(fcurves), bool)  # written by write_constant
+        early[list(self._early)] = True
+        flat_channel &= ~early
         ends = [0, len(action_frames) - 1]
         replace_keys_many([fc for fc, f in zip(fcurves, flat_channel) if f], action_frames[ends],
                           values[flat_channel][:, ends])
-        varying = ~flat_channel
+        varying = ~flat_channel & ~early
         count = (int(varying.sum()), len(action_frames))
         left, right = np.empty(count + (2,)), np.empty(count + (2,))
         left[:, :, 0], left[:, :, 1] = left_frames, left_values[varying]
@@ -503,4 +529,4 @@ class ChainKeys:
             left, right = right, left
         replace_keys_bezier_many([fc for fc, v in zip(fcurves, varying) if v], action_frames, values[varying],
                                  left, right)
-        return int(varying.sum()) * len(action_frames) + 2 * int(flat_channel.sum())
+        return int(varying.sum()) * len(action_frames) + 2 * int(flat_channel.sum() + early.sum())

@@ -346,8 +346,10 @@ struct Solved {
 };
 
 // Solves a prepared bake (sts::PathBake or sts::KeyedBake) and fits its sparse keys: no Python.
+// solved_dense, if given, is called with the dense result before the key fit starts.
 template <typename Bake>
-Solved solve_bake(Bake& bake, const std::optional<double>& key_tolerance) {
+Solved solve_bake(Bake& bake, const std::optional<double>& key_tolerance,
+                  const std::function<void(const sts::PathBakeResult&)>& solved_dense = {}) {
   {
     const std::lock_guard lock(fail_next_mutex);
     if (fail_next) {
@@ -358,6 +360,7 @@ Solved solve_bake(Bake& bake, const std::optional<double>& key_tolerance) {
   }
   Solved solved;
   solved.result = bake.solve();
+  if (solved_dense) solved_dense(solved.result);
   if (key_tolerance) {
     const auto& in = bake.input();
     solved.keys = fit_sparse_keys(solved.result, in.chain, in.world_from_armature, in.world_from_armature_per_frame,
@@ -432,9 +435,26 @@ class PendingBake {
     };
     Runner::get().submit([state, make = std::move(make), bake, solved, key_tolerance] {
       std::exception_ptr error;
+      // The channels that keep one value over every frame, told as soon as the frames are solved
+      // (a sparse bake's caller writes their keys while the key fit runs).
+      auto solved_dense = [&state](const sts::PathBakeResult& r) {
+        const auto& channels = r.channels;
+        std::vector<bool> constant(static_cast<size_t>(channels.cols()));
+        std::vector<double> value(static_cast<size_t>(channels.cols()));
+        for (Eigen::Index c = 0; c < channels.cols(); ++c) {
+          constant[static_cast<size_t>(c)] = channels.rows() > 0 && (channels.col(c).array() == channels(0, c)).all();
+          value[static_cast<size_t>(c)] = channels.rows() > 0 ? channels(0, c) : 0.0;
+        }
+        {
+          const std::lock_guard lock(state->mutex);
+          state->constant = std::move(constant);
+          state->constant_value = std::move(value);
+        }
+        state->done.notify_all();
+      };
       try {
         *bake = make();
-        *solved = solve_bake(**bake, key_tolerance);
+        *solved = solve_bake(**bake, key_tolerance, solved_dense);
       } catch (...) {
         error = std::current_exception();
       }
@@ -451,6 +471,25 @@ class PendingBake {
   bool done() const {
     const std::lock_guard lock(state_->mutex);
     return state_->finished;
+  }
+
+  // Waits for the frames to be solved (not for the key fit) and gives (constant, value): per
+  // channel of the (F, n, 10) block flattened (10 i + k), whether it keeps one value over every
+  // frame, and that value. Raises the bake's error if it failed before.
+  py::tuple constant_channels() {
+    {
+      py::gil_scoped_release release;
+      std::unique_lock lock(state_->mutex);
+      state_->done.wait(lock, [this] { return state_->finished || state_->constant.has_value(); });
+    }
+    if (!state_->constant) {
+      if (state_->error) std::rethrow_exception(state_->error);
+      throw std::runtime_error("this bake's result was already taken");
+    }
+    const auto count = static_cast<py::ssize_t>(state_->constant->size());
+    py::array_t<bool> constant(count);
+    std::copy(state_->constant->begin(), state_->constant->end(), constant.mutable_data());
+    return py::make_tuple(constant, array(state_->constant_value.data(), {count}));
   }
 
   py::dict result() {
@@ -474,6 +513,8 @@ class PendingBake {
     bool taken = false;
     std::exception_ptr error;
     std::function<py::dict()> to_dict;  // with the GIL, once solved
+    std::optional<std::vector<bool>> constant;  // once the frames are solved (constant_channels)
+    std::vector<double> constant_value;
   };
   explicit PendingBake(std::shared_ptr<State> state) : state_(std::move(state)) {}
   std::shared_ptr<State> state_;
@@ -617,6 +658,9 @@ Returns (points M x 2, u M, corners).)");
   py::class_<PendingBake>(m, "PendingBake",
                           "A bake whose input was accepted and whose frames are being solved in the background.")
       .def("done", &PendingBake::done, "Whether the solve has finished (result() would not wait).")
+      .def("constant_channels", &PendingBake::constant_channels,
+           "Waits for the frames (not the key fit) and gives (constant, value): per channel of the result's "
+           "(F, n, 10) block, flattened, whether it keeps one value over every frame, and that value.")
       .def("result", &PendingBake::result,
            "Waits for the solve (releasing the GIL) and gives the bake's result dict, once; raises ValueError if the solve failed.");
   m.def("_fail_next_solve", [](const std::string& message) {

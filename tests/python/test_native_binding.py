@@ -223,3 +223,22 @@ def test_a_background_bake_can_check_its_input_on_its_thread():
         bake(np.zeros((5, 2)), background=True, check_first=False)
     assert_same_result(bake(arc(), frames=120, n=8, background=True, check_first=False).result(),
                        bake(arc(), frames=120, n=8))
+
+
+@pytest.mark.parametrize("kw", [{}, {"key_tolerance": 0.002}], ids=["dense", "sparse"])
+def test_constant_channels_are_told_before_the_key_fit(kw):
+    pending = bake(arc(), frames=120, n=8, background=True, **kw)
+    constant, value = pending.constant_channels()
+    r = pending.result()
+    channels = r["channels"].reshape(120, -1)
+    np.testing.assert_array_equal(constant, (channels == channels[:1]).all(axis=0))
+    np.testing.assert_array_equal(value, channels[0])
+    assert constant.any() and not constant.all()  # the side scales stay 1 in stretch mode; turns vary
+
+
+def test_constant_channels_raise_the_bakes_error():
+    pending = bake(line(5, 2.0), background=True, check_first=False)
+    with pytest.raises(ValueError, match="shorter than the body"):
+        pending.constant_channels()
+    with pytest.raises(ValueError, match="shorter than the body"):
+        pending.result()
