@@ -273,29 +273,23 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
                     }
                   });
   const ChainSolver solver(chain);
-  // The error of rows [begin, end) of a block starting at frame `first`, into out.
+  // The error of rows [begin, end) of a block starting at frame `first`, into out. Forward
+  // kinematics straight from the rows (3x3 parts, joints only); the scratch is this call's own.
   auto error_rows = [&](int first, const Eigen::Ref<const Channels>& block, Eigen::Index begin, Eigen::Index end,
                         Eigen::VectorXd* out) {
-    std::vector<Vec3> location(static_cast<size_t>(n)), scale(static_cast<size_t>(n));
-    std::vector<Quat> rotation(static_cast<size_t>(n));
-    std::vector<Mat4> pose;
+    std::vector<ChainSolver::BonePose> pose;
     Points3 fk_joints;
     for (Eigen::Index r = begin; r < end; ++r) {
       const auto f = static_cast<size_t>(first + r);
-      const auto row = block.row(r);
-      for (int i = 0; i < n; ++i) {
-        const auto k = static_cast<size_t>(i);
-        rotation[k] = Quat(row(10 * i), row(10 * i + 1), row(10 * i + 2), row(10 * i + 3));
-        scale[k] = Vec3(row(10 * i + 4), row(10 * i + 5), row(10 * i + 6));
-        location[k] = Vec3(row(10 * i + 7), row(10 * i + 8), row(10 * i + 9));
-      }
-      solver.forward_kinematics(location, rotation, scale, &pose, &fk_joints);
-      double worst = 0.0;
+      solver.forward_kinematics(block.row(r).data(), &pose, &fk_joints);
+      // The largest squared drift, its square root once (the same as the largest root).
+      double worst_sq = 0.0;
       for (Eigen::Index j = 0; j < joints; ++j) {
         const Vec2 p = seen_at(f, fk_joints.row(j).transpose());
-        worst = std::max(worst, (p - seen.block<1, 2>(static_cast<Eigen::Index>(f), 2 * j).transpose()).norm());
+        worst_sq = std::max(
+            worst_sq, (p - seen.block<1, 2>(static_cast<Eigen::Index>(f), 2 * j).transpose()).squaredNorm());
       }
-      (*out)(r) = worst / line_length(static_cast<Eigen::Index>(f));
+      (*out)(r) = std::sqrt(worst_sq) / line_length(static_cast<Eigen::Index>(f));
     }
   };
   // Rows are independent: long blocks (the first pass over every frame) are split between threads.

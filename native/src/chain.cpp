@@ -457,6 +457,42 @@ bool runs_along(const Vec3& segment_l) { return std::abs(segment_l.y()) >= std::
 
 }  // namespace
 
+namespace {
+
+// Whether orthogonalize_stable_y leaves p's columns as they are (orthogonal: the same test, on
+// their sum of squares) and none of them is zero; then their reciprocal lengths. NONE (and
+// AVERAGE) then take the columns normalised. False: Blender's general path.
+inline bool straight_columns(const Mat3& p, Vec3* inv_l) {
+  const double sq0 = p.col(0).squaredNorm(), sq1 = p.col(1).squaredNorm(), sq2 = p.col(2).squaredNorm();
+  const double d01 = p.col(0).dot(p.col(1)), d12 = p.col(1).dot(p.col(2)), d02 = p.col(0).dot(p.col(2));
+  const double tiny = 1e-14 * (sq0 + sq1 + sq2);
+  if (!(std::abs(d01) <= tiny && std::abs(d12) <= tiny && std::abs(d02) <= tiny) ||
+      !(sq0 > 0.0 && sq1 > 0.0 && sq2 > 0.0)) {
+    return false;
+  }
+  *inv_l = Vec3(1.0 / std::sqrt(sq0), 1.0 / std::sqrt(sq1), 1.0 / std::sqrt(sq2));
+  return true;
+}
+
+// The rotation matrix of the quaternion (w, x, y, z) normalised, as Eigen's toRotationMatrix of
+// Quat::normalized() (to rounding): the normalisation folded into the factor 2 / |q|^2. A zero
+// quaternion (which normalized() leaves zero) is no turn.
+Mat3 unit_rotation_matrix(double w, double x, double y, double z) {
+  const double n2 = w * w + x * x + y * y + z * z;
+  const double k = n2 > 0.0 ? 2.0 / n2 : 0.0;
+  const double tx = k * x, ty = k * y, tz = k * z;
+  const double twx = tx * w, twy = ty * w, twz = tz * w;
+  const double txx = tx * x, txy = ty * x, txz = tz * x;
+  const double tyy = ty * y, tyz = tz * y, tzz = tz * z;
+  Mat3 r;
+  r << 1.0 - (tyy + tzz), txy - twz, txz + twy,
+       txy + twz, 1.0 - (txx + tzz), tyz - twx,
+       txz - twy, tyz + twx, 1.0 - (txx + tyy);
+  return r;
+}
+
+}  // namespace
+
 namespace detail {
 
 Quat turn_about(const Vec3& axis, double c, double s) { return turn_about(axis, c, s, std::sqrt(c * c + s * s)); }
@@ -572,6 +608,11 @@ ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
     bone_rest_.push_back(b);
   }
   root_parent_inverse_ = chain_.root_parent_pose_as.topLeftCorner<3, 3>().inverse();
+  const ParentTransform root = parent_of(c, {});
+  root_rotscale_ = root.rotscale.topLeftCorner<3, 3>();
+  root_post_scale_ = root.post_scale;
+  root_loc_lin_ = root.loc.topLeftCorner<3, 3>();
+  root_loc_t_ = root.loc.topRightCorner<3, 1>();
 }
 
 ChainSolver::Frame ChainSolver::frame_of(int bone, const std::vector<Mat4>& pose_as) const {
@@ -825,6 +866,68 @@ void ChainSolver::forward_kinematics(const std::vector<Vec3>& location, const st
     const auto i = static_cast<size_t>(refs_[j].bone);
     const Vec3 local = refs_[j].tail ? Vec3(0.0, chain_.length[i], 0.0) : Vec3::Zero();
     joints_as->row(static_cast<Eigen::Index>(j)) = transform_point((*pose_as)[i], local).transpose();
+  }
+}
+
+void ChainSolver::forward_kinematics(const double* channels, std::vector<BonePose>* poses_out,
+                                     Points3* joints_as) const {
+  const int n = chain_.bone_count();
+  const int c = chain_.common;
+  std::vector<BonePose>& poses = *poses_out;
+  poses.resize(static_cast<size_t>(n));
+  // PoseBone.matrix = rotscale R diag(scale * post_scale), its translation loc * location; loc =
+  // [P offs_lin | P offs_t + P_t] for the parent's pose P (P alone without a local location).
+  // What depends on the bone's channels alone is worked out first, so that little waits for the
+  // parent: the chain's poses follow one another.
+  {
+    const double* ch = channels + 10 * static_cast<Eigen::Index>(c);
+    BonePose& out = poses[static_cast<size_t>(c)];
+    out.lin.noalias() = root_rotscale_ * unit_rotation_matrix(ch[0], ch[1], ch[2], ch[3]);
+    out.lin *= Vec3(Vec3(ch[4], ch[5], ch[6]).cwiseProduct(root_post_scale_)).asDiagonal();
+    out.t = root_loc_lin_ * Vec3(ch[7], ch[8], ch[9]) + root_loc_t_;
+  }
+  auto pose_bone = [&](int k, int p) {
+    const auto i = static_cast<size_t>(k);
+    const BoneRest& b = bone_rest_[i];
+    const double* ch = channels + 10 * static_cast<Eigen::Index>(k);
+    const Mat3 turn = unit_rotation_matrix(ch[0], ch[1], ch[2], ch[3]);
+    const Vec3 scale(ch[4], ch[5], ch[6]), location(ch[7], ch[8], ch[9]);
+    const Vec3 v = (b.local_location ? Vec3(b.offs_lin * location) : location) + b.offs_t;
+    const BonePose& parent = poses[static_cast<size_t>(p)];
+    const Mat3& pp = parent.lin;
+    BonePose& out = poses[i];
+    out.t.noalias() = pp * v;
+    out.t += parent.t;
+    if (b.inherit_rotation && (b.inherit == InheritScale::kFull || b.inherit == InheritScale::kNone)) {
+      // offs_lin R diag(scale), then the parent's part: FULL's rotscale P offs_lin, or NONE's
+      // N offs_lin with N = P diag(1 / |columns|) where Blender leaves P's columns as they are.
+      Mat3 own;
+      own.noalias() = b.offs_lin * turn;
+      own *= scale.asDiagonal();
+      Vec3 inv_l;
+      if (b.inherit == InheritScale::kFull) {
+        out.lin.noalias() = pp * own;
+        return;
+      }
+      if (straight_columns(pp, &inv_l)) {
+        const Mat3 scaled_rows = inv_l.asDiagonal() * own;
+        out.lin.noalias() = pp * scaled_rows;
+        return;
+      }
+    }
+    const ParentRotscale r = parent_rotscale(pp, parent.t, chain_.rest_as[static_cast<size_t>(p)], b.offs_lin,
+                                             b.offs_t, b.inherit, b.inherit_rotation);
+    out.lin.noalias() = r.lin * turn;
+    out.lin *= Vec3(scale.cwiseProduct(r.post_scale)).asDiagonal();
+  };
+  for (int k = c + 1; k < n; ++k) pose_bone(k, k - 1);
+  for (int k = c - 1; k >= 0; --k) pose_bone(k, k + 1);
+  joints_as->resize(static_cast<Eigen::Index>(refs_.size()), 3);
+  for (size_t j = 0; j < refs_.size(); ++j) {
+    const auto i = static_cast<size_t>(refs_[j].bone);
+    const BonePose& pose = poses[i];
+    joints_as->row(static_cast<Eigen::Index>(j)) =
+        (refs_[j].tail ? Vec3(pose.t + pose.lin.col(1) * chain_.length[i]) : pose.t).transpose();
   }
 }
 

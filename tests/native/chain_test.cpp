@@ -808,3 +808,95 @@ TEST(SolveChain, ChannelsAreLocalChannelsOfTheSolvedPose) {
 
 }  // namespace
 }  // namespace sts
+
+namespace sts {
+namespace {
+
+// ChainSolver::forward_kinematics from a bake's channel row (3x3 parts, short paths) against the
+// general one (Blender's parent transforms on 4x4 matrices, ParentTransform::apply), bone by bone
+// and joint by joint: random lines of up to 9 bones in every inherit mode, inherited rotation and
+// local location on or off, the common ancestor anywhere, under a root parent that is plain,
+// scaled or sheared; rest matrices exact or rounded to float (Blender's matrix_local: columns then
+// orthogonal only to about 1e-7); random quaternions of any length (now and then zero), scales
+// (now and then negative or uneven), locations.
+TEST(ForwardKinematics, FromChannelsMatchesTheGeneralOne) {
+  std::mt19937 rng(405);
+  int bones_checked = 0, none_under_straight_parents = 0;
+  std::vector<ChainSolver::BonePose> fast_poses;  // reused from trial to trial, as a bake does
+  Points3 fast_joints;
+  for (int trial = 0; trial < 600; ++trial) {
+    const int n = 1 + trial % 9;
+    Scene sc = make_scene(n, true, Arm::kIdentity, 7000u + static_cast<unsigned>(trial));
+    ChainRest& chain = sc.chain;
+    chain.common = static_cast<int>(test::random_scalar(rng, 0.0, n - 1e-9));
+    const bool all_none = trial % 5 == 0;  // a bake's line: FULL root, NONE children
+    chain.inherit_rotation.clear();
+    chain.local_location.clear();
+    for (int i = 0; i < n; ++i) {
+      if (!all_none) {
+        chain.inherit_scale[static_cast<size_t>(i)] =
+            static_cast<InheritScale>(static_cast<int>(test::random_scalar(rng, 0.0, 5.999)));
+      }
+      chain.inherit_rotation.push_back(all_none || test::random_scalar(rng, 0.0, 1.0) > 0.2);
+      chain.local_location.push_back(all_none || test::random_scalar(rng, 0.0, 1.0) > 0.2);
+    }
+    if (trial % 7 == 3) {
+      for (Mat4& m : chain.rest_as) m = m.cast<float>().cast<double>();
+    }
+    if (trial % 3 != 0) {
+      chain.root_parent_rest_as = test::random_rigid(rng, 2.0);
+      Mat3 lin = test::random_rotation(rng).toRotationMatrix() * Vec3(1.4, 0.8, 1.1).asDiagonal();
+      if (trial % 3 == 2) lin *= test::random_rotation(rng).toRotationMatrix();  // shear
+      chain.root_parent_pose_as = chain.root_parent_rest_as * affine(lin, test::random_vec(rng, -0.3, 0.3));
+    }
+    std::vector<Vec3> location, scale;
+    std::vector<Quat> rotation;
+    Eigen::VectorXd row(10 * n);
+    for (int i = 0; i < n; ++i) {
+      Quat q = test::random_rotation(rng);
+      q.coeffs() *= test::random_scalar(rng, 0.2, 3.0);  // not normalised: Blender normalises
+      if (test::random_scalar(rng, 0.0, 1.0) < 0.03) q.coeffs().setZero();
+      Vec3 s = test::random_scalar(rng, 0.0, 1.0) < 0.5 ? Vec3(Vec3::Ones() * test::random_scalar(rng, 0.5, 2.0))
+                                                         : random_scale(rng);
+      if (test::random_scalar(rng, 0.0, 1.0) < 0.1) s.x() = -s.x();
+      const Vec3 l = test::random_vec(rng, -0.5, 0.5);
+      rotation.push_back(q);
+      scale.push_back(s);
+      location.push_back(l);
+      row.segment<4>(10 * i) << q.w(), q.x(), q.y(), q.z();
+      row.segment<3>(10 * i + 4) = s;
+      row.segment<3>(10 * i + 7) = l;
+    }
+    const ChainSolver solver(chain);
+    std::vector<Mat4> pose_as;
+    Points3 joints;
+    solver.forward_kinematics(location, rotation, scale, &pose_as, &joints);
+    solver.forward_kinematics(row.data(), &fast_poses, &fast_joints);
+    ASSERT_EQ(fast_poses.size(), static_cast<size_t>(n));
+    ASSERT_EQ(fast_joints.rows(), joints.rows());
+    double size = 1.0;
+    for (const Mat4& m : pose_as) size = std::max(size, m.cwiseAbs().maxCoeff());
+    for (int i = 0; i < n; ++i) {
+      SCOPED_TRACE(::testing::Message() << "trial " << trial << " bone " << i);
+      const auto k = static_cast<size_t>(i);
+      const Mat3 lin = pose_as[k].topLeftCorner<3, 3>();
+      EXPECT_TRUE(near_mat(fast_poses[k].lin, lin, 1e-12 * std::max(1.0, lin.cwiseAbs().maxCoeff())));
+      EXPECT_TRUE(near_vec(fast_poses[k].t, pose_as[k].topRightCorner<3, 1>(), 1e-12 * size));
+      const int p = chain.parent_of(i);
+      if (p >= 0 && chain.inherit_scale[k] == InheritScale::kNone && chain.inherit_rotation[k]) {
+        const Mat3 pp = pose_as[static_cast<size_t>(p)].topLeftCorner<3, 3>();
+        const Mat3 gram = pp.transpose() * pp;
+        if (std::abs(gram(0, 1)) + std::abs(gram(0, 2)) + std::abs(gram(1, 2)) <= 1e-15 * gram.trace()) {
+          ++none_under_straight_parents;
+        }
+      }
+      ++bones_checked;
+    }
+    EXPECT_TRUE(near_mat(fast_joints, joints, 1e-12 * size)) << "trial " << trial;
+  }
+  EXPECT_GT(bones_checked, 2500);
+  EXPECT_GT(none_under_straight_parents, 300);  // the short path taken often
+}
+
+}  // namespace
+}  // namespace sts

@@ -123,6 +123,20 @@ class ChainSolver {
   void forward_kinematics(const std::vector<Vec3>& location, const std::vector<Quat>& rotation,
                           const std::vector<Vec3>& scale, std::vector<Mat4>* pose_as, Points3* joints_as) const;
 
+  // A bone's pose as forward kinematics gives it: PoseBone.matrix's 3x3 part and translation.
+  struct BonePose {
+    Mat3 lin;
+    Vec3 t;
+  };
+  // forward_kinematics() on 3x3 parts and translations, from one row of a bake's channels
+  // (channels[10 i ..]: bone i's quaternion w x y z, scale, location): each bone's pose into
+  // *poses (resized; its storage reused) and the #J joints into *joints_as. The same as
+  // forward_kinematics() to rounding: the common ancestor's parent transform is worked out once
+  // (its parent is fixed), NONE under a parent with orthogonal columns takes none_frame_fast's
+  // short path (sheared parents and the other modes Blender's general one), quaternions are
+  // normalised within their matrix (zero: no turn).
+  void forward_kinematics(const double* channels, std::vector<BonePose>* poses, Points3* joints_as) const;
+
  private:
   // The bone's parent transform, its parent posed as pose_as says (outside the line: fixed).
   ParentTransform parent_of(int bone, const std::vector<Mat4>& pose_as) const;
@@ -149,6 +163,10 @@ class ChainSolver {
   std::vector<Mat4> offs_;                    // parent rest^-1 * rest per bone
   std::vector<BoneRest> bone_rest_;
   Mat3 root_parent_inverse_;  // root_parent_pose_as^-1, 3x3 part
+  // The common ancestor's parent transform (its parent is fixed): rotscale's 3x3 part, post
+  // scale, and loc.
+  Mat3 root_rotscale_, root_loc_lin_;
+  Vec3 root_post_scale_, root_loc_t_;
 };
 
 // Blender's pose of the line from local channels (#n each): PoseBone.matrix per bone (armature
