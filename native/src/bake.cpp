@@ -249,9 +249,12 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   std::vector<Mat4>& camera_from_armature = camera_from_armature_kept;
   Eigen::MatrixXd& seen = seen_kept;
   camera_from_armature.resize(static_cast<size_t>(frames));
+  // (An affine map: its top three rows; an orthographic view needs only the first two.)
   auto seen_at = [&](size_t f, const Vec3& p_as) -> Vec2 {
-    const Vec3 p_cs = (camera_from_armature[f] * p_as.homogeneous()).head<3>();
-    return cameras[f].orthographic ? Vec2(p_cs.head<2>()) : Vec2(p_cs.head<2>() / -p_cs.z());
+    const Mat4& m = camera_from_armature[f];
+    const Vec2 xy = m.topLeftCorner<2, 3>() * p_as + m.topRightCorner<2, 1>();
+    if (cameras[f].orthographic) return xy;
+    return xy / -(m.block<1, 3>(2, 0).dot(p_as) + m(2, 3));
   };
   // The dense joints as each frame's camera sees them, and the line's length there (frames are
   // independent: split between threads).
