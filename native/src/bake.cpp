@@ -249,9 +249,12 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
   std::vector<Mat4>& camera_from_armature = camera_from_armature_kept;
   Eigen::MatrixXd& seen = seen_kept;
   camera_from_armature.resize(static_cast<size_t>(frames));
+  // (An affine map: its top three rows; an orthographic view needs only the first two.)
   auto seen_at = [&](size_t f, const Vec3& p_as) -> Vec2 {
-    const Vec3 p_cs = (camera_from_armature[f] * p_as.homogeneous()).head<3>();
-    return cameras[f].orthographic ? Vec2(p_cs.head<2>()) : Vec2(p_cs.head<2>() / -p_cs.z());
+    const Mat4& m = camera_from_armature[f];
+    const Vec2 xy = m.topLeftCorner<2, 3>() * p_as + m.topRightCorner<2, 1>();
+    if (cameras[f].orthographic) return xy;
+    return xy / -(m.block<1, 3>(2, 0).dot(p_as) + m(2, 3));
   };
   // The dense joints as each frame's camera sees them, and the line's length there (frames are
   // independent: split between threads).
@@ -273,29 +276,23 @@ SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain
                     }
                   });
   const ChainSolver solver(chain);
-  // The error of rows [begin, end) of a block starting at frame `first`, into out.
+  // The error of rows [begin, end) of a block starting at frame `first`, into out. Forward
+  // kinematics straight from the rows (3x3 parts, joints only); the scratch is this call's own.
   auto error_rows = [&](int first, const Eigen::Ref<const Channels>& block, Eigen::Index begin, Eigen::Index end,
                         Eigen::VectorXd* out) {
-    std::vector<Vec3> location(static_cast<size_t>(n)), scale(static_cast<size_t>(n));
-    std::vector<Quat> rotation(static_cast<size_t>(n));
-    std::vector<Mat4> pose;
+    std::vector<ChainSolver::BonePose> pose;
     Points3 fk_joints;
     for (Eigen::Index r = begin; r < end; ++r) {
       const auto f = static_cast<size_t>(first + r);
-      const auto row = block.row(r);
-      for (int i = 0; i < n; ++i) {
-        const auto k = static_cast<size_t>(i);
-        rotation[k] = Quat(row(10 * i), row(10 * i + 1), row(10 * i + 2), row(10 * i + 3));
-        scale[k] = Vec3(row(10 * i + 4), row(10 * i + 5), row(10 * i + 6));
-        location[k] = Vec3(row(10 * i + 7), row(10 * i + 8), row(10 * i + 9));
-      }
-      solver.forward_kinematics(location, rotation, scale, &pose, &fk_joints);
-      double worst = 0.0;
+      solver.forward_kinematics(block.row(r).data(), &pose, &fk_joints);
+      // The largest squared drift, its square root once (the same as the largest root).
+      double worst_sq = 0.0;
       for (Eigen::Index j = 0; j < joints; ++j) {
         const Vec2 p = seen_at(f, fk_joints.row(j).transpose());
-        worst = std::max(worst, (p - seen.block<1, 2>(static_cast<Eigen::Index>(f), 2 * j).transpose()).norm());
+        worst_sq = std::max(
+            worst_sq, (p - seen.block<1, 2>(static_cast<Eigen::Index>(f), 2 * j).transpose()).squaredNorm());
       }
-      (*out)(r) = worst / line_length(static_cast<Eigen::Index>(f));
+      (*out)(r) = std::sqrt(worst_sq) / line_length(static_cast<Eigen::Index>(f));
     }
   };
   // Rows are independent: long blocks (the first pass over every frame) are split between threads.
