@@ -349,7 +349,7 @@ struct Solved {
 // solved_dense, if given, is called with the dense result before the key fit starts.
 template <typename Bake>
 Solved solve_bake(Bake& bake, const std::optional<double>& key_tolerance,
-                  const std::function<void(const sts::PathBakeResult&)>& solved_dense = {}) {
+                  const std::function<void(const sts::PathBakeResult&)>& solved_dense = {}, int spare_threads = 0) {
   {
     const std::lock_guard lock(fail_next_mutex);
     if (fail_next) {
@@ -359,7 +359,10 @@ Solved solve_bake(Bake& bake, const std::optional<double>& key_tolerance,
     }
   }
   Solved solved;
-  solved.result = bake.solve();
+  {
+    const sts::SpareThreads spare(spare_threads);
+    solved.result = bake.solve();
+  }
   if (solved_dense) solved_dense(solved.result);
   if (key_tolerance) {
     const auto& in = bake.input();
@@ -453,8 +456,13 @@ class PendingBake {
         state->done.notify_all();
       };
       try {
-        *bake = make();
-        *solved = solve_bake(**bake, key_tolerance, solved_dense);
+        {
+          // The caller makes its F-curves meanwhile: one thread is left to it while the input is
+          // checked and the frames solved (the key fit, which the caller waits for, takes all).
+          const sts::SpareThreads spare(1);
+          *bake = make();
+        }
+        *solved = solve_bake(**bake, key_tolerance, solved_dense, key_tolerance ? 0 : 1);
       } catch (...) {
         error = std::current_exception();
       }

@@ -34,6 +34,7 @@ int default_threads() {
 }
 
 std::atomic<int> g_max_threads{default_threads()};
+thread_local int t_spare_threads = 0;  // SpareThreads, for this thread's calls
 
 // Worker threads that wait for one job at a time. Never destroyed: the threads live as long as the
 // process (they sleep when idle), so nothing has to be joined while Python or Blender shuts down.
@@ -124,8 +125,12 @@ void set_max_threads(int threads) { g_max_threads = threads <= 0 ? default_threa
 
 int max_threads() { return g_max_threads; }
 
+SpareThreads::SpareThreads(int threads) : previous_(t_spare_threads) { t_spare_threads = std::max(0, threads); }
+SpareThreads::~SpareThreads() { t_spare_threads = previous_; }
+
 void parallel_chunks(int count, int min_chunk, const std::function<void(int, int)>& chunk) {
-  const int threads = std::min(g_max_threads.load(), count / std::max(1, min_chunk));
+  const int allowed = std::max(1, g_max_threads.load() - t_spare_threads);
+  const int threads = std::min(allowed, count / std::max(1, min_chunk));
   if (threads < 2) {
     if (count > 0) chunk(0, count);
     return;

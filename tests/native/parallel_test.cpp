@@ -83,6 +83,29 @@ TEST(Parallel, OneThreadRunsHere) {
   EXPECT_EQ(calls, 1);
 }
 
+TEST(Parallel, SpareThreadsAreLeftFreeOnThisThreadOnly) {
+  const Threads threads(4);
+  auto chunks = [] {
+    std::atomic<int> calls{0};
+    parallel_chunks(1000, 1, [&](int, int) { ++calls; });
+    return calls.load();
+  };
+  EXPECT_EQ(chunks(), 4);
+  {
+    const SpareThreads spare(1);
+    EXPECT_EQ(chunks(), 3);
+    {
+      const SpareThreads more(9);  // never fewer than one
+      EXPECT_EQ(chunks(), 1);
+    }
+    EXPECT_EQ(chunks(), 3);
+    int elsewhere = 0;  // another thread's calls are not affected
+    std::thread([&] { elsewhere = chunks(); }).join();
+    EXPECT_EQ(elsewhere, 4);
+  }
+  EXPECT_EQ(chunks(), 4);
+}
+
 TEST(Parallel, DefaultIsRestoredAndBounded) {
   set_max_threads(99);
   EXPECT_EQ(max_threads(), 4);

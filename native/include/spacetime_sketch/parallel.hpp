@@ -21,4 +21,18 @@ void parallel_chunks(int count, int min_chunk, const std::function<void(int begi
 void set_max_threads(int threads);
 int max_threads();
 
+// While it lives, parallel_chunks called on this thread leaves `threads` of the allowed threads
+// free (but always uses one): a bake solved in the background leaves one to its caller, who goes
+// on meanwhile. Results never depend on it.
+class SpareThreads {
+ public:
+  explicit SpareThreads(int threads);
+  ~SpareThreads();
+  SpareThreads(const SpareThreads&) = delete;
+  SpareThreads& operator=(const SpareThreads&) = delete;
+
+ private:
+  int previous_;
+};
+
 }  // namespace sts
