@@ -16,7 +16,7 @@ import numpy as np
 from . import compat
 from .chain import check_frames, resolve_body_line
 from .errors import BakeError
-from .keys import LinearKeys, replace_keys_bezier_many, replace_keys_many
+from .keys import BezierKeys, LinearKeys, replace_keys_bezier_many, replace_keys_many
 
 
 @dataclass
@@ -274,8 +274,9 @@ def bake(context, request):
     # are made now, and taken back should it refuse the input or its solve fail.
     keys_out = ChainKeys(arm, gp.name, chain, common, frames, sparse=request.keys == "sparse")
     try:
-        if request.keys == "sparse":  # its flat channels' keys while the key fit runs
+        if request.keys == "sparse":  # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
+            keys_out.make_sparse()
         result = pending.result()
     except ValueError as exc:
         keys_out.discard()
@@ -420,6 +421,7 @@ class ChainKeys:
                 self._add_channel(base + "." + prop, name, i, width)
         self._linear = None
         self._early = set()  # sparse: F-curves whose keys write_constant wrote
+        self._bezier = None  # sparse: the keys make_sparse made
         if not sparse:
             action_frames = self._to_action(np.arange(frames[0], frames[1] + 1, dtype=np.float64))
             if (np.diff(action_frames) > 0).all():  # else (a reversed strip) written in write()
@@ -453,6 +455,16 @@ class ChainKeys:
         values = np.repeat(np.asarray(value)[[columns[c] for c in picked]][:, None], 2, axis=1)
         LinearKeys([self._fcurves[c] for c in picked], ends, self.made).write(values)
         self._early = set(picked)
+
+    def make_sparse(self):
+        """Sparse keys, while the key fit runs: the other key-less F-curves get as many keys as the
+        fit starts from (a key every 16 frames, and the ends: fit_bake_keys' seeds), with ALIGNED
+        handles; write() adds keys where the fit needed more (noted in made)."""
+        frames = self._frames[1] - self._frames[0] + 1
+        if self._linear is not None or frames < 3:
+            return
+        seeds = 2 + len(range(16, frames - 8, 16))
+        self._bezier = BezierKeys([fc for c, fc in enumerate(self._fcurves) if c not in self._early], seeds, self.made)
 
     def write(self, result, changed):
         """Writes the solved channels; returns how many keys were written."""
@@ -518,8 +530,11 @@ class ChainKeys:
         early[list(self._early)] = True
         flat_channel &= ~early
         ends = [0, len(action_frames) - 1]
-        replace_keys_many([fc for fc, f in zip(fcurves, flat_channel) if f], action_frames[ends],
-                          values[flat_channel][:, ends])
+        flat_fcurves = [fc for fc, f in zip(fcurves, flat_channel) if f]
+        if self._bezier is not None:
+            for fc in flat_fcurves:
+                self._bezier.release(fc)
+        replace_keys_many(flat_fcurves, action_frames[ends], values[flat_channel][:, ends])
         varying = ~flat_channel & ~early
         count = (int(varying.sum()), len(action_frames))
         left, right = np.empty(count + (2,)), np.empty(count + (2,))
@@ -527,6 +542,6 @@ class ChainKeys:
         right[:, :, 0], right[:, :, 1] = right_frames, right_values[varying]
         if reversed_time:
             left, right = right, left
-        replace_keys_bezier_many([fc for fc, v in zip(fcurves, varying) if v], action_frames, values[varying],
-                                 left, right)
+        write_bezier = replace_keys_bezier_many if self._bezier is None else self._bezier.write
+        write_bezier([fc for fc, v in zip(fcurves, varying) if v], action_frames, values[varying], left, right)
         return int(varying.sum()) * len(action_frames) + 2 * int(flat_channel.sum() + early.sum())

@@ -211,6 +211,78 @@ def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right)
                     "handle_right_type": aligned})
 
 
+class BezierKeys:
+    """replace_keys_bezier_many in two steps, for a key count known only at the end (a sparse
+    bake's keys are made while its key fit runs). BezierKeys(fcurves, count) adds `count` keys with
+    ALIGNED handles to every F-curve that has none (a guess of the key count); write(...) then
+    puts the keys in place: with the guess right, only positions and handles are written; keys are
+    added (and every property written) where it was short, and the F-curve cleared and written
+    anew where it was long. The other F-curves' keys are replaced as replace_keys_bezier_many
+    does. made gets, per F-curve given keys here, a function that clears them (compat.discard)."""
+
+    def __init__(self, fcurves, count, made=None):
+        self._fcurves = list(fcurves)
+        self._count = int(count)
+        self._ready = []  # per F-curve: its keyframe_points when its keys were added here, else None
+        aligned = _constant("handle_left_type", 'ALIGNED', self._count)
+        for fc in self._fcurves:
+            points = fc.keyframe_points
+            ready = self._count > 0 and len(points) == 0
+            if ready:
+                points.add(self._count)
+                points.foreach_set("handle_left_type", aligned)
+                points.foreach_set("handle_right_type", aligned)
+                if made is not None:
+                    made.append(points.clear)
+            self._ready.append(points if ready else None)
+
+    def release(self, fc):
+        """Takes fc's added keys back (it is to be written another way)."""
+        k = self._fcurves.index(fc)
+        if self._ready[k] is not None:
+            self._ready[k].clear()
+            self._ready[k] = None
+
+    def write(self, fcurves, frames, values, handle_left, handle_right):
+        """replace_keys_bezier_many(fcurves, ...), fcurves a subset of those given at first."""
+        frames = np.asarray(frames, dtype=np.float64)
+        values = np.asarray(values)
+        shape = (len(fcurves), len(frames))
+        if values.shape != shape or np.shape(handle_left) != shape + (2,) or np.shape(handle_right) != shape + (2,):
+            raise ValueError("replace_keys_bezier_many: values must be C x K and the handles C x K x 2")
+        _check(frames, frames, "replace_keys_bezier_many")
+        ready = {id(fc): points for fc, points in zip(self._fcurves, self._ready)}
+        rest = [c for c, fc in enumerate(fcurves) if ready.get(id(fc)) is None]
+        if len(rest) == len(fcurves):
+            replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right)
+            return
+        co = np.empty(shape + (2,), np.float32)
+        co[:, :, 0] = frames
+        co[:, :, 1] = values
+        left = np.ascontiguousarray(handle_left, dtype=np.float32)
+        right = np.ascontiguousarray(handle_right, dtype=np.float32)
+        aligned = _constant("handle_left_type", 'ALIGNED', len(frames))
+        for c, fc in enumerate(fcurves):
+            points = ready.get(id(fc))
+            if points is None:
+                continue
+            if self._count > len(frames):
+                points.clear()
+                _write(fc, {"co": co[c], "handle_left": left[c], "handle_right": right[c],
+                            "handle_left_type": aligned, "handle_right_type": aligned})
+                continue
+            if self._count < len(frames):
+                points.add(len(frames) - self._count)
+                points.foreach_set("handle_left_type", aligned)
+                points.foreach_set("handle_right_type", aligned)
+            points.foreach_set("co", co[c].ravel())
+            points.foreach_set("handle_left", left[c].ravel())
+            points.foreach_set("handle_right", right[c].ravel())
+        if rest:
+            replace_keys_bezier_many([fcurves[c] for c in rest], frames, values[rest],
+                                     np.asarray(handle_left)[rest], np.asarray(handle_right)[rest])
+
+
 def replace_keys_bezier(fc, frames, values, handle_left, handle_right):
     """Puts Bezier keys with ALIGNED handles at the given places on fc, replacing its keys in
     [frames[0] - 0.5, frames[-1] + 0.5] and keeping every key outside that range as it was.

@@ -227,6 +227,8 @@ PathBakeResult bake_keyframed(const KeyedBakeInput& in, PathBakeResult&& storage
   return KeyedBake(in, std::move(storage)).solve();
 }
 
+// The add-on guesses a sparse bake's key count from these seeds (ChainKeys.make_sparse): only its
+// speed depends on that guess.
 constexpr int kSeedSpacing = 16;
 
 SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain, const Mat4& world_from_armature,

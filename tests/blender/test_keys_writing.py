@@ -167,6 +167,34 @@ def test_bezier_keys_with_third_handles_are_the_cubic_hermite_in_blender():
     np.testing.assert_allclose(evaluate(fc, xs), hermite(frames, values, slopes, xs), rtol=0, atol=1e-5)
 
 
+@pytest.mark.parametrize("guess", [0, -3, 3], ids=["guessed-right", "guessed-short", "guessed-long"])
+def test_bezier_keys_made_before_their_count_is_known_are_the_same_keys(guess):
+    """keys.BezierKeys adds a guessed number of keys first (a sparse bake, while its key fit runs),
+    then writes: whether the guess was right, short or long, every property of every key is what
+    replace_keys_bezier writes, and a F-curve that had keys is written the usual way."""
+    keys = U.addon("keys")
+    frames, values, slopes = bezier_case()
+    left, right = third_handles(frames, values, slopes)
+    fc = fcurve()
+    keys.replace_keys_bezier(fc, frames, values, left, right)
+    expected = read(fc)
+    fc.keyframe_points.clear()
+    compat = U.addon("compat")  # a keyed F-curve on the same action: not given keys ahead
+    anim = bpy.data.objects["Target"].animation_data
+    kept = compat.Channels(anim.action, anim.action_slot if compat.SLOTTED else None).ensure("rotation_euler", 1, "Target")
+    kept.keyframe_points.insert(-5.0, 2.0)
+    made = []
+    ahead = keys.BezierKeys([fc, kept], len(frames) + guess, made)
+    assert len(fc.keyframe_points) == len(frames) + guess and len(kept.keyframe_points) == 1 and len(made) == 1
+    ahead.write([fc, kept], frames, np.array([values, values]), np.array([left, left]), np.array([right, right]))
+    got = read(fc)
+    for prop in expected:
+        np.testing.assert_array_equal(np.asarray(got[prop]), np.asarray(expected[prop]), err_msg=prop)
+    assert len(kept.keyframe_points) == len(frames) + 1  # the key at -5, outside the range, is kept
+    xs = np.arange(1.0, 20.0, 0.5)
+    np.testing.assert_allclose(evaluate(fc, xs), hermite(frames, values, slopes, xs), rtol=0, atol=1e-5)
+
+
 def test_update_does_not_move_aligned_handles():
     fc = fcurve()
     frames, values, slopes = bezier_case()
