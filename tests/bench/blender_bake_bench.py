@@ -323,7 +323,7 @@ def phases(bake, run, reset, repeats):
 
 def child_paired(args):
     """The timings the ratios are made of, from one process and interleaved: each round runs the
-    floor, the dense bake, the floor with interpolation and the sparse bake one after the other, so
+    floor, the dense bake, the floor with interpolation and the sparse bakes one after the other, so
     that the machine's load, which drifts on a shared machine, weighs on all of them alike. Best
     of the rounds."""
     bake = U.addon("bake")
@@ -331,8 +331,10 @@ def child_paired(args):
     request = bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip=f"b{args.bones - 1}",
                                camera=camera.name, frames=(1, args.frames))
     sparse = bake.BakeRequest(**{**request.__dict__, "keys": "sparse", "tolerance": SPARSE_TOLERANCE})
+    sparse_default = bake.BakeRequest(**{**request.__dict__, "keys": "sparse"})  # the add-on's own tolerance
     runs = {"floor": floor_run(args, arm, "floor"), "floor_linear": floor_run(args, arm, "floor_linear"),
-            "bake": lambda: bake.bake(bpy.context, request), "sparse": lambda: bake.bake(bpy.context, sparse)}
+            "bake": lambda: bake.bake(bpy.context, request), "sparse": lambda: bake.bake(bpy.context, sparse),
+            "sparse_default": lambda: bake.bake(bpy.context, sparse_default)}
     times = {name: [] for name in runs}
     for _ in range(args.repeats):
         for name, run in runs.items():
@@ -482,15 +484,18 @@ def report(args, results):
     spline = results["splineik"]
     row("(b) Spline IK + nla.bake (visual keying)", spline["splineik"], floor_b["seconds"])
     paired = results["paired"]
-    print(f"\ninterleaved in one process (each round runs all four in turn; best of {args.repeats} rounds, "
+    default_tolerance = U.addon("bake").BakeRequest.__dataclass_fields__["tolerance"].default
+    print(f"\ninterleaved in one process (each round runs all five in turn; best of {args.repeats} rounds, "
           "the figures the goals are read from):")
     for name, label in (("floor", "(a) floor: add + foreach_set co"), ("floor_linear", "    floor + interpolation LINEAR"),
-                        ("bake", "bake, dense"), ("sparse", "bake, sparse")):
+                        ("bake", "bake, dense"), ("sparse", f"bake, sparse (tolerance {SPARSE_TOLERANCE:g})"),
+                        ("sparse_default", f"bake, sparse (default tolerance {default_tolerance:g})")):
         print(f"  {label:44s} {paired[name]['seconds']:9.4f} {paired[name]['median']:8.4f} "
               f"{paired[name]['seconds'] / paired['floor']['seconds']:8.2f}x floor")
     print(f"goal: dense bake within 1.5x of the floor: {paired['bake']['seconds'] / paired['floor']['seconds']:.2f}x "
-          f"(interleaved); sparse / dense: {paired['sparse']['seconds'] / paired['bake']['seconds']:.2f}x "
-          f"(faster when below 1)")
+          f"(interleaved); sparse / dense: {paired['sparse']['seconds'] / paired['bake']['seconds']:.2f}x at tolerance "
+          f"{SPARSE_TOLERANCE:g}, {paired['sparse_default']['seconds'] / paired['bake']['seconds']:.2f}x at the "
+          f"default {default_tolerance:g} (faster when below 1)")
     print(f"separate processes: dense bake {bake['bake']['seconds'] / floor['seconds']:.2f}x the floor; "
           f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
           f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")
