@@ -191,24 +191,34 @@ class LinearKeys:
                 _write(fc, {"co": pairs, "interpolation": self._linear})
 
 
-def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right):
-    """replace_keys_bezier for many F-curves sharing their key frames, in one pass: values is C x K
-    (row c for fcurves[c]); handle_left and handle_right are C x K x 2 (frame, value)."""
+def _bezier_arrays(fcurves, frames, values, handle_left, handle_right, name="replace_keys_bezier_many"):
+    """The checked float32 blocks replace_keys_bezier_many writes: (co, left, right) each C x K x 2,
+    and the ALIGNED handle type for K keys."""
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values)
     shape = (len(fcurves), len(frames))
     if values.shape != shape or np.shape(handle_left) != shape + (2,) or np.shape(handle_right) != shape + (2,):
-        raise ValueError("replace_keys_bezier_many: values must be C x K and the handles C x K x 2")
-    _check(frames, frames, "replace_keys_bezier_many")
+        raise ValueError(f"{name}: values must be C x K and the handles C x K x 2")
+    _check(frames, frames, name)
     co = np.empty(shape + (2,), np.float32)
     co[:, :, 0] = frames
     co[:, :, 1] = values
     left = np.ascontiguousarray(handle_left, dtype=np.float32)
     right = np.ascontiguousarray(handle_right, dtype=np.float32)
-    aligned = _constant("handle_left_type", 'ALIGNED', len(frames))  # the same value for both sides
+    return co, left, right, _constant("handle_left_type", 'ALIGNED', len(frames))  # one value for both sides
+
+
+def _write_bezier(fc, pairs, left, right, aligned):
+    _write(fc, {"co": pairs, "handle_left": left, "handle_right": right, "handle_left_type": aligned,
+                "handle_right_type": aligned})
+
+
+def replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right):
+    """replace_keys_bezier for many F-curves sharing their key frames, in one pass: values is C x K
+    (row c for fcurves[c]); handle_left and handle_right are C x K x 2 (frame, value)."""
+    co, left, right, aligned = _bezier_arrays(fcurves, frames, values, handle_left, handle_right)
     for fc, pairs, lh, rh in zip(fcurves, co, left, right):
-        _write(fc, {"co": pairs, "handle_left": lh, "handle_right": rh, "handle_left_type": aligned,
-                    "handle_right_type": aligned})
+        _write_bezier(fc, pairs, lh, rh, aligned)
 
 
 class BezierKeys:
@@ -245,42 +255,23 @@ class BezierKeys:
 
     def write(self, fcurves, frames, values, handle_left, handle_right):
         """replace_keys_bezier_many(fcurves, ...), fcurves a subset of those given at first."""
-        frames = np.asarray(frames, dtype=np.float64)
-        values = np.asarray(values)
-        shape = (len(fcurves), len(frames))
-        if values.shape != shape or np.shape(handle_left) != shape + (2,) or np.shape(handle_right) != shape + (2,):
-            raise ValueError("replace_keys_bezier_many: values must be C x K and the handles C x K x 2")
-        _check(frames, frames, "replace_keys_bezier_many")
+        co, left, right, aligned = _bezier_arrays(fcurves, frames, values, handle_left, handle_right)
         ready = {id(fc): points for fc, points in zip(self._fcurves, self._ready)}
-        rest = [c for c, fc in enumerate(fcurves) if ready.get(id(fc)) is None]
-        if len(rest) == len(fcurves):
-            replace_keys_bezier_many(fcurves, frames, values, handle_left, handle_right)
-            return
-        co = np.empty(shape + (2,), np.float32)
-        co[:, :, 0] = frames
-        co[:, :, 1] = values
-        left = np.ascontiguousarray(handle_left, dtype=np.float32)
-        right = np.ascontiguousarray(handle_right, dtype=np.float32)
-        aligned = _constant("handle_left_type", 'ALIGNED', len(frames))
-        for c, fc in enumerate(fcurves):
+        count = co.shape[1]
+        for fc, pairs, lh, rh in zip(fcurves, co, left, right):
             points = ready.get(id(fc))
-            if points is None:
+            if points is None or self._count > count:  # not made here, or too many keys made
+                if points is not None:
+                    points.clear()
+                _write_bezier(fc, pairs, lh, rh, aligned)
                 continue
-            if self._count > len(frames):
-                points.clear()
-                _write(fc, {"co": co[c], "handle_left": left[c], "handle_right": right[c],
-                            "handle_left_type": aligned, "handle_right_type": aligned})
-                continue
-            if self._count < len(frames):
-                points.add(len(frames) - self._count)
+            if self._count < count:
+                points.add(count - self._count)
                 points.foreach_set("handle_left_type", aligned)
                 points.foreach_set("handle_right_type", aligned)
-            points.foreach_set("co", co[c].ravel())
-            points.foreach_set("handle_left", left[c].ravel())
-            points.foreach_set("handle_right", right[c].ravel())
-        if rest:
-            replace_keys_bezier_many([fcurves[c] for c in rest], frames, values[rest],
-                                     np.asarray(handle_left)[rest], np.asarray(handle_right)[rest])
+            points.foreach_set("co", pairs.ravel())
+            points.foreach_set("handle_left", lh.ravel())
+            points.foreach_set("handle_right", rh.ravel())
 
 
 def replace_keys_bezier(fc, frames, values, handle_left, handle_right):
