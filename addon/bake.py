@@ -445,7 +445,7 @@ class ChainKeys:
         range (constant, value: per column of the result's channel block) and whose F-curve has
         no keys gets its two LINEAR keys at the range's ends now (noted in made)."""
         frames = self._frames
-        if self._linear is not None or frames[1] - frames[0] < 2:
+        if not self._sparse or frames[1] - frames[0] < 2:
             return
         columns = self._flat_columns()
         picked = [c for c, fc in enumerate(self._fcurves) if constant[columns[c]] and not len(fc.keyframe_points)]
@@ -461,7 +461,7 @@ class ChainKeys:
         fit starts from (a key every 16 frames, and the ends: fit_bake_keys' seeds), with ALIGNED
         handles; write() adds keys where the fit needed more (noted in made)."""
         frames = self._frames[1] - self._frames[0] + 1
-        if self._linear is not None or frames < 3:
+        if not self._sparse or frames < 3:
             return
         seeds = 2 + len(range(16, frames - 8, 16))
         self._bezier = BezierKeys([fc for c, fc in enumerate(self._fcurves) if c not in self._early], seeds, self.made)

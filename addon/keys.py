@@ -191,15 +191,15 @@ class LinearKeys:
                 _write(fc, {"co": pairs, "interpolation": self._linear})
 
 
-def _bezier_arrays(fcurves, frames, values, handle_left, handle_right, name="replace_keys_bezier_many"):
+def _bezier_arrays(fcurves, frames, values, handle_left, handle_right):
     """The checked float32 blocks replace_keys_bezier_many writes: (co, left, right) each C x K x 2,
     and the ALIGNED handle type for K keys."""
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values)
     shape = (len(fcurves), len(frames))
     if values.shape != shape or np.shape(handle_left) != shape + (2,) or np.shape(handle_right) != shape + (2,):
-        raise ValueError(f"{name}: values must be C x K and the handles C x K x 2")
-    _check(frames, frames, name)
+        raise ValueError("replace_keys_bezier_many: values must be C x K and the handles C x K x 2")
+    _check(frames, frames, "replace_keys_bezier_many")
     co = np.empty(shape + (2,), np.float32)
     co[:, :, 0] = frames
     co[:, :, 1] = values
