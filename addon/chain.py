@@ -8,7 +8,7 @@ def parse_chain(text):
     """'FIRST:LAST' -> (first, last). Bone names may hold any character but ':' separates them."""
     root, sep, tip = text.partition(":")
     if not sep or not root or not tip or ":" in tip:
-        raise BakeError(f"--chain takes FIRST_BONE:LAST_BONE, got {text!r}")
+        raise BakeError(f"--chain takes FROM_BONE:TO_BONE, got {text!r}")
     return root, tip
 
 

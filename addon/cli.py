@@ -1,14 +1,16 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""`blender -b shot.blend --command spacetime_sketch bake ...`: for render farms and CI.
+"""`blender -b shot.blend --command spacetime_sketch ACTION ...`: for render farms, CI and scripts.
 
-Exit 0 with one summary line; exit 1 with one line naming the problem, and nothing written.
+Every command is one of operations.py's, as the panel's buttons are. Exit 0 with one line saying
+what was done; exit 1 with one line naming the problem, and nothing written.
 """
 
+import json
 import sys
 
 import bpy
 
-from .cli_args import ArgumentError, parse
+from .cli_args import ArgumentError, parse, settings_of
 from .errors import BakeError
 
 _handle = None
@@ -21,7 +23,6 @@ def _fail(message):
 
 def write_report(path, report):
     """Writes the report as JSON, whole or not at all (a temporary file renamed into place)."""
-    import json
     import os
     import tempfile
 
@@ -37,6 +38,129 @@ def write_report(path, report):
         raise
 
 
+def _save(output):
+    """Saves the file (in place, or a copy at output); returns the path, or raises BakeError."""
+    # Blender writes to a temporary file and renames it: a failed save leaves the old file whole.
+    if output is None:
+        result = bpy.ops.wm.save_mainfile()
+    else:
+        result = bpy.ops.wm.save_as_mainfile(filepath=bpy.path.abspath(output), copy=True)
+    if 'FINISHED' not in result:
+        raise BakeError(f"could not save {output or bpy.data.filepath}")
+    return output or bpy.data.filepath
+
+
+def _bake(context, args):
+    from . import operations
+    from_bone, to_bone = args.chain
+    settings = settings_of(args)
+    settings["allow_bones"] = settings["allow_bones"] or ()
+    summary = operations.bake_new(context, args.stroke, args.armature, from_bone, to_bone, camera=args.camera or "",
+                                  frames=args.frames, motion=args.motion, replace_existing=args.replace, **settings)
+    return summary.line(), summary.report()
+
+
+def _rebake(context, args):
+    from . import operations, store
+    if args.all:
+        arms = [operations.armature(args.armature)] if args.armature else store.armatures_with_motions()
+        if not arms:
+            raise BakeError("the file has no stored motions to bake")
+        summaries = operations.rebake_all(context, arms)
+        lines = "; ".join(s.line() for s in summaries)
+        return f"baked {len(summaries)} motion{'s' if len(summaries) != 1 else ''}: {lines}", \
+            {"motions": [s.report() for s in summaries]}
+    if not args.armature:
+        raise BakeError("rebake --motion NAME needs --armature ARMATURE")
+    summary = operations.rebake(context, operations.armature(args.armature), args.motion)
+    return summary.line(), summary.report()
+
+
+def _add_key(context, args):
+    from . import operations
+    summary = operations.add_key(context, operations.armature(args.armature), args.motion, args.stroke, args.layer,
+                                 args.frame, interval=args.interval, time=args.time, relative=args.relative)
+    return summary.line(), None
+
+
+def _copy(context, args):
+    from . import operations
+    from_bone, to_bone = args.chain
+    summary = operations.copy_motion(context, operations.armature(args.armature), args.motion,
+                                     operations.armature(args.to_armature), from_bone, to_bone, new_name=args.name,
+                                     share_strokes=args.share_strokes, replace_existing=args.replace)
+    return summary.line(), None
+
+
+def _edited(summary, what):
+    return f"{what}; {summary.line()}" if summary is not None else f"{what} (not baked: rebake to bake it)"
+
+
+def _layer(context, args):
+    from . import operations
+    move = args.move
+    if move is not None and move not in ("up", "down"):
+        try:
+            move = int(move)
+        except ValueError:
+            raise BakeError(f"--move takes up, down or a place number, got {args.move!r}") from None
+    if args.mute is None and args.rename is None and move is None and not args.remove:
+        raise BakeError("say what to do with the layer: --mute, --unmute, --rename, --move or --remove")
+    summary = operations.edit_layer(context, operations.armature(args.armature), args.motion, args.layer,
+                                    mute=args.mute, rename=args.rename, move=move, remove=args.remove,
+                                    bake=not args.no_bake)
+    return _edited(summary, f"edited layer {args.layer!r} of motion {args.motion!r}"), None
+
+
+def _set_base(context, args):
+    from . import operations
+    summary = operations.set_base(context, operations.armature(args.armature), args.motion, args.stroke, args.layer,
+                                  args.frame, lines=args.lines, bake=not args.no_bake)
+    return _edited(summary, f"replaced the base of motion {args.motion!r}"), None
+
+
+def _set(context, args):
+    from . import operations
+    summary = operations.set_settings(context, operations.armature(args.armature), args.motion,
+                                      bake=not args.no_bake, frames=args.frames, use_scene_range=args.scene_range,
+                                      camera=args.camera, **settings_of(args))
+    return _edited(summary, f"changed the settings of motion {args.motion!r}"), None
+
+
+def _remove(context, args):
+    from . import operations
+    operations.remove_motion(operations.armature(args.armature), args.motion)
+    return f"removed motion {args.motion!r} of {args.armature!r} (its keys stay)", None
+
+
+def _list(args):
+    from . import operations
+    motions = operations.listing()
+    if args.json:
+        print(json.dumps({"motions": motions}, indent=2))
+        return 0
+    if not motions:
+        print("spacetime_sketch: the file has no stored motions")
+    for m in motions:
+        frames = "scene range" if m["frames"] == "scene" else f"frames {m['frames'][0]}-{m['frames'][1]}"
+        print(f"{m['armature']}: motion {m['motion']!r}, {m['from']} to {m['to']}, camera "
+              f"{m['camera'] or '(the scene’s)'}, {frames}")
+        print("  settings: " + ", ".join(f"{k}={v}" for k, v in m["settings"].items()))
+        for k, layer in enumerate(m["layers"]):
+            mute = " (muted)" if layer["mute"] else ""
+            keys = ""
+            if "keys" in layer:
+                keys = ": keys at " + (", ".join(
+                    f"{key['frame']}" + (" relative" if key["relative"] else "")
+                    + (" curve-timed" if key["time"] == "curve" else "") for key in layer["keys"]) or "none yet")
+            print(f"  {k}. {layer['name']} [{layer['kind']}] on {layer['stroke']} / {layer['gp_layer']}{mute}{keys}")
+    return 0
+
+
+COMMANDS = {"bake": _bake, "rebake": _rebake, "add-key": _add_key, "copy-motion": _copy, "layer": _layer,
+            "set-base": _set_base, "set": _set, "remove-motion": _remove}
+
+
 def run(argv):
     try:
         args = parse(argv)
@@ -44,35 +168,25 @@ def run(argv):
         return _fail(str(exc))
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-
-    from .bake import BakeRequest, bake
-
+    if args.action == "list":
+        try:
+            return _list(args)
+        except BakeError as exc:
+            return _fail(str(exc))
     output = args.output
     if output is None and not bpy.data.filepath:
         return _fail("the opened file has never been saved: pass --output OUT.blend")
-    root, tip = args.chain
-    request = BakeRequest(stroke=args.stroke, armature=args.armature, root=root, tip=tip,
-                          camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
-                          stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior,
-                          joints=args.joints, stretch_mode=args.bone_stretch, inherit_stretch=args.inherit_stretch,
-                          keys="sparse" if args.keys == "sparse" else "dense", tolerance=args.tolerance)
     try:
-        summary = bake(bpy.context, request)
+        line, report = COMMANDS[args.action](bpy.context, args)
+        saved = _save(output)
     except BakeError as exc:
         return _fail(str(exc))
-    # Blender writes to a temporary file and renames it: a failed save leaves the old file whole.
-    if output is None:
-        result = bpy.ops.wm.save_mainfile()
-    else:
-        result = bpy.ops.wm.save_as_mainfile(filepath=bpy.path.abspath(output), copy=True)
-    if 'FINISHED' not in result:
-        return _fail(f"could not save {output or bpy.data.filepath}")
-    if args.report:
+    if getattr(args, "report", None) and report is not None:
         try:
-            write_report(bpy.path.abspath(args.report), summary.report())
+            write_report(bpy.path.abspath(args.report), report)
         except OSError as exc:
             return _fail(f"could not write the report {args.report}: {exc.strerror}")
-    print(f"spacetime_sketch: {summary.line()}; saved {output or bpy.data.filepath}")
+    print(f"spacetime_sketch: {line}; saved {saved}")
     return 0
 
 

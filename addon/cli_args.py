@@ -1,5 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The command line's words (no bpy): `blender -b shot.blend --command spacetime_sketch bake ...`."""
+"""The command line's words (no bpy): `blender -b shot.blend --command spacetime_sketch ACTION ...`.
+
+The commands are the panel's operations (operations.py), by the same names: a motion's body line
+runs From a bone To a bone (--chain FROM_BONE:TO_BONE), its settings are the panel's.
+"""
 
 import argparse
 
@@ -15,78 +19,6 @@ class ArgumentError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
         raise ArgumentError(message)
-
-
-def build_parser():
-    parser = _Parser(
-        prog=PROG,
-        description="Bake armature animation from Grease Pencil strokes (Space-Time Sketch).",
-    )
-    sub = parser.add_subparsers(dest="action", metavar="ACTION")
-    sub.required = True
-    bake = sub.add_parser(
-        "bake",
-        help="bake a path-following motion from one stroke onto a chain of bones",
-        description=(
-            "Bake a path-following motion: the body line of bones from FIRST_BONE to LAST_BONE travels along "
-            "the last stroke of the Grease Pencil object's active layer (the drawing shown at the scene's "
-            "current frame), as the camera sees it, from the stroke's start at the first frame to its end "
-            "at the last. Writes one key per frame on each chain bone's rotation_quaternion and scale "
-            "(and location where the bone can move), replacing the chain's keys in the range and keeping "
-            "every other key. On bad input it prints one line and writes nothing."
-        ),
-    )
-    bake.add_argument("--stroke", required=True, metavar="GP_OBJECT",
-                      help="the Grease Pencil object holding the stroke")
-    bake.add_argument("--armature", required=True, metavar="ARMATURE", help="the armature object to animate")
-    bake.add_argument("--chain", required=True, metavar="FIRST_BONE:LAST_BONE", type=_chain,
-                      help="the body line, from FIRST_BONE's end to LAST_BONE's end: down a chain (a root bone "
-                           "to a tip bone), up one, or between two bones of a tree through their common ancestor "
-                           "(a tail tip to the head); one bone alone is one segment")
-    bake.add_argument("--bone-stretch", choices=("stretch", "volume", "rigid"), default="stretch",
-                      help="how bones follow the line's length: 'stretch' along the bone (default, the paper), "
-                           "'volume' also scaling the other two axes by 1/sqrt(stretch), 'rigid' keeping bone "
-                           "lengths and solving depth instead (loose where the line is out of reach)")
-    bake.add_argument("--inherit-stretch", action="store_true",
-                      help="let child bones inherit their parent's stretch as the rig's Inherit Scale settings "
-                           "say (default: the body line's child bones are set to Inherit Scale None, reported)")
-    bake.add_argument("--camera", metavar="CAMERA",
-                      help="the camera the stroke is seen through (default: the scene's camera)")
-    bake.add_argument("--frames", metavar="START:END", type=_frames,
-                      help="the frames to bake, both included (default: the scene's frame range)")
-    bake.add_argument("--behavior", choices=("auto", "path", "bounce", "roll"), default="auto",
-                      help="curves: 'auto' (default) reads the stroke's geometry part by part: sharp turns back "
-                           "(cusps) are contacts of a bounce, loops are rolls, the rest is path following; or "
-                           "force one behaviour for the whole stroke")
-    bake.add_argument("--joints", choices=("length", "even"), default="length",
-                      help="where the joints sit along the line: by the bones' rest lengths (default), or evenly")
-    bake.add_argument("--keys", choices=("every-frame", "sparse"), default="every-frame",
-                      help="'every-frame' (default): a key on every frame, exact; 'sparse': Bezier keys an animator "
-                           "can edit in the Graph Editor: one at least every 16 frames, more where needed to keep "
-                           "every joint within --tolerance on screen")
-    bake.add_argument("--tolerance", metavar="FRACTION", type=_positive, default=0.002,
-                      help="sparse keys: how far a joint may drift on screen from the exact solution, as a fraction "
-                           "of the body line's length in the view (default 0.002)")
-    bake.add_argument("--report", metavar="FILE.json",
-                      help="also write what was baked and what was detected where (parts with their frames, "
-                           "contacts, cusps, loops) to this JSON file")
-    bake.add_argument("--timing", choices=("pen", "index", "arc"), default="pen",
-                      help="curves: the stroke's clock: the pen's recorded timing when usable (default; falls back "
-                           "to the sample index when the stroke has none), the sample index (the paper's default), "
-                           "or arc length (uniform stretch: the body keeps its length)")
-    bake.add_argument("--lines", choices=("auto", "curve", "keys"), default="auto",
-                      help="what the strokes are: 'curve', one space-time curve (the last stroke; path following); "
-                           "'keys', one line of action per Grease Pencil keyframe of the active layer, interpolated "
-                           "between those frames; 'auto' (default): keys when the layer has strokes on two or more "
-                           "keyframes, else curve")
-    bake.add_argument("--stretch", metavar="FACTOR", type=_non_negative, default=1.0,
-                      help="squash and stretch from drawing speed (curves): 1 as drawn (default), 0 rigid "
-                           "(no squash or stretch), above 1 exaggerated")
-    bake.add_argument("--max-stretch", metavar="RATIO", type=_at_least_one, default=None,
-                      help="clamp each bone's stretch to [1/RATIO, RATIO] (default: no clamp)")
-    bake.add_argument("--output", metavar="OUT.blend",
-                      help="save the result to this file (default: save the opened file in place)")
-    return parser
 
 
 def _chain(text):
@@ -120,6 +52,230 @@ def _frames(text):
         return parse_frames(text)
     except Exception as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _interval(text):
+    """'A:B' -> (a, b) frames (numbers, a < b)."""
+    a, sep, b = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        start, end = float(a), float(b)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes A:B (frames), got {text!r}") from None
+    if not end > start:
+        raise argparse.ArgumentTypeError(f"takes A:B with A before B, got {text!r}")
+    return start, end
+
+
+def _setting_options(parser, defaults):
+    """The bake settings, as options. defaults: the values when an option is not given (a new
+    motion's defaults), or None for all (a stored motion's setting stays as it is)."""
+    def default(value):
+        return None if defaults is None else value
+    parser.add_argument("--lines", choices=("auto", "curve", "keys"), default=default("auto"),
+                        help="what the base strokes are: 'curve', one space-time curve (the last stroke; path "
+                             "following); 'keys', one line of action per Grease Pencil keyframe of the layer, "
+                             "interpolated between those frames; 'auto' (default): keys when the layer has strokes on "
+                             "two or more keyframes, else curve")
+    parser.add_argument("--behavior", choices=("auto", "path", "bounce", "roll"), default=default("auto"),
+                        help="curves: 'auto' (default) reads the stroke's geometry part by part: sharp turns back "
+                             "(cusps) are contacts of a bounce, loops are rolls, the rest is path following; or force "
+                             "one behaviour for the whole stroke")
+    parser.add_argument("--timing", choices=("pen", "index", "arc"), default=default("pen"),
+                        help="curves: the stroke's clock: the pen's recorded timing when usable (default; falls back "
+                             "to the sample index when the stroke has none), the sample index (the paper's default), "
+                             "or arc length (uniform stretch: the body keeps its length)")
+    parser.add_argument("--stretch", metavar="FACTOR", type=_non_negative, default=default(1.0),
+                        help="squash and stretch from drawing speed (curves): 1 as drawn (default), 0 rigid (no "
+                             "squash or stretch), above 1 exaggerated")
+    parser.add_argument("--max-stretch", metavar="RATIO", type=_at_least_one, default=None,
+                        help="clamp each bone's stretch to [1/RATIO, RATIO] (default: no clamp; inf: none)")
+    parser.add_argument("--joints", choices=("length", "even"), default=default("length"),
+                        help="where the joints sit along the line: by the bones' rest lengths (default), or evenly")
+    parser.add_argument("--bone-stretch", choices=("stretch", "volume", "rigid"), default=default("stretch"),
+                        help="how bones follow the line's length: 'stretch' along the bone (default, the paper), "
+                             "'volume' also scaling the other two axes by 1/sqrt(stretch), 'rigid' keeping bone "
+                             "lengths and solving depth instead (loose where the line is out of reach)")
+    inherit = parser.add_mutually_exclusive_group()
+    inherit.add_argument("--inherit-stretch", action="store_true", default=default(False),
+                         help="let child bones inherit their parent's stretch as the rig's Inherit Scale settings say "
+                              "(default: the body line's child bones are set to Inherit Scale None, reported)")
+    if defaults is None:
+        inherit.add_argument("--no-inherit-stretch", action="store_false", dest="inherit_stretch", default=None,
+                             help="set the body line's child bones to Inherit Scale None again")
+    parser.add_argument("--keys", choices=("every-frame", "sparse"), default=default("every-frame"),
+                        help="'every-frame' (default): a key on every frame, exact; 'sparse': Bezier keys an animator "
+                             "can edit in the Graph Editor: one at least every 16 frames, more where needed to keep "
+                             "every joint within --tolerance on screen")
+    parser.add_argument("--tolerance", metavar="FRACTION", type=_positive, default=default(0.002),
+                        help="sparse keys: how far a joint may drift on screen from the exact solution, as a fraction "
+                             "of the body line's length in the view (default 0.002)")
+    parser.add_argument("--key-span", metavar="FRAMES", type=_positive, default=default(10.0),
+                        help="over-sketched keys: the frames each side a key blends over when it has no neighbouring "
+                             "key there (default 10)")
+    parser.add_argument("--allow-bone", action="append", default=None, metavar="NAME", dest="allow_bones",
+                        help="key this bone although the rig protects it (a mechanism, deform or constrained bone); "
+                             "repeat for more bones")
+
+
+def _output(parser):
+    parser.add_argument("--output", metavar="OUT.blend",
+                        help="save the result to this file and leave the opened one untouched (default: save in place)")
+
+
+def _motion_options(parser, motion_required=True):
+    parser.add_argument("--armature", required=True, metavar="ARMATURE", help="the armature object holding the motion")
+    parser.add_argument("--motion", required=motion_required, metavar="NAME", help="the motion's name (see list)")
+
+
+def build_parser():
+    parser = _Parser(prog=PROG, description="Space-Time Sketch: motions of armatures from Grease Pencil strokes. Each "
+                                            "command saves the file (or --output) and prints one line; on bad input it "
+                                            "prints one line naming the problem, exits 1 and writes nothing.")
+    sub = parser.add_subparsers(dest="action", metavar="ACTION")
+    sub.required = True
+
+    bake = sub.add_parser(
+        "bake", help="make a motion from a stroke and bake it",
+        description="Make a motion and bake it: the body line of bones from FROM_BONE to TO_BONE travels along the "
+                    "last stroke of the Grease Pencil object's active layer (the drawing shown at the scene's current "
+                    "frame), as the camera sees it, from the stroke's start at the first frame to its end at the last "
+                    "(or, with key lines, lies on each keyframe's line at its frame). The motion is stored on the "
+                    "armature with its settings, for rebake and over-sketching. Writes keys on each line bone's "
+                    "rotation_quaternion and scale (and location where the bone can move), replacing the line's keys "
+                    "in the range and keeping every other key.")
+    bake.add_argument("--stroke", required=True, metavar="GP_OBJECT", help="the Grease Pencil object holding the stroke")
+    bake.add_argument("--armature", required=True, metavar="ARMATURE", help="the armature object to animate")
+    bake.add_argument("--chain", required=True, metavar="FROM_BONE:TO_BONE", type=_chain,
+                      help="the body line, from FROM_BONE's end to TO_BONE's end: down a chain (a root bone to a tip "
+                           "bone), up one, or between two bones of a tree through their common ancestor (a tail tip "
+                           "to the head); one bone alone is one segment")
+    bake.add_argument("--camera", metavar="CAMERA", help="the camera the stroke is seen through (default: the scene's)")
+    bake.add_argument("--frames", metavar="START:END", type=_frames,
+                      help="the frames to bake, both included (default: the scene's frame range)")
+    bake.add_argument("--motion", metavar="NAME", help="the motion's name (default: after the body line, FROM-TO)")
+    bake.add_argument("--replace", action="store_true", help="replace a motion of that name (default: refuse)")
+    _setting_options(bake, defaults=True)
+    bake.add_argument("--report", metavar="FILE.json",
+                      help="also write what was baked and what was detected where (parts with their frames, "
+                           "contacts, cusps, loops, over-sketched keys) to this JSON file")
+    _output(bake)
+
+    rebake = sub.add_parser(
+        "rebake", help="bake stored motions again from their strokes",
+        description="Bake stored motions again, from their strokes as they are now (what a farm runs after an "
+                    "animator sketched in the GUI). Every motion is checked before any is written.")
+    rebake.add_argument("--armature", metavar="ARMATURE", help="the armature whose motions to bake (with --all: "
+                                                               "default every armature)")
+    which = rebake.add_mutually_exclusive_group(required=True)
+    which.add_argument("--motion", metavar="NAME", help="one motion of the armature")
+    which.add_argument("--all", action="store_true", help="every motion (of the armature, or of the file)")
+    rebake.add_argument("--report", metavar="FILE.json", help="also write what was baked to this JSON file")
+    _output(rebake)
+
+    add_key = sub.add_parser(
+        "add-key", help="over-sketch: make a stroke drawn on a frame a key of a motion, and re-bake",
+        description="Over-sketching (paper Sec. 5.1): the stroke drawn at FRAME on a Grease Pencil layer becomes a key "
+                    "of the motion: at its time the body lies on it, and over its interval of influence the motion "
+                    "blends to it and back. The motion's over-sketch layer for that Grease Pencil layer is made when "
+                    "missing. Then the motion is baked again.")
+    _motion_options(add_key)
+    add_key.add_argument("--stroke", required=True, metavar="GP_OBJECT", help="the Grease Pencil object holding the key")
+    add_key.add_argument("--layer", metavar="GP_LAYER", help="its layer holding the key (default: the active one)")
+    add_key.add_argument("--frame", required=True, type=int, metavar="FRAME", help="the frame the key is drawn on")
+    add_key.add_argument("--interval", metavar="A:B", type=_interval,
+                         help="the interval of influence, frames A to B around FRAME (default: from the neighbouring "
+                              "keys, or the motion's key span each side)")
+    add_key.add_argument("--time", choices=("frame", "curve"), default="frame",
+                         help="the key's time: its frame (default), or, on a space-time curve, when the body passes the "
+                              "curve's point nearest to the key")
+    add_key.add_argument("--relative", action="store_true",
+                         help="keep the key's difference from the line underneath (it rides on a redrawn base) instead "
+                              "of replacing the motion around it (absolute, the default)")
+    _output(add_key)
+
+    copy = sub.add_parser(
+        "copy-motion", help="copy a motion to another armature and body line, and bake it there",
+        description="One motion, any character: a stored motion is copied, with its layers, settings and strokes (the "
+                    "Grease Pencil objects it refers to are copied, so the two motions evolve apart), to another "
+                    "armature's body line, and baked there.")
+    _motion_options(copy)
+    copy.add_argument("--to-armature", required=True, metavar="ARMATURE", help="the armature to copy it to")
+    copy.add_argument("--chain", required=True, metavar="FROM_BONE:TO_BONE", type=_chain,
+                      help="the body line there")
+    copy.add_argument("--name", metavar="NAME", help="the copy's name (default: after its body line)")
+    copy.add_argument("--share-strokes", action="store_true",
+                      help="refer to the same strokes instead of copies (redrawing them changes both motions)")
+    copy.add_argument("--replace", action="store_true", help="replace a motion of that name there")
+    _output(copy)
+
+    listing = sub.add_parser("list", help="every motion of the file, with its layers and settings",
+                             description="Print every motion of the file: armature, body line, camera, frames, "
+                                         "settings, and its layers (kind, strokes, muted, over-sketched keys).")
+    listing.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+    layer = sub.add_parser(
+        "layer", help="mute, unmute, rename, move or remove a layer of a motion (and re-bake)",
+        description="Edit one layer of a stored motion, then bake the motion again (unless --no-bake). The base stays "
+                    "first: it cannot be muted, moved or removed (see set-base).")
+    _motion_options(layer)
+    layer.add_argument("--layer", required=True, metavar="LAYER", help="the motion's layer (see list)")
+    mute = layer.add_mutually_exclusive_group()
+    mute.add_argument("--mute", action="store_const", const=True, dest="mute", help="mute it: it does not apply")
+    mute.add_argument("--unmute", action="store_const", const=False, dest="mute", help="unmute it")
+    layer.add_argument("--rename", metavar="NEW", help="rename it")
+    layer.add_argument("--move", metavar="up|down|N",
+                       help="move it up or down the stack, or to place N (1 is just above the base)")
+    layer.add_argument("--remove", action="store_true", help="remove it from the motion (its strokes stay)")
+    layer.add_argument("--no-bake", action="store_true", help="only edit the motion; bake later with rebake")
+    _output(layer)
+
+    set_base = sub.add_parser(
+        "set-base", help="replace a motion's base with another stroke or key lines (and re-bake)",
+        description="Replace the base of a stored motion: the last stroke of a Grease Pencil layer's keyframe (a "
+                    "space-time curve) or the layer's key lines. The layers above the base stay and apply on the new "
+                    "one.")
+    _motion_options(set_base)
+    set_base.add_argument("--stroke", required=True, metavar="GP_OBJECT", help="the Grease Pencil object")
+    set_base.add_argument("--layer", metavar="GP_LAYER", help="its layer (default: the active one)")
+    set_base.add_argument("--frame", type=int, metavar="FRAME",
+                          help="the keyframe holding the curve (default: the one shown at the current frame)")
+    set_base.add_argument("--lines", choices=("auto", "curve", "keys"), help="what the base strokes are from now on")
+    set_base.add_argument("--no-bake", action="store_true", help="only edit the motion; bake later with rebake")
+    _output(set_base)
+
+    settings = sub.add_parser(
+        "set", help="change a stored motion's settings (and re-bake)",
+        description="Change settings of a stored motion (the options left out stay as they are), then bake it again "
+                    "(unless --no-bake).")
+    _motion_options(settings)
+    settings.add_argument("--camera", metavar="CAMERA", help="the camera the strokes are seen through ('' for the "
+                                                             "scene's)")
+    frames = settings.add_mutually_exclusive_group()
+    frames.add_argument("--frames", metavar="START:END", type=_frames, help="the frames to bake")
+    frames.add_argument("--scene-range", action="store_true", help="bake over the scene's frame range")
+    _setting_options(settings, defaults=None)
+    settings.add_argument("--no-bake", action="store_true", help="only edit the motion; bake later with rebake")
+    _output(settings)
+
+    remove = sub.add_parser("remove-motion", help="remove a stored motion (its keys stay)",
+                            description="Remove a stored motion from its armature. The keys it baked stay.")
+    _motion_options(remove)
+    _output(remove)
+    return parser
+
+
+SETTINGS = ("lines", "behavior", "timing", "stretch", "max_stretch", "joints", "bone_stretch", "inherit_stretch",
+            "keys", "tolerance", "key_span", "allow_bones")
+
+
+def settings_of(args):
+    """The bake settings given on the command line, by the Settings' names (None: not given)."""
+    out = {name: getattr(args, name, None) for name in SETTINGS}
+    if out["allow_bones"] is not None:
+        out["allow_bones"] = tuple(out["allow_bones"])
+    return out
 
 
 def parse(argv):

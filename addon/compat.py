@@ -85,39 +85,70 @@ def _last_stroke(obj, layer, gp_frame):
     return points_ls @ matrix[:3, :3].T + matrix[:3, 3], delta_time
 
 
-def read_stroke(obj, frame):
-    """The stroke a bake uses: the last stroke of the active layer's drawing shown at `frame`.
-
-    Returns (points_ws: N x 3 float64, delta_time: N float64 or None, where: str).
-    """
+def active_layer(obj, frame):
+    """The layer a new motion's base is read from: the object's active layer (else its first),
+    shown and unlocked, and the frame number of its keyframe shown at `frame` (the first keyframe
+    with a drawing when `frame` comes before all of them). Returns (layer name, keyframe frame)."""
     layer = _active_layer(obj)
     gp_frame = layer.get_frame_at(frame)
     if gp_frame is None:
-        gp_frame = next((f for f in layer.frames if f.drawing is not None), None)
-    stroke = _last_stroke(obj, layer, gp_frame)
-    if stroke is None:
-        where = f"frame {gp_frame.frame_number}" if gp_frame is not None else "any frame"
-        raise BakeError(f"layer {layer.name!r} of {obj.name!r} has no stroke at {where}")
-    return stroke[0], stroke[1], f"layer {layer.name!r}, frame {gp_frame.frame_number}"
+        gp_frame = next((f for f in sorted(layer.frames, key=lambda f: f.frame_number) if f.drawing is not None), None)
+    if gp_frame is None:
+        raise BakeError(f"layer {layer.name!r} of {obj.name!r} has no keyframe with a stroke")
+    return layer.name, gp_frame.frame_number
 
 
-def key_frame_count(obj):
-    """How many keyframes the active layer has (with a stroke or not): key lines need two."""
-    return len(_active_layer(obj).frames)
+def remove_grease_pencil_data(data):
+    """Removes Grease Pencil v3 data (4.3: bpy.data.grease_pencils_v3; 5.0+: bpy.data.grease_pencils)."""
+    collection = bpy.data.grease_pencils_v3 if VERSION < (5, 0, 0) else bpy.data.grease_pencils
+    collection.remove(data)
 
 
-def read_key_lines(obj):
-    """The last stroke of every keyframe of the active layer that has one, in frame order.
+def find_layer(obj, name):
+    """The Grease Pencil layer of that name, or None."""
+    return next((layer for layer in obj.data.layers if layer.name == name), None)
 
-    Returns [(frame_number, points_ws N x 3 float64)], possibly with a single entry.
-    """
-    layer = _active_layer(obj)
+
+def ensure_layer(obj, name):
+    """The Grease Pencil layer of that name, made (empty) when missing. Returns (layer, made)."""
+    layer = find_layer(obj, name)
+    if layer is not None:
+        return layer, False
+    return obj.data.layers.new(name), True
+
+
+def ensure_keyframe(layer, frame):
+    """The layer's keyframe at exactly `frame`, made (with an empty drawing) when missing."""
+    gp_frame = next((f for f in layer.frames if f.frame_number == frame), None)
+    return gp_frame if gp_frame is not None else layer.frames.new(frame)
+
+
+def stroke_frames(obj, layer):
+    """The frame numbers of the layer's keyframes whose drawing holds a stroke, in order."""
+    out = []
+    for gp_frame in layer.frames:
+        drawing = gp_frame.drawing
+        if drawing is not None and getattr(drawing, "type", 'DRAWING') == 'DRAWING' and len(drawing.curve_offsets) > 1:
+            out.append(gp_frame.frame_number)
+    return sorted(out)
+
+
+def read_keyframe_stroke(obj, layer, frame):
+    """The last stroke of the layer's keyframe at exactly `frame`: (points_ws N x 3 float64,
+    delta_time N float64 or None), or None when that keyframe is missing or holds no stroke."""
+    gp_frame = next((f for f in layer.frames if f.frame_number == frame), None)
+    return _last_stroke(obj, layer, gp_frame) if gp_frame is not None else None
+
+
+def read_key_lines(obj, layer):
+    """The last stroke of every keyframe of the layer that has one, in frame order:
+    [(frame_number, points_ws N x 3 float64)]."""
     keys = []
     for gp_frame in sorted(layer.frames, key=lambda f: f.frame_number):
         stroke = _last_stroke(obj, layer, gp_frame)
         if stroke is not None:
             keys.append((gp_frame.frame_number, stroke[0]))
-    return keys, layer.name
+    return keys
 
 
 # --- Actions and F-curves -------------------------------------------------------------------------

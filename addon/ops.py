@@ -1,46 +1,277 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The bake operator: one click, one undo step, errors in the status bar."""
+"""The panel's operators: each one call of operations.py, one undo step (keys and motion stack
+together), errors in the status bar."""
 
 import bpy
 
 from .errors import BakeError
 
+_MODES = {'OBJECT', 'POSE', 'PAINT_GREASE_PENCIL', 'EDIT_GREASE_PENCIL', 'SCULPT_GREASE_PENCIL',
+          'WEIGHT_GREASE_PENCIL', 'VERTEX_GREASE_PENCIL'}
 
-class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
-    """Bake the chain's motion from the strokes (path following or key lines), as the camera sees it"""
 
-    bl_idname = "spacetime_sketch.bake"
-    bl_label = "Bake Lines of Action"
+def panel_armature(context):
+    """The armature the panel shows: the active object when it is one, else the scene's choice."""
+    obj = context.active_object
+    if obj is not None and obj.type == 'ARMATURE':
+        return obj
+    return context.scene.spacetime_sketch.armature
+
+
+def active_motion(context):
+    """(armature, the active motion's stored item) or (armature, None)."""
+    arm = panel_armature(context)
+    if arm is None:
+        return None, None
+    store = arm.spacetime_sketch
+    if not len(store.motions):
+        return arm, None
+    return arm, store.motions[min(max(store.active_motion, 0), len(store.motions) - 1)]
+
+
+class _Operation(bpy.types.Operator):
+    """Runs self.run(context), reporting its BakeError in one line (CANCELLED: nothing changed)."""
+
     bl_options = {'REGISTER', 'UNDO'}
 
     @classmethod
     def poll(cls, context):
-        return context.mode in {'OBJECT', 'POSE', 'PAINT_GREASE_PENCIL', 'EDIT_GREASE_PENCIL'}
+        return context.mode in _MODES
 
     def execute(self, context):
-        from .bake import BakeRequest, bake
-
-        s = context.scene.spacetime_sketch
         try:
-            if s.stroke is None or s.armature is None:
-                raise BakeError("choose a stroke (Grease Pencil object) and an armature first")
-            request = BakeRequest(
-                stroke=s.stroke.name, armature=s.armature.name, root=s.root_bone, tip=s.tip_bone,
-                camera=s.camera.name if s.camera else "",
-                frames=None if s.use_scene_range else (s.frame_start, s.frame_end), timing=s.timing,
-                lines=s.lines, behavior=s.behavior, joints=s.joints, stretch=s.stretch,
-                max_stretch=s.max_stretch if s.use_max_stretch else None, stretch_mode=s.bone_stretch,
-                inherit_stretch=s.inherit_stretch, keys=s.keys, tolerance=s.tolerance)
-            summary = bake(context, request)
+            message = self.run(context)
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
-        self.report({'INFO'}, summary.line())
+        if message:
+            self.report({'INFO'}, message)
         return {'FINISHED'}
+
+    def motion(self, context):
+        arm, m = active_motion(context)
+        if arm is None:
+            raise BakeError("choose an armature first (select it, or pick it in the panel)")
+        if m is None:
+            raise BakeError(f"armature {arm.name!r} has no motion yet: bake one first")
+        context.scene.spacetime_sketch.armature = arm
+        return arm, m.name
+
+
+def _new_from_draft(context, bake=True):
+    """A new motion from the panel's draft fields: baked (the first Bake), or only stored (New Motion)."""
+    from . import operations
+    from . import motion as M
+    s = context.scene.spacetime_sketch
+    arm = panel_armature(context)
+    missing = [what for what, value in (("a stroke (Grease Pencil object)", s.stroke), ("an armature", arm))
+               if value is None]
+    if missing:
+        raise BakeError(f"choose {' and '.join(missing)} first")
+    if not s.from_bone or not s.to_bone:
+        raise BakeError("choose the body line's From and To bones first (or press From Selected Bones in pose mode)")
+    s.armature = arm
+    name = M.unique_name(M.default_name(s.from_bone, s.to_bone), set(arm.spacetime_sketch.motions.keys()))
+    make = operations.bake_new if bake else operations.create_motion
+    out = make(context, s.stroke.name, arm.name, s.from_bone, s.to_bone, camera=s.camera.name if s.camera else "",
+               motion=name)
+    return out.line() if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
+
+
+class SPACETIME_SKETCH_OT_bake(_Operation):
+    """Bake the active motion from its strokes (a new motion from the fields above when the armature has none)"""
+
+    bl_idname = "spacetime_sketch.bake"
+    bl_label = "Bake"
+
+    def run(self, context):
+        from . import operations
+        arm, m = active_motion(context)
+        if m is None:
+            return _new_from_draft(context)
+        context.scene.spacetime_sketch.armature = arm
+        return operations.rebake(context, arm, m.name).line()
+
+
+class SPACETIME_SKETCH_OT_bake_all(_Operation):
+    """Bake every motion of the armature (each checked before any is written)"""
+
+    bl_idname = "spacetime_sketch.bake_all"
+    bl_label = "Bake All"
+
+    def run(self, context):
+        from . import operations
+        arm = panel_armature(context)
+        if arm is None or not len(arm.spacetime_sketch.motions):
+            raise BakeError("the armature has no motions to bake")
+        summaries = operations.rebake_all(context, [arm])
+        return f"baked {len(summaries)} motion{'s' if len(summaries) != 1 else ''} of {arm.name!r}"
+
+
+class SPACETIME_SKETCH_OT_new_motion(_Operation):
+    """Make a new motion from the stroke, body line and camera chosen above (set it up, then Bake)"""
+
+    bl_idname = "spacetime_sketch.new_motion"
+    bl_label = "New Motion"
+
+    def run(self, context):
+        return _new_from_draft(context, bake=False)
+
+
+class SPACETIME_SKETCH_OT_remove_motion(_Operation):
+    """Remove the active motion (the keys it baked stay)"""
+
+    bl_idname = "spacetime_sketch.remove_motion"
+    bl_label = "Remove Motion"
+
+    def run(self, context):
+        from . import operations
+        arm, name = self.motion(context)
+        operations.remove_motion(arm, name)
+        return f"removed motion {name!r} (its keys stay)"
+
+
+class SPACETIME_SKETCH_OT_copy_motion(_Operation):
+    """Copy the active motion, with its layers and strokes, to another armature's body line and bake it there"""
+
+    bl_idname = "spacetime_sketch.copy_motion"
+    bl_label = "Copy To"
+
+    def run(self, context):
+        from . import operations
+        arm, name = self.motion(context)
+        s = context.scene.spacetime_sketch
+        if s.copy_armature is None or not s.copy_from or not s.copy_to:
+            raise BakeError("choose the armature to copy to and its body line's From and To bones")
+        target = s.copy_armature
+        from . import motion as M
+        new_name = M.unique_name(M.default_name(s.copy_from, s.copy_to), set(target.spacetime_sketch.motions.keys()))
+        return operations.copy_motion(context, arm, name, target, s.copy_from, s.copy_to, new_name=new_name).line()
+
+
+class SPACETIME_SKETCH_OT_add_layer(_Operation):
+    """Add an over-sketch layer to the active motion (its Grease Pencil layer made when missing)"""
+
+    bl_idname = "spacetime_sketch.add_layer"
+    bl_label = "Add Over-sketch Layer"
+
+    def run(self, context):
+        from . import operations, store
+        from . import motion as M
+        arm, name = self.motion(context)
+        motion = store.read_motion(arm, name)
+        taken = {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke}
+        gp_layer = M.unique_name("Over-sketch", taken)
+        layer = operations.add_layer(context, arm, name, gp_layer=gp_layer)
+        item = arm.spacetime_sketch.motions[name]
+        item.active_layer = len(item.layers) - 1
+        return f"added layer {layer!r} to motion {name!r}"
+
+
+class _LayerOperation(_Operation):
+    index: bpy.props.IntProperty(default=-1, options={'SKIP_SAVE'})
+
+    def layer(self, context):
+        arm, name = self.motion(context)
+        item = arm.spacetime_sketch.motions[name]
+        index = self.index if self.index >= 0 else item.active_layer
+        if not 0 <= index < len(item.layers):
+            raise BakeError(f"motion {name!r} has no layer {index}")
+        return arm, name, item, index
+
+
+class SPACETIME_SKETCH_OT_remove_layer(_LayerOperation):
+    """Remove the active layer from the motion (its strokes stay) and bake again"""
+
+    bl_idname = "spacetime_sketch.remove_layer"
+    bl_label = "Remove Layer"
+
+    def run(self, context):
+        from . import operations
+        arm, name, item, index = self.layer(context)
+        layer = item.layers[index].name
+        summary = operations.edit_layer(context, arm, name, layer, remove=True)
+        item = arm.spacetime_sketch.motions[name]
+        item.active_layer = min(index, len(item.layers) - 1)
+        return f"removed layer {layer!r}; {summary.line()}"
+
+
+class SPACETIME_SKETCH_OT_move_layer(_LayerOperation):
+    """Move the active layer up or down the stack and bake again"""
+
+    bl_idname = "spacetime_sketch.move_layer"
+    bl_label = "Move Layer"
+    direction: bpy.props.EnumProperty(items=[("up", "Up", ""), ("down", "Down", "")])
+
+    def run(self, context):
+        from . import operations
+        arm, name, item, index = self.layer(context)
+        layer = item.layers[index].name
+        summary = operations.edit_layer(context, arm, name, layer, move=self.direction)
+        item = arm.spacetime_sketch.motions[name]
+        item.active_layer = next(k for k, x in enumerate(item.layers) if x.name == layer)
+        return f"moved layer {layer!r} {self.direction}; {summary.line()}"
+
+
+class SPACETIME_SKETCH_OT_mute_layer(_LayerOperation):
+    """Mute or unmute the layer (a muted layer does not apply) and bake again"""
+
+    bl_idname = "spacetime_sketch.mute_layer"
+    bl_label = "Mute Layer"
+
+    def run(self, context):
+        from . import operations
+        arm, name, item, index = self.layer(context)
+        layer = item.layers[index]
+        mute = not layer.mute
+        summary = operations.edit_layer(context, arm, name, layer.name, mute=mute)
+        return f"{'muted' if mute else 'unmuted'} layer {item.layers[index].name!r}; {summary.line()}"
+
+
+class SPACETIME_SKETCH_OT_draw_key(_Operation):
+    """Over-sketch a key at this frame: draw over the body on the motion's over-sketch layer (made when missing),
+then press Bake"""
+
+    bl_idname = "spacetime_sketch.draw_key"
+    bl_label = "Over-sketch Key"
+
+    def run(self, context):
+        from . import compat, operations, store
+        from . import motion as M
+        arm, name = self.motion(context)
+        motion = store.read_motion(arm, name)
+        item = arm.spacetime_sketch.motions[name]
+        active = item.layers[item.active_layer] if 0 <= item.active_layer < len(item.layers) else None
+        if active is not None and active.kind == M.OVERSKETCH:
+            layer_name = active.name
+        else:
+            layer_name = next((x.name for x in motion.layers if x.kind == M.OVERSKETCH), None)
+            if layer_name is None:
+                layer_name = operations.add_layer(context, arm, name, gp_layer="Over-sketch")
+        motion = store.read_motion(arm, name)
+        layer = motion.layer(layer_name)
+        gp = bpy.data.objects.get(layer.stroke)
+        if gp is None:
+            raise BakeError(f"the Grease Pencil object {layer.stroke!r} of layer {layer_name!r} is gone")
+        gp_layer, _ = compat.ensure_layer(gp, layer.gp_layer)
+        compat.ensure_keyframe(gp_layer, context.scene.frame_current)
+        gp.data.layers.active = gp_layer
+        item.active_layer = next(k for k, x in enumerate(item.layers) if x.name == layer_name)
+        context.scene.spacetime_sketch.armature = arm
+        if context.mode != 'OBJECT':
+            bpy.ops.object.mode_set(mode='OBJECT')
+        for obj in context.view_layer.objects.selected:
+            obj.select_set(False)
+        gp.select_set(True)
+        context.view_layer.objects.active = gp
+        bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
+        return (f"draw the key over the body on layer {gp_layer.name!r} at frame {context.scene.frame_current}, "
+                "then press Bake")
 
 
 class SPACETIME_SKETCH_OT_use_selected_bones(bpy.types.Operator):
-    """Make the two bones selected in pose mode the body line's ends (the active one is the To bone)"""
+    """Make the bones selected in pose mode the body line's ends (two bones: the active one is the To bone; one
+bone: a one-segment line)"""
 
     bl_idname = "spacetime_sketch.use_selected_bones"
     bl_label = "From Selected Bones"
@@ -59,13 +290,21 @@ class SPACETIME_SKETCH_OT_use_selected_bones(bpy.types.Operator):
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         s = context.scene.spacetime_sketch
-        s.armature = bpy.data.objects[armature]
-        s.root_bone, s.tip_bone = first, last
+        arm = bpy.data.objects[armature]
+        s.armature = arm
+        _, m = active_motion(context)
+        if m is not None:
+            m.from_bone, m.to_bone = first, last
+        else:
+            s.from_bone, s.to_bone = first, last
         self.report({'INFO'}, f"body line of {armature!r}: from {first!r} to {last!r}")
         return {'FINISHED'}
 
 
-classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_use_selected_bones)
+classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_bake_all, SPACETIME_SKETCH_OT_new_motion,
+           SPACETIME_SKETCH_OT_remove_motion, SPACETIME_SKETCH_OT_copy_motion, SPACETIME_SKETCH_OT_add_layer,
+           SPACETIME_SKETCH_OT_remove_layer, SPACETIME_SKETCH_OT_move_layer, SPACETIME_SKETCH_OT_mute_layer,
+           SPACETIME_SKETCH_OT_draw_key, SPACETIME_SKETCH_OT_use_selected_bones)
 
 
 register, unregister = bpy.utils.register_classes_factory(classes)

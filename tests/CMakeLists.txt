@@ -33,7 +33,7 @@ if(STS_BUILD_PYTHON)
   add_test(NAME python.plain
     COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(python.plain PROPERTIES
-    ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR};STS_CACHE_DIR=${STS_CACHE_DIR}")
+    ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:spacetime_sketch_native>;SPACETIME_SKETCH_TEST_HOOKS=1;STS_SOURCE_DIR=${CMAKE_SOURCE_DIR};STS_CACHE_DIR=${STS_CACHE_DIR}")
 endif()
 
 if(NOT STS_BLENDER)
@@ -65,7 +65,7 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
   foreach(test_file IN LISTS _blender_tests)
     cmake_path(GET test_file STEM name)
     add_test(NAME blender.${label}.${name}
-      COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+      COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} SPACETIME_SKETCH_TEST_HOOKS=1
               STS_TEST_TMP=${CMAKE_BINARY_DIR}/test-tmp/${label}/${name}
               ${blender} -b --python-exit-code 1 -P ${CMAKE_CURRENT_SOURCE_DIR}/blender/run.py -- ${test_file})
     set_tests_properties(blender.${label}.${name} PROPERTIES FIXTURES_REQUIRED blender_${label}
@@ -75,7 +75,7 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
     foreach(test_file IN LISTS _blender_gui_tests)
       cmake_path(GET test_file STEM name)
       add_test(NAME blender.${label}.${name}
-        COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+        COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} SPACETIME_SKETCH_TEST_HOOKS=1
                 STS_TEST_TMP=${CMAKE_BINARY_DIR}/test-tmp/${label}/${name}
                 ${STS_BLENDER_GUI_${label}} -P ${CMAKE_CURRENT_SOURCE_DIR}/blender/run_gui.py -- ${test_file})
       set_tests_properties(blender.${label}.${name} PROPERTIES FIXTURES_REQUIRED blender_${label}
@@ -96,7 +96,7 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
   list(APPEND _bench_blender_commands
     COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_BLENDER_${label}} -DUSER_RESOURCES=${user} -DZIP=${STS_ZIP}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
-    COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+    COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} SPACETIME_SKETCH_TEST_HOOKS=1
             ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_blender_script} -- --repeats 7)
   list(APPEND _bench_blender_depends ${STS_BLENDER_${label}_DEPENDS})
 endforeach()

@@ -7,8 +7,10 @@
 #include <limits>
 #include <optional>
 #include <numbers>
+#include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace sts {
 
@@ -44,7 +46,7 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
 // is the one the first failing frame throws, as if the frames were solved in order.
 template <typename MakeLine>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
-                  const std::vector<Camera>& cameras, const MakeLine& make_line, PathBakeResult* out) {
+                  const std::vector<Camera>& cameras, const MakeLine& make_line, BakeResult* out) {
   const ChainSolver solver(chain);
   const int n = chain.bone_count();
   const auto joints = static_cast<int>(solver.joint_refs().size());
@@ -113,8 +115,8 @@ Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Ind
 namespace {
 
 // A fresh result holding storage's per-frame matrices (to be resized: kept when the size fits).
-PathBakeResult reuse(PathBakeResult&& storage) {
-  PathBakeResult out;
+BakeResult reuse(BakeResult&& storage) {
+  BakeResult out;
   out.channels = std::move(storage.channels);
   out.joints_as = std::move(storage.joints_as);
   out.targets_vp = std::move(storage.targets_vp);
@@ -123,119 +125,322 @@ PathBakeResult reuse(PathBakeResult&& storage) {
 
 }  // namespace
 
-PathBake::PathBake(PathBakeInput input, PathBakeResult&& storage) : in_(std::move(input)) {
-  const PathBakeInput& in = in_;
-  if (in.stroke_ws.rows() < 2) {
-    std::ostringstream msg;
-    msg << "the stroke has " << in.stroke_ws.rows() << " point" << (in.stroke_ws.rows() == 1 ? "" : "s")
-        << "; at least 2 are needed";
-    throw std::invalid_argument(msg.str());
-  }
-  in.chain.validate();
-  world_from_armature_ = armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
+namespace {
 
-  PathBakeResult& out = out_;
-  out = reuse(std::move(storage));
-  out.timing = in.use_arc_length ? arc_length_parameter(in.stroke_ws)
-                                 : clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
-
-  // b from the rest pose and the stroke as the first frame's camera sees them.
-  const Points3 rest_joints_as = in.chain.joints_as();
-  Points3 rest_joints_ws(rest_joints_as.rows(), 3);
-  for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
-    rest_joints_ws.row(j) = (world_from_armature_[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
-  }
-  // The features are found on the stroke as drawn (first view); the line follows a C1 curve
-  // through its samples (smooth_polyline), keeping corners at the cusps.
-  options_.behavior = in.behavior;
-  options_.stretch = in.stretch;
-  options_.contact_fraction = in.contact_fraction;
-  const Polyline2 drawn_vp(project_all(in.cameras[0], in.stroke_ws), out.timing.u);
-  const StrokeFeatures features = detect_features(drawn_vp, options_.features);
-  // Corners: found in the first view and kept in every view (a turn near the threshold must not
-  // become a corner in some frames only).
-  out.line_corners = line_corners(drawn_vp, features);
-  out.line_vp = followed_line(Polyline2(project_all(in.cameras[0], in.stroke_ws), out.timing.u), out.line_corners);
-  out.body_ratio = body_ratio(project_all(in.cameras[0], rest_joints_ws), out.line_vp);
-  curve_ = build_space_time_curve(out.line_vp, out.body_ratio, options_, features);
-  out.features = curve_.features;
-  out.parts = curve_.parts;
-  out.contacts = curve_.contacts;
-  s_ = in.chain.joint_parameters();
+bool same_view(const Camera& a, const Camera& b) {
+  return a.orthographic == b.orthographic && a.world_from_camera.isApprox(b.world_from_camera, 0.0);
 }
 
-PathBakeResult PathBake::solve() {
-  if (solved_) throw std::logic_error("PathBake::solve: already solved");
+// The distance from p to the polyline (#N >= 1 points).
+double distance_to(const Points2& polyline, const Vec2& p) {
+  double best = (p - polyline.row(0).transpose()).norm();
+  for (Eigen::Index k = 0; k + 1 < polyline.rows(); ++k) {
+    const Vec2 a = polyline.row(k).transpose(), d = (polyline.row(k + 1) - polyline.row(k)).transpose();
+    const double x = d.squaredNorm() > 0.0 ? std::clamp((p - a).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+    best = std::min(best, (p - a - x * d).norm());
+  }
+  return best;
+}
+
+// [R] Over-sketching on a space-time curve (paper Sec. 5.1: "the point u* of the STC closest to the
+// new stroke gives its time t*"): u* is the parameter of the followed line's sample nearest to the
+// key (where the key crosses the line, the crossing nearest to the key's middle), and t* the time
+// the body's middle passes it (time_at_parameter).
+double nearest_time_on_curve(const Polyline2& line_vp, double body_ratio, const Points2& key_vp) {
+  const Vec2 middle = points_at_fractions(key_vp, Eigen::VectorXd::Constant(1, 0.5)).row(0).transpose();
+  double extent = 0.0;
+  for (Eigen::Index k = 0; k + 1 < key_vp.rows(); ++k) extent += (key_vp.row(k + 1) - key_vp.row(k)).norm();
+  Eigen::VectorXd d(line_vp.size());
+  for (Eigen::Index j = 0; j < line_vp.size(); ++j) d(j) = distance_to(key_vp, line_vp.points().row(j).transpose());
+  const double nearest = d.minCoeff(), tie = nearest + 1e-9 * std::max(extent, 1e-300);
+  Eigen::Index best = -1;
+  double best_middle = std::numeric_limits<double>::infinity();
+  for (Eigen::Index j = 0; j < line_vp.size(); ++j) {
+    if (d(j) > tie) continue;
+    const double m = (line_vp.points().row(j).transpose() - middle).norm();
+    if (m < best_middle) best_middle = m, best = j;
+  }
+  return time_at_parameter(line_vp.parameters()(best), body_ratio);
+}
+
+// Whether a key line's points start nearer the other end of `line` (2 points: its ends).
+bool drawn_reversed(const Points2& key, const Points2& line_ends) {
+  const Vec2 first = key.row(0).transpose(), last = key.row(key.rows() - 1).transpose();
+  const Vec2 a = line_ends.row(0).transpose(), b = line_ends.row(line_ends.rows() - 1).transpose();
+  return (first - b).norm() + (last - a).norm() < (first - a).norm() + (last - b).norm();
+}
+
+std::string key_name(size_t layer, size_t key) {
+  std::ostringstream msg;
+  msg << "key " << key + 1 << " of layer " << layer + 1;
+  return msg.str();
+}
+
+}  // namespace
+
+// The motion's stack as built once: the base in the first frame's view (and what other views need
+// to rebuild it), and every over-sketched key resolved to a node, in stack order.
+struct Bake::Stack {
+  std::optional<SpaceTimeCurve> curve;  // a curve base, in the first view
+  SpaceTimeCurveOptions options;
+  std::vector<KeyLine> key_lines;       // a key-lines base, projected (view-independent)
+  struct Node {
+    size_t layer = 0;
+    Points2 key_vp;                     // oriented as matched
+    Influence influence;
+    bool relative = false;
+    bool replaces = false;              // takes the place of key line `replaced` (no blend)
+    size_t replaced = 0;
+    Points2 reference_vp;
+    Eigen::VectorXd reference_s;
+  };
+  std::vector<Node> nodes;              // layers bottom first, each layer's keys in time order
+  DloaPtr full;                         // the whole stack in the first view
+};
+
+Bake::~Bake() = default;
+
+Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack_(std::make_unique<Stack>()) {
+  const BakeInput& in = in_;
+  const Rig& rig = in.rig;
+  rig.chain.validate();
+  world_from_armature_ = armature_per_frame(rig.world_from_armature, rig.world_from_armature_per_frame, rig.cameras);
+  if (!(in.default_span > 0.0) || !std::isfinite(in.default_span)) {
+    throw std::invalid_argument("the default interval of influence must be a positive time");
+  }
+  BakeResult& out = out_;
+  out = reuse(std::move(storage));
+  s_ = rig.chain.joint_parameters();
+  Stack& stack = *stack_;
+  const Camera& first_view = rig.cameras[0];
+
+  if (const auto* curve = std::get_if<CurveBase>(&in.base)) {
+    if (curve->stroke_ws.rows() < 2) {
+      std::ostringstream msg;
+      msg << "the stroke has " << curve->stroke_ws.rows() << " point" << (curve->stroke_ws.rows() == 1 ? "" : "s")
+          << "; at least 2 are needed";
+      throw std::invalid_argument(msg.str());
+    }
+    out.timing = curve->timing == TimingChoice::kArcLength
+                     ? arc_length_parameter(curve->stroke_ws)
+                     : clean_timing(curve->stroke_ws,
+                                    curve->timing == TimingChoice::kPen ? curve->delta_time : Eigen::VectorXd());
+    // b from the rest pose and the stroke as the first frame's camera sees them.
+    const Points3 rest_joints_as = rig.chain.joints_as();
+    Points3 rest_joints_ws(rest_joints_as.rows(), 3);
+    for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
+      rest_joints_ws.row(j) =
+          (world_from_armature_[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
+    }
+    // The features are found on the stroke as drawn (first view); the line follows a C1 curve
+    // through its samples (smooth_polyline), keeping corners at the cusps. Corners found in the
+    // first view are kept in every view (a turn near the threshold must not become a corner in
+    // some frames only).
+    stack.options.behavior = curve->behavior;
+    stack.options.stretch = curve->stretch;
+    stack.options.contact_fraction = curve->contact_fraction;
+    const Polyline2 drawn_vp(project_all(first_view, curve->stroke_ws), out.timing.u);
+    const StrokeFeatures features = detect_features(drawn_vp, stack.options.features);
+    out.line_corners = line_corners(drawn_vp, features);
+    out.line_vp = followed_line(drawn_vp, out.line_corners);
+    out.body_ratio = body_ratio(project_all(first_view, rest_joints_ws), out.line_vp);
+    stack.curve = build_space_time_curve(out.line_vp, out.body_ratio, stack.options, features);
+    out.features = stack.curve->features;
+    out.parts = stack.curve->parts;
+    out.contacts = stack.curve->contacts;
+  } else {
+    const auto& keyed = std::get<KeyLinesBase>(in.base);
+    if (keyed.keys.empty()) throw std::invalid_argument("no key lines to interpolate");
+    for (const KeyLineWs& key : keyed.keys) {
+      if (key.points_ws.rows() < 2) throw std::invalid_argument("a key line has fewer than 2 points");
+      stack.key_lines.push_back({key.t, project_all(key.camera, key.points_ws)});
+    }
+    KeyframedDloa check(stack.key_lines);  // its checks (times increasing), before the layers use them
+  }
+
+  // The layers' keys: times, intervals, orientation, in stack order. Each node's line underneath
+  // (for its orientation) is the stack built so far.
+  out.layer_keys.assign(in.layers.size(), {});
+  bool only_sketches_below = true;  // key lines can still be replaced
+  for (size_t l = 0; l < in.layers.size(); ++l) {
+    const auto* layer = std::get_if<SketchLayer>(&in.layers[l]);
+    if (layer == nullptr) {
+      only_sketches_below = false;
+      continue;
+    }
+    const size_t count = layer->keys.size();
+    std::vector<double> t(count);
+    std::vector<Points2> key_vp(count);
+    for (size_t k = 0; k < count; ++k) {
+      const SketchedKey& key = layer->keys[k];
+      if (key.points_ws.rows() < 2 || !key.points_ws.allFinite()) {
+        throw std::invalid_argument(key_name(l, k) + " needs at least 2 finite points");
+      }
+      key_vp[k] = project_all(key.camera, key.points_ws);
+      if (key.time == SketchedKey::Time::kNearestOnCurve) {
+        if (!stack.curve) {
+          throw std::invalid_argument(key_name(l, k) + " takes its time from the curve, but the motion's base is key "
+                                                       "lines: give it its frame");
+        }
+        t[k] = nearest_time_on_curve(out.line_vp, out.body_ratio, key_vp[k]);
+      } else {
+        t[k] = key.t;
+      }
+      if (!(t[k] >= -1e-12 && t[k] <= 1.0 + 1e-12)) {
+        throw std::invalid_argument(key_name(l, k) + " lies outside the motion's range");
+      }
+    }
+    std::vector<size_t> order(count);
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return t[a] < t[b]; });
+    for (size_t i = 1; i < count; ++i) {
+      if (std::abs(t[order[i]] - t[order[i - 1]]) <= 1e-9) {
+        throw std::invalid_argument("two keys of layer " + std::to_string(l + 1) + " (" +
+                                    std::to_string(order[i - 1] + 1) + " and " + std::to_string(order[i] + 1) +
+                                    ") are at one time");
+      }
+    }
+    out.layer_keys[l].resize(count);
+    for (size_t i = 0; i < count; ++i) {
+      const size_t k = order[i];
+      const SketchedKey& key = layer->keys[k];
+      ResolvedKey& resolved = out.layer_keys[l][k];
+      resolved.t = t[k];
+      Stack::Node node;
+      node.layer = l;
+      node.relative = key.relative;
+      // A key at a key line's time on a key-lines base takes that key line's place.
+      if (!key.relative && only_sketches_below && !stack.key_lines.empty()) {
+        for (size_t j = 0; j < stack.key_lines.size(); ++j) {
+          if (std::abs(stack.key_lines[j].t - t[k]) <= 1e-9) node.replaces = true, node.replaced = j;
+        }
+      }
+      if (node.replaces) {
+        resolved.start = resolved.end = t[k];
+        resolved.replaces_key_line = true;
+        node.key_vp = key_vp[k];  // KeyframedDloa orients it against the key line before it
+        stack.nodes.push_back(std::move(node));
+        continue;
+      }
+      // The interval: up to the neighbouring keys (this layer's, a key-lines base's), else the default span.
+      double previous = -std::numeric_limits<double>::infinity(), next = std::numeric_limits<double>::infinity();
+      auto neighbour = [&](double other) {
+        if (other < t[k] - 1e-9) previous = std::max(previous, other);
+        if (other > t[k] + 1e-9) next = std::min(next, other);
+      };
+      for (size_t j = 0; j < count; ++j) {
+        if (j != k) neighbour(t[j]);
+      }
+      for (const KeyLine& line : stack.key_lines) neighbour(line.t);
+      const double before = std::isnan(key.before) ? (std::isfinite(previous) ? t[k] - previous : in.default_span)
+                                                   : key.before;
+      const double after = std::isnan(key.after) ? (std::isfinite(next) ? next - t[k] : in.default_span) : key.after;
+      if (!(before > 0.0 && after > 0.0 && std::isfinite(before) && std::isfinite(after))) {
+        throw std::invalid_argument("the interval of influence of " + key_name(l, k) +
+                                    " does not hold its key: it must start before the key and end after it");
+      }
+      node.influence = Influence{t[k] - before, t[k], t[k] + after};
+      resolved.start = node.influence.start;
+      resolved.end = node.influence.end;
+      Points2 ends;
+      if (key.relative) {
+        if (key.reference_vp.rows() < 2 || key.reference_s.size() != key.reference_vp.rows()) {
+          throw std::invalid_argument(key_name(l, k) + " is relative but has no reference line (at least 2 points, "
+                                                       "one parameter each)");
+        }
+        node.reference_vp = key.reference_vp;
+        node.reference_s = key.reference_s;
+        ends = key.reference_vp;
+      } else {
+        ends = stack_for(0, SIZE_MAX)->at(t[k], Eigen::Vector2d(0.0, 1.0)).points();
+      }
+      resolved.reversed = drawn_reversed(key_vp[k], ends);
+      node.key_vp = resolved.reversed ? Points2(key_vp[k].colwise().reverse()) : key_vp[k];
+      stack.nodes.push_back(std::move(node));
+    }
+  }
+  stack.full = stack_for(0, SIZE_MAX);
+}
+
+// The stack in frame f's view with the layers below `layers` applied. The full stack in the first
+// view is kept (stack_->full); the others are built on demand.
+DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers) const {
+  const Stack& stack = *stack_;
+  const Camera& view = in_.rig.cameras[static_cast<size_t>(frame)];
+  const bool first = same_view(view, in_.rig.cameras[0]);
+  if (first && layers >= in_.layers.size() && stack.full) return stack.full;
+  DloaPtr line;
+  if (stack.curve) {
+    if (first) {
+      line = stack.curve->dloa;
+    } else {
+      const auto& curve = std::get<CurveBase>(in_.base);
+      const Polyline2 seen(project_all(view, curve.stroke_ws), out_.timing.u);
+      line = build_space_time_curve(followed_line(seen, out_.line_corners), out_.body_ratio, stack.options,
+                                    out_.features)
+                 .dloa;
+    }
+  } else {
+    std::vector<KeyLine> keys = stack.key_lines;
+    for (const Stack::Node& node : stack.nodes) {
+      if (node.layer < layers && node.replaces) keys[node.replaced].points_vp = node.key_vp;
+    }
+    line = std::make_shared<const KeyframedDloa>(std::move(keys));
+  }
+  for (const Stack::Node& node : stack.nodes) {
+    if (node.layer >= layers || node.replaces) continue;
+    if (node.relative) {
+      line = std::make_shared<const RelativeKeyDloa>(line, node.key_vp, node.reference_vp, node.reference_s,
+                                                     node.influence);
+    } else {
+      auto key = std::make_shared<const KeyframedDloa>(std::vector<KeyLine>{{node.influence.peak, node.key_vp}});
+      line = std::make_shared<const BlendDloa>(line, key, node.influence);
+    }
+  }
+  return line;
+}
+
+Points2 Bake::line_at(double t, const Eigen::VectorXd& s, size_t layers, Eigen::Index frame) const {
+  if (frame < 0 || frame >= static_cast<Eigen::Index>(in_.rig.cameras.size())) {
+    throw std::invalid_argument("line_at: the frame lies outside the bake's frames");
+  }
+  if (!std::isfinite(t)) throw std::invalid_argument("line_at: the time must be finite");
+  return stack_for(frame, layers)->at(t, s).points();
+}
+
+BakeResult Bake::solve() {
+  if (solved_) throw std::logic_error("Bake::solve: already solved");
   solved_ = true;
-  const PathBakeInput& in = in_;
-  PathBakeResult& out = out_;
-  const auto followed = [&](const Camera& camera) {
-    return followed_line(Polyline2(project_all(camera, in.stroke_ws), out.timing.u), out.line_corners);
-  };
-  // Each chunk of frames follows the line in its frames' views: the first view's curve (shared:
-  // evaluating a DLOA is safe from several threads), or its own, built for a view that differs,
-  // with the features found in the first view.
-  const auto same_view = [](const Camera& a, const Camera& b) {
-    return a.orthographic == b.orthographic && a.world_from_camera.isApprox(b.world_from_camera, 0.0);
-  };
-  solve_frames(in.chain, world_from_armature_, in.cameras,
+  const Rig& rig = in_.rig;
+  // Each chunk of frames follows the stack in its frames' views: the first view's (shared:
+  // evaluating a DLOA is safe from several threads), or its own, built for a view that differs.
+  solve_frames(rig.chain, world_from_armature_, rig.cameras,
                [&] {
-                 return [&, own = std::optional<SpaceTimeCurve>(), own_view = Eigen::Index(-1)](
-                            Eigen::Index f, double t) mutable {
-                   const Camera& view = in.cameras[static_cast<size_t>(f)];
-                   if (same_view(view, in.cameras[0])) return curve_.dloa->at(t, s_).points();
-                   if (own_view < 0 || !same_view(view, in.cameras[static_cast<size_t>(own_view)])) {
-                     own = build_space_time_curve(followed(view), out.body_ratio, options_, out.features);
+                 return [&, own = DloaPtr(), own_view = Eigen::Index(-1)](Eigen::Index f, double t) mutable {
+                   const Camera& view = rig.cameras[static_cast<size_t>(f)];
+                   if (same_view(view, rig.cameras[0])) return stack_->full->at(t, s_).points();
+                   if (own_view < 0 || !same_view(view, rig.cameras[static_cast<size_t>(own_view)])) {
+                     own = stack_for(f, SIZE_MAX);
                      own_view = f;
                    }
-                   return own->dloa->at(t, s_).points();
+                   return own->at(t, s_).points();
                  };
                },
-               &out);
-  return std::move(out);
-}
-
-PathBakeResult bake_path_following(const PathBakeInput& in, PathBakeResult&& storage) {
-  return PathBake(in, std::move(storage)).solve();
-}
-
-KeyedBake::KeyedBake(KeyedBakeInput input, PathBakeResult&& storage) : in_(std::move(input)) {
-  const KeyedBakeInput& in = in_;
-  if (in.keys.empty()) throw std::invalid_argument("no key lines to interpolate");
-  in.chain.validate();
-  world_from_armature_ = armature_per_frame(in.world_from_armature, in.world_from_armature_per_frame, in.cameras);
-  std::vector<KeyLine> keys;
-  for (const KeyLineWs& key : in.keys) {
-    if (key.points_ws.rows() < 2) throw std::invalid_argument("a key line has fewer than 2 points");
-    keys.push_back({key.t, project_all(key.camera, key.points_ws)});
-  }
-  dloa_ = std::make_unique<const KeyframedDloa>(std::move(keys));
-  out_ = reuse(std::move(storage));
-}
-
-PathBakeResult KeyedBake::solve() {
-  if (solved_) throw std::logic_error("KeyedBake::solve: already solved");
-  solved_ = true;
-  const Eigen::VectorXd s = in_.chain.joint_parameters();
-  const KeyframedDloa& dloa = *dloa_;
-  solve_frames(in_.chain, world_from_armature_, in_.cameras,
-               [&] { return [&](Eigen::Index, double t) { return dloa.at(t, s).points(); }; }, &out_);
+               &out_);
   return std::move(out_);
 }
 
-PathBakeResult bake_keyframed(const KeyedBakeInput& in, PathBakeResult&& storage) {
-  return KeyedBake(in, std::move(storage)).solve();
-}
+BakeResult bake(const BakeInput& in, BakeResult&& storage) { return Bake(in, std::move(storage)).solve(); }
 
 // The add-on guesses a sparse bake's key count from these seeds (ChainKeys.make_sparse): only its
 // speed depends on that guess.
 constexpr int kSeedSpacing = 16;
 
-SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain, const Mat4& world_from_armature,
-                             const std::vector<Mat4>& world_from_armature_per_frame,
-                             const std::vector<Camera>& cameras, double tolerance,
+SparseBakeKeys fit_bake_keys(const BakeResult& dense, const Rig& rig, double tolerance,
                              const std::vector<int>& forced_frames) {
-  const std::vector<Mat4> arm = armature_per_frame(world_from_armature, world_from_armature_per_frame, cameras);
+  const ChainRest& chain = rig.chain;
+  const std::vector<Camera>& cameras = rig.cameras;
+  const std::vector<Mat4> arm = armature_per_frame(rig.world_from_armature, rig.world_from_armature_per_frame, cameras);
   const int n = chain.bone_count();
   const auto frames = static_cast<Eigen::Index>(cameras.size());
   if (dense.channels.rows() != frames || dense.channels.cols() != 10 * n) {

@@ -342,6 +342,67 @@ PolarLine BlendDloa::at(double t, const Eigen::VectorXd& s) const {
   return blend(base_->at(t, s), overlay_->at(t, s), w);
 }
 
+RelativeKeyDloa::RelativeKeyDloa(DloaPtr base, Points2 key_vp, Points2 reference_vp, Eigen::VectorXd reference_s,
+                                 Influence influence)
+    : base_(std::move(base)), key_vp_(std::move(key_vp)), influence_(influence) {
+  if (!base_) throw std::invalid_argument("a relative key needs a line of action underneath");
+  if (key_vp_.rows() < 2 || !key_vp_.allFinite()) throw std::invalid_argument("a relative key needs at least 2 finite points");
+  if (reference_vp.rows() < 2 || reference_s.size() != reference_vp.rows() || !reference_vp.allFinite()) {
+    throw std::invalid_argument("a relative key's reference line needs at least 2 finite points, one parameter each");
+  }
+  check_parameters(reference_s);
+  if (reference_s(0) != 0.0 || reference_s(reference_s.size() - 1) != 1.0) {
+    throw std::invalid_argument("a relative key's reference line must run over the whole line (parameters 0 to 1)");
+  }
+  reference_ = Polyline2(std::move(reference_vp), std::move(reference_s));
+  if (!(influence_.start <= influence_.peak && influence_.hold >= 0.0 &&
+        influence_.peak + influence_.hold <= influence_.end)) {
+    throw std::invalid_argument("an interval of influence needs start <= peak <= peak + hold <= end");
+  }
+}
+
+std::shared_ptr<const RelativeKeyDloa::Offset> RelativeKeyDloa::offset_at(const Eigen::VectorXd& s) const {
+  {
+    const std::lock_guard lock(cache_mutex_);
+    if (cache_ && cache_->s.size() == s.size() && cache_->s == s) return cache_;
+  }
+  auto fresh = std::make_shared<Offset>();
+  fresh->s = s;
+  const PolarLine reference = PolarLine::from_points(reference_.at_increasing(s));
+  PolarLine key = PolarLine::from_points(points_at_fractions(key_vp_, s));
+  key.unwrap_to(reference);
+  const Eigen::Index m = key.segments();
+  fresh->angle = key.angle - reference.angle;
+  fresh->ratio = Eigen::VectorXd::Ones(m);
+  fresh->added = Eigen::VectorXd::Zero(m);
+  for (Eigen::Index j = 0; j < m; ++j) {
+    if (reference.length(j) > 0.0) {
+      fresh->ratio(j) = key.length(j) / reference.length(j);
+    } else {
+      fresh->added(j) = key.length(j);
+    }
+  }
+  fresh->root = key.root - reference.root;
+  const std::lock_guard lock(cache_mutex_);
+  cache_ = fresh;
+  return fresh;
+}
+
+PolarLine RelativeKeyDloa::at(double t, const Eigen::VectorXd& s) const {
+  PolarLine line = base_->at(t, s);
+  const double w = influence_.weight(t);
+  if (w <= 0.0) return line;
+  check_parameters(s);
+  const std::shared_ptr<const Offset> offset = offset_at(s);
+  line.angle += w * offset->angle;
+  for (Eigen::Index j = 0; j < line.segments(); ++j) {
+    line.length(j) = line.length(j) * (w >= 1.0 ? offset->ratio(j) : std::pow(offset->ratio(j), w)) + w * offset->added(j);
+  }
+  line.root += w * offset->root;
+  line.direction.resize(0, 2);  // the angles changed: the cached directions no longer hold
+  return line;
+}
+
 TrajectoryCorrection::TrajectoryCorrection(DloaPtr base, std::function<Vec2(double)> trajectory, Influence influence)
     : base_(std::move(base)), trajectory_(std::move(trajectory)), influence_(influence) {
   if (!base_ || !trajectory_) throw std::invalid_argument("a trajectory correction needs a line and a trajectory");

@@ -280,7 +280,7 @@ def phases(bake, run, reset, repeats):
     import spacetime_sketch_native as native
     compat = U.addon("compat")
     targets = [("read stroke", compat, "read_stroke"), ("camera matrices", bake, "_world_matrices"),
-               ("core: check the input, start the solve", native, "bake_path_following"),
+               ("core: read the input, start the solve", native, "bake"),
                ("make F-curves and keys (ChainKeys, during the solve)", bake.ChainKeys, "_make"),
                ("wait for the rest of the solve", native.PendingBake, "result"),
                ("write the values (ChainKeys.write)", bake.ChainKeys, "write"),

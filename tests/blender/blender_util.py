@@ -21,6 +21,26 @@ def addon(module=""):
     return importlib.import_module(EXTENSION + ("." + module if module else ""))
 
 
+def bake(stroke, armature, from_bone, to_bone, **kw):
+    """A bake as the command line's `bake` makes it: a new motion of the armature (replacing one of
+    the same name) whose base is the stroke's active layer, stored and baked. Returns the summary."""
+    return addon("operations").bake_new(bpy.context, stroke, armature, from_bone, to_bone, replace_existing=True, **kw)
+
+
+def panel_bake(gp, arm, from_bone, to_bone, **settings):
+    """A bake as the panel makes it: the draft filled, New Motion, the motion's settings set, Bake.
+    Returns the operator's result."""
+    s = bpy.context.scene.spacetime_sketch
+    s.stroke, s.armature, s.from_bone, s.to_bone = gp, arm, from_bone, to_bone
+    for m in list(arm.spacetime_sketch.motions):  # a fresh motion each time
+        arm.spacetime_sketch.motions.remove(0)
+    assert bpy.ops.spacetime_sketch.new_motion() == {'FINISHED'}
+    motion = arm.spacetime_sketch.motions[arm.spacetime_sketch.active_motion]
+    for key, value in settings.items():
+        setattr(motion, key, value)
+    return bpy.ops.spacetime_sketch.bake()
+
+
 def run_command(blend, *args):
     """`blender -b blend --command spacetime_sketch ARGS` in a separate process, as a render farm runs it."""
     cmd = [bpy.app.binary_path, "-b", blend, "--command", "spacetime_sketch", *args]

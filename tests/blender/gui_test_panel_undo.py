@@ -26,7 +26,7 @@ def build():
     gp = U.add_stroke("Stroke", np.column_stack([np.zeros(n), y, 2 - 0.08 * y ** 2]))
     arm = U.add_chain("Rig", [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0, 3, 0)])
     s = bpy.context.scene.spacetime_sketch
-    s.stroke, s.armature, s.root_bone, s.tip_bone = gp, arm, "b0", "b2"
+    s.stroke, s.armature, s.from_bone, s.to_bone = gp, arm, "b0", "b2"
 
 
 def test_panel_is_in_the_sidebar():

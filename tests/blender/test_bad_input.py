@@ -92,10 +92,9 @@ def test_the_camera_check_uses_the_view_at_every_frame():
     cam.keyframe_insert("location", frame=1)
     cam.location = (-5, 0, 0)  # looking along -X from x = -5: the stroke (x = 0) is behind it
     cam.keyframe_insert("location", frame=30)
-    mod = U.addon("bake")
     with pytest.raises(U.addon("errors").BakeError) as info:
-        mod.bake(bpy.context, mod.BakeRequest(stroke="Stroke", armature="Rig", root="b0", tip="b2",
-                                              frames=(1, 40)))
+        U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b2",
+                                              frames=(1, 40))
     text = str(info.value)
     assert "\n" not in text and "camera 'Camera'" in text and "move the camera back" in text
     frame = int(text.split(" at frame ")[1].split(";")[0])
@@ -114,15 +113,14 @@ def test_a_layer_in_a_hidden_or_locked_group_is_refused():
     drawing.add_strokes([len(points)])
     drawing.attributes["position"].data.foreach_set("vector", points.ravel())
     gp.data.layers.active = layer
-    mod = U.addon("bake")
-    request = mod.BakeRequest(stroke="Stroke", armature="Rig", root="b0", tip="b2", frames=(1, 10))
+    request = dict(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b2", frames=(1, 10))
     for state, verb in (("hide", "hidden"), ("lock", "locked")):
         setattr(group, state, True)
         with pytest.raises(U.addon("errors").BakeError,
                            match=f"layer 'Inside' of 'Stroke' is in the {verb} layer group 'Sketches'"):
-            mod.bake(bpy.context, request)
+            U.bake(**request)
         setattr(group, state, False)
-    mod.bake(bpy.context, request)  # shown and unlocked: it bakes
+    U.bake(**request)  # shown and unlocked: it bakes
 
 
 NAMES = ['spine.001', 'say "hi"', 'arm[0]', 'back\\slash']
@@ -139,14 +137,13 @@ def test_bone_names_blender_escapes_bake_like_any_other():
     evaluation of the rig is the same as for plain names."""
     frames = (1, 30)
     build_shot()
-    mod = U.addon("bake")
-    mod.bake(bpy.context, mod.BakeRequest(stroke="Stroke", armature="Rig", root="b0", tip="b2", frames=frames))
+    U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b2", frames=frames)
     plain = joints_over(["b0", "b1", "b2"], frames)
 
     arm = build_shot(NAMES)
     rest = U.evaluated_joints_ws(bpy.context.scene, arm, NAMES[:3], 1)
-    summary = mod.bake(bpy.context, mod.BakeRequest(stroke="Stroke", armature="Rig", root=NAMES[0], tip=NAMES[2],
-                                                    frames=frames))
+    summary = U.bake(stroke="Stroke", armature="Rig", from_bone=NAMES[0], to_bone=NAMES[2],
+                                                    frames=frames)
     assert summary.chain == NAMES[:3]
     keyed = U.all_keys(arm)
     for (path, index) in keyed:

@@ -47,9 +47,7 @@ def scene_with(points, delta_time=None, frames=(1, 101)):
 
 
 def bake(scene, gp, arm, behavior="auto"):
-    s = scene.spacetime_sketch
-    s.stroke, s.armature, s.root_bone, s.tip_bone, s.behavior = gp, arm, "b0", "b3", behavior
-    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+    assert U.panel_bake(gp, arm, "b0", "b3", behavior=behavior) == {'FINISHED'}
 
 
 def body_ratio(scene, camera, arm, points):
@@ -99,8 +97,8 @@ def test_recorded_pen_strokes_are_recognised():
                                   ("hops2_bursty", "bounce", 1), ("loops2_bursty", "roll", 2)]:
         points, delta_time = U.recorded_stroke(name)
         scene, camera, gp, arm = scene_with(points, delta_time)
-        summary = U.addon("bake").bake(bpy.context, U.addon("bake").BakeRequest(
-            stroke="Stroke", armature="Rig", root="b0", tip="b3"))
+        summary = U.bake(
+            stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
         kinds = [p["behavior"] for p in summary.parts]
         assert kinds.count(behavior) >= count, (name, kinds)
         assert behavior in summary.line()

@@ -44,20 +44,28 @@ def test_bake_in_place_then_again_gives_the_same_keys(shot):
     r = run(shot, *BAKE, "--frames", "1:30")
     assert r.returncode == 0, r.stderr
     lines = [line for line in r.stdout.splitlines() if line.startswith("spacetime_sketch:")]
-    assert len(lines) == 1 and "baked 3 bones" in lines[0] and "frames 1-30" in lines[0], r.stdout
+    assert len(lines) == 1 and "baked motion 'b0-b2': 3 bones" in lines[0] and "frames 1-30" in lines[0], r.stdout
     bpy.ops.wm.open_mainfile(filepath=shot)
     arm = bpy.data.objects["Rig"]
     first = U.all_keys(arm)
     assert len(first[('pose.bones["b1"].rotation_quaternion', 0)]) == 30
     assert ("location", 0) in first and ('pose.bones["b3"].location', 0) in first  # kept
     assert ('pose.bones["b0"].location', 2) in first  # the root moves
+    assert [m.name for m in arm.spacetime_sketch.motions] == ["b0-b2"]
+    # The same bake again is refused: the motion exists (and the file is untouched) ...
+    before = digest(shot)
     r = run(shot, *BAKE, "--frames", "1:30")
-    assert r.returncode == 0, r.stderr
-    bpy.ops.wm.open_mainfile(filepath=shot)
-    second = U.all_keys(bpy.data.objects["Rig"])
-    assert second.keys() == first.keys()
-    for key in first:
-        np.testing.assert_array_equal(second[key], first[key])
+    assert r.returncode == 1 and "already has a motion named 'b0-b2': pass --replace" in r.stderr, r.stderr
+    assert digest(shot) == before
+    # ... while rebaking the stored motion, or replacing it with the same words, gives the same keys.
+    for again in (["rebake", "--armature", "Rig", "--motion", "b0-b2"], [*BAKE, "--frames", "1:30", "--replace"]):
+        r = run(shot, *again)
+        assert r.returncode == 0, r.stderr
+        bpy.ops.wm.open_mainfile(filepath=shot)
+        second = U.all_keys(bpy.data.objects["Rig"])
+        assert second.keys() == first.keys()
+        for key in first:
+            np.testing.assert_array_equal(second[key], first[key])
 
 
 def test_output_leaves_the_shot_untouched(shot):
@@ -76,7 +84,7 @@ def test_output_leaves_the_shot_untouched(shot):
     (["--stroke", "Nope"], "no object named 'Nope'"),
     (["--armature", "Stroke"], "not a armature"),
     (["--chain", "b0:b9"], "no bone named 'b9'"),
-    (["--chain", "b0b2"], "FIRST_BONE:LAST_BONE"),
+    (["--chain", "b0b2"], "FROM_BONE:TO_BONE"),
     (["--stroke", "Dot"], "1 point: at least 2 are needed"),
     (["--camera", "Nope"], "no object named 'Nope'"),
     (["--frames", "10:5"], "empty or reversed"),
@@ -116,7 +124,7 @@ def test_sparse_volume_bake_from_the_command_line(shot):
     import json
     with open(report) as f:
         data = json.load(f)
-    assert data["stretch_mode"] == "volume" and 2 <= data["key_frames"] < 48 and data["key_error"] <= 0.005
+    assert data["bone_stretch"] == "volume" and 2 <= data["key_frames"] < 48 and data["key_error"] <= 0.005
     bpy.ops.wm.open_mainfile(filepath=shot)
     arm = bpy.data.objects["Rig"]
     assert [arm.data.bones[n].inherit_scale for n in ("b1", "b2")] == ['FULL', 'FULL']  # as the rig had them

@@ -24,11 +24,7 @@ def rig_scene():
 
 
 def bake(scene, gp, arm, **settings):
-    s = scene.spacetime_sketch
-    s.stroke, s.armature, s.root_bone, s.tip_bone = gp, arm, "b0", "b3"
-    for key, value in settings.items():
-        setattr(s, key, value)
-    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+    assert U.panel_bake(gp, arm, "b0", "b3", **settings) == {'FINISHED'}
 
 
 def joint_parameters(scene, arm):

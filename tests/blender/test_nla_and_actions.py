@@ -28,9 +28,7 @@ def scene(frame_end=120):
 
 
 def bake(frames, **options):
-    mod = U.addon("bake")
-    return mod.bake(bpy.context, mod.BakeRequest(stroke="Stroke", armature="Rig", root="b0", tip="b2",
-                                                 frames=frames, **options))
+    return U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b2", frames=frames, **options)
 
 
 def posed(s, arm, frames):
@@ -393,7 +391,7 @@ def action_without_a_slot(arm):
     arm.animation_data.action = bpy.data.actions.new("Handmade")
 
 
-@pytest.mark.parametrize("keys", ["dense", "sparse"])
+@pytest.mark.parametrize("keys", ["every-frame", "sparse"])
 @pytest.mark.parametrize("setup", [no_animation, keys_on_another_bone, empty_channels, action_without_a_slot])
 def test_a_solve_that_fails_after_the_keys_were_made_takes_them_back(setup, keys):
     """The core checks its input before anything is written; the F-curves and keys are then made
@@ -411,7 +409,7 @@ def test_a_solve_that_fails_after_the_keys_were_made_takes_them_back(setup, keys
     assert animation_state() == before
     # The next bake is not disturbed, and plays as a plain one.
     bake((1, 120), keys=keys)
-    if keys == "dense" and setup is no_animation:
+    if keys == "every-frame" and setup is no_animation:
         np.testing.assert_allclose(posed(s, arm, (1, 120)), reference((1, 120)), atol=TOL)
 
 
@@ -427,8 +425,6 @@ def test_input_the_core_refuses_leaves_the_animation_as_it_was(setup, stroke, op
     U.add_stroke("Short", np.column_stack([np.zeros(5), np.linspace(0, 1, 5), np.zeros(5)]))
     setup(arm)
     before = animation_state()
-    mod = U.addon("bake")
     with pytest.raises(U.addon("errors").BakeError, match=message):
-        mod.bake(bpy.context, mod.BakeRequest(stroke=stroke, armature="Rig", root="b0", tip="b2", frames=(1, 120),
-                                              **options))
+        U.bake(stroke=stroke, armature="Rig", from_bone="b0", to_bone="b2", frames=(1, 120), **options)
     assert animation_state() == before

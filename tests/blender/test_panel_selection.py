@@ -23,15 +23,15 @@ def test_selected_bones_fill_the_line_ends():
     assert bpy.ops.spacetime_sketch.use_selected_bones() == {'FINISHED'}
     s = bpy.context.scene.spacetime_sketch
     # b0 is b2's ancestor: it is the From end whichever was picked last.
-    assert (s.armature, s.root_bone, s.tip_bone) == (arm, "b0", "b2")
+    assert (s.armature, s.from_bone, s.to_bone) == (arm, "b0", "b2")
 
 
 def test_one_selected_bone_is_refused_and_changes_nothing():
     U.new_scene()
     arm = U.add_chain("Rig", [(0, 0, 0), (0, 1, 0), (0, 2, 0)])
     s = bpy.context.scene.spacetime_sketch
-    s.root_bone, s.tip_bone = "keep", "these"
+    s.from_bone, s.to_bone = "keep", "these"
     pose_mode_with(arm, {"b1"}, active="b1")
     with pytest.raises(RuntimeError, match="select exactly two bones, 1 is selected"):
         bpy.ops.spacetime_sketch.use_selected_bones()
-    assert (s.armature, s.root_bone, s.tip_bone) == (None, "keep", "these")
+    assert (s.armature, s.from_bone, s.to_bone) == (None, "keep", "these")

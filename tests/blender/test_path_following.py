@@ -35,11 +35,9 @@ def build(stroke_points, delta_time, orthographic, bones=4, body=3.0, arm_locati
     return scene, camera, gp, arm
 
 
-def bake_with_operator(scene, gp, arm, root="b0", tip="b3", timing="pen", behavior="path"):
-    s = scene.spacetime_sketch
-    s.stroke, s.armature, s.root_bone, s.tip_bone, s.timing, s.behavior = gp, arm, root, tip, timing, behavior
+def bake_with_operator(scene, gp, arm, from_bone="b0", to_bone="b3", timing="pen", behavior="path"):
     with bpy.context.temp_override(scene=scene):
-        return bpy.ops.spacetime_sketch.bake()
+        return U.panel_bake(gp, arm, from_bone, to_bone, timing=timing, behavior=behavior)
 
 
 def expected_targets(scene, camera, gp_points, delta_time, chain_rest_ws, t, timing="pen"):
@@ -121,14 +119,14 @@ def test_keys_elsewhere_survive_and_a_second_bake_is_identical():
     arm.pose.bones["b0"].keyframe_insert("rotation_quaternion", frame=80)
     arm.pose.bones["b0"].keyframe_insert("rotation_quaternion", frame=3)  # inside: replaced
     before = U.all_keys(arm)
-    assert bake_with_operator(scene, gp, arm, tip="b2") == {'FINISHED'}
+    assert bake_with_operator(scene, gp, arm, to_bone="b2") == {'FINISHED'}
     after = U.all_keys(arm)
     for key in [("location", 0), ('pose.bones["b3"].location', 1)]:
         np.testing.assert_array_equal(after[key], before[key])
     q0 = after[('pose.bones["b0"].rotation_quaternion', 0)]
     assert 80.0 in q0[:, 0] and len(q0) == (scene.frame_end - scene.frame_start + 1) + 1
     assert ('pose.bones["b3"].rotation_quaternion', 0) not in after  # b3 is outside the chain b0..b2
-    assert bake_with_operator(scene, gp, arm, tip="b2") == {'FINISHED'}
+    assert bake_with_operator(scene, gp, arm, to_bone="b2") == {'FINISHED'}
     again = U.all_keys(arm)
     assert again.keys() == after.keys()
     for key in after:
@@ -152,7 +150,7 @@ def test_operator_is_one_undo_step_and_reports_errors():
     assert 'UNDO' in U.addon("ops").SPACETIME_SKETCH_OT_bake.bl_options
     scene, camera, gp, arm = build(arc_points(), None, True)
     with pytest.raises(RuntimeError, match="no bone named 'nope'"):
-        bake_with_operator(scene, gp, arm, tip="nope")
+        bake_with_operator(scene, gp, arm, to_bone="nope")
     assert arm.animation_data is None  # nothing written
 
 
@@ -164,9 +162,8 @@ def test_a_free_bone_with_location_keys_of_its_own_stays_on_the_line():
     for frame, x in ((10, 0.3), (30, -0.2)):
         b1.location = (x, 0.0, 0.1)
         b1.keyframe_insert("location", frame=frame)
-    bake = U.addon("bake")
-    summary = bake.bake(bpy.context, bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip="b3",
-                                                       behavior="path"))
+    summary = U.bake(stroke=gp.name, armature=arm.name, from_bone="b0", to_bone="b3",
+                                                       behavior="path")
     chain = ["b0", "b1", "b2", "b3"]
     assert [j for j in summary.joint_bones] == [(n, "head") for n in chain] + [("b3", "tail")]
     for frame in (5, 10, 20, 30, 40):
@@ -186,9 +183,8 @@ def test_an_armature_object_that_moves_and_turns_still_lies_on_the_line(orthogra
         arm.location, arm.rotation_euler = location, (angle, 0.2 * angle, 0.0)
         arm.keyframe_insert("location", frame=frame)
         arm.keyframe_insert("rotation_euler", frame=frame)
-    bake = U.addon("bake")
-    summary = bake.bake(bpy.context, bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip="b3",
-                                                       timing="index", behavior="path"))
+    summary = U.bake(stroke=gp.name, armature=arm.name, from_bone="b0", to_bone="b3",
+                                                       timing="index", behavior="path")
     chain = ["b0", "b1", "b2", "b3"]
     stroke_px = U.to_pixels(scene, camera, points)
     line_length = np.linalg.norm(np.diff(stroke_px, axis=0), axis=1).sum()

@@ -21,9 +21,8 @@ the shoulder's tail). Procedural: a zigzag under non-uniform object scale and a 
 chain with a bone that does not inherit rotation and others inheriting scale ALIGNED and AVERAGE, a
 single bone, a root connected to a posed bone outside the line (pinned at its tail).
 
-The bake tests need the generalised interface (BakeRequest.stretch_mode and the summary's chain,
-joint_bones, joints_as, targets_vp); until addon/bake.py has it they are skipped. The builders and
-measurements are checked now.
+Each bake is a new motion made as the command line's `bake` makes it (blender_util.bake), its
+summary carrying the core's solution (chain, joint_bones, joints_as, targets_vp).
 """
 
 import dataclasses
@@ -36,8 +35,6 @@ from mathutils import Quaternion
 
 import blender_util as U
 import rig_util as R
-
-bake = U.addon("bake")
 
 SCENE_FRAMES = (1, 48)
 BAKE_FRAMES = (5, 40)      # keys at 2 and 45 are outside it
@@ -76,7 +73,7 @@ class Case:
     tilt: float = 0.0          # the stroke's plane turned away from the view plane (radians)
     joints: str = "length"
     inherit_stretch: bool = False
-    keys: str = "dense"
+    keys: str = "every-frame"
     depth_rule: str = "world"  # orthographic stretch: "world" (similarity transforms), "armature"
     pinned: bool = False       # the line's root is connected to a bone outside it
 
@@ -315,15 +312,15 @@ def add_keys_to_keep(s):
 
 def request_for(s, case, mode):
     extra = {"tolerance": TOLERANCE} if case.keys == "sparse" else {}
-    return bake.BakeRequest(stroke=s.gp.name, armature=s.arm.name, root=s.line["root"], tip=s.line["tip"],
-                            camera=s.cam.name, frames=BAKE_FRAMES, timing=case.timing, behavior="path",
-                            joints=case.joints, stretch_mode=mode, inherit_stretch=case.inherit_stretch,
-                            keys=case.keys, **extra)
+    return dict(stroke=s.gp.name, armature=s.arm.name, from_bone=s.line["root"], to_bone=s.line["tip"],
+                camera=s.cam.name, frames=BAKE_FRAMES, timing=case.timing, behavior="path",
+                joints=case.joints, bone_stretch=mode, inherit_stretch=case.inherit_stretch,
+                keys=case.keys, **extra)
 
 
 def run_bake(s, case, mode):
     s.scene.frame_set(BAKE_FRAMES[0])
-    return bake.bake(bpy.context, request_for(s, case, mode))
+    return U.bake(**request_for(s, case, mode))
 
 
 def settings(arm, chain):
@@ -421,7 +418,7 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
     frames = np.arange(BAKE_FRAMES[0], BAKE_FRAMES[1] + 1)
     F, J = len(frames), len(chain) + 1
     # The line as the summary names it.
-    assert list(summary.chain) == chain and summary.stretch_mode == mode
+    assert list(summary.chain) == chain and summary.bone_stretch == mode
     joint_bones = [tuple(jb) for jb in summary.joint_bones]
     assert len(joint_bones) == J and all(b in chain and end in ("head", "tail") for b, end in joint_bones)
     assert joint_bones[0] == (chain[0], "head" if a == 0 else "tail") and joint_bones[-1] == (chain[-1], "tail")
@@ -440,7 +437,7 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
     line_length_vp = np.array([R.polyline_length(t) for t in targets_vp])
     first = 1 if case.pinned else 0  # a pinned root's head stays where its parent holds it
 
-    if case.keys == "dense":
+    if case.keys == "every-frame":
         error = np.linalg.norm(got_as - joints_as, axis=2).max()
         assert error <= 1e-5 * size, error / size
 
@@ -551,7 +548,7 @@ def test_blender_evaluation_matches_the_solved_line(name, mode):
         assert after_settings[n][0] == before_settings[n][0], n
         if case.inherit_stretch:
             assert after_settings[n] == before_settings[n], n
-    check_keys(pre, post, chain, BAKE_FRAMES, case.keys == "dense", summary.key_frames)
+    check_keys(pre, post, chain, BAKE_FRAMES, case.keys == "every-frame", summary.key_frames)
     if case.keys == "sparse" and mode == "stretch" and not case.inherit_stretch:
         # The side scales stay 1 in stretch mode: flat channels, two keys each.
         for bone in chain:

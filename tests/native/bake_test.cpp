@@ -58,14 +58,10 @@ ChainRest three_bones() {
   return test::make_chain(joints, {0.3, -1.1, 2.2});
 }
 
-PathBakeInput make_input(Points3 stroke, Eigen::VectorXd dt, const Camera& camera, int frames) {
-  PathBakeInput in;
-  in.stroke_ws = std::move(stroke);
-  in.delta_time = std::move(dt);
-  in.chain = three_bones();
-  in.behavior = BehaviorChoice::kPath;  // these tests check path following itself
-  in.cameras.assign(static_cast<size_t>(frames), camera);
-  return in;
+// (kPath: these tests check path following itself.)
+BakeInput make_input(Points3 stroke, Eigen::VectorXd dt, const Camera& camera, int frames) {
+  return test::curve_input(std::move(stroke), std::move(dt), three_bones(),
+                           std::vector<Camera>(static_cast<size_t>(frames), camera), BehaviorChoice::kPath);
 }
 
 Points2 project_all(const Camera& c, const Points3& p) {
@@ -76,14 +72,14 @@ Points2 project_all(const Camera& c, const Points3& p) {
 
 double extent(const Points2& p) { return (p.colwise().maxCoeff() - p.colwise().minCoeff()).norm(); }
 
-Vec3 joint_ws(const PathBakeInput& in, const PathBakeResult& r, Eigen::Index f, int j) {
-  return transform_point(in.world_from_armature, r.joints_as.block<1, 3>(f, 3 * j).transpose());
+Vec3 joint_ws(const BakeInput& in, const BakeResult& r, Eigen::Index f, int j) {
+  return transform_point(in.rig.world_from_armature, r.joints_as.block<1, 3>(f, 3 * j).transpose());
 }
 
 // Everything a bake must satisfy, derived from the input alone (no numbers from a run).
-void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
-  const int n = in.chain.bone_count();
-  const auto frames = static_cast<Eigen::Index>(in.cameras.size());
+void expect_valid_bake(const BakeInput& in, const BakeResult& r) {
+  const int n = in.rig.chain.bone_count();
+  const auto frames = static_cast<Eigen::Index>(in.rig.cameras.size());
   ASSERT_EQ(r.channels.rows(), frames);
   ASSERT_EQ(r.channels.cols(), 10 * n);
   ASSERT_EQ(r.joints_as.cols(), 3 * (n + 1));
@@ -95,22 +91,23 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
   EXPECT_EQ(r.fallbacks, 0);
 
   // Timing and parameters are those of the parts.
-  const TimingResult timing = clean_timing(in.stroke_ws, in.use_pen_timing ? in.delta_time : Eigen::VectorXd());
+  const TimingResult timing = clean_timing(test::curve_of(in).stroke_ws,
+                                             test::curve_of(in).timing == TimingChoice::kPen ? test::curve_of(in).delta_time : Eigen::VectorXd());
   EXPECT_EQ(r.timing.source, timing.source);
   EXPECT_TRUE(near_vec(r.timing.u, timing.u, 0.0));
-  EXPECT_TRUE(near_vec(r.joint_parameters, in.chain.joint_parameters(), 0.0));
+  EXPECT_TRUE(near_vec(r.joint_parameters, in.rig.chain.joint_parameters(), 0.0));
 
   // b: the rest body's projected length over the stroke's, through the first frame's camera.
-  const Points3 rest_as = in.chain.joints_as();
+  const Points3 rest_as = in.rig.chain.joints_as();
   Points3 rest_ws(rest_as.rows(), 3);
   for (Eigen::Index j = 0; j < rest_as.rows(); ++j)
-    rest_ws.row(j) = transform_point(in.world_from_armature, rest_as.row(j).transpose()).transpose();
-  const Points2 body_vp = project_all(in.cameras[0], rest_ws);
+    rest_ws.row(j) = transform_point(in.rig.world_from_armature, rest_as.row(j).transpose()).transpose();
+  const Points2 body_vp = project_all(in.rig.cameras[0], rest_ws);
   double body = 0.0;
   for (Eigen::Index j = 1; j < body_vp.rows(); ++j) body += (body_vp.row(j) - body_vp.row(j - 1)).norm();
   // The line follows the C1 curve through the stroke's samples (smooth_polyline, corners at the
   // cusps found on the stroke as drawn in the first view): b is measured on that curve.
-  const Points2 stroke_vp0 = project_all(in.cameras[0], in.stroke_ws);
+  const Points2 stroke_vp0 = project_all(in.rig.cameras[0], test::curve_of(in).stroke_ws);
   std::vector<Eigen::Index> corners;
   for (const Cusp& c : detect_features(Polyline2(stroke_vp0, r.timing.u)).cusps) corners.push_back(c.sample);
   EXPECT_EQ(r.features.cusps.size(), corners.size());
@@ -119,8 +116,8 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
 
   for (Eigen::Index f = 0; f < frames; ++f) {
     SCOPED_TRACE(::testing::Message() << "frame " << f);
-    const Camera& cam = in.cameras[static_cast<size_t>(f)];
-    const Points2 stroke_vp = project_all(cam, in.stroke_ws);
+    const Camera& cam = in.rig.cameras[static_cast<size_t>(f)];
+    const Points2 stroke_vp = project_all(cam, test::curve_of(in).stroke_ws);
     const double tol = 1e-9 * extent(stroke_vp);
     const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
     const Polyline2 line = followed(stroke_vp);
@@ -145,21 +142,21 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
     }
 
     // Blender's pose rebuilt from the baked channels puts the heads and the tip on the joints.
-    Mat4 parent_pose = in.chain.root_parent_pose_as, parent_rest = in.chain.root_parent_rest_as;
+    Mat4 parent_pose = in.rig.chain.root_parent_pose_as, parent_rest = in.rig.chain.root_parent_rest_as;
     for (int i = 0; i < n; ++i) {
       const auto k = static_cast<size_t>(i);
       const Quat q = r.rotation(f, i);
       EXPECT_NEAR(q.norm(), 1.0, 1e-12);
-      const Mat4 pose = test::blender_pose(parent_pose, parent_rest, in.chain.rest_as[k], in.chain.inherit_scale[k],
+      const Mat4 pose = test::blender_pose(parent_pose, parent_rest, in.rig.chain.rest_as[k], in.rig.chain.inherit_scale[k],
                                            r.location(f, i), q, r.scale(f, i));
       const double scale_tol = 1e-9 * (1.0 + r.joints_as.row(f).cwiseAbs().maxCoeff());
       EXPECT_TRUE(near_vec(pose.topRightCorner<3, 1>(), r.joints_as.block<1, 3>(f, 3 * i).transpose(), scale_tol))
           << "head of bone " << i;
-      EXPECT_TRUE(near_vec(transform_point(pose, Vec3(0.0, in.chain.length[k], 0.0)),
+      EXPECT_TRUE(near_vec(transform_point(pose, Vec3(0.0, in.rig.chain.length[k], 0.0)),
                            r.joints_as.block<1, 3>(f, 3 * (i + 1)).transpose(), scale_tol))
           << "tail of bone " << i;
       parent_pose = pose;
-      parent_rest = in.chain.rest_as[k];
+      parent_rest = in.rig.chain.rest_as[k];
     }
     // Continuous quaternions: no sign flips between frames.
     if (f > 0) {
@@ -171,19 +168,19 @@ void expect_valid_bake(const PathBakeInput& in, const PathBakeResult& r) {
   }
 
   // At the first frame the body's root sits on the stroke's start; at the last its tip on the end.
-  const Points2 first_vp = project_all(in.cameras.front(), in.stroke_ws);
-  const Points2 last_vp = project_all(in.cameras.back(), in.stroke_ws);
-  EXPECT_TRUE(near_vec(in.cameras.front().project_vp(joint_ws(in, r, 0, 0)), first_vp.row(0).transpose(),
+  const Points2 first_vp = project_all(in.rig.cameras.front(), test::curve_of(in).stroke_ws);
+  const Points2 last_vp = project_all(in.rig.cameras.back(), test::curve_of(in).stroke_ws);
+  EXPECT_TRUE(near_vec(in.rig.cameras.front().project_vp(joint_ws(in, r, 0, 0)), first_vp.row(0).transpose(),
                        1e-9 * extent(first_vp)));
   if (frames > 1) {
-    EXPECT_TRUE(near_vec(in.cameras.back().project_vp(joint_ws(in, r, frames - 1, n)),
+    EXPECT_TRUE(near_vec(in.rig.cameras.back().project_vp(joint_ws(in, r, frames - 1, n)),
                          last_vp.row(last_vp.rows() - 1).transpose(), 1e-9 * extent(last_vp)));
   }
 }
 
 TEST(Bake, StraightStrokeOrthographic) {
-  const PathBakeInput in = make_input(straight_stroke(30), Eigen::VectorXd(), right_view(true), 24);
-  const PathBakeResult r = bake_path_following(in);
+  const BakeInput in = make_input(straight_stroke(30), Eigen::VectorXd(), right_view(true), 24);
+  const BakeResult r = bake(in);
   EXPECT_EQ(r.timing.source, TimingSource::kIndex);
   expect_valid_bake(in, r);
   // On a straight stroke every joint moves forward along it, frame after frame.
@@ -197,8 +194,8 @@ TEST(Bake, StraightStrokeOrthographic) {
 }
 
 TEST(Bake, ArcStrokeWithPenTimingOrthographic) {
-  const PathBakeInput in = make_input(arc_stroke(40), accelerating_times(40), right_view(true), 30);
-  const PathBakeResult r = bake_path_following(in);
+  const BakeInput in = make_input(arc_stroke(40), accelerating_times(40), right_view(true), 30);
+  const BakeResult r = bake(in);
   EXPECT_EQ(r.timing.source, TimingSource::kPen);
   expect_valid_bake(in, r);
 }
@@ -206,10 +203,10 @@ TEST(Bake, ArcStrokeWithPenTimingOrthographic) {
 TEST(Bake, ArmatureTransformAndPerspective) {
   for (const bool ortho : {true, false}) {
     SCOPED_TRACE(ortho ? "orthographic" : "perspective");
-    PathBakeInput in = make_input(arc_stroke(25), Eigen::VectorXd(), right_view(ortho, 40.0), 12);
-    in.world_from_armature = affine(Eigen::AngleAxisd(0.6, Vec3(1.0, 0.3, -0.2).normalized()).toRotationMatrix() * 0.8,
+    BakeInput in = make_input(arc_stroke(25), Eigen::VectorXd(), right_view(ortho, 40.0), 12);
+    in.rig.world_from_armature = affine(Eigen::AngleAxisd(0.6, Vec3(1.0, 0.3, -0.2).normalized()).toRotationMatrix() * 0.8,
                                     Vec3(-1.0, 0.5, 0.2));
-    const PathBakeResult r = bake_path_following(in);
+    const BakeResult r = bake(in);
     expect_valid_bake(in, r);
   }
 }
@@ -217,23 +214,23 @@ TEST(Bake, ArmatureTransformAndPerspective) {
 TEST(Bake, MovingCameraIsFollowedPerFrame) {
   // The camera orbits a little about the stroke from frame to frame: each frame's targets come from
   // that frame's view of the stroke.
-  PathBakeInput in = make_input(arc_stroke(30), Eigen::VectorXd(), right_view(true), 16);
-  for (size_t f = 0; f < in.cameras.size(); ++f) {
+  BakeInput in = make_input(arc_stroke(30), Eigen::VectorXd(), right_view(true), 16);
+  for (size_t f = 0; f < in.rig.cameras.size(); ++f) {
     const double a = 0.02 * double(f);
-    in.cameras[f] = test::look_at(Vec3(20.0 * std::cos(a), 20.0 * std::sin(a), 1.0), Vec3::Zero(), Vec3::UnitZ(), true);
+    in.rig.cameras[f] = test::look_at(Vec3(20.0 * std::cos(a), 20.0 * std::sin(a), 1.0), Vec3::Zero(), Vec3::UnitZ(), true);
   }
-  const PathBakeResult r = bake_path_following(in);
+  const BakeResult r = bake(in);
   expect_valid_bake(in, r);
 }
 
 TEST(Bake, CameraTypeChangeIsFollowed) {
   // The same camera matrix, orthographic for the first frames and perspective after: the targets of
   // the later frames must come from the perspective view of the stroke.
-  PathBakeInput in = make_input(arc_stroke(30), Eigen::VectorXd(), right_view(true, 40.0), 10);
-  for (size_t f = 5; f < in.cameras.size(); ++f) in.cameras[f].orthographic = false;
-  PathBakeResult r;
-  ASSERT_NO_THROW(r = bake_path_following(in));
-  const Points2 persp = project_all(in.cameras.back(), in.stroke_ws);
+  BakeInput in = make_input(arc_stroke(30), Eigen::VectorXd(), right_view(true, 40.0), 10);
+  for (size_t f = 5; f < in.rig.cameras.size(); ++f) in.rig.cameras[f].orthographic = false;
+  BakeResult r;
+  ASSERT_NO_THROW(r = bake(in));
+  const Points2 persp = project_all(in.rig.cameras.back(), test::curve_of(in).stroke_ws);
   const Vec2 last_tip = r.targets_vp.block<1, 2>(9, 6).transpose();
   EXPECT_TRUE(last_tip.isApprox(persp.row(persp.rows() - 1).transpose(), 1e-9))
       << "the stroke must be re-projected when the camera changes type";
@@ -242,16 +239,16 @@ TEST(Bake, CameraTypeChangeIsFollowed) {
 }
 
 TEST(Bake, SingleFrameIsTheStart) {
-  const PathBakeInput in = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 1);
-  const PathBakeResult r = bake_path_following(in);
+  const BakeInput in = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 1);
+  const BakeResult r = bake(in);
   expect_valid_bake(in, r);
   EXPECT_TRUE(near_vec(r.targets_vp.block<1, 2>(0, 0).transpose(), Vec2(-6.0, -2.0), 1e-12));
 }
 
 TEST(Bake, IndexTimingWhenPenTimingIsOff) {
-  PathBakeInput in = make_input(arc_stroke(20), accelerating_times(20), right_view(true), 8);
-  in.use_pen_timing = false;
-  const PathBakeResult r = bake_path_following(in);
+  BakeInput in = make_input(arc_stroke(20), accelerating_times(20), right_view(true), 8);
+  test::curve_of(in).timing = TimingChoice::kIndex;
+  const BakeResult r = bake(in);
   EXPECT_EQ(r.timing.source, TimingSource::kIndex);
   EXPECT_TRUE(near_vec(r.timing.u, index_parameter(20), 1e-15));
   expect_valid_bake(in, r);
@@ -261,8 +258,8 @@ class RecordedBake : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RecordedBake, RecordedStrokeWithPenTiming) {
   const test::RecordedStroke s = test::load_stroke(GetParam());
-  const PathBakeInput in = make_input(s.position, s.delta_time, right_view(true), 48);
-  const PathBakeResult r = bake_path_following(in);
+  const BakeInput in = make_input(s.position, s.delta_time, right_view(true), 48);
+  const BakeResult r = bake(in);
   EXPECT_EQ(r.timing.source, TimingSource::kPen);
   expect_valid_bake(in, r);
 }
@@ -273,16 +270,16 @@ TEST(Bake, QuaternionsStayContinuousThroughLoops) {
   // Over the loops the bones turn through full turns: the per-frame solutions change quaternion
   // sign somewhere, and the bake must make them continuous.
   const test::RecordedStroke s = test::load_stroke("loops2_steady");
-  const PathBakeInput in = make_input(s.position, s.delta_time, right_view(true), 120);
-  const PathBakeResult r = bake_path_following(in);
+  const BakeInput in = make_input(s.position, s.delta_time, right_view(true), 120);
+  const BakeResult r = bake(in);
   expect_valid_bake(in, r);
   int raw_flips = 0;
-  const int n = in.chain.bone_count();
+  const int n = in.rig.chain.bone_count();
   Points2 targets(n + 1, 2);
   std::vector<Quat> previous;
   for (Eigen::Index f = 0; f < r.targets_vp.rows(); ++f) {
     for (int j = 0; j <= n; ++j) targets.row(j) = r.targets_vp.block<1, 2>(f, 2 * j);
-    const ChainPose pose = solve_chain(in.chain, in.world_from_armature, in.cameras[static_cast<size_t>(f)], targets);
+    const ChainPose pose = solve_chain(in.rig.chain, in.rig.world_from_armature, in.rig.cameras[static_cast<size_t>(f)], targets);
     for (int i = 0; i < n; ++i) {
       const auto k = static_cast<size_t>(i);
       const Quat baked = r.rotation(f, i);
@@ -297,14 +294,14 @@ TEST(Bake, QuaternionsStayContinuousThroughLoops) {
 // ----- Errors ----------------------------------------------------------------------------------
 
 TEST(Bake, TooShortStrokeThrows) {
-  EXPECT_THROW(bake_path_following(make_input(Points3(0, 3), Eigen::VectorXd(), right_view(true), 5)),
+  EXPECT_THROW(bake(make_input(Points3(0, 3), Eigen::VectorXd(), right_view(true), 5)),
                std::invalid_argument);
-  EXPECT_THROW(bake_path_following(make_input(straight_stroke(2).topRows(1), Eigen::VectorXd(), right_view(true), 5)),
+  EXPECT_THROW(bake(make_input(straight_stroke(2).topRows(1), Eigen::VectorXd(), right_view(true), 5)),
                std::invalid_argument);
 }
 
 TEST(Bake, NoCamerasThrows) {
-  EXPECT_THROW(bake_path_following(make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 0)),
+  EXPECT_THROW(bake(make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 0)),
                std::invalid_argument);
 }
 
@@ -312,30 +309,30 @@ TEST(Bake, StrokeShorterThanTheBodyThrows) {
   // The body projects to about 2.4 units; a stroke 2 units long cannot carry it.
   Points3 p(5, 3);
   for (int j = 0; j < 5; ++j) p.row(j) << 0.0, 0.5 * j, 0.0;
-  EXPECT_THROW(bake_path_following(make_input(p, Eigen::VectorXd(), right_view(true), 5)), std::invalid_argument);
+  EXPECT_THROW(bake(make_input(p, Eigen::VectorXd(), right_view(true), 5)), std::invalid_argument);
   // A longer one can.
   for (int j = 0; j < 5; ++j) p.row(j) << 0.0, 2.0 * j, 0.0;
-  EXPECT_NO_THROW(bake_path_following(make_input(p, Eigen::VectorXd(), right_view(true), 5)));
+  EXPECT_NO_THROW(bake(make_input(p, Eigen::VectorXd(), right_view(true), 5)));
 }
 
 TEST(Bake, OtherBadInputThrows) {
-  PathBakeInput no_bones = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 3);
-  no_bones.chain = ChainRest();
-  EXPECT_THROW(bake_path_following(no_bones), std::invalid_argument);
+  BakeInput no_bones = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 3);
+  no_bones.rig.chain = ChainRest();
+  EXPECT_THROW(bake(no_bones), std::invalid_argument);
 
-  PathBakeInput flat = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 3);
-  flat.world_from_armature(2, 2) = 0.0;
-  flat.world_from_armature(0, 0) = 0.0;
-  EXPECT_THROW(bake_path_following(flat), std::invalid_argument);
+  BakeInput flat = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(true), 3);
+  flat.rig.world_from_armature(2, 2) = 0.0;
+  flat.rig.world_from_armature(0, 0) = 0.0;
+  EXPECT_THROW(bake(flat), std::invalid_argument);
 
   // The stroke behind a perspective camera.
-  PathBakeInput behind = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(false), 3);
-  behind.cameras.assign(3, test::look_at(Vec3(-20.0, 0.0, 0.0), Vec3(-40.0, 0.0, 0.0), Vec3::UnitZ(), false));
-  EXPECT_THROW(bake_path_following(behind), std::invalid_argument);
+  BakeInput behind = make_input(straight_stroke(10), Eigen::VectorXd(), right_view(false), 3);
+  behind.rig.cameras.assign(3, test::look_at(Vec3(-20.0, 0.0, 0.0), Vec3(-40.0, 0.0, 0.0), Vec3::UnitZ(), false));
+  EXPECT_THROW(bake(behind), std::invalid_argument);
 
-  PathBakeInput mismatch =
+  BakeInput mismatch =
       make_input(straight_stroke(10), Eigen::VectorXd::LinSpaced(9, 0.0, 1.0), right_view(true), 3);
-  EXPECT_THROW(bake_path_following(mismatch), std::invalid_argument);
+  EXPECT_THROW(bake(mismatch), std::invalid_argument);
 }
 
 }  // namespace

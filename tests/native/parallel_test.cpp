@@ -187,20 +187,20 @@ TEST(Parallel, AForkedChildHasWorkersOfItsOwn) {
 
 // ----- A bake on several threads is the bake on one --------------------------------------------
 
-PathBakeInput big_bake(bool rigid) {
-  PathBakeInput in;
+BakeInput big_bake(bool rigid) {
+  BakeInput in;
   const test::RecordedStroke s = test::load_stroke("loops2_steady");
-  in.stroke_ws = s.position;
-  in.delta_time = s.delta_time;
+  test::curve_of(in).stroke_ws = s.position;
+  test::curve_of(in).delta_time = s.delta_time;
   Points3 joints(33, 3);
   for (int j = 0; j <= 32; ++j) joints.row(j) << 0.02 * std::sin(j), 0.09 * j, 0.01 * j;
   std::vector<double> rolls(32);
   for (int i = 0; i < 32; ++i) rolls[static_cast<size_t>(i)] = 0.3 * i;
-  in.chain = test::make_chain(joints, rolls);
-  if (rigid) in.chain.bone_stretch = BoneStretch::kRigid;
+  in.rig.chain = test::make_chain(joints, rolls);
+  if (rigid) in.rig.chain.bone_stretch = BoneStretch::kRigid;
   for (int f = 0; f < 250; ++f) {  // a camera that moves: a line of its own at each frame
     const double t = f / 249.0;
-    in.cameras.push_back(test::look_at(Vec3(30.0, 4.0 * t, 3.0 - 2.0 * t), Vec3(0.0, 0.0, 2.0), Vec3::UnitZ(), !rigid));
+    in.rig.cameras.push_back(test::look_at(Vec3(30.0, 4.0 * t, 3.0 - 2.0 * t), Vec3(0.0, 0.0, 2.0), Vec3::UnitZ(), !rigid));
   }
   return in;
 }
@@ -208,15 +208,15 @@ PathBakeInput big_bake(bool rigid) {
 TEST(Parallel, BakeOnSeveralThreadsEqualsBakeOnOne) {
   for (const bool rigid : {false, true}) {
     SCOPED_TRACE(rigid ? "rigid" : "stretch");
-    const PathBakeInput in = big_bake(rigid);
-    PathBakeResult one, several;
+    const BakeInput in = big_bake(rigid);
+    BakeResult one, several;
     {
       const Threads threads(1);
-      one = bake_path_following(in);
+      one = bake(in);
     }
     {
       const Threads threads(4);
-      several = bake_path_following(in);
+      several = bake(in);
     }
     ASSERT_EQ(one.channels.rows(), 250);
     EXPECT_TRUE((one.channels.array() == several.channels.array()).all());
@@ -236,18 +236,18 @@ TEST(Parallel, BakeOnSeveralThreadsEqualsBakeOnOne) {
 
 TEST(Parallel, SparseKeysOnSeveralThreadsEqualOne) {
   // The key fit measures its error on worker threads: the same keys, bit for bit.
-  const PathBakeInput in = big_bake(false);
-  const PathBakeResult dense = bake_path_following(in);
+  const BakeInput in = big_bake(false);
+  const BakeResult dense = bake(in);
   SparseBakeKeys one, several;
   {
     const Threads threads(1);
-    one = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+    one = fit_bake_keys(dense, in.rig, 0.002);
   }
   {
     const Threads threads(4);
-    several = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+    several = fit_bake_keys(dense, in.rig, 0.002);
     // Twice: what a fit keeps for the next one on its thread must not leak into it.
-    several = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.002);
+    several = fit_bake_keys(dense, in.rig, 0.002);
   }
   EXPECT_EQ(one.fit.keys.frames, several.fit.keys.frames);
   EXPECT_TRUE((one.fit.keys.value.array() == several.fit.keys.value.array()).all());

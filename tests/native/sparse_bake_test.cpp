@@ -26,10 +26,10 @@ ChainRest eight_bones() {
 }
 
 // What the dense solve would show, from the keys: the largest screen drift over the line's length.
-double independent_max_drift(const PathBakeResult& dense, const SparseBakeKeys& keys, const ChainRest& chain,
-                             const PathBakeInput& in) {
+double independent_max_drift(const BakeResult& dense, const SparseBakeKeys& keys, const ChainRest& chain,
+                             const BakeInput& in) {
   const int n = chain.bone_count();
-  const auto frames = static_cast<int>(in.cameras.size());
+  const auto frames = static_cast<int>(in.rig.cameras.size());
   const Channels curves = evaluate_hermite(keys.fit.keys, frames);
   double worst = 0.0;
   for (int f = 0; f < frames; ++f) {
@@ -45,14 +45,14 @@ double independent_max_drift(const PathBakeResult& dense, const SparseBakeKeys& 
     std::vector<Mat4> pose;
     Points3 joints;
     forward_kinematics(chain, loc, rot, scale, &pose, &joints);
-    const Camera& cam = in.cameras[static_cast<size_t>(f)];
+    const Camera& cam = in.rig.cameras[static_cast<size_t>(f)];
     double length = 0.0, drift = 0.0;
     for (Eigen::Index j = 0; j < joints.rows(); ++j) {
-      const Vec2 want = cam.project_vp(transform_point(in.world_from_armature, dense.joints_as.block<1, 3>(f, 3 * j).transpose()));
-      const Vec2 got = cam.project_vp(transform_point(in.world_from_armature, joints.row(j).transpose()));
+      const Vec2 want = cam.project_vp(transform_point(in.rig.world_from_armature, dense.joints_as.block<1, 3>(f, 3 * j).transpose()));
+      const Vec2 got = cam.project_vp(transform_point(in.rig.world_from_armature, joints.row(j).transpose()));
       drift = std::max(drift, (got - want).norm());
       if (j > 0) {
-        length += (want - cam.project_vp(transform_point(in.world_from_armature,
+        length += (want - cam.project_vp(transform_point(in.rig.world_from_armature,
                                                          dense.joints_as.block<1, 3>(f, 3 * (j - 1)).transpose())))
                       .norm();
       }
@@ -71,33 +71,33 @@ class SparseBake : public ::testing::TestWithParam<SparseCase> {};
 
 TEST_P(SparseBake, WithinToleranceWithFourTimesFewerKeys) {
   const SparseCase c = GetParam();
-  PathBakeInput in;
+  BakeInput in;
   if (c.stroke == "arc") {
     const int m = 200;
-    in.stroke_ws.resize(m, 3);
+    test::curve_of(in).stroke_ws.resize(m, 3);
     for (int j = 0; j < m; ++j) {
       const double a = std::numbers::pi * (1.0 - double(j) / (m - 1));
-      in.stroke_ws.row(j) << 0.0, 12.0 * std::cos(a), 8.0 * std::sin(a);
+      test::curve_of(in).stroke_ws.row(j) << 0.0, 12.0 * std::cos(a), 8.0 * std::sin(a);
     }
   } else {
     const test::RecordedStroke s = test::load_stroke(c.stroke);
-    in.stroke_ws = s.position * 0.6;  // a stroke about four times the body's length
-    in.delta_time = s.delta_time;
+    test::curve_of(in).stroke_ws = s.position * 0.6;  // a stroke about four times the body's length
+    test::curve_of(in).delta_time = s.delta_time;
   }
-  in.chain = eight_bones();
+  in.rig.chain = eight_bones();
   const int frames = 250;
   for (int f = 0; f < frames; ++f) {
     const double t = double(f) / (frames - 1);
     const Vec3 eye = c.moving_camera ? Vec3(40.0, 3.0 * t, 2.0 - 4.0 * t) : Vec3(40.0, 0.0, 0.0);
-    in.cameras.push_back(test::look_at(eye, Vec3(0.0, 0.0, 2.0), Vec3::UnitZ(), false));
+    in.rig.cameras.push_back(test::look_at(eye, Vec3(0.0, 0.0, 2.0), Vec3::UnitZ(), false));
   }
-  const PathBakeResult dense = bake_path_following(in);
+  const BakeResult dense = bake(in);
   for (const double tolerance : {0.01, 0.002, 0.0005}) {
     SCOPED_TRACE(::testing::Message() << "tolerance " << tolerance);
-    const SparseBakeKeys keys = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, tolerance);
+    const SparseBakeKeys keys = fit_bake_keys(dense, in.rig, tolerance);
     const auto k = static_cast<int>(keys.fit.keys.frames.size());
     EXPECT_LE(keys.fit.max_error, tolerance);
-    EXPECT_LE(independent_max_drift(dense, keys, in.chain, in), tolerance * (1.0 + 1e-9));
+    EXPECT_LE(independent_max_drift(dense, keys, in.rig.chain, in), tolerance * (1.0 + 1e-9));
     if (tolerance == 0.002) {
       EXPECT_LE(4 * k, frames) << k << " keys for " << frames << " frames";
     }
@@ -121,13 +121,13 @@ INSTANTIATE_TEST_SUITE_P(Strokes, SparseBake,
                          });
 
 TEST(SparseBake, ToleranceZeroReproducesEveryFrame) {
-  PathBakeInput in;
-  in.stroke_ws.resize(30, 3);
-  for (int j = 0; j < 30; ++j) in.stroke_ws.row(j) << 0.0, 0.5 * j, std::sin(0.3 * j);
-  in.chain = eight_bones();
-  in.cameras.assign(20, test::look_at(Vec3(40.0, 0.0, 0.0), Vec3(0.0, 5.0, 0.0), Vec3::UnitZ(), true));
-  const PathBakeResult dense = bake_path_following(in);
-  const SparseBakeKeys keys = fit_bake_keys(dense, in.chain, in.world_from_armature, {}, in.cameras, 0.0);
+  BakeInput in;
+  test::curve_of(in).stroke_ws.resize(30, 3);
+  for (int j = 0; j < 30; ++j) test::curve_of(in).stroke_ws.row(j) << 0.0, 0.5 * j, std::sin(0.3 * j);
+  in.rig.chain = eight_bones();
+  in.rig.cameras.assign(20, test::look_at(Vec3(40.0, 0.0, 0.0), Vec3(0.0, 5.0, 0.0), Vec3::UnitZ(), true));
+  const BakeResult dense = bake(in);
+  const SparseBakeKeys keys = fit_bake_keys(dense, in.rig, 0.0);
   // Every frame is a key, unless the curve between two keys is exact there anyway.
   EXPECT_GE(keys.fit.keys.frames.size(), 14u);
   EXPECT_LE(keys.fit.max_error, 1e-12);

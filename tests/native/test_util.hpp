@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "spacetime_sketch/bake.hpp"
 #include "spacetime_sketch/chain.hpp"
 #include "spacetime_sketch/geometry.hpp"
 
@@ -255,5 +256,26 @@ inline ::testing::AssertionResult same_rotation(const Quat& a, const Quat& b, do
   return ::testing::AssertionFailure() << "quaternions differ by " << d << ": (" << a.coeffs().transpose() << ") vs ("
                                        << b.coeffs().transpose() << ") [x y z w]";
 }
+
+// ---------------------------------------------------------------------------------------------
+// Bake inputs.
+
+// A bake of one space-time curve: the stroke (world space) and its pen times (or none) on a chain,
+// seen through the given cameras (one per frame).
+inline BakeInput curve_input(Points3 stroke_ws, Eigen::VectorXd delta_time, ChainRest chain, std::vector<Camera> cameras,
+                             BehaviorChoice behavior = BehaviorChoice::kAuto) {
+  BakeInput in;
+  CurveBase curve;
+  curve.stroke_ws = std::move(stroke_ws);
+  curve.delta_time = std::move(delta_time);
+  curve.behavior = behavior;
+  in.base = std::move(curve);
+  in.rig.chain = std::move(chain);
+  in.rig.cameras = std::move(cameras);
+  return in;
+}
+
+inline const CurveBase& curve_of(const BakeInput& in) { return std::get<CurveBase>(in.base); }
+inline CurveBase& curve_of(BakeInput& in) { return std::get<CurveBase>(in.base); }
 
 }  // namespace sts::test

@@ -48,7 +48,7 @@ def test_parse_chain_and_frames():
     assert parse_frames("1:250") == (1, 250)
     assert parse_frames("-10:10") == (-10, 10)
     for bad in ("spine", ":head", "spine:", "a:b:c"):
-        with pytest.raises(BakeError, match="FIRST_BONE:LAST_BONE"):
+        with pytest.raises(BakeError, match="FROM_BONE:TO_BONE"):
             parse_chain(bad)
     for bad in ("1", "a:b", "1.5:3", "10:5", "5:5"):
         with pytest.raises(BakeError):
@@ -68,7 +68,7 @@ def test_command_line_words():
 @pytest.mark.parametrize("argv, message", [
     ([], "required"),
     (["bake", "--armature", "Rig", "--chain", "a:b"], "--stroke"),
-    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "ab"], "FIRST_BONE:LAST_BONE"),
+    (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "ab"], "FROM_BONE:TO_BONE"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--frames", "9:3"], "reversed"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--bogus"], "unrecognized"),
     (["bake", "--stroke", "GP", "--armature", "Rig", "--chain", "a:b", "--stretch", "-1"], "number >= 0"),

@@ -27,14 +27,26 @@ def ortho_camera_looking_down_minus_x(frames, distance=20.0):
     return np.repeat(m[None], frames, axis=0)
 
 
-def bake(stroke, frames=10, n=3, **kw):
+RIG_KEYS = {"rest_as", "length", "inherit_scale", "inherit_rotation", "local_location", "connected", "common",
+            "root_parent_pose_as", "root_parent_rest_as", "world_from_armature", "world_from_camera",
+            "orthographic", "joints", "bone_stretch"}
+BASE_KEYS = {"delta_time", "timing", "stretch", "max_stretch", "behavior"}
+
+
+def rig(frames=10, n=3, **kw):
     rest, length = chain_rest(n)
-    args = dict(stroke_ws=stroke, delta_time=None, use_pen_timing=True, rest_as=rest, length=length,
-                inherit_scale=[True] + [False] * (n - 1), root_parent_pose_as=np.eye(4),
-                root_parent_rest_as=np.eye(4), world_from_armature=np.eye(4),
-                world_from_camera=ortho_camera_looking_down_minus_x(frames), orthographic=True)
-    args.update(kw)
-    return native.bake_path_following(**args)
+    out = dict(rest_as=rest, length=length, inherit_scale=[True] + [False] * (n - 1), world_from_armature=np.eye(4),
+               world_from_camera=ortho_camera_looking_down_minus_x(frames), orthographic=True)
+    out.update(kw)
+    return out
+
+
+def bake(stroke, frames=10, n=3, layers=(), **kw):
+    """A curve's bake through native.bake; kw go to the rig, the base or the call, by name."""
+    rig_kw = {k: v for k, v in kw.items() if k in RIG_KEYS}
+    base = {"kind": "curve", "stroke_ws": stroke, **{k: v for k, v in kw.items() if k in BASE_KEYS}}
+    call = {k: v for k, v in kw.items() if k not in RIG_KEYS and k not in BASE_KEYS}
+    return native.bake(rig(frames, n, **rig_kw), base, list(layers), **call)
 
 
 def line(n=20, length=12.0):
@@ -76,6 +88,8 @@ def test_pen_timing_of_a_recorded_stroke(strokes_dir):
     (np.zeros((5, 2)), {}, "wrong shape"),
     (line(), {"delta_time": np.zeros(3)}, "delta_time"),
     (line(), {"inherit_scale": [True]}, "one entry per bone"),
+    (line(), {"timing": "pens"}, "timing must be one of pen, index, arc"),
+    (line(), {"behavior": "hop"}, "behavior must be one of"),
 ])
 def test_bad_input_raises_value_error(stroke, kw, message):
     with pytest.raises(ValueError, match=message):
@@ -155,15 +169,15 @@ def test_a_background_bake_gives_the_same_result(kw):
         pending.result()
 
 
-def test_a_background_keyframed_bake_gives_the_same_result():
-    rest, length = chain_rest(3)
+def key_lines_base(frames=(0.0, 1.0)):
     keys = [np.column_stack([np.zeros(5), np.linspace(0, 3, 5), z * np.linspace(0, 1, 5) ** 2]) for z in (0.0, 1.0)]
-    args = dict(keys_ws=keys, key_t=np.array([0.0, 1.0]), key_world_from_camera=ortho_camera_looking_down_minus_x(2),
-                rest_as=rest, length=length, inherit_scale=[True, False, False], root_parent_pose_as=np.eye(4),
-                root_parent_rest_as=np.eye(4), world_from_armature=np.eye(4),
-                world_from_camera=ortho_camera_looking_down_minus_x(24), orthographic=True)
-    in_background = native.bake_keyframed(**args, background=True).result()
-    at_once = native.bake_keyframed(**args)
+    return {"kind": "key_lines", "lines_ws": keys, "t": np.array(frames),
+            "world_from_camera": ortho_camera_looking_down_minus_x(2)}
+
+
+def test_a_background_keyframed_bake_gives_the_same_result():
+    in_background = native.bake(rig(24), key_lines_base(), background=True).result()
+    at_once = native.bake(rig(24), key_lines_base())
     for name in ("channels", "joints_as", "targets_vp"):
         np.testing.assert_array_equal(in_background[name], at_once[name])
 
@@ -221,6 +235,9 @@ def test_a_background_bake_can_check_its_input_on_its_thread():
     # Shapes are still checked at the call.
     with pytest.raises(ValueError, match="wrong shape"):
         bake(np.zeros((5, 2)), background=True, check_first=False)
+    with pytest.raises(ValueError, match="unknown key 'stroke'"):
+        native.bake(rig(), {"kind": "curve", "stroke_ws": line(), "stroke": line()}, background=True,
+                    check_first=False)
     assert_same_result(bake(arc(), frames=120, n=8, background=True, check_first=False).result(),
                        bake(arc(), frames=120, n=8))
 
@@ -242,3 +259,58 @@ def test_constant_channels_raise_the_bakes_error():
         pending.constant_channels()
     with pytest.raises(ValueError, match="shorter than the body"):
         pending.result()
+
+
+def test_misspelt_fields_are_refused_not_defaulted():
+    with pytest.raises(ValueError, match="the rig has an unknown key 'bone_strech'"):
+        native.bake(rig(bone_strech="rigid"), {"kind": "curve", "stroke_ws": line()})
+    with pytest.raises(ValueError, match="the base needs 'stroke_ws'"):
+        native.bake(rig(), {"kind": "curve"})
+    with pytest.raises(ValueError, match="kind must be 'curve' or 'key_lines'"):
+        native.bake(rig(), {"kind": "keys"})
+    key = {"t": 0.5, "points_ws": line(5, 3.0), "world_from_camera": ortho_camera_looking_down_minus_x(1)[0],
+           "interval": (0.4, 0.6)}
+    with pytest.raises(ValueError, match="key 1 of layer 1 has an unknown key 'interval'"):
+        native.bake(rig(), {"kind": "curve", "stroke_ws": line()}, [{"kind": "sketch", "keys": [key]}])
+
+
+def sketched(t, points, **kw):
+    return {"t": t, "points_ws": points, "world_from_camera": ortho_camera_looking_down_minus_x(1)[0], **kw}
+
+
+def bent(n=7, y0=4.0, length=3.0, bend=0.8):
+    y = np.linspace(y0, y0 + length, n)
+    return np.column_stack([np.zeros(n), y, bend * np.sin(np.pi * (y - y0) / length)])
+
+
+def test_a_sketched_key_puts_the_line_on_it_at_its_time():
+    # 21 frames: t = 0.5 is frame 10. The line there is the key, resampled at the joints by arc length.
+    layers = [{"kind": "sketch", "keys": [sketched(0.5, bent())]}]
+    r = bake(line(), frames=21, layers=layers)
+    key = bent()
+    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(key[:, 1:], axis=0), axis=1))])
+    s = r["joint_parameters"] * arc[-1]
+    expected = np.column_stack([np.interp(s, arc, key[:, 1]), np.interp(s, arc, key[:, 2])])
+    np.testing.assert_allclose(r["targets_vp"][10], expected, atol=1e-12)
+    (k,), = r["layer_keys"]
+    assert k["t"] == 0.5 and k["start"] == pytest.approx(0.4) and k["end"] == pytest.approx(0.6)
+    # line_at gives the same line without solving; with no layer applied, the base's.
+    base = {"kind": "curve", "stroke_ws": line()}
+    np.testing.assert_allclose(native.line_at(rig(21), base, layers, t=0.5), expected, atol=1e-12)
+    np.testing.assert_allclose(native.line_at(rig(21), base, layers, t=0.5, layers_applied=0),
+                               bake(line(), frames=21)["targets_vp"][10], atol=1e-12)
+    # Sparse keys have a key at the over-sketched frame.
+    sparse = bake(line(), frames=21, layers=layers, key_tolerance=0.002)["sparse"]
+    assert 10 in set(sparse["frames"].tolist())
+
+
+def test_the_test_hook_is_only_there_when_asked_for():
+    import subprocess
+    import sys
+    probe = "import spacetime_sketch_native as n; print(hasattr(n, '_fail_next_solve'))"
+    env = {k: v for k, v in os.environ.items() if k != "SPACETIME_SKETCH_TEST_HOOKS"}
+    without = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert without.stdout.strip() == "False"
+    with_hooks = subprocess.run([sys.executable, "-c", probe], env=dict(env, SPACETIME_SKETCH_TEST_HOOKS="1"),
+                                capture_output=True, text=True, check=True)
+    assert with_hooks.stdout.strip() == "True"

@@ -1,4 +1,11 @@
-// The path-following bake: one stroke, one chain, one camera, a range of frames.
+// A bake: a motion's stack of layers evaluated into a line of action, matched to a body line of
+// bones at every frame (paper Sec. 4 to 6).
+//
+// One entry point for every kind of motion: BakeInput holds the rig (the body line, the armature
+// object, the camera at every frame), the motion's base (one space-time curve, or key lines) and
+// the layers on top of it, bottom first. The layers compose here, as DLOA nodes (dloa.hpp) on top
+// of each other, and nowhere else: the add-on only reads strokes and settings into these arrays.
+// A new kind of layer adds a Layer alternative and its node, not a new bake.
 #pragma once
 
 #include "spacetime_sketch/chain.hpp"
@@ -8,28 +15,109 @@
 #include "spacetime_sketch/space_time_curve.hpp"
 #include "spacetime_sketch/timing.hpp"
 
+#include <limits>
 #include <memory>
+#include <variant>
 #include <vector>
 
 namespace sts {
 
-struct PathBakeInput {
-  Points3 stroke_ws;                  // #N stroke samples, world space
-  Eigen::VectorXd delta_time;         // #N pen times (seconds since the first sample), or empty
-  bool use_pen_timing = true;         // false: the sample index, even when pen timing exists
-  bool use_arc_length = false;        // true: arc length (uniform stretch), whatever the timing
-  StretchOptions stretch;             // squash and stretch from drawing speed: as drawn, rigid, exaggerated
-  BehaviorChoice behavior = BehaviorChoice::kAuto;  // path following, bouncing, rolling: by part, or forced
-  double contact_fraction = 0.15;     // how long a bounce's contact lasts (see SpaceTimeCurveOptions)
+// The rig side of a bake: the body line, where the armature object is, and the camera the lines
+// are seen through, at every frame of the range (F frames; frame f has time t = f / (F - 1)).
+struct Rig {
   ChainRest chain;
-  Mat4 world_from_armature = Mat4::Identity();  // the armature object's matrix_world...
+  Mat4 world_from_armature = Mat4::Identity();      // the armature object's matrix_world...
   std::vector<Mat4> world_from_armature_per_frame;  // ...or #F of them when the object moves
-  std::vector<Camera> cameras;        // #F, the camera at each frame of the range (F >= 1)
+  std::vector<Camera> cameras;                      // #F, the camera at each frame (F >= 1)
 };
 
-struct PathBakeResult {
-  TimingResult timing;                // path following only
-  double body_ratio = 0.0;            // b, measured through the first frame's camera (path following only)
+// How a space-time curve's samples get their parameter u (its clock).
+enum class TimingChoice {
+  kPen,        // the pen's recorded timing when usable (clean_timing), else the sample index
+  kIndex,      // one step per sample, as the paper
+  kArcLength,  // arc length: uniform speed, the body keeps its length
+};
+
+// A base: one stroke read as a space-time curve (Sec. 4.2): path following, bouncing at its
+// cusps and rolling through its loops, as the behaviour choice says (build_space_time_curve).
+struct CurveBase {
+  Points3 stroke_ws;                  // #N >= 2 stroke samples, world space
+  Eigen::VectorXd delta_time;         // #N pen times (seconds since the first sample), or empty
+  TimingChoice timing = TimingChoice::kPen;
+  StretchOptions stretch;             // squash and stretch from drawing speed: as drawn, rigid, exaggerated
+  BehaviorChoice behavior = BehaviorChoice::kAuto;
+  double contact_fraction = 0.15;     // how long a bounce's contact lasts (see SpaceTimeCurveOptions)
+};
+
+// A line drawn at one time, in world space, and the camera that saw it.
+struct KeyLineWs {
+  double t = 0.0;                     // its time in the bake: (frame - first) / (last - first); may lie outside [0, 1]
+  Points3 points_ws;                  // #N >= 2, world space, in drawing order
+  Camera camera;                      // the camera at the key's frame: the key is what it saw
+};
+
+// A base: keyframed lines of action (Sec. 4.1), projected through their own frame's camera and
+// interpolated in polar form (KeyframedDloa).
+struct KeyLinesBase {
+  std::vector<KeyLineWs> keys;        // >= 1, strictly increasing t
+};
+
+// An over-sketched key (Sec. 5.1): a line drawn over the body at one time. At its time the body
+// lies on it (matched end to end as a key line is, turned round if drawn from the other end); over
+// its interval of influence [t - before, t + after] it blends in from the motion underneath and
+// back out (BlendDloa: the paper's eq. 8 in polar form, C1 at both ends).
+//  - Absolute (the default) replaces the motion around its time. On a key-lines base, an
+//    absolute key at a key line's time replaces that key line instead (the key lines'
+//    interpolation then passes through it), as long as only over-sketch layers lie between.
+//  - Relative adds its difference from `reference` (the line underneath when the key was made,
+//    kept by the caller) on top of whatever lies underneath now (RelativeKeyDloa): redraw the
+//    base and the edit rides on the new motion.
+struct SketchedKey {
+  enum class Time {
+    kGiven,           // t as given (the frame it was drawn on)
+    kNearestOnCurve,  // the time the body's middle passes the curve's point nearest to the key
+  };
+  static constexpr double kNeighbour = std::numeric_limits<double>::quiet_NaN();
+  double t = 0.0;                     // kGiven: its time; must lie in [0, 1]
+  Time time = Time::kGiven;
+  Points3 points_ws;                  // #N >= 2, world space, in drawing order
+  Camera camera;                      // the camera at the frame it was drawn on
+  // The interval of influence each side of the key's time, in time units (> 0). NaN: up to the
+  // neighbouring key on that side (another key of its layer, or a key line of a key-lines base),
+  // or BakeInput::default_span when there is none.
+  double before = kNeighbour, after = kNeighbour;
+  bool relative = false;
+  Points2 reference_vp;               // relative: the line underneath at its time, #R >= 2 points...
+  Eigen::VectorXd reference_s;        // ...at these increasing line parameters in [0, 1] (#R)
+};
+
+// A layer of over-sketched keys. Its keys apply in time order, each on the result of the ones
+// before; no two at one time.
+struct SketchLayer {
+  std::vector<SketchedKey> keys;
+};
+
+// The kinds of layer that stack over a base (waves, twists and secondary lines join here).
+using Layer = std::variant<SketchLayer>;
+
+struct BakeInput {
+  Rig rig;
+  std::variant<CurveBase, KeyLinesBase> base;
+  std::vector<Layer> layers;          // bottom first; a muted layer is left out by the caller
+  double default_span = 0.1;          // a key's interval each side when it has no neighbour there (> 0)
+};
+
+// Where an over-sketched key ended up: its time and interval of influence as the bake used them.
+struct ResolvedKey {
+  double t = 0.0;
+  double start = 0.0, end = 0.0;      // [start, end]: the interval of influence
+  bool replaces_key_line = false;     // it took a key line's place (a key-lines base)
+  bool reversed = false;              // drawn from the other end: matched the other way round
+};
+
+struct BakeResult {
+  TimingResult timing;                // curves only
+  double body_ratio = 0.0;            // b, measured through the first frame's camera (curves only)
   Eigen::VectorXd joint_parameters;   // #J s_i, one per joint of the line (ChainRest::joint_refs)
   // Blender's local channels, per frame f (row) and bone i (columns 10 i to 10 i + 9): rotation
   // w x y z (rotation_quaternion), scale x y z, location x y z. F by 10 n: the layout the sparse
@@ -49,88 +137,66 @@ struct PathBakeResult {
   StrokeFeatures features;
   std::vector<TimedPart> parts;
   std::vector<Contact> contacts;
-  // Path following: the line the body follows in the first frame's view (smooth_polyline through
-  // the stroke's samples, corners kept), with its parameter u (the stroke's u at the samples).
+  // Curves: the line the body follows in the first frame's view (smooth_polyline through the
+  // stroke's samples, corners kept), with its parameter u (the stroke's u at the samples).
   Polyline2 line_vp;
   std::vector<Eigen::Index> line_corners;  // the stroke samples the line keeps as corners (line_corners())
+  // Per layer of BakeInput::layers, per key in the order given: what the bake made of it.
+  std::vector<std::vector<ResolvedKey>> layer_keys;
 };
 
-// The line a path-following bake makes its body follow, in one view: a C1 curve through the
-// stroke's samples in that view (smooth_polyline), with a corner at each of `corners`, which are
+// The line a curve's bake makes its body follow, in one view: a C1 curve through the stroke's
+// samples in that view (smooth_polyline), with a corner at each of `corners`, which are
 // line_corners() of the stroke as the first view saw it: its cusps (features) and its sharp turns
 // (sharp_turns), sorted.
 std::vector<Eigen::Index> line_corners(const Polyline2& drawn_vp, const StrokeFeatures& features);
 Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Index>& corners);
 
-// Runs the bake of one stroke read as a space-time curve: path following, and bouncing at its
-// cusps and rolling through its loops as the behaviour choice says (build_space_time_curve).
-// Frame f of F gets t = f / (F - 1) (t = 0 for a single frame): the body starts at the stroke's
-// start at the first frame and ends at its end at the last. Quaternions are made
-// continuous in time (no sign flips). Throws std::invalid_argument with a one-line reason on bad
-// input (fewer than 2 stroke points, an unusable chain, no camera, a stroke shorter than the
-// body, a point behind a perspective camera).
+// A bake in two steps, for a caller with other work to do while the frames are solved (the add-on
+// creates its F-curves then).
+//  - The constructor does everything but the per-frame solve: it checks the input, throwing
+//    std::invalid_argument with a one-line reason on bad input (fewer than 2 stroke points, an
+//    unusable chain, no camera, a stroke shorter than the body, a point in a perspective camera's
+//    plane, keys out of order or at one time, a key outside [0, 1], an interval that does not hold
+//    its key, a key timed by a curve on a key-lines base), works out the timing, the stroke's
+//    features, the line followed, the keys' times and intervals, and builds the stack of DLOAs.
+//  - solve() then solves every frame and gives the result (once; it touches nothing but this
+//    object, so it may run on another thread). Frame f of F gets t = f / (F - 1) (t = 0 for a
+//    single frame): a curve's body starts at the stroke's start at the first frame and ends at its
+//    end at the last. Quaternions are made continuous in time (no sign flips).
+//  - line_at() evaluates the stack (or its lower part) at any time without solving: for the
+//    reference a relative key keeps, and for drawing the line of action.
 // storage: a spent result whose per-frame matrices (channels, joints_as, targets_vp) the bake may
 // write into when they have the right sizes, instead of allocating (a repeated bake then touches
 // no fresh memory).
-PathBakeResult bake_path_following(const PathBakeInput& input, PathBakeResult&& storage = {});
-
-// bake_path_following in two steps, for a caller with other work to do while the frames are solved
-// (the add-on creates its F-curves then). The constructor does everything but the per-frame
-// solve: it checks the input, throwing std::invalid_argument on bad input as bake_path_following
-// does, and works out the timing, the stroke's features, the line followed and the DLOA. solve()
-// then solves every frame and gives the result (once; it touches nothing but this object, so it
-// may run on another thread). Both steps together give exactly bake_path_following's result.
-class PathBake {
+class Bake {
  public:
-  explicit PathBake(PathBakeInput input, PathBakeResult&& storage = {});
-  PathBakeResult solve();
-  const PathBakeInput& input() const { return in_; }
+  explicit Bake(BakeInput input, BakeResult&& storage = {});
+  ~Bake();
+  Bake(const Bake&) = delete;
+  Bake& operator=(const Bake&) = delete;
+
+  BakeResult solve();
+  const BakeInput& input() const { return in_; }
+  // The line of action at time t through parameters s (#K >= 2 increasing in [0, 1]), as frame
+  // f's camera sees it, with the first `layers` layers applied (all: layers >= layer count).
+  // #K by 2 view-plane points.
+  Points2 line_at(double t, const Eigen::VectorXd& s, size_t layers = SIZE_MAX, Eigen::Index frame = 0) const;
 
  private:
-  PathBakeInput in_;
+  struct Stack;
+  DloaPtr stack_for(Eigen::Index frame, size_t layers) const;
+
+  BakeInput in_;
   std::vector<Mat4> world_from_armature_;  // one per frame
-  SpaceTimeCurveOptions options_;
-  SpaceTimeCurve curve_;                   // in the first frame's view
+  std::unique_ptr<Stack> stack_;           // the base and layers as built in the first frame's view
   Eigen::VectorXd s_;                      // the joints' parameters along the line
-  PathBakeResult out_;                     // filled up to the per-frame matrices
+  BakeResult out_;                         // filled up to the per-frame matrices
   bool solved_ = false;
 };
 
-// A line drawn at one frame, for keyframed lines of action.
-struct KeyLineWs {
-  double t = 0.0;                     // its time in the bake: (frame - first) / (last - first); may lie outside [0, 1]
-  Points3 points_ws;                  // #N >= 2, world space, in drawing order
-  Camera camera;                      // the camera at the key's frame: the key is what it saw
-};
-
-struct KeyedBakeInput {
-  std::vector<KeyLineWs> keys;        // >= 1, strictly increasing t
-  ChainRest chain;
-  Mat4 world_from_armature = Mat4::Identity();
-  std::vector<Mat4> world_from_armature_per_frame;  // as PathBakeInput
-  std::vector<Camera> cameras;        // #F, the camera at each frame of the range
-};
-
-// Keyframed lines of action (Sec. 4.1) matched to the chain at every frame: the keys, projected
-// through their own frame's camera, are interpolated in polar form (KeyframedDloa) and the chain
-// follows the line as drawn (its length included). Throws std::invalid_argument on bad input.
-PathBakeResult bake_keyframed(const KeyedBakeInput& input, PathBakeResult&& storage = {});
-
-// bake_keyframed in two steps, as PathBake: the constructor checks the input (throwing
-// std::invalid_argument) and builds the DLOA; solve() solves every frame, once.
-class KeyedBake {
- public:
-  explicit KeyedBake(KeyedBakeInput input, PathBakeResult&& storage = {});
-  PathBakeResult solve();
-  const KeyedBakeInput& input() const { return in_; }
-
- private:
-  KeyedBakeInput in_;
-  std::vector<Mat4> world_from_armature_;
-  std::unique_ptr<const KeyframedDloa> dloa_;
-  PathBakeResult out_;
-  bool solved_ = false;
-};
+// Both steps at once.
+BakeResult bake(const BakeInput& input, BakeResult&& storage = {});
 
 // Sparse Bezier keys for a bake (keys an animator can edit): one set of key frames for the whole
 // body line, fitted to the dense per-frame channels (KeyFitResult) so that Blender's evaluation of
@@ -138,14 +204,12 @@ class KeyedBake {
 // fraction of the body line's length in the view at that frame. The channels, C = 10 n, are per bone
 // rotation w x y z, scale x y z, location x y z (bone i at columns 10 i ..). The error goes through
 // forward kinematics (quaternions normalised as Blender does) and each frame's camera.
-// forced_frames: frame indices that must be keys (contacts, part boundaries).
+// forced_frames: frame indices that must be keys (contacts, part boundaries, over-sketched keys).
 struct SparseBakeKeys {
   KeyFitResult fit;
   BezierHandles handles;
 };
-SparseBakeKeys fit_bake_keys(const PathBakeResult& dense, const ChainRest& chain, const Mat4& world_from_armature,
-                             const std::vector<Mat4>& world_from_armature_per_frame,
-                             const std::vector<Camera>& cameras, double tolerance,
+SparseBakeKeys fit_bake_keys(const BakeResult& dense, const Rig& rig, double tolerance,
                              const std::vector<int>& forced_frames = {});
 
 }  // namespace sts

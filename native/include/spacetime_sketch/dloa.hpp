@@ -144,6 +144,39 @@ class BlendDloa : public Dloa {
   Influence influence_;
 };
 
+// A relative over-sketched key (Sec. 5.1, the paper's relative edit): the difference between a key
+// line and the reference line it was drawn over, added on top of the line underneath with the
+// weight of an influence. The difference is taken in polar form, segment by segment at the query's
+// parameters: angles are added (the key unwrapped to the reference first), lengths scaled by their
+// ratio (a reference segment of no length: the key's length added instead), and the root moved by
+// the key's root offset. At weight w: angle + w Δθ, length · ratio^w, root + w Δroot. So with the
+// line underneath unchanged the key is drawn exactly at full weight, and over a redrawn line the
+// edit keeps its shape relative to it.
+// key_vp: #N >= 2 points, matched end to end (arc-length fractions, as key lines); reference_vp:
+// #R >= 2 points at line parameters reference_s (#R increasing values in [0, 1]; resampled at the
+// query's s piecewise linearly in s). Throws std::invalid_argument on bad shapes.
+class RelativeKeyDloa : public Dloa {
+ public:
+  RelativeKeyDloa(DloaPtr base, Points2 key_vp, Points2 reference_vp, Eigen::VectorXd reference_s,
+                  Influence influence);
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+
+ private:
+  struct Offset {
+    Eigen::VectorXd s;
+    Eigen::VectorXd angle, ratio, added;  // #M each: Δθ, the length ratio (or 1), the length added (or 0)
+    Vec2 root = Vec2::Zero();
+  };
+  std::shared_ptr<const Offset> offset_at(const Eigen::VectorXd& s) const;
+
+  DloaPtr base_;
+  Points2 key_vp_;
+  Polyline2 reference_;
+  Influence influence_;
+  mutable std::mutex cache_mutex_;  // as KeyframedDloa's cache
+  mutable std::shared_ptr<const Offset> cache_;
+};
+
 // Moves a DLOA's line so that its centre of mass m̂(t) follows a trajectory T(t): the paper's
 // Δx(t) = T(t) - m̂(t) added to the line, weighted by an influence (1 everywhere by default).
 class TrajectoryCorrection : public Dloa {

@@ -1,46 +1,27 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The path-following bake, Blender side: gather the scene into arrays, run the core, write keys.
+"""A bake's last step: the core's result written into the file (keys and bone settings).
 
-Bad input raises BakeError with one line and leaves the file as it was. What this module checks, it
-checks before anything is made. The core then checks the rest and solves the frames on a
-background thread while the action, F-curves and keys are made here (ChainKeys); the solved
-values are written once it is done. Should the core refuse the input or its solve fail, all that
-was made is taken back (compat.discard) before BakeError is raised.
+commit(gathered, pending) waits for the core (pending: the native bake running in the background
+while the action and F-curves are made here, ChainKeys), writes the solved values, sets the bone
+settings the bake needs, and returns a BakeSummary. Should the core refuse the input or its solve
+fail, everything made is taken back (compat.discard) before BakeError is raised: nothing is left
+half-written. Storing the motion itself is the caller's (operations.py).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
 
 from . import compat
-from .chain import check_frames, resolve_body_line
 from .errors import BakeError
+from .gather import _enum_identifiers, connected as _connected
 from .keys import BezierKeys, LinearKeys, replace_keys_bezier_many, replace_keys_many
 
 
 @dataclass
-class BakeRequest:
-    stroke: str                 # Grease Pencil object name
-    armature: str               # armature object name
-    root: str                   # the body line's first end bone
-    tip: str                    # its last end bone (below root, above it, or anywhere in the tree)
-    camera: str = ""            # camera object name; "" = the scene's camera
-    frames: tuple = None        # (start, end), both included; None = the scene's range
-    timing: str = "pen"         # "pen" (when usable), "index", or "arc" (arc length: uniform stretch)
-    lines: str = "auto"         # "curve", "keys", or "auto": keys when the layer has 2+ keyframes with strokes
-    stretch: float = 1.0        # 1 as drawn, 0 rigid, > 1 exaggerated (curves)
-    max_stretch: float = None   # clamp of the stretch ratio (>= 1), None: no clamp
-    behavior: str = "auto"      # curves: "auto" (by the stroke's features), "path", "bounce", "roll"
-    joints: str = "length"      # joints along the line: "length" (by rest length) or "even"
-    stretch_mode: str = "stretch"  # bones: "stretch" along the bone, "volume" preserving, "rigid" (depth solved)
-    inherit_stretch: bool = False  # keep the rig's Inherit Scale (children inherit the stretch); else set None
-    keys: str = "dense"         # "dense": a key on every frame (exact); "sparse": Bezier keys within tolerance
-    tolerance: float = 0.002    # sparse keys: the joints' largest drift on screen, over the line's length
-
-
-@dataclass
 class BakeSummary:
+    motion: str
     armature: str
     chain: list
     stroke: str
@@ -56,9 +37,11 @@ class BakeSummary:
     contacts: list = None       # bounces: [{"frame", "u", "duration_frames", "point_view_plane"}]
     cusps: int = 0
     loops: int = 0
-    stretch_mode: str = "stretch"
+    bone_stretch: str = "stretch"
     out_of_reach: int = 0       # rigid mode: bone-frames whose part of the line was beyond reach
     common: str = ""            # the common ancestor the solve went outward from
+    sketched_keys: list = None  # over-sketched keys: [{"layer", "frame", "interval", "replaces_key_line", "reversed"}]
+    notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
     # The core's solution, for checks and tools (not in the report): per frame of the range.
     key_frames: int = 0         # sparse keys: how many key frames (each bone channel has one key on each)
     key_error: float = 0.0      # sparse keys: the largest drift of a joint on screen over the line's length
@@ -70,18 +53,18 @@ class BakeSummary:
 
     def report(self):
         """A dict for --report: what was baked, and what was found where."""
-        return {"armature": self.armature, "chain": self.chain, "stroke": self.stroke,
+        return {"motion": self.motion, "armature": self.armature, "chain": self.chain, "stroke": self.stroke,
                 "stroke_where": self.stroke_where, "points": self.points, "frames": list(self.frames),
                 "keys_written": self.keys, "timing": self.timing, "body_ratio": self.body_ratio,
                 "fallbacks": self.fallbacks, "changed_settings": self.changed_settings,
                 "parts": self.parts or [], "contacts": self.contacts or [],
-                "cusps_found": self.cusps, "loops_found": self.loops, "stretch_mode": self.stretch_mode,
+                "cusps_found": self.cusps, "loops_found": self.loops, "bone_stretch": self.bone_stretch,
                 "common_ancestor": self.common, "out_of_reach": self.out_of_reach,
                 "key_frames": self.key_frames or (self.frames[1] - self.frames[0] + 1),
-                "key_error": self.key_error}
+                "key_error": self.key_error, "sketched_keys": self.sketched_keys or [], "notes": self.notes}
 
     def line(self):
-        text = (f"baked {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
+        text = (f"baked motion {self.motion!r}: {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
                 f"({self.chain[0]}..{self.chain[-1]}) of {self.armature!r} along {self.stroke!r} "
                 f"({self.points} points, {self.timing}) over frames {self.frames[0]}-{self.frames[1]}: "
                 f"{self.keys} keys")
@@ -102,71 +85,16 @@ class BakeSummary:
                     text_part += f" ({len(hops)} contacts)"
                 described.append(text_part)
             text += "; " + ", ".join(described)
+        if self.sketched_keys:
+            count = len(self.sketched_keys)
+            text += f"; {count} over-sketched key{'s' if count != 1 else ''} at frame{'s' if count != 1 else ''} "
+            text += ", ".join(f"{k['frame']:g}" for k in self.sketched_keys)
+        for note in self.notes:
+            text += f"; {note}"
         for setting, bones in self.changed_settings.items():
             names = bones[0] if len(bones) == 1 else f"{bones[0]}..{bones[-1]}"
             text += f"; set {setting} on {len(bones)} bone{'s' if len(bones) != 1 else ''} ({names})"
         return text
-
-
-def _object(name, kind, label):
-    obj = bpy.data.objects.get(name)
-    if obj is None:
-        raise BakeError(f"there is no object named {name!r} (the {label})")
-    if obj.type != kind:
-        raise BakeError(f"object {name!r} is a {obj.type.lower()}, not a {kind.lower()} (the {label})")
-    return obj
-
-
-def _animated(obj):
-    """Whether obj's world matrix may change over time: its transform animated or driven, NLA
-    strips, constraints, or a parent that may move. (Keys on an armature's bones alone do not move
-    the object.)"""
-    while obj is not None:
-        if len(obj.constraints) or compat.transform_animated(obj):
-            return True
-        if obj.parent_type == 'BONE' and obj.parent is not None and obj.parent.animation_data is not None:
-            return True
-        obj = obj.parent
-    return False
-
-
-def _world_matrices(scene, frame_numbers, *objects):
-    """For each object, len(frame_numbers) x 4 x 4 world matrices, one per frame (the scene is
-    stepped through the frames only when one of them may move). Cameras lose their scale, as
-    Blender's view does."""
-    def matrix(obj):
-        m = obj.matrix_world.normalized() if obj.type == 'CAMERA' else obj.matrix_world
-        return np.array(m, dtype=np.float64)
-    if not any(_animated(obj) for obj in objects):
-        return [np.repeat(matrix(obj)[None], len(frame_numbers), axis=0) for obj in objects]
-    current = scene.frame_current, scene.frame_subframe
-    out = [[] for _ in objects]
-    try:
-        for f in frame_numbers:
-            scene.frame_set(int(f))
-            for k, obj in enumerate(objects):
-                out[k].append(matrix(obj))
-    finally:
-        scene.frame_set(current[0], subframe=current[1])
-    return [np.array(m) for m in out]
-
-
-def _check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
-    """A perspective camera sees only what lies in front of it: every point must be beyond its clip
-    start at every frame (world_from_camera: F x 4 x 4 without scale, one per frame)."""
-    if cam.data.type != 'PERSP':
-        return
-    forward_ws = -world_from_camera[:, :3, 2]
-    depth = np.asarray(points_ws) @ forward_ws.T - np.einsum("fk,fk->f", world_from_camera[:, :3, 3], forward_ws)
-    near = cam.data.clip_start
-    if depth.min() >= near:
-        return
-    point, frame = np.unravel_index(np.argmin(depth), depth.shape)
-    depth_min = float(depth[point, frame])
-    verb = "reaches behind" if depth_min <= 0.0 else "comes closer than the clip start to"
-    raise BakeError(f"{what} {verb} camera {cam.name!r} (point {point} at depth {depth_min:.3g} at frame "
-                    f"{list(frame_numbers)[frame]}; clip start {near:g}): move the camera back so that the whole "
-                    "stroke lies in front of it")
 
 
 def _core_message(message, cam):
@@ -177,121 +105,46 @@ def _core_message(message, cam):
     return message
 
 
-def bake(context, request):
-    """Runs one bake; returns a BakeSummary. Raises BakeError on bad input, leaving the file as it was."""
+def start(gathered, check_first=False):
+    """The core's bake of a gathered motion, started on its background thread (a PendingBake).
+    check_first: check the input here first (ValueError now rather than from the result)."""
     import spacetime_sketch_native as native
 
-    scene = context.scene
-    gp = _object(request.stroke, 'GREASEPENCIL', "stroke")
-    arm = _object(request.armature, 'ARMATURE', "armature")
-    if request.camera:
-        cam = _object(request.camera, 'CAMERA', "camera")
-    else:
-        cam = scene.camera
-        if cam is None:
-            raise BakeError(f"scene {scene.name!r} has no camera: set one or pass --camera")
-    if cam.type != 'CAMERA':
-        raise BakeError(f"the scene's camera {cam.name!r} is not a camera object")
-    if cam.data.type not in {'PERSP', 'ORTHO'}:
-        raise BakeError(f"camera {cam.name!r} is panoramic: only perspective and orthographic cameras are supported")
-    if arm.mode == 'EDIT':
-        raise BakeError(f"armature {arm.name!r} is in edit mode: leave edit mode first")
-    frames = tuple(request.frames) if request.frames else (scene.frame_start, scene.frame_end)
-    check_frames(*frames, scene_range=(scene.frame_start, scene.frame_end))
-    compat.scene_to_action(arm)(np.arange(frames[0], frames[1] + 1.0))  # NLA tweak mode: keyable there?
-
-    bones = arm.data.bones
-    names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
-                                      request.root, request.tip, f"armature {arm.name!r}")
-    chain = [bones[n] for n in names]
-    ancestor = chain[common]
-
-    if request.lines == "curve" or (request.lines == "auto" and compat.key_frame_count(gp) < 2):
-        keys, layer_name = [], ""  # (auto: key lines need two keyframes; no need to read one)
-    else:
-        keys, layer_name = compat.read_key_lines(gp)
-    use_keys = request.lines == "keys" or (request.lines == "auto" and len(keys) >= 2)
-    if use_keys and not keys:
-        raise BakeError(f"layer {layer_name!r} of {gp.name!r} has no stroke on any keyframe")
-
-    line = _line_arrays(bones, names)
-    rest_as = line["matrix_local"]
-    if ancestor.parent is not None:
-        parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
-        parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
-    else:
-        parent_pose = parent_rest = np.eye(4)
-    # A bone's stretch must not pass down the line unless the user wants it: the children (every
-    # line bone but the common ancestor) get Inherit Scale None when the file is written.
-    inherit_scale = [mode if (k == common or request.inherit_stretch) else 'NONE'
-                     for k, mode in enumerate(line["inherit_scale"])]
-    frame_numbers = range(frames[0], frames[1] + 1)
-    world_from_camera, world_from_armature = _world_matrices(scene, frame_numbers, cam, arm)
-    rig = dict(rest_as=rest_as, length=line["length"], inherit_scale=inherit_scale,
-               inherit_rotation=line["use_inherit_rotation"].tolist(),
-               local_location=line["use_local_location"].tolist(),
-               connected=[_connected(b) for b in chain], common=common,
-               root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
-               world_from_armature=world_from_armature, world_from_camera=world_from_camera,
-               orthographic=cam.data.type == 'ORTHO', even_joints=request.joints == "even",
-               bone_stretch=request.stretch_mode,
-               key_tolerance=request.tolerance if request.keys == "sparse" else None)
+    g = gathered
     try:
-        if use_keys:
-            for frame, points in keys:
-                if len(points) < 2:
-                    raise BakeError(f"the key line at frame {frame} of {gp.name!r} has {len(points)} point"
-                                    f"{'' if len(points) == 1 else 's'}: at least 2 are needed")
-            key_frames = np.array([f for f, _ in keys], dtype=np.float64)
-            key_cameras = _world_matrices(scene, key_frames, cam)[0]
-            for (frame, points), camera_ws in zip(keys, key_cameras):
-                _check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
-            pending = native.bake_keyframed(
-                keys_ws=[p for _, p in keys], key_t=(key_frames - frames[0]) / (frames[1] - frames[0]),
-                key_world_from_camera=key_cameras, background=True, check_first=False, **rig)
-            points_count = sum(len(p) for _, p in keys)
-            where = f"layer {layer_name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames " + \
-                ", ".join(str(int(f)) for f in key_frames)
-            timing = "keyframed lines"
-        else:
-            points_ws, delta_time, where = compat.read_stroke(gp, scene.frame_current)
-            if len(points_ws) < 2:
-                raise BakeError(f"the stroke of {gp.name!r} ({where}) has {len(points_ws)} point"
-                                f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
-            _check_in_front(cam, rig["world_from_camera"], range(frames[0], frames[1] + 1), points_ws,
-                            f"the stroke of {gp.name!r}")
-            pending = native.bake_path_following(
-                stroke_ws=points_ws, delta_time=delta_time, use_pen_timing=request.timing == "pen",
-                arc_length=request.timing == "arc",
-                stretch_exaggeration=request.stretch, behavior=request.behavior,
-                max_stretch=float("inf") if request.max_stretch is None else request.max_stretch,
-                background=True, check_first=False, **rig)
-            points_count = len(points_ws)
+        return native.bake(g.rig, g.base, g.layers, default_span=g.default_span, key_tolerance=g.key_tolerance,
+                           background=True, check_first=check_first)
     except ValueError as exc:
-        raise BakeError(_core_message(str(exc), cam)) from None
+        raise BakeError(_core_message(str(exc), g.cam)) from None
 
+
+def commit(gathered, pending):
+    """Writes a gathered motion's solved keys (pending: start()'s) and settings; returns a
+    BakeSummary. Raises BakeError, leaving the file as it was, when the core refuses the input."""
+    g = gathered
+    chain = g.chain
     # The core checks the rest of the input and solves the frames meanwhile: the F-curves and keys
     # are made now, and taken back should it refuse the input or its solve fail.
-    keys_out = ChainKeys(arm, gp.name, chain, common, frames, sparse=request.keys == "sparse")
+    keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None)
     try:
-        if request.keys == "sparse":  # while the key fit runs: the flat channels' keys, and the others' made
+        if g.key_tolerance is not None:  # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
             keys_out.make_sparse()
         result = pending.result()
     except ValueError as exc:
         keys_out.discard()
-        raise BakeError(_core_message(str(exc), cam)) from None
+        raise BakeError(_core_message(str(exc), g.cam)) from None
     except BaseException:
         keys_out.discard()
         raise
-    if not use_keys:
-        timing = f"{result['timing_source']} timing"
+    timing = "keyframed lines" if g.use_keys else f"{result['timing_source']} timing"
     changed = {}
     for k, bone in enumerate(chain):
-        if bone.inherit_scale != inherit_scale[k]:
-            bone.inherit_scale = inherit_scale[k]
-            changed.setdefault(f"inherit_scale={inherit_scale[k]}", []).append(bone.name)
+        if bone.inherit_scale != g.inherit_scale[k]:
+            bone.inherit_scale = g.inherit_scale[k]
+            changed.setdefault(f"inherit_scale={g.inherit_scale[k]}", []).append(bone.name)
     key_count = keys_out.write(result, changed)
+    frames = g.frames
 
     def frame_at(t):  # the DLOA's time t in [0, 1] as a frame of the range (rounded to 0.1)
         return round(frames[0] + t * (frames[1] - frames[0]), 1)
@@ -301,51 +154,24 @@ def bake(context, request):
     contacts = [{"frame": frame_at(c["t"]), "u": c["u"],
                  "duration_frames": round(c["duration"] * (frames[1] - frames[0]), 2),
                  "point_view_plane": list(c["point_vp"])} for c in result.get("contacts", [])]
-    return BakeSummary(armature=arm.name, chain=names, stroke=gp.name, stroke_where=where,
-                       points=points_count, frames=frames, keys=key_count, timing=timing,
+    sketched = []
+    for name, keys in zip(g.layer_names, result["layer_keys"]):
+        for k in keys:
+            sketched.append({"layer": name, "frame": frame_at(k["t"]), "interval": (frame_at(k["start"]),
+                                                                                    frame_at(k["end"])),
+                             "replaces_key_line": k["replaces_key_line"], "reversed": k["reversed"]})
+    return BakeSummary(motion=g.motion.name, armature=g.arm.name, chain=g.names, stroke=g.gp.name,
+                       stroke_where=g.where, points=g.points, frames=frames, keys=key_count, timing=timing,
                        body_ratio=result["body_ratio"],
                        fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
-                       stretch_mode=request.stretch_mode, out_of_reach=result["out_of_reach"],
-                       common=names[common],
-                       joint_bones=[(names[b], end) for b, end in result["joint_bones"]],
+                       bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
+                       common=g.names[g.common], sketched_keys=sketched, notes=list(g.notes),
+                       joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),
                        key_frames=len(result["sparse"]["frames"]) if "sparse" in result else 0,
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
-
-
-def _line_arrays(bones, names):
-    """The rest settings of the line's bones (in line order), read in bulk from every bone of the
-    armature: matrix_local (n x 4 x 4, armature space, row-major), length, use_inherit_rotation and
-    use_local_location (n flags), and inherit_scale (n identifiers)."""
-    row_of = {name: k for k, name in enumerate(bones.keys())}
-    rows = [row_of[name] for name in names]
-    count = len(row_of)
-
-    def get(prop, width, dtype):
-        buf = np.empty(count * width, dtype)
-        bones.foreach_get(prop, buf)
-        return buf.reshape(count, width)[rows] if width > 1 else buf[rows]
-    # foreach_get hands out Blender's float[4][4] as stored, column by column: transposed here.
-    out = {"matrix_local": get("matrix_local", 16, np.float32).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64),
-           "length": get("length", 1, np.float32).astype(np.float64)}
-    for prop in ("use_inherit_rotation", "use_local_location"):
-        out[prop] = get(prop, 1, bool)
-    modes = _enum_identifiers(bpy.types.Bone, "inherit_scale")
-    out["inherit_scale"] = [modes[int(v)] for v in get("inherit_scale", 1, np.uint8)]
-    return out
-
-
-_ENUMS = {}
-
-
-def _enum_identifiers(struct, prop):
-    """{value: identifier} of an enum property of a Blender type (read once)."""
-    key = (struct, prop)
-    if key not in _ENUMS:
-        _ENUMS[key] = {item.value: item.identifier for item in struct.bl_rna.properties[prop].enum_items}
-    return _ENUMS[key]
 
 
 def _pose_arrays(arm, names):
@@ -361,11 +187,6 @@ def _pose_arrays(arm, names):
     identifiers = _enum_identifiers(bpy.types.PoseBone, "rotation_mode")
     paths = [f'pose.bones["{bpy.utils.escape_identifier(name)}"]' for name in names]
     return paths, location.reshape(-1, 3)[rows], [identifiers[int(modes[r])] for r in rows]
-
-
-def _connected(bone):
-    """Whether the bone's head is held at its parent's tail (its location does not move it there)."""
-    return bone.use_connect and bone.parent is not None
 
 
 def _moves(chain, common, index, has_location):

@@ -1,0 +1,344 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""A bake's first step: a stored motion and the scene read into the core's arrays (no writes).
+
+gather(context, motion) reads everything a bake needs (the body line's rest settings, the camera
+and armature at every frame, the strokes of every applied layer) into a Gathered: the core's rig,
+base and layers as plain dicts of numpy arrays, and what the commit step needs. It checks what it
+reads (BakeError, one line, naming the motion and layer) and writes nothing: a live re-bake or a
+preview can gather and solve without committing. The motion it returns is the stored one brought
+up to date (over-sketched keys following their keyframes, references taken): the commit step
+stores it.
+"""
+
+from dataclasses import dataclass, field, replace
+
+import bpy
+import numpy as np
+
+from . import compat
+from . import motion as M
+from .chain import check_frames, resolve_body_line
+from .errors import BakeError
+
+
+@dataclass
+class Gathered:
+    motion: object              # the motion.Motion baked (brought up to date)
+    arm: object                 # the armature object
+    cam: object                 # the camera object
+    gp: object                  # the base's Grease Pencil object
+    names: list                 # the body line's bones, in line order
+    common: int                 # the index of their common ancestor
+    frames: tuple               # (start, end) baked, both included
+    inherit_scale: list         # per line bone, the Inherit Scale the bake assumes (and sets)
+    rig: dict                   # the core's rig
+    base: dict                  # the core's base
+    layers: list                # the core's layers (the applied ones, bottom first)
+    layer_names: list           # the motion's name of each of those layers
+    default_span: float         # a key's interval each side without a neighbour, in time units
+    key_tolerance: float        # sparse keys: their tolerance; None: a key every frame
+    use_keys: bool              # the base is key lines
+    where: str                  # what the base read, in words
+    points: int                 # how many stroke points the base read
+    notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
+
+    @property
+    def chain(self):
+        return [self.arm.data.bones[n] for n in self.names]
+
+
+def _object(name, kind, label):
+    obj = bpy.data.objects.get(name)
+    if obj is None:
+        raise BakeError(f"there is no object named {name!r} (the {label})")
+    if obj.type != kind:
+        raise BakeError(f"object {name!r} is a {obj.type.lower()}, not a {kind.lower()} (the {label})")
+    return obj
+
+
+def resolve_camera(scene, name, found=True, what=None):
+    """The camera a bake sees through: the named one, else the scene's."""
+    what = what or "the camera"
+    if name:
+        if not found:
+            raise BakeError(f"{what} {name!r} was deleted: choose another camera")
+        cam = _object(name, 'CAMERA', what.removeprefix("the "))
+    else:
+        cam = scene.camera
+        if cam is None:
+            raise BakeError(f"scene {scene.name!r} has no camera: set one or pass --camera")
+    if cam.type != 'CAMERA':
+        raise BakeError(f"the scene's camera {cam.name!r} is not a camera object")
+    if cam.data.type not in {'PERSP', 'ORTHO'}:
+        raise BakeError(f"camera {cam.name!r} is panoramic: only perspective and orthographic cameras are supported")
+    return cam
+
+
+def _animated(obj):
+    """Whether obj's world matrix may change over time: its transform animated or driven, NLA
+    strips, constraints, or a parent that may move. (Keys on an armature's bones alone do not move
+    the object.)"""
+    while obj is not None:
+        if len(obj.constraints) or compat.transform_animated(obj):
+            return True
+        if obj.parent_type == 'BONE' and obj.parent is not None and obj.parent.animation_data is not None:
+            return True
+        obj = obj.parent
+    return False
+
+
+def world_matrices(scene, frame_numbers, *objects):
+    """For each object, len(frame_numbers) x 4 x 4 world matrices, one per frame (the scene is
+    stepped through the frames only when one of them may move). Cameras lose their scale, as
+    Blender's view does."""
+    def matrix(obj):
+        m = obj.matrix_world.normalized() if obj.type == 'CAMERA' else obj.matrix_world
+        return np.array(m, dtype=np.float64)
+    if not any(_animated(obj) for obj in objects):
+        return [np.repeat(matrix(obj)[None], len(frame_numbers), axis=0) for obj in objects]
+    current = scene.frame_current, scene.frame_subframe
+    out = [[] for _ in objects]
+    try:
+        for f in frame_numbers:
+            scene.frame_set(int(f))
+            for k, obj in enumerate(objects):
+                out[k].append(matrix(obj))
+    finally:
+        scene.frame_set(current[0], subframe=current[1])
+    return [np.array(m) for m in out]
+
+
+def check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
+    """A perspective camera sees only what lies in front of it: every point must be beyond its clip
+    start at every frame (world_from_camera: F x 4 x 4 without scale, one per frame)."""
+    if cam.data.type != 'PERSP':
+        return
+    forward_ws = -world_from_camera[:, :3, 2]
+    depth = np.asarray(points_ws) @ forward_ws.T - np.einsum("fk,fk->f", world_from_camera[:, :3, 3], forward_ws)
+    near = cam.data.clip_start
+    if depth.min() >= near:
+        return
+    point, frame = np.unravel_index(np.argmin(depth), depth.shape)
+    depth_min = float(depth[point, frame])
+    verb = "reaches behind" if depth_min <= 0.0 else "comes closer than the clip start to"
+    raise BakeError(f"{what} {verb} camera {cam.name!r} (point {point} at depth {depth_min:.3g} at frame "
+                    f"{list(frame_numbers)[frame]}; clip start {near:g}): move the camera back so that the whole "
+                    "stroke lies in front of it")
+
+
+def _enum_identifiers(struct, prop, _cache={}):
+    """{value: identifier} of an enum property of a Blender type (read once)."""
+    key = (struct, prop)
+    if key not in _cache:
+        _cache[key] = {item.value: item.identifier for item in struct.bl_rna.properties[prop].enum_items}
+    return _cache[key]
+
+
+def _line_arrays(bones, names):
+    """The rest settings of the line's bones (in line order), read in bulk from every bone of the
+    armature: matrix_local (n x 4 x 4, armature space, row-major), length, use_inherit_rotation and
+    use_local_location (n flags), and inherit_scale (n identifiers)."""
+    row_of = {name: k for k, name in enumerate(bones.keys())}
+    rows = [row_of[name] for name in names]
+    count = len(row_of)
+
+    def get(prop, width, dtype):
+        buf = np.empty(count * width, dtype)
+        bones.foreach_get(prop, buf)
+        return buf.reshape(count, width)[rows] if width > 1 else buf[rows]
+    # foreach_get hands out Blender's float[4][4] as stored, column by column: transposed here.
+    out = {"matrix_local": get("matrix_local", 16, np.float32).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64),
+           "length": get("length", 1, np.float32).astype(np.float64)}
+    for prop in ("use_inherit_rotation", "use_local_location"):
+        out[prop] = get(prop, 1, bool)
+    modes = _enum_identifiers(bpy.types.Bone, "inherit_scale")
+    out["inherit_scale"] = [modes[int(v)] for v in get("inherit_scale", 1, np.uint8)]
+    return out
+
+
+def connected(bone):
+    """Whether the bone's head is held at its parent's tail (its location does not move it there)."""
+    return bone.use_connect and bone.parent is not None
+
+
+def _layer_of(motion, layer):
+    """The Grease Pencil object and layer a motion's layer refers to (BakeError naming what is gone)."""
+    where = f"layer {layer.name!r} of motion {motion.name!r}"
+    if not layer.stroke_found:
+        raise BakeError(f"the Grease Pencil object {layer.stroke!r} of {where} was deleted: undo the deletion, or "
+                        "point the layer at another object")
+    obj = bpy.data.objects.get(layer.stroke)
+    if obj is None or obj.type != 'GREASEPENCIL':
+        raise BakeError(f"the Grease Pencil object {layer.stroke!r} of {where} is gone (deleted or renamed)")
+    gp_layer = compat.find_layer(obj, layer.gp_layer)
+    if gp_layer is None:
+        names = ", ".join(repr(x.name) for x in obj.data.layers) or "none"
+        raise BakeError(f"{where} refers to the Grease Pencil layer {layer.gp_layer!r} of {obj.name!r}, which is "
+                        f"gone (deleted or renamed; its layers: {names})")
+    return obj, gp_layer
+
+
+def _frame_of(frames, frame):
+    """Frame's index among the baked frames, clamped (a key's own view)."""
+    return int(min(max(frame, frames[0]), frames[1]) - frames[0])
+
+
+def gather(context, motion, arm):
+    """Reads a stored motion of armature object `arm` and the scene into a Gathered. Raises
+    BakeError on bad input; writes nothing."""
+    scene = context.scene
+    s = motion.settings
+    if arm.mode == 'EDIT':
+        raise BakeError(f"armature {arm.name!r} is in edit mode: leave edit mode first")
+    cam = resolve_camera(scene, motion.camera, motion.camera_found, f"the camera of motion {motion.name!r}")
+    frames = tuple(motion.frames) if motion.frames else (scene.frame_start, scene.frame_end)
+    check_frames(*frames, scene_range=(scene.frame_start, scene.frame_end))
+    compat.scene_to_action(arm)(np.arange(frames[0], frames[1] + 1.0))  # NLA tweak mode: keyable there?
+
+    bones = arm.data.bones
+    names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
+                                      motion.from_bone, motion.to_bone, f"armature {arm.name!r}")
+    from . import rig_safety
+    rig_safety.check_untouched(arm, names, set(s.allow_bones))
+    chain = [bones[n] for n in names]
+    ancestor = chain[common]
+
+    line = _line_arrays(bones, names)
+    if ancestor.parent is not None:
+        parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
+        parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
+    else:
+        parent_pose = parent_rest = np.eye(4)
+    # A bone's stretch must not pass down the line unless the user wants it: the children (every
+    # line bone but the common ancestor) get Inherit Scale None when the file is written.
+    inherit_scale = [mode if (k == common or s.inherit_stretch) else 'NONE'
+                     for k, mode in enumerate(line["inherit_scale"])]
+    frame_numbers = range(frames[0], frames[1] + 1)
+    world_from_camera, world_from_armature = world_matrices(scene, frame_numbers, cam, arm)
+    rig = dict(rest_as=line["matrix_local"], length=line["length"], inherit_scale=inherit_scale,
+               inherit_rotation=line["use_inherit_rotation"].tolist(),
+               local_location=line["use_local_location"].tolist(),
+               connected=[connected(b) for b in chain], common=common,
+               root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
+               world_from_armature=world_from_armature, world_from_camera=world_from_camera,
+               orthographic=cam.data.type == 'ORTHO', joints=s.joints, bone_stretch=s.bone_stretch)
+    span = float(frames[1] - frames[0])
+
+    def time_of(frame):
+        return (float(frame) - frames[0]) / span
+
+    # The base.
+    base_layer = motion.base
+    gp, gp_layer = _layer_of(motion, base_layer)
+    notes = []
+    stroke_frames = compat.stroke_frames(gp, gp_layer)
+    use_keys = s.lines == "keys" or (s.lines == "auto" and len(stroke_frames) >= 2)
+    updated_base = base_layer
+    if use_keys:
+        keys = compat.read_key_lines(gp, gp_layer)
+        if not keys:
+            raise BakeError(f"layer {gp_layer.name!r} of {gp.name!r} (the base of motion {motion.name!r}) has no "
+                            "stroke on any keyframe")
+        for frame, points in keys:
+            if len(points) < 2:
+                raise BakeError(f"the key line at frame {frame} of {gp.name!r} has {len(points)} point"
+                                f"{'' if len(points) == 1 else 's'}: at least 2 are needed")
+        key_frames = np.array([f for f, _ in keys], dtype=np.float64)
+        key_cameras = world_matrices(scene, key_frames, cam)[0]
+        for (frame, points), camera_ws in zip(keys, key_cameras):
+            check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
+        base = {"kind": "key_lines", "lines_ws": [p for _, p in keys], "t": (key_frames - frames[0]) / span,
+                "world_from_camera": key_cameras}
+        points_count = sum(len(p) for _, p in keys)
+        where = (f"layer {gp_layer.name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames "
+                 + ", ".join(str(int(f)) for f in key_frames))
+    else:
+        frame = base_layer.frame
+        stroke = compat.read_keyframe_stroke(gp, gp_layer, frame)
+        if stroke is None:
+            if len(stroke_frames) == 1:  # its one keyframe was slid in the Dope Sheet: follow it
+                notes.append(f"the base's keyframe moved from frame {frame} to {stroke_frames[0]}")
+                frame = stroke_frames[0]
+                updated_base = replace(base_layer, frame=frame)
+                stroke = compat.read_keyframe_stroke(gp, gp_layer, frame)
+            else:
+                raise BakeError(f"the base of motion {motion.name!r} is the stroke at frame {frame} of layer "
+                                f"{gp_layer.name!r} of {gp.name!r}, but that keyframe is gone (deleted or moved)"
+                                + (f"; the layer has strokes at frames {', '.join(map(str, stroke_frames))}"
+                                   if stroke_frames else ""))
+        points_ws, delta_time = stroke
+        where = f"layer {gp_layer.name!r}, frame {frame}"
+        if len(points_ws) < 2:
+            raise BakeError(f"the stroke of {gp.name!r} ({where}) has {len(points_ws)} point"
+                            f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+        check_in_front(cam, world_from_camera, frame_numbers, points_ws, f"the stroke of {gp.name!r}")
+        base = {"kind": "curve", "stroke_ws": points_ws, "delta_time": delta_time, "timing": s.timing,
+                "stretch": s.stretch, "behavior": s.behavior,
+                "max_stretch": float("inf") if s.max_stretch is None else s.max_stretch}
+        points_count = len(points_ws)
+
+    # The layers above it, bottom first; each over-sketch layer's keys follow its keyframes.
+    layers, layer_names = [], []
+    updated = [updated_base]
+    default_span = float(s.key_span) / span
+    for layer in motion.layers[1:]:
+        if layer.kind != M.OVERSKETCH:  # (the only other kind is the base)
+            updated.append(layer)
+            continue
+        obj, gp_lay = _layer_of(motion, layer)
+        keys, dropped = M.keys_of_layer(layer, compat.stroke_frames(obj, gp_lay))
+        for frame in dropped:
+            notes.append(f"dropped the settings of the key at frame {frame} of layer {layer.name!r}: its keyframe "
+                         "is gone")
+        if layer.mute:
+            updated.append(replace(layer, keys=keys))
+            continue
+        where_layer = f"layer {layer.name!r} of motion {motion.name!r}"
+        core_keys = []
+        for k, key in enumerate(keys):
+            if not frames[0] <= key.frame <= frames[1]:
+                raise BakeError(f"the key at frame {key.frame} of {where_layer} lies outside the motion's frames "
+                                f"{frames[0]}-{frames[1]}: move its keyframe inside them, or widen the motion's range")
+            if key.time == "curve" and use_keys:
+                raise BakeError(f"the key at frame {key.frame} of {where_layer} takes its time from the curve, but "
+                                "the motion's base is key lines: set its time to its frame")
+            points_ws, _ = compat.read_keyframe_stroke(obj, gp_lay, key.frame)
+            if len(points_ws) < 2:
+                raise BakeError(f"the key at frame {key.frame} of {where_layer} has {len(points_ws)} point"
+                                f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+            camera_ws = world_matrices(scene, [key.frame], cam)[0][0]
+            check_in_front(cam, camera_ws[None], [key.frame], points_ws,
+                           f"the key at frame {key.frame} of {where_layer}")
+            entry = {"t": time_of(key.frame), "time": "given" if key.time == "frame" else "curve",
+                     "points_ws": points_ws, "world_from_camera": camera_ws, "relative": key.relative,
+                     "before": None if key.before is None else key.before / span,
+                     "after": None if key.after is None else key.after / span}
+            if key.relative:
+                if key.reference is None:
+                    # Taken now, from the layers below, and kept with the motion from here on
+                    # (rounded as the file keeps it, so this bake and every later one read the same).
+                    import spacetime_sketch_native as native
+                    reference = native.line_at(rig, base, layers, t=entry["t"], s=reference_s(),
+                                               layers_applied=len(layers), frame=_frame_of(frames, key.frame),
+                                               default_span=default_span)
+                    key = keys[k] = replace(key, reference=[(float(x), float(y))
+                                                            for x, y in reference.astype(np.float32)])
+                    notes.append(f"took the reference of the relative key at frame {key.frame} of layer "
+                                 f"{layer.name!r}")
+                entry["reference_vp"] = np.array(key.reference, dtype=np.float64)
+                entry["reference_s"] = reference_s()
+            core_keys.append(entry)
+        updated.append(replace(layer, keys=keys))
+        layers.append({"kind": "sketch", "keys": core_keys})
+        layer_names.append(layer.name)
+
+    return Gathered(motion=replace(motion, layers=updated), arm=arm, cam=cam, gp=gp, names=names, common=common,
+                    frames=frames, inherit_scale=inherit_scale, rig=rig, base=base, layers=layers,
+                    layer_names=layer_names, default_span=default_span,
+                    key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
+                    points=points_count, notes=notes)
+
+
+def reference_s():
+    """The line parameters a relative key's reference is kept at."""
+    return np.linspace(0.0, 1.0, M.REFERENCE_SAMPLES)

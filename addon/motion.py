@@ -1,0 +1,300 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""A motion, as plain data (no bpy): what the file keeps of a line of action on an armature.
+
+A motion is one body line of one armature (its From and To bones), the camera it is seen through,
+its frame range, every bake setting, and an ordered stack of layers, bottom first:
+
+- the base: a space-time curve (the last stroke of one Grease Pencil keyframe) or key lines (one
+  line per keyframe of a Grease Pencil layer), read from a Grease Pencil object and layer;
+- over-sketch layers: one over-sketched key per keyframe of their Grease Pencil layer, each with
+  settings of its own (KeySettings);
+- (waves, twists and secondary lines join here.)
+
+Baking evaluates the stack; nothing else holds state. store.py keeps a Motion in the .blend (on
+the armature object, versioned) and reads it back; gather.py turns it into the core's arrays.
+Everything here can be tested on plain Python.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+import struct
+
+from .errors import BakeError
+
+# The version of the stored data this add-on writes and reads. A file holding a newer version is
+# refused (store.py), never half read.
+DATA_VERSION = 1
+
+BASE = "base"
+OVERSKETCH = "oversketch"
+LAYER_KINDS = (BASE, OVERSKETCH)
+
+# A relative key keeps the line underneath it at its time (its reference) at these line
+# parameters s: REFERENCE_SAMPLES evenly from 0 (the From end) to 1 (the To end).
+REFERENCE_SAMPLES = 129
+
+# Each setting's allowed words (the panel's enums, the command line's choices, the core's words).
+CHOICES = {
+    "lines": ("auto", "curve", "keys"),
+    "behavior": ("auto", "path", "bounce", "roll"),
+    "timing": ("pen", "index", "arc"),
+    "joints": ("length", "even"),
+    "bone_stretch": ("stretch", "volume", "rigid"),
+    "keys": ("every-frame", "sparse"),
+}
+KEY_TIMES = ("frame", "curve")
+
+
+@dataclass
+class Settings:
+    """Every bake setting of a motion (the panel's and the command line's, by the same names)."""
+
+    lines: str = "auto"          # "curve", "keys", or "auto": keys when the base layer has 2+ keyframes with strokes
+    behavior: str = "auto"       # curves: "auto" (by the stroke's features), "path", "bounce", "roll"
+    timing: str = "pen"          # curves: "pen" (when usable), "index", or "arc" (arc length: uniform stretch)
+    stretch: float = 1.0         # curves: 1 as drawn, 0 rigid, > 1 exaggerated
+    max_stretch: float = None    # curves: clamp of the stretch ratio (>= 1), None: no clamp
+    joints: str = "length"       # joints along the line: "length" (by rest length) or "even"
+    bone_stretch: str = "stretch"  # bones: "stretch" along the bone, "volume" preserving, "rigid" (depth solved)
+    inherit_stretch: bool = False  # keep the rig's Inherit Scale (children inherit the stretch); else set None
+    keys: str = "every-frame"    # "every-frame": a key on every frame (exact); "sparse": Bezier keys within tolerance
+    tolerance: float = 0.002     # sparse keys: the joints' largest drift on screen, over the line's length
+    key_span: float = 10.0       # over-sketched keys: frames each side when a key has no neighbour there
+    allow_bones: tuple = ()      # bones the user allows a bake to key although the rig protects them
+
+
+@dataclass
+class KeySettings:
+    """An over-sketched key's own settings. The key itself is a keyframe of its layer's Grease
+    Pencil layer (its stroke, and its time: the keyframe's frame)."""
+
+    frame: int                   # its Grease Pencil keyframe, as last seen
+    before: float = None         # its interval of influence in frames each side; None: up to the
+    after: float = None          # neighbouring key on that side, else the motion's key_span
+    time: str = "frame"          # "frame": the keyframe's frame; "curve": when the body passes the curve's nearest point
+    relative: bool = False       # add its difference from the line underneath instead of replacing it
+    reference: list = None       # relative: the line underneath when it was made, REFERENCE_SAMPLES (x, y) view-plane points
+
+
+@dataclass
+class Layer:
+    """One layer of a motion's stack, and the Grease Pencil strokes it refers to."""
+
+    name: str
+    kind: str                    # BASE or OVERSKETCH
+    stroke: str                  # the Grease Pencil object's name
+    gp_layer: str                # its layer's name
+    frame: int = None            # the base: the keyframe whose last stroke is the space-time curve
+    mute: bool = False
+    keys: list = field(default_factory=list)  # over-sketch: KeySettings, in frame order
+    stroke_found: bool = True    # False: the object it referred to was deleted (stroke: its last name)
+
+
+@dataclass
+class Motion:
+    name: str
+    from_bone: str
+    to_bone: str
+    camera: str = ""             # the camera object's name; "" = the scene's camera
+    frames: tuple = None         # (start, end), both included; None = the scene's range
+    settings: Settings = field(default_factory=Settings)
+    layers: list = field(default_factory=list)
+    camera_found: bool = True    # False: the camera it referred to was deleted (camera: its last name)
+
+    @property
+    def base(self):
+        return self.layers[0]
+
+    def layer(self, name):
+        """The layer of that name; BakeError naming the motion's layers when there is none."""
+        for layer in self.layers:
+            if layer.name == name:
+                return layer
+        names = ", ".join(repr(layer.name) for layer in self.layers)
+        raise BakeError(f"motion {self.name!r} has no layer named {name!r} (its layers: {names})")
+
+
+def default_name(from_bone, to_bone):
+    """A motion's name after its body line: 'spine' for one bone, 'spine.001-spine.004' for two."""
+    return from_bone if from_bone == to_bone else f"{from_bone}-{to_bone}"
+
+
+def unique_name(wanted, taken):
+    """wanted, or wanted.001, .002, ... (Blender's way), whichever is not in taken."""
+    if wanted not in taken:
+        return wanted
+    k = 1
+    while f"{wanted}.{k:03d}" in taken:
+        k += 1
+    return f"{wanted}.{k:03d}"
+
+
+def new_motion(name, from_bone, to_bone, stroke, gp_layer, frame, camera="", frames=None, settings=None):
+    """A motion with only its base: the Grease Pencil layer `gp_layer` of object `stroke`, the
+    space-time curve being the last stroke of its keyframe at `frame` (or key lines, as the
+    settings' lines say)."""
+    base = Layer(name="Base", kind=BASE, stroke=stroke, gp_layer=gp_layer, frame=frame)
+    return Motion(name=name, from_bone=from_bone, to_bone=to_bone, camera=camera, frames=frames,
+                  settings=settings or Settings(), layers=[base])
+
+
+def copied(motion, name, from_bone, to_bone, strokes=None):
+    """A copy of a motion for another body line (and armature): its layers and settings, its
+    strokes renamed through `strokes` ({old object name: new name}) when they were copied too."""
+    strokes = strokes or {}
+    layers = [replace(layer, stroke=strokes.get(layer.stroke, layer.stroke),
+                      keys=[replace(k, reference=list(k.reference) if k.reference else None) for k in layer.keys])
+              for layer in motion.layers]
+    return replace(motion, name=name, from_bone=from_bone, to_bone=to_bone, layers=layers,
+                   settings=replace(motion.settings, allow_bones=()))
+
+
+def applied_layers(motion):
+    """The layers a bake applies above the base: the unmuted ones, in stack order."""
+    return [layer for layer in motion.layers[1:] if not layer.mute]
+
+
+def damaged(motion_name, what):
+    return BakeError(f"motion {motion_name!r} is damaged: {what}; it was not read (remove it, or open the file "
+                     "in the Space-Time Sketch that wrote it)")
+
+
+def validate(motion):
+    """Checks a motion read back from a file; raises BakeError naming the damage. The file is
+    either read whole or refused: never half read."""
+    name = motion.name
+    if not name:
+        raise damaged("", "it has no name")
+    if not motion.from_bone or not motion.to_bone:
+        raise damaged(name, "its body line has no From or To bone")
+    if motion.frames is not None:
+        start, end = motion.frames
+        if not end > start:
+            raise damaged(name, f"its frame range {start}-{end} is empty or reversed")
+    s = motion.settings
+    for setting, words in CHOICES.items():
+        if getattr(s, setting) not in words:
+            raise damaged(name, f"its setting {setting} is {getattr(s, setting)!r}, not one of {', '.join(words)}")
+    for setting, low in (("stretch", 0.0), ("tolerance", 0.0), ("key_span", 0.0)):
+        value = getattr(s, setting)
+        if not (math.isfinite(value) and (value > low if setting != "stretch" else value >= low)):
+            raise damaged(name, f"its setting {setting} is {value}")
+    if s.max_stretch is not None and not s.max_stretch >= 1.0:
+        raise damaged(name, f"its setting max_stretch is {s.max_stretch} (it must be at least 1)")
+    if not motion.layers:
+        raise damaged(name, "it has no layers (a motion needs its base)")
+    layer_names = set()
+    for index, layer in enumerate(motion.layers):
+        if layer.kind not in LAYER_KINDS:
+            raise damaged(name, f"its layer {layer.name!r} is of an unknown kind {layer.kind!r}")
+        if index == 0 and layer.kind != BASE:
+            raise damaged(name, "its base is not its first layer")
+        if index > 0 and layer.kind == BASE:
+            raise damaged(name, f"its layer {layer.name!r} is a second base")
+        if not layer.name or layer.name in layer_names:
+            raise damaged(name, f"two of its layers are named {layer.name!r}" if layer.name else "a layer has no name")
+        layer_names.add(layer.name)
+        if not layer.stroke or not layer.gp_layer:
+            raise damaged(name, f"its layer {layer.name!r} refers to no Grease Pencil object or layer")
+        if layer.kind == BASE and layer.mute:
+            raise damaged(name, "its base is muted")
+        frames_seen = set()
+        for key in layer.keys:
+            if layer.kind != OVERSKETCH:
+                raise damaged(name, f"its layer {layer.name!r} holds over-sketched keys but is a {layer.kind}")
+            if key.frame in frames_seen:
+                raise damaged(name, f"its layer {layer.name!r} has two keys at frame {key.frame}")
+            frames_seen.add(key.frame)
+            for side in ("before", "after"):
+                value = getattr(key, side)
+                if value is not None and not (math.isfinite(value) and value > 0.0):
+                    raise damaged(name, f"the key at frame {key.frame} of layer {layer.name!r} has an interval "
+                                        f"{side} it of {value} frames")
+            if key.time not in KEY_TIMES:
+                raise damaged(name, f"the key at frame {key.frame} of layer {layer.name!r} has time {key.time!r}")
+            if key.reference is not None and len(key.reference) != REFERENCE_SAMPLES:
+                raise damaged(name, f"the key at frame {key.frame} of layer {layer.name!r} has a reference of "
+                                    f"{len(key.reference)} points, not {REFERENCE_SAMPLES}")
+
+
+def interval_offsets(frame, interval):
+    """(before, after) in frames from an interval (a, b) of frames that must hold `frame` strictly."""
+    a, b = interval
+    if not a < frame < b:
+        raise BakeError(f"the interval {a:g}:{b:g} does not hold its key at frame {frame}: it must start before "
+                        "the key's frame and end after it")
+    return float(frame - a), float(b - frame)
+
+
+def keys_of_layer(layer, keyframes):
+    """The over-sketched keys of a layer now: one per Grease Pencil keyframe that holds a stroke
+    (keyframes: their frames), each with its settings. A key keeps its settings when its keyframe
+    is where it was; keyframes that moved (slid in the Dope Sheet) keep theirs in frame order; a
+    new keyframe gets the defaults. Returns (keys in frame order, frames whose settings were
+    dropped because their keyframe is gone)."""
+    frames = sorted(set(int(f) for f in keyframes))
+    by_frame = {k.frame: k for k in layer.keys}
+    matched = {f: by_frame[f] for f in frames if f in by_frame}
+    left_records = [k for k in sorted(layer.keys, key=lambda k: k.frame) if k.frame not in matched]
+    left_frames = [f for f in frames if f not in matched]
+    # Keyframes slid in the Dope Sheet: the records left over take the keyframes left over in
+    # order, each the nearest in order (as many as there are of the fewer).
+    if left_records and left_frames:
+        if len(left_frames) >= len(left_records):
+            # Pick, in order, the keyframes nearest to the records (a slide keeps the order).
+            picked = _nearest_in_order([k.frame for k in left_records], left_frames)
+            for record, f in zip(left_records, picked):
+                matched[f] = replace(record, frame=f)
+            left_records = []
+        else:
+            picked = _nearest_in_order(left_frames, [k.frame for k in left_records])
+            kept = {p for p in picked}
+            for f, p in zip(left_frames, picked):
+                record = next(k for k in left_records if k.frame == p)
+                matched[f] = replace(record, frame=f)
+            left_records = [k for k in left_records if k.frame not in kept]
+    dropped = [k.frame for k in left_records]
+    keys = [matched.get(f) or KeySettings(frame=f) for f in frames]
+    return keys, dropped
+
+
+def _nearest_in_order(fewer, more):
+    """For each value of `fewer` (sorted), a value of `more` (sorted, len >= len(fewer)), increasing,
+    with the least total distance (dynamic programming over the order-keeping choices)."""
+    n, m = len(fewer), len(more)
+    inf = float("inf")
+    # cost[i][j]: the best total for fewer[:i] using more[:j]
+    cost = [[inf] * (m + 1) for _ in range(n + 1)]
+    for j in range(m + 1):
+        cost[0][j] = 0.0
+    for i in range(1, n + 1):
+        for j in range(i, m + 1):
+            cost[i][j] = min(cost[i][j - 1], cost[i - 1][j - 1] + abs(fewer[i - 1] - more[j - 1]))
+    picked, j = [], m
+    for i in range(n, 0, -1):
+        while j > i and cost[i][j] == cost[i][j - 1]:
+            j -= 1
+        picked.append(more[j - 1])
+        j -= 1
+    return picked[::-1]
+
+
+def _f32(x):
+    """x as the file keeps it (Blender's float properties are 32-bit)."""
+    return None if x is None else struct.unpack("f", struct.pack("f", float(x)))[0]
+
+
+def as_stored(motion):
+    """The motion with every number as the file keeps it: a bake of a motion about to be stored reads
+    exactly what a later bake of the stored motion will read (so re-baking gives the same keys, bit
+    for bit)."""
+    s = motion.settings
+    settings = replace(s, stretch=_f32(s.stretch), max_stretch=_f32(s.max_stretch), tolerance=_f32(s.tolerance),
+                       key_span=_f32(s.key_span), allow_bones=tuple(s.allow_bones))
+    layers = [replace(layer, keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
+                                           reference=None if k.reference is None
+                                           else [(_f32(x), _f32(y)) for x, y in k.reference])
+                                   for k in layer.keys])
+              for layer in motion.layers]
+    frames = None if motion.frames is None else (int(motion.frames[0]), int(motion.frames[1]))
+    return replace(motion, settings=settings, layers=layers, frames=frames)

@@ -1,0 +1,366 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Everything a user can do to a motion, as functions: the panel's operators and the command
+line's commands both call these, so a script can do headless whatever the GUI can.
+
+Each operation reads the stored motions (store.read: all checked), works on plain motion.Motion
+objects, and when it bakes, runs the three steps: gather (the scene into arrays), start (the core,
+in the background), commit (keys and settings written); the motion is stored last. Bad input
+raises BakeError with one line, and nothing has changed then: an edit that must re-bake is stored
+only once its bake has gone through.
+"""
+
+from dataclasses import replace
+
+import bpy
+
+from . import compat, store
+from . import motion as M
+from .chain import check_frames, resolve_body_line
+from .commit import commit, start
+from .errors import BakeError
+from .gather import _object, gather, resolve_camera
+
+
+def armature(name):
+    return _object(name, 'ARMATURE', "armature")
+
+
+def settings_from(**words):
+    """Settings from keyword words (the command line's and the panel's names); BakeError for a word
+    that is not a setting or a value that is not allowed."""
+    fields = set(M.Settings.__dataclass_fields__)
+    unknown = set(words) - fields
+    if unknown:
+        raise BakeError(f"{sorted(unknown)[0]!r} is not a bake setting (the settings: {', '.join(sorted(fields))})")
+    s = replace(M.Settings(), **{k: v for k, v in words.items() if v is not None})
+    if s.max_stretch == float("inf"):  # no clamp
+        s = replace(s, max_stretch=None)
+    for setting, allowed in M.CHOICES.items():
+        if getattr(s, setting) not in allowed:
+            raise BakeError(f"{setting} must be one of {', '.join(allowed)}, not {getattr(s, setting)!r}")
+    return s
+
+
+def _bake(context, arm, motion, check_first=False):
+    """Gathers, solves and commits a motion of `arm` (stored or not yet), then stores it (brought
+    up to date). Returns the BakeSummary."""
+    stored = M.as_stored(motion)
+    g = gather(context, stored, arm)
+    summary = commit(g, start(g, check_first=check_first))
+    store.write(arm, g.motion)
+    return summary
+
+
+def _check_new_name(arm, name, replace_existing):
+    if name in store.names(arm) and not replace_existing:
+        raise BakeError(f"armature {arm.name!r} already has a motion named {name!r}: pass --replace to replace it, "
+                        "or --motion NAME to make another")
+
+
+def _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing, settings):
+    scene = context.scene
+    gp = _object(stroke, 'GREASEPENCIL', "stroke")
+    arm = armature(armature_name)
+    if camera:
+        _object(camera, 'CAMERA', "camera")
+    if frames is not None:
+        check_frames(*frames)
+    s = settings_from(**settings)
+    store.read(arm)  # the motions already there must be readable before one is added
+    resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
+                      f"armature {arm.name!r}")
+    name = motion or M.default_name(from_bone, to_bone)
+    _check_new_name(arm, name, replace_existing)
+    gp_layer, keyframe = compat.active_layer(gp, scene.frame_current)
+    return arm, M.new_motion(name, from_bone, to_bone, gp.name, gp_layer, keyframe, camera=camera, frames=frames,
+                             settings=s)
+
+
+def bake_new(context, stroke, armature_name, from_bone, to_bone, camera="", frames=None, motion=None,
+             replace_existing=False, **settings):
+    """The command line's `bake` (and the panel's first Bake): a new motion of armature
+    `armature_name` whose base is the last stroke of the Grease Pencil object's active layer in
+    the drawing shown at the current frame, stored (as `motion`, default: after the body line;
+    replacing one of that name only when asked) once it is baked. Returns the BakeSummary."""
+    arm, new = _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing,
+                    settings)
+    summary = _bake(context, arm, new)
+    arm.spacetime_sketch.active_motion = store.names(arm).index(new.name)
+    return summary
+
+
+def create_motion(context, stroke, armature_name, from_bone, to_bone, camera="", frames=None, motion=None,
+                  replace_existing=False, **settings):
+    """As bake_new, but the motion is only stored (the panel's New Motion: set it up, then Bake).
+    Returns its name."""
+    arm, new = _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing,
+                    settings)
+    index = store.write(arm, M.as_stored(new))
+    arm.spacetime_sketch.active_motion = index
+    return new.name
+
+
+def rebake(context, arm, name):
+    """Bakes a stored motion again (from the strokes as they are now)."""
+    return _bake(context, arm, store.read_motion(arm, name))
+
+
+def _bones_of(arm, motion):
+    return resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones},
+                             motion.from_bone, motion.to_bone, f"armature {arm.name!r}")[0]
+
+
+def rebake_all(context, armatures):
+    """Bakes every stored motion of the given armature objects, in their order. Every motion is read,
+    gathered and checked by the core before any is written, so bad input changes nothing. Two
+    motions of one armature that drive one bone are refused (the later would overwrite the
+    earlier's keys)."""
+    todo = []
+    for arm in armatures:
+        motions = store.read(arm)
+        driven = {}
+        for m in motions:
+            for bone in _bones_of(arm, m):
+                if bone in driven:
+                    raise BakeError(f"motions {driven[bone]!r} and {m.name!r} of armature {arm.name!r} both drive bone "
+                                    f"{bone!r}: one of them would overwrite the other's keys; bake them one at a time, "
+                                    "or give them body lines that do not share bones")
+                driven[bone] = m.name
+        todo += [(arm, M.as_stored(m)) for m in motions]
+    gathered = [(arm, gather(context, m, arm)) for arm, m in todo]
+    pending = [(arm, g, start(g, check_first=True)) for arm, g in gathered]
+    summaries = []
+    for arm, g, p in pending:
+        summaries.append(commit(g, p))
+        store.write(arm, g.motion)
+    return summaries
+
+
+def _edit(context, arm, name, change, bake=True):
+    """Applies change(motion) -> motion to a stored motion; with bake, the edited motion is baked and
+    stored only if its bake goes through."""
+    motion = store.read_motion(arm, name)
+    edited = change(motion)
+    M.validate(M.as_stored(edited))
+    if bake:
+        return _bake(context, arm, edited)
+    store.write(arm, M.as_stored(edited), index=store.names(arm).index(name))
+    return None
+
+
+def _over_sketch_layer(motion, gp_name, gp_layer):
+    """The motion's over-sketch layer on that Grease Pencil layer, or None."""
+    return next((layer for layer in motion.layers[1:]
+                 if layer.kind == M.OVERSKETCH and layer.stroke == gp_name and layer.gp_layer == gp_layer), None)
+
+
+def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="frame", relative=False):
+    """Over-sketching: the stroke drawn at `frame` on Grease Pencil layer `gp_layer` of `stroke`
+    becomes a key of the motion (on its over-sketch layer for that Grease Pencil layer, made when
+    missing), and the motion is baked again."""
+    gp = _object(stroke, 'GREASEPENCIL', "stroke")
+    lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
+    if lay is None:
+        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+    if compat.read_keyframe_stroke(gp, lay, frame) is None:
+        raise BakeError(f"layer {lay.name!r} of {gp.name!r} has no stroke at frame {frame}: draw the key on that "
+                        "frame first")
+    if time not in M.KEY_TIMES:
+        raise BakeError(f"a key's time must be one of {', '.join(M.KEY_TIMES)}, not {time!r}")
+    before, after = M.interval_offsets(frame, interval) if interval is not None else (None, None)
+
+    def change(motion):
+        frames = motion.frames or (context.scene.frame_start, context.scene.frame_end)
+        if not frames[0] <= frame <= frames[1]:
+            raise BakeError(f"frame {frame} lies outside motion {motion.name!r}'s frames {frames[0]}-{frames[1]}: "
+                            "over-sketch inside them")
+        layer = _over_sketch_layer(motion, gp.name, lay.name)
+        if layer is None:
+            layer = M.Layer(name=M.unique_name(lay.name, {x.name for x in motion.layers}), kind=M.OVERSKETCH,
+                            stroke=gp.name, gp_layer=lay.name)
+            layers = motion.layers + [layer]
+        else:
+            layers = list(motion.layers)
+        if any(k.frame == frame for k in layer.keys):
+            raise BakeError(f"layer {layer.name!r} of motion {motion.name!r} already has a key at frame {frame}: "
+                            "two keys cannot share a frame on one layer (change that key's settings, or remove it)")
+        key = M.KeySettings(frame=frame, before=before, after=after, time=time, relative=relative)
+        new_layer = replace(layer, keys=sorted(layer.keys + [key], key=lambda k: k.frame))
+        layers[layers.index(layer)] = new_layer
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change)
+
+
+def copy_motion(context, arm, name, target, from_bone, to_bone, new_name=None, share_strokes=False,
+                replace_existing=False):
+    """One motion, any character: a stored motion copied to another armature (or body line) with its
+    layers and settings, and baked there. Its strokes are copied too (each Grease Pencil object
+    the motion refers to, once), so the two motions evolve apart; share_strokes keeps them shared."""
+    motion = store.read_motion(arm, name)
+    store.read(target)
+    new_name = new_name or M.default_name(from_bone, to_bone)
+    if target == arm and new_name == name:
+        raise BakeError(f"the copy of motion {name!r} needs another name on the same armature (--name NEW)")
+    _check_new_name(target, new_name, replace_existing)
+    renamed, made = {}, []
+    try:
+        if not share_strokes:
+            for stroke in dict.fromkeys(layer.stroke for layer in motion.layers):
+                source = bpy.data.objects.get(stroke)
+                if source is None:
+                    raise BakeError(f"the Grease Pencil object {stroke!r} of motion {name!r} is gone: it cannot be "
+                                    "copied")
+                copy = source.copy()
+                copy.data = source.data.copy()
+                copy.name = f"{source.name} ({new_name})"
+                for collection in source.users_collection:
+                    collection.objects.link(copy)
+                made.append(copy)
+                renamed[stroke] = copy.name
+        summary = _bake(context, target, M.copied(motion, new_name, from_bone, to_bone, renamed))
+    except BaseException:
+        for copy in made:  # nothing half-made: the copied strokes go with a refused bake
+            data = copy.data
+            bpy.data.objects.remove(copy)
+            if data.users == 0:
+                compat.remove_grease_pencil_data(data)
+        raise
+    return summary
+
+
+def remove_motion(arm, name):
+    """Removes a stored motion (its keys stay: they are ordinary keys)."""
+    store.read_motion(arm, name)
+    store.remove(arm, name)
+
+
+def set_settings(context, arm, name, bake=True, frames=None, use_scene_range=False, camera=None, **settings):
+    """Changes a stored motion's settings (the panel's, by the same names; frames and camera too)."""
+    s_words = {k: v for k, v in settings.items() if v is not None}
+
+    def change(motion):
+        s = settings_from(**{**{k: v for k, v in motion.settings.__dict__.items() if v is not None}, **s_words})
+        out = replace(motion, settings=s)
+        if use_scene_range:
+            out = replace(out, frames=None)
+        elif frames is not None:
+            check_frames(*frames)
+            out = replace(out, frames=tuple(frames))
+        if camera is not None:
+            if camera:
+                _object(camera, 'CAMERA', "camera")
+            out = replace(out, camera=camera, camera_found=True)
+        return out
+    return _edit(context, arm, name, change, bake)
+
+
+def set_base(context, arm, name, stroke, gp_layer=None, frame=None, lines=None, bake=True):
+    """Replaces a motion's base: a new space-time curve (the last stroke of `gp_layer` at `frame`;
+    defaults: the active layer, the keyframe shown at the current frame) or key lines (lines="keys").
+    The layers above it stay and apply on the new base."""
+    gp = _object(stroke, 'GREASEPENCIL', "stroke")
+    if gp_layer:
+        lay = compat.find_layer(gp, gp_layer)
+        if lay is None:
+            raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+        frames = compat.stroke_frames(gp, lay)
+        if frame is None:
+            shown = [f for f in frames if f <= context.scene.frame_current]
+            frame = shown[-1] if shown else (frames[0] if frames else None)
+        if frame is None:
+            raise BakeError(f"layer {lay.name!r} of {gp.name!r} has no stroke on any keyframe")
+        layer_name = lay.name
+    else:
+        layer_name, shown = compat.active_layer(gp, context.scene.frame_current)
+        frame = frame if frame is not None else shown
+
+    def change(motion):
+        base = replace(motion.base, stroke=gp.name, gp_layer=layer_name, frame=frame, stroke_found=True)
+        out = replace(motion, layers=[base] + motion.layers[1:])
+        if lines is not None:
+            out = replace(out, settings=settings_from(**{**motion.settings.__dict__, "lines": lines}))
+        return out
+    return _edit(context, arm, name, change, bake)
+
+
+def _layer_index(motion, layer_name):
+    layer = motion.layer(layer_name)
+    return motion.layers.index(layer)
+
+
+def edit_layer(context, arm, name, layer_name, mute=None, rename=None, move=None, remove=False, bake=True):
+    """One layer of a stored motion: mute or unmute it, rename it, move it (to a position 1.. above
+    the base, or "up"/"down"), or remove it. The base stays first and cannot be muted or removed."""
+    def change(motion):
+        index = _layer_index(motion, layer_name)
+        layers = list(motion.layers)
+        layer = layers[index]
+        is_base = index == 0
+        if is_base and (mute or remove or move is not None):
+            raise BakeError(f"layer {layer_name!r} is motion {name!r}'s base: it cannot be muted, moved or removed "
+                            "(replace it with set-base)")
+        if rename is not None:
+            if not rename or rename in {x.name for x in layers if x is not layer}:
+                raise BakeError(f"motion {name!r} already has a layer named {rename!r}" if rename
+                                else "a layer needs a name")
+            layer = layers[index] = replace(layer, name=rename)
+        if mute is not None:
+            layer = layers[index] = replace(layer, mute=mute)
+        if remove:
+            del layers[index]
+        elif move is not None:
+            target = {"up": index + 1, "down": index - 1}.get(move, move)
+            if not isinstance(target, int) or not 1 <= target < len(layers):
+                raise BakeError(f"layer {layer_name!r} cannot move to {move!r}: its place is 1 to {len(layers) - 1} "
+                                "above the base")
+            layers.insert(target, layers.pop(index))
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change, bake)
+
+
+def add_layer(context, arm, name, stroke=None, gp_layer="Over-sketch", layer_name=None):
+    """A new over-sketch layer on top of a motion's stack, on Grease Pencil layer `gp_layer` of
+    `stroke` (default: the base's object), made there when missing. Returns the layer's name."""
+    motion = store.read_motion(arm, name)
+    gp = _object(stroke or motion.base.stroke, 'GREASEPENCIL', "stroke")
+    if _over_sketch_layer(motion, gp.name, gp_layer) is not None:
+        raise BakeError(f"motion {name!r} already has an over-sketch layer on layer {gp_layer!r} of {gp.name!r}")
+    compat.ensure_layer(gp, gp_layer)
+    new_name = M.unique_name(layer_name or gp_layer, {x.name for x in motion.layers})
+    layer = M.Layer(name=new_name, kind=M.OVERSKETCH, stroke=gp.name, gp_layer=gp_layer)
+    store.write(arm, M.as_stored(replace(motion, layers=motion.layers + [layer])),
+                index=store.names(arm).index(name))
+    return new_name
+
+
+def listing():
+    """Every motion of the file, as plain data: [{armature, motion, ...}] (the command line's list)."""
+    out = []
+    for arm in store.armatures_with_motions():
+        for m in store.read(arm):
+            out.append(describe(arm, m))
+    return out
+
+
+def describe(arm, m):
+    s = m.settings
+    return {
+        "armature": arm.name, "motion": m.name, "from": m.from_bone, "to": m.to_bone,
+        "camera": m.camera or None, "frames": list(m.frames) if m.frames else "scene",
+        "settings": {"lines": s.lines, "behavior": s.behavior, "timing": s.timing, "stretch": s.stretch,
+                     "max_stretch": s.max_stretch, "joints": s.joints, "bone_stretch": s.bone_stretch,
+                     "inherit_stretch": s.inherit_stretch, "keys": s.keys, "tolerance": s.tolerance,
+                     "key_span": s.key_span, "allow_bones": list(s.allow_bones)},
+        "layers": [{"name": layer.name, "kind": layer.kind, "stroke": layer.stroke, "gp_layer": layer.gp_layer,
+                    "mute": layer.mute, **({"frame": layer.frame} if layer.kind == M.BASE else {}),
+                    **({"keys": [{"frame": k.frame,
+                                  "interval": "neighbours" if k.before is None else [k.frame - k.before,
+                                                                                      k.frame + k.after],
+                                  "time": k.time, "relative": k.relative} for k in layer.keys]}
+                       if layer.kind == M.OVERSKETCH else {})}
+                   for layer in m.layers],
+    }
+
+
+def camera_of(context, motion):
+    return resolve_camera(context.scene, motion.camera, motion.camera_found)

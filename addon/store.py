@@ -1,0 +1,328 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Where the file keeps motions: on the armature object (Object.spacetime_sketch), as Blender
+properties, so they are saved with the file, undone with Ctrl+Z, and listed in the panel.
+
+The stored data carries a version (motion.DATA_VERSION). read() gives plain motion.Motion
+objects, checked whole (motion.validate) before anything uses them: data of a newer version, or
+damaged data, is refused with one line, never half read. write() stores a Motion back. Nothing
+else here: the panel draws these properties, and operations.py does the work.
+
+Enum items carry fixed numbers (the values stored in the file): new items are appended, never
+renumbered.
+"""
+
+import bpy
+
+from . import motion as M
+from .errors import BakeError
+
+
+def _is_gp(_self, obj):
+    return obj.type == 'GREASEPENCIL'
+
+
+def _is_camera(_self, obj):
+    return obj.type == 'CAMERA'
+
+
+def _items(words, labels):
+    """Enum items with their stored numbers: (identifier, label, description, number)."""
+    return [(w, labels[w][0], labels[w][1], k) for k, w in enumerate(words)]
+
+
+LABELS = {
+    "lines": {"auto": ("Automatic", "Key lines when the base layer has strokes on two or more keyframes, else "
+                                    "one space-time curve"),
+              "curve": ("Space-Time Curve", "The last stroke of the base keyframe is a path drawn in time"),
+              "keys": ("Key Lines", "One line of action per keyframe of the base layer, interpolated")},
+    "behavior": {"auto": ("Automatic", "From the stroke's geometry, part by part: cusps bounce, loops roll, the "
+                                       "rest follows the path"),
+                 "path": ("Path Following", "The body follows the stroke"),
+                 "bounce": ("Bounce", "Every cusp of the stroke is a contact"),
+                 "roll": ("Roll", "Every loop of the stroke is a roll")},
+    "timing": {"pen": ("Pen", "The pen's recorded timing when usable, else the sample index"),
+               "index": ("Sample Index", "One step per sample, as the paper"),
+               "arc": ("Arc Length", "Uniform speed along the stroke: the body keeps its length")},
+    "joints": {"length": ("By Length", "Joints along the line by the bones' rest lengths"),
+               "even": ("Evenly", "Joints evenly along the line, whatever the bones' lengths")},
+    "bone_stretch": {"stretch": ("Stretch", "Bones stretch along their axis to follow the line's length (the paper)"),
+                     "volume": ("Keep Volume", "As Stretch, the other two axes scaled by 1/sqrt(stretch)"),
+                     "rigid": ("Rigid", "Bone lengths kept; they turn in depth to reach the line (loose where out "
+                                        "of reach)")},
+    "keys": {"every-frame": ("Every Frame", "A key on every frame: exact"),
+             "sparse": ("Sparse Bezier", "Bezier keys editable in the Graph Editor: one at least every 16 frames, "
+                                         "more where needed to keep every joint within the tolerance on screen")},
+    "kind": {M.BASE: ("Base", "The motion's base: a space-time curve or key lines"),
+             M.OVERSKETCH: ("Over-sketch", "Keys drawn over the body, one per keyframe of its Grease Pencil layer")},
+    "time": {"frame": ("Frame", "The key's time is its keyframe's frame"),
+             "curve": ("Nearest on Curve", "The key's time is when the body passes the curve's point nearest to it")},
+}
+
+
+class SPACETIME_SKETCH_Point(bpy.types.PropertyGroup):
+    x: bpy.props.FloatProperty()
+    y: bpy.props.FloatProperty()
+
+
+class SPACETIME_SKETCH_Key(bpy.types.PropertyGroup):
+    """An over-sketched key's settings (the key is its Grease Pencil keyframe)."""
+
+    frame: bpy.props.IntProperty(name="Frame", description="The key's Grease Pencil keyframe (as last baked)")
+    use_interval: bpy.props.BoolProperty(
+        name="Own Interval", default=False,
+        description="Blend over frames of its own each side; off: up to the neighbouring keys (or the motion's "
+                    "Key Span when there is none)")
+    before: bpy.props.FloatProperty(name="Before", default=10.0, min=0.01, soft_max=100.0,
+                                    description="Frames before the key over which it blends in")
+    after: bpy.props.FloatProperty(name="After", default=10.0, min=0.01, soft_max=100.0,
+                                   description="Frames after the key over which it blends out")
+    time: bpy.props.EnumProperty(name="Time", items=_items(M.KEY_TIMES, LABELS["time"]), default="frame")
+    relative: bpy.props.BoolProperty(
+        name="Relative", default=False,
+        description="Add the key's difference from the line underneath (it rides on a redrawn base) instead of "
+                    "replacing the motion around it")
+    reference: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Point)
+
+
+class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
+    # name: the PropertyGroup's own (the list's rename)
+    kind: bpy.props.EnumProperty(name="Kind", items=_items(M.LAYER_KINDS, LABELS["kind"]), default=M.OVERSKETCH)
+    mute: bpy.props.BoolProperty(name="Mute", default=False, description="A muted layer does not apply")
+    stroke: bpy.props.PointerProperty(name="Strokes", type=bpy.types.Object, poll=_is_gp,
+                                      description="The Grease Pencil object holding the layer's strokes")
+    stroke_name: bpy.props.StringProperty(description="The Grease Pencil object's name when last stored")
+    gp_layer: bpy.props.StringProperty(name="Layer", description="The Grease Pencil layer holding the strokes")
+    frame: bpy.props.IntProperty(name="Keyframe", description="The base: the keyframe holding the space-time curve")
+    keys: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Key)
+    active_key: bpy.props.IntProperty()
+
+
+def _setting(setting, **kw):
+    words = M.CHOICES[setting]
+    return bpy.props.EnumProperty(items=_items(words, LABELS[setting]), default=getattr(M.Settings, setting), **kw)
+
+
+class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
+    # name: the PropertyGroup's own
+    from_bone: bpy.props.StringProperty(name="From", description="The bone at the body line's start")
+    to_bone: bpy.props.StringProperty(
+        name="To", description="The bone at the body line's end: below the first, above it, or anywhere in the tree "
+                               "(the line then runs through their common ancestor); the same bone for one segment")
+    camera: bpy.props.PointerProperty(name="Camera", type=bpy.types.Object, poll=_is_camera,
+                                      description="The camera the strokes are seen through (empty: the scene's camera)")
+    camera_name: bpy.props.StringProperty()
+    use_scene_range: bpy.props.BoolProperty(name="Scene Range", default=True, description="Bake over the scene's frame range")
+    frame_start: bpy.props.IntProperty(name="Start", default=1)
+    frame_end: bpy.props.IntProperty(name="End", default=100)
+    lines: _setting("lines", name="Lines")
+    behavior: _setting("behavior", name="Behavior")
+    timing: _setting("timing", name="Timing")
+    joints: _setting("joints", name="Joints")
+    bone_stretch: _setting("bone_stretch", name="Bones")
+    keys: _setting("keys", name="Keys")
+    stretch: bpy.props.FloatProperty(name="Stretch", default=1.0, min=0.0, soft_max=3.0,
+                                     description="Squash and stretch from drawing speed: 1 as drawn, 0 rigid, above 1 "
+                                                 "exaggerated")
+    use_max_stretch: bpy.props.BoolProperty(name="Clamp Stretch", default=False, description="Limit each bone's stretch")
+    max_stretch: bpy.props.FloatProperty(name="Max Stretch", default=2.0, min=1.0, soft_max=10.0,
+                                         description="Stretch ratios are kept within [1/this, this]")
+    inherit_stretch: bpy.props.BoolProperty(
+        name="Inherit Stretch", default=False,
+        description="Children inherit their parent's stretch as the rig's Inherit Scale says; off: the line's child "
+                    "bones are set to Inherit Scale None (reported)")
+    tolerance: bpy.props.FloatProperty(
+        name="Tolerance", default=0.002, min=1e-6, soft_max=0.05, precision=4,
+        description="Sparse keys: how far a joint may drift on screen from the exact solution, as a fraction of the "
+                    "body line's length")
+    key_span: bpy.props.FloatProperty(
+        name="Key Span", default=10.0, min=0.1, soft_max=100.0,
+        description="Over-sketched keys: the frames each side a key blends over when it has no neighbouring key there")
+    allow_bones: bpy.props.StringProperty(
+        name="Allow Bones", description="Bones the rig protects (mechanism, constraints) that a bake may key anyway, "
+                                        "separated by commas")
+    layers: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Layer)
+    active_layer: bpy.props.IntProperty()
+
+
+class SPACETIME_SKETCH_Store(bpy.types.PropertyGroup):
+    version: bpy.props.IntProperty(description="The version of the stored motions' data")
+    motions: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Motion)
+    active_motion: bpy.props.IntProperty()
+
+
+classes = (SPACETIME_SKETCH_Point, SPACETIME_SKETCH_Key, SPACETIME_SKETCH_Layer, SPACETIME_SKETCH_Motion,
+           SPACETIME_SKETCH_Store)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.spacetime_sketch = bpy.props.PointerProperty(type=SPACETIME_SKETCH_Store)
+
+
+def unregister():
+    del bpy.types.Object.spacetime_sketch
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
+
+
+# --- Reading ------------------------------------------------------------------------------------
+
+def _check_version(arm):
+    store = arm.spacetime_sketch
+    if len(store.motions) and store.version > M.DATA_VERSION:
+        raise BakeError(f"armature {arm.name!r} holds motions stored by a newer Space-Time Sketch (data version "
+                        f"{store.version}; this one reads up to {M.DATA_VERSION}): update the extension to use them; "
+                        "nothing was read")
+    if len(store.motions) and store.version < 1:
+        raise M.damaged(store.motions[0].name, "the stored data has no version")
+
+
+def _read_key(k):
+    reference = None
+    if len(k.reference):
+        n = len(k.reference)
+        import numpy as np
+        xs, ys = np.empty(n, np.float32), np.empty(n, np.float32)
+        k.reference.foreach_get("x", xs)
+        k.reference.foreach_get("y", ys)
+        reference = [(float(x), float(y)) for x, y in zip(xs, ys)]
+    return M.KeySettings(frame=k.frame, before=k.before if k.use_interval else None,
+                         after=k.after if k.use_interval else None, time=k.time, relative=k.relative,
+                         reference=reference)
+
+
+def _read_motion(m):
+    s = M.Settings(lines=m.lines, behavior=m.behavior, timing=m.timing, stretch=m.stretch,
+                   max_stretch=m.max_stretch if m.use_max_stretch else None, joints=m.joints,
+                   bone_stretch=m.bone_stretch, inherit_stretch=m.inherit_stretch, keys=m.keys,
+                   tolerance=m.tolerance, key_span=m.key_span,
+                   allow_bones=tuple(b.strip() for b in m.allow_bones.split(",") if b.strip()))
+    layers = []
+    for lay in m.layers:
+        found = lay.stroke is not None
+        layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
+                              gp_layer=lay.gp_layer, frame=lay.frame, mute=lay.mute,
+                              keys=[_read_key(k) for k in lay.keys], stroke_found=found))
+    camera_found = m.camera is not None or not m.camera_name
+    return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
+                    camera=m.camera.name if m.camera is not None else m.camera_name,
+                    frames=None if m.use_scene_range else (m.frame_start, m.frame_end), settings=s, layers=layers,
+                    camera_found=camera_found)
+
+
+def read(arm):
+    """Every motion of an armature object, checked (BakeError if any is newer or damaged)."""
+    _check_version(arm)
+    motions = [_read_motion(m) for m in arm.spacetime_sketch.motions]
+    names = set()
+    for m in motions:
+        M.validate(m)
+        if m.name in names:
+            raise M.damaged(m.name, "two motions of the armature have this name")
+        names.add(m.name)
+    return motions
+
+
+def read_motion(arm, name):
+    """One motion of an armature (all of them checked first): BakeError when there is none of that name."""
+    motions = read(arm)
+    for m in motions:
+        if m.name == name:
+            return m
+    listed = ", ".join(repr(m.name) for m in motions) or "none"
+    raise BakeError(f"armature {arm.name!r} has no motion named {name!r} (its motions: {listed})")
+
+
+def names(arm):
+    return [m.name for m in arm.spacetime_sketch.motions]
+
+
+def armatures_with_motions():
+    return [obj for obj in bpy.data.objects if obj.type == 'ARMATURE' and len(obj.spacetime_sketch.motions)]
+
+
+# --- Writing ------------------------------------------------------------------------------------
+
+def _write_key(k, key):
+    k.frame = key.frame
+    k.use_interval = key.before is not None or key.after is not None
+    if k.use_interval:
+        # Both sides are set together (an own interval); a side left open keeps the stored value.
+        if key.before is not None:
+            k.before = key.before
+        if key.after is not None:
+            k.after = key.after
+    k.time = key.time
+    k.relative = key.relative
+    k.reference.clear()
+    if key.reference:
+        for x, y in key.reference:
+            p = k.reference.add()
+            p.x, p.y = x, y
+
+
+def _write_layer(lay, layer):
+    lay.name = layer.name
+    lay.kind = layer.kind
+    lay.mute = layer.mute
+    obj = bpy.data.objects.get(layer.stroke) if layer.stroke_found else None
+    lay.stroke = obj if obj is not None and obj.type == 'GREASEPENCIL' else None
+    lay.stroke_name = layer.stroke
+    lay.gp_layer = layer.gp_layer
+    lay.frame = layer.frame if layer.frame is not None else 0
+    lay.keys.clear()
+    for key in layer.keys:
+        _write_key(lay.keys.add(), key)
+    lay.active_key = min(lay.active_key, max(0, len(lay.keys) - 1))
+
+
+def write(arm, motion, index=None):
+    """Stores a motion on the armature: replaces the one of the same name (or the one at index),
+    or adds it. Returns its index."""
+    store = arm.spacetime_sketch
+    store.version = M.DATA_VERSION
+    if index is None:
+        index = next((k for k, m in enumerate(store.motions) if m.name == motion.name), None)
+    if index is None:
+        m = store.motions.add()
+        index = len(store.motions) - 1
+    else:
+        m = store.motions[index]
+    m.name = motion.name
+    m.from_bone, m.to_bone = motion.from_bone, motion.to_bone
+    cam = bpy.data.objects.get(motion.camera) if motion.camera and motion.camera_found else None
+    m.camera = cam if cam is not None and cam.type == 'CAMERA' else None
+    m.camera_name = motion.camera
+    m.use_scene_range = motion.frames is None
+    if motion.frames is not None:
+        m.frame_start, m.frame_end = motion.frames
+    s = motion.settings
+    for setting in M.CHOICES:
+        setattr(m, setting, getattr(s, setting))
+    m.stretch = s.stretch
+    m.use_max_stretch = s.max_stretch is not None
+    if s.max_stretch is not None:
+        m.max_stretch = s.max_stretch
+    m.inherit_stretch = s.inherit_stretch
+    m.tolerance = s.tolerance
+    m.key_span = s.key_span
+    m.allow_bones = ", ".join(s.allow_bones)
+    # Layers: the stored list made to match, item by item (kept items keep their place in the UI).
+    while len(m.layers) > len(motion.layers):
+        m.layers.remove(len(m.layers) - 1)
+    while len(m.layers) < len(motion.layers):
+        m.layers.add()
+    for lay, layer in zip(m.layers, motion.layers):
+        _write_layer(lay, layer)
+    m.active_layer = min(m.active_layer, max(0, len(m.layers) - 1))
+    return index
+
+
+def remove(arm, name):
+    store = arm.spacetime_sketch
+    index = next((k for k, m in enumerate(store.motions) if m.name == name), None)
+    if index is None:
+        raise BakeError(f"armature {arm.name!r} has no motion named {name!r}")
+    store.motions.remove(index)
+    store.active_motion = min(store.active_motion, max(0, len(store.motions) - 1))
