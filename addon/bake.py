@@ -17,6 +17,7 @@ from . import compat
 from .chain import check_frames, resolve_body_line
 from .errors import BakeError
 from .keys import BezierKeys, LinearKeys, replace_keys_bezier_many, replace_keys_many
+from .rig_safety import check_untouched
 
 
 @dataclass
@@ -37,6 +38,7 @@ class BakeRequest:
     inherit_stretch: bool = False  # keep the rig's Inherit Scale (children inherit the stretch); else set None
     keys: str = "dense"         # "dense": a key on every frame (exact); "sparse": Bezier keys within tolerance
     tolerance: float = 0.002    # sparse keys: the joints' largest drift on screen, over the line's length
+    allow_bones: tuple = ()     # bones to key even though the rig moves them itself (rig_safety)
 
 
 @dataclass
@@ -203,6 +205,7 @@ def bake(context, request):
     bones = arm.data.bones
     names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
                                       request.root, request.tip, f"armature {arm.name!r}")
+    check_untouched(arm, names, request.allow_bones)  # before anything is made or changed
     chain = [bones[n] for n in names]
     ancestor = chain[common]
 

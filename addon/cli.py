@@ -55,7 +55,8 @@ def run(argv):
                           camera=args.camera or "", frames=args.frames, timing=args.timing, lines=args.lines,
                           stretch=args.stretch, max_stretch=args.max_stretch, behavior=args.behavior,
                           joints=args.joints, stretch_mode=args.bone_stretch, inherit_stretch=args.inherit_stretch,
-                          keys="sparse" if args.keys == "sparse" else "dense", tolerance=args.tolerance)
+                          keys="sparse" if args.keys == "sparse" else "dense", tolerance=args.tolerance,
+                          allow_bones=tuple(args.allow_bones))
     try:
         summary = bake(bpy.context, request)
     except BakeError as exc:

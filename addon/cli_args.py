@@ -84,6 +84,10 @@ def build_parser():
                            "(no squash or stretch), above 1 exaggerated")
     bake.add_argument("--max-stretch", metavar="RATIO", type=_at_least_one, default=None,
                       help="clamp each bone's stretch to [1/RATIO, RATIO] (default: no clamp)")
+    bake.add_argument("--allow-bone", action="append", default=[], metavar="NAME", dest="allow_bones",
+                      help="key this bone of the line even though the rig moves it itself (a constraint, an IK "
+                           "chain, a driver, a Rigify MCH-/ORG-/DEF- name or a hidden bone collection); "
+                           "repeat for several (default: such bones are refused)")
     bake.add_argument("--output", metavar="OUT.blend",
                       help="save the result to this file (default: save the opened file in place)")
     return parser

@@ -19,6 +19,7 @@ class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
 
     def execute(self, context):
         from .bake import BakeRequest, bake
+        from .rig_safety import bone_list
 
         s = context.scene.spacetime_sketch
         try:
@@ -30,7 +31,8 @@ class SPACETIME_SKETCH_OT_bake(bpy.types.Operator):
                 frames=None if s.use_scene_range else (s.frame_start, s.frame_end), timing=s.timing,
                 lines=s.lines, behavior=s.behavior, joints=s.joints, stretch=s.stretch,
                 max_stretch=s.max_stretch if s.use_max_stretch else None, stretch_mode=s.bone_stretch,
-                inherit_stretch=s.inherit_stretch, keys=s.keys, tolerance=s.tolerance)
+                inherit_stretch=s.inherit_stretch, keys=s.keys, tolerance=s.tolerance,
+                allow_bones=bone_list(s.allow_bones))
             summary = bake(context, request)
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))

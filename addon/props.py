@@ -61,6 +61,11 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
         name="Inherit Stretch", default=False,
         description="Children inherit their parent's stretch as the rig's Inherit Scale says; off: the line's "
                     "child bones are set to Inherit Scale None (reported)")
+    allow_bones: bpy.props.StringProperty(
+        name="Allow Bones",
+        description="Bones of the line to key even though the rig moves them itself (constraints, IK chains, "
+                    "drivers, Rigify MCH-/ORG-/DEF- bones, hidden bone collections), separated by commas; "
+                    "empty: such bones are refused")
     keys: bpy.props.EnumProperty(
         name="Keys",
         items=[("dense", "Every Frame", "A key on every frame: exact"),

@@ -31,6 +31,7 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         layout.prop(s, "timing")
         layout.prop(s, "bone_stretch")
         layout.prop(s, "inherit_stretch")
+        layout.prop(s, "allow_bones")
         layout.prop(s, "keys")
         if s.keys == "sparse":
             layout.prop(s, "tolerance")
