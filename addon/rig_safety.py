@@ -18,7 +18,7 @@ plain Python); read_bone_facts and check_untouched read an armature object in Bl
 """
 
 import shlex
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .errors import BakeError
 
@@ -43,7 +43,7 @@ RIGIFY_PREFIXES = (("MCH-", "mechanism"), ("ORG-", "original"), ("DEF-", "deform
 TRANSFORM_CHANNELS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
 
 
-@dataclass(frozen=True)
+@dataclass
 class ConstraintFacts:
     name: str
     type: str                   # Blender's identifier: 'COPY_TRANSFORMS', 'IK', ...
@@ -57,7 +57,7 @@ class ConstraintFacts:
         return self.driven or (self.enabled and self.influence > 0.0)
 
     def overrides(self):
-        """Whether it replaces its owner's own transform (chains aside: see chain_members)."""
+        """Whether it replaces its owner's own transform (chains aside: see _chain_members)."""
         if not self.acts() or self.type in CLIPPING or self.type in CHAINS:
             return False
         if self.type in OVERRIDING_AT_FULL:
@@ -65,7 +65,7 @@ class ConstraintFacts:
         return True
 
 
-@dataclass(frozen=True)
+@dataclass
 class BoneFacts:
     name: str
     parent: str = None
@@ -80,28 +80,22 @@ class BoneFacts:
         return ()
 
 
-@dataclass
-class _Chains:
-    """Which bones the acting IK and Spline IK constraints move: {bone: (constraint, owner)}."""
-    members: dict = field(default_factory=dict)
-
-    @classmethod
-    def of(cls, bones):
-        chains = cls()
-        for bone in bones.values():
-            for c in bone.constraints:
-                if c.type not in CHAINS or not c.acts():
-                    continue
-                count = c.chain_count if c.chain_count > 0 else len(bones)
-                if c.type == "IK" and not c.use_tail:
-                    count += 1  # the chain is the owner's parent and its ancestors; the owner is kept too
-                name = bone.name
-                for _ in range(count):
-                    if name is None or name not in bones:
-                        break
-                    chains.members.setdefault(name, (c, bone.name))
-                    name = bones[name].parent
-        return chains
+def _chain_members(bones):
+    """The bones the acting IK and Spline IK constraints move: {bone name: (constraint, owner name)}
+    (the first chain found for a bone)."""
+    members = {}
+    for bone in bones.values():
+        for c in bone.constraints:
+            if c.type not in CHAINS or not c.acts():
+                continue
+            count = c.chain_count if c.chain_count > 0 else None  # None: up to the root
+            if count is not None and c.type == "IK" and not c.use_tail:
+                count += 1  # the chain is the owner's parent and its ancestors; the owner is kept too
+            name, k = bone.name, 0
+            while name in bones and (count is None or k < count):
+                members.setdefault(name, (c, bone.name))
+                name, k = bones[name].parent, k + 1
+    return members
 
 
 def _reason(bone, chains):
@@ -109,8 +103,8 @@ def _reason(bone, chains):
     for c in bone.constraints:
         if c.overrides():
             return f"is driven by its constraint {c.name!r} ({c.type})"
-    if bone.name in chains.members:
-        c, owner = chains.members[bone.name]
+    if bone.name in chains:
+        c, owner = chains[bone.name]
         if owner == bone.name:
             return f"is driven by its constraint {c.name!r} ({c.type})"
         return f"is in the chain of the constraint {c.name!r} ({c.type}) on bone {owner!r}"
@@ -129,11 +123,12 @@ def _reason(bone, chains):
 def untouchable(bones, line, allowed=()):
     """[(bone name, reason phrase)] of the line's bones a bake must not touch, in line order.
 
-    bones: BoneFacts of every bone of the armature (a mapping by name, or an iterable); line: the
-    names of the bones the bake would key; allowed: names the user allows to be keyed anyway."""
+    bones: BoneFacts of the armature's bones (a mapping by name, or an iterable): every bone, or at
+    least the line's and the IK and Spline IK owners with their ancestors (read_bone_facts); line:
+    the names of the bones the bake would key; allowed: names the user allows to be keyed anyway."""
     if not isinstance(bones, dict):
         bones = {b.name: b for b in bones}
-    chains = _Chains.of(bones)
+    chains = _chain_members(bones)
     allowed = set(allowed)
     out = []
     for name in line:
@@ -166,6 +161,25 @@ def refusal(bones, line, allowed=(), armature_name="the armature"):
     return text
 
 
+def split_bone_path(path):
+    """'pose.bones["NAME"].REST' -> ('pose.bones["NAME"]', '.REST') with NAME as escaped in the path
+    (quotes and backslashes behind a backslash); None for a path that is not a pose bone's."""
+    start = 'pose.bones["'
+    if not path.startswith(start):
+        return None
+    i = len(start)
+    while True:
+        j = path.find('"', i)
+        if j < 0:
+            return None
+        k = j
+        while path[k - 1] == "\\":
+            k -= 1
+        if (j - k) % 2 == 0:  # not escaped: the name ends here
+            return (path[:j + 2], path[j + 2:]) if path[j + 1:j + 2] == "]" else None
+        i = j + 1
+
+
 def bone_list(text):
     """The panel's Allow Bones: names separated by commas, blanks around them dropped."""
     return tuple(name.strip() for name in text.split(",") if name.strip())
@@ -173,58 +187,81 @@ def bone_list(text):
 
 # --- Blender ------------------------------------------------------------------------------------
 
-def _driven_paths(arm):
-    """The data paths the armature object's drivers write, as {path: [array indices]}."""
+def _drivers_by_bone(arm):
+    """The armature object's drivers on pose bones: {'pose.bones["NAME"]': {'.REST': [array indices]}}."""
     anim = arm.animation_data
-    paths = {}
+    out = {}
     if anim is not None:
         for fc in anim.drivers:
-            paths.setdefault(fc.data_path, []).append(fc.array_index)
-    return paths
+            split = split_bone_path(fc.data_path)
+            if split is not None:
+                out.setdefault(split[0], {}).setdefault(split[1], []).append(fc.array_index)
+    return out
 
 
-def read_bone_facts(arm):
-    """{name: BoneFacts} of every bone of an armature object: parents, pose constraints, bone
-    collections (visible: shown, and so are the collections it is nested in; solo is ignored) and
-    the drivers on transform channels and on constraints' influence or enabled flag."""
+def read_bone_facts(arm, line=None):
+    """{name: BoneFacts} of an armature object's bones, as the rules need them: for the bones of
+    `line` (None: every bone) their pose constraints, bone collections (visible: shown, and so are
+    the collections it is nested in; solo is ignored) and drivers on transform channels; off the
+    line, only the IK and Spline IK constraints (the chains they move may reach the line) and the
+    parents of their owners up to the root. A constraint whose influence or enabled flag has a
+    driver is marked driven."""
     import bpy
 
-    def path_of(name):
-        return f'pose.bones["{bpy.utils.escape_identifier(name)}"]'
+    escape = bpy.utils.escape_identifier
+    pose_bones = arm.pose.bones
+    on_line = set(pose_bones.keys()) if line is None else set(line)
+    drivers = _drivers_by_bone(arm)
+    has_collections = len(arm.data.collections_all) > 0
 
-    driven = _driven_paths(arm)
-    collections = {}
-    for coll in arm.data.collections_all:
-        visible = coll.is_visible and coll.is_visible_ancestors
-        for bone in coll.bones:
-            collections.setdefault(bone.name, []).append((coll.name, visible))
-    facts = {}
-    for pb in arm.pose.bones:
-        name = pb.name
-        base = path_of(name) if driven else ""
-        constraints = []
-        for c in pb.constraints:
-            if driven:
-                c_base = f'{base}.constraints["{bpy.utils.escape_identifier(c.name)}"]'
-                is_driven = any(c_base + "." + p in driven for p in ("influence", "enabled", "mute"))
-            else:
-                is_driven = False
-            constraints.append(ConstraintFacts(
+    def constraint_facts(name, constraints):
+        driven = drivers.get(f'pose.bones["{escape(name)}"]', {}) if drivers else {}
+        out = []
+        for c in constraints:
+            base = f'.constraints["{escape(c.name)}"].' if driven else ""
+            out.append(ConstraintFacts(
                 name=c.name, type=c.type, influence=float(c.influence), enabled=bool(c.enabled),
                 chain_count=int(getattr(c, "chain_count", 0)), use_tail=bool(getattr(c, "use_tail", True)),
-                driven=is_driven))
-        channels = tuple(f"{prop}[{index}]" for prop in TRANSFORM_CHANNELS
-                         for index in sorted(driven.get(f"{base}.{prop}", ()))) if driven else ()
-        parent = pb.parent
-        facts[name] = BoneFacts(name=name, parent=parent.name if parent is not None else None,
-                                constraints=tuple(constraints), collections=tuple(collections.get(name, ())),
-                                driven_channels=channels)
-    return facts
+                driven=bool(driven) and any(base + p in driven for p in ("influence", "enabled", "mute"))))
+        return tuple(out), driven
+
+    facts, parents = {}, {}
+    for name, pb in zip(pose_bones.keys(), pose_bones):
+        if name in on_line:
+            constraints, driven = constraint_facts(name, pb.constraints)
+            channels = tuple(f"{prop}[{index}]" for prop in TRANSFORM_CHANNELS
+                             for index in sorted(driven.get("." + prop, ()))) if driven else ()
+            collections = tuple((c.name, c.is_visible and c.is_visible_ancestors)
+                                for c in pb.bone.collections) if has_collections else ()
+            facts[name] = (constraints, collections, channels)
+            if not any(c.type in CHAINS for c in constraints):
+                continue
+        else:
+            chains = [c for c in pb.constraints if c.type in CHAINS]
+            if not chains:
+                continue
+            facts[name] = (constraint_facts(name, chains)[0], (), ())
+        bone = pb
+        while bone is not None and bone.name not in parents:  # the owner and its ancestors
+            parent = bone.parent
+            parents[bone.name] = parent.name if parent is not None else None
+            bone = parent
+    out = {name: BoneFacts(name=name, parent=parents.get(name), constraints=constraints, collections=collections,
+                           driven_channels=channels)
+           for name, (constraints, collections, channels) in facts.items()}
+    for name, parent in parents.items():  # ancestors of an IK owner off the line, with nothing else read
+        if name not in out:
+            out[name] = BoneFacts(name=name, parent=parent)
+    return out
 
 
 def check_untouched(arm, bone_names, allowed=()):
     """Raises BakeError (one line) when a bake of bone_names would key or change a bone of the
     armature object `arm` that the rig moves itself (see the module's rules), unless allowed."""
-    message = refusal(read_bone_facts(arm), bone_names, allowed, f"armature {arm.name!r}")
+    facts = read_bone_facts(arm, bone_names)
+    for name in allowed:  # a bone the armature has, even off the line (refusal checks the names)
+        if name not in facts and name in arm.pose.bones:
+            facts[name] = BoneFacts(name=name)
+    message = refusal(facts, bone_names, allowed, f"armature {arm.name!r}")
     if message is not None:
         raise BakeError(message)

@@ -4,7 +4,7 @@ that says so (rig_safety's rules, no Blender)."""
 import pytest
 
 from spacetime_sketch.rig_safety import (CHAINS, CLIPPING, OVERRIDING, OVERRIDING_AT_FULL, BoneFacts,
-                                         ConstraintFacts, bone_list, refusal, untouchable)
+                                         ConstraintFacts, bone_list, refusal, split_bone_path, untouchable)
 
 # A chain root -> b0 -> b1 -> b2 -> b3 -> b4; the line is b1..b3.
 NAMES = ["root", "b0", "b1", "b2", "b3", "b4"]
@@ -185,3 +185,12 @@ def test_allow_bone_on_the_command_line_repeats():
     assert parse(words).allow_bones == []
     args = parse(words + ["--allow-bone", "MCH-spine", "--allow-bone", "DEF spine.001"])
     assert args.allow_bones == ["MCH-spine", "DEF spine.001"]
+
+
+def test_driver_paths_are_split_at_the_bone_s_name_as_blender_escapes_it():
+    assert split_bone_path('pose.bones["b1"].rotation_euler') == ('pose.bones["b1"]', ".rotation_euler")
+    assert split_bone_path('pose.bones["say \\"hi\\"]"].constraints["IK"].influence') == \
+        ('pose.bones["say \\"hi\\"]"]', '.constraints["IK"].influence')
+    assert split_bone_path('pose.bones["back\\\\"].scale') == ('pose.bones["back\\\\"]', ".scale")
+    for other in ("location", 'bones["b1"].hide', 'pose.bones["open', 'pose.bones["b1"x'):
+        assert split_bone_path(other) is None
