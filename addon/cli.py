@@ -79,7 +79,8 @@ def _rebake(context, args):
 def _add_key(context, args):
     from . import operations
     summary = operations.add_key(context, operations.armature(args.armature), args.motion, args.stroke, args.layer,
-                                 args.frame, interval=args.interval, time=args.time, relative=args.relative)
+                                 args.frame, interval=args.interval, time=args.time, relative=args.relative,
+                                 replace_existing=args.replace)
     return summary.line(), None
 
 

@@ -114,7 +114,8 @@ def _setting_options(parser, defaults):
     parser.add_argument("--key-span", metavar="FRAMES", type=_positive, default=default(10.0),
                         help="over-sketched keys: the frames each side a key blends over when it has no neighbouring "
                              "key there (default 10)")
-    parser.add_argument("--allow-bone", action="append", default=None, metavar="NAME", dest="allow_bones",
+    parser.add_argument("--allow-bone", action="append", default=None if defaults is None else [], metavar="NAME",
+                        dest="allow_bones",
                         help="key this bone although the rig protects it (a mechanism, deform or constrained bone); "
                              "repeat for more bones")
 
@@ -193,6 +194,8 @@ def build_parser():
     add_key.add_argument("--relative", action="store_true",
                          help="keep the key's difference from the line underneath (it rides on a redrawn base) instead "
                               "of replacing the motion around it (absolute, the default)")
+    add_key.add_argument("--replace", action="store_true",
+                         help="the frame is a key already (a bake took up its keyframe): give it these settings")
     _output(add_key)
 
     copy = sub.add_parser(

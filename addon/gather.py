@@ -205,6 +205,9 @@ def gather(context, motion, arm):
 
     line = _line_arrays(bones, names)
     if ancestor.parent is not None:
+        # The pose as Blender evaluates the keys now, also those a bake just wrote (another motion's):
+        # what a bake after saving and opening the file again would read.
+        context.view_layer.update()
         parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
         parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
     else:

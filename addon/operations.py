@@ -154,10 +154,12 @@ def _over_sketch_layer(motion, gp_name, gp_layer):
                  if layer.kind == M.OVERSKETCH and layer.stroke == gp_name and layer.gp_layer == gp_layer), None)
 
 
-def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="frame", relative=False):
+def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="frame", relative=False,
+            replace_existing=False):
     """Over-sketching: the stroke drawn at `frame` on Grease Pencil layer `gp_layer` of `stroke`
     becomes a key of the motion (on its over-sketch layer for that Grease Pencil layer, made when
-    missing), and the motion is baked again."""
+    missing), and the motion is baked again. A key already at that frame (one a bake took up from
+    its keyframe) gets these settings only with replace_existing."""
     gp = _object(stroke, 'GREASEPENCIL', "stroke")
     lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
     if lay is None:
@@ -181,11 +183,12 @@ def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="fr
             layers = motion.layers + [layer]
         else:
             layers = list(motion.layers)
-        if any(k.frame == frame for k in layer.keys):
-            raise BakeError(f"layer {layer.name!r} of motion {motion.name!r} already has a key at frame {frame}: "
-                            "two keys cannot share a frame on one layer (change that key's settings, or remove it)")
+        if any(k.frame == frame for k in layer.keys) and not replace_existing:
+            raise BakeError(f"layer {layer.name!r} of motion {motion.name!r} already has a key at frame {frame}: two "
+                            "keys cannot share a frame on one layer (pass --replace to give it these settings)")
         key = M.KeySettings(frame=frame, before=before, after=after, time=time, relative=relative)
-        new_layer = replace(layer, keys=sorted(layer.keys + [key], key=lambda k: k.frame))
+        kept = [k for k in layer.keys if k.frame != frame]
+        new_layer = replace(layer, keys=sorted(kept + [key], key=lambda k: k.frame))
         layers[layers.index(layer)] = new_layer
         return replace(motion, layers=layers)
     return _edit(context, arm, name, change)

@@ -84,6 +84,20 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
   endif()
 endforeach()
 
+# A file saved in 4.3 opened in 5.2: its stored motions read whole and re-bake (two steps, one test).
+if("5.2" IN_LIST STS_BLENDER_LABELS AND "4.3" IN_LIST STS_BLENDER_LABELS)
+  set(_cross ${CMAKE_BINARY_DIR}/test-tmp/cross/motions-4.3.blend)
+  add_test(NAME blender.4.3-to-5.2.motions
+    COMMAND ${CMAKE_COMMAND} -DFILE=${_cross} -DSOURCE=${CMAKE_SOURCE_DIR} -DRUN=${CMAKE_CURRENT_SOURCE_DIR}/blender/run.py
+            -DMAKE_BLENDER=${STS_BLENDER_4.3} -DMAKE_TEST=${CMAKE_CURRENT_SOURCE_DIR}/blender/cross_make_motion_file.py
+            -DMAKE_USER=${CMAKE_BINARY_DIR}/blender-user/4.3
+            -DREAD_BLENDER=${STS_BLENDER_5.2} -DREAD_TEST=${CMAKE_CURRENT_SOURCE_DIR}/blender/cross_read_motion_file.py
+            -DREAD_USER=${CMAKE_BINARY_DIR}/blender-user/5.2
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/cross_version.cmake)
+  set_tests_properties(blender.4.3-to-5.2.motions PROPERTIES FIXTURES_REQUIRED "blender_4.3;blender_5.2"
+    LABELS blender TIMEOUT 600)
+endif()
+
 # The Blender-side benchmark: an end-to-end bake against the floor of writing the same keys and against
 # Blender's Spline IK baked with nla.bake, through the extension as installed from the zip, in every
 # Blender. `cmake --build build --target bench-blender` prints its figures; the ctest entry runs it once
