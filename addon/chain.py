@@ -5,11 +5,11 @@ from .errors import BakeError
 
 
 def parse_chain(text):
-    """'FIRST:LAST' -> (first, last). Bone names may hold any character but ':' separates them."""
-    root, sep, tip = text.partition(":")
-    if not sep or not root or not tip or ":" in tip:
+    """'FROM:TO' -> (from_bone, to_bone). Bone names may hold any character but ':' separates them."""
+    from_bone, sep, to_bone = text.partition(":")
+    if not sep or not from_bone or not to_bone or ":" in to_bone:
         raise BakeError(f"--chain takes FROM_BONE:TO_BONE, got {text!r}")
-    return root, tip
+    return from_bone, to_bone
 
 
 def parse_frames(text):
