@@ -38,6 +38,35 @@ class ArcStroke {
     const double f = seg > 0.0 ? (a - arc_(j - 1)) / seg : 1.0;
     return ((1.0 - f) * p.row(j - 1) + f * p.row(j)).transpose();
   }
+  // The top of the stroke between parameters u0 and u1 (a hop drawn between two contacts): the
+  // point halfway along, by arc length, the stretch of samples that lie at least 90% as far from
+  // the chord c(u0) c(u1) as the farthest one. (The farthest sample alone is ill-defined on a
+  // flat top: samples far apart along it differ in height by a hair.) c((u0 + u1) / 2) when no
+  // sample lies between.
+  Vec2 top_between(double u0, double u1) const {
+    const Vec2 a = point_at_arc(arc_at(u0)), b = point_at_arc(arc_at(u1));
+    const Vec2 d = b - a;
+    const double len = d.norm();
+    const Eigen::VectorXd& us = stroke_.parameters();
+    const Points2& p = stroke_.points();
+    const auto offset = [&](Eigen::Index j) {
+      const Vec2 q = p.row(j).transpose() - a;
+      return len > 0.0 ? std::abs(d.x() * q.y() - d.y() * q.x()) / len : q.norm();
+    };
+    double farthest = -1.0;
+    for (Eigen::Index j = 0; j < p.rows(); ++j) {
+      if (us(j) > u0 && us(j) < u1) farthest = std::max(farthest, offset(j));
+    }
+    if (farthest < 0.0) return point_at_arc(arc_at(0.5 * (u0 + u1)));
+    double first = -1.0, last = -1.0;
+    for (Eigen::Index j = 0; j < p.rows(); ++j) {
+      if (us(j) > u0 && us(j) < u1 && offset(j) >= 0.9 * farthest) {
+        if (first < 0.0) first = arc_(j);
+        last = arc_(j);
+      }
+    }
+    return point_at_arc(0.5 * (first + last));
+  }
   // Unit direction of the chord from c(u) to the point `reach` further along (reach < 0: back).
   Vec2 direction(double u, double reach) const {
     const double a = arc_at(u);
@@ -172,15 +201,17 @@ SpaceTimeCurve build_space_time_curve(const Polyline2& stroke_vp, double b, cons
         dloa = std::make_shared<BlendDloa>(dloa, stand, Influence{apex_before, t - 0.5 * d, apex_after, d});
         out.contacts.push_back({u_at[j], t, d, base[j]});
       }
-      // Flight: the centre of mass on a parabola from take-off to landing through the apex.
+      // Flight: the centre of mass on a parabola in time from its take-off position (the line
+      // standing on the contact) through the drawn arc's apex, reached at mid-flight as a thrown
+      // body's is, to its landing position: the drawn arc is the path the body's centre takes
+      // (the paper's T(t) through c(u_0), c(u_air), c(u_3)). [R] c(u_air): the hop's top (see
+      // ArcStroke::top_between), wherever the pen's speed put it in time.
       for (size_t j = 0; j + 1 < m; ++j) {
         const double f0 = t_at[j] + 0.5 * duration[j], f1 = t_at[j + 1] - 0.5 * duration[j + 1];
         if (!(f1 > f0)) continue;
         const Vec2 p0 = straight_centre(base[j], out_dir[j], body);
         const Vec2 p1 = straight_centre(base[j + 1], in_dir[j + 1], body);
-        const double u_air = 0.5 * (u_at[j] + u_at[j + 1]);
-        const Vec2 lift = 0.5 * ((p0 - base[j]) + (p1 - base[j + 1]));
-        const Vec2 apex = arc.point_at_arc(arc.arc_at(u_air)) + lift;
+        const Vec2 apex = arc.top_between(u_at[j], u_at[j + 1]);
         dloa = std::make_shared<TrajectoryCorrection>(dloa, parabola(f0, f1, p0, apex, p1),
                                                       Influence{f0, f0, f1, f1 - f0});
       }

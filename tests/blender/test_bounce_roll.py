@@ -7,6 +7,7 @@ import subprocess
 
 import bpy
 import numpy as np
+import pytest
 
 import blender_util as U
 
@@ -76,6 +77,62 @@ def test_hops_land_their_base_on_the_contacts_at_the_right_frames(tmp_path):
     for frame in frames:
         base = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, int(round(frame))))[0]
         assert base[1] - ground_px > 0.5 * (U.to_pixels(scene, camera, [[0, 0, 0]])[0][1] - ground_px), frame
+
+
+def centre_of_mass(points):
+    """The length-weighted mean of a polyline's segment midpoints (the core's centre of mass)."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return ((points[1:] + points[:-1]) * 0.5 * seg[:, None]).sum(axis=0) / seg.sum()
+
+
+def drawn_top(points, u, u0, u1):
+    """The top of the hop drawn between parameters u0 and u1, as an animator would point at it:
+    halfway (by arc length) along the stretch of samples at least 90% as far from the chord between
+    the hop's ends as the farthest one (a flat top has no single farthest point)."""
+    a, b = (np.array([np.interp(x, u, points[:, k]) for k in (0, 1)]) for x in (u0, u1))
+    d = b - a
+    inside = np.flatnonzero((u > u0) & (u < u1))
+    off = np.abs(d[0] * (points[inside, 1] - a[1]) - d[1] * (points[inside, 0] - a[0]))
+    band = inside[off >= 0.9 * off.max()]
+    stretch = points[band[0]:band[-1] + 1]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(stretch, axis=0), axis=1))])
+    return np.array([np.interp(0.5 * arc[-1], arc, stretch[:, k]) for k in (0, 1)])
+
+
+@pytest.mark.parametrize("name", ["hops2_steady", "hops2_bursty"])
+def test_a_hop_goes_where_it_was_drawn(name):
+    """Issue 11: at each hop's apex frame (mid-flight) the body line's centre of mass, as Blender
+    evaluates the rig, lies on the drawn arc's top within 5% of the body's length, and no joint ever
+    rises more than the body's length above the stroke's highest point."""
+    points, delta_time = U.recorded_stroke(name)
+    scene, camera, gp, arm = scene_with(points, delta_time, frames=(1, 250))
+    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    stroke_px = U.to_pixels(scene, camera, points)
+    rest_px = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, 1))
+    body_px = np.linalg.norm(np.diff(rest_px, axis=0), axis=1).sum()
+    highest = stroke_px[:, 1].max()
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        joints = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, frame))
+        assert joints[:, 1].max() <= highest + body_px, frame
+    import spacetime_sketch_native as native
+    u = np.asarray(native.clean_timing(points, delta_time)[0])
+    contacts = summary.contacts
+    hops = 0
+    for c0, c1 in zip(contacts, contacts[1:]):
+        f0, f1 = c0["frame"] + 0.5 * c0["duration_frames"], c1["frame"] - 0.5 * c1["duration_frames"]
+        if f1 <= f0:
+            continue
+        top = drawn_top(stroke_px, u, c0["u"], c1["u"])
+        # Mid-flight falls between two frames: Blender's evaluation at both, the centre in between
+        # (it moves smoothly: over one frame it is all but straight).
+        apex = 0.5 * (f0 + f1)
+        lo = int(np.floor(apex))
+        centres = [centre_of_mass(U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, f)))
+                   for f in (lo, lo + 1)]
+        centre = centres[0] + (apex - lo) * (centres[1] - centres[0])
+        assert np.linalg.norm(centre - top) < 0.05 * body_px, (apex, centre, top)
+        hops += 1
+    assert hops == 2
 
 
 def test_a_loop_turns_the_body_through_a_full_turn():

@@ -2,12 +2,16 @@
 // the contact point, off the stroke in flight), rolling through loops (a full turn), the
 // automatic choice and forced behaviours, and robustness on seeded random strokes.
 #include "spacetime_sketch/space_time_curve.hpp"
+#include "spacetime_sketch/timing.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <string>
+
+#include "test_util.hpp"
 
 namespace sts {
 namespace {
@@ -94,7 +98,7 @@ TEST(Bounce, NDrawnHopsGiveContactsWithTheBaseOnThem) {
   }
 }
 
-TEST(Bounce, FlightFollowsAParabolaAboveTheStroke) {
+TEST(Bounce, FlightFollowsAParabolaThroughTheDrawnApex) {
   const Hops h = hops(3, 6.0, 3.0);
   const SpaceTimeCurve curve = build_space_time_curve(h.stroke, 0.05);
   ASSERT_GE(curve.contacts.size(), 2u);
@@ -107,7 +111,92 @@ TEST(Bounce, FlightFollowsAParabolaAboveTheStroke) {
   EXPECT_NEAR(double(top), 10.0, 2.0);
   for (int k = 1; k <= top; ++k) EXPECT_GE(heights[k], heights[k - 1] - 1e-9);
   for (int k = int(top) + 1; k <= 20; ++k) EXPECT_LE(heights[k], heights[k - 1] + 1e-9);
-  EXPECT_GT(heights[top], 3.0);  // the apex of the stroke, raised by the body's height
+  // At mid-flight the centre of mass is the drawn hop's top (9, 3): the arc is the centre's path,
+  // not one raised by the body's height.
+  double length = 0.0;
+  for (Eigen::Index j = 1; j < h.stroke.size(); ++j) length += (h.stroke.points().row(j) - h.stroke.points().row(j - 1)).norm();
+  const double body = 0.05 * length;
+  const Vec2 mid = curve.dloa->at(0.5 * (f0 + f1), even(9)).centre_of_mass();
+  EXPECT_LT((mid - Vec2(9.0, 3.0)).norm(), 0.05 * body) << mid.transpose();
+}
+
+// The drawn top of a hop between two contacts, as an animator would point at it: halfway along the
+// stretch of samples at least 90% as far from the chord between the contacts as the farthest one.
+Vec2 drawn_top(const Points2& drawn, const Eigen::VectorXd& u, const Vec2& a, const Vec2& b, double u0, double u1) {
+  const Vec2 d = b - a;
+  std::vector<Eigen::Index> inside;
+  std::vector<double> off;
+  for (Eigen::Index j = 0; j < drawn.rows(); ++j) {
+    if (!(u(j) > u0 && u(j) < u1)) continue;
+    const Vec2 q = drawn.row(j).transpose() - a;
+    inside.push_back(j);
+    off.push_back(std::abs(d.x() * q.y() - d.y() * q.x()) / d.norm());
+  }
+  const double farthest = *std::max_element(off.begin(), off.end());
+  Eigen::Index first = -1, last = -1;
+  for (size_t k = 0; k < inside.size(); ++k) {
+    if (off[k] >= 0.9 * farthest) {
+      if (first < 0) first = inside[k];
+      last = inside[k];
+    }
+  }
+  // Halfway along the polyline from sample `first` to sample `last`.
+  double length = 0.0;
+  for (Eigen::Index j = first; j < last; ++j) length += (drawn.row(j + 1) - drawn.row(j)).norm();
+  double walked = 0.0;
+  for (Eigen::Index j = first; j < last; ++j) {
+    const double seg = (drawn.row(j + 1) - drawn.row(j)).norm();
+    if (walked + seg >= 0.5 * length && seg > 0.0) {
+      const double f = (0.5 * length - walked) / seg;
+      return ((1.0 - f) * drawn.row(j) + f * drawn.row(j + 1)).transpose();
+    }
+    walked += seg;
+  }
+  return drawn.row(first).transpose();
+}
+
+// Issue 11: with a real two-hop pen stroke, at each hop's apex frame the line's centre of mass lies
+// on the drawn arc's top (within 5% of the body's length), and no joint ever rises more than the
+// body's length above the stroke's highest point.
+TEST(Bounce, RecordedHopsGoWhereTheyWereDrawn) {
+  for (const std::string name : {"hops2_steady", "hops2_bursty"}) {
+    SCOPED_TRACE(name);
+    const test::RecordedStroke s = test::load_stroke(name);
+    Points2 drawn(s.position.rows(), 2);
+    drawn << s.position.col(1), s.position.col(2);  // drawn in the Right view: right = +Y, up = +Z
+    const TimingResult timing = clean_timing(s.position, s.delta_time);
+    const Polyline2 stroke(drawn, timing.u);
+    const double b = 0.08;
+    const SpaceTimeCurve curve = build_space_time_curve(stroke, b);
+    const double body = b * [&] {
+      double l = 0.0;
+      for (Eigen::Index j = 1; j < drawn.rows(); ++j) l += (drawn.row(j) - drawn.row(j - 1)).norm();
+      return l;
+    }();
+    const double highest = drawn.col(1).maxCoeff();
+    const Eigen::VectorXd params = even(9);
+    for (int f = 0; f <= 400; ++f) {
+      const Points2 p = curve.dloa->at(f / 400.0, params).points();
+      EXPECT_LE(p.col(1).maxCoeff(), highest + body) << "t " << f / 400.0;
+    }
+    // Each hop: between consecutive contacts, the apex frame is mid-flight.
+    ASSERT_GE(curve.contacts.size(), 3u);
+    int hops_checked = 0;
+    for (size_t k = 0; k + 1 < curve.contacts.size(); ++k) {
+      const Contact& c0 = curve.contacts[k];
+      const Contact& c1 = curve.contacts[k + 1];
+      const double f0 = c0.t + 0.5 * c0.duration, f1 = c1.t - 0.5 * c1.duration;
+      if (!(f1 > f0)) continue;
+      const Vec2 top = drawn_top(drawn, timing.u, c0.point, c1.point, c0.u, c1.u);
+      // The apex frame of a 250-frame bake: the frame nearest mid-flight.
+      const double t_apex = std::round(0.5 * (f0 + f1) * 249.0) / 249.0;
+      const Vec2 centre = curve.dloa->at(t_apex, params).centre_of_mass();
+      EXPECT_LT((centre - top).norm(), 0.05 * body) << "hop " << k << ": " << centre.transpose() << " vs "
+                                                     << top.transpose();
+      ++hops_checked;
+    }
+    EXPECT_EQ(hops_checked, 2);
+  }
 }
 
 SpaceTimeCurveOptions forced(BehaviorChoice behavior) {

@@ -61,10 +61,11 @@ double time_at_parameter(double u, double body_ratio);
 //    (along the outgoing path) over the contact's duration. Each contact's key lines blend over
 //    path following from the apex of the hop before to the apex of the hop after (BlendDloa, with
 //    a plateau for the contact). In flight, the trajectory correction moves the line's centre of
-//    mass along a parabola in time through its take-off position, the hop's apex (the stroke at
-//    u_air = (u_0 + u_1) / 2, raised by the body's height above its base) and its landing
-//    position: Δx(t) = T(t) - m̂(t). The body leaves the stroke in flight and comes down with its
-//    base on the contact points.
+//    mass along a parabola in time through its take-off position, the hop's apex (the drawn arc's
+//    top: the middle of its stretch farthest from the chord between the two contacts, within 90%
+//    of the farthest) at mid-flight, and its
+//    landing position: Δx(t) = T(t) - m̂(t). So the drawn arc is the path the body's centre takes,
+//    and the body comes down with its base on the contact points.
 //  - Roll, for each loop: straight key lines tangent to the stroke at the loop's entry and exit
 //    blend in around those times; inside the loop, path following curls the line along the loop
 //    and the trajectory correction keeps the line's centre of mass on the stroke, so the line turns
