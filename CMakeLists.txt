@@ -24,6 +24,10 @@ if(SKBUILD)
   set(STS_BUILD_TESTS OFF)
 endif()
 
+if(NOT SKBUILD)
+  include(tests/tools/host_deps.cmake)  # the Debian packages the build needs, installed when missing
+endif()
+
 if(STS_BUILD_PYTHON)
   # Here, not in native/: the tests use the interpreter too.
   find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)

@@ -47,7 +47,7 @@ foreach(suite trixie sid)
   add_test(NAME toolchain.${suite}
     COMMAND ${STS_TOOLS}/in-root.sh ${STS_CACHE_DIR}/roots/${suite} --bind ${CMAKE_SOURCE_DIR} --bind ${CMAKE_BINARY_DIR}
             --cwd ${CMAKE_BINARY_DIR} -- bash -c
-            "set -e; cmake -S ${CMAKE_SOURCE_DIR} -B ${tree} -DSTS_BLENDER=OFF -DSTS_WERROR=ON -DCMAKE_BUILD_TYPE=Release >/dev/null; cmake --build ${tree} -j2 >${tree}.log 2>&1 || { cat ${tree}.log; exit 1; }; ctest --test-dir ${tree} -j2 --output-on-failure")
+            "set -e; cmake -S ${CMAKE_SOURCE_DIR} -B ${tree} -DSTS_BLENDER=OFF -DSTS_HOST_DEPS=OFF -DSTS_WERROR=ON -DCMAKE_BUILD_TYPE=Release >/dev/null; cmake --build ${tree} -j2 >${tree}.log 2>&1 || { cat ${tree}.log; exit 1; }; ctest --test-dir ${tree} -j2 --output-on-failure")
   set_tests_properties(toolchain.${suite} PROPERTIES TIMEOUT 900 LABELS toolchain)
 endforeach()
 

@@ -9,13 +9,14 @@ import pytest
 
 from conftest import SOURCE
 
-SCRIPT = os.path.join(SOURCE, "tests", "tools", "provision-root.sh")
+TOOLS = os.path.join(SOURCE, "tests", "tools")
+SCRIPT = os.path.join(TOOLS, "provision-root.sh")
 CACHE = os.environ.get("STS_CACHE_DIR", "")
 needs_root = pytest.mark.skipif(os.geteuid() != 0, reason="provisioning runs as root")
 
 
-def provision(suite, root, env=None, user=None):
-    cmd = ["bash", SCRIPT, suite, str(root)]
+def provision(suite, root, env=None, user=None, script=SCRIPT):
+    cmd = ["bash", str(script), suite, str(root)]
     if user is not None:
         cmd = ["setpriv", f"--reuid={user}", f"--regid={user}", "--clear-groups"] + cmd
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, **(env or {})})
@@ -27,11 +28,22 @@ def last_line(result):
 
 @needs_root
 def test_not_root_is_a_clear_error(tmp_path):
-    tmp_path.chmod(0o777)
-    r = provision("sid", tmp_path / "root", user=65534)
+    # The scripts run as user nobody from a copy it can read (a checkout under /root is not, nor is
+    # pytest's own tmp_path): a folder of its own under /tmp.
+    import tempfile
+    place = tempfile.mkdtemp(prefix="sts-nobody-", dir="/tmp")
+    try:
+        os.chmod(place, 0o777)
+        for name in ("provision-root.sh", "debian-mirror.sh"):
+            shutil.copy(os.path.join(TOOLS, name), os.path.join(place, name))
+            os.chmod(os.path.join(place, name), 0o755)
+        r = provision("sid", os.path.join(place, "root"), user=65534,
+                      script=os.path.join(place, "provision-root.sh"))
+        assert not os.path.exists(os.path.join(place, "root"))
+    finally:
+        shutil.rmtree(place)
     assert r.returncode == 1
     assert "needs root" in last_line(r) and "BLENDER=" in last_line(r)
-    assert not (tmp_path / "root").exists()
 
 
 @needs_root
@@ -63,3 +75,85 @@ def test_a_provisioned_root_is_reused_at_once():
     r = provision("sid", os.path.join(CACHE, "roots", "sid"))
     assert r.returncode == 0 and "reusing" in last_line(r)
     assert time.monotonic() - started < 10
+
+
+# --- The host's packages: what the configure step sees missing, and says or installs -----------------
+
+def fake_tools(tmp_path, installed, uid=0, policy=""):
+    """A bin directory whose dpkg-query knows only `installed`, whose id -u says `uid` and whose
+    apt-cache policy prints `policy` (the rest of PATH as it is)."""
+    bin_dir = tmp_path / "fakebin"
+    bin_dir.mkdir()
+    (bin_dir / "dpkg-query").write_text(
+        "#!/bin/sh\nfor p; do :; done\ncase \" " + " ".join(installed) + " \" in *\" $p \"*) "
+        "printf 'install ok installed';; *) exit 1;; esac\n")
+    (bin_dir / "id").write_text(f"#!/bin/sh\necho {uid}\n")
+    (bin_dir / "apt-cache").write_text("#!/bin/sh\ncat <<'EOF'\n" + policy + "\nEOF\n")
+    for tool in bin_dir.iterdir():
+        tool.chmod(0o755)
+    return {"PATH": f"{bin_dir}:{os.environ['PATH']}"}
+
+
+def host_deps(*args, env):
+    return subprocess.run(["bash", os.path.join(TOOLS, "host-deps.sh"), *args], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, **env})
+
+
+def test_missing_host_packages_are_listed(tmp_path):
+    env = fake_tools(tmp_path, installed=["g++", "cmake", "make", "libgtest-dev"])
+    r = host_deps("--missing", "--core", env=env)
+    assert r.returncode == 0 and r.stdout.split() == ["libeigen3-dev"]
+    r = host_deps("--missing", env=env)
+    missing = r.stdout.split()
+    assert "libeigen3-dev" in missing and "python3-scikit-build-core" in missing and "cmake" not in missing
+
+
+def test_missing_host_packages_without_root_stop_with_one_line(tmp_path):
+    env = fake_tools(tmp_path, installed=["g++", "cmake", "make"], uid=1000)
+    r = host_deps("--core", env=env)
+    assert r.returncode == 1
+    (line,) = r.stderr.strip().splitlines()
+    assert "missing Debian packages libeigen3-dev libgtest-dev" in line and "sudo bash tests/tools/host-deps.sh" in line
+
+
+def test_the_configure_step_names_the_missing_packages_and_how_to_install_them(tmp_path):
+    """The first of the README's two commands on a machine without Eigen: the configure stops at once
+    with one line naming the packages and the command (as root it would install them itself)."""
+    env = fake_tools(tmp_path, installed=["g++", "cmake", "make", "libgtest-dev"], uid=1000)
+    import shutil as _shutil
+    if _shutil.which("cmake") is None:
+        pytest.skip("no cmake")
+    with open("/etc/os-release") as f:
+        if "VERSION_CODENAME=bookworm" not in f.read():
+            pytest.skip("the package list is Debian 12's")
+    r = subprocess.run(["cmake", "-S", SOURCE, "-B", str(tmp_path / "build"), "-DSTS_BLENDER=OFF",
+                        "-DSTS_BUILD_PYTHON=OFF"], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, **env})
+    assert r.returncode != 0
+    assert "missing Debian packages: libeigen3-dev; install them as root with " \
+           "`sudo bash tests/tools/host-deps.sh --core`" in " ".join(r.stderr.split()), r.stderr
+    assert "Could not find a package configuration file" not in r.stderr
+
+
+def test_the_archive_comes_from_the_machines_apt_sources(tmp_path):
+    policy = (" 500 http://mirror.example/debian-security bookworm-security/main amd64 Packages\n"
+              " 500 http://mirror.example/debian bookworm/main amd64 Packages\n"
+              " 100 http://mirror.example/debian bookworm-backports/main amd64 Packages")
+    env = fake_tools(tmp_path, installed=[], policy=policy)
+    run = lambda e: subprocess.run(["bash", os.path.join(TOOLS, "debian-mirror.sh")], capture_output=True,  # noqa: E731
+                                   text=True, timeout=30, env={**os.environ, **e})
+    with open("/etc/os-release") as f:
+        bookworm = "VERSION_CODENAME=bookworm" in f.read()
+    if bookworm:
+        assert run(env).stdout.strip() == "http://mirror.example/debian"
+    assert run({**env, "SPACETIME_SKETCH_MIRROR": "http://other/debian"}).stdout.strip() == "http://other/debian"
+    # No archive named: nothing (debootstrap's own default then).
+    empty = fake_tools(tmp_path / "x", installed=[], policy="") if (tmp_path / "x").mkdir() is None else None
+    assert run(empty).stdout.strip() == ""
+
+
+def test_no_archive_address_is_written_in_the_repository():
+    for folder, _, files in os.walk(os.path.join(SOURCE, "tests", "tools")):
+        for name in files:
+            with open(os.path.join(folder, name)) as f:
+                assert "deb.debian.org" not in f.read(), name

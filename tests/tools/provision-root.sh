@@ -12,7 +12,9 @@ set -euo pipefail
 
 suite=${1:?usage: provision-root.sh SUITE ROOT_DIR}
 root=${2:?usage: provision-root.sh SUITE ROOT_DIR}
-mirror=${SPACETIME_SKETCH_MIRROR:-http://deb.debian.org/debian}
+# The archive: SPACETIME_SKETCH_MIRROR, else the one this machine's apt uses, else debootstrap's own
+# default (no address is written in the repository).
+mirror=$("$(dirname "${BASH_SOURCE[0]}")/debian-mirror.sh" || true)
 
 # Packages inside the root: Blender and what its extension CLI needs (bl_pkg imports cattr and
 # requests), the toolchain for the cp3xx wheel, Mesa for rendering the demo PNG, and Xvfb (with
@@ -54,9 +56,9 @@ fi
 if [[ ! -d "$root" ]]; then
     say "debootstrap $suite into $root (about 2 minutes)"
     t0=$SECONDS
-    debootstrap --variant=minbase "$suite" "$root.tmp" "$mirror" >"$root.debootstrap.log" 2>&1 \
+    debootstrap --variant=minbase "$suite" "$root.tmp" ${mirror:+"$mirror"} >"$root.debootstrap.log" 2>&1 \
         || { tail -n 20 "$root.debootstrap.log" >&2; rm -rf --one-file-system "$root.tmp";
-             die "debootstrap $suite from $mirror failed (is the Debian archive reachable?); log: $root.debootstrap.log"; }
+             die "debootstrap $suite from ${mirror:-the default archive of debootstrap} failed (is the Debian archive reachable? SPACETIME_SKETCH_MIRROR names another); log: $root.debootstrap.log"; }
     mv "$root.tmp" "$root"
     say "debootstrap done in $((SECONDS - t0)) s"
 fi
