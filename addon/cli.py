@@ -56,7 +56,8 @@ def _bake(context, args):
     settings = settings_of(args)
     settings["allow_bones"] = settings["allow_bones"] or ()
     summary = operations.bake_new(context, args.stroke, args.armature, from_bone, to_bone, camera=args.camera or "",
-                                  frames=args.frames, motion=args.motion, replace_existing=args.replace, **settings)
+                                  frames=args.frames, range_mode="scene" if args.scene_range else None,
+                                  start=args.start, motion=args.motion, replace_existing=args.replace, **settings)
     return summary.line(), summary.report()
 
 
@@ -123,7 +124,8 @@ def _set_base(context, args):
 def _set(context, args):
     from . import operations
     summary = operations.set_settings(context, operations.armature(args.armature), args.motion,
-                                      bake=not args.no_bake, frames=args.frames, use_scene_range=args.scene_range,
+                                      bake=not args.no_bake, frames=args.frames, range_mode=args.range_mode,
+                                      start=args.start,
                                       camera=args.camera, **settings_of(args))
     return _edited(summary, f"changed the settings of motion {args.motion!r}"), None
 
@@ -143,7 +145,9 @@ def _list(args):
     if not motions:
         print("spacetime_sketch: the file has no stored motions")
     for m in motions:
-        frames = "scene range" if m["frames"] == "scene" else f"frames {m['frames'][0]}-{m['frames'][1]}"
+        frames = {"scene": "the scene's range", "custom": f"frames {m.get('frames', [0, 0])[0]}-{m.get('frames', [0, 0])[1]}",
+                  "drawing": f"as long as its drawing from frame {m.get('start')}",
+                  "auto": f"as long as its drawing (when drawn with a pen) from frame {m.get('start')}"}[m["range"]]
         print(f"{m['armature']}: motion {m['motion']!r}, {m['from']} to {m['to']}, camera "
               f"{m['camera'] or '(the scene’s)'}, {frames}")
         print("  settings: " + ", ".join(f"{k}={v}" for k, v in m["settings"].items()))

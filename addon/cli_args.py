@@ -111,6 +111,9 @@ def _setting_options(parser, defaults):
     parser.add_argument("--tolerance", metavar="FRACTION", type=_positive, default=default(0.002),
                         help="sparse keys: how far a joint may drift on screen from the exact solution, as a fraction "
                              "of the body line's length in the view (default 0.002)")
+    parser.add_argument("--speed", metavar="FACTOR", type=_positive, default=default(1.0),
+                        help="a motion as long as its drawing: how many times as fast as drawn (default 1: real time "
+                             "at the scene's frame rate)")
     parser.add_argument("--key-span", metavar="FRAMES", type=_positive, default=default(10.0),
                         help="over-sketched keys: the frames each side a key blends over when it has no neighbouring "
                              "key there (default 10)")
@@ -153,8 +156,13 @@ def build_parser():
                            "bone), up one, or between two bones of a tree through their common ancestor (a tail tip "
                            "to the head); one bone alone is one segment")
     bake.add_argument("--camera", metavar="CAMERA", help="the camera the stroke is seen through (default: the scene's)")
-    bake.add_argument("--frames", metavar="START:END", type=_frames,
-                      help="the frames to bake, both included (default: the scene's frame range)")
+    frames = bake.add_mutually_exclusive_group()
+    frames.add_argument("--frames", metavar="START:END", type=_frames,
+                        help="the frames to bake, both included (default: as long as the drawing took, at --speed, "
+                             "from --start, when the stroke has pen timing; else the scene's frame range)")
+    frames.add_argument("--scene-range", action="store_true", help="bake over the scene's frame range")
+    bake.add_argument("--start", metavar="FRAME", type=int,
+                      help="a motion as long as its drawing starts here (default: the scene's first frame)")
     bake.add_argument("--motion", metavar="NAME", help="the motion's name (default: after the body line, FROM-TO)")
     bake.add_argument("--replace", action="store_true", help="replace a motion of that name (default: refuse)")
     _setting_options(bake, defaults=True)
@@ -256,8 +264,11 @@ def build_parser():
     settings.add_argument("--camera", metavar="CAMERA", help="the camera the strokes are seen through ('' for the "
                                                              "scene's)")
     frames = settings.add_mutually_exclusive_group()
-    frames.add_argument("--frames", metavar="START:END", type=_frames, help="the frames to bake")
-    frames.add_argument("--scene-range", action="store_true", help="bake over the scene's frame range")
+    frames.add_argument("--frames", metavar="START:END", type=_frames, help="the frames to bake (a range of its own)")
+    frames.add_argument("--range", choices=("auto", "drawing", "scene", "custom"), dest="range_mode",
+                        help="auto: as long as the drawing when it has pen timing, else the scene's range; drawing: "
+                             "as long as the drawing; scene: the scene's range; custom: the motion's own frames")
+    settings.add_argument("--start", metavar="FRAME", type=int, help="where a motion as long as its drawing starts")
     _setting_options(settings, defaults=None)
     settings.add_argument("--no-bake", action="store_true", help="only edit the motion; bake later with rebake")
     _output(settings)
@@ -270,7 +281,7 @@ def build_parser():
 
 
 SETTINGS = ("lines", "behavior", "timing", "stretch", "max_stretch", "joints", "bone_stretch", "inherit_stretch",
-            "keys", "tolerance", "key_span", "allow_bones")
+            "keys", "tolerance", "key_span", "speed", "allow_bones")
 
 
 def settings_of(args):

@@ -42,6 +42,7 @@ class BakeSummary:
     common: str = ""            # the common ancestor the solve went outward from
     sketched_keys: list = None  # over-sketched keys: [{"layer", "frame", "interval", "replaces_key_line", "reversed"}]
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
+    frames_from: str = ""       # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
     # The core's solution, for checks and tools (not in the report): per frame of the range.
     key_frames: int = 0         # sparse keys: how many key frames (each bone channel has one key on each)
     key_error: float = 0.0      # sparse keys: the largest drift of a joint on screen over the line's length
@@ -61,12 +62,13 @@ class BakeSummary:
                 "cusps_found": self.cusps, "loops_found": self.loops, "bone_stretch": self.bone_stretch,
                 "common_ancestor": self.common, "out_of_reach": self.out_of_reach,
                 "key_frames": self.key_frames or (self.frames[1] - self.frames[0] + 1),
-                "key_error": self.key_error, "sketched_keys": self.sketched_keys or [], "notes": self.notes}
+                "frames_from": self.frames_from, "key_error": self.key_error, "sketched_keys": self.sketched_keys or [], "notes": self.notes}
 
     def line(self):
         text = (f"baked motion {self.motion!r}: {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
                 f"({self.chain[0]}..{self.chain[-1]}) of {self.armature!r} along {self.stroke!r} "
-                f"({self.points} points, {self.timing}) over frames {self.frames[0]}-{self.frames[1]}: "
+                f"({self.points} points, {self.timing}) over frames {self.frames[0]}-{self.frames[1]}"
+                f"{f' ({self.frames_from})' if self.frames_from else ''}: "
                 f"{self.keys} keys")
         if self.key_frames:
             text += f" (sparse: {self.key_frames} key frames, drift {self.key_error:.2g} of the line)"
@@ -166,7 +168,7 @@ def commit(gathered, pending):
                        fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
-                       common=g.names[g.common], sketched_keys=sketched, notes=list(g.notes),
+                       common=g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why,
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),

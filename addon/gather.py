@@ -41,6 +41,7 @@ class Gathered:
     where: str                  # what the base read, in words
     points: int                 # how many stroke points the base read
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
+    range_why: str = ""         # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
 
     @property
     def chain(self):
@@ -183,6 +184,89 @@ def _frame_of(frames, frame):
     return int(min(max(frame, frames[0]), frames[1]) - frames[0])
 
 
+def _read_base(motion):
+    """The base's strokes: (gp object, gp layer, key lines [(frame, points_ws)] or None, the curve's
+    (points_ws, delta_time) or None, the base layer brought up to date, notes)."""
+    s = motion.settings
+    base_layer = motion.base
+    gp, gp_layer = _layer_of(motion, base_layer)
+    notes = []
+    stroke_frames = compat.stroke_frames(gp, gp_layer)
+    use_keys = s.lines == "keys" or (s.lines == "auto" and len(stroke_frames) >= 2)
+    if use_keys:
+        keys = compat.read_key_lines(gp, gp_layer)
+        if not keys:
+            raise BakeError(f"layer {gp_layer.name!r} of {gp.name!r} (the base of motion {motion.name!r}) has no "
+                            "stroke on any keyframe")
+        for frame, points in keys:
+            if len(points) < 2:
+                raise BakeError(f"the key line at frame {frame} of {gp.name!r} has {len(points)} point"
+                                f"{'' if len(points) == 1 else 's'}: at least 2 are needed")
+        return gp, gp_layer, keys, None, base_layer, notes
+    frame = base_layer.frame
+    stroke = compat.read_keyframe_stroke(gp, gp_layer, frame)
+    if stroke is None:
+        if len(stroke_frames) == 1:  # its one keyframe was slid in the Dope Sheet: follow it
+            notes.append(f"the base's keyframe moved from frame {frame} to {stroke_frames[0]}")
+            frame = stroke_frames[0]
+            base_layer = replace(base_layer, frame=frame)
+            stroke = compat.read_keyframe_stroke(gp, gp_layer, frame)
+        else:
+            raise BakeError(f"the base of motion {motion.name!r} is the stroke at frame {frame} of layer "
+                            f"{gp_layer.name!r} of {gp.name!r}, but that keyframe is gone (deleted or moved)"
+                            + (f"; the layer has strokes at frames {', '.join(map(str, stroke_frames))}"
+                               if stroke_frames else ""))
+    points_ws, _ = stroke
+    if len(points_ws) < 2:
+        raise BakeError(f"the stroke of {gp.name!r} (layer {gp_layer.name!r}, frame {frame}) has {len(points_ws)} "
+                        f"point{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+    return gp, gp_layer, None, stroke, base_layer, notes
+
+
+def drawing_duration(points_ws, delta_time):
+    """How long the pen took to draw a stroke, in seconds (its cleaned timing), or 0 without pen timing."""
+    if delta_time is None:
+        return 0.0
+    import spacetime_sketch_native as native
+    try:
+        return float(native.clean_timing(points_ws, delta_time)[4])
+    except ValueError:
+        return 0.0
+
+
+def frame_range(scene, motion, curve):
+    """The frames a motion bakes, (start, end), and in words why: its own range, the scene's, or the
+    drawing's own duration (range "drawing"; "auto" when the base is a curve drawn with pen timing)
+    at the motion's speed, from its start frame."""
+    mode = motion.range
+    scene_range = (scene.frame_start, scene.frame_end)
+    if mode == "custom":
+        frames, why = tuple(motion.frames), "its own range"
+    elif mode == "scene" or (mode == "auto" and (curve is None or drawing_duration(*curve) <= 0.0)):
+        frames, why = scene_range, "the scene's range"
+    else:
+        if curve is None:
+            raise BakeError(f"motion {motion.name!r} lasts as long as its drawing, but its base is key lines (their "
+                            "keyframes are their times): bake it over the scene's range or a range of its own")
+        duration = drawing_duration(*curve)
+        if duration <= 0.0:
+            raise BakeError(f"motion {motion.name!r} lasts as long as its drawing, but its base stroke has no pen "
+                            "timing (drawn from a script, or converted): bake it over the scene's range or a range "
+                            "of its own")
+        fps = scene.render.fps / scene.render.fps_base
+        speed = motion.settings.speed
+        length = max(1, int(round(duration * fps / speed)))
+        frames = (motion.start, motion.start + length)
+        why = (f"the drawing's {duration:.2g} s at {fps:g} fps" + (f", {speed:g}x as fast" if speed != 1.0 else ""))
+        if frames[1] > scene_range[1] or frames[0] < scene_range[0]:
+            raise BakeError(f"motion {motion.name!r} lasts as long as its drawing, {duration:.2g} s: frames "
+                            f"{frames[0]}-{frames[1]} go outside the scene's frames {scene_range[0]}-{scene_range[1]}: "
+                            f"widen the scene's frame range, raise the motion's speed (to {length / (scene_range[1] - frames[0]) * speed:.2g} "
+                            "or more fits), or bake over the scene's range")
+    check_frames(*frames, scene_range=scene_range)
+    return frames, why
+
+
 def gather(context, motion, arm):
     """Reads a stored motion of armature object `arm` and the scene into a Gathered. Raises
     BakeError on bad input; writes nothing."""
@@ -191,8 +275,9 @@ def gather(context, motion, arm):
     if arm.mode == 'EDIT':
         raise BakeError(f"armature {arm.name!r} is in edit mode: leave edit mode first")
     cam = resolve_camera(scene, motion.camera, motion.camera_found, f"the camera of motion {motion.name!r}")
-    frames = tuple(motion.frames) if motion.frames else (scene.frame_start, scene.frame_end)
-    check_frames(*frames, scene_range=(scene.frame_start, scene.frame_end))
+    gp, gp_layer, keys, curve, updated_base, notes = _read_base(motion)
+    use_keys = keys is not None
+    frames, range_why = frame_range(scene, motion, curve)
     compat.scene_to_action(arm)(np.arange(frames[0], frames[1] + 1.0))  # NLA tweak mode: keyable there?
 
     bones = arm.data.bones
@@ -230,22 +315,8 @@ def gather(context, motion, arm):
     def time_of(frame):
         return (float(frame) - frames[0]) / span
 
-    # The base.
-    base_layer = motion.base
-    gp, gp_layer = _layer_of(motion, base_layer)
-    notes = []
-    stroke_frames = compat.stroke_frames(gp, gp_layer)
-    use_keys = s.lines == "keys" or (s.lines == "auto" and len(stroke_frames) >= 2)
-    updated_base = base_layer
+    # The base, in the core's words.
     if use_keys:
-        keys = compat.read_key_lines(gp, gp_layer)
-        if not keys:
-            raise BakeError(f"layer {gp_layer.name!r} of {gp.name!r} (the base of motion {motion.name!r}) has no "
-                            "stroke on any keyframe")
-        for frame, points in keys:
-            if len(points) < 2:
-                raise BakeError(f"the key line at frame {frame} of {gp.name!r} has {len(points)} point"
-                                f"{'' if len(points) == 1 else 's'}: at least 2 are needed")
         key_frames = np.array([f for f, _ in keys], dtype=np.float64)
         key_cameras = world_matrices(scene, key_frames, cam)[0]
         for (frame, points), camera_ws in zip(keys, key_cameras):
@@ -256,24 +327,8 @@ def gather(context, motion, arm):
         where = (f"layer {gp_layer.name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames "
                  + ", ".join(str(int(f)) for f in key_frames))
     else:
-        frame = base_layer.frame
-        stroke = compat.read_keyframe_stroke(gp, gp_layer, frame)
-        if stroke is None:
-            if len(stroke_frames) == 1:  # its one keyframe was slid in the Dope Sheet: follow it
-                notes.append(f"the base's keyframe moved from frame {frame} to {stroke_frames[0]}")
-                frame = stroke_frames[0]
-                updated_base = replace(base_layer, frame=frame)
-                stroke = compat.read_keyframe_stroke(gp, gp_layer, frame)
-            else:
-                raise BakeError(f"the base of motion {motion.name!r} is the stroke at frame {frame} of layer "
-                                f"{gp_layer.name!r} of {gp.name!r}, but that keyframe is gone (deleted or moved)"
-                                + (f"; the layer has strokes at frames {', '.join(map(str, stroke_frames))}"
-                                   if stroke_frames else ""))
-        points_ws, delta_time = stroke
-        where = f"layer {gp_layer.name!r}, frame {frame}"
-        if len(points_ws) < 2:
-            raise BakeError(f"the stroke of {gp.name!r} ({where}) has {len(points_ws)} point"
-                            f"{'' if len(points_ws) == 1 else 's'}: at least 2 are needed")
+        points_ws, delta_time = curve
+        where = f"layer {gp_layer.name!r}, frame {updated_base.frame}"
         check_in_front(cam, world_from_camera, frame_numbers, points_ws, f"the stroke of {gp.name!r}")
         base = {"kind": "curve", "stroke_ws": points_ws, "delta_time": delta_time, "timing": s.timing,
                 "stretch": s.stretch, "behavior": s.behavior,
@@ -339,7 +394,7 @@ def gather(context, motion, arm):
                     frames=frames, inherit_scale=inherit_scale, rig=rig, base=base, layers=layers,
                     layer_names=layer_names, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
-                    points=points_count, notes=notes)
+                    points=points_count, notes=notes, range_why=range_why)
 
 
 def reference_s():

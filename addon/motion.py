@@ -43,6 +43,9 @@ CHOICES = {
     "keys": ("every-frame", "sparse"),
 }
 KEY_TIMES = ("frame", "curve")
+# The frames a motion bakes: "auto" (the drawing's own duration when the base is a curve drawn with
+# pen timing, else the scene's range), "drawing", "scene", or "custom" (Motion.frames).
+RANGES = ("auto", "drawing", "scene", "custom")
 
 
 @dataclass
@@ -60,6 +63,7 @@ class Settings:
     keys: str = "every-frame"    # "every-frame": a key on every frame (exact); "sparse": Bezier keys within tolerance
     tolerance: float = 0.002     # sparse keys: the joints' largest drift on screen, over the line's length
     key_span: float = 10.0       # over-sketched keys: frames each side when a key has no neighbour there
+    speed: float = 1.0           # a motion as long as its drawing: how many times as fast as drawn
     allow_bones: tuple = ()      # bones the user allows a bake to key although the rig protects them
 
 
@@ -96,7 +100,9 @@ class Motion:
     from_bone: str
     to_bone: str
     camera: str = ""             # the camera object's name; "" = the scene's camera
-    frames: tuple = None         # (start, end), both included; None = the scene's range
+    frames: tuple = None         # range "custom": (start, end), both included
+    range: str = "auto"          # one of RANGES
+    start: int = 1               # ranges "auto" and "drawing": the first frame
     settings: Settings = field(default_factory=Settings)
     layers: list = field(default_factory=list)
     camera_found: bool = True    # False: the camera it referred to was deleted (camera: its last name)
@@ -129,12 +135,16 @@ def unique_name(wanted, taken):
     return f"{wanted}.{k:03d}"
 
 
-def new_motion(name, from_bone, to_bone, stroke, gp_layer, frame, camera="", frames=None, settings=None):
+def new_motion(name, from_bone, to_bone, stroke, gp_layer, frame, camera="", frames=None, settings=None,
+               range=None, start=1):
     """A motion with only its base: the Grease Pencil layer `gp_layer` of object `stroke`, the
     space-time curve being the last stroke of its keyframe at `frame` (or key lines, as the
-    settings' lines say)."""
+    settings' lines say). Its frames: `frames` (a range of its own), else `range` ("auto" by
+    default: as long as the drawing, from `start`)."""
     base = Layer(name="Base", kind=BASE, stroke=stroke, gp_layer=gp_layer, frame=frame)
-    return Motion(name=name, from_bone=from_bone, to_bone=to_bone, camera=camera, frames=frames,
+    range = "custom" if frames is not None else (range or "auto")
+    return Motion(name=name, from_bone=from_bone, to_bone=to_bone, camera=camera,
+                  frames=tuple(frames) if frames is not None else None, range=range, start=int(start),
                   settings=settings or Settings(), layers=[base])
 
 
@@ -167,7 +177,11 @@ def validate(motion):
         raise damaged("", "it has no name")
     if not motion.from_bone or not motion.to_bone:
         raise damaged(name, "its body line has no From or To bone")
-    if motion.frames is not None:
+    if motion.range not in RANGES:
+        raise damaged(name, f"its range is {motion.range!r}, not one of {', '.join(RANGES)}")
+    if motion.range == "custom":
+        if motion.frames is None:
+            raise damaged(name, "its range is its own but has no frames")
         start, end = motion.frames
         if not end > start:
             raise damaged(name, f"its frame range {start}-{end} is empty or reversed")
@@ -175,7 +189,7 @@ def validate(motion):
     for setting, words in CHOICES.items():
         if getattr(s, setting) not in words:
             raise damaged(name, f"its setting {setting} is {getattr(s, setting)!r}, not one of {', '.join(words)}")
-    for setting, low in (("stretch", 0.0), ("tolerance", 0.0), ("key_span", 0.0)):
+    for setting, low in (("stretch", 0.0), ("tolerance", 0.0), ("key_span", 0.0), ("speed", 0.0)):
         value = getattr(s, setting)
         if not (math.isfinite(value) and (value > low if setting != "stretch" else value >= low)):
             raise damaged(name, f"its setting {setting} is {value}")
@@ -290,11 +304,11 @@ def as_stored(motion):
     for bit)."""
     s = motion.settings
     settings = replace(s, stretch=_f32(s.stretch), max_stretch=_f32(s.max_stretch), tolerance=_f32(s.tolerance),
-                       key_span=_f32(s.key_span), allow_bones=tuple(s.allow_bones))
+                       key_span=_f32(s.key_span), speed=_f32(s.speed), allow_bones=tuple(s.allow_bones))
     layers = [replace(layer, keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
                                            reference=None if k.reference is None
                                            else [(_f32(x), _f32(y)) for x, y in k.reference])
                                    for k in layer.keys])
               for layer in motion.layers]
     frames = None if motion.frames is None else (int(motion.frames[0]), int(motion.frames[1]))
-    return replace(motion, settings=settings, layers=layers, frames=frames)
+    return replace(motion, settings=settings, layers=layers, frames=frames, start=int(motion.start))

@@ -57,7 +57,8 @@ def _check_new_name(arm, name, replace_existing):
                         "or --motion NAME to make another")
 
 
-def _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing, settings):
+def _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing, settings,
+         range_mode=None, start=None):
     scene = context.scene
     gp = _object(stroke, 'GREASEPENCIL', "stroke")
     arm = armature(armature_name)
@@ -71,30 +72,34 @@ def _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, mot
                       f"armature {arm.name!r}")
     name = motion or M.default_name(from_bone, to_bone)
     _check_new_name(arm, name, replace_existing)
+    if range_mode is not None and range_mode not in M.RANGES:
+        raise BakeError(f"a motion's range must be one of {', '.join(M.RANGES)}, not {range_mode!r}")
     gp_layer, keyframe = compat.active_layer(gp, scene.frame_current)
     return arm, M.new_motion(name, from_bone, to_bone, gp.name, gp_layer, keyframe, camera=camera, frames=frames,
-                             settings=s)
+                             settings=s, range=range_mode, start=scene.frame_start if start is None else start)
 
 
-def bake_new(context, stroke, armature_name, from_bone, to_bone, camera="", frames=None, motion=None,
-             replace_existing=False, **settings):
+def bake_new(context, stroke, armature_name, from_bone, to_bone, camera="", frames=None, motion=None, range_mode=None,
+            start=None,              replace_existing=False, **settings):
     """The command line's `bake` (and the panel's first Bake): a new motion of armature
     `armature_name` whose base is the last stroke of the Grease Pencil object's active layer in
     the drawing shown at the current frame, stored (as `motion`, default: after the body line;
-    replacing one of that name only when asked) once it is baked. Returns the BakeSummary."""
+    replacing one of that name only when asked) once it is baked. Its frames: `frames` (a range of
+    its own), else `range_mode` ("auto" by default: as long as the drawing when it has pen timing,
+    from `start`, the scene's start by default; else the scene's range). Returns the BakeSummary."""
     arm, new = _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing,
-                    settings)
+                    settings, range_mode, start)
     summary = _bake(context, arm, new)
     arm.spacetime_sketch.active_motion = store.names(arm).index(new.name)
     return summary
 
 
-def create_motion(context, stroke, armature_name, from_bone, to_bone, camera="", frames=None, motion=None,
-                  replace_existing=False, **settings):
+def create_motion(context, stroke, armature_name, from_bone, to_bone, camera="", frames=None, motion=None, range_mode=None,
+            start=None,                   replace_existing=False, **settings):
     """As bake_new, but the motion is only stored (the panel's New Motion: set it up, then Bake).
     Returns its name."""
     arm, new = _new(context, stroke, armature_name, from_bone, to_bone, camera, frames, motion, replace_existing,
-                    settings)
+                    settings, range_mode, start)
     index = store.write(arm, M.as_stored(new))
     arm.spacetime_sketch.active_motion = index
     return new.name
@@ -171,11 +176,7 @@ def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="fr
         raise BakeError(f"a key's time must be one of {', '.join(M.KEY_TIMES)}, not {time!r}")
     before, after = M.interval_offsets(frame, interval) if interval is not None else (None, None)
 
-    def change(motion):
-        frames = motion.frames or (context.scene.frame_start, context.scene.frame_end)
-        if not frames[0] <= frame <= frames[1]:
-            raise BakeError(f"frame {frame} lies outside motion {motion.name!r}'s frames {frames[0]}-{frames[1]}: "
-                            "over-sketch inside them")
+    def change(motion):  # (a key outside the motion's frames is refused by the bake)
         layer = _over_sketch_layer(motion, gp.name, lay.name)
         if layer is None:
             layer = M.Layer(name=M.unique_name(lay.name, {x.name for x in motion.layers}), kind=M.OVERSKETCH,
@@ -237,18 +238,25 @@ def remove_motion(arm, name):
     store.remove(arm, name)
 
 
-def set_settings(context, arm, name, bake=True, frames=None, use_scene_range=False, camera=None, **settings):
-    """Changes a stored motion's settings (the panel's, by the same names; frames and camera too)."""
+def set_settings(context, arm, name, bake=True, frames=None, range_mode=None, start=None, camera=None, **settings):
+    """Changes a stored motion's settings (the panel's, by the same names), its frames (`frames`: a
+    range of its own; or `range_mode`, and `start` for a motion as long as its drawing) and camera."""
     s_words = {k: v for k, v in settings.items() if v is not None}
 
     def change(motion):
         s = settings_from(**{**{k: v for k, v in motion.settings.__dict__.items() if v is not None}, **s_words})
         out = replace(motion, settings=s)
-        if use_scene_range:
-            out = replace(out, frames=None)
-        elif frames is not None:
+        if frames is not None:
             check_frames(*frames)
-            out = replace(out, frames=tuple(frames))
+            out = replace(out, frames=tuple(frames), range="custom")
+        elif range_mode is not None:
+            if range_mode not in M.RANGES:
+                raise BakeError(f"a motion's range must be one of {', '.join(M.RANGES)}, not {range_mode!r}")
+            if range_mode == "custom" and out.frames is None:
+                raise BakeError("a range of the motion's own needs its frames (--frames START:END)")
+            out = replace(out, range=range_mode)
+        if start is not None:
+            out = replace(out, start=int(start))
         if camera is not None:
             if camera:
                 _object(camera, 'CAMERA', "camera")
@@ -349,11 +357,13 @@ def describe(arm, m):
     s = m.settings
     return {
         "armature": arm.name, "motion": m.name, "from": m.from_bone, "to": m.to_bone,
-        "camera": m.camera or None, "frames": list(m.frames) if m.frames else "scene",
+        "camera": m.camera or None, "range": m.range,
+        **({"frames": list(m.frames)} if m.range == "custom" else {}),
+        **({"start": m.start} if m.range in ("auto", "drawing") else {}),
         "settings": {"lines": s.lines, "behavior": s.behavior, "timing": s.timing, "stretch": s.stretch,
                      "max_stretch": s.max_stretch, "joints": s.joints, "bone_stretch": s.bone_stretch,
                      "inherit_stretch": s.inherit_stretch, "keys": s.keys, "tolerance": s.tolerance,
-                     "key_span": s.key_span, "allow_bones": list(s.allow_bones)},
+                     "key_span": s.key_span, "speed": s.speed, "allow_bones": list(s.allow_bones)},
         "layers": [{"name": layer.name, "kind": layer.kind, "stroke": layer.stroke, "gp_layer": layer.gp_layer,
                     "mute": layer.mute, **({"frame": layer.frame} if layer.kind == M.BASE else {}),
                     **({"keys": [{"frame": k.frame,

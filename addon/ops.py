@@ -73,8 +73,9 @@ def _new_from_draft(context, bake=True):
     s.armature = arm
     name = M.unique_name(M.default_name(s.from_bone, s.to_bone), set(arm.spacetime_sketch.motions.keys()))
     make = operations.bake_new if bake else operations.create_motion
+    # As long as the drawing (when drawn with a pen), from the current frame: where the animator is.
     out = make(context, s.stroke.name, arm.name, s.from_bone, s.to_bone, camera=s.camera.name if s.camera else "",
-               motion=name)
+               motion=name, start=context.scene.frame_current)
     return out.line() if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
 
 

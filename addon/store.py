@@ -54,6 +54,11 @@ LABELS = {
                                          "more where needed to keep every joint within the tolerance on screen")},
     "kind": {M.BASE: ("Base", "The motion's base: a space-time curve or key lines"),
              M.OVERSKETCH: ("Over-sketch", "Keys drawn over the body, one per keyframe of its Grease Pencil layer")},
+    "range": {"auto": ("Automatic", "As long as the drawing when the base stroke has pen timing, else the scene's "
+                                    "range"),
+              "drawing": ("As Drawn", "The drawing's own duration at the motion's speed, from its start frame"),
+              "scene": ("Scene", "The scene's frame range"),
+              "custom": ("Custom", "Frames of the motion's own")},
     "time": {"frame": ("Frame", "The key's time is its keyframe's frame"),
              "curve": ("Nearest on Curve", "The key's time is when the body passes the curve's point nearest to it")},
 }
@@ -111,7 +116,12 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
     camera: bpy.props.PointerProperty(name="Camera", type=bpy.types.Object, poll=_is_camera,
                                       description="The camera the strokes are seen through (empty: the scene's camera)")
     camera_name: bpy.props.StringProperty()
-    use_scene_range: bpy.props.BoolProperty(name="Scene Range", default=True, description="Bake over the scene's frame range")
+    range_mode: bpy.props.EnumProperty(name="Range", items=_items(M.RANGES, LABELS["range"]), default="auto")
+    start_frame: bpy.props.IntProperty(name="Start", default=1,
+                                       description="A motion as long as its drawing starts at this frame")
+    speed: bpy.props.FloatProperty(name="Speed", default=1.0, min=0.01, soft_max=10.0,
+                                   description="A motion as long as its drawing: how many times as fast as drawn "
+                                               "(1: real time at the scene's frame rate)")
     frame_start: bpy.props.IntProperty(name="Start", default=1)
     frame_end: bpy.props.IntProperty(name="End", default=100)
     lines: _setting("lines", name="Lines")
@@ -196,7 +206,7 @@ def _read_motion(m):
     s = M.Settings(lines=m.lines, behavior=m.behavior, timing=m.timing, stretch=m.stretch,
                    max_stretch=m.max_stretch if m.use_max_stretch else None, joints=m.joints,
                    bone_stretch=m.bone_stretch, inherit_stretch=m.inherit_stretch, keys=m.keys,
-                   tolerance=m.tolerance, key_span=m.key_span,
+                   tolerance=m.tolerance, key_span=m.key_span, speed=m.speed,
                    allow_bones=tuple(b.strip() for b in m.allow_bones.split(",") if b.strip()))
     layers = []
     for lay in m.layers:
@@ -207,8 +217,8 @@ def _read_motion(m):
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
                     camera=m.camera.name if m.camera is not None else m.camera_name,
-                    frames=None if m.use_scene_range else (m.frame_start, m.frame_end), settings=s, layers=layers,
-                    camera_found=camera_found)
+                    frames=(m.frame_start, m.frame_end) if m.range_mode == "custom" else None, range=m.range_mode,
+                    start=m.start_frame, settings=s, layers=layers, camera_found=camera_found)
 
 
 def read(arm):
@@ -294,7 +304,8 @@ def write(arm, motion, index=None):
     cam = bpy.data.objects.get(motion.camera) if motion.camera and motion.camera_found else None
     m.camera = cam if cam is not None and cam.type == 'CAMERA' else None
     m.camera_name = motion.camera
-    m.use_scene_range = motion.frames is None
+    m.range_mode = motion.range
+    m.start_frame = motion.start
     if motion.frames is not None:
         m.frame_start, m.frame_end = motion.frames
     s = motion.settings
@@ -307,6 +318,7 @@ def write(arm, motion, index=None):
     m.inherit_stretch = s.inherit_stretch
     m.tolerance = s.tolerance
     m.key_span = s.key_span
+    m.speed = s.speed
     m.allow_bones = ", ".join(s.allow_bones)
     # Layers: the stored list made to match, item by item (kept items keep their place in the UI).
     while len(m.layers) > len(motion.layers):

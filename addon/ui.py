@@ -186,11 +186,14 @@ class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):
             col.prop(m, "tolerance")
         col.prop(m, "key_span")
         col.prop(m, "allow_bones")
-        col.prop(m, "use_scene_range")
-        if not m.use_scene_range:
+        col.prop(m, "range_mode")
+        if m.range_mode == "custom":
             row = col.row(align=True)
             row.prop(m, "frame_start")
             row.prop(m, "frame_end")
+        elif m.range_mode in ("auto", "drawing"):
+            col.prop(m, "start_frame")
+            col.prop(m, "speed")
 
 
 class SPACETIME_SKETCH_PT_new(_MotionPanel, bpy.types.Panel):

@@ -137,7 +137,7 @@ add_custom_command(OUTPUT ${_demo}/demo.blend ${_demo}/demo.png
           -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
   COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${_demo}/user
           ${STS_PACKAGING_BLENDER} -b ${_demo}/shot.blend --command spacetime_sketch bake
-          --stroke Stroke --armature Worm --chain spine.00:spine.07 --output ${_demo}/demo.blend
+          --stroke Stroke --armature Worm --chain spine.00:spine.07 --scene-range --output ${_demo}/demo.blend
   COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1 ${_demo}/demo.blend
           -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py -- ${_demo}/demo.png 12
   DEPENDS ${STS_ZIP} ${CMAKE_CURRENT_SOURCE_DIR}/demo/make_scene.py ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py

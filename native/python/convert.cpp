@@ -300,6 +300,7 @@ void result_dict(py::dict& out, sts::BakeResult&& r, const sts::ChainRest& chain
   out["timing_source"] = sts::to_string(r.timing.source);
   out["timing_note"] = r.timing.note;
   out["samples_retimed"] = r.timing.samples_retimed;
+  out["duration"] = r.timing.duration;
   out["body_ratio"] = r.body_ratio;
   out["joint_parameters"] = array(r.joint_parameters.data(), {r.joint_parameters.size()});
   // One (F, n, 10) array, and views of it per channel group (no copies).

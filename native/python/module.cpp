@@ -66,7 +66,8 @@ py::tuple clean_timing(const Array& points, const std::optional<Array>& delta_ti
   Eigen::VectorXd dt;
   if (delta_time) dt = Eigen::Map<const Eigen::VectorXd>(delta_time->data(), delta_time->size());
   const sts::TimingResult r = sts::clean_timing(p, dt);
-  return py::make_tuple(sts_py::array(r.u.data(), {r.u.size()}), sts::to_string(r.source), r.note, r.samples_retimed);
+  return py::make_tuple(sts_py::array(r.u.data(), {r.u.size()}), sts::to_string(r.source), r.note, r.samples_retimed,
+                        r.duration);
 }
 
 constexpr const char* kBakeDoc = R"(A motion matched to a body line of bones at every frame: its base and
@@ -133,7 +134,8 @@ PYBIND11_MODULE(spacetime_sketch_native, m) {
   m.def("clean_timing", &clean_timing, py::arg("points"), py::arg("delta_time") = py::none(),
         R"(Parameter u in [0, 1] of each stroke sample, from the pen's timing when it is usable.
 
-Returns (u, source, note, samples_retimed); source is "pen" or "index".)");
+Returns (u, source, note, samples_retimed, duration); source is "pen" or "index"; duration: how long the
+drawing took in seconds once cleaned (pen timing; 0 otherwise).)");
   m.def("followed_line", &followed_line, py::arg("points_vp"), py::arg("u"), py::arg("corners") = py::none(),
         R"(The line a curve's bake makes the body follow, in one view: a C1 curve through the
 stroke's samples (N x 2 view-plane points, their u), with corners at the given samples (a bake's

@@ -306,6 +306,7 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   r.u(0) = 0.0;
   r.u(n - 1) = 1.0;
   r.samples_retimed = retimed;
+  r.duration = cleaned(n - 1) - cleaned(0);
   std::string text = note.str();
   if (text.size() >= 2) text.resize(text.size() - 2);
   r.note = text.empty() ? "pen timing" : "pen timing: " + text;

@@ -23,7 +23,11 @@ def addon(module=""):
 
 def bake(stroke, armature, from_bone, to_bone, **kw):
     """A bake as the command line's `bake` makes it: a new motion of the armature (replacing one of
-    the same name) whose base is the stroke's active layer, stored and baked. Returns the summary."""
+    the same name) whose base is the stroke's active layer, stored and baked. Returns the summary.
+    Without frames or range_mode the motion bakes over the scene's range (the tests that check a
+    motion as long as its drawing say so)."""
+    if "frames" not in kw and "range_mode" not in kw:
+        kw["range_mode"] = "scene"
     return addon("operations").bake_new(bpy.context, stroke, armature, from_bone, to_bone, replace_existing=True, **kw)
 
 
@@ -36,6 +40,7 @@ def panel_bake(gp, arm, from_bone, to_bone, **settings):
         arm.spacetime_sketch.motions.remove(0)
     assert bpy.ops.spacetime_sketch.new_motion() == {'FINISHED'}
     motion = arm.spacetime_sketch.motions[arm.spacetime_sketch.active_motion]
+    motion.range_mode = "scene"  # (unless the settings say otherwise)
     for key, value in settings.items():
         setattr(motion, key, value)
     return bpy.ops.spacetime_sketch.bake()

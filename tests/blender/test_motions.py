@@ -68,7 +68,7 @@ def test_a_bake_stores_its_motion_with_every_setting():
     (item,) = rig.spacetime_sketch.motions
     assert rig.spacetime_sketch.version == U.addon("motion").DATA_VERSION
     assert (item.name, item.from_bone, item.to_bone, item.camera) == ("b0-b2", "b0", "b2", cam)
-    assert (item.use_scene_range, item.frame_start, item.frame_end) == (False, 3, 40)
+    assert (item.range_mode, item.frame_start, item.frame_end) == ("custom", 3, 40)
     assert (item.timing, item.behavior, item.joints, item.bone_stretch, item.keys) == \
         ("arc", "path", "even", "volume", "sparse")
     assert item.inherit_stretch and item.use_max_stretch
@@ -334,7 +334,7 @@ def test_copy_motion_on_the_command_line(tmp_path):
     path = os.path.join(U.tmp_dir(), f"copy-{os.getpid()}.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     r = U.run_command(path, "bake", "--stroke", "Swim", "--armature", shark, "--chain",
-                      f"{spec['root']}:{spec['tip']}", "--motion", "swim", "--timing", "arc")
+                      f"{spec['root']}:{spec['tip']}", "--motion", "swim", "--timing", "arc", "--scene-range")
     assert r.returncode == 0, r.stderr
     r = U.run_command(path, "copy-motion", "--armature", shark, "--motion", "swim", "--to-armature", wolf,
                       "--chain", f"{wolf_spec['root']}:{wolf_spec['tip']}", "--name", "swim", "--share-strokes")

@@ -89,6 +89,12 @@ double max_neighbour_speed_ratio(const Eigen::MatrixXd& points, const Eigen::Vec
 
 // ----- Index fallback --------------------------------------------------------------------------
 
+TEST(Timing, NoDurationWithoutPenTiming) {
+  const Eigen::MatrixXd p = line_at(Eigen::VectorXd::LinSpaced(5, 0.0, 4.0));
+  EXPECT_EQ(clean_timing(p, Eigen::VectorXd()).duration, 0.0);
+  EXPECT_EQ(arc_length_parameter(p).duration, 0.0);
+}
+
 TEST(Timing, NoPenTimingFallsBackToIndex) {
   const TimingResult r = clean_timing(straight_line(5), Eigen::VectorXd());
   EXPECT_EQ(r.source, TimingSource::kIndex);
@@ -205,6 +211,7 @@ TEST(Timing, SteadyPenOnStraightLineGivesArcLengthParameter) {
     EXPECT_EQ(r.source, TimingSource::kPen);
     expect_valid_parameter(r, n);
     EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 1e-12));
+    EXPECT_NEAR(r.duration, d(n - 1) / speed, 1e-12);  // how long the drawing took
     // The index parameter would differ clearly on this spacing.
     EXPECT_GT((Eigen::VectorXd::LinSpaced(n, 0.0, 1.0) - d / d(n - 1)).cwiseAbs().maxCoeff(), 0.05);
   }
@@ -489,6 +496,9 @@ void expect_long_first_gap_retimed(int n) {
   // ... and the rest stays steady.
   for (Eigen::Index k = 1; k < v.size(); ++k) EXPECT_NEAR(v(k) / typical, 1.0, 1e-9);
   EXPECT_GT(r.samples_retimed, 0);
+  // The drawing lasts as long as it took at its own speed: the re-timed first gap counts at the
+  // steady 0.01 s a segment too, not as its recorded 0.9 s wait.
+  EXPECT_NEAR(r.duration, 0.01 * (n - 1), 1e-9);
 }
 
 TEST(Timing, LongFirstGapIsRetimed) {

@@ -30,6 +30,9 @@ struct TimingResult {
   // Pen timing only: how many samples had their time re-estimated (bursts, first gap, disorder;
   // not the speed jitter filter of step 6, which moves nearly every sample a little).
   int samples_retimed = 0;
+  // Pen timing only: how long the drawing took, in seconds, once cleaned (a long first gap
+  // re-timed); 0 otherwise. What a motion lasts by default: the drawing's own duration.
+  double duration = 0.0;
 };
 
 // Parameterises a stroke of N >= 2 samples.

@@ -1,0 +1,107 @@
+"""What a newcomer hits in the first ten minutes (issue 11), headless: a motion lasts as long as it was
+drawn (point 3)."""
+
+import json
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+
+operations = U.addon("operations")
+BakeError = U.addon("errors").BakeError
+
+
+def scene_with(name="arc_bursty", fps=24, frames=(1, 250), current=1):
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = frames
+    scene.render.fps, scene.render.fps_base = fps, 1.0
+    scene.frame_current = current
+    U.add_camera(orthographic=True)
+    points, delta_time = U.recorded_stroke(name)
+    U.add_stroke("Stroke", points, delta_time)
+    U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0)])
+    return scene, points, delta_time
+
+
+def duration(points, delta_time):
+    import spacetime_sketch_native as native
+    return native.clean_timing(points, delta_time)[4]
+
+
+def bake(**kw):
+    return operations.bake_new(bpy.context, "Stroke", "Rig", "b0", "b2", replace_existing=True, **kw)
+
+
+def test_a_pen_stroke_lasts_as_long_as_it_was_drawn():
+    scene, points, delta_time = scene_with()
+    seconds = duration(points, delta_time)
+    assert 1.0 < seconds < 3.0  # the recording took about two seconds
+    summary = bake()
+    assert summary.frames == (1, 1 + round(seconds * 24))
+    assert f"the drawing's {seconds:.2g} s at 24 fps" in summary.line()
+    # The keys span exactly those frames.
+    keys = U.all_keys(bpy.data.objects["Rig"])[('pose.bones["b1"].rotation_quaternion', 0)]
+    assert keys[0, 0] == 1 and keys[-1, 0] == summary.frames[1] and len(keys) == summary.frames[1]
+    # Twice as fast: half the frames; at 48 fps: twice as many; from a start of its own.
+    assert bake(speed=2.0).frames == (1, 1 + round(seconds * 12))
+    scene.render.fps = 48
+    assert bake(start=30).frames == (30, 30 + round(seconds * 48))
+    assert "the drawing's" in bake(start=30).line()
+
+
+def test_the_scene_range_or_a_range_of_ones_own_remain_options():
+    scene, points, delta_time = scene_with()
+    summary = bake(range_mode="scene")
+    assert summary.frames == (1, 250) and "(the scene's range)" in summary.line()
+    summary = bake(frames=(10, 70))
+    assert summary.frames == (10, 70) and "(its own range)" in summary.line()
+
+
+def test_without_pen_timing_or_with_key_lines_the_scene_range_applies():
+    scene, points, _ = scene_with()
+    U.add_stroke("Plain", points)  # no delta_time: a stroke drawn from a script
+    summary = operations.bake_new(bpy.context, "Plain", "Rig", "b0", "b2", motion="plain")
+    assert summary.frames == (1, 250)
+    # As long as its drawing, explicitly: refused with the reason.
+    with pytest.raises(BakeError, match="lasts as long as its drawing, but its base stroke has no pen timing"):
+        operations.bake_new(bpy.context, "Plain", "Rig", "b0", "b2", motion="drawn", range_mode="drawing")
+
+
+def test_a_drawing_longer_than_the_scene_says_how_to_fit_it():
+    scene, points, delta_time = scene_with(frames=(1, 30))
+    seconds = duration(points, delta_time)
+    with pytest.raises(BakeError, match=r"lasts as long as its drawing, .* s: frames 1-\d+ go outside the scene's "
+                                        r"frames 1-30: widen the scene's frame range, raise the motion's speed") as info:
+        bake()
+    assert "\n" not in str(info.value)
+    assert bpy.data.objects["Rig"].animation_data is None
+    assert bake(speed=round(seconds * 24 / 29 + 0.5, 1)).frames[1] <= 30
+
+
+def test_the_panel_starts_a_new_motion_at_the_current_frame():
+    scene, points, delta_time = scene_with(current=40)
+    s = scene.spacetime_sketch
+    s.stroke, s.armature, s.from_bone, s.to_bone = bpy.data.objects["Stroke"], bpy.data.objects["Rig"], "b0", "b2"
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+    (m,) = bpy.data.objects["Rig"].spacetime_sketch.motions
+    assert (m.range_mode, m.start_frame) == ("auto", 40)
+    keys = U.all_keys(bpy.data.objects["Rig"])[('pose.bones["b1"].rotation_quaternion', 0)]
+    assert keys[0, 0] == 40 and keys[-1, 0] == 40 + round(duration(points, delta_time) * 24)
+
+
+def test_the_command_line_starts_at_the_range_start_and_takes_speed(tmp_path):
+    scene, points, delta_time = scene_with(frames=(5, 250), current=100)
+    path = os.path.join(U.tmp_dir(), f"speed-{os.getpid()}.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    report = os.path.join(U.tmp_dir(), f"speed-{os.getpid()}.json")
+    r = U.run_command(path, "bake", "--stroke", "Stroke", "--armature", "Rig", "--chain", "b0:b2", "--speed", "0.5",
+                      "--report", report)
+    assert r.returncode == 0, r.stderr
+    data = json.load(open(report))
+    seconds = duration(points, delta_time)
+    assert data["frames"] == [5, 5 + round(seconds * 48)] and data["frames_from"].startswith("the drawing's")
+    r = U.run_command(path, "set", "--armature", "Rig", "--motion", "b0-b2", "--range", "scene")
+    assert r.returncode == 0 and "over frames 5-250 (the scene's range)" in r.stdout, r.stderr
