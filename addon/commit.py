@@ -43,6 +43,7 @@ class BakeSummary:
     sketched_keys: list = None  # over-sketched keys: [{"layer", "frame", "interval", "replaces_key_line", "reversed"}]
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
     frames_from: str = ""       # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
+    warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
     # The core's solution, for checks and tools (not in the report): per frame of the range.
     key_frames: int = 0         # sparse keys: how many key frames (each bone channel has one key on each)
     key_error: float = 0.0      # sparse keys: the largest drift of a joint on screen over the line's length
@@ -62,7 +63,21 @@ class BakeSummary:
                 "cusps_found": self.cusps, "loops_found": self.loops, "bone_stretch": self.bone_stretch,
                 "common_ancestor": self.common, "out_of_reach": self.out_of_reach,
                 "key_frames": self.key_frames or (self.frames[1] - self.frames[0] + 1),
-                "frames_from": self.frames_from, "key_error": self.key_error, "sketched_keys": self.sketched_keys or [], "notes": self.notes}
+                "frames_from": self.frames_from, "key_error": self.key_error, "sketched_keys": self.sketched_keys or [], "notes": self.notes,
+                "warnings": self.warnings}
+
+    # The words the interface uses for the settings a bake changes.
+    _SETTING_WORDS = {"inherit_scale=NONE": "Inherit Scale: None", "rotation_mode=QUATERNION": "Quaternion rotation"}
+
+    def short_line(self):
+        """What the status bar shows (the full line() goes to the Info editor and the command line):
+        what was baked, how many keys, what it changed, in the interface's words."""
+        bones = len(self.chain)
+        text = (f"Baked {self.motion!r}: {bones} bone{'s' if bones != 1 else ''}, frames {self.frames[0]}-"
+                f"{self.frames[1]}, {self.keys:,} keys")
+        for setting, names in self.changed_settings.items():
+            text += f"; set {self._SETTING_WORDS.get(setting, setting)} on {len(names)} bone{'s' if len(names) != 1 else ''}"
+        return text
 
     def line(self):
         text = (f"baked motion {self.motion!r}: {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
@@ -93,6 +108,8 @@ class BakeSummary:
             text += ", ".join(f"{k['frame']:g}" for k in self.sketched_keys)
         for note in self.notes:
             text += f"; {note}"
+        for warning in self.warnings:
+            text += f"; warning: {warning}"
         for setting, bones in self.changed_settings.items():
             names = bones[0] if len(bones) == 1 else f"{bones[0]}..{bones[-1]}"
             text += f"; set {setting} on {len(bones)} bone{'s' if len(bones) != 1 else ''} ({names})"
@@ -168,7 +185,7 @@ def commit(gathered, pending):
                        fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
-                       common=g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why,
+                       common=g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why, warnings=list(g.warnings),
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),

@@ -42,6 +42,7 @@ class Gathered:
     points: int                 # how many stroke points the base read
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
     range_why: str = ""         # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
+    warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
 
     @property
     def chain(self):
@@ -125,6 +126,58 @@ def check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
     raise BakeError(f"{what} {verb} camera {cam.name!r} (point {point} at depth {depth_min:.3g} at frame "
                     f"{list(frame_numbers)[frame]}; clip start {near:g}): move the camera back so that the whole "
                     "stroke lies in front of it")
+
+
+# [R] A stroke drawn on a plane turned more than this from facing the camera is foreshortened enough
+# (lengths shortened by more than 13%) to say so: the line of action lives in the camera's view plane.
+FORESHORTENED_DEGREES = 30.0
+
+
+def view_warnings(scene, cam, world_from_camera, points_ws, what, frame_numbers):
+    """What is wrong with a stroke as the bake's camera sees it, in one line each (the bake still
+    runs): drawn on a plane far from facing the camera, or partly outside the camera's frame.
+    world_from_camera: F x 4 x 4 (scale removed), one per frame of frame_numbers."""
+    out = []
+    points = np.asarray(points_ws, dtype=np.float64)
+    if len(points) < 2:
+        return out
+    m0 = world_from_camera[0]
+    centre = points.mean(axis=0)
+    view = -m0[:3, 2] if cam.data.type == 'ORTHO' else centre - m0[:3, 3]
+    view = view / (np.linalg.norm(view) or 1.0)
+    _, sv, vt = np.linalg.svd(points - centre, full_matrices=False)
+    if sv[0] > 0.0 and len(sv) > 1 and sv[1] > 0.05 * sv[0]:
+        # A drawing plane: the angle between its normal and the view direction.
+        normal = vt[-1]
+        angle = float(np.degrees(np.arccos(min(1.0, abs(float(normal @ view))))))
+    elif sv[0] > 0.0:
+        # A straight stroke: how far it turns away from the view plane.
+        angle = float(np.degrees(np.arcsin(min(1.0, abs(float(vt[0] @ view))))))
+    else:
+        angle = 0.0
+    if angle > FORESHORTENED_DEGREES:
+        out.append(f"{what} is drawn on a plane turned {angle:.0f} degrees away from camera {cam.name!r}, which sees "
+                   "it foreshortened: draw it looking through the camera (Look Through Camera in the panel)")
+    # Inside the camera's frame (its view frame, shift and sensor fit included), at the first, middle
+    # and last frames.
+    corners = np.array([tuple(c) for c in cam.data.view_frame(scene=scene)])
+    lo, hi = corners[:, :2].min(axis=0), corners[:, :2].max(axis=0)
+    depth = -corners[0, 2]
+    picks = sorted({0, len(frame_numbers) // 2, len(frame_numbers) - 1})
+    for k in picks:
+        inv = np.linalg.inv(world_from_camera[k])
+        p_cs = points @ inv[:3, :3].T + inv[:3, 3]
+        if cam.data.type == 'ORTHO':
+            xy = p_cs[:, :2]
+        else:
+            z = np.where(p_cs[:, 2] < 0.0, -p_cs[:, 2], np.nan)
+            xy = p_cs[:, :2] * (depth / z)[:, None]
+        outside = ~((xy >= lo) & (xy <= hi)).all(axis=1)
+        if outside.any():
+            out.append(f"{int(outside.sum())} of the {len(points)} points of {what} lie outside camera {cam.name!r}'s "
+                       f"frame at frame {list(frame_numbers)[k]}: the body will leave the shot there")
+            break
+    return out
 
 
 def _enum_identifiers(struct, prop, _cache={}):
@@ -323,6 +376,10 @@ def gather(context, motion, arm):
             check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
         base = {"kind": "key_lines", "lines_ws": [p for _, p in keys], "t": (key_frames - frames[0]) / span,
                 "world_from_camera": key_cameras}
+        warnings = []
+        for (frame, points), camera_ws in zip(keys, key_cameras):
+            warnings += view_warnings(scene, cam, camera_ws[None], points, f"the key line at frame {frame} of {gp.name!r}",
+                                      [frame])
         points_count = sum(len(p) for _, p in keys)
         where = (f"layer {gp_layer.name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames "
                  + ", ".join(str(int(f)) for f in key_frames))
@@ -330,6 +387,7 @@ def gather(context, motion, arm):
         points_ws, delta_time = curve
         where = f"layer {gp_layer.name!r}, frame {updated_base.frame}"
         check_in_front(cam, world_from_camera, frame_numbers, points_ws, f"the stroke of {gp.name!r}")
+        warnings = view_warnings(scene, cam, world_from_camera, points_ws, f"the stroke of {gp.name!r}", frame_numbers)
         base = {"kind": "curve", "stroke_ws": points_ws, "delta_time": delta_time, "timing": s.timing,
                 "stretch": s.stretch, "behavior": s.behavior,
                 "max_stretch": float("inf") if s.max_stretch is None else s.max_stretch}
@@ -367,6 +425,8 @@ def gather(context, motion, arm):
             camera_ws = world_matrices(scene, [key.frame], cam)[0][0]
             check_in_front(cam, camera_ws[None], [key.frame], points_ws,
                            f"the key at frame {key.frame} of {where_layer}")
+            warnings += view_warnings(scene, cam, camera_ws[None], points_ws,
+                                      f"the key at frame {key.frame} of {where_layer}", [key.frame])
             entry = {"t": time_of(key.frame), "time": "given" if key.time == "frame" else "curve",
                      "points_ws": points_ws, "world_from_camera": camera_ws, "relative": key.relative,
                      "before": None if key.before is None else key.before / span,
@@ -394,7 +454,7 @@ def gather(context, motion, arm):
                     frames=frames, inherit_scale=inherit_scale, rig=rig, base=base, layers=layers,
                     layer_names=layer_names, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
-                    points=points_count, notes=notes, range_why=range_why)
+                    points=points_count, notes=notes, range_why=range_why, warnings=warnings)
 
 
 def reference_s():

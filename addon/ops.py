@@ -29,6 +29,24 @@ def active_motion(context):
     return arm, store.motions[min(max(store.active_motion, 0), len(store.motions) - 1)]
 
 
+class Baked:
+    """What an operator that baked says: the full line (summary.line(), with `what` done first) to
+    the Info editor, then a short line that fits the status bar, in the interface's words; with a
+    warning about the strokes, that line is a warning."""
+
+    def __init__(self, summary, what=""):
+        self.summary, self.what = summary, what
+
+    def report(self, op):
+        prefix = f"{self.what}; " if self.what else ""
+        op.report({'INFO'}, prefix + self.summary.line())
+        short = (self.what[:1].upper() + self.what[1:] + "; " if self.what else "") + self.summary.short_line()
+        if self.summary.warnings:
+            op.report({'WARNING'}, f"{short}. Warning: {self.summary.warnings[0]}")
+        else:
+            op.report({'INFO'}, short)
+
+
 class _Operation(bpy.types.Operator):
     """Runs self.run(context), reporting its BakeError in one line (CANCELLED: nothing changed)."""
 
@@ -44,7 +62,9 @@ class _Operation(bpy.types.Operator):
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
-        if message:
+        if isinstance(message, Baked):
+            message.report(self)
+        elif message:
             self.report({'INFO'}, message)
         return {'FINISHED'}
 
@@ -64,19 +84,20 @@ def _new_from_draft(context, bake=True):
     from . import motion as M
     s = context.scene.spacetime_sketch
     arm = panel_armature(context)
-    missing = [what for what, value in (("a stroke (Grease Pencil object)", s.stroke), ("an armature", arm))
-               if value is None]
+    missing = [what for what, given in (("a stroke (Grease Pencil object)", s.stroke is not None),
+                                        ("an armature", arm is not None),
+                                        ("the body line's From and To bones", bool(s.from_bone and s.to_bone)))
+               if not given]
     if missing:
-        raise BakeError(f"choose {' and '.join(missing)} first")
-    if not s.from_bone or not s.to_bone:
-        raise BakeError("choose the body line's From and To bones first (or press From Selected Bones in pose mode)")
+        hint = " (From Selected Bones fills them in pose mode)" if "From" in missing[-1] else ""
+        raise BakeError(f"choose {', '.join(missing[:-1]) + ' and ' if len(missing) > 1 else ''}{missing[-1]} first{hint}")
     s.armature = arm
     name = M.unique_name(M.default_name(s.from_bone, s.to_bone), set(arm.spacetime_sketch.motions.keys()))
     make = operations.bake_new if bake else operations.create_motion
     # As long as the drawing (when drawn with a pen), from the current frame: where the animator is.
     out = make(context, s.stroke.name, arm.name, s.from_bone, s.to_bone, camera=s.camera.name if s.camera else "",
                motion=name, start=context.scene.frame_current)
-    return out.line() if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
+    return Baked(out) if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
 
 
 class SPACETIME_SKETCH_OT_bake(_Operation):
@@ -91,7 +112,7 @@ class SPACETIME_SKETCH_OT_bake(_Operation):
         if m is None:
             return _new_from_draft(context)
         context.scene.spacetime_sketch.armature = arm
-        return operations.rebake(context, arm, m.name).line()
+        return Baked(operations.rebake(context, arm, m.name))
 
 
 class SPACETIME_SKETCH_OT_bake_all(_Operation):
@@ -147,7 +168,8 @@ class SPACETIME_SKETCH_OT_copy_motion(_Operation):
         target = s.copy_armature
         from . import motion as M
         new_name = M.unique_name(M.default_name(s.copy_from, s.copy_to), set(target.spacetime_sketch.motions.keys()))
-        return operations.copy_motion(context, arm, name, target, s.copy_from, s.copy_to, new_name=new_name).line()
+        return Baked(operations.copy_motion(context, arm, name, target, s.copy_from, s.copy_to, new_name=new_name),
+                     f"copied motion {name!r} to {target.name!r}")
 
 
 class SPACETIME_SKETCH_OT_add_layer(_Operation):
@@ -194,7 +216,7 @@ class SPACETIME_SKETCH_OT_remove_layer(_LayerOperation):
         summary = operations.edit_layer(context, arm, name, layer, remove=True)
         item = arm.spacetime_sketch.motions[name]
         item.active_layer = min(index, len(item.layers) - 1)
-        return f"removed layer {layer!r}; {summary.line()}"
+        return Baked(summary, f"removed layer {layer!r}")
 
 
 class SPACETIME_SKETCH_OT_move_layer(_LayerOperation):
@@ -211,7 +233,7 @@ class SPACETIME_SKETCH_OT_move_layer(_LayerOperation):
         summary = operations.edit_layer(context, arm, name, layer, move=self.direction)
         item = arm.spacetime_sketch.motions[name]
         item.active_layer = next(k for k, x in enumerate(item.layers) if x.name == layer)
-        return f"moved layer {layer!r} {self.direction}; {summary.line()}"
+        return Baked(summary, f"moved layer {layer!r} {self.direction}")
 
 
 class SPACETIME_SKETCH_OT_mute_layer(_LayerOperation):
@@ -226,7 +248,7 @@ class SPACETIME_SKETCH_OT_mute_layer(_LayerOperation):
         layer = item.layers[index]
         mute = not layer.mute
         summary = operations.edit_layer(context, arm, name, layer.name, mute=mute)
-        return f"{'muted' if mute else 'unmuted'} layer {item.layers[index].name!r}; {summary.line()}"
+        return Baked(summary, f"{'muted' if mute else 'unmuted'} layer {item.layers[index].name!r}")
 
 
 class SPACETIME_SKETCH_OT_draw_key(_Operation):

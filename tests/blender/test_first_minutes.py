@@ -105,3 +105,109 @@ def test_the_command_line_starts_at_the_range_start_and_takes_speed(tmp_path):
     assert data["frames"] == [5, 5 + round(seconds * 48)] and data["frames_from"].startswith("the drawing's")
     r = U.run_command(path, "set", "--armature", "Rig", "--motion", "b0-b2", "--range", "scene")
     assert r.returncode == 0 and "over frames 5-250 (the scene's range)" in r.stdout, r.stderr
+
+
+# --- Point 2: a stroke drawn from another view is caught -------------------------------------------
+
+def default_camera(name="Camera"):
+    """Blender's default scene camera: at (7.36, -6.93, 4.96), looking at the origin at an angle."""
+    cam = U.add_camera(name=name, orthographic=False, location=(7.3589, -6.9258, 4.9583),
+                       rotation=(np.radians(63.6), 0.0, np.radians(46.7)))
+    return cam
+
+
+def front_view_stroke(n=40):
+    """A stroke drawn in Blender's front view: on the plane y = 0 (the default drawing plane then)."""
+    x = np.linspace(-1.5, 1.5, n)
+    return np.column_stack([x, np.zeros(n), 1.0 + 0.4 * np.sin(2.0 * x)])
+
+
+def camera_view_stroke(cam, n=40, depth=8.0, width=1.2):
+    """The same shape drawn looking through the camera: on a plane facing it, `depth` in front."""
+    m = np.array(cam.matrix_world.normalized())
+    right, up, back = m[:3, 0], m[:3, 1], m[:3, 2]
+    x = np.linspace(-1.0, 1.0, n)
+    centre = m[:3, 3] - depth * back
+    return centre + width * (x[:, None] * right + 0.3 * np.sin(2.0 * x)[:, None] * up)
+
+
+def newcomer_scene():
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = 1, 40
+    cam = default_camera()
+    U.add_chain("Rig", [(0, 0, 0.5), (0, 0.2, 0.5), (0, 0.4, 0.5), (0, 0.6, 0.5)])
+    return scene, cam
+
+
+def test_a_stroke_drawn_in_front_view_and_baked_through_the_default_camera_is_warned_about():
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", front_view_stroke())
+    summary = bake(range_mode="scene")
+    assert len(summary.frames) == 2 and summary.keys > 0  # it still bakes
+    (warning,) = [w for w in summary.warnings if "foreshortened" in w]
+    angle = float(warning.split("turned ")[1].split(" degrees")[0])
+    assert 40 < angle < 60, warning  # the default camera looks at the front view's plane ~50 degrees off
+    assert "Look Through Camera" in warning and "camera 'Camera'" in warning
+    assert f"warning: {warning}" in summary.line()
+    assert summary.report()["warnings"] == summary.warnings
+
+
+def test_a_stroke_drawn_looking_through_the_camera_is_not_warned_about():
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", camera_view_stroke(cam))
+    summary = bake(range_mode="scene")
+    assert summary.warnings == [] and "warning" not in summary.line()
+
+
+def test_a_stroke_that_leaves_the_cameras_frame_is_warned_about():
+    scene, cam = newcomer_scene()
+    points = camera_view_stroke(cam, width=6.0)  # much wider than the view at that depth
+    U.add_stroke("Stroke", points)
+    summary = bake(range_mode="scene")
+    (warning,) = [w for w in summary.warnings if "outside" in w]
+    assert "of the 40 points of the stroke of 'Stroke' lie outside camera 'Camera''s frame at frame 1" in warning
+    assert not any("foreshortened" in w for w in summary.warnings)
+
+
+def test_the_warning_is_in_the_command_lines_line_and_report(tmp_path):
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", front_view_stroke())
+    path = os.path.join(U.tmp_dir(), f"view-{os.getpid()}.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    report = os.path.join(U.tmp_dir(), f"view-{os.getpid()}.json")
+    r = U.run_command(path, "bake", "--stroke", "Stroke", "--armature", "Rig", "--chain", "b0:b2", "--report", report)
+    assert r.returncode == 0, r.stderr
+    (line,) = [x for x in r.stdout.splitlines() if x.startswith("spacetime_sketch:")]
+    assert "warning: the stroke of 'Stroke' is drawn on a plane turned" in line
+    assert any("foreshortened" in w for w in json.load(open(report))["warnings"])
+
+
+# --- Point 4: messages in the interface's words ----------------------------------------------------
+
+def test_the_short_line_fits_the_status_bar_and_speaks_the_interfaces_words():
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", camera_view_stroke(cam))
+    summary = bake(range_mode="scene")
+    short = summary.short_line()
+    assert short.startswith("Baked 'b0-b2': 3 bones, frames 1-40, ") and "keys" in short
+    assert "set Inherit Scale: None on 2 bones" in short
+    assert len(short) < 100 and "inherit_scale" not in short and "b=" not in short
+    assert len(summary.line()) > len(short)  # the full line stays for the Info editor and the command line
+
+
+def test_the_panel_asks_only_for_what_is_missing():
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", camera_view_stroke(cam))
+    bpy.context.view_layer.objects.active = None
+    s = scene.spacetime_sketch
+    s.stroke, s.armature, s.from_bone, s.to_bone = bpy.data.objects["Stroke"], None, "b0", "b2"
+    with pytest.raises(RuntimeError, match="choose an armature first$") as info:
+        bpy.ops.spacetime_sketch.bake()
+    assert "stroke" not in str(info.value)
+    s.stroke, s.armature = None, bpy.data.objects["Rig"]
+    with pytest.raises(RuntimeError, match=r"choose a stroke \(Grease Pencil object\) first$"):
+        bpy.ops.spacetime_sketch.bake()
+    s.stroke, s.armature, s.to_bone = None, None, ""
+    with pytest.raises(RuntimeError, match=r"choose a stroke \(Grease Pencil object\), an armature and the body line's "
+                                           r"From and To bones first \(From Selected Bones fills them in pose mode\)"):
+        bpy.ops.spacetime_sketch.bake()
