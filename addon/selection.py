@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The body line from what is selected in pose mode, without an operator: two bones of one armature.
+"""The body line from what is selected in pose mode, without an operator: one bone (a one-segment
+line) or two bones of one armature.
 
 Pose mode can hold several armatures at once, so two selected bones may belong to different ones.
 """
@@ -8,17 +9,19 @@ from .errors import BakeError
 
 
 def chain_from_selection(context):
-    """(armature object name, first bone name, last bone name) from the two selected pose bones.
+    """(armature object name, From bone name, To bone name) from the selected pose bones.
 
-    The first is the ancestor when one bone is above the other (root, then tip); otherwise the
-    active bone is the last (it is the one picked last). Raises BakeError unless exactly two bones
-    of one armature are selected.
+    One bone: the line is that bone alone. Two: the From bone is the ancestor when one bone is above
+    the other; otherwise the active bone is To (it is the one picked last). Raises BakeError unless
+    one or two bones of one armature are selected.
     """
     bones = list(getattr(context, "selected_pose_bones", None) or [])
+    if len(bones) == 1:
+        return bones[0].id_data.name, bones[0].name, bones[0].name
     if len(bones) != 2:
         count = len(bones)
         where = " (in pose mode)" if count == 0 else ""
-        raise BakeError(f"select exactly two bones{where}, {count} {'is' if count == 1 else 'are'} selected")
+        raise BakeError(f"select one bone or two bones{where}, {count} are selected")
     a, b = bones
     if a.id_data != b.id_data:
         raise BakeError(f"bones {a.name!r} and {b.name!r} are in different armatures {a.id_data.name!r} and "

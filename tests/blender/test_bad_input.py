@@ -220,11 +220,10 @@ def test_chain_from_selection_without_ancestry_ends_at_the_active_bone():
 @pytest.mark.parametrize("selected, message", [
     ({("Rig", "b1"), ("Other", "b0")},
      "bones 'b1' and 'b0' are in different armatures 'Rig' and 'Other': pick two bones of one armature"),
-    ({("Rig", "b1")}, "select exactly two bones, 1 is selected"),
-    ({("Rig", "b1"), ("Rig", "b2"), ("Other", "b0")}, "select exactly two bones, 3 are selected"),
-    (set(), "select exactly two bones (in pose mode), 0 are selected"),
+    ({("Rig", "b1"), ("Rig", "b2"), ("Other", "b0")}, "select one bone or two bones, 3 are selected"),
+    (set(), "select one bone or two bones (in pose mode), 0 are selected"),
 ])
-def test_chain_from_selection_refuses_anything_but_two_bones_of_one_armature(selected, message):
+def test_chain_from_selection_refuses_anything_but_one_or_two_bones_of_one_armature(selected, message):
     build_shot()
     U.add_chain("Other", [(0, 0, 5), (0, 1, 5), (0, 2, 5)])
     select_bones(selected)
@@ -236,6 +235,12 @@ def test_chain_from_selection_refuses_anything_but_two_bones_of_one_armature(sel
                         .replace("'Rig' and 'Other'", "'Other' and 'Rig'")}, text
     else:
         assert text == message
+
+
+def test_chain_from_selection_of_one_bone_is_that_bone_alone():
+    build_shot()
+    select_bones({("Rig", "b1")})
+    assert chain_from_selection() == ("Rig", "b1", "b1")
 
 
 def test_chain_from_selection_in_object_mode_is_none_selected():
