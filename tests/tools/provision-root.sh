@@ -5,9 +5,9 @@
 #   provision-root.sh SUITE ROOT_DIR
 #
 # SUITE is a Debian suite (sid: Blender 5.2.2 LTS, trixie: Blender 4.3.2). ROOT_DIR lives in a
-# cache outside the checkout. Idempotent: a finished root (marker file with the package list) is
-# reused as it is; an unfinished one is completed; a root whose package list changed gets the
-# missing packages. Every step says what it does; failures stop with one clear line.
+# cache outside the checkout. Idempotent: a finished root (marker file with the packages installed)
+# holding every package wanted is reused as it is; an unfinished one is completed; a root missing
+# some gets them. Every step says what it does; failures stop with one clear line.
 set -euo pipefail
 
 suite=${1:?usage: provision-root.sh SUITE ROOT_DIR}
@@ -16,11 +16,11 @@ mirror=${SPACETIME_SKETCH_MIRROR:-http://deb.debian.org/debian}
 
 # Packages inside the root: Blender and what its extension CLI needs (bl_pkg imports cattr and
 # requests), the toolchain for the cp3xx wheel, Mesa for rendering the demo PNG, and Xvfb (with
-# xdotool, to drive a pen) for the tests in the full GUI.
+# xdotool, to drive a pen and click, and ImageMagick's import, for screenshots) for the tests in the full GUI.
 packages=(blender python3-cattr python3-requests
           g++ cmake make ninja-build pybind11-dev python3-pybind11 python3-dev libeigen3-dev
           libgtest-dev python3-pytest python3-numpy python3-scikit-build-core python3-build
-          python3-wheel xvfb xauth xdotool
+          python3-wheel xvfb xauth xdotool imagemagick
           libegl1 libgl1 libglx0 libopengl0 libgles2 libgl1-mesa-dri libegl-mesa0 libglx-mesa0)
 marker="$root/.spacetime-sketch-provisioned"
 want="$(printf '%s\n' "${packages[@]}")"
@@ -28,7 +28,10 @@ want="$(printf '%s\n' "${packages[@]}")"
 say() { printf 'provision[%s]: %s\n' "$suite" "$*" >&2; }
 die() { printf 'provision[%s]: error: %s\n' "$suite" "$*" >&2; exit 1; }
 
-if [[ -f "$marker" && "$(cat "$marker")" == "$want" ]]; then
+# The marker lists the packages installed so far (checkouts sharing the cache may want different
+# lists): a root holding every package wanted here is reused as it is.
+missing() { [[ -f "$marker" ]] || { echo "$want"; return; }; comm -23 <(sort -u <<<"$want") <(sort -u "$marker"); }
+if [[ -z "$(missing)" ]]; then
     say "reusing $root"
     exit 0
 fi
@@ -73,4 +76,5 @@ say "packages installed in $((SECONDS - t0)) s"
 version=$(cd / && in_root sh -c 'cd /tmp && blender -b --factory-startup --python-exit-code 1 --python-expr "import bpy; print(\"STS_BLENDER\", bpy.app.version_string)" 2>/dev/null' | sed -n 's/^STS_BLENDER //p')
 [[ -n "$version" ]] || die "Blender in the $suite root does not start"
 say "Blender $version ready in $root"
-printf '%s' "$want" >"$marker"
+{ [[ -f "$marker" ]] && cat "$marker"; echo; printf '%s\n' "$want"; } | sed '/^$/d' | sort -u >"$marker.tmp"
+mv "$marker.tmp" "$marker"
