@@ -19,7 +19,8 @@ class SPACETIME_SKETCH_UL_motions(bpy.types.UIList):
 
 
 class SPACETIME_SKETCH_UL_layers(bpy.types.UIList):
-    """A motion's stack, bottom first: mute (re-bakes), name (double-click to rename), kind and strokes."""
+    """A motion's stack, bottom first: mute (re-bakes), name (double-click to rename), and the base's
+    Grease Pencil layer or an over-sketch layer's number of keys."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_property, index=0, flt_flag=0):
         row = layout.row(align=True)
@@ -33,8 +34,9 @@ class SPACETIME_SKETCH_UL_layers(bpy.types.UIList):
         sub = row.row()
         sub.alignment = 'RIGHT'
         sub.active = not item.mute
-        keys = f", {len(item.keys)} key{'s' if len(item.keys) != 1 else ''}" if item.kind == 'oversketch' else ""
-        sub.label(text=f"{item.gp_layer}{keys}")
+        # Short, so that the name keeps the room (an over-sketch layer's strokes are shown below the list).
+        sub.label(text=f"{len(item.keys)} key{'s' if len(item.keys) != 1 else ''}" if item.kind == 'oversketch'
+                  else item.gp_layer)
 
 
 class SPACETIME_SKETCH_UL_keys(bpy.types.UIList):
@@ -145,7 +147,7 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
                 col.prop(layer, "frame")
             return
         if not len(layer.keys):
-            col.label(text="No keys yet: over-sketch one, then Bake", icon='INFO')
+            col.label(text="No keys yet: draw one, then Bake", icon='INFO')
             return
         layout.template_list("SPACETIME_SKETCH_UL_keys", "", layer, "keys", layer, "active_key", rows=2)
         if 0 <= layer.active_key < len(layer.keys):
