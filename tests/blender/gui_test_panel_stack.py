@@ -379,9 +379,9 @@ def shots_dir():
 
 
 def screenshot(name):
-    """The whole X screen as Blender drew it (ImageMagick's import), read back: (path, pixels H x W x 3,
-    row 0 at the top)."""
-    path = os.path.join(shots_dir(), f"{name}.png")
+    """The whole X screen as Blender drew it (ImageMagick's import), kept in the test's tmp dir and read
+    back: pixels H x W x 3 (uint8), row 0 at the top. Blender's window fills the screen."""
+    path = os.path.join(shots_dir(), f"{name.replace(' ', '-')}.png")
     subprocess.run(["import", "-window", "root", path], check=True, timeout=60, capture_output=True)
     image = bpy.data.images.load(path, check_existing=False)
     try:
@@ -392,6 +392,8 @@ def screenshot(name):
     finally:
         bpy.data.images.remove(image)
     pixels = np.round(pixels * 255).astype(np.uint8)
+    window = bpy.context.window_manager.windows[0]
+    assert (window.x, window.y, window.width, window.height) == (0, 0, w, h), "the window does not fill the screen"
     LIVE["shots"][name] = path
     return pixels
 
@@ -501,6 +503,8 @@ def _live(drawn):
                        "empty vs no motions": changed_fraction(empty, no_motions),
                        "no motions vs two motions": changed_fraction(no_motions, two)}
     yield from _live_rename(drawn, bar, area, settle)
+    yield from _live_mute(drawn, bar, area, settle)
+    yield from _live_over_sketch(drawn, bar, area, settle)
     yield from _live_settings(drawn, bar, area, settle)
 
 
@@ -518,7 +522,7 @@ def _find_row(bar, settle, rename, name):
     columns = np.flatnonzero((before[rows] != after[rows]).any(axis=(0, 2)))
     LIVE["checks"][f"{name} row"] = (int(rows[0]), int(rows[-1]), int(columns[0]), int(columns[-1]))
     yield from settle()
-    return (rows[0] + rows[-1]) // 2, columns[0] + 0.5 * (columns[-1] - columns[0])
+    return (rows[0] + rows[-1]) // 2, columns[0] + 0.5 * (columns[-1] - columns[0]), columns[0]
 
 
 def _live_rename(drawn, bar, area, settle):
@@ -540,7 +544,7 @@ def _live_rename(drawn, bar, area, settle):
         # The row made active first (a click on another row activates it: a step of its own).
         activate()
         push("active row")
-        y, x = yield from _find_row(bar, settle, rename, what)
+        y, x, _ = yield from _find_row(bar, settle, rename, what)
         sx, sy = to_screen(bar, x, y, height)
         stack_before, keys_before = stack_state(), keys_state()
         xdotool("mousemove", str(sx), str(sy))
@@ -572,6 +576,45 @@ def _live_rename(drawn, bar, area, settle):
                                     "undo keeps the keys": keys_undone == keys_before,
                                     "redo": stack_state() == stack_renamed}
     checks["rename errors"] = list(drawn.errors)
+
+
+def _live_mute(drawn, bar, area, settle):
+    """The mute icon of a layer's row clicked for real: the layer is muted and the motion baked again;
+    a real Ctrl+Z takes both back (one step), Ctrl+Shift+Z brings them again."""
+    checks = LIVE["checks"]
+    height = bpy.context.window_manager.windows[0].height
+
+    def layer():
+        return bpy.data.objects["Rig"].spacetime_sketch.motions[A].layers[2]
+
+    def rename(name):
+        old, layer().name = layer().name, name
+        return old
+
+    bpy.data.objects["Rig"].spacetime_sketch.active_motion = 0
+    bpy.data.objects["Rig"].spacetime_sketch.motions[A].active_layer = 2
+    push("active row")
+    y, _, left = yield from _find_row(bar, settle, rename, "muted layer")
+    before = {"stack": stack_state(), "keys": keys_state()}
+    sx, sy = to_screen(bar, left - 18, y, height)  # the eye, left of the name
+    xdotool("mousemove", str(sx), str(sy))
+    yield 0.3
+    xdotool("click", "1")
+    yield 1.0
+    park()
+    yield from settle()
+    screenshot("5-layer-muted")
+    muted = {"stack": stack_state(), "keys": keys_state(), "mute": layer().mute}
+    xdotool("key", "ctrl+z")
+    yield 1.0
+    undone = {"stack": stack_state(), "keys": keys_state(), "mute": layer().mute}
+    xdotool("key", "ctrl+shift+z")
+    yield 1.0
+    checks["mute click"] = {"muted": muted["mute"], "keys changed": muted["keys"] != before["keys"],
+                            "undone": undone["mute"], "undo leaves": differences(undone["stack"], before["stack"]),
+                            "undo restores the keys": undone["keys"] == before["keys"],
+                            "redone": layer().mute, "redo restores the keys": keys_state() == muted["keys"],
+                            "errors": list(drawn.errors)}
 
 
 def _header(bar, settle, name):
@@ -616,7 +659,9 @@ def _live_settings(drawn, bar, area, settle):
     checks = LIVE["checks"]
     rig = bpy.data.objects["Rig"]
     motions = rig.spacetime_sketch.motions
-    motions[A].active_layer = 0  # the base: a short Layers sub-panel
+    rig.spacetime_sketch.active_motion = 0
+    for m in motions:
+        m.active_layer = 0  # the base: a short Layers sub-panel
     for name in ("SPACETIME_SKETCH_PT_copy", "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_settings"):
         yield from settle()
         assert drawn.calls[name] == 0, f"{name}, closed, was drawn"
@@ -634,9 +679,39 @@ def _live_settings(drawn, bar, area, settle):
                        "owners": sorted({p for p, _ in props}), "names": [n for _, n in props],
                        "motion": motions[index].as_pointer(), "timing": motions[index].timing, "crop": shot}
     checks["settings"] = {k: {n: v for n, v in s.items() if n != "crop"} for k, s in seen.items()}
-    checks["settings switch"] = changed_fraction(seen[0]["crop"], seen[1]["crop"])
+    # Below the Layers header (closed) and the Settings header under it: the settings themselves.
+    below = checks["SPACETIME_SKETCH_PT_layers header"][1] + 40
+    checks["settings rows changed"] = [int(r) for r in changed_rows(seen[0]["crop"], seen[1]["crop"]) if r > below]
     checks["settings errors"] = list(drawn.errors)
     rig.spacetime_sketch.active_motion = 0
+
+
+def _live_over_sketch(drawn, bar, area, settle):
+    """Over-sketch at frame 20 (the panel's button): Grease Pencil draw mode, the panel still showing
+    the armature's motions; a stroke there and Bake: the over-sketch layer lists its key."""
+    rig = bpy.data.objects["Rig"]
+    rig.spacetime_sketch.active_motion = 1  # (the renamed one: no over-sketch layer yet)
+    bpy.context.scene.frame_set(20)
+    push("frame")
+    assert press("draw_key") == {'FINISHED'}
+    yield from settle()
+    drawing = crop(screenshot("7-over-sketch-in-draw-mode"), bar)
+    LIVE["checks"]["draw mode"] = {"mode": bpy.context.mode, "calls": dict(drawn.calls), "errors": list(drawn.errors),
+                                   "layers": list(drawn.items["SPACETIME_SKETCH_UL_layers"])}
+    draw_on("Low", "Over-sketch", 20, segment((0, -1, -1), (0, 2, -0.5)))
+    push("Grease Pencil Draw")
+    assert press("bake") == {'FINISHED'}
+    yield from settle()
+    baked = crop(screenshot("8-over-sketch-baked"), bar)
+    layer = bpy.data.objects["Rig"].spacetime_sketch.motions[1].layers[1]
+    LIVE["checks"]["over-sketch baked"] = {"keys": [k.frame for k in layer.keys], "errors": list(drawn.errors),
+                                           "rows changed": len(changed_rows(drawing, baked))}
+    with in_view():  # back to the armature, in object mode (draw mode's asset shelf shortens the sidebar)
+        bpy.ops.object.mode_set(mode='OBJECT')
+        rig = bpy.data.objects["Rig"]
+        bpy.context.view_layer.objects.active = rig
+        rig.select_set(True)
+    push("object mode")
 
 
 # --- The tests: what live() saw ----------------------------------------------------------------------
@@ -707,6 +782,24 @@ def test_a_real_double_click_renames_and_ctrl_z_takes_it_back(what):
     assert r["redone"] == r["typed"] and r["redo"], r
 
 
+def test_a_real_click_on_the_mute_icon_mutes_and_ctrl_z_takes_it_back():
+    r = live_checks()["mute click"]
+    assert not r["errors"], r["errors"]
+    assert r["muted"] and r["keys changed"], r  # muted, and baked again without it
+    assert not r["undone"] and not r["undo leaves"] and r["undo restores the keys"], r
+    assert r["redone"] and r["redo restores the keys"], r
+
+
+def test_the_panel_in_grease_pencil_draw_mode():
+    checks = live_checks()
+    d = checks["draw mode"]
+    assert d["mode"] == 'PAINT_GREASE_PENCIL' and not d["errors"], d
+    # The armature is not the active object any more: the panel shows it still, and its motion's layers.
+    assert d["calls"].get("SPACETIME_SKETCH_PT_layers", 0) > 0 and d["layers"][-2:] == ["Base", "Over-sketch"], d
+    b = checks["over-sketch baked"]
+    assert b["keys"] == [20] and not b["errors"] and b["rows changed"] > 0, b  # "0 keys" became "1 key"
+
+
 def test_the_closed_sub_panels_open_and_draw():
     checks = live_checks()
     for name in ("SPACETIME_SKETCH_PT_copy", "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_settings"):
@@ -725,7 +818,7 @@ def test_the_settings_shown_are_the_active_motions():
         assert s["owners"] == [s["motion"]], s  # every property drawn is the active motion's
         assert {"timing", "behavior", "stretch", "keys", "use_scene_range"} <= set(s["names"])
     assert seen[0]["timing"] == "arc" and seen[1]["timing"] == "pen"
-    assert checks["settings switch"] > 0.001, checks["settings switch"]
+    assert checks["settings rows changed"], "switching the active motion changed nothing in the Settings sub-panel"
 
 
 # --- The tests: each button, one undo step ---------------------------------------------------------
@@ -897,3 +990,4 @@ def test_keep_the_screenshots():
     for path in LIVE["shots"].values():
         assert os.path.isfile(path)
     print("screenshots:", *sorted(LIVE["shots"].values()), sep="\n  ")
+    print("live checks:", *(f"{k}: {v}" for k, v in LIVE["checks"].items()), sep="\n  ")
