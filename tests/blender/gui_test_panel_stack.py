@@ -422,7 +422,12 @@ def changed_fraction(a, b):
 
 
 def xdotool(*args):
-    subprocess.Popen(["xdotool", *args])
+    """Real input through the X server: xdotool run in the background (Blender's event loop goes on,
+    as it must to see the input), waited for until it is sent."""
+    process = subprocess.Popen(["xdotool", *args])
+    while process.poll() is None:
+        yield 0.05
+    assert process.returncode == 0, f"xdotool {' '.join(args)} failed"
 
 
 def park():
@@ -430,7 +435,7 @@ def park():
     window, _, region = view3d()
     height = window.height
     x, y = to_screen(region, region.width // 3, region.height // 2, height)
-    xdotool("mousemove", str(x), str(y))
+    yield from xdotool("mousemove", str(x), str(y))
 
 
 def to_screen(region, x, y_from_top, screen_height):
@@ -459,9 +464,9 @@ def live():
 
 def _live(drawn):
     checks = LIVE["checks"]
-    xdotool("key", "Escape")  # the splash
+    yield from xdotool("key", "Escape")  # the splash
     yield 1.0
-    xdotool("key", "Escape")  # 4.3 opens it again, late
+    yield from xdotool("key", "Escape")  # 4.3 opens it again, late
     yield 1.0
     _, area, _ = view3d()
     area.spaces[0].show_region_ui = True
@@ -469,14 +474,21 @@ def _live(drawn):
     bar = sidebar()
     bar.active_panel_category = "Space-Time"
     drawn.install()
-    park()
+    yield from park()
 
     def settle():
-        """Waits for the sidebar to be drawn as it is now (panels slide into place: twice)."""
+        """Waits until the sidebar is drawn as it is now: twice redrawn (panels slide into place), each
+        time seen drawn (a slow machine takes longer), then a moment more."""
         for _ in range(2):
             drawn.reset()
             area.tag_redraw()
-            yield 0.7
+            for _ in range(200):
+                if drawn.calls["SPACETIME_SKETCH_PT_bake"]:
+                    break
+                yield 0.05
+            else:
+                raise AssertionError("the sidebar was not drawn again within 10 s")
+            yield 0.3
 
     # 1. No armature.
     build(armature=False)
@@ -510,7 +522,8 @@ def _live(drawn):
 
 def _find_row(bar, settle, rename, name):
     """Where a list row is drawn: rename its item from Python to a wide name, and see which rows of
-    the sidebar change. Returns (y from the region's top, x) inside the row's name."""
+    the sidebar change. Returns (y, x) inside the row's name, from the region's top left, and the
+    column where the name starts."""
     yield from settle()
     before = crop(screenshot(f"{name}-to-locate"), bar)
     old = rename("WWWWWWWWWW")
@@ -521,7 +534,7 @@ def _find_row(bar, settle, rename, name):
     assert len(rows), f"renaming {name} changed nothing in the sidebar"
     columns = np.flatnonzero((before[rows] != after[rows]).any(axis=(0, 2)))
     LIVE["checks"][f"{name} row"] = (int(rows[0]), int(rows[-1]), int(columns[0]), int(columns[-1]))
-    yield from settle()
+    yield from settle()  # drawn with its own name again
     return (rows[0] + rows[-1]) // 2, columns[0] + 0.5 * (columns[-1] - columns[0]), columns[0]
 
 
@@ -547,28 +560,28 @@ def _live_rename(drawn, bar, area, settle):
         y, x, _ = yield from _find_row(bar, settle, rename, what)
         sx, sy = to_screen(bar, x, y, height)
         stack_before, keys_before = stack_state(), keys_state()
-        xdotool("mousemove", str(sx), str(sy))
+        yield from xdotool("mousemove", str(sx), str(sy))
         yield 0.3
-        xdotool("click", "--repeat", "2", "--delay", "60", "1")
+        yield from xdotool("click", "--repeat", "2", "--delay", "60", "1")
         yield 0.8
         new = f"Renamed {what}"
-        xdotool("key", "ctrl+a")  # all of the old name, whatever the double-click selected
+        yield from xdotool("key", "ctrl+a")  # all of the old name, whatever the double-click selected
         yield 0.2
-        xdotool("type", "--delay", "20", new)
+        yield from xdotool("type", "--delay", "20", new)
         yield 1.0
-        xdotool("key", "Return")
+        yield from xdotool("key", "Return")
         yield 0.8
         screenshot(f"4-{what}-renamed")
         renamed = get().name
         stack_renamed = stack_state()
         # Ctrl+Z, with the pointer over the 3D view.
-        park()
+        yield from park()
         yield 0.3
-        xdotool("key", "ctrl+z")
+        yield from xdotool("key", "ctrl+z")
         yield 1.0
         undone = get().name
         stack_undone, keys_undone = stack_state(), keys_state()
-        xdotool("key", "ctrl+shift+z")
+        yield from xdotool("key", "ctrl+shift+z")
         yield 1.0
         checks[f"{what} rename"] = {"old": old, "typed": new, "renamed": renamed, "undone": undone,
                                     "redone": get().name,
@@ -597,18 +610,18 @@ def _live_mute(drawn, bar, area, settle):
     y, _, left = yield from _find_row(bar, settle, rename, "muted layer")
     before = {"stack": stack_state(), "keys": keys_state()}
     sx, sy = to_screen(bar, left - 18, y, height)  # the eye, left of the name
-    xdotool("mousemove", str(sx), str(sy))
+    yield from xdotool("mousemove", str(sx), str(sy))
     yield 0.3
-    xdotool("click", "1")
+    yield from xdotool("click", "1")
     yield 1.0
-    park()
+    yield from park()
     yield from settle()
     screenshot("5-layer-muted")
     muted = {"stack": stack_state(), "keys": keys_state(), "mute": layer().mute}
-    xdotool("key", "ctrl+z")
+    yield from xdotool("key", "ctrl+z")
     yield 1.0
     undone = {"stack": stack_state(), "keys": keys_state(), "mute": layer().mute}
-    xdotool("key", "ctrl+shift+z")
+    yield from xdotool("key", "ctrl+shift+z")
     yield 1.0
     checks["mute click"] = {"muted": muted["mute"], "keys changed": muted["keys"] != before["keys"],
                             "undone": undone["mute"], "undo leaves": differences(undone["stack"], before["stack"]),
@@ -619,9 +632,9 @@ def _live_mute(drawn, bar, area, settle):
 
 def _header(bar, settle, name):
     """Where a sub-panel's header is drawn: the sidebar drawn without it (its poll patched to say no)
-    differs from its header down. Returns (top, bottom) of its label's line, from the region's top."""
+    differs from its header down. Returns (top, bottom) of its label's line, from the region's top.
+    (The sidebar is drawn as it is when it starts.)"""
     cls = getattr(bpy.types, name)
-    yield from settle()
     shown = crop(screenshot(f"{name}-to-locate"), bar)
     cls.poll = classmethod(lambda cls, context: False)
     try:
@@ -644,11 +657,11 @@ def _click_header(bar, settle, name):
     height = bpy.context.window_manager.windows[0].height
     top, bottom = yield from _header(bar, settle, name)
     x, y = to_screen(bar, bar.width // 2, (top + bottom) // 2, height)
-    xdotool("mousemove", str(x), str(y))
+    yield from xdotool("mousemove", str(x), str(y))
     yield 0.3
-    xdotool("click", "1")
+    yield from xdotool("click", "1")
     yield 0.5
-    park()
+    yield from park()
     yield from settle()
 
 
