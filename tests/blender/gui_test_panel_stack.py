@@ -6,10 +6,14 @@ button of the panel (new, remove, bake, bake all, add/remove/move/mute a layer, 
 over-sketch) is one undo step that Ctrl+Z takes back whole, stored stack and keys together, and redo
 brings back; a muted layer does not apply.
 
-live() runs first, with Blender's event loop: it draws the sidebar in the states above, takes
-screenshots (ImageMagick's import), and double-clicks, types and presses Ctrl+Z with xdotool. The
-tests check what it saw, then drive the operators as the panel's buttons do (the 3D view's context,
-each call its own undo step)."""
+live() runs first, with Blender's event loop: it draws the sidebar in the states above (each panel's
+draw and each list's draw_item wrapped to count calls, keep errors and record the properties drawn),
+takes screenshots (ImageMagick's import, kept in the test's tmp dir under screenshots/) and reads them
+back, and acts as a user with xdotool: double-clicks a list row, types a name, clicks a layer's mute
+icon and sub-panels' headers, presses Ctrl+Z and Ctrl+Shift+Z. Where to click is found on screen:
+an item renamed (or a sub-panel hidden) from Python shows which rows of the sidebar it is drawn on.
+The tests check what it saw, then drive the operators as the panel's buttons do (the 3D view's
+context, each call its own undo step)."""
 
 import collections
 import os
@@ -23,7 +27,6 @@ import pytest
 import blender_util as U
 
 ui = U.addon("ui")
-store = U.addon("store")
 
 PANELS = ("SPACETIME_SKETCH_PT_bake", "SPACETIME_SKETCH_PT_layers", "SPACETIME_SKETCH_PT_settings",
           "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_copy")
@@ -898,7 +901,7 @@ def test_bake_bakes_the_active_motion_and_bake_all_every_one():
 
 
 def test_add_remove_and_move_layers():
-    rig = stacked()
+    stacked()
     before, after = one_undo_step(lambda: press("add_layer"), "Add Layer", changes=("stack", "strokes"))
     layers = bpy.data.objects["Rig"].spacetime_sketch.motions[A].layers
     assert [x.name for x in layers] == ["Base", "Over-sketch", "Over-sketch.001", "Over-sketch.002"]
@@ -942,7 +945,7 @@ def test_a_muted_layer_does_not_apply():
 
 @pytest.mark.parametrize("what", ["layer", "motion"])
 def test_rename_is_one_undo_step(what):
-    rig = stacked()
+    stacked()
 
     def rename():
         # What the list's double-click does: the RNA name set, and one undo step pushed by the UI.
@@ -961,7 +964,7 @@ def test_rename_is_one_undo_step(what):
 
 
 def test_copy_to():
-    rig = stacked()
+    stacked()
     s = bpy.context.scene.spacetime_sketch
     s.copy_armature, s.copy_from, s.copy_to = bpy.data.objects["Other"], "d0", "d2"
     push("Copy To fields")
