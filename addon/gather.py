@@ -431,21 +431,23 @@ def gather(context, motion, arm):
                      "points_ws": points_ws, "world_from_camera": camera_ws, "relative": key.relative,
                      "before": None if key.before is None else key.before / span,
                      "after": None if key.after is None else key.after / span}
-            if key.relative:
-                if key.reference is None:
-                    # Taken now, from the layers below, and kept with the motion from here on
-                    # (rounded as the file keeps it, so this bake and every later one read the same).
-                    import spacetime_sketch_native as native
-                    reference = native.line_at(rig, base, layers, t=entry["t"], s=reference_s(),
-                                               layers_applied=len(layers), frame=_frame_of(frames, key.frame),
-                                               default_span=default_span)
-                    key = keys[k] = replace(key, reference=[(float(x), float(y))
-                                                            for x, y in reference.astype(np.float32)])
-                    notes.append(f"took the reference of the relative key at frame {key.frame} of layer "
-                                 f"{layer.name!r}")
-                entry["reference_vp"] = np.array(key.reference, dtype=np.float64)
-                entry["reference_s"] = reference_s()
+            if key.relative and key.reference is not None:
+                entry.update(_reference_entry(key.reference))
             core_keys.append(entry)
+        # A relative key's reference is taken at its first bake, and kept with the motion from here
+        # on (rounded as the file keeps it, so this bake and every later one read the same): the line
+        # underneath it at its time (a time from the curve too), with the layers below and the keys
+        # of its layer before it applied. Keys of the layer still without one count as absolute there
+        # (taken in frame order: the keys after it in time do not count).
+        for k, key in enumerate(keys):
+            if not (key.relative and key.reference is None):
+                continue
+            probe = [dict(e, relative=False) if e["relative"] and "reference_vp" not in e else e for e in core_keys]
+            reference = _reference(rig, base, layers + [{"kind": "sketch", "keys": probe}], len(layers), k,
+                                   _frame_of(frames, key.frame), default_span)
+            key = keys[k] = replace(key, reference=reference)
+            core_keys[k].update(_reference_entry(reference))
+            notes.append(f"took the reference of the relative key at frame {key.frame} of layer {layer.name!r}")
         updated.append(replace(layer, keys=keys))
         layers.append({"kind": "sketch", "keys": core_keys})
         layer_names.append(layer.name)
@@ -457,6 +459,25 @@ def gather(context, motion, arm):
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings)
 
 
-def reference_s():
-    """The line parameters a relative key's reference is kept at."""
-    return np.linspace(0.0, 1.0, M.REFERENCE_SAMPLES)
+def _reference(rig, base, layers, layer, key, frame, default_span):
+    """The line underneath key `key` of layer `layer` (the core's line_under) as a relative key keeps
+    it: [(s, x, y)] at the body line's joints' parameters, where every bake asks the line (asked
+    there, not resampled: in polar form the line at a parameter depends on the parameters asked
+    with it), and at the evenly spaced grid's between them; rounded as the file keeps them."""
+    import spacetime_sketch_native as native
+    joints = native.joint_parameters(rig)
+    grid = np.linspace(0.0, 1.0, M.REFERENCE_GRID)
+    grid = grid[np.abs(grid[:, None] - joints[None, :]).min(axis=1) > 1e-6]  # (apart after rounding)
+    at_joints, between = (native.line_under(rig, base, layers, layer=layer, key=key, s=s, frame=frame,
+                                            default_span=default_span) for s in (joints, grid))
+    s = np.concatenate([joints, grid])
+    order = np.argsort(s, kind="stable")
+    s, points = s[order].astype(np.float32), np.concatenate([at_joints, between])[order].astype(np.float32)
+    s[0], s[-1] = 0.0, 1.0
+    return [(float(a), float(x), float(y)) for a, (x, y) in zip(s, points)]
+
+
+def _reference_entry(reference):
+    """A kept reference as the core takes it."""
+    r = np.array(reference, dtype=np.float64)
+    return {"reference_s": r[:, 0], "reference_vp": r[:, 1:]}

@@ -29,9 +29,11 @@ BASE = "base"
 OVERSKETCH = "oversketch"
 LAYER_KINDS = (BASE, OVERSKETCH)
 
-# A relative key keeps the line underneath it at its time (its reference) at these line
-# parameters s: REFERENCE_SAMPLES evenly from 0 (the From end) to 1 (the To end).
-REFERENCE_SAMPLES = 129
+# A relative key keeps the line underneath it at its time (its reference) as view-plane points at
+# line parameters s from 0 (the From end) to 1 (the To end): at the body line's joints, where a
+# bake asks the line (so that, nothing redrawn, the key is drawn exactly), and at REFERENCE_GRID
+# evenly spaced parameters between them (for the line drawn anywhere else).
+REFERENCE_GRID = 129
 
 # Each setting's allowed words (the panel's enums, the command line's choices, the core's words).
 CHOICES = {
@@ -77,7 +79,7 @@ class KeySettings:
     after: float = None          # neighbouring key on that side, else the motion's key_span
     time: str = "frame"          # "frame": the keyframe's frame; "curve": when the body passes the curve's nearest point
     relative: bool = False       # add its difference from the line underneath instead of replacing it
-    reference: list = None       # relative: the line underneath when it was made, REFERENCE_SAMPLES (x, y) view-plane points
+    reference: list = None       # relative: the line underneath when it was made: (s, x, y) view-plane points
 
 
 @dataclass
@@ -226,9 +228,18 @@ def validate(motion):
                                         f"{side} it of {value} frames")
             if key.time not in KEY_TIMES:
                 raise damaged(name, f"the key at frame {key.frame} of layer {layer.name!r} has time {key.time!r}")
-            if key.reference is not None and len(key.reference) != REFERENCE_SAMPLES:
+            if key.reference is not None and not _reference_ok(key.reference):
                 raise damaged(name, f"the key at frame {key.frame} of layer {layer.name!r} has a reference of "
-                                    f"{len(key.reference)} points, not {REFERENCE_SAMPLES}")
+                                    f"{len(key.reference)} points that does not run along the line (its parameters "
+                                    "must rise from 0 to 1)")
+
+
+def _reference_ok(reference):
+    """A reference of 2+ finite (s, x, y) points whose s rise strictly from 0 to 1."""
+    if len(reference) < 2 or any(len(p) != 3 or not all(math.isfinite(v) for v in p) for p in reference):
+        return False
+    s = [p[0] for p in reference]
+    return s[0] == 0.0 and s[-1] == 1.0 and all(a < b for a, b in zip(s, s[1:]))
 
 
 def interval_offsets(frame, interval):
@@ -307,7 +318,7 @@ def as_stored(motion):
                        key_span=_f32(s.key_span), speed=_f32(s.speed), allow_bones=tuple(s.allow_bones))
     layers = [replace(layer, keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
                                            reference=None if k.reference is None
-                                           else [(_f32(x), _f32(y)) for x, y in k.reference])
+                                           else [(_f32(s), _f32(x), _f32(y)) for s, x, y in k.reference])
                                    for k in layer.keys])
               for layer in motion.layers]
     frames = None if motion.frames is None else (int(motion.frames[0]), int(motion.frames[1]))

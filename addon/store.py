@@ -65,6 +65,7 @@ LABELS = {
 
 
 class SPACETIME_SKETCH_Point(bpy.types.PropertyGroup):
+    s: bpy.props.FloatProperty()  # its parameter along the line
     x: bpy.props.FloatProperty()
     y: bpy.props.FloatProperty()
 
@@ -193,10 +194,11 @@ def _read_key(k):
     if len(k.reference):
         n = len(k.reference)
         import numpy as np
-        xs, ys = np.empty(n, np.float32), np.empty(n, np.float32)
+        ss, xs, ys = np.empty(n, np.float32), np.empty(n, np.float32), np.empty(n, np.float32)
+        k.reference.foreach_get("s", ss)
         k.reference.foreach_get("x", xs)
         k.reference.foreach_get("y", ys)
-        reference = [(float(x), float(y)) for x, y in zip(xs, ys)]
+        reference = [(float(s), float(x), float(y)) for s, x, y in zip(ss, xs, ys)]
     return M.KeySettings(frame=k.frame, before=k.before if k.use_interval else None,
                          after=k.after if k.use_interval else None, time=k.time, relative=k.relative,
                          reference=reference)
@@ -267,9 +269,9 @@ def _write_key(k, key):
     k.relative = key.relative
     k.reference.clear()
     if key.reference:
-        for x, y in key.reference:
+        for s, x, y in key.reference:
             p = k.reference.add()
-            p.x, p.y = x, y
+            p.s, p.x, p.y = s, x, y
 
 
 def _write_layer(lay, layer):

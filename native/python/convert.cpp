@@ -260,6 +260,8 @@ py::array_t<double> array(const double* data, std::vector<py::ssize_t> shape) {
   return out;
 }
 
+sts::Rig rig_input(const py::dict& rig) { return rig_of(rig); }
+
 sts::BakeInput bake_input(const py::dict& rig, const py::dict& base, const py::sequence& layers, double default_span) {
   sts::BakeInput in;
   in.rig = rig_of(rig);

@@ -24,6 +24,9 @@ py::array_t<double> array(const double* data, std::vector<py::ssize_t> shape);
 // Unknown keys are refused, so a misspelt setting is an error and not a silent default.
 sts::BakeInput bake_input(const py::dict& rig, const py::dict& base, const py::sequence& layers, double default_span);
 
+// The rig part alone (the bake's `rig` dict): for questions about the body line.
+sts::Rig rig_input(const py::dict& rig);
+
 // Fills out with a bake's result; r's per-frame matrices move into arrays (no copy).
 void result_dict(py::dict& out, sts::BakeResult&& r, const sts::ChainRest& chain, py::ssize_t frames);
 

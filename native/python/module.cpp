@@ -46,6 +46,30 @@ py::array_t<double> line_at(const py::dict& rig, const py::dict& base, const py:
   return sts_py::array(points.data(), {points.rows(), py::ssize_t(2)});
 }
 
+py::array_t<double> line_under(const py::dict& rig, const py::dict& base, const py::sequence& layers, size_t layer,
+                               size_t key, const std::optional<Array>& s, int frame, double default_span) {
+  sts::BakeInput in = sts_py::bake_input(rig, base, layers, default_span);
+  Eigen::VectorXd params;
+  if (s) {
+    if (s->ndim() != 1) throw std::invalid_argument("s must be a 1-D array of line parameters");
+    params = Eigen::Map<const Eigen::VectorXd>(s->data(), s->shape(0));
+  } else {
+    params = in.rig.chain.joint_parameters();
+  }
+  sts::Points2 points;
+  {
+    py::gil_scoped_release release;
+    const sts::Bake prepared(std::move(in));
+    points = prepared.line_under(layer, key, params, frame);
+  }
+  return sts_py::array(points.data(), {points.rows(), py::ssize_t(2)});
+}
+
+py::array_t<double> joint_parameters(const py::dict& rig) {
+  const Eigen::VectorXd s = sts_py::rig_input(rig).chain.joint_parameters();
+  return sts_py::array(s.data(), {s.size()});
+}
+
 // The line a curve's bake follows in one view (sts::followed_line), from the stroke in that view
 // and its u; corners: the bake's line_corners, or None to find them in this view.
 py::tuple followed_line(const Array& points_vp, const Array& u, const std::optional<std::vector<Eigen::Index>>& corners) {
@@ -159,8 +183,18 @@ Returns (points M x 2, u M, corners).)");
         R"(The motion's line of action at time t, without solving: K by 2 view-plane points through
 line parameters s (K increasing values in [0, 1]; None: the body line's joints), as frame `frame`'s
 camera sees it, with the first `layers_applied` layers applied (None: all). rig, base, layers and
-default_span as bake(). What a relative key keeps as its reference: the line underneath it
-(layers_applied = its layer's index) at its time, on a fine grid of s.)");
+default_span as bake().)");
+  m.def("line_under", &line_under, py::arg("rig"), py::arg("base"), py::arg("layers"), py::arg("layer"),
+        py::arg("key"), py::arg("s") = py::none(), py::arg("frame") = 0, py::arg("default_span") = 0.1,
+        R"(The line underneath key `key` (its index in its layer's keys) of layer `layer`, at the key's
+time as the bake resolves it (also a time from the curve), without solving: K by 2 view-plane points
+through s (as line_at), as frame `frame`'s camera sees it, with the layers below it and the keys of
+its own layer before it in time applied. What a relative key keeps as its reference (on a fine grid
+of s); that key may be given as absolute for this (it is not applied). ValueError when there is no
+such key.)");
+  m.def("joint_parameters", &joint_parameters, py::arg("rig"),
+        R"(The body line's joints' parameters s along the line (J increasing values from 0 to 1, by the
+bones' rest lengths or evenly as the rig's "joints" says): where a bake asks the line of action.)");
   // Tests only: registered when the tests ask for it, never in a user's Blender.
   if (const char* hooks = std::getenv("SPACETIME_SKETCH_TEST_HOOKS"); hooks != nullptr && std::strcmp(hooks, "1") == 0) {
     m.def("_fail_next_solve", &sts_py::fail_next_solve, py::arg("message"),

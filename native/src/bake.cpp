@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <optional>
 #include <numbers>
@@ -186,6 +187,8 @@ struct Bake::Stack {
   std::vector<KeyLine> key_lines;       // a key-lines base, projected (view-independent)
   struct Node {
     size_t layer = 0;
+    size_t key = 0;                     // its index in the layer's keys as given
+    double t = 0.0;                     // its time
     Points2 key_vp;                     // oriented as matched
     Influence influence;
     bool relative = false;
@@ -308,6 +311,8 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
       resolved.t = t[k];
       Stack::Node node;
       node.layer = l;
+      node.key = k;
+      node.t = t[k];
       node.relative = key.relative;
       // A key at a key line's time on a key-lines base takes that key line's place.
       if (!key.relative && only_sketches_below && !stack.key_lines.empty()) {
@@ -362,13 +367,14 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
   stack.full = stack_for(0, SIZE_MAX);
 }
 
-// The stack in frame f's view with the layers below `layers` applied. The full stack in the first
-// view is kept (stack_->full); the others are built on demand.
-DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers) const {
+// The stack in frame f's view with the layers below `layers` applied (of them, the first `nodes`
+// keys). The full stack in the first view is kept (stack_->full); the others are built on demand.
+DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {
   const Stack& stack = *stack_;
   const Camera& view = in_.rig.cameras[static_cast<size_t>(frame)];
   const bool first = same_view(view, in_.rig.cameras[0]);
-  if (first && layers >= in_.layers.size() && stack.full) return stack.full;
+  const auto applied = stack.nodes.begin() + static_cast<std::ptrdiff_t>(std::min(nodes, stack.nodes.size()));
+  if (first && layers >= in_.layers.size() && applied == stack.nodes.end() && stack.full) return stack.full;
   DloaPtr line;
   if (stack.curve) {
     if (first) {
@@ -382,12 +388,13 @@ DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers) const {
     }
   } else {
     std::vector<KeyLine> keys = stack.key_lines;
-    for (const Stack::Node& node : stack.nodes) {
-      if (node.layer < layers && node.replaces) keys[node.replaced].points_vp = node.key_vp;
+    for (auto node = stack.nodes.begin(); node != applied; ++node) {
+      if (node->layer < layers && node->replaces) keys[node->replaced].points_vp = node->key_vp;
     }
     line = std::make_shared<const KeyframedDloa>(std::move(keys));
   }
-  for (const Stack::Node& node : stack.nodes) {
+  for (auto it = stack.nodes.begin(); it != applied; ++it) {
+    const Stack::Node& node = *it;
     if (node.layer >= layers || node.replaces) continue;
     if (node.relative) {
       line = std::make_shared<const RelativeKeyDloa>(line, node.key_vp, node.reference_vp, node.reference_s,
@@ -406,6 +413,17 @@ Points2 Bake::line_at(double t, const Eigen::VectorXd& s, size_t layers, Eigen::
   }
   if (!std::isfinite(t)) throw std::invalid_argument("line_at: the time must be finite");
   return stack_for(frame, layers)->at(t, s).points();
+}
+
+Points2 Bake::line_under(size_t layer, size_t key, const Eigen::VectorXd& s, Eigen::Index frame) const {
+  if (frame < 0 || frame >= static_cast<Eigen::Index>(in_.rig.cameras.size())) {
+    throw std::invalid_argument("line_under: the frame lies outside the bake's frames");
+  }
+  const std::vector<Stack::Node>& nodes = stack_->nodes;
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    if (nodes[i].layer == layer && nodes[i].key == key) return stack_for(frame, SIZE_MAX, i)->at(nodes[i].t, s).points();
+  }
+  throw std::invalid_argument("line_under: " + key_name(layer, key) + " is not there");
 }
 
 BakeResult Bake::solve() {

@@ -33,6 +33,12 @@ def hump(y0=-2.0, y1=2.2, z=1.6, height=1.3, tilt=0.0, n=25):
     return np.column_stack([np.zeros(n), y, z + tilt * (y - y0) + height * np.sin(np.pi * (y - y0) / (y1 - y0))])
 
 
+def near_curve_key():
+    """A key above the arc's right part: nearest to it about y = 3, bending away."""
+    y = np.linspace(1.0, 5.0, 25)
+    return np.column_stack([np.zeros_like(y), y, 3.0 - 0.1 * y ** 2 + 0.5 + 0.15 * (y - 3.0) ** 2])
+
+
 def straight(start, angle, length=4.0, n=9):
     d = np.array([0.0, np.cos(angle), np.sin(angle)])
     return np.array(start, dtype=float) + np.linspace(0.0, length, n)[:, None] * d
@@ -60,8 +66,8 @@ def draw(name, layer, frame, points, location=None):
 
 
 def build(base="curve", scene_frames=(FIRST, LAST), camera="orthographic", **settings):
-    """The scene with a motion baked: base "curve" (the arc), "keys" (three key lines at the first,
-    middle and last frames) or "still" (one key line: a body standing still), seen through an
+    """The scene with a motion baked: base "curve" (the arc), "keys" or "bent keys" (three key lines
+    at the first, middle and last frames) or "still" (one key line: a body standing still), seen through an
     orthographic camera, a perspective one, or a perspective one that moves ("moving"). settings:
     the bake's (frames: the motion's own range). Returns (scene, camera, armature, summary)."""
     frames = scene_frames
@@ -74,9 +80,9 @@ def build(base="curve", scene_frames=(FIRST, LAST), camera="orthographic", **set
             cam.keyframe_insert("location", frame=frame)
     if base == "curve":
         U.add_stroke("Stroke", arc())
-    elif base == "keys":
+    elif base in ("keys", "bent keys"):
         middle = (frames[0] + frames[1]) // 2
-        for frame, line in zip((frames[0], middle, frames[1]), key_lines()):
+        for frame, line in zip((frames[0], middle, frames[1]), key_lines(bent=base == "bent keys")):
             draw("Stroke", "Lines", frame, line)
         settings.setdefault("lines", "keys")
     else:
@@ -87,7 +93,11 @@ def build(base="curve", scene_frames=(FIRST, LAST), camera="orthographic", **set
     return scene, cam, arm, summary
 
 
-def key_lines():
+def key_lines(bent=False):
+    """Three key lines: straight, or bent."""
+    if bent:
+        return [hump(y0=-5, y1=-1, z=-2, height=1.0), hump(y0=-2, y1=2, z=0, height=-1.5),
+                hump(y0=1, y1=5, z=-1, height=2.0)]
     return [straight((0, -5, -2), 0.2), straight((0, -2, 0), 1.0), straight((0, 2, -1), -0.4)]
 
 
@@ -105,7 +115,12 @@ def joint_s(arm):
 
 
 def joints_px(scene, cam, arm, frame):
-    return U.to_pixels(scene, cam, U.evaluated_joints_ws(scene, arm, CHAIN, frame))
+    """Blender's evaluated joints at a frame (a fractional one: at its subframe), in pixels."""
+    whole = int(np.floor(frame))
+    scene.frame_set(whole, subframe=float(frame - whole))
+    m = arm.matrix_world
+    bones = [arm.pose.bones[n] for n in CHAIN]
+    return U.to_pixels(scene, cam, np.array([m @ b.head for b in bones] + [m @ bones[-1].tail]))
 
 
 def motion_px(scene, cam, arm, frames):

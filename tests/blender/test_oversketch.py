@@ -15,7 +15,7 @@ import pytest
 import blender_util as U
 from sketch_util import (FIRST, LAST, MOTION, add_key, arc, arc_fractions, assert_on_stroke, assert_same_keys,
                          build, distance_to_polyline, draw, frames_differing, hump, joints_px, key_lines, keys_at,
-                         motion_px, off_stroke, ops, stored_keys)
+                         motion_px, near_curve_key, off_stroke, ops, stored_keys)
 
 
 # --- Point 4: a key at its time, end to end ---------------------------------------------------------
@@ -170,9 +170,7 @@ def test_a_key_timed_by_the_curve_is_where_the_body_passes_its_nearest_point():
     frames = range(FIRST, LAST + 1)
     scene, cam, arm, _ = build()
     base = motion_px(scene, cam, arm, frames)
-    # A key drawn at frame 5 above the arc's right part: nearest to it about y = 3, bending away.
-    y = np.linspace(1.0, 5.0, 25)
-    key = np.column_stack([np.zeros_like(y), y, 3.0 - 0.1 * y ** 2 + 0.5 + 0.15 * (y - 3.0) ** 2])
+    key = near_curve_key()  # drawn at frame 5
     summary = add_key(arm, 5, key, time="curve", interval=(-5, 15))
     (resolved,) = summary.sketched_keys
     # Measured: the arc's point nearest to the key, and the frame where the body's middle (half its
@@ -274,6 +272,31 @@ def test_a_relative_key_rides_on_a_redrawn_base_an_absolute_one_stays(relative):
         np.testing.assert_allclose(keyed_new, keyed_old, atol=1e-4 * length, rtol=0)
         # So its difference from the line underneath is not what it was.
         assert np.linalg.norm(new[2] - old[2]) > 0.1 * length and np.abs(new[0] - old[0]).max() > 0.02
+
+
+@pytest.mark.parametrize("case", ["on-a-curve", "after-a-key-still-blending", "timed-by-the-curve",
+                                  "on-bent-key-lines"])
+def test_a_relative_key_is_drawn_where_it_is_made(case):
+    """Its reference is the line it was drawn over: the layers below, and the keys of its own layer
+    before it, at its time, where the body is when it is made (kept where the bake asks the line:
+    at the joints)."""
+    scene, cam, arm, _ = build("bent keys" if case == "on-bent-key-lines" else "curve")
+    key, frame = hump(y0=-1.0, y1=3.2, z=3.5 if case != "on-bent-key-lines" else 1.5, height=-1.0), 25
+    if case == "after-a-key-still-blending":
+        draw("Sketch", "Over", 15, hump(y0=-4.0, y1=0.2, z=1.0))
+        ops().add_key(bpy.context, arm, MOTION, "Sketch", "Over", 15, interval=(5, 35))
+    summary = add_key(arm, 5 if case == "timed-by-the-curve" else frame,
+                      near_curve_key() if case == "timed-by-the-curve" else key, relative=True,
+                      time="curve" if case == "timed-by-the-curve" else "frame")
+    tolerance = 1e-3
+    if case == "timed-by-the-curve":
+        # At its time from the curve, as reported (to a tenth of a frame): within what the body
+        # underneath moves in a twentieth of a frame, and the keys' interpolation between frames.
+        key, frame, tolerance = near_curve_key(), summary.sketched_keys[0]["frame"], 1e-2
+        assert frame > 20
+    assert_on_stroke(scene, cam, arm, frame, key, tolerance=tolerance)
+    ops().rebake(bpy.context, arm, MOTION)  # the reference kept: the same
+    assert_on_stroke(scene, cam, arm, frame, key, tolerance=tolerance)
 
 
 # --- Point 6: layers -------------------------------------------------------------------------------------

@@ -235,6 +235,59 @@ TEST(SketchedKey, RelativeKeyIsDrawnAtItsTimeAndRidesOnARedrawnBase) {
   EXPECT_TRUE(test::near_mat(Bake(absolute).line_at(0.5, s), key_at_joints(bent_key(), s), 1e-12));
 }
 
+// What a relative key keeps is the line underneath it as the bake applies it: the layers below and
+// the keys of its own layer before it in time (one still blending there), at its time as resolved
+// (a time from the curve too). Kept at the joints' parameters (where the bake asks the line: in
+// polar form a blend's points depend on the parameters asked together), the key is drawn there at
+// its time exactly.
+TEST(SketchedKey, TheLineUnderAKeyIsWhatItIsAppliedOn) {
+  const Eigen::VectorXd grid = Eigen::VectorXd::LinSpaced(129, 0.0, 1.0);
+  const Eigen::VectorXd s = parameters(curve_motion());
+  // An absolute key at 0.3 whose interval reaches past 0.5, then a key at 0.5 on the same layer.
+  SketchedKey early = key_at(0.3, drawn_line(Vec2(-3.5, 1.0), Vec2(-1.6, 1.8), 0.4));
+  early.before = 0.2;
+  early.after = 0.4;
+  BakeInput in = curve_motion();
+  in.layers.push_back(layer_of({early, key_at(0.5, bent_key())}));
+  BakeInput only_early = curve_motion();
+  only_early.layers.push_back(layer_of({early}));
+  const Points2 under = Bake(in).line_under(0, 1, grid);
+  EXPECT_TRUE(test::near_mat(under, Bake(only_early).line_at(0.5, grid), 0.0));
+  EXPECT_GT((under - Bake(in).line_at(0.5, grid, 0)).cwiseAbs().maxCoeff(), 0.05) << "the early key shows there";
+  // Kept by a relative key: at its time the line is the key.
+  BakeInput relative = in;
+  SketchedKey& late = std::get<SketchLayer>(relative.layers[0]).keys[1];
+  late.relative = true;
+  late.reference_s = s;
+  late.reference_vp = Bake(in).line_under(0, 1, s);
+  EXPECT_TRUE(test::near_mat(Bake(relative).line_at(0.5, s), key_at_joints(bent_key(), s), 1e-12));
+  // (Kept on a grid instead and resampled at the joints, it would miss the key by the difference
+  // the parameters asked make to the blend underneath.)
+  late.reference_s = grid;
+  late.reference_vp = under;
+  const Points2 resampled = Bake(relative).line_at(0.5, s);
+  EXPECT_GT((resampled - key_at_joints(bent_key(), s)).rowwise().norm().maxCoeff(), 1e-4 * line_length(resampled));
+
+  // A key timed by the curve: the line underneath at the time the curve gives it.
+  const double y = 2.5, z = 2.0 * (1.0 - y * y / 36.0);
+  SketchedKey timed = key_at(0.0, drawn_line(Vec2(y - 0.8, z + 0.5), Vec2(y + 0.8, z - 0.5), 0.3));
+  timed.time = SketchedKey::Time::kNearestOnCurve;
+  BakeInput on_curve = curve_motion();
+  on_curve.layers.push_back(layer_of({timed}));
+  const double t = bake(on_curve).layer_keys[0][0].t;
+  const Bake probe(on_curve);
+  ASSERT_GT(t, 0.5);
+  const Points2 at_t = probe.line_under(0, 0, grid);
+  EXPECT_TRUE(test::near_mat(at_t, Bake(curve_motion()).line_at(t, grid), 0.0));
+  SketchedKey& kept = std::get<SketchLayer>(on_curve.layers[0]).keys[0];
+  kept.relative = true;
+  kept.reference_s = s;
+  kept.reference_vp = probe.line_under(0, 0, s);
+  EXPECT_TRUE(test::near_mat(Bake(on_curve).line_at(t, s), key_at_joints(timed.points_ws, s), 1e-12));
+  EXPECT_THROW(probe.line_under(0, 1, grid), std::invalid_argument);
+  EXPECT_THROW(probe.line_under(1, 0, grid), std::invalid_argument);
+}
+
 TEST(SketchedKey, RelativeOffsetScalesWithItsWeight) {
   // Halfway into its interval, the relative key adds half its angles and root offset and the square
   // root of its length ratios (RelativeKeyDloa).

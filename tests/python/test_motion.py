@@ -49,6 +49,10 @@ def base_muted(m):
      "two keys at frame 4"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(4, before=-1.0, after=2.0)])]),
      "interval before it of -1.0"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(
+        4, reference=[(0.0, 0, 0), (0.6, 1, 0), (0.5, 2, 0), (1.0, 3, 0)])])]), "reference of 4 points that does"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(
+        4, reference=[(0.0, 0, 0), (0.9, 1, 0)])])]), "rise from 0 to 1"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(4, reference=[(0, 0)] * 3)])]),
      "reference of 3 points"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(4, time="later")])]), "time 'later'"),
@@ -89,14 +93,15 @@ def test_keys_follow_keyframes_slid_in_the_dope_sheet():
 def test_numbers_as_the_file_keeps_them():
     m = motion(settings=M.Settings(tolerance=0.002, stretch=1.1, max_stretch=2.2),
                layers=motion().layers + [over([M.KeySettings(5, before=0.1, after=2.0, relative=True,
-                                                             reference=[(0.1, 0.2)] * M.REFERENCE_SAMPLES)])])
+                                                             reference=[(0.0, 0.1, 0.2), (0.3, 1.1, 1.2),
+                                                                        (1.0, 2.1, 2.2)])])])
     stored = M.as_stored(m)
     import struct
     f32 = lambda x: struct.unpack("f", struct.pack("f", x))[0]  # noqa: E731
     assert stored.settings.tolerance == f32(0.002) != 0.002
     assert stored.settings.max_stretch == f32(2.2) and stored.settings.stretch == f32(1.1)
     key = stored.layers[1].keys[0]
-    assert key.before == f32(0.1) and key.reference[0] == (f32(0.1), f32(0.2))
+    assert key.before == f32(0.1) and key.reference[1] == (f32(0.3), f32(1.1), f32(1.2))
     assert M.as_stored(stored) == stored  # rounding twice changes nothing
     M.validate(stored)
 
@@ -115,14 +120,15 @@ def test_names():
 
 
 def test_a_copy_is_its_own():
-    m = motion(layers=motion().layers + [over([M.KeySettings(5, relative=True, reference=[(0.0, 0.0)] * 2)])],
+    m = motion(layers=motion().layers + [over([M.KeySettings(5, relative=True,
+                                                             reference=[(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])])],
                settings=M.Settings(allow_bones=("MCH-x",)))
     c = M.copied(m, "wolf", "spine", "spine.003", {"Sketch": "Sketch (wolf)"})
     assert (c.name, c.from_bone, c.to_bone) == ("wolf", "spine", "spine.003")
     assert [layer.stroke for layer in c.layers] == ["Sketch (wolf)", "Sketch (wolf)"]
     assert c.settings.allow_bones == ()  # bones allowed on one rig are not allowed on another
-    c.layers[1].keys[0].reference[0] = (9.0, 9.0)
-    assert m.layers[1].keys[0].reference[0] == (0.0, 0.0)
+    c.layers[1].keys[0].reference[0] = (0.0, 9.0, 9.0)
+    assert m.layers[1].keys[0].reference[0] == (0.0, 0.0, 0.0)
     assert m.name == "spine" and m.layers[0].stroke == "Sketch"
 
 

@@ -299,6 +299,11 @@ def test_a_sketched_key_puts_the_line_on_it_at_its_time():
     np.testing.assert_allclose(native.line_at(rig(21), base, layers, t=0.5), expected, atol=1e-12)
     np.testing.assert_allclose(native.line_at(rig(21), base, layers, t=0.5, layers_applied=0),
                                bake(line(), frames=21)["targets_vp"][10], atol=1e-12)
+    # line_under: the line underneath a key at its time (here the base's), for a relative key's reference.
+    np.testing.assert_allclose(native.line_under(rig(21), base, layers, layer=0, key=0),
+                               bake(line(), frames=21)["targets_vp"][10], atol=1e-12)
+    with pytest.raises(ValueError, match="key 2 of layer 1 is not there"):
+        native.line_under(rig(21), base, layers, layer=0, key=1)
     # Sparse keys have a key at the over-sketched frame.
     sparse = bake(line(), frames=21, layers=layers, key_tolerance=0.002)["sparse"]
     assert 10 in set(sparse["frames"].tolist())

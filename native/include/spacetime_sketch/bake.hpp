@@ -164,8 +164,9 @@ Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Ind
 //    object, so it may run on another thread). Frame f of F gets t = f / (F - 1) (t = 0 for a
 //    single frame): a curve's body starts at the stroke's start at the first frame and ends at its
 //    end at the last. Quaternions are made continuous in time (no sign flips).
-//  - line_at() evaluates the stack (or its lower part) at any time without solving: for the
-//    reference a relative key keeps, and for drawing the line of action.
+//  - line_at() evaluates the stack (or its lower part) at any time without solving, for drawing
+//    the line of action; line_under() gives the line underneath one key at its time: the
+//    reference a relative key keeps.
 // storage: a spent result whose per-frame matrices (channels, joints_as, targets_vp) the bake may
 // write into when they have the right sizes, instead of allocating (a repeated bake then touches
 // no fresh memory).
@@ -182,10 +183,18 @@ class Bake {
   // f's camera sees it, with the first `layers` layers applied (all: layers >= layer count).
   // #K by 2 view-plane points.
   Points2 line_at(double t, const Eigen::VectorXd& s, size_t layers = SIZE_MAX, Eigen::Index frame = 0) const;
+  // The line underneath key `key` (its index as given) of layer `layer`, at the key's time (as
+  // resolved: a time from the curve too), as frame f's camera sees it: the layers below it and the
+  // keys of its own layer before it in time applied, as the bake applies the key on them. What a
+  // relative key keeps as its reference (the key itself may be given as absolute then: it is not
+  // applied). #K by 2 view-plane points; std::invalid_argument for a key that is not there.
+  Points2 line_under(size_t layer, size_t key, const Eigen::VectorXd& s, Eigen::Index frame = 0) const;
 
  private:
   struct Stack;
-  DloaPtr stack_for(Eigen::Index frame, size_t layers) const;
+  // The stack in frame f's view with the layers below `layers` applied, and of those only the
+  // first `nodes` keys in stack order.
+  DloaPtr stack_for(Eigen::Index frame, size_t layers, size_t nodes = SIZE_MAX) const;
 
   BakeInput in_;
   std::vector<Mat4> world_from_armature_;  // one per frame
