@@ -14,15 +14,14 @@ import pytest
 
 import blender_util as U
 from sketch_util import (CHAIN, HEADS, MOTION, arc, assert_on_stroke, assert_same_keys, draw, frames_differing, hump,
-                         key_lines, off_stroke, ops)
+                         key_lines, near_curve_key, off_stroke, ops)
 
 run, digest = U.run_command, U.digest
 FRAMES = (1, 40)
 OVER = hump()                                 # drawn at frame 20 on Sketch / Over
 LATER = hump(y0=1.0, y1=5.2, z=0.5)           # drawn later at frame 32 on Sketch / Over
 SECOND = hump(height=-1.0, z=3.5)             # at frame 20 on Sketch / Second
-_y = np.linspace(1.0, 5.0, 25)
-NEAR_CURVE = np.column_stack([np.zeros_like(_y), _y, 3.0 - 0.1 * _y ** 2 + 0.5 + 0.15 * (_y - 3.0) ** 2])  # Near, 5
+NEAR_CURVE = near_curve_key()                 # at frame 5 on Sketch / Near
 
 
 def save(name):
@@ -409,6 +408,8 @@ OUT, IN_PLACE = True, False
     (_slide_key_out, REBAKE, OUT, ["key at frame 45 of layer 'Over' of motion 'b0-b3'",
                                    "outside the motion's frames 1-40"]),
     (_draw_at(45), ADD_KEY + ["--frame", "45"], IN_PLACE, ["frame 45", "motion 'b0-b3'", "frames 1-40"]),
+    (None, ["set", "--armature", "Rig", "--motion", MOTION, "--frames", "1:15"], OUT,
+     ["key at frame 20 of layer 'Over' of motion 'b0-b3'", "outside the motion's frames 1-15"]),
     (_draw_at(30), ADD_KEY + ["--frame", "30", "--interval", "31:35"], OUT,
      ["interval 31:35 does not hold its key at frame 30"]),
     (None, ADD_KEY + ["--frame", "20"], OUT, ["layer 'Over' of motion 'b0-b3' already has a key at frame 20"]),
@@ -423,7 +424,7 @@ OUT, IN_PLACE = True, False
     (None, ["layer", "--armature", "Rig", "--motion", MOTION, "--layer", "Base", "--mute"], IN_PLACE,
      ["'Base' is motion 'b0-b3''s base"]),
 ], ids=["object-deleted", "gp-layer-deleted", "gp-layer-renamed", "base-keyframe-deleted", "key-slid-out",
-        "key-outside-range", "interval-without-key", "two-keys-one-frame", "no-stroke-there",
+        "key-outside-range", "range-without-key", "interval-without-key", "two-keys-one-frame", "no-stroke-there",
         "motion-name-exists", "newer-version-rebake", "newer-version-list", "newer-version-add-key",
         "no-such-layer", "base-muted"])
 def test_bad_input_is_one_line_naming_it_and_writes_nothing(keyed, mutate, args, output, words):
