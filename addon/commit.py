@@ -9,6 +9,7 @@ half-written. Storing the motion itself is the caller's (operations.py).
 """
 
 from dataclasses import dataclass, field
+import re
 
 import bpy
 import numpy as np
@@ -116,10 +117,22 @@ class BakeSummary:
         return text
 
 
-def _core_message(message, cam):
-    """The core's message, with the camera named where it is the camera's doing."""
+def _core_message(message, g):
+    """The core's message in the motion's words: its keys named by frame, layer and motion, the camera
+    named where it is the camera's doing."""
+    def layer(index):
+        return f"layer {g.layer_names[int(index) - 1]!r} of motion {g.motion.name!r}"
+
+    def frame(layer_index, key_index):
+        return g.key_frames[int(layer_index) - 1][int(key_index) - 1]
+
+    message = re.sub(r"two keys of layer (\d+) \((\d+) and (\d+)\)",
+                     lambda m: f"the keys at frames {frame(m[1], m[2])} and {frame(m[1], m[3])} of {layer(m[1])}",
+                     message)
+    message = re.sub(r"key (\d+) of layer (\d+)", lambda m: f"the key at frame {frame(m[2], m[1])} of {layer(m[2])}",
+                     message)
     if "camera's plane" in message:
-        return (f"{message} (camera {cam.name!r}): move the camera so that the stroke and the armature are "
+        return (f"{message} (camera {g.cam.name!r}): move the camera so that the stroke and the armature are "
                 "in front of it")
     return message
 
@@ -134,7 +147,7 @@ def start(gathered, check_first=False):
         return native.bake(g.rig, g.base, g.layers, default_span=g.default_span, key_tolerance=g.key_tolerance,
                            background=True, check_first=check_first)
     except ValueError as exc:
-        raise BakeError(_core_message(str(exc), g.cam)) from None
+        raise BakeError(_core_message(str(exc), g)) from None
 
 
 def commit(gathered, pending):
@@ -152,7 +165,7 @@ def commit(gathered, pending):
         result = pending.result()
     except ValueError as exc:
         keys_out.discard()
-        raise BakeError(_core_message(str(exc), g.cam)) from None
+        raise BakeError(_core_message(str(exc), g)) from None
     except BaseException:
         keys_out.discard()
         raise

@@ -35,6 +35,7 @@ class Gathered:
     base: dict                  # the core's base
     layers: list                # the core's layers (the applied ones, bottom first)
     layer_names: list           # the motion's name of each of those layers
+    key_frames: list            # the frames of each of those layers' keys, in the order given to the core
     default_span: float         # a key's interval each side without a neighbour, in time units
     key_tolerance: float        # sparse keys: their tolerance; None: a key every frame
     use_keys: bool              # the base is key lines
@@ -394,7 +395,7 @@ def gather(context, motion, arm):
         points_count = len(points_ws)
 
     # The layers above it, bottom first; each over-sketch layer's keys follow its keyframes.
-    layers, layer_names = [], []
+    layers, layer_names, key_frames = [], [], []
     updated = [updated_base]
     default_span = float(s.key_span) / span
     for layer in motion.layers[1:]:
@@ -451,10 +452,11 @@ def gather(context, motion, arm):
         updated.append(replace(layer, keys=keys))
         layers.append({"kind": "sketch", "keys": core_keys})
         layer_names.append(layer.name)
+        key_frames.append([key.frame for key in keys])
 
     return Gathered(motion=replace(motion, layers=updated), arm=arm, cam=cam, gp=gp, names=names, common=common,
                     frames=frames, inherit_scale=inherit_scale, rig=rig, base=base, layers=layers,
-                    layer_names=layer_names, default_span=default_span,
+                    layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings)
 

@@ -388,6 +388,11 @@ def _draw_at(frame):
     return mutate
 
 
+def _a_curve_timed_key_and_its_copy():
+    ops().add_key(bpy.context, bpy.data.objects["Rig"], MOTION, "Sketch", "Near", 5, time="curve")
+    draw("Sketch", "Near", 9, NEAR_CURVE)
+
+
 def _newer_version():
     bpy.data.objects["Rig"].spacetime_sketch.version = 99
 
@@ -414,6 +419,9 @@ OUT, IN_PLACE = True, False
      ["interval 31:35 does not hold its key at frame 30"]),
     (None, ADD_KEY + ["--frame", "20"], OUT, ["layer 'Over' of motion 'b0-b3' already has a key at frame 20"]),
     (None, ADD_KEY + ["--frame", "33"], IN_PLACE, ["layer 'Over' of 'Sketch' has no stroke at frame 33"]),
+    (_a_curve_timed_key_and_its_copy, ["add-key", "--armature", "Rig", "--motion", MOTION, "--stroke", "Sketch",
+                                       "--layer", "Near", "--frame", "9", "--time", "curve"], OUT,
+     ["the keys at frames 5 and 9 of layer 'Near' of motion 'b0-b3' are at one time"]),
     (None, ["bake", "--stroke", "Keys", "--armature", "Rig", "--chain", "b1:b2", "--motion", MOTION], OUT,
      ["already has a motion named 'b0-b3'", "--replace"]),
     (_newer_version, REBAKE, IN_PLACE, ["'Rig'", "newer Space-Time Sketch", "data version 99"]),
@@ -425,6 +433,7 @@ OUT, IN_PLACE = True, False
      ["'Base' is motion 'b0-b3''s base"]),
 ], ids=["object-deleted", "gp-layer-deleted", "gp-layer-renamed", "base-keyframe-deleted", "key-slid-out",
         "key-outside-range", "range-without-key", "interval-without-key", "two-keys-one-frame", "no-stroke-there",
+        "two-keys-one-time",
         "motion-name-exists", "newer-version-rebake", "newer-version-list", "newer-version-add-key",
         "no-such-layer", "base-muted"])
 def test_bad_input_is_one_line_naming_it_and_writes_nothing(keyed, mutate, args, output, words):

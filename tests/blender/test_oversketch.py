@@ -191,6 +191,18 @@ def test_a_key_timed_by_the_curve_is_where_the_body_passes_its_nearest_point():
     assert off_stroke(scene, cam, arm, 5, key)[0] > 0.1  # not at the frame it was drawn on
 
 
+def test_two_keys_timed_by_the_curve_at_one_time_are_refused_by_name():
+    scene, cam, arm, _ = build()
+    add_key(arm, 5, near_curve_key(), time="curve")
+    baked, stored = U.all_keys(arm), stored_keys(arm)
+    draw("Sketch", "Over", 9, near_curve_key())
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        ops().add_key(bpy.context, arm, MOTION, "Sketch", "Over", 9, time="curve")
+    assert "the keys at frames 5 and 9 of layer 'Over' of motion 'b0-b3' are at one time" in str(info.value)
+    assert stored_keys(arm) == stored  # nothing changed
+    assert_same_keys(U.all_keys(arm), baked)
+
+
 # --- Sliding a key's Grease Pencil keyframe -------------------------------------------------------------
 
 def test_sliding_the_keyframe_moves_the_pose_and_the_key_keeps_its_settings():
