@@ -434,6 +434,8 @@ def gather(context, motion, arm):
                      "after": None if key.after is None else key.after / span}
             if key.relative and key.reference is not None:
                 entry.update(_reference_entry(key.reference))
+            elif not key.relative and key.reference is not None:
+                keys[k] = replace(key, reference=None)  # made absolute: made relative again, it takes a new one
             core_keys.append(entry)
         # A relative key's reference is taken at its first bake, and kept with the motion from here
         # on (rounded as the file keeps it, so this bake and every later one read the same): the line

@@ -311,6 +311,23 @@ def test_a_relative_key_is_drawn_where_it_is_made(case):
     assert_on_stroke(scene, cam, arm, frame, key, tolerance=tolerance)
 
 
+def test_a_key_made_absolute_then_relative_again_takes_a_new_reference():
+    scene, cam, arm, _ = build()
+    key = hump()
+    add_key(arm, 21, key, relative=True)
+    assert stored_keys(arm)[0].reference is not None
+    stored = arm.spacetime_sketch.motions[MOTION].layers["Over"].keys[0]  # as the panel edits it
+    stored.relative = False
+    ops().rebake(bpy.context, arm, MOTION)
+    assert stored_keys(arm)[0].reference is None
+    draw("Stroke", "Lines", 1, arc(top=4.5, bend=0.14))  # the base redrawn meanwhile
+    ops().rebake(bpy.context, arm, MOTION)
+    stored.relative = True
+    summary = ops().rebake(bpy.context, arm, MOTION)
+    assert any("took the reference of the relative key at frame 21" in note for note in summary.notes)
+    assert_on_stroke(scene, cam, arm, 21, key)  # drawn over the motion as it is now
+
+
 # --- Point 6: layers -------------------------------------------------------------------------------------
 
 def test_mute_and_remove_restore_the_keys_without_the_layer_bit_for_bit():
