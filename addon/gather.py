@@ -328,6 +328,7 @@ def gather(context, motion, arm):
     s = motion.settings
     if arm.mode == 'EDIT':
         raise BakeError(f"armature {arm.name!r} is in edit mode: leave edit mode first")
+    M.check_layers_apart(motion)
     cam = resolve_camera(scene, motion.camera, motion.camera_found, f"the camera of motion {motion.name!r}")
     gp, gp_layer, keys, curve, updated_base, notes = _read_base(motion)
     use_keys = keys is not None

@@ -166,6 +166,21 @@ def applied_layers(motion):
     return [layer for layer in motion.layers[1:] if not layer.mute]
 
 
+def check_layers_apart(motion):
+    """Each layer reads Grease Pencil strokes of its own: an over-sketch layer on the base's Grease
+    Pencil layer would read the base's stroke as a key, and its keys would turn the base into key
+    lines. BakeError naming the two."""
+    seen = {}
+    for layer in motion.layers:
+        where = (layer.stroke, layer.gp_layer)
+        other = seen.setdefault(where, layer)
+        if other is not layer:
+            what = "the motion's base" if other.kind == BASE else f"its layer {other.name!r}"
+            raise BakeError(f"layer {layer.name!r} of motion {motion.name!r} reads the Grease Pencil layer "
+                            f"{layer.gp_layer!r} of {layer.stroke!r}, as {what} does: over-sketch on a Grease Pencil "
+                            "layer of its own")
+
+
 def damaged(motion_name, what):
     return BakeError(f"motion {motion_name!r} is damaged: {what}; it was not read (remove it, or open the file "
                      "in the Space-Time Sketch that wrote it)")

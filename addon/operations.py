@@ -147,6 +147,7 @@ def _edit(context, arm, name, change, bake=True):
     motion = store.read_motion(arm, name)
     edited = change(motion)
     M.validate(M.as_stored(edited))
+    M.check_layers_apart(edited)
     if bake:
         return _bake(context, arm, edited)
     store.write(arm, M.as_stored(edited), index=store.names(arm).index(name))
@@ -336,11 +337,12 @@ def add_layer(context, arm, name, stroke=None, gp_layer="Over-sketch", layer_nam
     gp = _object(stroke or motion.base.stroke, 'GREASEPENCIL', "stroke")
     if _over_sketch_layer(motion, gp.name, gp_layer) is not None:
         raise BakeError(f"motion {name!r} already has an over-sketch layer on layer {gp_layer!r} of {gp.name!r}")
-    compat.ensure_layer(gp, gp_layer)
     new_name = M.unique_name(layer_name or gp_layer, {x.name for x in motion.layers})
     layer = M.Layer(name=new_name, kind=M.OVERSKETCH, stroke=gp.name, gp_layer=gp_layer)
-    store.write(arm, M.as_stored(replace(motion, layers=motion.layers + [layer])),
-                index=store.names(arm).index(name))
+    edited = replace(motion, layers=motion.layers + [layer])
+    M.check_layers_apart(edited)
+    compat.ensure_layer(gp, gp_layer)
+    store.write(arm, M.as_stored(edited), index=store.names(arm).index(name))
     return new_name
 
 

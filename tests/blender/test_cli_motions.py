@@ -419,6 +419,8 @@ OUT, IN_PLACE = True, False
      ["interval 31:35 does not hold its key at frame 30"]),
     (None, ADD_KEY + ["--frame", "20"], OUT, ["layer 'Over' of motion 'b0-b3' already has a key at frame 20"]),
     (None, ADD_KEY + ["--frame", "33"], IN_PLACE, ["layer 'Over' of 'Sketch' has no stroke at frame 33"]),
+    (None, ["add-key", "--armature", "Rig", "--motion", MOTION, "--stroke", "Stroke", "--frame", "1"], IN_PLACE,
+     ["motion 'b0-b3' reads the Grease Pencil layer 'Lines' of 'Stroke', as the motion's base does"]),
     (_a_curve_timed_key_and_its_copy, ["add-key", "--armature", "Rig", "--motion", MOTION, "--stroke", "Sketch",
                                        "--layer", "Near", "--frame", "9", "--time", "curve"], OUT,
      ["the keys at frames 5 and 9 of layer 'Near' of motion 'b0-b3' are at one time"]),
@@ -433,7 +435,7 @@ OUT, IN_PLACE = True, False
      ["'Base' is motion 'b0-b3''s base"]),
 ], ids=["object-deleted", "gp-layer-deleted", "gp-layer-renamed", "base-keyframe-deleted", "key-slid-out",
         "key-outside-range", "range-without-key", "interval-without-key", "two-keys-one-frame", "no-stroke-there",
-        "two-keys-one-time",
+        "key-on-the-base-layer", "two-keys-one-time",
         "motion-name-exists", "newer-version-rebake", "newer-version-list", "newer-version-add-key",
         "no-such-layer", "base-muted"])
 def test_bad_input_is_one_line_naming_it_and_writes_nothing(keyed, mutate, args, output, words):

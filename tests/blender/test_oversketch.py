@@ -191,6 +191,19 @@ def test_a_key_timed_by_the_curve_is_where_the_body_passes_its_nearest_point():
     assert off_stroke(scene, cam, arm, 5, key)[0] > 0.1  # not at the frame it was drawn on
 
 
+def test_a_key_drawn_on_the_bases_own_layer_is_refused():
+    """It would read the base's stroke as a key too, and turn the base into key lines."""
+    scene, cam, arm, _ = build()
+    baked = U.all_keys(arm)
+    draw("Stroke", "Lines", 21, hump())
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        ops().add_key(bpy.context, arm, MOTION, "Stroke", "Lines", 21)
+    assert "layer 'Lines' of motion 'b0-b3' reads the Grease Pencil layer 'Lines' of 'Stroke', as the motion's " \
+           "base does" in str(info.value)
+    assert [x.name for x in U.addon("store").read_motion(arm, MOTION).layers] == ["Base"]
+    assert_same_keys(U.all_keys(arm), baked)
+
+
 def test_two_keys_timed_by_the_curve_at_one_time_are_refused_by_name():
     scene, cam, arm, _ = build()
     add_key(arm, 5, near_curve_key(), time="curve")

@@ -106,6 +106,18 @@ def test_numbers_as_the_file_keeps_them():
     M.validate(stored)
 
 
+def test_each_layer_reads_grease_pencil_strokes_of_its_own():
+    m = motion(layers=motion().layers + [over(), dataclasses.replace(over(), name="Top", gp_layer="Top")])
+    M.check_layers_apart(m)
+    on_base = dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(), name="Mine", gp_layer="Path")])
+    with pytest.raises(BakeError, match="layer 'Mine' of motion 'spine' reads the Grease Pencil layer 'Path' of "
+                                        "'Sketch', as the motion's base does"):
+        M.check_layers_apart(on_base)
+    twice = dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(), name="Again")])
+    with pytest.raises(BakeError, match="as its layer 'Over-sketch' does"):
+        M.check_layers_apart(twice)
+
+
 def test_intervals_must_hold_their_key():
     assert M.interval_offsets(20, (12, 30)) == (8.0, 10.0)
     for interval in ((20, 30), (10, 20), (25, 30)):
