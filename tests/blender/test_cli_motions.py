@@ -114,8 +114,8 @@ COMMAND_OPTIONS = {
     "layer": ["--armature", "--motion", "--layer", "--mute", "--unmute", "--rename", "--move", "--remove",
               "--no-bake", "--output"],
     "set-base": ["--armature", "--motion", "--stroke", "--layer", "--frame", "--lines", "--no-bake", "--output"],
-    "set": ["--armature", "--motion", "--camera", "--frames", "--scene-range", "--timing", "--key-span", "--no-bake",
-            "--output"],
+    "set": ["--armature", "--motion", "--camera", "--frames", "--range", "--start", "--timing", "--key-span",
+            "--no-bake", "--output"],
     "remove-motion": ["--armature", "--motion", "--output"],
 }
 
@@ -199,8 +199,8 @@ def test_list_json_matches_the_motions(keyed):
     bpy.ops.wm.save_mainfile()
     (m,) = listed_headless(keyed)
     motion = U.addon("store").read_motion(arm, MOTION)
-    assert (m["armature"], m["motion"], m["from"], m["to"], m["camera"], m["frames"]) == (
-        "Rig", MOTION, "b0", "b3", None, [1, 38])
+    assert (m["armature"], m["motion"], m["from"], m["to"], m["camera"], m["range"], m["frames"]) == (
+        "Rig", MOTION, "b0", "b3", None, "custom", [1, 38])
     assert m["settings"]["key_span"] == motion.settings.key_span == 6.0
     assert m["settings"]["stretch"] == motion.settings.stretch == 0.5 and m["settings"]["timing"] == "pen"
     assert m["layers"] == [

@@ -55,7 +55,8 @@ def test_deleting_a_keys_keyframe_removes_the_key():
 
 @pytest.mark.parametrize("frames", [None, (8, 44)], ids=["scene-range", "own-range"])
 def test_outside_its_interval_the_keys_are_the_bake_without_it_bit_for_bit(frames):
-    scene, cam, arm, _ = build(scene_frames=(FIRST, 50) if frames else (FIRST, LAST), frames=frames)
+    own = {"frames": frames} if frames else {}  # (else the scene's range)
+    scene, cam, arm, _ = build(scene_frames=(FIRST, 50) if frames else (FIRST, LAST), **own)
     first, last = frames or (FIRST, LAST)
     without = U.all_keys(arm)
     summary = add_key(arm, 21, hump(), interval=(13, 30))
