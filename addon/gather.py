@@ -35,6 +35,7 @@ class Gathered:
     base: dict                  # the core's base
     layers: list                # the core's layers (the applied ones, bottom first)
     layer_names: list           # the motion's name of each of those layers
+    key_frames: list            # the frames of each of those layers' keys, in the order given to the core
     default_span: float         # a key's interval each side without a neighbour, in time units
     key_tolerance: float        # sparse keys: their tolerance; None: a key every frame
     use_keys: bool              # the base is key lines
@@ -327,6 +328,7 @@ def gather(context, motion, arm):
     s = motion.settings
     if arm.mode == 'EDIT':
         raise BakeError(f"armature {arm.name!r} is in edit mode: leave edit mode first")
+    M.check_layers_apart(motion)
     cam = resolve_camera(scene, motion.camera, motion.camera_found, f"the camera of motion {motion.name!r}")
     gp, gp_layer, keys, curve, updated_base, notes = _read_base(motion)
     use_keys = keys is not None
@@ -394,7 +396,7 @@ def gather(context, motion, arm):
         points_count = len(points_ws)
 
     # The layers above it, bottom first; each over-sketch layer's keys follow its keyframes.
-    layers, layer_names = [], []
+    layers, layer_names, key_frames = [], [], []
     updated = [updated_base]
     default_span = float(s.key_span) / span
     for layer in motion.layers[1:]:
@@ -431,32 +433,56 @@ def gather(context, motion, arm):
                      "points_ws": points_ws, "world_from_camera": camera_ws, "relative": key.relative,
                      "before": None if key.before is None else key.before / span,
                      "after": None if key.after is None else key.after / span}
-            if key.relative:
-                if key.reference is None:
-                    # Taken now, from the layers below, and kept with the motion from here on
-                    # (rounded as the file keeps it, so this bake and every later one read the same).
-                    import spacetime_sketch_native as native
-                    reference = native.line_at(rig, base, layers, t=entry["t"], s=reference_s(),
-                                               layers_applied=len(layers), frame=_frame_of(frames, key.frame),
-                                               default_span=default_span)
-                    key = keys[k] = replace(key, reference=[(float(x), float(y))
-                                                            for x, y in reference.astype(np.float32)])
-                    notes.append(f"took the reference of the relative key at frame {key.frame} of layer "
-                                 f"{layer.name!r}")
-                entry["reference_vp"] = np.array(key.reference, dtype=np.float64)
-                entry["reference_s"] = reference_s()
+            if key.relative and key.reference is not None:
+                entry.update(_reference_entry(key.reference))
+            elif not key.relative and key.reference is not None:
+                keys[k] = replace(key, reference=None)  # made absolute: made relative again, it takes a new one
             core_keys.append(entry)
+        # A relative key's reference is taken at its first bake, and kept with the motion from here
+        # on (rounded as the file keeps it, so this bake and every later one read the same): the line
+        # underneath it at its time (a time from the curve too), with the layers below and the keys
+        # of its layer before it applied. Keys of the layer still without one count as absolute there
+        # (taken in frame order: the keys after it in time do not count).
+        for k, key in enumerate(keys):
+            if not (key.relative and key.reference is None):
+                continue
+            probe = [dict(e, relative=False) if e["relative"] and "reference_vp" not in e else e for e in core_keys]
+            reference = _reference(rig, base, layers + [{"kind": "sketch", "keys": probe}], len(layers), k,
+                                   _frame_of(frames, key.frame), default_span)
+            key = keys[k] = replace(key, reference=reference)
+            core_keys[k].update(_reference_entry(reference))
+            notes.append(f"took the reference of the relative key at frame {key.frame} of layer {layer.name!r}")
         updated.append(replace(layer, keys=keys))
         layers.append({"kind": "sketch", "keys": core_keys})
         layer_names.append(layer.name)
+        key_frames.append([key.frame for key in keys])
 
     return Gathered(motion=replace(motion, layers=updated), arm=arm, cam=cam, gp=gp, names=names, common=common,
                     frames=frames, inherit_scale=inherit_scale, rig=rig, base=base, layers=layers,
-                    layer_names=layer_names, default_span=default_span,
+                    layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings)
 
 
-def reference_s():
-    """The line parameters a relative key's reference is kept at."""
-    return np.linspace(0.0, 1.0, M.REFERENCE_SAMPLES)
+def _reference(rig, base, layers, layer, key, frame, default_span):
+    """The line underneath key `key` of layer `layer` (the core's line_under) as a relative key keeps
+    it: [(s, x, y)] at the body line's joints' parameters, where every bake asks the line (asked
+    there, not resampled: in polar form the line at a parameter depends on the parameters asked
+    with it), and at the evenly spaced grid's between them; rounded as the file keeps them."""
+    import spacetime_sketch_native as native
+    joints = native.joint_parameters(rig)
+    grid = np.linspace(0.0, 1.0, M.REFERENCE_GRID)
+    grid = grid[np.abs(grid[:, None] - joints[None, :]).min(axis=1) > 1e-6]  # (apart after rounding)
+    at_joints, between = (native.line_under(rig, base, layers, layer=layer, key=key, s=s, frame=frame,
+                                            default_span=default_span) for s in (joints, grid))
+    s = np.concatenate([joints, grid])
+    order = np.argsort(s, kind="stable")
+    s, points = s[order].astype(np.float32), np.concatenate([at_joints, between])[order].astype(np.float32)
+    s[0], s[-1] = 0.0, 1.0
+    return [(float(a), float(x), float(y)) for a, (x, y) in zip(s, points)]
+
+
+def _reference_entry(reference):
+    """A kept reference as the core takes it."""
+    r = np.array(reference, dtype=np.float64)
+    return {"reference_s": r[:, 0], "reference_vp": r[:, 1:]}
