@@ -1,8 +1,22 @@
 cmake_minimum_required(VERSION 3.25)
-project(spacetime_sketch VERSION 0.1.0 LANGUAGES CXX)
 
 # Space-Time Sketch: the C++ core, its pybind11 module, the extension zip, and every test.
 # Built by scikit-build-core (SKBUILD) it is the module alone, for one wheel.
+
+option(STS_BUILD_PYTHON "Build the pybind11 module" ON)
+option(STS_BUILD_TESTS "Build the tests" ON)
+option(STS_BLENDER "With real Blender: the extension zip, the Blender tests and the demo" ON)
+if(SKBUILD)
+  set(STS_BUILD_PYTHON ON)
+  set(STS_BUILD_TESTS OFF)
+endif()
+
+# Before project(): it needs make and the compiler, which a fresh machine may lack too.
+if(NOT SKBUILD)
+  include(tests/tools/host_deps.cmake)  # the Debian packages the build needs, installed when missing
+endif()
+
+project(spacetime_sketch VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -14,18 +28,6 @@ set(STS_WARNINGS -Wall -Wextra -Wpedantic)
 option(STS_WERROR "Treat warnings as errors" OFF)
 if(STS_WERROR)
   list(APPEND STS_WARNINGS -Werror)
-endif()
-
-option(STS_BUILD_PYTHON "Build the pybind11 module" ON)
-option(STS_BUILD_TESTS "Build the tests" ON)
-option(STS_BLENDER "With real Blender: the extension zip, the Blender tests and the demo" ON)
-if(SKBUILD)
-  set(STS_BUILD_PYTHON ON)
-  set(STS_BUILD_TESTS OFF)
-endif()
-
-if(NOT SKBUILD)
-  include(tests/tools/host_deps.cmake)  # the Debian packages the build needs, installed when missing
 endif()
 
 if(STS_BUILD_PYTHON)

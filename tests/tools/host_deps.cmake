@@ -1,4 +1,4 @@
-# Included by the top-level CMakeLists.txt before any find_package: on a Debian host, the packages
+# Included by the top-level CMakeLists.txt before project() (which needs make and g++ already): on a Debian host, the packages
 # the build needs (tests/tools/host-deps.sh) are checked, and installed when missing and the
 # configure runs as root; otherwise the configure stops with one line naming them and the command
 # that installs them. So `cmake --workflow --preset test` on a fresh Debian 12 machine needs nothing
