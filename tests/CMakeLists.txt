@@ -51,6 +51,20 @@ foreach(suite trixie sid)
   set_tests_properties(toolchain.${suite} PROPERTIES TIMEOUT 900 LABELS toolchain)
 endforeach()
 
+# The README's two commands on a clean Debian 12 machine (tests/tools/clean-machine.sh): a bookworm
+# root with only g++, cmake and python3 (debootstrap, cached next to the Blender roots), a copy of the
+# checkout at /root/spacetime-sketch, `cmake --workflow --preset demo` then `--preset test` there, with
+# these Blender roots reused. Not a ctest entry (it runs the whole suite inside): `cmake --build build
+# --target clean-machine`, after the test command in CI. Only with the Debian roots (no custom BLENDER).
+if(NOT BLENDER_EXECUTABLE)
+  add_custom_target(clean-machine
+    COMMAND ${CMAKE_COMMAND} -E env SPACETIME_SKETCH_CACHE=${STS_CACHE_DIR}
+            ${STS_TOOLS}/clean-machine.sh ${CMAKE_SOURCE_DIR}
+    COMMENT "The README's two commands in a clean Debian 12 root (long: builds and tests everything inside)"
+    USES_TERMINAL VERBATIM)
+  add_dependencies(clean-machine provision_sid provision_trixie)
+endif()
+
 # Blender tests: one Blender process per test file, each in every Blender of STS_BLENDER_LABELS,
 # all using the extension as installed from the zip into a throwaway BLENDER_USER_RESOURCES.
 file(GLOB _blender_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_*.py)

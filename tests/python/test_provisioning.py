@@ -77,6 +77,34 @@ def test_a_provisioned_root_is_reused_at_once():
     assert time.monotonic() - started < 10
 
 
+# --- The clean-machine test's own stops (the run itself: `cmake --build build --target clean-machine`) --
+
+CLEAN = os.path.join(TOOLS, "clean-machine.sh")
+
+
+def test_the_clean_machine_does_not_run_inside_itself(tmp_path):
+    # A missing source dir too: should the guard go, the run still stops at once.
+    r = subprocess.run(["bash", CLEAN, str(tmp_path / "nothing")], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "STS_CLEAN_MACHINE": "1"})
+    assert r.returncode == 1 and "not running it again in itself" in last_line(r), r.stderr
+
+
+@needs_root
+def test_the_clean_machine_not_as_root_is_a_clear_error():
+    import tempfile
+    place = tempfile.mkdtemp(prefix="sts-nobody-", dir="/tmp")
+    try:
+        os.chmod(place, 0o777)
+        shutil.copy(CLEAN, os.path.join(place, "clean-machine.sh"))
+        r = subprocess.run(["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "bash",
+                            os.path.join(place, "clean-machine.sh"), os.path.join(place, "nothing")],
+                           capture_output=True, text=True, timeout=60,
+                           env={k: v for k, v in os.environ.items() if k != "STS_CLEAN_MACHINE"})
+    finally:
+        shutil.rmtree(place)
+    assert r.returncode == 1 and "needs root" in last_line(r), r.stderr
+
+
 # --- The host's packages: what the configure step sees missing, and says or installs -----------------
 
 def fake_tools(tmp_path, installed, uid=0, policy=""):
