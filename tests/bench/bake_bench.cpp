@@ -1,6 +1,7 @@
 // Benchmark: the core of a bake (Bake: timing, DLOA, the solve of every frame), for
-// a 32-bone chain over 250 frames, as the Blender benchmark's end-to-end bake runs it; and the
-// sparse key fit on top. From one run, printed as figures and ratios (never a timed test).
+// a 32-bone chain over 250 frames, as the Blender benchmark's end-to-end bake runs it; the same
+// curve with five over-sketched keys against it alone (interleaved); and the sparse key fit on
+// top. From one run, printed as figures and ratios (never a timed test).
 //
 //   bake_bench [repeats]
 #include "spacetime_sketch/bake.hpp"
@@ -43,6 +44,36 @@ BakeInput make_input(int bones, int frames) {
   return in;
 }
 
+// The same motion with an over-sketch layer of `count` keys spread evenly over the range (at
+// t = k / (count + 1)), each interval up to its neighbours (the default): every key is the base's
+// line at its time with a bump across it (a fifth of the line's length at its middle), drawn as
+// 40 points in the camera's plane at the stroke's depth.
+BakeInput with_keys(BakeInput in, int count) {
+  const Bake base(in);
+  const Camera& cam = in.rig.cameras[0];
+  const int points = 40;
+  const Eigen::VectorXd s = Eigen::VectorXd::LinSpaced(points, 0.0, 1.0);
+  SketchLayer layer;
+  for (int k = 1; k <= count; ++k) {
+    SketchedKey key;
+    key.t = double(k) / (count + 1);
+    const Points2 line = base.line_at(key.t, s);
+    double length = 0.0;
+    for (Eigen::Index j = 0; j + 1 < line.rows(); ++j) length += (line.row(j + 1) - line.row(j)).norm();
+    const Vec2 chord = (line.row(points - 1) - line.row(0)).transpose();
+    const Vec2 across = Vec2(-chord.y(), chord.x()).normalized();
+    key.points_ws.resize(points, 3);
+    for (int j = 0; j < points; ++j) {
+      const Vec2 p = line.row(j).transpose() + (0.2 * length * std::sin(std::numbers::pi * s(j))) * across;
+      key.points_ws.row(j) = cam.unproject_ws(p, cam.depth(std::get<CurveBase>(in.base).stroke_ws.row(0).transpose())).transpose();
+    }
+    key.camera = cam;
+    layer.keys.push_back(std::move(key));
+  }
+  in.layers.push_back(std::move(layer));
+  return in;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -70,6 +101,24 @@ int main(int argc, char** argv) {
     keys = static_cast<int>(k.fit.keys.frames.size());
     error_frames = k.fit.error_frames;
   });
+  // Over-sketching: the base alone and with five keys, interleaved (each round bakes both in
+  // turn, so the machine's drifting load weighs on both alike), best of the rounds; on one
+  // thread too (a background bake in Blender leaves the other to the add-on).
+  const BakeInput keyed = with_keys(in, 5);
+  struct Pair {
+    double alone = 1e300, with_five = 1e300;
+  } all_threads, single, first_step;
+  for (int r = 0; r < repeats; ++r) {
+    for (Pair* pair : {&all_threads, &single}) {
+      set_max_threads(pair == &single ? 1 : 0);
+      pair->alone = std::min(pair->alone, bench::best_ms(1, [&] { checksum += bake(in).channels(125, 0); }));
+      pair->with_five = std::min(pair->with_five, bench::best_ms(1, [&] { checksum += bake(keyed).channels(125, 0); }));
+    }
+    first_step.alone = std::min(first_step.alone, bench::best_ms(1, [&] { checksum += Bake(in).input().layers.size(); }));
+    first_step.with_five =
+        std::min(first_step.with_five, bench::best_ms(1, [&] { checksum += Bake(keyed).input().layers.size(); }));
+  }
+  set_max_threads(0);
   std::printf("core bake, 32 bones x 250 frames: %.2f ms (best of %d); %.2f us per bone-frame\n", base, repeats,
               1000.0 * base / (32 * 250));
   std::printf("  on one thread: %.2f ms; on up to %d threads the bake takes %.2f of that\n", one_thread,
@@ -80,5 +129,10 @@ int main(int argc, char** argv) {
   std::printf("sparse key fit on top (tolerance 0.002): %.2f ms, %d key frames of 250 (%.1fx fewer); the error "
               "was measured on %d frames (%.2f us each)\n",
               sparse, keys, 250.0 / keys, error_frames, 1000.0 * sparse / error_frames);
+  std::printf("over-sketching, interleaved (best of %d rounds): the base alone %.2f ms, with five over-sketched keys "
+              "%.2f ms: %.2fx (goal for the whole re-bake in Blender: at most 1.3x)\n",
+              repeats, all_threads.alone, all_threads.with_five, all_threads.with_five / all_threads.alone);
+  std::printf("  on one thread: %.2f ms and %.2f ms: %.2fx; the first step: %.3f ms and %.3f ms\n", single.alone,
+              single.with_five, single.with_five / single.alone, first_step.alone, first_step.with_five);
   return std::isfinite(checksum) ? 0 : 1;
 }
