@@ -16,9 +16,15 @@ Methods (every run starts from the same state: no action on the armature):
   floor        the same F-curves as the bake (B x (4 quaternion + 3 scale) + 3 root location, F keys
                each) created in a new action, then keyframe_points.add + foreach_set("co") alone;
                also with Spline IK's F-curve count (B x 10), and what each extra call costs.
-  bake         bake.bake(context, BakeRequest(...)): read the stroke, solve, write keys; its time by
-               phase, and a profile.
-  sparse       the same with BakeRequest(keys="sparse", tolerance=...), when BakeRequest has them.
+  bake         a motion made once (operations.bake_new), then timed: operations.rebake(context, arm,
+               name), which reads the stored motion and the stroke, solves and writes the keys; its
+               time by phase, and a profile.
+  sparse       the same for a motion with keys="sparse" and tolerance=SPARSE_TOLERANCE.
+  oversketch   the same for a motion with its base and five over-sketched keys: an over-sketch Grease
+               Pencil layer with five keyframes spread over the range, each a stroke drawn over the
+               body at that frame (its line with a bump across it), registered with one
+               operations.add_key; then timed: its re-bake (the five strokes and their camera
+               matrices read, the keys found on their keyframes, the stack solved, keys written).
   splineik     what a user would do instead: a curve from the same stroke points, a short curve
                that travels along it (Curve modifier, its location animated), Spline IK on the tip
                bone (chain_count=B), then bpy.ops.nla.bake(visual_keying=True, bake_types={'POSE'}).
@@ -46,6 +52,8 @@ import blender_util as U  # noqa: E402
 
 BONE_LENGTH = 0.25
 SPARSE_TOLERANCE = 1e-3  # hook: the sparse bake's tolerance (fraction of the body line's length)
+OVERSKETCH_KEYS = 5      # over-sketched keys of the oversketch motion
+OVERSKETCH_LAYER = "Over"
 
 
 def parse_args():
@@ -57,7 +65,7 @@ def parse_args():
     p.add_argument("--points", type=int, default=300)
     p.add_argument("--camera", choices=("ortho", "persp"), default="ortho")
     p.add_argument("--child", choices=("floor", "floor_linear", "floor_splineik", "anatomy", "bake", "sparse",
-                                       "splineik", "paired"))
+                                       "oversketch", "splineik", "paired"))
     args = p.parse_args(argv)
     args.repeats = max(1, args.repeats)
     return args
@@ -86,6 +94,82 @@ def build_scene(args):
     points, delta_time = stroke_points(args.points)
     gp = U.add_stroke("Stroke", points, delta_time)
     return scene, camera, arm, gp, points
+
+
+def new_motion(args, scene, camera, arm, gp, name, **settings):
+    """A stored motion of the rig along the stroke (b0 to the tip bone), made and baked once by
+    operations.bake_new (as the command line's `bake`). Returns its summary."""
+    operations = U.addon("operations")
+    return operations.bake_new(bpy.context, gp.name, arm.name, "b0", f"b{args.bones - 1}", camera=camera.name,
+                               frames=(1, args.frames), motion=name, replace_existing=True, **settings)
+
+
+def rebake(arm, name):
+    """The timed run: operations.rebake of a stored motion. Returns its summary."""
+    return U.addon("operations").rebake(bpy.context, arm, name)
+
+
+def oversketch_frames(frames):
+    """OVERSKETCH_KEYS frames spread evenly over 1..frames (inside it)."""
+    out = [int(round(1 + (frames - 1) * k / (OVERSKETCH_KEYS + 1))) for k in range(1, OVERSKETCH_KEYS + 1)]
+    assert len(set(out)) == len(out), out
+    return out
+
+
+def key_stroke(arm, camera, joints_as, points=40):
+    """A stroke drawn over the body: its joints at one frame (J x 3, armature space) resampled at
+    `points` points by arc length, with a bump across the line (in the camera's view plane, a fifth of
+    the line's length at its middle). World space."""
+    m = np.array(arm.matrix_world, dtype=np.float64)
+    joints = joints_as @ m[:3, :3].T + m[:3, 3]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(joints, axis=0), axis=1))])
+    s = np.linspace(0.0, 1.0, points)
+    line = np.column_stack([np.interp(s * arc[-1], arc, joints[:, k]) for k in range(3)])
+    forward = -np.array(camera.matrix_world.normalized(), dtype=np.float64)[:3, 2]
+    chord = line[-1] - line[0]
+    across = np.cross(forward, chord)
+    across /= np.linalg.norm(across)
+    return line + (0.2 * arc[-1] * np.sin(np.pi * s))[:, None] * across
+
+
+def add_oversketch(args, scene, camera, arm, gp, name):
+    """Over-sketches motion `name` (baked, its base alone): a Grease Pencil layer OVERSKETCH_LAYER on
+    the stroke's object with OVERSKETCH_KEYS keyframes, each holding a stroke drawn over the body at
+    that frame, registered with operations.add_key once (which re-bakes). The base's layer stays
+    active. Returns ({frame: key stroke points, world space}, the summary of add_key's bake)."""
+    operations = U.addon("operations")
+    base = rebake(arm, name)
+    data = gp.data
+    active = data.layers.active
+    layer = data.layers.new(OVERSKETCH_LAYER)
+    data.layers.active = active
+    strokes = {}
+    for frame in oversketch_frames(args.frames):
+        points = key_stroke(arm, camera, base.joints_as[frame - 1]).astype(np.float32)
+        drawing = layer.frames.new(frame).drawing
+        drawing.add_strokes([len(points)])
+        drawing.attributes["position"].data.foreach_set("vector", points.ravel())
+        strokes[frame] = points.astype(np.float64)
+    # One add_key makes the motion's over-sketch layer on that Grease Pencil layer, whose every
+    # keyframe holding a stroke is a key: the five are keys from this bake on.
+    summary = operations.add_key(bpy.context, arm, name, gp.name, OVERSKETCH_LAYER, min(strokes))
+    return strokes, summary
+
+
+def off_key_strokes(scene, camera, arm, chain, strokes):
+    """For each over-sketched key, how far Blender's own evaluation of the baked rig at its frame
+    lies from its stroke on screen: the largest distance of a joint to the stroke, over the stroke's
+    length (both projected through the camera)."""
+    out = {}
+    for frame, points in strokes.items():
+        joints = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, chain, frame))
+        line = U.to_pixels(scene, camera, points)
+        a, d = line[:-1], np.diff(line, axis=0)
+        t = np.clip(np.einsum("jsk,sk->js", joints[:, None] - a, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
+        off = np.linalg.norm(joints[:, None] - (a + t[..., None] * d), axis=2).min(axis=1)
+        out[frame] = float(off.max() / np.linalg.norm(d, axis=1).sum())
+    scene.frame_set(1)
+    return out
 
 
 def clear_action(obj):
@@ -242,49 +326,59 @@ def key_writing_anatomy(arm, channels, frames, repeats):
     return best
 
 
-def bake_request_fields():
-    return set(U.addon("bake").BakeRequest.__dataclass_fields__)
-
-
-def child_bake(args, sparse=False):
-    bake = U.addon("bake")
+def child_bake(args, kind="dense"):
+    """A stored motion (its base alone: "dense" or "sparse"; or "oversketch": with five over-sketched
+    keys) re-baked: timed, by phase, profiled."""
     scene, camera, arm, gp, _ = build_scene(args)
-    extra = {}
-    if sparse:
-        # SPARSE HOOK (issue 4 point 5): the sparse bake runs here once BakeRequest has the fields
-        # keys="sparse" and tolerance=...; until then it is skipped with a note.
-        missing = {"keys", "tolerance"} - bake_request_fields()
-        if missing:
-            return {"skipped": f"BakeRequest has no {', '.join(sorted(missing))} field yet"}
-        extra = {"keys": "sparse", "tolerance": SPARSE_TOLERANCE}
-    request = bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip=f"b{args.bones - 1}",
-                               camera=camera.name, frames=(1, args.frames), **extra)
+    extra = {"keys": "sparse", "tolerance": SPARSE_TOLERANCE} if kind == "sparse" else {}
+    new_motion(args, scene, camera, arm, gp, kind, **extra)
+    result = {}
+    if kind == "oversketch":
+        strokes, summary = add_oversketch(args, scene, camera, arm, gp, kind)
+        result["sketched_keys"] = len(summary.sketched_keys)
     state = {}
 
     def run():
-        state["summary"] = bake.bake(bpy.context, request)
+        state["summary"] = rebake(arm, kind)
 
     def reset():
         clear_action(arm)
 
-    result = {"bake": measure(run, reset, args.repeats, lambda: state["summary"].keys)}
+    result["bake"] = measure(run, reset, args.repeats, lambda: state["summary"].keys)
     result["bake"]["keys_in_action"] = count_keys(arm)
     result["summary"] = state["summary"].line()
-    result["phases"] = phases(bake, run, reset, args.repeats)
+    if kind == "oversketch":
+        # Blender's evaluation of the re-baked rig lies on each key's stroke at its frame; with the
+        # base alone it does not (the keys changed the motion there).
+        chain = [f"b{i}" for i in range(args.bones)]
+        result["off_keys"] = off_key_strokes(scene, camera, arm, chain, strokes)
+        operations = U.addon("operations")
+        operations.edit_layer(bpy.context, arm, kind, OVERSKETCH_LAYER, mute=True)  # re-baked muted
+        result["off_keys_muted"] = off_key_strokes(scene, camera, arm, chain, strokes)
+        operations.edit_layer(bpy.context, arm, kind, OVERSKETCH_LAYER, mute=False, bake=False)
+    result["phases"] = phases(run, reset, args.repeats)
     result["profile"] = profile_text(run, reset)
     return result
 
 
-def phases(bake, run, reset, repeats):
+def phases(run, reset, repeats):
     """Best time of each phase of a bake, by wrapping the functions it calls (where they exist)."""
     import spacetime_sketch_native as native
-    compat = U.addon("compat")
-    targets = [("read stroke", compat, "read_stroke"), ("camera matrices", bake, "_world_matrices"),
+    compat, commit, gather, store = (U.addon(m) for m in ("compat", "commit", "gather", "store"))
+    operations, motion, rig_safety = (U.addon(m) for m in ("operations", "motion", "rig_safety"))
+    targets = [("read the stored motions (store.read)", store, "read"),
+               ("gather: the scene into arrays", operations, "gather"),
+               ("  of which the strokes (compat.read_keyframe_stroke)", compat, "read_keyframe_stroke"),
+               ("  of which the keyframes (compat.stroke_frames)", compat, "stroke_frames"),
+               ("  of which camera and armature matrices (world_matrices)", gather, "world_matrices"),
+               ("  of which the keys of a layer (motion.keys_of_layer)", motion, "keys_of_layer"),
+               ("  of which the rig's safety check", rig_safety, "check_untouched"),
                ("core: read the input, start the solve", native, "bake"),
-               ("make F-curves and keys (ChainKeys, during the solve)", bake.ChainKeys, "_make"),
+               ("make F-curves and keys (ChainKeys, during the solve)", commit.ChainKeys, "_make"),
                ("wait for the rest of the solve", native.PendingBake, "result"),
-               ("write the values (ChainKeys.write)", bake.ChainKeys, "write"),
-               ("  of which LinearKeys.write", U.addon("keys").LinearKeys, "write")]
+               ("write the values (ChainKeys.write)", commit.ChainKeys, "write"),
+               ("  of which LinearKeys.write", U.addon("keys").LinearKeys, "write"),
+               ("store the motion (store.write)", store, "write")]
     spent = {}
     originals = []
     for label, module, name in targets:
@@ -315,8 +409,8 @@ def phases(bake, run, reset, repeats):
         for module, name, original in originals:
             setattr(module, name, original)
     accounted = sum(v for k, v in best.items() if k != "total" and not k.startswith("  "))
-    out = {label: best[label] for label in order if label in best}
-    out["other (checks, rig arrays, settings)"] = best["total"] - accounted
+    out = {label: best.get(label, 0.0) for label in order}  # (0: not called in this bake)
+    out["other (checks, settings, the summary)"] = best["total"] - accounted
     out["total"] = best["total"]
     return out
 
@@ -325,16 +419,17 @@ def child_paired(args):
     """The timings the ratios are made of, from one process and interleaved: each round runs the
     floor, the dense bake, the floor with interpolation and the sparse bakes one after the other, so
     that the machine's load, which drifts on a shared machine, weighs on all of them alike. Best
-    of the rounds."""
-    bake = U.addon("bake")
+    of the rounds. The bakes are re-bakes of stored motions (operations.rebake): the base alone
+    (dense; sparse at two tolerances) and the base with five over-sketched keys (dense)."""
     scene, camera, arm, gp, _ = build_scene(args)
-    request = bake.BakeRequest(stroke=gp.name, armature=arm.name, root="b0", tip=f"b{args.bones - 1}",
-                               camera=camera.name, frames=(1, args.frames))
-    sparse = bake.BakeRequest(**{**request.__dict__, "keys": "sparse", "tolerance": SPARSE_TOLERANCE})
-    sparse_default = bake.BakeRequest(**{**request.__dict__, "keys": "sparse"})  # the add-on's own tolerance
+    new_motion(args, scene, camera, arm, gp, "dense")
+    new_motion(args, scene, camera, arm, gp, "sparse", keys="sparse", tolerance=SPARSE_TOLERANCE)
+    new_motion(args, scene, camera, arm, gp, "sparse_default", keys="sparse")  # the add-on's own tolerance
+    new_motion(args, scene, camera, arm, gp, "oversketch")
+    add_oversketch(args, scene, camera, arm, gp, "oversketch")
     runs = {"floor": floor_run(args, arm, "floor"), "floor_linear": floor_run(args, arm, "floor_linear"),
-            "bake": lambda: bake.bake(bpy.context, request), "sparse": lambda: bake.bake(bpy.context, sparse),
-            "sparse_default": lambda: bake.bake(bpy.context, sparse_default)}
+            "bake": lambda: rebake(arm, "dense"), "oversketch": lambda: rebake(arm, "oversketch"),
+            "sparse": lambda: rebake(arm, "sparse"), "sparse_default": lambda: rebake(arm, "sparse_default")}
     times = {name: [] for name in runs}
     for _ in range(args.repeats):
         for name, run in runs.items():
@@ -436,7 +531,8 @@ def travel_check(scene, arm, points, frames, bones):
 CHILDREN = {"floor": lambda a: child_floor(a, "floor"), "floor_linear": lambda a: child_floor(a, "floor_linear"),
             "floor_splineik": lambda a: child_floor(a, "floor_splineik"),
             "anatomy": lambda a: child_floor(a, "anatomy"), "bake": child_bake,
-            "sparse": lambda a: child_bake(a, sparse=True), "splineik": child_splineik, "paired": child_paired}
+            "sparse": lambda a: child_bake(a, "sparse"), "oversketch": lambda a: child_bake(a, "oversketch"),
+            "splineik": child_splineik, "paired": child_paired}
 
 
 # --- The parent: run every method in its own Blender, print the figures ---------------------------
@@ -474,21 +570,21 @@ def report(args, results):
     row("    floor + foreach_set interpolation LINEAR", results["floor"]["floor_linear"], floor["seconds"])
     bake = results["bake"]
     row("bake, dense (read stroke, solve, write keys)", bake["bake"], floor["seconds"])
-    sparse = results["sparse"]
-    if "skipped" in sparse:
-        print(f"{'bake, sparse':46s} skipped: {sparse['skipped']}")
-    else:
-        row("bake, sparse", sparse["bake"], floor["seconds"])
+    row(f"bake, sparse (tolerance {SPARSE_TOLERANCE:g})", results["sparse"]["bake"], floor["seconds"])
+    over = results["oversketch"]
+    row(f"bake, dense, {OVERSKETCH_KEYS} over-sketched keys", over["bake"], floor["seconds"])
     floor_b = results["floor"]["floor_splineik"]
     row("(a') floor with Spline IK's channels", floor_b, floor_b["seconds"])
     spline = results["splineik"]
     row("(b) Spline IK + nla.bake (visual keying)", spline["splineik"], floor_b["seconds"])
     paired = results["paired"]
-    default_tolerance = U.addon("bake").BakeRequest.__dataclass_fields__["tolerance"].default
-    print(f"\ninterleaved in one process (each round runs all five in turn; best of {args.repeats} rounds, "
-          "the figures the goals are read from):")
+    default_tolerance = U.addon("motion").Settings().tolerance
+    print(f"\ninterleaved in one process (each round runs all six in turn; best of {args.repeats} rounds, "
+          "the figures the goals are read from; the bakes are re-bakes of stored motions):")
     for name, label in (("floor", "(a) floor: add + foreach_set co"), ("floor_linear", "    floor + interpolation LINEAR"),
-                        ("bake", "bake, dense"), ("sparse", f"bake, sparse (tolerance {SPARSE_TOLERANCE:g})"),
+                        ("bake", "bake, dense (the base alone)"),
+                        ("oversketch", f"bake, dense, base + {OVERSKETCH_KEYS} over-sketched keys"),
+                        ("sparse", f"bake, sparse (tolerance {SPARSE_TOLERANCE:g})"),
                         ("sparse_default", f"bake, sparse (default tolerance {default_tolerance:g})")):
         print(f"  {label:44s} {paired[name]['seconds']:9.4f} {paired[name]['median']:8.4f} "
               f"{paired[name]['seconds'] / paired['floor']['seconds']:8.2f}x floor")
@@ -496,6 +592,8 @@ def report(args, results):
           f"(interleaved); sparse / dense: {paired['sparse']['seconds'] / paired['bake']['seconds']:.2f}x at tolerance "
           f"{SPARSE_TOLERANCE:g}, {paired['sparse_default']['seconds'] / paired['bake']['seconds']:.2f}x at the "
           f"default {default_tolerance:g} (faster when below 1)")
+    print(f"goal: re-baking with {OVERSKETCH_KEYS} over-sketched keys at most 1.3x the base alone: "
+          f"{paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x (interleaved)")
     print(f"separate processes: dense bake {bake['bake']['seconds'] / floor['seconds']:.2f}x the floor; "
           f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
           f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")
@@ -504,21 +602,32 @@ def report(args, results):
           f"keys in the bake's action {bake['bake']['keys_in_action']}, reported {bake['bake']['keys']})")
     print(f"memory: py peak = tracemalloc peak of one run (Python and numpy allocations); maxRSS +MB = growth of "
           f"the process's peak RSS over the timed runs (processes start at {results['bake']['bake']['maxrss_mb'] - results['bake']['bake']['maxrss_growth_mb']:.0f} MB)")
-    print("\nwhere the dense bake's time goes (best run, seconds, share of the bake; the solve runs on another "
+    print("\nwhere a re-bake's time goes (best run, seconds, share of the bake; the solve runs on another "
           "thread while the F-curves are made):")
-    phases = bake["phases"]
-    for label, seconds in phases.items():
-        if label != "total":
-            print(f"  {label:52s} {seconds:9.4f} {100 * seconds / phases['total']:5.1f}%")
-    print(f"  {'total':52s} {phases['total']:9.4f}")
+    base_phases, over_phases = bake["phases"], over["phases"]
+    print(f"  {'':60s} {'base alone':>17s} {f'+ {OVERSKETCH_KEYS} keys':>17s}")
+    for label in over_phases:
+        if label == "total":
+            continue
+        cells = []
+        for ph in (base_phases, over_phases):
+            seconds = ph.get(label, 0.0)
+            cells.append(f"{seconds:9.4f} {100 * seconds / ph['total']:5.1f}%")
+        print(f"  {label:60s} {cells[0]:>17s} {cells[1]:>17s}")
+    print(f"  {'total':60s} {base_phases['total']:9.4f}{'':8s} {over_phases['total']:9.4f}")
     print("\nkey writing, call by call, summed over the bake's F-curves (best of the repeats, seconds):")
     for label, seconds in results["floor"]["anatomy"].items():
         print(f"  {label:40s} {seconds:9.4f}")
     print("\nprofiles (cProfile, by own time; Blender's RNA functions such as keyframe_points.add/clear and "
           "fc.update() are not listed: their time counts in their caller's own time)")
-    print(f"\nprofile of one dense bake:\n{bake['profile']}")
+    print(f"\nprofile of one dense re-bake (the base alone):\n{bake['profile']}")
+    print(f"\nprofile of one dense re-bake with {OVERSKETCH_KEYS} over-sketched keys:\n{over['profile']}")
     print(f"\nprofile of one Spline IK nla.bake:\n{spline['profile']}")
     print(f"\nlast bake: {bake['summary']}")
+    print(f"last over-sketched bake: {over['summary']}")
+    print("over-sketched keys: Blender's evaluated joints off each key's stroke at its frame (over the stroke's "
+          "length): " + ", ".join(f"frame {f}: {d:.1e}" for f, d in over["off_keys"].items())
+          + "; with the layer muted: " + ", ".join(f"{d:.2f}" for d in over["off_keys_muted"].values()))
 
 
 def check(args, results):
@@ -530,6 +639,16 @@ def check(args, results):
     if not bake["keys"] == bake["keys_in_action"] == dense:
         problems.append(f"the bake reported {bake['keys']} keys, its action has {bake['keys_in_action']}, "
                         f"expected {dense}")
+    over = results["oversketch"]
+    if not over["bake"]["keys"] == over["bake"]["keys_in_action"] == dense:
+        problems.append(f"the over-sketched bake reported {over['bake']['keys']} keys, its action has "
+                        f"{over['bake']['keys_in_action']}, expected {dense}")
+    if over["sketched_keys"] != OVERSKETCH_KEYS:
+        problems.append(f"the over-sketched bake used {over['sketched_keys']} keys, expected {OVERSKETCH_KEYS}")
+    if max(over["off_keys"].values()) > 1e-3:
+        problems.append(f"the over-sketched bake's joints are off their keys' strokes: {over['off_keys']}")
+    if min(over["off_keys_muted"].values()) < 0.02:
+        problems.append(f"muting the over-sketch layer left the joints on the keys' strokes: {over['off_keys_muted']}")
     for name, want in (("floor", dense), ("floor_linear", dense), ("floor_splineik", args.bones * 10 * args.frames)):
         if results["floor"][name]["keys"] != want:
             problems.append(f"{name} wrote {results['floor'][name]['keys']} keys, expected {want}")
@@ -552,7 +671,7 @@ def main():
     results = {"floor": {}}
     for method in ("floor", "floor_linear", "floor_splineik", "anatomy"):
         results["floor"].update(run_child(method, argv))
-    for method in ("bake", "sparse", "splineik", "paired"):
+    for method in ("bake", "sparse", "oversketch", "splineik", "paired"):
         results[method] = run_child(method, argv)
     report(args, results)
     problems = check(args, results)
