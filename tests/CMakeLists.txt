@@ -146,3 +146,38 @@ add_custom_command(OUTPUT ${_demo}/demo.blend ${_demo}/demo.png
   VERBATIM)
 add_custom_target(demo DEPENDS ${_demo}/demo.blend ${_demo}/demo.png)
 add_dependencies(demo extension_zip)  # the zip is made in another directory
+
+# The over-sketching picture: the recorded pen arc baked headless, then a key over-sketched at frame
+# 49 (oversketch_scene.py draws it over the baked body, as an animator would; add-key registers it
+# and re-bakes), rendered before and after as onion skins with frame 49 in focus, one above the other.
+set(_over ${_demo}/oversketch)
+set(_over_env ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${_over}/user)
+add_custom_command(OUTPUT ${_demo}/oversketch.png
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${_over}
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/make_scene.py
+          -- ${CMAKE_CURRENT_SOURCE_DIR}/data/strokes/arc_steady.json ${_over}/shot.blend --camera 0.65 0.5 16
+  COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_PACKAGING_BLENDER} -DUSER_RESOURCES=${_over}/user -DZIP=${STS_ZIP}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
+  COMMAND ${_over_env} ${STS_PACKAGING_BLENDER} -b ${_over}/shot.blend --command spacetime_sketch bake
+          --stroke Stroke --armature Worm --chain spine.00:spine.07 --output ${_over}/before.blend
+  COMMAND ${_over_env} ${STS_PACKAGING_BLENDER} -b ${_over}/before.blend --python-exit-code 1
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/oversketch_scene.py -- ${_over}/drawn.blend 49
+  COMMAND ${_over_env} ${STS_PACKAGING_BLENDER} -b ${_over}/drawn.blend --command spacetime_sketch add-key
+          --armature Worm --motion spine.00-spine.07 --stroke Stroke --layer Over-sketch --frame 49 --interval 25:73
+          --output ${_over}/after.blend
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1 ${_over}/before.blend
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py -- ${_over}/before.png 12 --size 1280x640 --highlight 49
+          --label "the base stroke alone (frame 49 in focus)" --label-at bottom
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1 ${_over}/after.blend
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py -- ${_over}/after.png 12 --size 1280x640 --highlight 49
+          --label "with a key over-sketched at frame 49 (blue), blending over frames 25-73" --label-at bottom
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/stack_png.py -- ${_demo}/oversketch.png ${_over}/before.png ${_over}/after.png
+  DEPENDS ${STS_ZIP} ${CMAKE_CURRENT_SOURCE_DIR}/demo/make_scene.py ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/demo/oversketch_scene.py ${CMAKE_CURRENT_SOURCE_DIR}/demo/stack_png.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/data/strokes/arc_steady.json
+  COMMENT "Demo: over-sketch a key on the example arc headless, render build/demo/oversketch.png"
+  VERBATIM)
+add_custom_target(demo-oversketch DEPENDS ${_demo}/oversketch.png)
+add_dependencies(demo-oversketch extension_zip)

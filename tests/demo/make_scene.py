@@ -1,10 +1,15 @@
-"""Builds the demo shot: blender -b --factory-startup -P make_scene.py -- STROKE.json OUT.blend
+"""Builds the demo shot: blender -b --factory-startup -P make_scene.py -- STROKE.json OUT.blend [options]
 
 A worm-like character (an 8-bone chain skinning a tube), the recorded pen stroke `loops2_steady`
 (drawn in Blender 5.2's GUI, with its pen timing) in the plane x = 0, and an orthographic camera
 looking at that plane. Nothing here uses the add-on: the bake is done by its command line.
+
+  --frames N            the scene's frames, 1 to N (default 96)
+  --camera Y Z SCALE    where the camera looks (the point (0, Y, Z)) and its orthographic scale
+                        (default 0.6 -0.2 17)
 """
 
+import argparse
 import json
 import math
 import sys
@@ -12,10 +17,16 @@ import sys
 import bpy
 import numpy as np
 
-stroke_path, out_path = sys.argv[sys.argv.index("--") + 1:][:2]
+p = argparse.ArgumentParser(prog="make_scene.py")
+p.add_argument("stroke")
+p.add_argument("out")
+p.add_argument("--frames", type=int, default=96)
+p.add_argument("--camera", type=float, nargs=3, default=(0.6, -0.2, 17.0), metavar=("Y", "Z", "SCALE"))
+args = p.parse_args(sys.argv[sys.argv.index("--") + 1:])
+stroke_path, out_path = args.stroke, args.out
 bpy.ops.wm.read_factory_settings(use_empty=True)
 scene = bpy.context.scene
-scene.frame_start, scene.frame_end = 1, 96
+scene.frame_start, scene.frame_end = 1, args.frames
 scene.render.fps = 24
 
 # The stroke, with its pen timing (delta_time), as a Grease Pencil v3 object.
@@ -87,9 +98,9 @@ mesh.materials.append(skin)
 
 # The camera: orthographic, looking at the plane x = 0 from +X (screen right = +Y, up = +Z).
 cam_data = bpy.data.cameras.new("Camera")
-cam_data.type, cam_data.ortho_scale = 'ORTHO', 17.0
+cam_data.type, cam_data.ortho_scale = 'ORTHO', args.camera[2]
 camera = bpy.data.objects.new("Camera", cam_data)
-camera.location, camera.rotation_euler = (30.0, 0.6, -0.2), (math.pi / 2, 0.0, math.pi / 2)
+camera.location, camera.rotation_euler = (30.0, args.camera[0], args.camera[1]), (math.pi / 2, 0.0, math.pi / 2)
 scene.collection.objects.link(camera)
 scene.camera = camera
 scene.frame_current = 1
