@@ -54,6 +54,7 @@ BONE_LENGTH = 0.25
 SPARSE_TOLERANCE = 1e-3  # hook: the sparse bake's tolerance (fraction of the body line's length)
 OVERSKETCH_KEYS = 5      # over-sketched keys of the oversketch motion
 OVERSKETCH_LAYER = "Over"
+PAIR_ROUNDS = 5          # the over-sketch ratio: rounds of the two re-bakes alone, per round of all six
 
 
 def parse_args():
@@ -420,7 +421,10 @@ def child_paired(args):
     floor, the dense bake, the floor with interpolation and the sparse bakes one after the other, so
     that the machine's load, which drifts on a shared machine, weighs on all of them alike. Best
     of the rounds. The bakes are re-bakes of stored motions (operations.rebake): the base alone
-    (dense; sparse at two tolerances) and the base with five over-sketched keys (dense)."""
+    (dense; sparse at two tolerances) and the base with five over-sketched keys (dense).
+    The over-sketch ratio compares two bakes that differ by a few percent, less than the noise of
+    a loaded machine at best of K: it is read from PAIR_ROUNDS x K more rounds of those two alone,
+    one after the other ("pair_base", "pair_oversketch")."""
     scene, camera, arm, gp, _ = build_scene(args)
     new_motion(args, scene, camera, arm, gp, "dense")
     new_motion(args, scene, camera, arm, gp, "sparse", keys="sparse", tolerance=SPARSE_TOLERANCE)
@@ -433,6 +437,14 @@ def child_paired(args):
     times = {name: [] for name in runs}
     for _ in range(args.repeats):
         for name, run in runs.items():
+            clear_action(arm)
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    pair = {"pair_base": runs["bake"], "pair_oversketch": runs["oversketch"]}
+    times.update({name: [] for name in pair})
+    for _ in range(PAIR_ROUNDS * args.repeats):
+        for name, run in pair.items():
             clear_action(arm)
             start = time.perf_counter()
             run()
@@ -592,8 +604,12 @@ def report(args, results):
           f"(interleaved); sparse / dense: {paired['sparse']['seconds'] / paired['bake']['seconds']:.2f}x at tolerance "
           f"{SPARSE_TOLERANCE:g}, {paired['sparse_default']['seconds'] / paired['bake']['seconds']:.2f}x at the "
           f"default {default_tolerance:g} (faster when below 1)")
+    pair_base, pair_over = paired["pair_base"], paired["pair_oversketch"]
     print(f"goal: re-baking with {OVERSKETCH_KEYS} over-sketched keys at most 1.3x the base alone: "
-          f"{paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x (interleaved)")
+          f"{pair_over['seconds'] / pair_base['seconds']:.2f}x ({pair_base['seconds']:.4f} s and "
+          f"{pair_over['seconds']:.4f} s, best of {PAIR_ROUNDS * args.repeats} rounds of the two alone, interleaved; "
+          f"medians {pair_over['median'] / pair_base['median']:.2f}x; "
+          f"in the rounds of all six: {paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x)")
     print(f"separate processes: dense bake {bake['bake']['seconds'] / floor['seconds']:.2f}x the floor; "
           f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
           f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")
