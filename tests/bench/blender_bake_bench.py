@@ -581,7 +581,7 @@ def report(args, results):
     row("(a) floor: add + foreach_set co", floor, floor["seconds"])
     row("    floor + foreach_set interpolation LINEAR", results["floor"]["floor_linear"], floor["seconds"])
     bake = results["bake"]
-    row("bake, dense (read stroke, solve, write keys)", bake["bake"], floor["seconds"])
+    row("re-bake, dense (read, solve, write keys)", bake["bake"], floor["seconds"])
     row(f"bake, sparse (tolerance {SPARSE_TOLERANCE:g})", results["sparse"]["bake"], floor["seconds"])
     over = results["oversketch"]
     row(f"bake, dense, {OVERSKETCH_KEYS} over-sketched keys", over["bake"], floor["seconds"])
