@@ -160,7 +160,7 @@ add_custom_command(OUTPUT ${_demo}/oversketch.png
   COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_PACKAGING_BLENDER} -DUSER_RESOURCES=${_over}/user -DZIP=${STS_ZIP}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
   COMMAND ${_over_env} ${STS_PACKAGING_BLENDER} -b ${_over}/shot.blend --command spacetime_sketch bake
-          --stroke Stroke --armature Worm --chain spine.00:spine.07 --output ${_over}/before.blend
+          --stroke Stroke --armature Worm --chain spine.00:spine.07 --scene-range --output ${_over}/before.blend
   COMMAND ${_over_env} ${STS_PACKAGING_BLENDER} -b ${_over}/before.blend --python-exit-code 1
           -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/oversketch_scene.py -- ${_over}/drawn.blend 49
   COMMAND ${_over_env} ${STS_PACKAGING_BLENDER} -b ${_over}/drawn.blend --command spacetime_sketch add-key
