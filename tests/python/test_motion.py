@@ -34,7 +34,7 @@ def base_muted(m):
 
 @pytest.mark.parametrize("change, words", [
     (lambda m: dataclasses.replace(m, from_bone=""), "no From or To bone"),
-    (lambda m: dataclasses.replace(m, frames=(10, 10)), "frame range 10-10 is empty or reversed"),
+    (lambda m: dataclasses.replace(m, frames=(10, 10), range="custom"), "frame range 10-10 is empty or reversed"),
     (lambda m: dataclasses.replace(m, settings=dataclasses.replace(m.settings, timing="clock")),
      "setting timing is 'clock'"),
     (lambda m: dataclasses.replace(m, settings=dataclasses.replace(m.settings, tolerance=0.0)), "setting tolerance"),
@@ -175,7 +175,7 @@ def test_the_commands_words():
     (["rebake", "--armature", "Rig"], "one of the arguments --motion --all is required"),
     (["rebake", "--motion", "m", "--all"], "not allowed with"),
     (["layer", "--armature", "Rig", "--motion", "m", "--layer", "L", "--mute", "--unmute"], "not allowed with"),
-    (["set", "--armature", "Rig", "--motion", "m", "--frames", "1:5", "--scene-range"], "not allowed with"),
+    (["set", "--armature", "Rig", "--motion", "m", "--frames", "1:5", "--range", "scene"], "not allowed with"),
 ])
 def test_bad_motion_words_are_one_line(argv, words):
     with pytest.raises(ArgumentError, match=words) as info:

@@ -76,8 +76,8 @@ def test_shapes_and_travel_along_a_straight_line():
 def test_pen_timing_of_a_recorded_stroke(strokes_dir):
     with open(os.path.join(strokes_dir, "hops2_bursty.json")) as f:
         d = json.load(f)
-    u, source, note, retimed = native.clean_timing(np.array(d["position"]), np.array(d["delta_time"]))
-    assert source == "pen" and retimed > 0
+    u, source, note, retimed, duration = native.clean_timing(np.array(d["position"]), np.array(d["delta_time"]))
+    assert source == "pen" and retimed > 0 and 0 < duration <= 1.01 * sum(d["delta_time"])
     assert u[0] == 0.0 and u[-1] == 1.0 and (np.diff(u) > 0).all()
 
 
