@@ -832,7 +832,7 @@ def test_the_settings_shown_are_the_active_motions():
         s = seen[index]
         assert s["draws"] > 0, "the Settings sub-panel did not open"
         assert s["owners"] == [s["motion"]], s  # every property drawn is the active motion's
-        assert {"timing", "behavior", "stretch", "keys", "use_scene_range"} <= set(s["names"])
+        assert {"timing", "behavior", "stretch", "keys", "range_mode"} <= set(s["names"])
     assert seen[0]["timing"] == "arc" and seen[1]["timing"] == "pen"
     assert checks["settings rows changed"], "switching the active motion changed nothing in the Settings sub-panel"
 
