@@ -157,7 +157,8 @@ def commit(gathered, pending):
     chain = g.chain
     # The core checks the rest of the input and solves the frames meanwhile: the F-curves and keys
     # are made now, and taken back should it refuse the input or its solve fail.
-    keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None)
+    keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None,
+                         connected=g.connected, keep_settings=g.controls is not None)
     try:
         if g.key_tolerance is not None:  # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
@@ -172,7 +173,7 @@ def commit(gathered, pending):
     timing = "keyframed lines" if g.use_keys else f"{result['timing_source']} timing"
     changed = {}
     for k, bone in enumerate(chain):
-        if bone.inherit_scale != g.inherit_scale[k]:
+        if g.controls is None and bone.inherit_scale != g.inherit_scale[k]:
             bone.inherit_scale = g.inherit_scale[k]
             changed.setdefault(f"inherit_scale={g.inherit_scale[k]}", []).append(bone.name)
     key_count = keys_out.write(result, changed)
@@ -221,13 +222,13 @@ def _pose_arrays(arm, names):
     return paths, location.reshape(-1, 3)[rows], [identifiers[int(modes[r])] for r in rows]
 
 
-def _moves(chain, common, index, has_location):
+def _moves(chain, common, index, has_location, connected=None):
     """Whether bone `index` of the line needs location keys: never when connected; the common
     ancestor when it is free to move; any other free bone where a location of its own
     (has_location: keys, or a value) would pull its head off the line. None: it depends on the
     solve (the bone needs them where its solved location leaves its rest place; _moves_in)."""
     bone = chain[index]
-    if _connected(bone):
+    if (_connected(bone) if connected is None else connected[index]):
         return False
     if index == common or has_location:
         return True
@@ -246,8 +247,9 @@ class ChainKeys:
     the solved values in place (one key per frame, or the sparse Bezier keys) and sets the bones'
     rotation mode. discard() instead takes back everything made (a solve that failed)."""
 
-    def __init__(self, arm, stroke_name, chain, common, frames, sparse):
+    def __init__(self, arm, stroke_name, chain, common, frames, sparse, connected=None, keep_settings=False):
         self.made = []
+        self._connected, self._keep_settings = connected, keep_settings
         try:
             self._make(arm, stroke_name, chain, common, frames, sparse)
         except BaseException:
@@ -265,7 +267,7 @@ class ChainKeys:
             location_path = base + ".location"
             has_location = bool(location[i].any()) or any(self._channels.get(location_path, k) for k in range(3))
             props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
-            moves = _moves(chain, common, i, has_location)
+            moves = _moves(chain, common, i, has_location, self._connected)
             if moves:
                 props.append(("location", "location", 3))
             elif moves is None:
@@ -324,7 +326,7 @@ class ChainKeys:
         self.made = []  # kept from here on, whatever happens
         chain, frames = self._chain, self._frames
         for bone, mode in zip(chain, self._rotation_modes):
-            if mode != 'QUATERNION':
+            if mode != 'QUATERNION' and not self._keep_settings:
                 changed.setdefault("rotation_mode=QUATERNION", []).append(bone.name)
                 self._arm.pose.bones[bone.name].rotation_mode = 'QUATERNION'
         prepared = len(self._fcurves)

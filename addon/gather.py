@@ -44,6 +44,8 @@ class Gathered:
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
     range_why: str = ""         # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
     warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
+    controls: object = None     # controls.ControlLine when the line was mapped to its controls (settings kept)
+    connected: list = None      # per line bone, whether its head is held at its parent's tail (as the core takes it)
 
     @property
     def chain(self):
@@ -338,7 +340,13 @@ def gather(context, motion, arm):
     bones = arm.data.bones
     names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
                                       motion.from_bone, motion.to_bone, f"armature {arm.name!r}")
-    from . import rig_safety
+    from . import controls, rig_safety
+    # A line named by what the animator sees (ORG/DEF bones, or controls through mechanism bones):
+    # the controls that move it, when they are a chain in disguise (else one line refusing it).
+    mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
+    if mapping is not None:
+        names, common = mapping.names, mapping.common
+        notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}")
     rig_safety.check_untouched(arm, names, set(s.allow_bones))
     chain = [bones[n] for n in names]
     ancestor = chain[common]
@@ -354,14 +362,19 @@ def gather(context, motion, arm):
         parent_pose = parent_rest = np.eye(4)
     # A bone's stretch must not pass down the line unless the user wants it: the children (every
     # line bone but the common ancestor) get Inherit Scale None when the file is written.
-    inherit_scale = [mode if (k == common or s.inherit_stretch) else 'NONE'
-                     for k, mode in enumerate(line["inherit_scale"])]
+    # On controls (mapping) the rig's settings are kept: the core takes them as the pose follows them.
+    if mapping is not None:
+        inherit_scale = list(mapping.inherit_scale)
+    else:
+        inherit_scale = [mode if (k == common or s.inherit_stretch) else 'NONE'
+                         for k, mode in enumerate(line["inherit_scale"])]
+    connected_line = list(mapping.connected) if mapping is not None else [connected(b) for b in chain]
     frame_numbers = range(frames[0], frames[1] + 1)
     world_from_camera, world_from_armature = world_matrices(scene, frame_numbers, cam, arm)
     rig = dict(rest_as=line["matrix_local"], length=line["length"], inherit_scale=inherit_scale,
                inherit_rotation=line["use_inherit_rotation"].tolist(),
                local_location=line["use_local_location"].tolist(),
-               connected=[connected(b) for b in chain], common=common,
+               connected=connected_line, common=common,
                root_parent_pose_as=parent_pose, root_parent_rest_as=parent_rest,
                world_from_armature=world_from_armature, world_from_camera=world_from_camera,
                orthographic=cam.data.type == 'ORTHO', joints=s.joints, bone_stretch=s.bone_stretch)
@@ -461,7 +474,8 @@ def gather(context, motion, arm):
                     frames=frames, inherit_scale=inherit_scale, rig=rig, base=base, layers=layers,
                     layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
-                    points=points_count, notes=notes, range_why=range_why, warnings=warnings)
+                    points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
+                    connected=connected_line)
 
 
 def _reference(rig, base, layers, layer, key, frame, default_span):

@@ -332,9 +332,10 @@ def generated_human_rig():
 def test_regression_rigify_fk_spine_keyed_its_mch_bones():
     """`--chain spine_fk:spine_fk.003` on the Human rig went through MCH-spine..MCH-spine.003 (driven
     by Copy Transforms), keyed them and set them to Inherit Scale None: now it is refused, naming the
-    first of them, and nothing on the rig changes."""
+    first of them and its constraint (the controls are looked for through them: see
+    test_rigify_controls), and nothing on the rig changes."""
     rig = generated_human_rig()
-    text = refused(rig, "bone 'MCH-spine' is driven by its constraint 'Copy Transforms' (COPY_TRANSFORMS)",
-                   "--allow-bone MCH-spine", "(and 3 more: MCH-spine.001, MCH-spine.002, MCH-spine.003)",
+    text = refused(rig, "bone 'MCH-spine' (between the controls 'spine_fk.001' and 'spine_fk') is moved by its "
+                   "constraint 'Copy Transforms' (COPY_TRANSFORMS, 50% of 'hips')",
                    from_bone="spine_fk", to_bone="spine_fk.003")
-    assert "torso" not in text and "spine_fk" not in text
+    assert "torso" not in text
