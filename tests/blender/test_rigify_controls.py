@@ -164,11 +164,14 @@ def test_the_org_line_and_the_fk_line_write_the_same_keys():
 def test_sparse_keys_on_the_controls_stay_on_the_line():
     rig = generated_rig()
     set_fk(rig)
-    cam, stroke_ws = shot(rig, stroke="hops2_steady")
+    cam, stroke_ws = shot(rig, stroke="arc_bursty")
     summary = bake(ORG_LINE, keys="sparse")
     assert keyed_bones(rig) == set(CONTROLS)
-    to_line, _ = off_the_line(rig, cam, stroke_ws, summary)
-    assert to_line.max() < 0.02, to_line.max()  # sparse keys drift within their tolerance
+    assert 0 < summary.key_frames < FRAMES[1] - FRAMES[0] + 1
+    to_line, to_target = off_the_line(rig, cam, stroke_ws, summary)
+    # Sparse keys drift from the exact solution within their tolerance (of the line's length).
+    assert to_target.max() < 0.02, to_target.max()
+    assert to_line.max() < 0.02, to_line.max()
 
 
 def refused(rig, line, *words, **settings):
