@@ -11,7 +11,8 @@ bones. resolve(...) maps the line's bones to the controls a bake may key, when t
   world space (mix Replace, from the head) of a bone of this armature with the same rest matrix and
   length, followed until a control: its pose *is* that control's pose. Constraints before it are
   replaced by it whatever they do;
-- a **link** is a mechanism bone between two controls of the line with no pose of its own (identity
+- a **link** is a mechanism bone (MCH- or hidden, with constraints: a bare one is refused by
+  rig_safety as before) between two controls of the line with no pose of its own (identity
   channels, no driver, inherits rotation) and either no acting constraint and Inherit Scale Full
   (a rigid rest offset: the child sees its parent's pose), or Inherit Scale None with at most a
   world-space Copy Scale of a bone whose scale is 1 (the child then inherits its parent's rotation
@@ -114,12 +115,18 @@ def _ik_of(facts, chains, name):
 
 class _Resolver:
     def __init__(self, context, arm, allowed):
-        self.arm, self.allowed = arm, set(allowed)
-        self.evaluated = _evaluated(arm, context)
+        self.arm, self.allowed, self.context = arm, set(allowed), context
+        self._evaluated = None
         self.facts = rig_safety.read_bone_facts(arm)
         self.chains = rig_safety._chain_members(self.facts)
         self.bones = arm.data.bones
         self.size = max(sum(b.length for b in self.bones), 1e-9)
+
+    @property
+    def evaluated(self):
+        if self._evaluated is None:
+            self._evaluated = _evaluated(self.arm, self.context)
+        return self._evaluated
 
     def touchable(self, name):
         return name in self.allowed or rig_safety._reason(self.facts[name], self.chains) is None
@@ -140,7 +147,7 @@ class _Resolver:
                                        and acting[-1][1] >= FULL):
                 c, owner = ik
                 via = f"follows {name!r}, which " if name != first else ""
-                raise IKRefusal(f"bone {first!r} {via}is moved by the {c.type} constraint {c.name!r} on bone {owner!r}: "
+                raise (IKRefusal if name != first else BakeError)(f"bone {first!r} {via}is moved by the {c.type} constraint {c.name!r} on bone {owner!r}: "
                                 f"{self._switch_hint(seen)}, then bake again")
             if not acting:
                 raise BakeError(f"bone {first!r} {self.reason(first)} but no constraint moves it to a control: "
@@ -220,14 +227,20 @@ def resolve(context, arm, names, common, allowed=()):
         if r.touchable(name):
             mapped.append(name)
             continue
+        # Only Rigify-style bones with constraints of their own are followed or taken as links: any
+        # other bone the rig protects (a bare MCH- bone, a driven channel ...) is refused by
+        # rig_safety as before, without evaluating the depsgraph (which would flush drivers).
+        constrained = any(c.enabled for c in arm.pose.bones[name].constraints)
+        mechanism = name.startswith(("MCH-", "ORG-", "DEF-")) or bool(r.facts[name].hidden_collections())
+        if not (mechanism and constrained):
+            return None
         try:
             mapped.append(r.follow(name))
+        except IKRefusal:
+            raise
         except BakeError as refusal:
             mapped.append((None, refusal))  # maybe a link between two controls (else refused below)
     refusals = [m[1] for m in mapped if isinstance(m, tuple)]
-    ik = [e for e in refusals if isinstance(e, IKRefusal)]
-    if ik:
-        raise ik[0]
     if len(refusals) == len(mapped):
         raise refusals[0]
     # The controls in line order (a control followed by consecutive bones counts once).
