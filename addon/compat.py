@@ -151,6 +151,28 @@ def read_key_lines(obj, layer):
     return keys
 
 
+def draw_facing_view(tool_settings):
+    """Grease Pencil draws on a plane facing the view (through the object's origin or the 3D
+    cursor): looking through a camera, strokes are drawn in its view plane. The Drawing Plane
+    (gpencil_sculpt.lock_axis) set to View; a Stroke Placement that projects onto surfaces or other
+    strokes (which need not face the view) set to Origin. Returns what changed, in the interface's
+    words. Grease Pencil v3's settings: the same in 4.3 and 5.2 (checked in both)."""
+    changed = []
+    if tool_settings.gpencil_sculpt.lock_axis != 'VIEW':
+        tool_settings.gpencil_sculpt.lock_axis = 'VIEW'
+        changed.append("Drawing Plane: View")
+    if tool_settings.gpencil_stroke_placement_view3d not in {'ORIGIN', 'CURSOR'}:
+        tool_settings.gpencil_stroke_placement_view3d = 'ORIGIN'
+        changed.append("Stroke Placement: Origin")
+    return changed
+
+
+def draws_facing_view(tool_settings):
+    """Whether Grease Pencil draws on a plane facing the view (see draw_facing_view)."""
+    return (tool_settings.gpencil_sculpt.lock_axis == 'VIEW'
+            and tool_settings.gpencil_stroke_placement_view3d in {'ORIGIN', 'CURSOR'})
+
+
 # --- Actions and F-curves -------------------------------------------------------------------------
 
 def ensure_action(obj, name, made=None):

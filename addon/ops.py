@@ -292,6 +292,64 @@ then press Bake"""
                 "then press Bake")
 
 
+def bake_camera(context):
+    """The camera the panel's bake sees through: the active motion's, else (no motion yet) the new
+    motion's Camera field's, else the scene's. BakeError when there is none."""
+    scene = context.scene
+    _, m = active_motion(context)
+    if m is not None:
+        if m.camera is None and m.camera_name:
+            raise BakeError(f"the camera {m.camera_name!r} of motion {m.name!r} was deleted: choose another camera")
+        chosen, whose = m.camera, f"motion {m.name!r}"
+    else:
+        chosen, whose = scene.spacetime_sketch.camera, "the new motion"
+    cam = chosen if chosen is not None else scene.camera
+    if cam is None:
+        raise BakeError(f"scene {scene.name!r} has no camera: add one, or choose the Camera of {whose}")
+    if cam.type != 'CAMERA':
+        raise BakeError(f"the scene's camera {cam.name!r} is not a camera object")
+    return cam
+
+
+def _view3d(context):
+    """The 3D view the operator acts in: the context's, else the first of the screen's (None headless)."""
+    space = context.space_data
+    if space is not None and space.type == 'VIEW_3D':
+        return space
+    screen = context.screen
+    for area in (screen.areas if screen is not None else ()):
+        if area.type == 'VIEW_3D':
+            return area.spaces.active
+    return None
+
+
+class SPACETIME_SKETCH_OT_look_through_camera(_Operation):
+    """Look through the bake's camera (the motion's, else the scene's) and let Grease Pencil draw on a plane \
+facing it: a stroke drawn then is seen by the bake as it was drawn"""
+
+    bl_idname = "spacetime_sketch.look_through_camera"
+    bl_label = "Look Through Camera"
+
+    @classmethod
+    def poll(cls, context):
+        return True
+
+    def run(self, context):
+        from . import compat
+        cam = bake_camera(context)
+        changed = compat.draw_facing_view(context.scene.tool_settings)
+        plane = "Grease Pencil draws facing the view" + (f" ({', '.join(changed)})" if changed else "")
+        space = _view3d(context)
+        if space is None:
+            return f"{plane}; no 3D view to look through camera {cam.name!r}"
+        if cam != context.scene.camera or space.use_local_camera:
+            # Another camera than the scene's: the view's own (the scene's, which renders, is left alone).
+            space.use_local_camera = cam != context.scene.camera
+            space.camera = cam
+        space.region_3d.view_perspective = 'CAMERA'
+        return f"looking through camera {cam.name!r}; {plane}"
+
+
 class SPACETIME_SKETCH_OT_use_selected_bones(bpy.types.Operator):
     """Make the bones selected in pose mode the body line's ends (two bones: the active one is the To bone; one
 bone: a one-segment line)"""
@@ -327,7 +385,8 @@ bone: a one-segment line)"""
 classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_bake_all, SPACETIME_SKETCH_OT_new_motion,
            SPACETIME_SKETCH_OT_remove_motion, SPACETIME_SKETCH_OT_copy_motion, SPACETIME_SKETCH_OT_add_layer,
            SPACETIME_SKETCH_OT_remove_layer, SPACETIME_SKETCH_OT_move_layer, SPACETIME_SKETCH_OT_mute_layer,
-           SPACETIME_SKETCH_OT_draw_key, SPACETIME_SKETCH_OT_use_selected_bones)
+           SPACETIME_SKETCH_OT_draw_key, SPACETIME_SKETCH_OT_use_selected_bones,
+           SPACETIME_SKETCH_OT_look_through_camera)
 
 
 register, unregister = bpy.utils.register_classes_factory(classes)

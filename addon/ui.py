@@ -51,13 +51,72 @@ class SPACETIME_SKETCH_UL_keys(bpy.types.UIList):
         sub.label(text=f"-{item.before:g}/+{item.after:g}" if item.use_interval else "to neighbours")
 
 
-def _draw_draft(layout, s, arm):
-    """A new motion's fields: its stroke, body line and camera."""
+def _draw_camera(layout, owner, scene):
+    """The Camera field: short label (the sidebar is narrow); empty, it shows the scene's camera."""
+    scene_camera = scene.camera.name if scene.camera is not None else "none"
+    layout.prop(owner, "camera", text="Camera", placeholder=f"Scene's: {scene_camera}")
+
+
+def _draw_stroke(layout, preview_of, what):
+    """Which stroke the bake reads (layer, keyframe, points): returns the preview (None: none yet)."""
+    from . import preview
+    from .errors import BakeError
+    try:
+        shown = preview_of()
+    except BakeError as exc:
+        layout.label(text=str(exc), icon='ERROR')
+        return None
+    row = layout.row()
+    row.label(text=shown.text() if shown is not None else f"{what}: no stroke drawn yet",
+              icon='GREASEPENCIL' if shown is not None else 'INFO')
+    return shown
+
+
+def _draw_view(layout, context, shown, what):
+    """Look Through Camera: a plain button, or, when the camera sees the stroke badly, a warning
+    and a big button."""
+    from . import ops, preview
+    from .errors import BakeError
+    try:
+        cam = ops.bake_camera(context)
+    except BakeError:
+        cam = None
+    warnings = preview.warnings(context.scene, cam, shown, what) if cam is not None else []
+    if warnings:
+        box = layout.box()
+        box.alert = True
+        for warning in dict.fromkeys(preview.short_warning(w) for w in warnings):
+            box.label(text=warning, icon='ERROR')
+        row = box.row()
+        row.scale_y = 1.4
+        row.operator("spacetime_sketch.look_through_camera", icon='VIEW_CAMERA')
+    else:
+        layout.operator("spacetime_sketch.look_through_camera", icon='VIEW_CAMERA')
+    return warnings
+
+
+def _draw_inherit_note(layout, arm, from_bone, to_bone, inherit_stretch):
+    """Before the bake: the bones it will set to Inherit Scale: None (unless Inherit Stretch is on)."""
+    from . import preview
+    bones = preview.inherit_scale_none(arm, from_bone, to_bone, inherit_stretch)
+    if bones:
+        layout.label(text=f"Sets Inherit Scale: None on {len(bones)} bone{'s' if len(bones) != 1 else ''}",
+                     icon='INFO')
+    return bones
+
+
+def _draw_draft(layout, context, s, arm):
+    """A new motion's fields: its stroke (and which of its strokes is read), body line and camera."""
+    from . import preview
     layout.prop(s, "stroke")
+    shown = None
+    if s.stroke is not None:
+        shown = _draw_stroke(layout, lambda: preview.draft_stroke(context.scene, s.stroke), "Stroke")
     layout.prop_search(s, "from_bone", arm.data, "bones")
     layout.prop_search(s, "to_bone", arm.data, "bones")
     layout.operator("spacetime_sketch.use_selected_bones", icon='BONE_DATA')
-    layout.prop(s, "camera", text="Camera" if s.camera else "Camera (scene's)")
+    _draw_camera(layout, s, context.scene)
+    return shown
 
 
 class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
@@ -67,6 +126,7 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
     bl_category = "Space-Time"
 
     def draw(self, context):
+        from . import preview
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
@@ -76,6 +136,7 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
             layout.prop(s, "armature")
         if arm is None:
             layout.label(text="Select an armature to animate", icon='INFO')
+            layout.operator("spacetime_sketch.look_through_camera", icon='VIEW_CAMERA')
             return
         store = arm.spacetime_sketch
         layout.label(text=f"Motions of {arm.name}")
@@ -88,13 +149,22 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         if motion is None or not len(store.motions):
             box = layout.box()
             box.label(text="New motion: draw a stroke, then")
-            _draw_draft(box, s, arm)
-            layout.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
+            shown = _draw_draft(box, context, s, arm)
+            _draw_view(layout, context, shown, f"the stroke of {s.stroke.name!r}" if s.stroke else "the stroke")
+            _draw_inherit_note(layout, arm, s.from_bone, s.to_bone, False)
+            row = layout.row()
+            row.scale_y = 1.4
+            row.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
             return
         layout.prop_search(motion, "from_bone", arm.data, "bones")
         layout.prop_search(motion, "to_bone", arm.data, "bones")
         layout.operator("spacetime_sketch.use_selected_bones", icon='BONE_DATA')
-        layout.prop(motion, "camera", text="Camera" if motion.camera else "Camera (scene's)")
+        _draw_camera(layout, motion, context.scene)
+        shown = _draw_stroke(layout, lambda: preview.base_stroke(motion), "Base")
+        base = next((x for x in motion.layers if x.kind == 'base'), None)
+        _draw_view(layout, context, shown,
+                   f"the stroke of {base.stroke.name!r}" if base is not None and base.stroke else "the stroke")
+        _draw_inherit_note(layout, arm, motion.from_bone, motion.to_bone, motion.inherit_stretch)
         row = layout.row(align=True)
         row.scale_y = 1.4
         row.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
@@ -163,7 +233,50 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
 
 
 class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):
+    """The active motion's settings, grouped: the line, its timing, the bones, the keys (the rarely
+    used ones in More Settings, closed)."""
+
     bl_label = "Settings"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        _, m = active_motion(context)
+        col = layout.column()
+        col.label(text="Line")
+        col.prop(m, "behavior")
+        col.prop(m, "joints")
+        col.separator()
+        col.label(text="Timing")
+        col.prop(m, "timing")
+        col.prop(m, "stretch")
+        col.prop(m, "range_mode")
+        if m.range_mode == "custom":
+            sub = col.column(align=True)
+            sub.prop(m, "frame_start")
+            sub.prop(m, "frame_end")
+        elif m.range_mode in ("auto", "drawing"):
+            sub = col.column(align=True)
+            sub.prop(m, "start_frame")
+            sub.prop(m, "speed")
+        col.separator()
+        col.label(text="Bones")
+        col.prop(m, "bone_stretch")
+        col.prop(m, "inherit_stretch")
+        col.separator()
+        col.label(text="Keys")
+        col.prop(m, "keys")
+        if m.keys == "sparse":
+            col.prop(m, "tolerance")
+
+
+class SPACETIME_SKETCH_PT_more_settings(_MotionPanel, bpy.types.Panel):
+    """The settings rarely changed: a clamp on the stretch, the over-sketched keys' span, the bones
+    a bake may key although the rig protects them."""
+
+    bl_label = "More Settings"
+    bl_parent_id = "SPACETIME_SKETCH_PT_settings"
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
@@ -172,30 +285,13 @@ class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):
         layout.use_property_decorate = False
         _, m = active_motion(context)
         col = layout.column()
-        col.prop(m, "behavior")
-        col.prop(m, "timing")
-        col.prop(m, "stretch")
         row = col.row(heading="Clamp Stretch")
         row.prop(m, "use_max_stretch", text="")
         sub = row.row()
         sub.active = m.use_max_stretch
         sub.prop(m, "max_stretch", text="")
-        col.prop(m, "joints")
-        col.prop(m, "bone_stretch")
-        col.prop(m, "inherit_stretch")
-        col.prop(m, "keys")
-        if m.keys == "sparse":
-            col.prop(m, "tolerance")
         col.prop(m, "key_span")
         col.prop(m, "allow_bones")
-        col.prop(m, "range_mode")
-        if m.range_mode == "custom":
-            row = col.row(align=True)
-            row.prop(m, "frame_start")
-            row.prop(m, "frame_end")
-        elif m.range_mode in ("auto", "drawing"):
-            col.prop(m, "start_frame")
-            col.prop(m, "speed")
 
 
 class SPACETIME_SKETCH_PT_new(_MotionPanel, bpy.types.Panel):
@@ -206,7 +302,7 @@ class SPACETIME_SKETCH_PT_new(_MotionPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        _draw_draft(layout, context.scene.spacetime_sketch, panel_armature(context))
+        _draw_draft(layout, context, context.scene.spacetime_sketch, panel_armature(context))
         layout.operator("spacetime_sketch.new_motion", icon='ADD', text="New Motion")
 
 
@@ -227,7 +323,8 @@ class SPACETIME_SKETCH_PT_copy(_MotionPanel, bpy.types.Panel):
 
 
 classes = (SPACETIME_SKETCH_UL_motions, SPACETIME_SKETCH_UL_layers, SPACETIME_SKETCH_UL_keys, SPACETIME_SKETCH_PT_bake,
-           SPACETIME_SKETCH_PT_layers, SPACETIME_SKETCH_PT_settings, SPACETIME_SKETCH_PT_new, SPACETIME_SKETCH_PT_copy)
+           SPACETIME_SKETCH_PT_layers, SPACETIME_SKETCH_PT_settings, SPACETIME_SKETCH_PT_more_settings,
+           SPACETIME_SKETCH_PT_new, SPACETIME_SKETCH_PT_copy)
 
 
 register, unregister = bpy.utils.register_classes_factory(classes)

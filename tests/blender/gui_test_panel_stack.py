@@ -29,7 +29,7 @@ import blender_util as U
 ui = U.addon("ui")
 
 PANELS = ("SPACETIME_SKETCH_PT_bake", "SPACETIME_SKETCH_PT_layers", "SPACETIME_SKETCH_PT_settings",
-          "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_copy")
+          "SPACETIME_SKETCH_PT_more_settings", "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_copy")
 LISTS = ("SPACETIME_SKETCH_UL_motions", "SPACETIME_SKETCH_UL_layers", "SPACETIME_SKETCH_UL_keys")
 A, B = "b0-b3", "c0-c2"  # the two motions of Rig
 
@@ -669,22 +669,24 @@ def _click_header(bar, settle, name):
 
 
 def _live_settings(drawn, bar, area, settle):
-    """The closed sub-panels (Copy To, New Motion, Settings) opened by real clicks on their headers,
-    Layers closed the same way, then the active motion switched: what Settings draws follows, in
-    its properties' owner and on screen."""
+    """Layers and Settings (open at first) closed by real clicks on their headers, then the closed
+    sub-panels (Copy To, New Motion, Settings) opened the same way, then the active motion switched:
+    what Settings draws follows, in its properties' owner and on screen."""
     checks = LIVE["checks"]
     rig = bpy.data.objects["Rig"]
     motions = rig.spacetime_sketch.motions
     rig.spacetime_sketch.active_motion = 0
     for m in motions:
         m.active_layer = 0  # the base: a short Layers sub-panel
+    yield from _click_header(bar, settle, "SPACETIME_SKETCH_PT_layers")
+    checks["layers closed"] = drawn.calls["SPACETIME_SKETCH_PT_layers"]
+    yield from _click_header(bar, settle, "SPACETIME_SKETCH_PT_settings")  # (room for the headers below it)
+    checks["settings closed"] = drawn.calls["SPACETIME_SKETCH_PT_settings"]
     for name in ("SPACETIME_SKETCH_PT_copy", "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_settings"):
         yield from settle()
         assert drawn.calls[name] == 0, f"{name}, closed, was drawn"
         yield from _click_header(bar, settle, name)
         checks[f"{name} opened"] = (drawn.calls[name], list(drawn.errors))
-    yield from _click_header(bar, settle, "SPACETIME_SKETCH_PT_layers")
-    checks["layers closed"] = drawn.calls["SPACETIME_SKETCH_PT_layers"]
     seen = {}
     for index in (0, 1):
         rig.spacetime_sketch.active_motion = index
@@ -744,7 +746,10 @@ def test_the_lists_and_sub_panels_are_registered():
     for name in PANELS:
         cls = getattr(bpy.types, name)
         assert (cls.bl_space_type, cls.bl_region_type, cls.bl_category) == ('VIEW_3D', 'UI', "Space-Time")
-        assert name == PANELS[0] or cls.bl_parent_id == PANELS[0], name
+        parent = "SPACETIME_SKETCH_PT_settings" if name == "SPACETIME_SKETCH_PT_more_settings" else PANELS[0]
+        assert name == PANELS[0] or cls.bl_parent_id == parent, name
+    # The rarely used settings: closed at first.
+    assert bpy.types.SPACETIME_SKETCH_PT_more_settings.bl_options == {'DEFAULT_CLOSED'}
     assert issubclass(bpy.types.SPACETIME_SKETCH_UL_motions, bpy.types.UIList)
     assert issubclass(bpy.types.SPACETIME_SKETCH_UL_layers, bpy.types.UIList)
 
@@ -768,9 +773,9 @@ def test_the_panel_draws_an_armature_without_motions():
 def test_the_panel_draws_two_motions_and_their_layers():
     calls, errors, items = live_checks()["two motions"]
     assert not errors, errors
-    for name in ("SPACETIME_SKETCH_PT_bake", "SPACETIME_SKETCH_PT_layers"):
+    for name in ("SPACETIME_SKETCH_PT_bake", "SPACETIME_SKETCH_PT_layers", "SPACETIME_SKETCH_PT_settings"):
         assert calls.get(name, 0) > 0, name
-    for name in ("SPACETIME_SKETCH_PT_settings", "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_copy"):
+    for name in ("SPACETIME_SKETCH_PT_more_settings", "SPACETIME_SKETCH_PT_new", "SPACETIME_SKETCH_PT_copy"):
         assert calls.get(name, 0) == 0, name  # closed at first: not drawn (opened below)
     assert set(items["SPACETIME_SKETCH_UL_motions"]) == {A, B}
     assert set(items["SPACETIME_SKETCH_UL_layers"]) == {"Base", "Over-sketch", "Over-sketch.001"}
@@ -822,6 +827,7 @@ def test_the_closed_sub_panels_open_and_draw():
         calls, errors = checks[f"{name} opened"]
         assert calls > 0 and not errors, (name, calls, errors)
     assert checks["layers closed"] == 0  # and Layers, closed by a click, is no longer drawn
+    assert checks["settings closed"] == 0
 
 
 def test_the_settings_shown_are_the_active_motions():
@@ -832,7 +838,7 @@ def test_the_settings_shown_are_the_active_motions():
         s = seen[index]
         assert s["draws"] > 0, "the Settings sub-panel did not open"
         assert s["owners"] == [s["motion"]], s  # every property drawn is the active motion's
-        assert {"timing", "behavior", "stretch", "keys", "use_scene_range"} <= set(s["names"])
+        assert {"timing", "behavior", "stretch", "keys", "range_mode", "inherit_stretch"} <= set(s["names"])
     assert seen[0]["timing"] == "arc" and seen[1]["timing"] == "pen"
     assert checks["settings rows changed"], "switching the active motion changed nothing in the Settings sub-panel"
 

@@ -211,3 +211,85 @@ def test_the_panel_asks_only_for_what_is_missing():
     with pytest.raises(RuntimeError, match=r"choose a stroke \(Grease Pencil object\), an armature and the body line's "
                                            r"From and To bones first \(From Selected Bones fills them in pose mode\)"):
         bpy.ops.spacetime_sketch.bake()
+
+
+# --- Point 2: Look Through Camera (headless: the drawing plane; the view itself: gui_test_first_minutes) --
+
+def test_look_through_camera_makes_grease_pencil_draw_facing_the_view():
+    scene, cam = newcomer_scene()
+    ts = scene.tool_settings
+    ts.gpencil_sculpt.lock_axis, ts.gpencil_stroke_placement_view3d = 'AXIS_Y', 'SURFACE'  # the front plane
+    assert bpy.ops.spacetime_sketch.look_through_camera() == {'FINISHED'}
+    assert ts.gpencil_sculpt.lock_axis == 'VIEW' and ts.gpencil_stroke_placement_view3d == 'ORIGIN'
+    # Placed at the 3D cursor: kept (that plane faces the view too).
+    ts.gpencil_stroke_placement_view3d = 'CURSOR'
+    assert bpy.ops.spacetime_sketch.look_through_camera() == {'FINISHED'}
+    assert ts.gpencil_stroke_placement_view3d == 'CURSOR'
+    # Without a camera: said so, nothing changed.
+    scene.camera = None
+    ts.gpencil_sculpt.lock_axis = 'AXIS_Y'
+    with pytest.raises(RuntimeError, match="has no camera: add one"):
+        bpy.ops.spacetime_sketch.look_through_camera()
+    assert ts.gpencil_sculpt.lock_axis == 'AXIS_Y'
+
+
+def test_look_through_camera_takes_the_motions_camera():
+    scene, cam = newcomer_scene()
+    other = U.add_camera(name="Side", location=(20, 0, 1))
+    scene.camera = cam
+    U.add_stroke("Stroke", camera_view_stroke(cam))
+    bake(range_mode="scene", camera="Side")
+    ops = U.addon("ops")
+    assert ops.bake_camera(bpy.context) == other  # the motion's, not the scene's
+    rig = bpy.data.objects["Rig"]
+    rig.spacetime_sketch.motions[0].camera = None
+    assert ops.bake_camera(bpy.context) == cam
+
+
+# --- Point 5: the panel tells what it will use ------------------------------------------------------
+
+def test_the_panel_previews_the_stroke_a_draft_and_a_motion_bake():
+    preview = U.addon("preview")
+    scene, cam = newcomer_scene()
+    gp = U.add_stroke("Stroke", front_view_stroke(n=37))
+    shown = preview.draft_stroke(scene, gp)
+    assert (shown.layer, shown.frames, shown.points, shown.key_lines) == ("Lines", [1], 37, False)
+    assert shown.text() == "Lines, frame 1: 37 points"
+    # Seen through the default camera: foreshortened, as the bake will say.
+    (warning,) = preview.warnings(scene, cam, shown, "the stroke")
+    assert preview.short_warning(warning) == "The camera sees the stroke foreshortened"
+    # The motion's base: the same stroke (the last one of its keyframe), now 40 points drawn in camera view.
+    bake(range_mode="scene")
+    item = bpy.data.objects["Rig"].spacetime_sketch.motions[0]
+    assert preview.base_stroke(item).text() == "Lines, frame 1: 37 points"
+    drawing = gp.data.layers["Lines"].frames[0].drawing
+    drawing.add_strokes([40])
+    position = drawing.attributes["position"].data
+    flat = np.empty(3 * len(position), np.float32)
+    position.foreach_get("vector", flat)
+    flat[-120:] = camera_view_stroke(cam).astype(np.float32).ravel()
+    position.foreach_set("vector", flat)
+    shown = preview.base_stroke(item)
+    assert shown.text() == "Lines, frame 1: 40 points" and preview.warnings(scene, cam, shown, "the stroke") == []
+    # Key lines: how many, and their points.
+    U.add_key_lines("Keys", [front_view_stroke(n=10), front_view_stroke(n=12)], [1, 20])
+    shown = preview.draft_stroke(scene, bpy.data.objects["Keys"])
+    assert shown.key_lines and shown.frames == [1, 20] and shown.text() == "Keys: 2 key lines, 22 points"
+    # Nothing drawn yet.
+    empty = bpy.data.objects.new("Empty GP", U.gp_collection().new("Empty GP"))
+    scene.collection.objects.link(empty)
+    assert preview.draft_stroke(scene, empty) is None
+
+
+def test_the_panel_says_which_bones_the_bake_sets_to_inherit_scale_none():
+    preview = U.addon("preview")
+    scene, cam = newcomer_scene()
+    rig = bpy.data.objects["Rig"]
+    assert preview.inherit_scale_none(rig, "b0", "b2", False) == ["b1", "b2"]  # the children, not the root
+    assert preview.inherit_scale_none(rig, "b0", "b2", True) == []  # Inherit Stretch on: kept
+    assert preview.inherit_scale_none(rig, "b2", "b2", False) == []  # one bone: no child
+    assert preview.inherit_scale_none(rig, "b0", "nope", False) == []  # not set up yet
+    U.add_stroke("Stroke", camera_view_stroke(cam))
+    summary = bake(range_mode="scene")
+    assert "set Inherit Scale: None on 2 bones" in summary.short_line()  # what the note announced
+    assert preview.inherit_scale_none(rig, "b0", "b2", False) == []  # done: nothing left to change

@@ -1,0 +1,424 @@
+"""In Blender's GUI: what a newcomer sees in the first minutes (issue 11, points 2, 4, 5). From the
+default scene (its camera looking at the origin at an angle), a stroke drawn for real (xdotool's
+pen) in front view: the panel shows which stroke will be baked and warns that the camera sees it
+foreshortened (a red box around Look Through Camera); Bake warns in the status bar. Look Through
+Camera: the 3D view is the camera view and Grease Pencil draws facing it; a stroke drawn for real
+there bakes without a warning, and the status bar shows the short success line (its width on
+screen is the short line's, not the full one's). Every label the panel draws fits the sidebar.
+
+live() runs first, with Blender's event loop; screenshots are kept in the test's tmp dir under
+screenshots/ and read back; the tests check what it saw."""
+
+import collections
+import os
+import traceback
+
+import blf
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+from gui_test_panel_stack import crop, in_view, park, screenshot, sidebar, view3d, xdotool
+
+ops = U.addon("ops")
+
+PANEL = "SPACETIME_SKETCH_PT_bake"
+LIVE = {"error": None, "checks": {}}
+
+
+# --- Recording what the panel draws ------------------------------------------------------------------
+
+class _Recorder:
+    """A UILayout passed through to the real one, recording the labels drawn: (kind, text, split),
+    kind "label" or "prop" (a property's label, drawn in the split's label column when split)."""
+
+    def __init__(self, layout, seen, split=False):
+        object.__setattr__(self, "_layout", layout)
+        object.__setattr__(self, "_seen", seen)
+        object.__setattr__(self, "_split", split)
+
+    def __getattr__(self, name):
+        attr = getattr(self._layout, name)
+        if not callable(attr):
+            return attr
+
+        def call(*args, **kw):
+            out = attr(*args, **kw)
+            split = self._layout.use_property_split
+            if name == "label":
+                self._seen.append(("label", kw.get("text", args[0] if args else ""), False))
+            elif name in ("prop", "prop_search") and len(args) >= 2:
+                text = kw.get("text")
+                if text is None:
+                    text = args[0].bl_rna.properties[args[1]].name
+                if text:
+                    self._seen.append(("prop", text, split))
+            elif name == "operator":
+                self._seen.append(("button", kw.get("text") or _op_label(args[0]), False))
+            return _Recorder(out, self._seen) if isinstance(out, bpy.types.UILayout) else out
+        return call
+
+    def __setattr__(self, name, value):
+        setattr(self._layout, name, value)
+
+
+def _op_label(idname):
+    module, name = idname.split(".")
+    return getattr(getattr(bpy.ops, module), name).get_rna_type().name
+
+
+class _Drawn:
+    """Every Space-Time panel's draw wrapped: calls counted, exceptions kept, labels recorded."""
+
+    def __init__(self):
+        self.calls, self.errors, self.seen, self.saved = collections.Counter(), [], collections.defaultdict(list), []
+
+    def install(self):
+        for name in dir(bpy.types):
+            if name.startswith("SPACETIME_SKETCH_PT_"):
+                cls = getattr(bpy.types, name)
+                self.saved.append((cls, cls.draw))
+                cls.draw = self._wrap(name, cls.draw)
+
+    def uninstall(self):
+        for cls, draw in self.saved:
+            cls.draw = draw
+        self.saved.clear()
+
+    def reset(self):
+        self.calls.clear()
+        self.seen.clear()
+
+    def _wrap(self, name, draw):
+        drawn = self
+
+        class Self:
+            def __init__(self, panel):
+                self.layout = _Recorder(panel.layout, drawn.seen[name])
+
+        def wrapped(panel, context):
+            drawn.calls[name] += 1
+            drawn.seen[name].clear()
+            try:
+                draw(Self(panel), context)
+            except Exception:
+                drawn.errors.append(f"{name}: {traceback.format_exc()}")
+                raise
+        return wrapped
+
+
+# --- Reading the screen ----------------------------------------------------------------------------
+
+def red_pixels(pixels):
+    """Pixels of the theme's alert red (an alert box's buttons)."""
+    p = pixels.astype(np.int32)
+    return int(((p[..., 0] > p[..., 1] + 50) & (p[..., 0] > p[..., 2] + 50)).sum())
+
+
+def status_bar(pixels):
+    """The status bar: the window's rows below every area of its screen (a global area Python does
+    not list)."""
+    window = bpy.context.window_manager.windows[0]
+    height = min(area.y for area in window.screen.areas)
+    assert 10 < height < 80, height
+    return pixels[pixels.shape[0] - height:]
+
+
+def changed_columns(a, b):
+    cols = np.flatnonzero((a != b).any(axis=(0, 2)))
+    return (int(cols[0]), int(cols[-1])) if len(cols) else None
+
+
+def text_width(text):
+    """The width in pixels of a line in the interface's font (the widget style, at the UI scale)."""
+    style = bpy.context.preferences.ui_styles[0].widget
+    blf.size(0, style.points * bpy.context.preferences.system.ui_scale)
+    return blf.dimensions(0, text)[0]
+
+
+# --- The scene, and a pen ----------------------------------------------------------------------------
+
+def build():
+    """The default scene without its cube: its camera, a three-bone Rig at the origin, a new Grease
+    Pencil object to draw on; the panel's draft filled (From b0 To b2)."""
+    with in_view():
+        if bpy.context.mode != 'OBJECT':
+            bpy.ops.object.mode_set(mode='OBJECT')
+        cube = bpy.data.objects.get("Cube")
+        if cube is not None:
+            bpy.data.objects.remove(cube)
+        scene = bpy.context.scene
+        assert scene.camera is not None and scene.camera.name == "Camera"  # the default one, at an angle
+        scene.frame_start, scene.frame_end = 1, 40
+        scene.frame_set(1)
+        rig = U.add_chain("Rig", [(-0.9, 0, 0.5), (-0.3, 0, 0.5), (0.3, 0, 0.5), (0.9, 0, 0.5)])
+        bpy.ops.object.select_all(action='DESELECT')
+        bpy.ops.object.grease_pencil_add(type='EMPTY', location=(0, 0, 0))
+        gp = bpy.context.active_object
+        gp.name = "Stroke"
+        s = scene.spacetime_sketch
+        s.stroke, s.armature, s.from_bone, s.to_bone = gp, rig, "b0", "b2"
+        bpy.ops.ed.undo_push(message="scene built")
+    return gp
+
+
+def draw_stroke(points):
+    """A real stroke: in Grease Pencil draw mode, xdotool's button down, moves, up (screen pixels)."""
+    with in_view():
+        if bpy.context.mode != 'PAINT_GREASE_PENCIL':
+            bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
+    yield 0.5
+    args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
+    for x, y in points[1:]:
+        args += ["sleep", "0.02", "mousemove", str(x), str(y)]
+    args += ["sleep", "0.05", "mouseup", "1"]
+    yield from xdotool(*args)
+    yield 0.5
+    with in_view():
+        bpy.ops.object.mode_set(mode='OBJECT')
+    yield 0.3
+
+
+def arc_on_screen(region, height, n=30):
+    """An arc across the middle of the 3D view, in screen pixels (from the top left)."""
+    window = bpy.context.window_manager.windows[0]
+    cx = window.x + region.x + region.width * 0.42
+    cy = height - (window.y + region.y + region.height * 0.5)
+    x = np.linspace(-1.0, 1.0, n)
+    return [(int(cx + 160 * a), int(cy - 90 * (1 - a * a))) for a in x]
+
+
+def last_stroke_points(gp):
+    layer = gp.data.layers.active
+    drawing = next(f for f in layer.frames if f.frame_number == 1).drawing
+    offsets = [o.value for o in drawing.curve_offsets]
+    return len(offsets) - 1, offsets[-1] - offsets[-2]
+
+
+# --- live() ------------------------------------------------------------------------------------------
+
+def live():
+    drawn = _Drawn()
+    shots = os.path.join(U.tmp_dir(), "screenshots")
+    if os.path.isdir(shots):
+        for name in os.listdir(shots):
+            os.remove(os.path.join(shots, name))
+    os.makedirs(shots, exist_ok=True)
+    system = bpy.context.preferences.system
+    overlap = system.use_region_overlap
+    system.use_region_overlap = False  # the sidebar opaque: its pixels are the panel's alone
+    reports = []
+    original = ops.Baked.report
+
+    def report(self, op):  # what the bake said: kept for the tests, then said
+        reports.append({"short": self.summary.short_line(), "full": self.summary.line(),
+                        "warnings": list(self.summary.warnings)})
+        return original(self, op)
+    ops.Baked.report = report
+    try:
+        yield from _live(drawn, reports)
+    except Exception:
+        LIVE["error"] = traceback.format_exc()
+        print(LIVE["error"])
+    finally:
+        ops.Baked.report = original
+        drawn.uninstall()
+        system.use_region_overlap = overlap
+
+
+def _live(drawn, reports):
+    checks = LIVE["checks"]
+    yield from xdotool("key", "Escape")  # the splash
+    yield 1.0
+    yield from xdotool("key", "Escape")  # 4.3 opens it again, late
+    yield 1.0
+    window, area, region = view3d()
+    space = area.spaces.active
+    area.spaces[0].show_region_ui = True
+    yield 0.5
+    bar = sidebar()
+    bar.active_panel_category = "Space-Time"
+    height = window.height
+    checks["sidebar width"] = bar.width
+    drawn.install()
+
+    def settle():
+        for _ in range(2):
+            drawn.reset()
+            area.tag_redraw()
+            for _ in range(200):
+                if drawn.calls[PANEL]:
+                    break
+                yield 0.05
+            else:
+                raise AssertionError("the sidebar was not drawn again within 10 s")
+            yield 0.3
+
+    gp = build()
+    # 1. Front view, drawing on the front plane (as a newcomer would), a stroke drawn for real.
+    ts = bpy.context.scene.tool_settings
+    ts.gpencil_sculpt.lock_axis, ts.gpencil_stroke_placement_view3d = 'AXIS_Y', 'ORIGIN'
+    with in_view():
+        bpy.ops.view3d.view_axis(type='FRONT')
+    yield 0.5
+    yield from draw_stroke(arc_on_screen(region, height))
+    yield from park()
+    yield from settle()
+    shot = screenshot("1-drawn-in-front-view")
+    strokes, points = last_stroke_points(gp)
+    checks["layer"] = gp.data.layers.active.name
+    checks["front"] = {"strokes": strokes, "points": points, "seen": list(drawn.seen[PANEL]),
+                       "red": red_pixels(crop(shot, bar)), "errors": list(drawn.errors)}
+    before_bake = status_bar(shot)
+    # 2. Bake (the panel's button): it bakes, and warns in the status bar.
+    yield 0.5
+    checks["bake 1"] = str(press("bake"))
+    yield 0.4
+    shot = screenshot("2-baked-with-a-warning")
+    checks["bake 1 report"] = dict(reports[-1]) if reports else None
+    checks["bake 1 status"] = changed_columns(before_bake, status_bar(shot))
+    checks["bake 1 status pixels"] = status_bar(shot)
+    yield from settle()
+    shot = screenshot("3-the-motion")
+    checks["motion"] = {"seen": list(drawn.seen[PANEL]), "red": red_pixels(crop(shot, bar)),
+                        "motions": [m.name for m in bpy.data.objects["Rig"].spacetime_sketch.motions],
+                        "errors": list(drawn.errors)}
+    # The motion's Camera field is empty: it shows the scene's camera's name (renamed: it changes).
+    camera = bpy.context.scene.camera
+    camera.name = "WWWWWWWW"
+    yield from settle()
+    renamed = crop(screenshot("3-the-scene-camera-renamed"), bar)
+    camera.name = "Camera"
+    checks["camera name shown"] = int(((renamed != crop(shot, bar)).any(axis=2)).sum())
+    yield from settle()
+    shot = screenshot("3-the-motion-again")
+    # 3. Look Through Camera (the panel's button).
+    view_before = crop(shot, region)
+    checks["before look"] = {"perspective": space.region_3d.view_perspective, "lock": ts.gpencil_sculpt.lock_axis}
+    checks["look"] = str(press("look_through_camera"))
+    yield from settle()
+    shot = screenshot("4-looking-through-the-camera")
+    checks["after look"] = {"perspective": space.region_3d.view_perspective, "lock": ts.gpencil_sculpt.lock_axis,
+                            "placement": ts.gpencil_stroke_placement_view3d,
+                            "local camera": space.use_local_camera,
+                            "view changed": float((crop(shot, region) != view_before).any(axis=2).mean())}
+    # 4. A stroke drawn for real looking through the camera; Bake: no warning, the short line.
+    yield from draw_stroke(arc_on_screen(region, height))
+    yield from park()
+    yield from settle()
+    shot = screenshot("5-drawn-in-camera-view")
+    strokes, points = last_stroke_points(gp)
+    checks["camera"] = {"strokes": strokes, "points": points, "seen": list(drawn.seen[PANEL]),
+                        "red": red_pixels(crop(shot, bar)), "errors": list(drawn.errors)}
+    yield 6.0  # the first bake's report faded
+    shot = screenshot("6-before-the-second-bake")
+    before_bake = status_bar(shot)
+    checks["bake 2"] = str(press("bake"))
+    yield 0.4
+    shot = screenshot("7-baked")
+    checks["bake 2 report"] = dict(reports[-1]) if len(reports) > 1 else None
+    checks["bake 2 status"] = changed_columns(before_bake, status_bar(shot))
+    checks["status width"] = status_bar(shot).shape[1]
+
+
+def press(name, **props):
+    with in_view():
+        return getattr(bpy.ops.spacetime_sketch, name)('INVOKE_DEFAULT', True, **props)
+
+
+# --- The tests: what live() saw ----------------------------------------------------------------------
+
+def live_checks():
+    if LIVE["error"]:
+        pytest.fail("live() failed:\n" + LIVE["error"])
+    return LIVE["checks"]
+
+
+def labels(seen, kind=None):
+    return [text for k, text, _ in seen if kind is None or k == kind]
+
+
+def test_a_stroke_drawn_in_front_view_shows_the_stroke_and_the_warning_in_the_panel():
+    front = live_checks()["front"]
+    assert not front["errors"], front["errors"]
+    assert front["strokes"] == 1 and front["points"] > 10, front  # a real stroke, drawn
+    shown = labels(front["seen"], "label")
+    assert f"{live_checks()['layer']}, frame 1: {front['points']} points" in shown, shown
+    assert "The camera sees the stroke foreshortened" in shown, shown
+    assert "Look Through Camera" in labels(front["seen"], "button")
+    assert front["red"] > 500, front["red"]  # the alert box's button, on screen
+
+
+def test_bake_warns_in_the_status_bar():
+    checks = live_checks()
+    assert checks["bake 1"] == "{'FINISHED'}"
+    report = checks["bake 1 report"]
+    assert report and any("foreshortened" in w for w in report["warnings"]), report
+    assert checks["bake 1 status"] is not None, "the status bar did not change after Bake"
+    # The warning's banner: the theme's warning orange in the status bar.
+    p = checks["bake 1 status pixels"].astype(np.int32)
+    orange = ((p[..., 0] > 150) & (p[..., 1] > 60) & (p[..., 0] > p[..., 1] + 30) & (p[..., 2] < p[..., 1] - 30)).sum()
+    assert orange > 50, orange
+
+
+def test_the_panel_shows_the_motions_base_stroke():
+    motion = live_checks()["motion"]
+    assert not motion["errors"] and motion["motions"] == ["b0-b2"], motion
+    shown = labels(motion["seen"], "label")
+    points = live_checks()["front"]["points"]
+    assert f"{live_checks()['layer']}, frame 1: {points} points" in shown, shown
+    assert "The camera sees the stroke foreshortened" in shown and motion["red"] > 500
+
+
+def test_an_empty_camera_field_shows_the_scenes_camera():
+    assert live_checks()["camera name shown"] > 100
+
+
+def test_look_through_camera_makes_the_view_the_camera_view_and_draws_facing_it():
+    checks = live_checks()
+    assert checks["before look"] == {"perspective": 'ORTHO', "lock": 'AXIS_Y'}, checks["before look"]
+    assert checks["look"] == "{'FINISHED'}"
+    after = checks["after look"]
+    assert after["perspective"] == 'CAMERA' and after["lock"] == 'VIEW' and after["placement"] == 'ORIGIN', after
+    assert not after["local camera"]  # the scene's camera: the view's own not needed
+    assert after["view changed"] > 0.2, after  # the camera's frame, on screen
+
+
+def test_a_stroke_drawn_through_the_camera_is_not_warned_about():
+    cam = live_checks()["camera"]
+    assert not cam["errors"] and cam["strokes"] == 2 and cam["points"] > 10, cam
+    shown = labels(cam["seen"], "label")
+    assert f"{live_checks()['layer']}, frame 1: {cam['points']} points" in shown, shown  # the base: the last stroke now
+    assert not any("camera sees" in t or "leaves the camera" in t for t in shown), shown
+    assert cam["red"] < 50, cam["red"]
+    report = live_checks()["bake 2 report"]
+    assert report and report["warnings"] == [], report
+
+
+def test_the_short_success_line_is_in_the_status_bar():
+    checks = live_checks()
+    assert checks["bake 2"] == "{'FINISHED'}"
+    report = checks["bake 2 report"]
+    assert report["short"].startswith("Baked 'b0-b2'"), report
+    span = checks["bake 2 status"]
+    assert span is not None, "the status bar did not change after Bake"
+    drawn = span[1] - span[0]
+    short, full = text_width(report["short"]), text_width(report["full"])
+    assert full > 1.3 * short, (short, full)
+    # The short line (and its icon), not the full one; and it fits the status bar.
+    assert 0.8 * short < drawn < short + 80, (drawn, short, full, report)
+    assert span[1] < checks["status width"]
+
+
+def test_every_label_of_the_panel_fits_the_sidebar():
+    checks = live_checks()
+    width = checks["sidebar width"]
+    scale = bpy.context.preferences.system.ui_scale
+    # A split property's label column: 40% of the panel's width (its margins and the box's left out).
+    column = 0.4 * (width - 50 * scale) - 8 * scale
+    assert text_width("Camera (scene's)") > column, (text_width("Camera (scene's)"), column)  # (was cut)
+    for state in ("front", "motion", "camera"):
+        for kind, text, split in checks[state]["seen"]:
+            room = column if split else width - 50 * scale
+            assert text_width(text) <= room, (state, kind, text, text_width(text), room)
