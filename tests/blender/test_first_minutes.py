@@ -238,11 +238,12 @@ def test_look_through_camera_takes_the_motions_camera():
     other = U.add_camera(name="Side", location=(20, 0, 1))
     scene.camera = cam
     U.add_stroke("Stroke", camera_view_stroke(cam))
-    bake(range_mode="scene", camera="Side")
+    operations.create_motion(bpy.context, "Stroke", "Rig", "b0", "b2", camera="Side")
     ops = U.addon("ops")
     assert ops.bake_camera(bpy.context) == other  # the motion's, not the scene's
     rig = bpy.data.objects["Rig"]
-    rig.spacetime_sketch.motions[0].camera = None
+    m = rig.spacetime_sketch.motions[0]
+    m.camera, m.camera_name = None, ""  # (as the file keeps a motion without a camera of its own)
     assert ops.bake_camera(bpy.context) == cam
 
 
