@@ -69,9 +69,9 @@ def _last_stroke(obj, layer, gp_frame):
     drawing = gp_frame.drawing if gp_frame is not None else None
     if drawing is None or getattr(drawing, "type", 'DRAWING') != 'DRAWING':
         return None
-    offsets = _get(drawing.curve_offsets, "value", len(drawing.curve_offsets), dtype=np.int32)
-    if len(offsets) < 2:
+    if len(drawing.curve_offsets) < 2:  # no stroke (an empty drawing's one offset reads as none)
         return None
+    offsets = _get(drawing.curve_offsets, "value", len(drawing.curve_offsets), dtype=np.int32)
     first, last = int(offsets[-2]), int(offsets[-1])
     attributes = drawing.attributes
     position = attributes["position"]

@@ -91,9 +91,9 @@ def warnings(scene, cam, preview, what):
 def short_warning(warning):
     """A view warning in a few words, for the sidebar."""
     if "foreshortened" in warning:
-        return "The camera sees the stroke foreshortened"
+        return "Camera sees it foreshortened"
     if "outside" in warning:
-        return "The stroke leaves the camera's frame"
+        return "Leaves the camera's frame"
     return warning
 
 

@@ -52,9 +52,9 @@ class SPACETIME_SKETCH_UL_keys(bpy.types.UIList):
 
 
 def _draw_camera(layout, owner, scene):
-    """The Camera field: short label (the sidebar is narrow); empty, it shows the scene's camera."""
-    scene_camera = scene.camera.name if scene.camera is not None else "none"
-    layout.prop(owner, "camera", text="Camera", placeholder=f"Scene's: {scene_camera}")
+    """The Camera field: a short label (the sidebar is narrow); empty, it shows the scene's camera's
+    name, greyed."""
+    layout.prop(owner, "camera", text="Camera", placeholder=scene.camera.name if scene.camera is not None else "")
 
 
 def _draw_stroke(layout, preview_of, what):

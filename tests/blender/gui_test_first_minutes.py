@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import blender_util as U
-from gui_test_panel_stack import crop, in_view, park, screenshot, sidebar, view3d, xdotool
+from gui_test_panel_stack import crop, in_view, park, screenshot, sidebar, to_screen, view3d, xdotool
 
 ops = U.addon("ops")
 
@@ -33,10 +33,11 @@ class _Recorder:
     """A UILayout passed through to the real one, recording the labels drawn: (kind, text, split),
     kind "label" or "prop" (a property's label, drawn in the split's label column when split)."""
 
-    def __init__(self, layout, seen, split=False):
+    drop = set()  # operators not drawn (to find a button on screen: what changes without it)
+
+    def __init__(self, layout, seen):
         object.__setattr__(self, "_layout", layout)
         object.__setattr__(self, "_seen", seen)
-        object.__setattr__(self, "_split", split)
 
     def __getattr__(self, name):
         attr = getattr(self._layout, name)
@@ -44,8 +45,12 @@ class _Recorder:
             return attr
 
         def call(*args, **kw):
+            if name == "operator" and args and args[0] in _Recorder.drop:
+                return None
             out = attr(*args, **kw)
             split = self._layout.use_property_split
+            if kw.get("placeholder"):
+                self._seen.append(("placeholder", kw["placeholder"], split))
             if name == "label":
                 self._seen.append(("label", kw.get("text", args[0] if args else ""), False))
             elif name in ("prop", "prop_search") and len(args) >= 2:
@@ -180,13 +185,48 @@ def draw_stroke(points):
     yield 0.3
 
 
-def arc_on_screen(region, height, n=30):
-    """An arc across the middle of the 3D view, in screen pixels (from the top left)."""
+def arc_on_screen(region, height, box=None, n=30):
+    """An arc in the middle of a box of the 3D view (left, right, bottom, top in region pixels from
+    the bottom left; default: the middle of the view), in screen pixels (from the top left)."""
     window = bpy.context.window_manager.windows[0]
-    cx = window.x + region.x + region.width * 0.42
-    cy = height - (window.y + region.y + region.height * 0.5)
+    left, right, bottom, top = box or (0.3 * region.width, 0.6 * region.width, 0.35 * region.height,
+                                       0.6 * region.height)
+    cx, cy = window.x + region.x + 0.5 * (left + right), height - (window.y + region.y + 0.5 * (bottom + top))
+    half_w, half_h = 0.3 * (right - left), 0.25 * (top - bottom)
     x = np.linspace(-1.0, 1.0, n)
-    return [(int(cx + 160 * a), int(cy - 90 * (1 - a * a))) for a in x]
+    return [(int(cx + half_w * a), int(cy + half_h - 2 * half_h * (1 - a * a))) for a in x]
+
+
+def camera_frame_box(region, space):
+    """The camera's frame in the 3D view looking through it (region pixels from the bottom left)."""
+    from bpy_extras.view3d_utils import location_3d_to_region_2d
+    cam = bpy.context.scene.camera
+    corners = [cam.matrix_world @ c for c in cam.data.view_frame(scene=bpy.context.scene)]
+    xy = np.array([tuple(location_3d_to_region_2d(region, space.region_3d, c)) for c in corners])
+    return xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max()
+
+
+def click_bake(drawn, bar, settle):
+    """A real click on the panel's Bake button, found on screen: the rows that change when the
+    panel is drawn without it."""
+    yield from settle()
+    shown = crop(screenshot("bake-button-to-locate"), bar)
+    _Recorder.drop.add("spacetime_sketch.bake")
+    try:
+        yield from settle()
+        hidden = crop(screenshot("bake-button-hidden"), bar)
+    finally:
+        _Recorder.drop.clear()
+    rows = np.flatnonzero((shown[:, :-40] != hidden[:, :-40]).any(axis=(1, 2)))
+    assert len(rows), "the Bake button is not drawn"
+    yield from settle()
+    height = bpy.context.window_manager.windows[0].height
+    x, y = to_screen(bar, bar.width * 0.25, rows[0] + 10, height)
+    yield from xdotool("mousemove", str(x), str(y))
+    yield 0.3
+    yield from xdotool("click", "1")
+    yield 0.6
+    yield from park()
 
 
 def last_stroke_points(gp):
@@ -273,8 +313,9 @@ def _live(drawn, reports):
     before_bake = status_bar(shot)
     # 2. Bake (the panel's button): it bakes, and warns in the status bar.
     yield 0.5
-    checks["bake 1"] = str(press("bake"))
-    yield 0.4
+    motions = bpy.data.objects["Rig"].spacetime_sketch.motions
+    yield from click_bake(drawn, bar, settle)
+    checks["bake 1"] = len(motions)
     shot = screenshot("2-baked-with-a-warning")
     checks["bake 1 report"] = dict(reports[-1]) if reports else None
     checks["bake 1 status"] = changed_columns(before_bake, status_bar(shot))
@@ -304,7 +345,7 @@ def _live(drawn, reports):
                             "local camera": space.use_local_camera,
                             "view changed": float((crop(shot, region) != view_before).any(axis=2).mean())}
     # 4. A stroke drawn for real looking through the camera; Bake: no warning, the short line.
-    yield from draw_stroke(arc_on_screen(region, height))
+    yield from draw_stroke(arc_on_screen(region, height, camera_frame_box(region, space)))
     yield from park()
     yield from settle()
     shot = screenshot("5-drawn-in-camera-view")
@@ -314,8 +355,9 @@ def _live(drawn, reports):
     yield 6.0  # the first bake's report faded
     shot = screenshot("6-before-the-second-bake")
     before_bake = status_bar(shot)
-    checks["bake 2"] = str(press("bake"))
-    yield 0.4
+    keys = len(reports)
+    yield from click_bake(drawn, bar, settle)
+    checks["bake 2"] = len(reports) - keys
     shot = screenshot("7-baked")
     checks["bake 2 report"] = dict(reports[-1]) if len(reports) > 1 else None
     checks["bake 2 status"] = changed_columns(before_bake, status_bar(shot))
@@ -345,14 +387,14 @@ def test_a_stroke_drawn_in_front_view_shows_the_stroke_and_the_warning_in_the_pa
     assert front["strokes"] == 1 and front["points"] > 10, front  # a real stroke, drawn
     shown = labels(front["seen"], "label")
     assert f"{live_checks()['layer']}, frame 1: {front['points']} points" in shown, shown
-    assert "The camera sees the stroke foreshortened" in shown, shown
+    assert "Camera sees it foreshortened" in shown, shown
     assert "Look Through Camera" in labels(front["seen"], "button")
     assert front["red"] > 500, front["red"]  # the alert box's button, on screen
 
 
 def test_bake_warns_in_the_status_bar():
     checks = live_checks()
-    assert checks["bake 1"] == "{'FINISHED'}"
+    assert checks["bake 1"] == 1  # the click made the motion
     report = checks["bake 1 report"]
     assert report and any("foreshortened" in w for w in report["warnings"]), report
     assert checks["bake 1 status"] is not None, "the status bar did not change after Bake"
@@ -368,7 +410,7 @@ def test_the_panel_shows_the_motions_base_stroke():
     shown = labels(motion["seen"], "label")
     points = live_checks()["front"]["points"]
     assert f"{live_checks()['layer']}, frame 1: {points} points" in shown, shown
-    assert "The camera sees the stroke foreshortened" in shown and motion["red"] > 500
+    assert "Camera sees it foreshortened" in shown and motion["red"] > 500
 
 
 def test_an_empty_camera_field_shows_the_scenes_camera():
@@ -398,7 +440,7 @@ def test_a_stroke_drawn_through_the_camera_is_not_warned_about():
 
 def test_the_short_success_line_is_in_the_status_bar():
     checks = live_checks()
-    assert checks["bake 2"] == "{'FINISHED'}"
+    assert checks["bake 2"] == 1  # the click baked
     report = checks["bake 2 report"]
     assert report["short"].startswith("Baked 'b0-b2'"), report
     span = checks["bake 2 status"]
@@ -415,10 +457,16 @@ def test_every_label_of_the_panel_fits_the_sidebar():
     checks = live_checks()
     width = checks["sidebar width"]
     scale = bpy.context.preferences.system.ui_scale
-    # A split property's label column: 40% of the panel's width (its margins and the box's left out).
-    column = 0.4 * (width - 50 * scale) - 8 * scale
-    assert text_width("Camera (scene's)") > column, (text_width("Camera (scene's)"), column)  # (was cut)
+    # The panel's room: the sidebar less its tabs, margins and a box's, and an icon (measured on the
+    # screenshots: in a box of a 292-pixel sidebar a label is cut after 190 pixels). A split property's
+    # label: 40% of it; its field (an ID's, with its icon and eyedropper): the rest.
+    inner = width - 65 * scale
+    room = {"label": inner - 25 * scale, "button": inner - 25 * scale, "prop": 0.4 * inner - 10 * scale,
+            "placeholder": 0.6 * inner - 50 * scale}
+    assert text_width("Camera (scene's)") > room["prop"], (text_width("Camera (scene's)"), room)  # (was cut)
+    cut = text_width("The camera sees the stroke foreshortened")
+    assert cut > room["label"], (cut, room, width)  # (cut on the screenshot)
     for state in ("front", "motion", "camera"):
         for kind, text, split in checks[state]["seen"]:
-            room = column if split else width - 50 * scale
-            assert text_width(text) <= room, (state, kind, text, text_width(text), room)
+            limit = room[kind] if split or kind in ("label", "button", "placeholder") else room["label"]
+            assert text_width(text) <= limit, (state, kind, text, text_width(text), limit)

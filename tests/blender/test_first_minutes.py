@@ -258,7 +258,7 @@ def test_the_panel_previews_the_stroke_a_draft_and_a_motion_bake():
     assert shown.text() == "Lines, frame 1: 37 points"
     # Seen through the default camera: foreshortened, as the bake will say.
     (warning,) = preview.warnings(scene, cam, shown, "the stroke")
-    assert preview.short_warning(warning) == "The camera sees the stroke foreshortened"
+    assert preview.short_warning(warning) == "Camera sees it foreshortened"
     # The motion's base: the same stroke (the last one of its keyframe), now 40 points drawn in camera view.
     bake(range_mode="scene")
     item = bpy.data.objects["Rig"].spacetime_sketch.motions[0]
