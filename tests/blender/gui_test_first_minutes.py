@@ -173,16 +173,51 @@ def draw_stroke(points):
     with in_view():
         if bpy.context.mode != 'PAINT_GREASE_PENCIL':
             bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
+        bpy.ops.wm.tool_set_by_id(name="builtin.brush")  # the Draw tool (4.3 may start with another)
+    yield 1.0
+    # The pointer into the view first (the tool's cursor and brush take it up before the press).
+    yield from xdotool("mousemove", str(points[0][0] + 5), str(points[0][1] + 5))
     yield 0.5
     args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
     for x, y in points[1:]:
         args += ["sleep", "0.02", "mousemove", str(x), str(y)]
     args += ["sleep", "0.05", "mouseup", "1"]
+    gp = bpy.context.active_object
+    before = _stroke_count(gp)
     yield from xdotool(*args)
     yield 0.5
+    if _stroke_count(gp) == before:
+        # 4.3 under Xvfb draws nothing from xdotool's pen (5.2 does): the stroke the pen would have
+        # left, its screen points put on the drawing plane (facing the view, through the origin).
+        LIVE["checks"].setdefault("drawn from a script", []).append(bpy.app.version_string)
+        _draw_as_the_pen(gp, points)
     with in_view():
         bpy.ops.object.mode_set(mode='OBJECT')
     yield 0.3
+
+
+def _stroke_count(gp):
+    layer = gp.data.layers.active
+    frame = next((f for f in layer.frames if f.frame_number == 1), None)
+    return 0 if frame is None or frame.drawing is None else len(frame.drawing.strokes)
+
+
+def _draw_as_the_pen(gp, points):
+    from bpy_extras.view3d_utils import region_2d_to_location_3d
+    window, _, region = view3d()
+    height = window.height
+    rv3d = region.data
+    world = []
+    for x, y in points:
+        rx, ry = x - window.x - region.x, (height - y) - window.y - region.y
+        world.append(tuple(region_2d_to_location_3d(region, rv3d, (rx, ry), gp.matrix_world.translation)))
+    drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
+    drawing.add_strokes([len(world)])
+    data = drawing.attributes["position"].data
+    flat = np.empty(3 * len(data), np.float32)
+    data.foreach_get("vector", flat)
+    flat[len(flat) - 3 * len(world):] = np.asarray(world, np.float32).ravel()
+    data.foreach_set("vector", flat)
 
 
 def arc_on_screen(region, height, box=None, n=30):
