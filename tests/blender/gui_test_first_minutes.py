@@ -127,12 +127,19 @@ def status_bar(pixels):
     window = bpy.context.window_manager.windows[0]
     height = min(area.y for area in window.screen.areas)
     assert 10 < height < 80, height
-    return pixels[pixels.shape[0] - height:]
+    # Its top rows left out: in 4.3 they show the edge of the area above (the timeline's scroll bar,
+    # which changes when the pointer moves over the window).
+    return pixels[pixels.shape[0] - height + 4:]
 
 
 def changed_columns(a, b):
+    """The first run of changed columns (gaps under 40 px): the report, which comes first from the
+    left (4.3 also redraws the icons at the status bar's right end)."""
     cols = np.flatnonzero((a != b).any(axis=(0, 2)))
-    return (int(cols[0]), int(cols[-1])) if len(cols) else None
+    if not len(cols):
+        return None
+    gaps = np.flatnonzero(np.diff(cols) >= 40)
+    return int(cols[0]), int(cols[gaps[0]] if len(gaps) else cols[-1])
 
 
 def text_width(text):

@@ -638,6 +638,7 @@ def _header(bar, settle, name):
     differs from its header down. Returns (top, bottom) of its label's line, from the region's top.
     (The sidebar is drawn as it is when it starts.)"""
     cls = getattr(bpy.types, name)
+    yield from settle()  # (what the caller changed drawn first: a mode left, the active motion)
     shown = crop(screenshot(f"{name}-to-locate"), bar)
     cls.poll = classmethod(lambda cls, context: False)
     try:
