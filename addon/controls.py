@@ -10,7 +10,14 @@ bones. resolve(...) maps the line's bones to the controls a bake may key, when t
 - a **follower** is a bone whose last acting constraint is a Copy Transforms at full influence in
   world space (mix Replace, from the head) of a bone of this armature with the same rest matrix and
   length, followed until a control: its pose *is* that control's pose. Constraints before it are
-  replaced by it whatever they do;
+  replaced by it whatever they do. So is a bone whose only acting constraint is a full-influence
+  Child Of (every channel) of such a bone, when what it multiplies cannot move (no pose, constraint
+  or driver of its own or its parents', no control of the line among its parents) and its offset is
+  the identity as Blender evaluates it (its inverse set with both at rest);
+- a **stretched follower** is such a Copy Transforms follower whose last constraint is a full Stretch
+  To aimed at a bone held at its control's tail (the next control, connected, or a connected child
+  without constraints) with its rest length the bone's length: its head is the control's head and its
+  tail lands on the control's tail, so its joints are the control's (its twist and width are not);
 - a **link** is a mechanism bone (MCH- or hidden, with constraints: a bare one is refused by
   rig_safety as before) between two controls of the line with no pose of its own (identity
   channels, no driver, inherits rotation) and either no acting constraint and Inherit Scale Full
@@ -121,6 +128,8 @@ class _Resolver:
         self.chains = rig_safety._chain_members(self.facts)
         self.bones = arm.data.bones
         self.size = max(sum(b.length for b in self.bones), 1e-9)
+        self.stretch = {}     # {line bone: (the bone with the Stretch To, the constraint)}
+        self.child_of = {}    # {line bone: (the bone with the Child Of, the constraint)}
 
     @property
     def evaluated(self):
@@ -153,8 +162,18 @@ class _Resolver:
                 raise BakeError(f"bone {first!r} {self.reason(first)} but no constraint moves it to a control: "
                                 f"name its controls, or pass --allow-bone {first} to key it anyway")
             c, influence = acting[-1]
+            if c.type == 'CHILD_OF' and influence >= FULL:
+                name = self._child_of(name, first, seen, acting)
+                continue
+            if c.type == 'STRETCH_TO' and influence >= FULL and len(acting) > 1 and first not in self.stretch:
+                self.stretch[first] = (name, c)  # its head the control's, its tail on c's target: checked in resolve
+                stretch, (c, influence) = c, acting[-2]
+            else:
+                stretch = None
             if not (_copies_whole(c, self.arm) and influence >= FULL):
                 what = f"{c.name!r} ({c.type}" + (f", {influence:.0%}" if influence < FULL else "") + ")"
+                if stretch is not None:
+                    what += f" before its {stretch.name!r} (STRETCH_TO)"
                 via = f"follows {name!r}, which " if name != first else ""
                 raise BakeError(f"bone {first!r} {via}is moved by its constraint {what}: it is not one control's "
                                 "pose, so the bake has no closed form for it; name the controls that move it")
@@ -167,6 +186,49 @@ class _Resolver:
                                 "from its own: name the controls")
             name = target
         return name
+
+    def _child_of(self, name, first, seen, acting):
+        """The control a bone follows rigidly by a full-influence Child Of with an identity offset (its pose
+        is the control's pose); BakeError (naming the bone and the constraint) otherwise."""
+        c = acting[-1][0]
+        target = c.subtarget
+        via = f"follows {name!r}, which " if name != first else ""
+        where = f"bone {first!r} {via}is moved by its constraint {c.name!r} (CHILD_OF of {target!r})"
+        if c.target != self.arm or target not in self.bones or target in seen or target == name:
+            raise BakeError(f"{where}, which is not another bone of armature {self.arm.name!r}: name the controls")
+        channels = [getattr(c, f"use_{kind}_{axis}") for kind in ("location", "rotation", "scale") for axis in "xyz"]
+        if not all(channels):
+            raise BakeError(f"{where} with some of its location/rotation/scale channels off: it does not follow "
+                            f"{target!r} rigidly, so the bake has no closed form for it; name the controls")
+        if len(acting) > 1:
+            other = acting[0][0]
+            raise BakeError(f"{where} after its constraint {other.name!r} ({other.type}): it does not follow "
+                            f"{target!r} rigidly, so the bake has no closed form for it; name the controls")
+        # What the Child Of multiplies must not move: the bone's own pose and its parents' (no pose, no
+        # constraint, no driver; none of them a control of the line: checked in resolve).
+        bone = self.bones[name]
+        while bone is not None:
+            pb, eb = self.arm.pose.bones[bone.name], self.evaluated.pose.bones[bone.name]
+            still = (_identity_channels(pb) and not self.facts[bone.name].driven_channels
+                     and (bone.name == name or not _acting(pb, eb)))
+            if not still:
+                whose = "its own pose" if bone.name == name else f"its parent {bone.name!r}"
+                raise BakeError(f"{where}, and {whose} has a pose, a constraint or a driver of its own: it does not "
+                                f"follow {target!r} rigidly, so the bake has no closed form for it; name the controls")
+            bone = bone.parent
+        if not _same_rest(self.bones[name], self.bones[target], self.size):
+            raise BakeError(f"{where}, whose rest pose differs from its own: its joints are not the control's, so "
+                            "the bake has no closed form for it; name the controls")
+        # Its offset from the target (world matrix = target's world matrix times a constant): the identity,
+        # as Blender evaluates it now.
+        follower_as = np.array(self.evaluated.pose.bones[name].matrix)
+        target_as = np.array(self.evaluated.pose.bones[target].matrix)
+        if np.abs(follower_as - target_as).max() > REST_TOLERANCE * max(self.size, 1.0):
+            raise BakeError(f"{where} with an offset from {target!r} (its inverse is not set with both at rest): "
+                            "it is not the control's pose, so the bake has no closed form for it; set its inverse "
+                            "at rest or name the controls")
+        self.child_of.setdefault(first, (name, c))
+        return target
 
     def _switch_hint(self, seen):
         """'switch ... to FK first', naming the driven switch when the bone's copy is driven."""
@@ -212,6 +274,45 @@ class _Resolver:
             return 'unscaled'
         raise BakeError(f"{where} inherits scale {bone.inherit_scale}: the controls do not make a plain chain, "
                         "so the bake has no closed form for them")
+
+
+def _ancestors(bones, name):
+    """The parents of a bone, nearest first."""
+    out, bone = [], bones[name].parent
+    while bone is not None:
+        out.append(bone.name)
+        bone = bone.parent
+    return out
+
+
+def _check_stretch(r, arm, name, owner, c, j, controls, connected, top):
+    """A line bone whose head is control j's (a full Copy Transforms) and whose Stretch To (on `owner`)
+    aims its tail at a bone: exact when that bone's head is held at control j's tail in every pose
+    (the next control, connected, or a connected child of control j with no constraint) and the
+    Stretch To's rest length is the bone's length (then its tail lands on the target's head). Else
+    BakeError naming the bone and the Stretch To."""
+    bones = r.bones
+    target = c.subtarget
+    where = f"bone {name!r} is moved by the constraint {c.name!r} (STRETCH_TO of {target!r})" + \
+            (f" on {owner!r}" if owner != name else "")
+    control = controls[j]
+    if c.target != arm or target not in bones or c.head_tail != 0.0 or getattr(c, "use_bbone_shape", False):
+        raise BakeError(f"{where}, which does not aim at a bone's head of armature {arm.name!r}: name the controls")
+    held = j >= top and (
+        (j + 1 < len(controls) and target == controls[j + 1] and connected[j + 1])
+        or (bones[target].parent is not None and bones[target].parent.name == control and bones[target].use_connect
+            and not _acting(arm.pose.bones[target], r.evaluated.pose.bones[target])))
+    if not held:
+        raise BakeError(f"{where}: {target!r} is not held at the tail of the control {control!r} (the next control "
+                        "of the line, connected, or a connected child of it), so the bone's tail is not the "
+                        "control's; the bake has no closed form for it: name the controls")
+    # Its rest length as Blender evaluates it (0 in the file: measured at the first evaluation).
+    evaluated = r.evaluated.pose.bones[owner].constraints[c.name]
+    length = bones[owner].length
+    if abs(float(evaluated.rest_length) - length) > REST_TOLERANCE * r.size:
+        raise BakeError(f"{where} with a rest length of {evaluated.rest_length:.4g} where the bone is {length:.4g} "
+                        "long: its tail does not reach the control's tail; set the rest length (Reset) or name the "
+                        "controls")
 
 
 def resolve(context, arm, names, common, allowed=()):
@@ -274,8 +375,12 @@ def resolve(context, arm, names, common, allowed=()):
         k += 1
     if k != len(controls) - 1:
         a, b = controls[k], controls[k + 1]
+        stretched = [f"{n!r} (moved by its {c.name!r} (STRETCH_TO) of {c.subtarget!r})"
+                     for n, (_, c) in r.stretch.items() if n in follows]
+        how = f", as the bones {', '.join(stretched)} follow them" if stretched else ""
         raise BakeError(f"the controls {a!r} and {b!r} that move the body line are not parent and child (through "
-                        "mechanism bones only): bake the line in parts, one chain of controls each")
+                        f"mechanism bones only){how}: bake the line in parts, one chain of controls each, or name "
+                        "the controls")
     inherit, connected, links = [], [], []
     for i, name in enumerate(controls):
         bone = bones[name]
@@ -307,6 +412,17 @@ def resolve(context, arm, names, common, allowed=()):
     for name, m in zip(names, mapped):
         if isinstance(m, tuple) and name not in links:  # not between two controls: refused as it was
             raise m[1]
+    for name, (owner, c) in r.child_of.items():
+        if name not in follows:
+            continue
+        moved = [a for a in _ancestors(bones, owner) if a in controls]
+        if moved:
+            raise BakeError(f"bone {name!r} is moved by the constraint {c.name!r} (CHILD_OF of {c.subtarget!r}) on "
+                            f"{owner!r}, whose parent {moved[0]!r} is a control of the line: it does not follow "
+                            f"{c.subtarget!r} rigidly, so the bake has no closed form for it; name the controls")
+    for name, (owner, c) in r.stretch.items():
+        if name in follows:
+            _check_stretch(r, arm, name, owner, c, controls.index(follows[name]), controls, connected, top)
     for name in controls:
         mode = arm.pose.bones[name].rotation_mode
         if mode != 'QUATERNION':

@@ -1,0 +1,306 @@
+"""Hand-made rigs with constraints, built here in code (issue 12, point 4), baked in real Blender through
+the installed extension and measured by Blender's own evaluation: the visible chain's joints, as the
+depsgraph evaluates the whole rig, projected by the camera onto the drawn line.
+
+- Puppet: controls on a visible collection drive deform bones on a hidden 'DEF' collection, the first
+  through a full Child Of (inverse set at rest, so it follows rigidly), the others through Copy
+  Transforms. Naming the deform chain bakes on the controls only.
+- Stretchy: a Rigify-style spine whose DEF- bones copy a control each and Stretch To the next one (the
+  last to a tip bone connected to the last control). Their joints are the controls' joints: baked on
+  the controls, exactly.
+- Game: a plain game-style chain `spine_01`..`spine_04` (connected deform bones, no controls, nothing
+  hidden): baked on those bones themselves.
+And the refusals when a Child Of or a Stretch To does not make the deform bone follow its control
+exactly: one line naming the bone and the constraint, nothing changed.
+
+Spaces: _as armature space, _ws world, _vp the camera's view plane (as rig_util projects).
+"""
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+import rig_util as R
+
+FRAMES = (1, 24)
+EXACT = 0.005  # of the line's projected length
+# The line's rest joints: along +Y, bending a little (armature space).
+JOINTS_AS = [(0.0, 0.0, 1.0), (0.0, 0.5, 1.12), (0.0, 1.0, 1.16), (0.0, 1.45, 1.1), (0.0, 1.85, 0.98)]
+CONTROLS = ["ctrl_0", "ctrl_1", "ctrl_2", "ctrl_3"]
+
+
+def _rna_value(value):
+    if isinstance(value, float):
+        return round(value, 6)
+    if hasattr(value, "__len__") and not isinstance(value, str):
+        flat = np.array(value, dtype=np.float64).ravel() if len(value) else np.zeros(0)
+        return tuple(np.round(flat, 6))
+    if hasattr(value, "name") and not isinstance(value, (str, int, bool)):
+        return value.name
+    return value
+
+
+def rna_settings(data, skip=()):
+    """Every property of an RNA struct that is a value (numbers, flags, enums, strings, arrays, the name
+    of a pointed-to ID or bone), as a sorted tuple."""
+    out = []
+    for prop in data.bl_rna.properties:
+        key = prop.identifier
+        if key in skip or key == "rna_type" or prop.type == 'COLLECTION':
+            continue
+        if prop.type == 'POINTER' and not isinstance(getattr(data, key), bpy.types.ID):
+            continue
+        out.append((key, _rna_value(getattr(data, key))))
+    return tuple(out)
+
+
+def rig_state(rig, keyed=()):
+    """Everything of the rig a bake must leave alone: every bone's settings and collections, every
+    constraint's settings (Child Of's inverse, Stretch To's rest length), the pose bones' rotation modes
+    and (off the keyed bones) channels, the bone collections' visibility, custom properties, drivers."""
+    anim = rig.animation_data
+    return {
+        "bones": [(b.name, rna_settings(b, skip=("select", "select_head", "select_tail")),
+                   tuple(c.name for c in b.collections)) for b in rig.data.bones],
+        "collections": [(c.name, c.is_visible) for c in rig.data.collections_all],
+        "constraints": [(pb.name, rna_settings(c, skip=("active", "show_expanded", "is_override_data_editable")))
+                        for pb in rig.pose.bones for c in pb.constraints],
+        "modes": [(pb.name, pb.rotation_mode) for pb in rig.pose.bones],
+        "channels": [(pb.name, tuple(pb.location), tuple(pb.rotation_quaternion), tuple(pb.rotation_euler),
+                      tuple(pb.scale)) for pb in rig.pose.bones if pb.name not in keyed],
+        "properties": [(pb.name, k, float(pb[k])) for pb in rig.pose.bones for k in pb.keys()
+                       if isinstance(pb[k], (int, float))],
+        "drivers": 0 if anim is None else len(anim.drivers),
+    }
+
+
+def keyed_bones(rig):
+    return {R.bone_of(path) for path, _ in U.all_keys(rig)}
+
+
+def chain_specs(prefix, parent=None, connect_first=False):
+    """Bone dicts prefix0..prefix3 through JOINTS_AS, each the connected child of the one before."""
+    out = []
+    for k in range(4):
+        spec = dict(name=f"{prefix}{k}", head=JOINTS_AS[k], tail=JOINTS_AS[k + 1])
+        if k > 0:
+            spec.update(parent=f"{prefix}{k - 1}", connect=True)
+        elif parent is not None:
+            spec.update(parent=parent, connect=connect_first)
+        out.append(spec)
+    return out
+
+
+def new_shot(bones):
+    """A new scene with the armature Rig (object moved and turned), a perspective camera across it and a
+    recorded pen stroke about as long as it (the chain turns and stretches a little to follow it)."""
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = FRAMES
+    rig = R.add_armature("Rig", bones, location=(0.3, -0.2, 0.1), rotation=(0.0, 0.0, 0.25))
+    line_ws = R.rest_line_ws(rig, np.array(JOINTS_AS, dtype=np.float64))
+    cam = R.add_fitted_camera(line_ws, R.view_direction(line_ws, (0, 0, 1), tilt=0.2), orthographic=False,
+                              frames=FRAMES)
+    shape, delta_time = R.stroke_shape("arc_steady")
+    points_ws = R.fitted_stroke_ws(cam, line_ws, shape, width_factor=1.1).astype(np.float32)
+    U.add_stroke("Stroke", points_ws, delta_time)
+    bpy.context.view_layer.objects.active = rig
+    return rig, cam, points_ws.astype(np.float64)
+
+
+def collection(rig, name, bones, visible=True):
+    coll = rig.data.collections.new(name)
+    for b in bones:
+        coll.assign(rig.data.bones[b])
+    coll.is_visible = visible
+    return coll
+
+
+def copy_transforms(rig, owner, target):
+    c = rig.pose.bones[owner].constraints.new('COPY_TRANSFORMS')
+    c.target, c.subtarget = rig, target
+    return c
+
+
+def child_of(rig, owner, target, set_inverse=True):
+    c = rig.pose.bones[owner].constraints.new('CHILD_OF')
+    c.target, c.subtarget = rig, target
+    if set_inverse:  # as the panel's Set Inverse: computed at the next evaluation, everything at rest
+        c.set_inverse_pending = True
+        bpy.context.view_layer.update()
+    return c
+
+
+def stretch_to(rig, owner, target):
+    c = rig.pose.bones[owner].constraints.new('STRETCH_TO')
+    c.target, c.subtarget = rig, target
+    c.rest_length = rig.data.bones[owner].length
+    return c
+
+
+DEFORM = ["deform_0", "deform_1", "deform_2", "deform_3"]
+
+
+def puppet(child_of_bone="deform_0", set_inverse=True):
+    """root, the controls ctrl_0..ctrl_3 under it (collection Controls, visible) and the deform chain
+    deform_0..deform_3 with the same rest geometry under root (collection DEF, hidden): deform_k copies
+    the transforms of ctrl_k, except child_of_bone, a Child Of of its control."""
+    bones = [dict(name="root", head=(0, 0, 0), tail=(0, 0.4, 0))]
+    bones += chain_specs("ctrl_", parent="root") + chain_specs("deform_", parent="root")
+    rig, cam, stroke_ws = new_shot(bones)
+    collection(rig, "Controls", ["root"] + CONTROLS)
+    collection(rig, "DEF", DEFORM, visible=False)
+    for k, name in enumerate(DEFORM):
+        if name == child_of_bone:
+            child_of(rig, name, f"ctrl_{k}", set_inverse)
+        else:
+            copy_transforms(rig, name, f"ctrl_{k}")
+    bpy.context.view_layer.update()
+    return rig, cam, stroke_ws
+
+
+SPINE = ["DEF-spine.000", "DEF-spine.001", "DEF-spine.002", "DEF-spine.003"]
+
+
+def stretchy(targets=("ctrl_1", "ctrl_2", "ctrl_3", "ctrl_tip")):
+    """The controls ctrl_0..ctrl_3 and ctrl_tip (connected to ctrl_3's tail) and a DEF- spine with the
+    same rest: DEF-spine.00k copies the transforms of ctrl_k and stretches to targets[k]."""
+    tip = dict(name="ctrl_tip", head=JOINTS_AS[4], tail=(0.0, 2.05, 0.9), parent="ctrl_3", connect=True)
+    bones = chain_specs("ctrl_") + [tip] + chain_specs("DEF-spine.00")
+    rig, cam, stroke_ws = new_shot(bones)
+    collection(rig, "Torso", CONTROLS + ["ctrl_tip"])
+    collection(rig, "DEF", SPINE, visible=False)
+    for k, name in enumerate(SPINE):
+        copy_transforms(rig, name, f"ctrl_{k}")
+        stretch_to(rig, name, targets[k])
+    bpy.context.view_layer.update()
+    return rig, cam, stroke_ws
+
+
+GAME = ["spine_01", "spine_02", "spine_03", "spine_04"]
+
+
+def game():
+    """A game-style chain: pelvis, then spine_01..spine_04 connected, every bone deforming, all on one
+    visible collection; no constraints."""
+    bones = [dict(name="pelvis", head=(0, -0.3, 1.0), tail=JOINTS_AS[0])]
+    bones += [dict(name=name, head=JOINTS_AS[k], tail=JOINTS_AS[k + 1], parent=(GAME[k - 1] if k else "pelvis"),
+                   connect=True) for k, name in enumerate(GAME)]
+    rig, cam, stroke_ws = new_shot(bones)
+    collection(rig, "Bones", ["pelvis"] + GAME)
+    assert all(b.use_deform for b in rig.data.bones)
+    return rig, cam, stroke_ws
+
+
+def bake(line, **settings):
+    return U.bake(stroke="Stroke", armature="Rig", from_bone=line[0], to_bone=line[-1], frames=FRAMES, **settings)
+
+
+def off_the_line(rig, cam, stroke_ws, summary, line):
+    """Blender's evaluation of the whole rig at each frame: per joint of the visible chain `line` (its
+    bones' heads and the last tail), its distance to the drawn line (the stroke's projection) and to its
+    target on the line of action, over the stroke's projected length; and how far the joints moved."""
+    frames = range(FRAMES[0], FRAMES[1] + 1)
+    ev = R.evaluate_frames(bpy.context.scene, rig, cam, frames)
+    joints_as = R.joints_from(ev, [(b, "head") for b in line] + [(line[-1], "tail")])
+    to_line, to_target, joints_vp = [], [], []
+    for f in range(len(frames)):
+        m = ev["world_from_armature"][f]
+        joints_ws = joints_as[f] @ m[:3, :3].T + m[:3, 3]
+        vp = R.to_view_plane(ev["world_from_camera"][f], joints_ws, orthographic=False)
+        stroke_vp = R.to_view_plane(ev["world_from_camera"][f], stroke_ws, orthographic=False)
+        size = R.polyline_length(stroke_vp)
+        d, _ = R.locate_on_polyline(stroke_vp, R.arc_length_parameter(stroke_vp), vp)
+        to_line.append(d / size)
+        to_target.append(np.linalg.norm(vp - summary.targets_vp[f], axis=1) / size)
+        joints_vp.append(vp)
+    moved = np.linalg.norm(joints_vp[-1] - joints_vp[0], axis=1).max() / R.polyline_length(joints_vp[0])
+    return np.array(to_line), np.array(to_target), moved
+
+
+def baked_on_the_controls(rig, cam, stroke_ws, line, controls):
+    before = rig_state(rig, keyed=controls)
+    summary = bake(line)
+    assert summary.chain == controls, summary.chain
+    assert keyed_bones(rig) == set(controls)
+    assert summary.changed_settings == {}
+    assert any(f"keyed the controls {', '.join(controls)}" in n for n in summary.notes), summary.notes
+    assert rig_state(rig, keyed=controls) == before
+    to_line, to_target, moved = off_the_line(rig, cam, stroke_ws, summary, line)
+    assert moved > 0.05, moved  # the chain really moves (it could not pass left at rest)
+    assert to_target.max() < EXACT, to_target.max()
+    assert to_line.max() < EXACT, to_line.max()
+    return summary
+
+
+def refused(rig, line, *words):
+    before = rig_state(rig)
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        bake(line)
+    text = str(info.value)
+    assert "\n" not in text
+    for word in words:
+        assert word in text, text
+    assert rig_state(rig) == before
+    assert keyed_bones(rig) == set()
+    return text
+
+
+# --- Controls driving deform bones through Copy Transforms and Child Of ----------------------------------
+
+def test_deform_chain_through_child_of_and_copy_transforms_bakes_on_the_controls():
+    rig, cam, stroke_ws = puppet()
+    # The Child Of follows rigidly: the deform bone sits on its control at rest (its inverse is set).
+    assert rig.pose.bones["deform_0"].constraints[0].type == 'CHILD_OF'
+    baked_on_the_controls(rig, cam, stroke_ws, DEFORM, CONTROLS)
+
+
+def test_a_child_of_without_its_inverse_is_refused():
+    rig, cam, stroke_ws = puppet(set_inverse=False)
+    refused(rig, DEFORM, "bone 'deform_0'", "'Child Of' (CHILD_OF of 'ctrl_0')", "inverse")
+
+
+def test_a_child_of_under_a_moving_parent_is_refused():
+    # deform_2's parent deform_1 follows ctrl_1: the Child Of multiplies a pose that moves (a double
+    # transform in Blender), so deform_2 does not follow ctrl_2 rigidly.
+    rig, cam, stroke_ws = puppet(child_of_bone="deform_2")
+    refused(rig, DEFORM, "bone 'deform_2'", "'Child Of' (CHILD_OF of 'ctrl_2')", "'deform_1'")
+
+
+# --- A Stretch To spine ----------------------------------------------------------------------------------
+
+def test_a_stretch_to_spine_bakes_on_the_controls_it_stretches_to():
+    rig, cam, stroke_ws = stretchy()
+    baked_on_the_controls(rig, cam, stroke_ws, SPINE, CONTROLS)
+
+
+def test_a_stretch_to_that_skips_a_control_is_refused():
+    rig, cam, stroke_ws = stretchy(targets=("ctrl_1", "ctrl_3", "ctrl_3", "ctrl_tip"))
+    refused(rig, SPINE, "bone 'DEF-spine.001'", "'Stretch To' (STRETCH_TO of 'ctrl_3')", "not held")
+
+
+def test_a_stretch_to_with_another_rest_length_is_refused():
+    rig, cam, stroke_ws = stretchy()
+    rig.pose.bones["DEF-spine.002"].constraints["Stretch To"].rest_length *= 1.2
+    refused(rig, SPINE, "bone 'DEF-spine.002'", "'Stretch To' (STRETCH_TO of 'ctrl_3')", "rest length")
+
+
+# --- A plain game-style rig --------------------------------------------------------------------------------
+
+def test_a_game_rig_bakes_on_its_own_bones():
+    rig, cam, stroke_ws = game()
+    before = rig_state(rig, keyed=GAME)
+    summary = bake(GAME)
+    assert summary.chain == GAME, summary.chain
+    assert keyed_bones(rig) == set(GAME)
+    assert not any("keyed the controls" in n for n in summary.notes), summary.notes
+    # Its own bones are keyed and (as on any plain chain) the children stop inheriting the stretch; the
+    # rest of the rig is as it was.
+    after = rig_state(rig, keyed=GAME)
+    changed = {b for names in summary.changed_settings.values() for b in names}
+    assert changed <= set(GAME[1:]), summary.changed_settings
+    assert {k: v for k, v in after.items() if k != "bones"} == {k: v for k, v in before.items() if k != "bones"}
+    to_line, to_target, moved = off_the_line(rig, cam, stroke_ws, summary, GAME)
+    assert moved > 0.05, moved
+    assert to_target.max() < EXACT, to_target.max()
+    assert to_line.max() < EXACT, to_line.max()
