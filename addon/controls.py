@@ -13,7 +13,7 @@ bones. resolve(...) maps the line's bones to the controls a bake may key, when t
   replaced by it whatever they do. So is a bone whose only acting constraint is a full-influence
   Child Of (every channel) of such a bone, when what it multiplies cannot move (no pose, constraint
   or driver of its own or its parents', no control of the line among its parents) and its offset is
-  the identity as Blender evaluates it (its inverse set with both at rest);
+  the identity as Blender evaluates it (its inverse set, or cleared, with both at rest);
 - a **stretched follower** is such a Copy Transforms follower whose last constraint is a full Stretch
   To aimed at a bone held at its control's tail (the next control, connected, or a connected child
   without constraints) with its rest length the bone's length: its head is the control's head and its
@@ -224,9 +224,9 @@ class _Resolver:
         follower_as = np.array(self.evaluated.pose.bones[name].matrix)
         target_as = np.array(self.evaluated.pose.bones[target].matrix)
         if np.abs(follower_as - target_as).max() > REST_TOLERANCE * max(self.size, 1.0):
-            raise BakeError(f"{where} with an offset from {target!r} (its inverse is not set with both at rest): "
-                            "it is not the control's pose, so the bake has no closed form for it; set its inverse "
-                            "at rest or name the controls")
+            raise BakeError(f"{where} with an offset from {target!r} (its inverse was set with them apart): it "
+                            "is not the control's pose, so the bake has no closed form for it; set its inverse (or "
+                            "clear it) with both at rest, or name the controls")
         self.child_of.setdefault(first, (name, c))
         return target
 
@@ -377,6 +377,9 @@ def resolve(context, arm, names, common, allowed=()):
         a, b = controls[k], controls[k + 1]
         stretched = [f"{n!r} (moved by its {c.name!r} (STRETCH_TO) of {c.subtarget!r})"
                      for n, (_, c) in r.stretch.items() if n in follows]
+        for name, m in zip(names, mapped):
+            if isinstance(m, tuple):  # a line bone that is neither a control nor follows one says why
+                raise m[1]
         how = f", as the bones {', '.join(stretched)} follow them" if stretched else ""
         raise BakeError(f"the controls {a!r} and {b!r} that move the body line are not parent and child (through "
                         f"mechanism bones only){how}: bake the line in parts, one chain of controls each, or name "

@@ -122,12 +122,19 @@ def copy_transforms(rig, owner, target):
     return c
 
 
-def child_of(rig, owner, target, set_inverse=True):
+def child_of(rig, owner, target, posed=False):
+    """A Child Of with its inverse set as the panel's Set Inverse does (at the next evaluation), everything
+    at rest or (posed) the target turned then (put back to rest afterwards: the owner is then offset)."""
     c = rig.pose.bones[owner].constraints.new('CHILD_OF')
     c.target, c.subtarget = rig, target
-    if set_inverse:  # as the panel's Set Inverse: computed at the next evaluation, everything at rest
-        c.set_inverse_pending = True
+    pb = rig.pose.bones[target]
+    if posed:
+        pb.rotation_quaternion = (0.9, 0.3, 0.2, 0.1)
         bpy.context.view_layer.update()
+    c.set_inverse_pending = True
+    bpy.context.view_layer.update()
+    pb.rotation_quaternion = (1, 0, 0, 0)
+    bpy.context.view_layer.update()
     return c
 
 
@@ -141,7 +148,7 @@ def stretch_to(rig, owner, target):
 DEFORM = ["deform_0", "deform_1", "deform_2", "deform_3"]
 
 
-def puppet(child_of_bone="deform_0", set_inverse=True):
+def puppet(child_of_bone="deform_0", posed=False):
     """root, the controls ctrl_0..ctrl_3 under it (collection Controls, visible) and the deform chain
     deform_0..deform_3 with the same rest geometry under root (collection DEF, hidden): deform_k copies
     the transforms of ctrl_k, except child_of_bone, a Child Of of its control."""
@@ -152,7 +159,7 @@ def puppet(child_of_bone="deform_0", set_inverse=True):
     collection(rig, "DEF", DEFORM, visible=False)
     for k, name in enumerate(DEFORM):
         if name == child_of_bone:
-            child_of(rig, name, f"ctrl_{k}", set_inverse)
+            child_of(rig, name, f"ctrl_{k}", posed)
         else:
             copy_transforms(rig, name, f"ctrl_{k}")
     bpy.context.view_layer.update()
@@ -181,11 +188,11 @@ GAME = ["spine_01", "spine_02", "spine_03", "spine_04"]
 
 
 def game():
-    """A game-style chain: pelvis, then spine_01..spine_04 connected, every bone deforming, all on one
-    visible collection; no constraints."""
-    bones = [dict(name="pelvis", head=(0, -0.3, 1.0), tail=JOINTS_AS[0])]
+    """A game-style chain: pelvis, then spine_01 (free to travel) to spine_04 connected, every bone
+    deforming, all on one visible collection; no constraints."""
+    bones = [dict(name="pelvis", head=(0, -0.3, 0.95), tail=(0, -0.05, 0.98))]
     bones += [dict(name=name, head=JOINTS_AS[k], tail=JOINTS_AS[k + 1], parent=(GAME[k - 1] if k else "pelvis"),
-                   connect=True) for k, name in enumerate(GAME)]
+                   connect=bool(k)) for k, name in enumerate(GAME)]
     rig, cam, stroke_ws = new_shot(bones)
     collection(rig, "Bones", ["pelvis"] + GAME)
     assert all(b.use_deform for b in rig.data.bones)
@@ -255,9 +262,10 @@ def test_deform_chain_through_child_of_and_copy_transforms_bakes_on_the_controls
     baked_on_the_controls(rig, cam, stroke_ws, DEFORM, CONTROLS)
 
 
-def test_a_child_of_without_its_inverse_is_refused():
-    rig, cam, stroke_ws = puppet(set_inverse=False)
-    refused(rig, DEFORM, "bone 'deform_0'", "'Child Of' (CHILD_OF of 'ctrl_0')", "inverse")
+def test_a_child_of_with_an_offset_is_refused():
+    # Its inverse set while the control was turned: at rest the deform bone sits away from its control.
+    rig, cam, stroke_ws = puppet(posed=True)
+    refused(rig, DEFORM, "bone 'deform_0'", "'Child Of' (CHILD_OF of 'ctrl_0')", "offset")
 
 
 def test_a_child_of_under_a_moving_parent_is_refused():
