@@ -167,22 +167,22 @@ class _Resolver:
                 continue
             if c.type == 'STRETCH_TO' and influence >= FULL and len(acting) > 1 and first not in self.stretch:
                 self.stretch[first] = (name, c)  # its head the control's, its tail on c's target: checked in resolve
-                stretch, (c, influence) = c, acting[-2]
+                then = f" before its {c.name!r} (STRETCH_TO) to {c.subtarget!r}"
+                c, influence = acting[-2]
             else:
-                stretch = None
+                then = ""
             if not (_copies_whole(c, self.arm) and influence >= FULL):
                 what = f"{c.name!r} ({c.type}" + (f", {influence:.0%}" if influence < FULL else "") + ")"
-                if stretch is not None:
-                    what += f" before its {stretch.name!r} (STRETCH_TO)"
+                what += then
                 via = f"follows {name!r}, which " if name != first else ""
                 raise BakeError(f"bone {first!r} {via}is moved by its constraint {what}: it is not one control's "
                                 "pose, so the bake has no closed form for it; name the controls that move it")
             target = c.subtarget
             if target in seen or target not in self.bones:
-                raise BakeError(f"bone {first!r} copies the transforms of {target!r}, which is not a bone of "
+                raise BakeError(f"bone {first!r} copies the transforms of {target!r}{then}, which is not a bone of "
                                 f"armature {self.arm.name!r} (or copies itself)")
             if not _same_rest(self.bones[name], self.bones[target], self.size):
-                raise BakeError(f"bone {first!r} copies the transforms of {target!r}, whose rest pose differs "
+                raise BakeError(f"bone {first!r} copies the transforms of {target!r}{then}, whose rest pose differs "
                                 "from its own: name the controls")
             name = target
         return name
@@ -375,15 +375,18 @@ def resolve(context, arm, names, common, allowed=()):
         k += 1
     if k != len(controls) - 1:
         a, b = controls[k], controls[k + 1]
-        stretched = [f"{n!r} (moved by its {c.name!r} (STRETCH_TO) of {c.subtarget!r})"
-                     for n, (_, c) in r.stretch.items() if n in follows]
         for name, m in zip(names, mapped):
             if isinstance(m, tuple):  # a line bone that is neither a control nor follows one says why
                 raise m[1]
-        how = f", as the bones {', '.join(stretched)} follow them" if stretched else ""
-        raise BakeError(f"the controls {a!r} and {b!r} that move the body line are not parent and child (through "
-                        f"mechanism bones only){how}: bake the line in parts, one chain of controls each, or name "
-                        "the controls")
+        stretched = [(n, c) for n, (_, c) in r.stretch.items() if n in follows]
+        how = ""
+        if stretched:
+            n, c = stretched[0]
+            how = (f"bone {n!r} is moved by its constraint {c.name!r} (STRETCH_TO of {c.subtarget!r}) after copying "
+                   f"{follows[n]!r}, and ")
+        raise BakeError(f"{how}the controls {a!r} and {b!r} that move the body line are not parent and child "
+                        "(through mechanism bones only): bake the line in parts, one chain of controls each, or "
+                        "name the controls")
     inherit, connected, links = [], [], []
     for i, name in enumerate(controls):
         bone = bones[name]
