@@ -21,6 +21,12 @@ def _is_gp(_self, obj):
     return obj.type == 'GREASEPENCIL'
 
 
+def _camera_set(self, _context):
+    """The field set or cleared by the user: the name kept follows (it tells a deleted camera, whose
+    pointer Blender clears without an update, from a field the user emptied)."""
+    self.camera_name = self.camera.name if self.camera is not None else ""
+
+
 def _is_camera(_self, obj):
     return obj.type == 'CAMERA'
 
@@ -115,7 +121,8 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
         name="To", description="The bone at the body line's end: below the first, above it, or anywhere in the tree "
                                "(the line then runs through their common ancestor); the same bone for one segment")
     camera: bpy.props.PointerProperty(name="Camera", type=bpy.types.Object, poll=_is_camera,
-                                      description="The camera the strokes are seen through (empty: the scene's camera)")
+                                      description="The camera the strokes are seen through (empty: the scene's camera)",
+                                      update=_camera_set)
     camera_name: bpy.props.StringProperty()
     range_mode: bpy.props.EnumProperty(name="Range", items=_items(M.RANGES, LABELS["range"]), default="auto")
     start_frame: bpy.props.IntProperty(name="Start", default=1,
@@ -218,7 +225,7 @@ def _read_motion(m):
                               keys=[_read_key(k) for k in lay.keys], stroke_found=found))
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
-                    camera=m.camera.name if m.camera is not None else m.camera_name,
+                    camera=m.camera.name if m.camera is not None else (m.camera_name or None),
                     frames=(m.frame_start, m.frame_end) if m.range_mode == "custom" else None, range=m.range_mode,
                     start=m.start_frame, settings=s, layers=layers, camera_found=camera_found)
 
@@ -305,7 +312,7 @@ def write(arm, motion, index=None):
     m.from_bone, m.to_bone = motion.from_bone, motion.to_bone
     cam = bpy.data.objects.get(motion.camera) if motion.camera and motion.camera_found else None
     m.camera = cam if cam is not None and cam.type == 'CAMERA' else None
-    m.camera_name = motion.camera
+    m.camera_name = motion.camera or ""
     m.range_mode = motion.range
     m.start_frame = motion.start
     if motion.frames is not None:

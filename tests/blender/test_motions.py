@@ -247,6 +247,24 @@ def test_renamed_and_deleted_strokes_and_cameras():
     assert_same_keys(keys_of(rig), first)
 
 
+def test_a_camera_field_emptied_by_the_user_is_the_scenes_camera_not_a_deleted_one():
+    scene, rig, _ = two_rigs()
+    scene_camera = scene.camera
+    U.add_camera("Side", location=(25.0, 3.0, 2.0))  # perspective, off to one side: another view
+    scene.camera = scene_camera
+    bpy.context.view_layer.update()  # (its world matrix)
+    U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b2", camera="Side", frames=(1, 30))
+    through_side = keys_of(rig)
+    rig.spacetime_sketch.motions["b0-b2"].camera = None  # as the panel's field's X does
+    operations.rebake(bpy.context, rig, "b0-b2")
+    (m,) = store.read(rig)
+    assert m.camera is None
+    through_scene = keys_of(rig)  # baked through the scene's camera now: another view, other keys
+    assert any(not np.array_equal(through_scene[k], through_side[k]) for k in through_side)
+    operations.rebake(bpy.context, rig, "b0-b2")
+    assert_same_keys(keys_of(rig), through_scene)
+
+
 # --- One motion, any character: the shark's motion on the wolf's spine ---------------------------------
 
 def shark_and_wolf():
