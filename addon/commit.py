@@ -154,16 +154,26 @@ def commit(gathered, pending):
     """Writes a gathered motion's solved keys (pending: start()'s) and settings; returns a
     BakeSummary. Raises BakeError, leaving the file as it was, when the core refuses the input."""
     g = gathered
-    chain = g.chain
-    # The core checks the rest of the input and solves the frames meanwhile: the F-curves and keys
-    # are made now, and taken back should it refuse the input or its solve fail.
-    keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None,
-                         connected=g.connected, keep_settings=g.controls is not None)
+    if g.spine is not None:  # solved on the visible chain, keyed on its controls
+        chain = [g.arm.data.bones[n] for n in g.spine.controls]
+        keys_out = ChainKeys(g.arm, g.gp.name, chain, 0, g.frames, sparse=False, connected=[False] * len(chain),
+                             keep_settings=True, channels=g.spine.channels)
+    else:
+        chain = g.chain
+        # The core checks the rest of the input and solves the frames meanwhile: the F-curves and keys
+        # are made now, and taken back should it refuse the input or its solve fail.
+        keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None,
+                             connected=g.connected, keep_settings=g.controls is not None)
     try:
         if g.key_tolerance is not None:  # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
             keys_out.make_sparse()
         result = pending.result()
+        if g.spine is not None:
+            result = g.spine.convert(result)
+    except BakeError:
+        keys_out.discard()
+        raise
     except ValueError as exc:
         keys_out.discard()
         raise BakeError(_core_message(str(exc), g)) from None
@@ -173,7 +183,7 @@ def commit(gathered, pending):
     timing = "keyframed lines" if g.use_keys else f"{result['timing_source']} timing"
     changed = {}
     for k, bone in enumerate(chain):
-        if g.controls is None and bone.inherit_scale != g.inherit_scale[k]:
+        if g.controls is None and g.spine is None and bone.inherit_scale != g.inherit_scale[k]:
             bone.inherit_scale = g.inherit_scale[k]
             changed.setdefault(f"inherit_scale={g.inherit_scale[k]}", []).append(bone.name)
     key_count = keys_out.write(result, changed)
@@ -193,13 +203,13 @@ def commit(gathered, pending):
             sketched.append({"layer": name, "frame": frame_at(k["t"]), "interval": (frame_at(k["start"]),
                                                                                     frame_at(k["end"])),
                              "replaces_key_line": k["replaces_key_line"], "reversed": k["reversed"]})
-    return BakeSummary(motion=g.motion.name, armature=g.arm.name, chain=g.names, stroke=g.gp.name,
+    return BakeSummary(motion=g.motion.name, armature=g.arm.name, chain=[b.name for b in chain], stroke=g.gp.name,
                        stroke_where=g.where, points=g.points, frames=frames, keys=key_count, timing=timing,
                        body_ratio=result["body_ratio"],
                        fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
-                       common=g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why, warnings=list(g.warnings),
+                       common=g.spine.anchor if g.spine is not None else g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why, warnings=list(g.warnings),
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),
@@ -247,9 +257,11 @@ class ChainKeys:
     the solved values in place (one key per frame, or the sparse Bezier keys) and sets the bones'
     rotation mode. discard() instead takes back everything made (a solve that failed)."""
 
-    def __init__(self, arm, stroke_name, chain, common, frames, sparse, connected=None, keep_settings=False):
+    def __init__(self, arm, stroke_name, chain, common, frames, sparse, connected=None, keep_settings=False,
+                 channels=None):
         self.made = []
         self._connected, self._keep_settings = connected, keep_settings
+        self._only = channels  # per bone, the channels keyed ("rotation", "scale", "location"); None: all
         try:
             self._make(arm, stroke_name, chain, common, frames, sparse)
         except BaseException:
@@ -268,6 +280,10 @@ class ChainKeys:
             has_location = bool(location[i].any()) or any(self._channels.get(location_path, k) for k in range(3))
             props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
             moves = _moves(chain, common, i, has_location, self._connected)
+            if self._only is not None:
+                props = [p for p in props if p[1] in self._only[i]]
+                if "location" not in self._only[i]:
+                    moves = False
             if moves:
                 props.append(("location", "location", 3))
             elif moves is None:

@@ -216,6 +216,25 @@ def transform_animated(obj):
     return any(not fc.data_path.startswith("pose.") for fc in fcurves)
 
 
+def bone_keyed_channels(obj, bone_name):
+    """The transform channels of a pose bone that have F-curves in obj's active action (and slot),
+    as "location", "rotation_quaternion", ...: reads only."""
+    anim = obj.animation_data
+    if anim is None or anim.action is None:
+        return []
+    action = anim.action
+    if SLOTTED:
+        from bpy_extras import anim_utils
+        bag = anim_utils.action_get_channelbag_for_slot(action, anim.action_slot)
+        fcurves = bag.fcurves if bag is not None else ()
+    else:
+        fcurves = action.fcurves
+    base = f'pose.bones["{bpy.utils.escape_identifier(bone_name)}"].'
+    return sorted({fc.data_path[len(base):] for fc in fcurves if fc.data_path.startswith(base)
+                   and fc.data_path[len(base):] in {"location", "rotation_quaternion", "rotation_euler",
+                                                    "rotation_axis_angle", "scale"}})
+
+
 def _tweaked_strip(obj, anim):
     """The NLA strip being tweaked: the one playing the active action (and slot) whose placement
     is the one Blender's own tweak-mode remapping uses (the same action may be in several strips)."""

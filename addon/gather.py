@@ -46,6 +46,7 @@ class Gathered:
     warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
     controls: object = None     # controls.ControlLine when the line was mapped to its controls (settings kept)
     connected: list = None      # per line bone, whether its head is held at its parent's tail (as the core takes it)
+    spine: object = None        # spine.SpineLine when the line is solved on its visible chain and keyed on its controls
 
     @property
     def chain(self):
@@ -340,19 +341,44 @@ def gather(context, motion, arm):
     bones = arm.data.bones
     names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
                                       motion.from_bone, motion.to_bone, f"armature {arm.name!r}")
-    from . import controls, rig_safety
+    from . import controls, rig_safety, spine
     # A line named by what the animator sees (ORG/DEF bones, or controls through mechanism bones):
-    # the controls that move it, when they are a chain in disguise (else one line refusing it).
-    mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
+    # the controls that move it, when they are a chain in disguise (else one line refusing it), or
+    # a visible chain whose segments are each carried by one control hanging from an anchor (the
+    # Rigify spine: solved on the visible chain, then turned into the controls' channels).
+    spine_line = None
+    try:
+        mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
+    except controls.IKRefusal:
+        raise
+    except BakeError:
+        spine_line = spine.resolve(arm, motion.from_bone, motion.to_bone, set(s.allow_bones), context)
+        if spine_line is None:
+            raise
+        mapping = None
+    if spine_line is not None:
+        if s.keys == "sparse":
+            raise BakeError(f"the body line {motion.from_bone!r}..{motion.to_bone!r} is carried by the controls "
+                            f"{', '.join(spine_line.controls)}, which sparse keys do not support yet: bake it with a "
+                            "key every frame")
+        rig_safety.check_untouched(arm, spine_line.controls, set(s.allow_bones))
+        names, common = list(spine_line.visible), 0
+        notes.append(f"keyed the controls {', '.join(spine_line.controls)} that move "
+                     f"{spine_line.visible[0]}..{spine_line.visible[-1]}")
     if mapping is not None:
         names, common = mapping.names, mapping.common
         notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}")
-    rig_safety.check_untouched(arm, names, set(s.allow_bones))
+    if spine_line is None:
+        rig_safety.check_untouched(arm, names, set(s.allow_bones))
     chain = [bones[n] for n in names]
     ancestor = chain[common]
 
     line = _line_arrays(bones, names)
-    if ancestor.parent is not None:
+    if spine_line is not None:
+        # The virtual chain: the visible bones' rest geometry as a plain connected chain from its
+        # root, in armature space (its root's parent taken as the identity).
+        parent_pose = parent_rest = np.eye(4)
+    elif ancestor.parent is not None:
         # The pose as Blender evaluates the keys now, also those a bake just wrote (another motion's):
         # what a bake after saving and opening the file again would read.
         context.view_layer.update()
@@ -363,12 +389,19 @@ def gather(context, motion, arm):
     # A bone's stretch must not pass down the line unless the user wants it: the children (every
     # line bone but the common ancestor) get Inherit Scale None when the file is written.
     # On controls (mapping) the rig's settings are kept: the core takes them as the pose follows them.
-    if mapping is not None:
+    if spine_line is not None:
+        inherit_scale = ['FULL'] + ['NONE'] * (len(names) - 1)
+        line["use_inherit_rotation"] = np.ones(len(names), bool)
+        line["use_local_location"] = np.ones(len(names), bool)
+    elif mapping is not None:
         inherit_scale = list(mapping.inherit_scale)
     else:
         inherit_scale = [mode if (k == common or s.inherit_stretch) else 'NONE'
                          for k, mode in enumerate(line["inherit_scale"])]
-    connected_line = list(mapping.connected) if mapping is not None else [connected(b) for b in chain]
+    if spine_line is not None:
+        connected_line = [False] + [True] * (len(names) - 1)
+    else:
+        connected_line = list(mapping.connected) if mapping is not None else [connected(b) for b in chain]
     frame_numbers = range(frames[0], frames[1] + 1)
     world_from_camera, world_from_armature = world_matrices(scene, frame_numbers, cam, arm)
     rig = dict(rest_as=line["matrix_local"], length=line["length"], inherit_scale=inherit_scale,
@@ -475,7 +508,7 @@ def gather(context, motion, arm):
                     layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
-                    connected=connected_line)
+                    connected=connected_line, spine=spine_line)
 
 
 def _reference(rig, base, layers, layer, key, frame, default_span):
