@@ -1,0 +1,171 @@
+"""The Rigify spine baked on its controls (issue 12's headline case), in real Blender through the
+installed extension.
+
+On the rig Rigify generates from its Basic Human metarig, the body line is named by its deform
+bones (`DEF-spine`..`DEF-spine.003`), its ORG bones or its FK controls (`spine_fk`..`spine_fk.003`).
+The bake solves the line on the visible chain and keys only `torso` (location) and the four
+`spine_fk` controls (rotation, scale, location), in their rotation modes, changing no other bone
+or setting; Blender's own evaluation of the whole rig (the MCH links copying half of hips and
+chest, the pivot blend, the tweaks, the DEF bones' Copy Transforms and Stretch To) then puts the
+DEF spine's joints on the drawn line within 0.5% of its length at every frame (the solve is exact).
+With hips posed, the links move: refused in one line. Issue 12's regression: the same line used to
+key `MCH-spine`..`MCH-spine.003` (whose keys do nothing) and leave the spine far off the line.
+
+Spaces: _as armature space, _ws world, _vp the camera's view plane (as rig_util projects).
+"""
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+import rig_util as R
+from test_rigify_controls import EXACT, FRAMES, generated_rig, keyed_bones, rig_state
+
+SPINE = ["DEF-spine", "DEF-spine.001", "DEF-spine.002", "DEF-spine.003"]
+DEF_JOINTS = [(b, "head") for b in SPINE] + [(SPINE[-1], "tail")]
+CONTROLS = ["torso", "spine_fk", "spine_fk.001", "spine_fk.002", "spine_fk.003"]
+LINES = {"def-bones": ("DEF-spine", "DEF-spine.003"), "org-bones": ("ORG-spine", "ORG-spine.003"),
+         "fk-controls": ("spine_fk", "spine_fk.003")}
+
+
+def shot(rig, stroke="arc_steady", width=1.1):
+    """A perspective camera at the rig's side and a recorded pen stroke across its spine."""
+    bones = rig.data.bones
+    rest_as = np.array([bones[b].head_local for b in SPINE] + [bones[SPINE[-1]].tail_local], dtype=np.float64)
+    line_ws = R.rest_line_ws(rig, rest_as)
+    cam = R.add_fitted_camera(line_ws, R.view_direction(line_ws, (0, 1, 0), tilt=0.2), orthographic=False,
+                              frames=FRAMES)
+    shape, delta_time = R.stroke_shape(stroke)
+    points_ws = R.fitted_stroke_ws(cam, line_ws, shape, width_factor=width).astype(np.float32)
+    U.add_stroke("Stroke", points_ws, delta_time)
+    return cam, points_ws.astype(np.float64)
+
+
+def bake(line, **settings):
+    return U.bake(stroke="Stroke", armature="Rig", from_bone=line[0], to_bone=line[1], frames=FRAMES, **settings)
+
+
+def def_joints_vp(rig, cam, frames):
+    """Blender's evaluation of the whole rig at each frame: the DEF spine's joints in the view plane."""
+    ev = R.evaluate_frames(bpy.context.scene, rig, cam, frames)
+    joints_as = R.joints_from(ev, DEF_JOINTS)
+    out = []
+    for f in range(len(frames)):
+        m = ev["world_from_armature"][f]
+        joints_ws = joints_as[f] @ m[:3, :3].T + m[:3, 3]
+        out.append(R.to_view_plane(ev["world_from_camera"][f], joints_ws, orthographic=False))
+    return np.array(out), ev["world_from_camera"]
+
+
+def off_the_line(rig, cam, stroke_ws, summary):
+    """Per frame and DEF joint: its distance to the drawn line and to its solved target, over the
+    stroke's projected length; and the joints themselves."""
+    frames = range(FRAMES[0], FRAMES[1] + 1)
+    joints_vp, cams = def_joints_vp(rig, cam, frames)
+    to_line, to_target = [], []
+    for f in range(len(frames)):
+        stroke_vp = R.to_view_plane(cams[f], stroke_ws, orthographic=False)
+        size = R.polyline_length(stroke_vp)
+        d, _ = R.locate_on_polyline(stroke_vp, R.arc_length_parameter(stroke_vp), joints_vp[f])
+        to_line.append(d / size)
+        to_target.append(np.linalg.norm(joints_vp[f] - summary.targets_vp[f], axis=1) / size)
+    return np.array(to_line), np.array(to_target), joints_vp
+
+
+@pytest.mark.parametrize("bones", ["stretch", "rigid"])
+@pytest.mark.parametrize("which", list(LINES))
+def test_the_spine_bakes_on_torso_and_the_fk_controls_and_its_deform_joints_lie_on_the_line(which, bones):
+    rig = generated_rig()
+    cam, stroke_ws = shot(rig)
+    before = rig_state(rig, keyed=CONTROLS)
+    summary = bake(LINES[which], bone_stretch=bones)
+    # Only torso and the FK controls are keyed (torso its location only), nothing else changed.
+    assert summary.chain == CONTROLS, summary.chain
+    assert keyed_bones(rig) == set(CONTROLS), keyed_bones(rig)
+    torso_paths = {path for path, _ in U.all_keys(rig) if R.bone_of(path) == "torso"}
+    assert torso_paths == {'pose.bones["torso"].location'}, torso_paths
+    assert summary.changed_settings == {}
+    assert any("keyed the controls torso, spine_fk, spine_fk.001, spine_fk.002, spine_fk.003 that move "
+               "DEF-spine..DEF-spine.003" in n for n in summary.notes), summary.notes
+    assert rig_state(rig, keyed=CONTROLS) == before
+    # The spine really moves (the test could not pass with the rig at rest)...
+    to_line, to_target, joints_vp = off_the_line(rig, cam, stroke_ws, summary)
+    assert np.linalg.norm(joints_vp[-1] - joints_vp[0], axis=1).max() > 0.05 * np.ptp(joints_vp[0], axis=0).max()
+    # ...and Blender's evaluation of its deform bones lies on the drawn line, at the solved targets.
+    assert to_target.max() < EXACT, to_target.max()
+    assert to_line.max() < EXACT, to_line.max()
+
+
+def test_the_three_namings_write_the_same_keys():
+    rig = generated_rig()
+    shot(rig)
+    snapshots = []
+    for which in ("def-bones", "org-bones", "fk-controls"):
+        bake(LINES[which])
+        snapshots.append(R.key_snapshot(rig))
+    for other in snapshots[1:]:
+        assert other.keys() == snapshots[0].keys()
+        for channel in other:
+            for prop in R.KEY_FLOATS:
+                np.testing.assert_allclose(other[channel][prop], snapshots[0][channel][prop], atol=1e-6,
+                                           err_msg=str(channel))
+
+
+def refused(rig, line, *words, **settings):
+    before = rig_state(rig)
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        bake(line, **settings)
+    text = str(info.value)
+    assert "\n" not in text
+    for word in words:
+        assert word in text, text
+    assert rig_state(rig) == before
+    assert keyed_bones(rig) == set()
+    return text
+
+
+@pytest.mark.parametrize("bone", ["hips", "chest"])
+def test_a_posed_hips_or_chest_is_refused(bone):
+    rig = generated_rig()
+    shot(rig)
+    rig.pose.bones[bone].rotation_quaternion = (0.98, 0.2, 0.0, 0.0)
+    for line in LINES.values():
+        refused(rig, line, f"bone {bone!r} is posed", "copies it", "no closed form", f"clear {bone!r}'s pose")
+
+
+def test_an_animated_hips_is_refused():
+    rig = generated_rig()
+    shot(rig)
+    rig.pose.bones["hips"].keyframe_insert("rotation_quaternion", frame=1)
+    before = {path for path, _ in U.all_keys(rig)}
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        bake(LINES["def-bones"])
+    assert "bone 'hips' has keys on its rotation_quaternion" in str(info.value), str(info.value)
+    assert {path for path, _ in U.all_keys(rig)} == before
+
+
+def test_a_rotated_torso_is_refused():
+    rig = generated_rig()
+    shot(rig)
+    rig.pose.bones["torso"].rotation_quaternion = (0.98, 0.0, 0.0, 0.2)
+    refused(rig, LINES["def-bones"], "control 'torso' is rotated", "clear its rotation")
+
+
+def test_sparse_keys_on_the_spine_are_refused():
+    rig = generated_rig()
+    shot(rig)
+    refused(rig, LINES["def-bones"], "sparse keys do not support", keys="sparse")
+
+
+def test_issue_12_regression_no_mechanism_bone_keyed_and_no_setting_changed():
+    """Issue 12: `--chain spine_fk:spine_fk.003` keyed MCH-spine..MCH-spine.003, set Inherit Scale None
+    on them, and left the DEF spine up to 58% of its length off the line."""
+    rig = generated_rig()
+    cam, stroke_ws = shot(rig)
+    inherit = {b.name: b.inherit_scale for b in rig.data.bones}
+    summary = bake(LINES["fk-controls"])
+    assert not any(name.startswith(("MCH-", "ORG-", "DEF-")) for name in keyed_bones(rig)), keyed_bones(rig)
+    assert {b.name: b.inherit_scale for b in rig.data.bones} == inherit
+    to_line, _, _ = off_the_line(rig, cam, stroke_ws, summary)
+    assert to_line.max() < EXACT, to_line.max()
