@@ -47,6 +47,7 @@ from .errors import BakeError
 
 SPAN_TOLERANCE = 1e-3   # relative to the visible line's rest length: a control spans a segment
 POSE_TOLERANCE = 1e-5   # identity channels
+PROBE_TOLERANCE = 1e-3  # relative to the line's rest length: Blender's evaluation agrees with the closed form
 LINK_COPIES = frozenset({"COPY_TRANSFORMS", "COPY_ROTATION", "COPY_LOCATION", "COPY_SCALE"})
 
 
@@ -65,7 +66,7 @@ class SpineLine:
     rest_as: dict               # {bone: rest matrix} of every bone of the paths
     anchor_parent_as: np.ndarray  # the anchor's parent's evaluated pose . its rest^-1 (4 x 4)
     size: float
-    notes: list = field(default_factory=list)
+    bone_lengths: list = field(default_factory=list)  # the visible bones' rest lengths
 
     @property
     def channels(self):
@@ -79,6 +80,10 @@ class SpineLine:
         seg_scale = np.asarray(result["scale"], dtype=np.float64)   # (F, n, 3)
         joints_as = np.asarray(result["joints_as"], dtype=np.float64)  # (F, n + 1, 3)
         frames, n = rot.shape[0], rot.shape[1]
+        expected = [(k, "head") for k in range(n)] + [(n - 1, "tail")]
+        if "joint_bones" in result and [tuple(j) for j in result["joint_bones"]] != expected:
+            raise BakeError(f"the solve of {self.visible[0]}..{self.visible[-1]} gave its joints in an unexpected order "
+                            f"({result['joint_bones']}): the bake has no closed form for its controls")
         rest_r = self.rest_seg_as[:, :3, :3]
         # World rotations of the virtual segments (a plain chain from its root, parent identity,
         # children inheriting rotation).
@@ -394,7 +399,61 @@ def resolve(arm, first, last, allowed=(), context=None):
         ordered += [c for c in segment_controls if c not in ordered and above[c] in ordered]
     has_below = {above[c] for c in segment_controls}
     rest = {b: _mat(bones[b]) for b in [anchor] + segment_controls + [l for c in segment_controls for l in paths[c]]}
-    return SpineLine(visible=visible, segment_controls=segment_controls, anchor=anchor, controls=ordered,
+    line = SpineLine(visible=visible, segment_controls=segment_controls, anchor=anchor, controls=ordered,
                      asked=[first, last], rest_seg_as=np.array([_mat(bones[n]) for n in visible]),
                      head_joint=head_joint, scaled=[c not in has_below for c in segment_controls],
-                     paths=paths, above=above, rest_as=rest, anchor_parent_as=parent_as, size=size)
+                     paths=paths, above=above, rest_as=rest, anchor_parent_as=parent_as, size=size,
+                     bone_lengths=[bones[n].length for n in visible])
+    if context is not None:
+        probe(context, arm, line)
+    return line
+
+
+def _probe_pose(line):
+    """A test pose of the virtual chain (every segment turned, the root moved, the ends stretched) as
+    the core's result gives one frame: rotation, scale, joints_as."""
+    n = len(line.visible)
+    rest = line.rest_seg_as
+    axis = np.array([1.0, 0.4, 0.25]) / np.linalg.norm([1.0, 0.4, 0.25])
+    angles = 0.15 + 0.1 * np.arange(n)
+    rot = np.column_stack([np.cos(angles / 2), np.sin(angles / 2)[:, None] * axis[None, :]])
+    scale = np.tile([1.0, 1.15, 1.0], (n, 1))
+    local_r = _matrices(rot)
+    joints = [rest[0, :3, 3] + line.size * np.array([0.05, 0.03, -0.02])]
+    world = rest[0, :3, :3] @ local_r[0]
+    for k in range(n):
+        if k:
+            world = world @ (rest[k - 1, :3, :3].T @ rest[k, :3, :3]) @ local_r[k]
+        length = line.bone_lengths[k]
+        joints.append(joints[-1] + world @ (scale[k] * np.array([0.0, length, 0.0])))
+    return {"rotation": rot[None], "scale": scale[None], "joints_as": np.array(joints)[None]}
+
+
+def probe(context, arm, line):
+    """Checks the closed form against Blender's own evaluation of the whole rig: the controls posed as
+    the closed form poses them for a test pose of the visible chain, the visible joints evaluated,
+    then the controls' channels put back as they were. Raises BakeError when they differ by more than
+    PROBE_TOLERANCE of the line's length (the rig moves its visible chain otherwise)."""
+    pose = _probe_pose(line)
+    channels = line.convert(pose)["channels"][0]
+    saved = []
+    for name in line.controls:
+        pb = arm.pose.bones[name]
+        saved.append((pb, tuple(pb.location), tuple(pb.rotation_quaternion), tuple(pb.scale)))
+    try:
+        for (pb, *_), c in zip(saved, channels):
+            pb.rotation_quaternion, pb.scale, pb.location = c[:4], c[4:7], c[7:]
+        context.view_layer.update()
+        got = np.array([arm.pose.bones[n].head for n in line.visible] + [arm.pose.bones[line.visible[-1]].tail])
+    finally:
+        for pb, location, rotation, scale in saved:
+            pb.location, pb.rotation_quaternion, pb.scale = location, rotation, scale
+        context.view_layer.update()
+    off = np.linalg.norm(got - pose["joints_as"][0], axis=1)
+    worst = int(np.argmax(off))
+    if off[worst] > PROBE_TOLERANCE * line.size:
+        bone, end = (line.visible[worst], "head") if worst < len(line.visible) else (line.visible[-1], "tail")
+        raise BakeError(f"the controls {', '.join(line.controls)} carry {line.visible[0]}..{line.visible[-1]} as one "
+                        f"control per segment, but Blender's evaluation of the rig puts the {end} of {bone!r} "
+                        f"{off[worst] / line.size:.1%} of the line's length away from where that closed form puts it: "
+                        "the rig moves it otherwise; name the controls")

@@ -9,8 +9,7 @@ bake keys the three FK controls only, keeps every setting of the rig, and Blende
 the whole rig (constraints, drivers, the tweak and DEF bones) puts the visible joints (the heads of
 DEF-upper_arm.L, DEF-forearm.L, DEF-hand.L and the tail of DEF-hand.L) on the drawn line, projected
 through the camera, within 0.5% of the line's length at every frame (the solve is exact there). In IK
-the bake is refused in one line that says to switch to FK; the FK spine, whose controls hang through
-mechanism bones copying hips and chest, is refused naming that bone and constraint.
+the bake is refused in one line that says to switch to FK. (The spine: test_rigify_spine.py.)
 
 Spaces: _as armature space, _ws world, _vp the camera's view plane (as rig_util projects).
 """
@@ -198,12 +197,3 @@ def test_an_arm_in_ik_is_refused_with_switch_to_fk(line):
                 'switch the limb to FK first (its IK/FK switch, pose.bones["upper_arm_parent.L"]["IK_FK"])')
     else:
         refused(rig, line, "bone 'DEF-upper_arm.L'", "Stretch To", "name the controls")
-
-
-def test_the_fk_spine_is_refused_naming_the_mechanism_bone_and_its_constraint():
-    rig = generated_rig()
-    shot(rig)
-    refused(rig, ("spine_fk", "spine_fk.003"),
-            "bone 'MCH-spine' (between the controls 'spine_fk.001' and 'spine_fk') is moved by its constraint "
-            "'Copy Transforms' (COPY_TRANSFORMS, 50% of 'hips')", "no closed form")
-    refused(rig, ("DEF-spine", "DEF-spine.003"), "bone 'DEF-spine'", "'Stretch To' (STRETCH_TO)")
