@@ -349,6 +349,8 @@ def gather(context, motion, arm):
     spine_line = None
     try:
         mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
+        if mapping is None:
+            rig_safety.check_untouched(arm, names, set(s.allow_bones))
     except controls.IKRefusal:
         raise
     except BakeError:
@@ -368,7 +370,7 @@ def gather(context, motion, arm):
     if mapping is not None:
         names, common = mapping.names, mapping.common
         notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}")
-    if spine_line is None:
+    if mapping is not None:
         rig_safety.check_untouched(arm, names, set(s.allow_bones))
     chain = [bones[n] for n in names]
     ancestor = chain[common]

@@ -56,7 +56,8 @@ class SpineLine:
     visible: list               # the visible (DEF) bones, bottom to top: the virtual chain
     segment_controls: list      # per visible segment, the control that carries it
     anchor: str                 # the controls' common ancestor (a control): location keys only
-    controls: list              # the keyed controls: the anchor first, then top-down
+    controls: list              # the keyed controls: the anchor first, then the segments' in line order
+    topdown: list               # the same, each after the control it hangs from
     asked: list                 # the line as named
     rest_seg_as: np.ndarray     # (n, 4, 4) the visible bones' rest matrices
     head_joint: list            # per segment control, the joint its head sits at (k or k + 1)
@@ -95,7 +96,7 @@ class SpineLine:
         order = {name: k for k, name in enumerate(self.segment_controls)}
         pose_as = {}
         # The anchor: rest rotation and scale, moved so the first control's head lands on its joint.
-        first = next(c for c in self.controls[1:] if self.above[c] == self.anchor)
+        first = next(c for c in self.topdown[1:] if self.above[c] == self.anchor)
         k = order[first]
         at_rest = self.anchor_parent_as @ self.rest_as[self.anchor]
         # (where the first control's head stands with the anchor at rest)
@@ -106,8 +107,8 @@ class SpineLine:
         out = np.zeros((frames, len(self.controls), 10))
         basis = np.linalg.inv(np.repeat(at_rest[None], frames, 0)) @ anchor_pose
         out[:, 0] = _channels(basis)
-        for m, name in enumerate(self.controls[1:], start=1):
-            k = order[name]
+        for name in self.topdown[1:]:  # (each after the control it hangs from)
+            m, k = self.controls.index(name), order[name]
             target = np.repeat(np.eye(4)[None], frames, axis=0)
             offset_r = rest_r[k].T @ self.rest_as[name][:3, :3]
             linear = seg_r[:, k] @ offset_r
@@ -399,7 +400,7 @@ def resolve(arm, first, last, allowed=(), context=None):
         ordered += [c for c in segment_controls if c not in ordered and above[c] in ordered]
     has_below = {above[c] for c in segment_controls}
     rest = {b: _mat(bones[b]) for b in [anchor] + segment_controls + [l for c in segment_controls for l in paths[c]]}
-    line = SpineLine(visible=visible, segment_controls=segment_controls, anchor=anchor, controls=ordered,
+    line = SpineLine(visible=visible, segment_controls=segment_controls, anchor=anchor, controls=[anchor] + segment_controls, topdown=ordered,
                      asked=[first, last], rest_seg_as=np.array([_mat(bones[n]) for n in visible]),
                      head_joint=head_joint, scaled=[c not in has_below for c in segment_controls],
                      paths=paths, above=above, rest_as=rest, anchor_parent_as=parent_as, size=size,

@@ -94,7 +94,10 @@ def test_the_spine_bakes_on_torso_and_the_fk_controls_and_its_deform_joints_lie_
     assert np.linalg.norm(joints_vp[-1] - joints_vp[0], axis=1).max() > 0.05 * np.ptp(joints_vp[0], axis=0).max()
     # ...and Blender's evaluation of its deform bones lies on the drawn line, at the solved targets.
     assert to_target.max() < EXACT, to_target.max()
-    assert to_line.max() < EXACT, to_line.max()
+    if bones == "stretch":  # (rigid bones keep their lengths: the line's end may be out of their reach)
+        assert to_line.max() < EXACT, to_line.max()
+    else:
+        assert to_line.max() < EXACT or summary.out_of_reach > 0, (to_line.max(), summary.out_of_reach)
 
 
 def test_the_three_namings_write_the_same_keys():
