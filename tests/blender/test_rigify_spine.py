@@ -55,14 +55,14 @@ def def_joints_vp(rig, cam, frames):
         m = ev["world_from_armature"][f]
         joints_ws = joints_as[f] @ m[:3, :3].T + m[:3, 3]
         out.append(R.to_view_plane(ev["world_from_camera"][f], joints_ws, orthographic=False))
-    return np.array(out), ev["world_from_camera"]
+    return np.array(out), ev["world_from_camera"], np.asarray(joints_as)
 
 
 def off_the_line(rig, cam, stroke_ws, summary):
     """Per frame and DEF joint: its distance to the drawn line and to its solved target, over the
     stroke's projected length; and the joints themselves."""
     frames = range(FRAMES[0], FRAMES[1] + 1)
-    joints_vp, cams = def_joints_vp(rig, cam, frames)
+    joints_vp, cams, joints_as = def_joints_vp(rig, cam, frames)
     to_line, to_target = [], []
     for f in range(len(frames)):
         stroke_vp = R.to_view_plane(cams[f], stroke_ws, orthographic=False)
@@ -70,7 +70,10 @@ def off_the_line(rig, cam, stroke_ws, summary):
         d, _ = R.locate_on_polyline(stroke_vp, R.arc_length_parameter(stroke_vp), joints_vp[f])
         to_line.append(d / size)
         to_target.append(np.linalg.norm(joints_vp[f] - summary.targets_vp[f], axis=1) / size)
-    return np.array(to_line), np.array(to_target), joints_vp
+    rest = rig.data.bones
+    size = sum(rest[b].length for b in SPINE)
+    to_solved = np.linalg.norm(joints_as - summary.joints_as, axis=2) / size
+    return np.array(to_line), np.array(to_target), joints_vp, to_solved
 
 
 @pytest.mark.parametrize("bones", ["stretch", "rigid"])
@@ -90,14 +93,17 @@ def test_the_spine_bakes_on_torso_and_the_fk_controls_and_its_deform_joints_lie_
                "DEF-spine..DEF-spine.003" in n for n in summary.notes), summary.notes
     assert rig_state(rig, keyed=CONTROLS) == before
     # The spine really moves (the test could not pass with the rig at rest)...
-    to_line, to_target, joints_vp = off_the_line(rig, cam, stroke_ws, summary)
+    to_line, to_target, joints_vp, to_solved = off_the_line(rig, cam, stroke_ws, summary)
     assert np.linalg.norm(joints_vp[-1] - joints_vp[0], axis=1).max() > 0.05 * np.ptp(joints_vp[0], axis=0).max()
-    # ...and Blender's evaluation of its deform bones lies on the drawn line, at the solved targets.
-    assert to_target.max() < EXACT, to_target.max()
-    if bones == "stretch":  # (rigid bones keep their lengths: the line's end may be out of their reach)
+    # ...and Blender's evaluation of its deform bones is the solved chain (in 3D, depth included)...
+    assert to_solved.max() < EXACT, to_solved.max()
+    # ...which lies on the drawn line, at its targets (rigid bones keep their lengths: the line's end
+    # may be beyond their reach, which the solve reports).
+    if bones == "stretch":
+        assert to_target.max() < EXACT, to_target.max()
         assert to_line.max() < EXACT, to_line.max()
     else:
-        assert to_line.max() < EXACT or summary.out_of_reach > 0, (to_line.max(), summary.out_of_reach)
+        assert summary.out_of_reach > 0 or to_target.max() < EXACT, (to_target.max(), summary.out_of_reach)
 
 
 def test_the_three_namings_write_the_same_keys():
@@ -170,5 +176,6 @@ def test_issue_12_regression_no_mechanism_bone_keyed_and_no_setting_changed():
     summary = bake(LINES["fk-controls"])
     assert not any(name.startswith(("MCH-", "ORG-", "DEF-")) for name in keyed_bones(rig)), keyed_bones(rig)
     assert {b.name: b.inherit_scale for b in rig.data.bones} == inherit
-    to_line, _, _ = off_the_line(rig, cam, stroke_ws, summary)
+    to_line, _, _, to_solved = off_the_line(rig, cam, stroke_ws, summary)
+    assert to_solved.max() < EXACT, to_solved.max()
     assert to_line.max() < EXACT, to_line.max()
