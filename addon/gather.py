@@ -346,18 +346,11 @@ def gather(context, motion, arm):
     # the controls that move it, when they are a chain in disguise (else one line refusing it), or
     # a visible chain whose segments are each carried by one control hanging from an anchor (the
     # Rigify spine: solved on the visible chain, then turned into the controls' channels).
-    spine_line = None
-    try:
-        mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
-        if mapping is None:
-            rig_safety.check_untouched(arm, names, set(s.allow_bones))
-    except controls.IKRefusal:
-        raise
-    except BakeError:
+    spine_line, mapping = None, None
+    if rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones)):
         spine_line = spine.resolve(arm, motion.from_bone, motion.to_bone, set(s.allow_bones), context)
-        if spine_line is None:
-            raise
-        mapping = None
+    if spine_line is None:
+        mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
     if spine_line is not None:
         if s.keys == "sparse":
             raise BakeError(f"the body line {motion.from_bone!r}..{motion.to_bone!r} is carried by the controls "
@@ -370,7 +363,7 @@ def gather(context, motion, arm):
     if mapping is not None:
         names, common = mapping.names, mapping.common
         notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}")
-    if mapping is not None:
+    if spine_line is None:
         rig_safety.check_untouched(arm, names, set(s.allow_bones))
     chain = [bones[n] for n in names]
     ancestor = chain[common]

@@ -155,25 +155,30 @@ def _matrices(q):
 
 
 def _quaternions(r):
-    """(F, 3, 3) rotation matrices as (F, 4) quaternions w x y z (Shepperd's method, per frame)."""
-    out = np.empty(r.shape[:-2] + (4,))
-    trace = np.trace(r, axis1=-2, axis2=-1)
-    cands = np.stack([trace, r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]], -1)
+    """(F, 3, 3) rotation matrices as (F, 4) quaternions w x y z (Shepperd's method, vectorized)."""
+    m = r
+    trace = np.trace(m, axis1=-2, axis2=-1)
+    cands = np.stack([trace, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], -1)
     pick = np.argmax(cands, axis=-1)
-    for f in range(r.shape[0]):
-        m, p = r[f], pick[f]
-        if p == 0:
-            s = 2.0 * np.sqrt(max(1.0 + trace[f], 1e-300))
-            out[f] = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
-        elif p == 1:
-            s = 2.0 * np.sqrt(max(1.0 + m[0, 0] - m[1, 1] - m[2, 2], 1e-300))
-            out[f] = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s)
-        elif p == 2:
-            s = 2.0 * np.sqrt(max(1.0 + m[1, 1] - m[0, 0] - m[2, 2], 1e-300))
-            out[f] = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s)
+    out = np.empty(r.shape[:-2] + (4,))
+    d21, d02, d10 = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
+    s01, s02, s12 = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
+    for p, diag in enumerate((None, 0, 1, 2)):
+        at = pick == p
+        if not at.any():
+            continue
+        if diag is None:
+            s = 2.0 * np.sqrt(np.maximum(1.0 + trace[at], 1e-300))
+            out[at] = np.column_stack([0.25 * s, d21[at] / s, d02[at] / s, d10[at] / s])
+        elif diag == 0:
+            s = 2.0 * np.sqrt(np.maximum(1.0 + m[at, 0, 0] - m[at, 1, 1] - m[at, 2, 2], 1e-300))
+            out[at] = np.column_stack([d21[at] / s, 0.25 * s, s01[at] / s, s02[at] / s])
+        elif diag == 1:
+            s = 2.0 * np.sqrt(np.maximum(1.0 + m[at, 1, 1] - m[at, 0, 0] - m[at, 2, 2], 1e-300))
+            out[at] = np.column_stack([d02[at] / s, s01[at] / s, 0.25 * s, s12[at] / s])
         else:
-            s = 2.0 * np.sqrt(max(1.0 + m[2, 2] - m[0, 0] - m[1, 1], 1e-300))
-            out[f] = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s)
+            s = 2.0 * np.sqrt(np.maximum(1.0 + m[at, 2, 2] - m[at, 0, 0] - m[at, 1, 1], 1e-300))
+            out[at] = np.column_stack([d10[at] / s, s02[at] / s, s12[at] / s, 0.25 * s])
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
@@ -194,9 +199,10 @@ def _continuous(q):
     the first with w >= 0, in place."""
     first = np.where(q[0, :, 0] < 0.0, -1.0, 1.0)
     q[0] *= first[:, None]
-    for f in range(1, q.shape[0]):
-        flip = np.einsum("mk,mk->m", q[f], q[f - 1]) < 0.0
-        q[f, flip] *= -1.0
+    if len(q) > 1:
+        flips = np.einsum("fmk,fmk->fm", q[1:], q[:-1]) < 0.0      # (F - 1, m): against the one before
+        sign = np.cumprod(np.where(flips, -1.0, 1.0), axis=0)
+        q[1:] *= sign[:, :, None]
 
 
 def _mat(bone):
@@ -218,6 +224,20 @@ class _Rig:
         m = _mat(self.bones[name])
         head, y = m[:3, 3], m[:3, 1] / np.linalg.norm(m[:3, 1])
         return head, head - self.bones[name].length * y, head + self.bones[name].length * y
+
+    def span_table(self, names):
+        """span() of many bones at once: (heads, minus, plus), each (N, 3), read in bulk."""
+        bones = self.bones
+        row_of = {name: k for k, name in enumerate(bones.keys())}
+        rows = [row_of[n] for n in names]
+        m = np.empty(len(bones) * 16, np.float32)
+        bones.foreach_get("matrix_local", m)
+        m = m.reshape(-1, 4, 4).transpose(0, 2, 1)[rows].astype(np.float64)
+        length = np.empty(len(bones), np.float32)
+        bones.foreach_get("length", length)
+        length = length[rows].astype(np.float64)
+        heads, y = m[:, :3, 3], m[:, :3, 1] / np.linalg.norm(m[:, :3, 1], axis=1, keepdims=True)
+        return heads, heads - length[:, None] * y, heads + length[:, None] * y
 
     def spans(self, name, a, b, tolerance):
         """Which end of segment (a, b) the control's head sits at (0 or 1) when it spans it, else None."""
@@ -296,11 +316,15 @@ def resolve(arm, first, last, allowed=(), context=None):
     # Each visible segment's control: a control whose head is at one end and whose y axis reaches
     # the other.
     candidates = [b.name for b in bones if r.touchable(b.name)]
+    heads, minus, plus = r.span_table(candidates)
     segment_controls, head_joint = [], []
     for k, name in enumerate(visible):
         a, b = np.array(bones[name].head_local), np.array(bones[name].tail_local)
-        found = [(c, r.spans(c, a, b, tolerance)) for c in candidates]
-        found = [(c, end) for c, end in found if end is not None]
+
+        def near(points, p):
+            return np.linalg.norm(points - p, axis=1) <= tolerance
+        at = [near(heads, h) & (near(minus, other) | near(plus, other)) for h, other in ((a, b), (b, a))]
+        found = [(candidates[i], end) for end in (0, 1) for i in np.flatnonzero(at[end])]
         if not found:
             return None
         # (several: the one nearest its segment's own length)
