@@ -407,31 +407,48 @@ def resolve(arm, first, last, allowed=(), context=None):
             or r.facts[anchor].driven_channels):
         raise BakeError(f"control {anchor!r} is rotated or scaled (or has rotation or scale keys or drivers): the bake "
                         f"moves it by its location only and keeps its rest rotation; clear its rotation and scale first")
-    # The anchor's parent as Blender evaluates it now.
+    # The anchor's parent as Blender evaluates it now (the probe, run first, evaluates the rig: the
+    # anchor's parent does not depend on the controls it poses).
     parent = bones[anchor].parent
+    if context is not None:
+        probe(context, arm, SpineLine(
+            visible=visible, segment_controls=segment_controls, anchor=anchor, controls=[anchor] + segment_controls,
+            topdown=_topdown(anchor, segment_controls, above), asked=[first, last],
+            rest_seg_as=np.array([_mat(bones[n]) for n in visible]), head_joint=head_joint,
+            scaled=_scaled(segment_controls, above), paths=paths, above=above,
+            rest_as=_rests(bones, anchor, segment_controls, paths), anchor_parent_as=np.eye(4), size=size,
+            bone_lengths=[bones[n].length for n in visible]), parent.name if parent is not None else None)
     if parent is not None:
-        if context is not None:
-            context.view_layer.update()
         parent_as = np.array(arm.pose.bones[parent.name].matrix, dtype=np.float64) @ np.linalg.inv(_mat(parent))
         if np.abs(np.linalg.norm(parent_as[:3, :3], axis=0) - 1.0).max() > POSE_TOLERANCE:
             raise BakeError(f"bone {parent.name!r}, the parent of control {anchor!r}, is scaled: the bake has no closed "
                             "form for the controls below it")
     else:
         parent_as = np.eye(4)
-    # Order: the anchor, then top-down (each control after the one above it).
-    ordered = [anchor]
-    while len(ordered) < len(keyed):
-        ordered += [c for c in segment_controls if c not in ordered and above[c] in ordered]
-    has_below = {above[c] for c in segment_controls}
-    rest = {b: _mat(bones[b]) for b in [anchor] + segment_controls + [l for c in segment_controls for l in paths[c]]}
-    line = SpineLine(visible=visible, segment_controls=segment_controls, anchor=anchor, controls=[anchor] + segment_controls, topdown=ordered,
+    return SpineLine(visible=visible, segment_controls=segment_controls, anchor=anchor,
+                     controls=[anchor] + segment_controls, topdown=_topdown(anchor, segment_controls, above),
                      asked=[first, last], rest_seg_as=np.array([_mat(bones[n]) for n in visible]),
-                     head_joint=head_joint, scaled=[c not in has_below for c in segment_controls],
-                     paths=paths, above=above, rest_as=rest, anchor_parent_as=parent_as, size=size,
+                     head_joint=head_joint, scaled=_scaled(segment_controls, above), paths=paths, above=above,
+                     rest_as=_rests(bones, anchor, segment_controls, paths), anchor_parent_as=parent_as, size=size,
                      bone_lengths=[bones[n].length for n in visible])
-    if context is not None:
-        probe(context, arm, line)
-    return line
+
+
+def _topdown(anchor, segment_controls, above):
+    """The anchor, then the segments' controls each after the control it hangs from."""
+    ordered = [anchor]
+    while len(ordered) < len(segment_controls) + 1:
+        ordered += [c for c in segment_controls if c not in ordered and above[c] in ordered]
+    return ordered
+
+
+def _scaled(segment_controls, above):
+    """Per segment control, whether it takes its segment's stretch (no control hangs from it)."""
+    has_below = {above[c] for c in segment_controls}
+    return [c not in has_below for c in segment_controls]
+
+
+def _rests(bones, anchor, segment_controls, paths):
+    return {b: _mat(bones[b]) for b in [anchor] + segment_controls + [l for c in segment_controls for l in paths[c]]}
 
 
 def _probe_pose(line):
@@ -454,11 +471,15 @@ def _probe_pose(line):
     return {"rotation": rot[None], "scale": scale[None], "joints_as": np.array(joints)[None]}
 
 
-def probe(context, arm, line):
+def probe(context, arm, line, anchor_parent=None):
     """Checks the closed form against Blender's own evaluation of the whole rig: the controls posed as
     the closed form poses them for a test pose of the visible chain, the visible joints evaluated,
     then the controls' channels put back as they were. Raises BakeError when they differ by more than
     PROBE_TOLERANCE of the line's length (the rig moves its visible chain otherwise)."""
+    context.view_layer.update()  # (the pose as it is: the anchor's parent's)
+    if anchor_parent is not None:
+        m = np.array(arm.pose.bones[anchor_parent].matrix, dtype=np.float64)
+        line.anchor_parent_as = m @ np.linalg.inv(_mat(arm.data.bones[anchor_parent]))
     pose = _probe_pose(line)
     channels = line.convert(pose)["channels"][0]
     saved = []
@@ -473,7 +494,7 @@ def probe(context, arm, line):
     finally:
         for pb, location, rotation, scale in saved:
             pb.location, pb.rotation_quaternion, pb.scale = location, rotation, scale
-        context.view_layer.update()
+        arm.update_tag()  # (evaluated again when next needed: the bake reads no evaluated pose below the anchor)
     off = np.linalg.norm(got - pose["joints_as"][0], axis=1)
     worst = int(np.argmax(off))
     if off[worst] > PROBE_TOLERANCE * line.size:
