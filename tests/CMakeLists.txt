@@ -117,6 +117,8 @@ endif()
 # Blender. `cmake --build build --target bench-blender` prints its figures; the ctest entry runs it once
 # in a tiny size to check that it runs and writes what it should (never on time).
 set(_bench_blender_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/blender_bake_bench.py)
+# The Rigify spine's bake against the metarig's (issue 12, point 6): the ratio printed, never failed on.
+set(_bench_rigify_spine_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/rigify_spine_bench.py)
 set(_bench_blender_commands)
 set(_bench_blender_depends extension_zip)
 foreach(label IN LISTS STS_BLENDER_LABELS)
@@ -125,7 +127,9 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
     COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_BLENDER_${label}} -DUSER_RESOURCES=${user} -DZIP=${STS_ZIP}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
     COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} SPACETIME_SKETCH_TEST_HOOKS=1
-            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_blender_script} -- --repeats 7)
+            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_blender_script} -- --repeats 7
+    COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_rigify_spine_script} -- --repeats 7)
   list(APPEND _bench_blender_depends ${STS_BLENDER_${label}_DEPENDS})
 endforeach()
 add_custom_target(bench-blender ${_bench_blender_commands} USES_TERMINAL VERBATIM
@@ -138,6 +142,13 @@ add_test(NAME bench.blender_bake_runs
           ${STS_BLENDER_${_bench_label}} -b --python-exit-code 1 -P ${_bench_blender_script}
           -- --repeats 1 --frames 12 --bones 4 --points 40)
 set_tests_properties(bench.blender_bake_runs PROPERTIES FIXTURES_REQUIRED blender_${_bench_label}
+  LABELS "blender;bench" TIMEOUT 300)
+add_test(NAME bench.rigify_spine_runs
+  COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${CMAKE_BINARY_DIR}/blender-user/${_bench_label}
+          STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+          ${STS_BLENDER_${_bench_label}} -b --python-exit-code 1 -P ${_bench_rigify_spine_script}
+          -- --repeats 1 --frames 12)
+set_tests_properties(bench.rigify_spine_runs PROPERTIES FIXTURES_REQUIRED blender_${_bench_label}
   LABELS "blender;bench" TIMEOUT 300)
 
 # The demo: the bundled example shot baked headless by the installed extension's command line.
