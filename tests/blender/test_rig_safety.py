@@ -331,11 +331,16 @@ def generated_human_rig():
 
 def test_regression_rigify_fk_spine_keyed_its_mch_bones():
     """`--chain spine_fk:spine_fk.003` on the Human rig went through MCH-spine..MCH-spine.003 (driven
-    by Copy Transforms), keyed them and set them to Inherit Scale None: now it is refused, naming the
-    first of them and its constraint (the controls are looked for through them: see
-    test_rigify_controls), and nothing on the rig changes."""
+    by Copy Transforms), keyed them and set them to Inherit Scale None. Now it bakes on the controls
+    only (torso and the FK controls: see test_rigify_spine), no MCH/ORG/DEF bone keyed, no setting
+    changed; with hips posed (the links then move) it is refused, naming hips and the link."""
     rig = generated_human_rig()
-    text = refused(rig, "bone 'MCH-spine' (between the controls 'spine_fk.001' and 'spine_fk') is moved by its "
-                   "constraint 'Copy Transforms' (COPY_TRANSFORMS, 50% of 'hips')",
-                   from_bone="spine_fk", to_bone="spine_fk.003")
-    assert "torso" not in text
+    settings = [(b.name, b.inherit_scale, b.use_inherit_rotation, b.use_local_location) for b in rig.data.bones]
+    summary = bake(from_bone="spine_fk", to_bone="spine_fk.003")
+    keyed = {R.bone_of(p) for p, _ in U.all_keys(rig)}
+    assert keyed == {"torso", "spine_fk", "spine_fk.001", "spine_fk.002", "spine_fk.003"}, keyed
+    assert summary.changed_settings == {}
+    assert [(b.name, b.inherit_scale, b.use_inherit_rotation, b.use_local_location) for b in rig.data.bones] == settings
+    bpy.data.actions.remove(rig.animation_data.action)
+    rig.pose.bones["hips"].rotation_quaternion = (0.98, 0.2, 0.0, 0.0)
+    refused(rig, "bone 'hips' is posed", "'MCH-spine", from_bone="spine_fk", to_bone="spine_fk.003")
