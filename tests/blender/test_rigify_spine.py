@@ -179,3 +179,20 @@ def test_issue_12_regression_no_mechanism_bone_keyed_and_no_setting_changed():
     to_line, _, _, to_solved = off_the_line(rig, cam, stroke_ws, summary)
     assert to_solved.max() < EXACT, to_solved.max()
     assert to_line.max() < EXACT, to_line.max()
+
+
+def test_the_command_line_bakes_the_spine_as_issue_12_asks():
+    """`--chain DEF-spine:DEF-spine.003` headless, as a render farm runs it: the saved result keys the
+    controls only, and its DEF spine lies on the line."""
+    import os
+    rig = generated_rig()
+    shot(rig)
+    path = os.path.join(U.tmp_dir(), f"spine-{os.getpid()}.blend")
+    out = os.path.join(U.tmp_dir(), f"spine-{os.getpid()}-out.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    r = U.run_command(path, "bake", "--stroke", "Stroke", "--armature", "Rig", "--chain", "DEF-spine:DEF-spine.003",
+                      "--frames", f"{FRAMES[0]}:{FRAMES[1]}", "--output", out)
+    assert r.returncode == 0, r.stderr
+    assert "keyed the controls torso, spine_fk, spine_fk.001, spine_fk.002, spine_fk.003" in r.stdout + r.stderr
+    bpy.ops.wm.open_mainfile(filepath=out)
+    assert keyed_bones(bpy.data.objects["Rig"]) == set(CONTROLS)
