@@ -196,3 +196,13 @@ def test_the_command_line_bakes_the_spine_as_issue_12_asks():
     assert "keyed the controls torso, spine_fk, spine_fk.001, spine_fk.002, spine_fk.003" in r.stdout + r.stderr
     bpy.ops.wm.open_mainfile(filepath=out)
     assert keyed_bones(bpy.data.objects["Rig"]) == set(CONTROLS)
+
+
+def test_a_posed_tweak_is_caught_by_the_probe():
+    """A tweak moved by the animator moves a DEF joint the closed form does not know of: the probe
+    (the closed form checked once against Blender's evaluation) refuses, naming the joint."""
+    rig = generated_rig()
+    shot(rig)
+    rig.pose.bones["tweak_spine.001"].location = (0.0, 0.05, 0.0)
+    refused(rig, LINES["def-bones"], "Blender's evaluation of the rig puts the head of 'DEF-spine.001'",
+            "name the controls")
