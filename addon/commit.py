@@ -156,8 +156,8 @@ def commit(gathered, pending):
     g = gathered
     if g.spine is not None:  # solved on the visible chain, keyed on its controls
         chain = [g.arm.data.bones[n] for n in g.spine.controls]
-        keys_out = ChainKeys(g.arm, g.gp.name, chain, 0, g.frames, sparse=False, connected=[False] * len(chain),
-                             keep_settings=True, channels=g.spine.channels)
+        keys_out = ChainKeys(g.arm, g.gp.name, chain, 0, g.frames, sparse=g.key_tolerance is not None,
+                             connected=[False] * len(chain), keep_settings=True, channels=g.spine.channels)
     else:
         chain = g.chain
         # The core checks the rest of the input and solves the frames meanwhile: the F-curves and keys
@@ -165,12 +165,15 @@ def commit(gathered, pending):
         keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None,
                              connected=g.connected, keep_settings=g.controls is not None)
     try:
-        if g.key_tolerance is not None:  # while the key fit runs: the flat channels' keys, and the others' made
+        if g.key_tolerance is not None and g.spine is None:  # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
             keys_out.make_sparse()
         result = pending.result()
         if g.spine is not None:
-            result = g.spine.convert(result)
+            converted = g.spine.convert(result)
+            if g.key_tolerance is not None:  # the controls' own keys, the core's key frames among them
+                converted["sparse"] = g.spine.sparse(converted, g.key_tolerance, result["sparse"]["frames"])
+            result = converted
     except BakeError:
         keys_out.discard()
         raise

@@ -352,10 +352,6 @@ def gather(context, motion, arm):
     if spine_line is None:
         mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
     if spine_line is not None:
-        if s.keys == "sparse":
-            raise BakeError(f"the body line {motion.from_bone!r}..{motion.to_bone!r} is carried by the controls "
-                            f"{', '.join(spine_line.controls)}, which sparse keys do not support yet: bake it with a "
-                            "key every frame")
         rig_safety.check_untouched(arm, spine_line.controls, set(s.allow_bones))
         names, common = list(spine_line.visible), 0
         notes.append(f"keyed the controls {', '.join(spine_line.controls)} that move "

@@ -161,10 +161,18 @@ def test_a_rotated_torso_is_refused():
     refused(rig, LINES["def-bones"], "control 'torso' is rotated", "clear its rotation")
 
 
-def test_sparse_keys_on_the_spine_are_refused():
+def test_sparse_keys_on_the_spine_stay_on_the_line():
     rig = generated_rig()
-    shot(rig)
-    refused(rig, LINES["def-bones"], "sparse keys do not support", keys="sparse")
+    cam, stroke_ws = shot(rig, stroke="arc_bursty")
+    summary = bake(LINES["def-bones"], keys="sparse")
+    assert keyed_bones(rig) == set(CONTROLS)
+    assert 0 < summary.key_frames < FRAMES[1] - FRAMES[0] + 1, summary.key_frames
+    key_counts = {len(k) for path, k in U.all_keys(rig).items()}
+    assert max(key_counts) < FRAMES[1] - FRAMES[0] + 1, key_counts
+    to_line, to_target, _, to_solved = off_the_line(rig, cam, stroke_ws, summary)
+    # Sparse keys drift from the exact solution within their tolerance (of the line's length).
+    assert to_solved.max() < 0.02, to_solved.max()
+    assert to_line.max() < 0.02, to_line.max()
 
 
 def test_issue_12_regression_no_mechanism_bone_keyed_and_no_setting_changed():
