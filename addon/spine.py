@@ -501,20 +501,34 @@ def probe(context, arm, line, anchor_parent=None):
     the closed form poses them for a test pose of the visible chain, the visible joints evaluated,
     then the controls' channels put back as they were. Raises BakeError when they differ by more than
     PROBE_TOLERANCE of the line's length (the rig moves its visible chain otherwise)."""
-    context.view_layer.update()  # (the pose as it is: the anchor's parent's)
-    if anchor_parent is not None:
+    def parent_now():
+        if anchor_parent is None:
+            return np.eye(4)
         m = np.array(arm.pose.bones[anchor_parent].matrix, dtype=np.float64)
-        line.anchor_parent_as = m @ np.linalg.inv(_mat(arm.data.bones[anchor_parent]))
+        return m @ np.linalg.inv(_mat(arm.data.bones[anchor_parent]))
+    # The anchor's parent as last evaluated; the probe's own evaluation tells whether that was
+    # current (the parent does not depend on the controls posed), else it is posed again with it.
+    anim = arm.animation_data
+    if anim is not None and (anim.action is not None or len(anim.nla_tracks)):
+        # Keys written since the last evaluation are applied to the pose by the next one: that one
+        # first, so it does not overwrite the probe's pose.
+        context.view_layer.update()
+    line.anchor_parent_as = parent_now()
     pose = _probe_pose(line)
-    channels = line.convert(pose)["channels"][0]
     saved = []
     for name in line.controls:
         pb = arm.pose.bones[name]
         saved.append((pb, tuple(pb.location), tuple(pb.rotation_quaternion), tuple(pb.scale)))
     try:
-        for (pb, *_), c in zip(saved, channels):
-            pb.rotation_quaternion, pb.scale, pb.location = c[:4], c[4:7], c[7:]
-        context.view_layer.update()
+        for _ in range(2):
+            channels = line.convert(pose)["channels"][0]
+            for (pb, *_), c in zip(saved, channels):
+                pb.rotation_quaternion, pb.scale, pb.location = c[:4], c[4:7], c[7:]
+            context.view_layer.update()
+            fresh = parent_now()
+            if np.abs(fresh - line.anchor_parent_as).max() <= 1e-9 * max(line.size, 1.0):
+                break
+            line.anchor_parent_as = fresh
         got = np.array([arm.pose.bones[n].head for n in line.visible] + [arm.pose.bones[line.visible[-1]].tail])
     finally:
         for pb, location, rotation, scale in saved:

@@ -68,13 +68,15 @@ def clear_action(obj):
         bpy.data.actions.remove(anim.action)
 
 
-def timed(arm, line, frames, repeats):
+def timed(arm, line, frames, repeats, over_keys=False):
+    """Best time of a re-bake from no action (as blender_bake_bench), or over its own keys."""
     operations = U.addon("operations")
     summary = operations.bake_new(bpy.context, "Stroke", arm.name, line[0], line[1], frames=(1, frames),
                                   motion="Bench", replace_existing=True)
     times = []
     for _ in range(repeats):
-        clear_action(arm)
+        if not over_keys:
+            clear_action(arm)
         start = time.perf_counter()
         operations.rebake(bpy.context, arm, "Bench")
         times.append(time.perf_counter() - start)
@@ -86,11 +88,14 @@ def main():
     scene, cam, rig, metarig = build(args.frames)
     meta_s, meta = timed(metarig, ("spine", "spine.003"), args.frames, args.repeats)
     rig_s, generated = timed(rig, ("DEF-spine", "DEF-spine.003"), args.frames, args.repeats)
-    ratio = rig_s / meta_s
+    meta_over, _ = timed(metarig, ("spine", "spine.003"), args.frames, args.repeats, over_keys=True)
+    rig_over, _ = timed(rig, ("DEF-spine", "DEF-spine.003"), args.frames, args.repeats, over_keys=True)
     print(f"rigify spine bench ({bpy.app.version_string}, {args.frames} frames, best of {args.repeats}):")
     print(f"  metarig   spine..spine.003          {meta_s * 1000:8.1f} ms  keyed {', '.join(meta.chain)}")
     print(f"  generated DEF-spine..DEF-spine.003  {rig_s * 1000:8.1f} ms  keyed {', '.join(generated.chain)}")
-    print(f"  ratio generated / metarig: {ratio:.2f}x (goal at most {GOAL:g}x)", flush=True)
+    print(f"  ratio generated / metarig: {rig_s / meta_s:.2f}x (goal at most {GOAL:g}x)")
+    print(f"  re-baked over their own keys: metarig {meta_over * 1000:.1f} ms, generated {rig_over * 1000:.1f} ms, "
+          f"ratio {rig_over / meta_over:.2f}x", flush=True)
 
 
 main()
