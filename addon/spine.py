@@ -32,7 +32,8 @@ offsets while the bones those links copy (hips, chest) are at rest. So:
 
 Refused in one line: a link whose constraint copies a bone that is posed or animated (hips, chest),
 a link with a pose or a driver of its own, an anchor that is rotated, scaled or has rotation/scale
-keys, controls that are not quaternion, sparse keys (not yet).
+keys, controls that are not quaternion, and (the probe) a rig whose evaluation does not put the
+visible joints where this closed form does. Sparse keys are fitted to the controls' own channels.
 
 Coordinate spaces: *_as armature space (Bone.matrix_local, PoseBone.matrix); "local" channels are
 a bone's matrix_basis (its own rest frame).
