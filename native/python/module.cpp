@@ -26,9 +26,11 @@ py::object bake(const py::dict& rig, const py::dict& base, const py::sequence& l
   return sts_py::run_bake(sts_py::bake_input(rig, base, layers, default_span), key_tolerance, background, check_first);
 }
 
-py::array_t<double> line_at(const py::dict& rig, const py::dict& base, const py::sequence& layers, double t,
-                            const std::optional<Array>& s, const std::optional<size_t>& layers_applied, int frame,
-                            double default_span) {
+// The line of a prepared stack at line parameters s (default: the body line's joints), as (n, 2)
+// view-plane points: `ask(prepared, params)` says which line (at a time, or under a key).
+template <class Ask>
+py::array_t<double> line_of_stack(const py::dict& rig, const py::dict& base, const py::sequence& layers,
+                                  const std::optional<Array>& s, double default_span, Ask ask) {
   sts::BakeInput in = sts_py::bake_input(rig, base, layers, default_span);
   Eigen::VectorXd params;
   if (s) {
@@ -41,28 +43,24 @@ py::array_t<double> line_at(const py::dict& rig, const py::dict& base, const py:
   {
     py::gil_scoped_release release;
     const sts::Bake prepared(std::move(in));
-    points = prepared.line_at(t, params, layers_applied.value_or(SIZE_MAX), frame);
+    points = ask(prepared, params);
   }
   return sts_py::array(points.data(), {points.rows(), py::ssize_t(2)});
 }
 
+py::array_t<double> line_at(const py::dict& rig, const py::dict& base, const py::sequence& layers, double t,
+                            const std::optional<Array>& s, const std::optional<size_t>& layers_applied, int frame,
+                            double default_span) {
+  return line_of_stack(rig, base, layers, s, default_span, [&](const sts::Bake& prepared, const Eigen::VectorXd& params) {
+    return prepared.line_at(t, params, layers_applied.value_or(SIZE_MAX), frame);
+  });
+}
+
 py::array_t<double> line_under(const py::dict& rig, const py::dict& base, const py::sequence& layers, size_t layer,
                                size_t key, const std::optional<Array>& s, int frame, double default_span) {
-  sts::BakeInput in = sts_py::bake_input(rig, base, layers, default_span);
-  Eigen::VectorXd params;
-  if (s) {
-    if (s->ndim() != 1) throw std::invalid_argument("s must be a 1-D array of line parameters");
-    params = Eigen::Map<const Eigen::VectorXd>(s->data(), s->shape(0));
-  } else {
-    params = in.rig.chain.joint_parameters();
-  }
-  sts::Points2 points;
-  {
-    py::gil_scoped_release release;
-    const sts::Bake prepared(std::move(in));
-    points = prepared.line_under(layer, key, params, frame);
-  }
-  return sts_py::array(points.data(), {points.rows(), py::ssize_t(2)});
+  return line_of_stack(rig, base, layers, s, default_span, [&](const sts::Bake& prepared, const Eigen::VectorXd& params) {
+    return prepared.line_under(layer, key, params, frame);
+  });
 }
 
 py::array_t<double> joint_parameters(const py::dict& rig) {
