@@ -7,6 +7,13 @@ import bpy
 from .ops import active_motion, panel_armature
 
 
+def _split(layout):
+    """A panel's layout with labels to the left of their fields, no animation decorators."""
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
 class SPACETIME_SKETCH_UL_motions(bpy.types.UIList):
     """The armature's motions: name (double-click to rename) and body line."""
 
@@ -127,9 +134,7 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
 
     def draw(self, context):
         from . import preview
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _split(self.layout)
         s = context.scene.spacetime_sketch
         arm = panel_armature(context)
         if context.active_object is None or context.active_object.type != 'ARMATURE':
@@ -239,9 +244,7 @@ class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):
     bl_label = "Settings"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _split(self.layout)
         _, m = active_motion(context)
         col = layout.column()
         col.label(text="Line")
@@ -280,9 +283,7 @@ class SPACETIME_SKETCH_PT_more_settings(_MotionPanel, bpy.types.Panel):
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _split(self.layout)
         _, m = active_motion(context)
         col = layout.column()
         row = col.row(heading="Clamp Stretch")
@@ -299,9 +300,7 @@ class SPACETIME_SKETCH_PT_new(_MotionPanel, bpy.types.Panel):
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _split(self.layout)
         _draw_draft(layout, context, context.scene.spacetime_sketch, panel_armature(context))
         layout.operator("spacetime_sketch.new_motion", icon='ADD', text="New Motion")
 
@@ -311,9 +310,7 @@ class SPACETIME_SKETCH_PT_copy(_MotionPanel, bpy.types.Panel):
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _split(self.layout)
         s = context.scene.spacetime_sketch
         layout.prop(s, "copy_armature", text="Armature")
         if s.copy_armature is not None:
