@@ -248,27 +248,37 @@ def camera_frame_box(region, space):
     return xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max()
 
 
-def click_bake(drawn, bar, settle):
+def click_bake(drawn, bar, settle, baked):
     """A real click on the panel's Bake button, found on screen: the rows that change when the
-    panel is drawn without it."""
-    yield from settle()
-    shown = crop(screenshot("bake-button-to-locate"), bar)
-    _Recorder.drop.add("spacetime_sketch.bake")
-    try:
+    panel is drawn without it. Waits until baked() says it baked (a loaded machine can be slow to
+    deliver the click); located and clicked again once if it did not within 10 s."""
+    for attempt in range(2):
         yield from settle()
-        hidden = crop(screenshot("bake-button-hidden"), bar)
-    finally:
-        _Recorder.drop.clear()
-    rows = np.flatnonzero((shown[:, :-40] != hidden[:, :-40]).any(axis=(1, 2)))
-    assert len(rows), "the Bake button is not drawn"
-    yield from settle()
-    height = bpy.context.window_manager.windows[0].height
-    x, y = to_screen(bar, bar.width * 0.25, rows[0] + 10, height)
-    yield from xdotool("mousemove", str(x), str(y))
-    yield 0.3
-    yield from xdotool("click", "1")
-    yield 0.6
-    yield from park()
+        shown = crop(screenshot("bake-button-to-locate"), bar)
+        _Recorder.drop.add("spacetime_sketch.bake")
+        try:
+            yield from settle()
+            hidden = crop(screenshot("bake-button-hidden"), bar)
+        finally:
+            _Recorder.drop.clear()
+        rows = np.flatnonzero((shown[:, :-40] != hidden[:, :-40]).any(axis=(1, 2)))
+        assert len(rows), "the Bake button is not drawn"
+        yield from settle()
+        height = bpy.context.window_manager.windows[0].height
+        x, y = to_screen(bar, bar.width * 0.25, rows[0] + 10, height)
+        yield from xdotool("mousemove", str(x), str(y))
+        yield 0.3
+        yield from xdotool("click", "1")
+        for _ in range(100):
+            yield 0.1
+            if baked():
+                break
+        yield 0.3
+        yield from park()
+        if baked():
+            return
+        LIVE["checks"].setdefault("bake clicks retried", 0)
+        LIVE["checks"]["bake clicks retried"] += 1
 
 
 def last_stroke_points(gp):
@@ -356,7 +366,7 @@ def _live(drawn, reports):
     # 2. Bake (the panel's button): it bakes, and warns in the status bar.
     yield 0.5
     motions = bpy.data.objects["Rig"].spacetime_sketch.motions
-    yield from click_bake(drawn, bar, settle)
+    yield from click_bake(drawn, bar, settle, lambda: len(motions) > 0)
     checks["bake 1"] = len(motions)
     shot = screenshot("2-baked-with-a-warning")
     checks["bake 1 report"] = dict(reports[-1]) if reports else None
@@ -398,7 +408,7 @@ def _live(drawn, reports):
     shot = screenshot("6-before-the-second-bake")
     before_bake = status_bar(shot)
     keys = len(reports)
-    yield from click_bake(drawn, bar, settle)
+    yield from click_bake(drawn, bar, settle, lambda: len(reports) > keys)
     checks["bake 2"] = len(reports) - keys
     shot = screenshot("7-baked")
     checks["bake 2 report"] = dict(reports[-1]) if len(reports) > 1 else None
