@@ -12,6 +12,7 @@ the camera-space point; orthographic: x, y; the camera's matrix_world normalised
 import addon_utils
 import bpy
 import numpy as np
+import pytest
 from mathutils import Euler, Matrix, Vector
 
 import blender_util as U
@@ -505,3 +506,150 @@ def bone_of(data_path):
     if not data_path.startswith(prefix):
         return None
     return data_path[len(prefix):data_path.index('"]', len(prefix))]
+
+
+# --- Generated Rigify rigs, their shots, and what a bake must leave alone -------------------------------
+
+def generate_rigify(metarig_add="armature_basic_human_metarig_add", make_active=True):
+    """The rig Rigify generates (headless) from the metarig that bpy.ops.object.<metarig_add> adds,
+    named Rig; the metarig hidden; the rig made the active object unless make_active is False."""
+    enable_rigify()
+    assert getattr(bpy.ops.object, metarig_add)() == {'FINISHED'}
+    metarig = bpy.context.active_object
+    before = set(bpy.data.objects)
+    assert bpy.ops.pose.rigify_generate() == {'FINISHED'}
+    (rig,) = [o for o in set(bpy.data.objects) - before if o.type == 'ARMATURE']
+    rig.name = "Rig"
+    metarig.hide_set(True)
+    if make_active:
+        bpy.context.view_layer.objects.active = rig
+    return rig
+
+
+def chain_rest_as(rig, names):
+    """The rest joints of the bones `names` (armature space): each one's head, then the last one's tail."""
+    bones = rig.data.bones
+    return np.array([bones[b].head_local for b in names] + [bones[names[-1]].tail_local], dtype=np.float64)
+
+
+def camera_and_stroke(rig, rest_as, hint_ws, frames, stroke="arc_steady", width=1.1, timed=True):
+    """A perspective camera across the rest line `rest_as` (seen from about `hint_ws`) and a pen stroke
+    named Stroke in front of it, about as long as the line: timed, the recorded pen's points (as float32)
+    and timing; else its points only (the bake takes the scene's range). Returns the camera, the stroke's
+    points (world space, float64) and the Grease Pencil object."""
+    line_ws = rest_line_ws(rig, rest_as)
+    cam = add_fitted_camera(line_ws, view_direction(line_ws, hint_ws, tilt=0.2), orthographic=False, frames=frames)
+    shape, delta_time = stroke_shape(stroke)
+    points_ws = fitted_stroke_ws(cam, line_ws, shape, width_factor=width)
+    if not timed:
+        return cam, points_ws, U.add_stroke("Stroke", points_ws)
+    points_ws = points_ws.astype(np.float32)
+    gp = U.add_stroke("Stroke", points_ws, delta_time)
+    return cam, points_ws.astype(np.float64), gp
+
+
+def joints_vp(rig, cam, frames, joint_bones):
+    """Blender's evaluation of the whole rig at each frame: the joints `joint_bones` ((bone, end) pairs)
+    projected into the camera's view plane (F, J, 2); the camera's world matrices; the joints in armature
+    space."""
+    ev = evaluate_frames(bpy.context.scene, rig, cam, frames)
+    joints_as = joints_from(ev, joint_bones)
+    out = []
+    for f in range(len(frames)):
+        m = ev["world_from_armature"][f]
+        joints_ws = joints_as[f] @ m[:3, :3].T + m[:3, 3]
+        out.append(to_view_plane(ev["world_from_camera"][f], joints_ws, orthographic=False))
+    return np.array(out), ev["world_from_camera"], np.asarray(joints_as)
+
+
+def distances_to_line(joints_vp, world_from_camera, stroke_ws, targets_vp):
+    """Per frame and joint (joints_vp (F, J, 2), as joints_vp gives them), its distance to the drawn line
+    (the stroke's projection by that frame's camera) and to its target on the line of action
+    (targets_vp, the bake's), both over the stroke's projected length: two (F, J) arrays."""
+    to_line, to_target = [], []
+    for f in range(len(joints_vp)):
+        stroke_vp = to_view_plane(world_from_camera[f], stroke_ws, orthographic=False)
+        size = polyline_length(stroke_vp)
+        d, _ = locate_on_polyline(stroke_vp, arc_length_parameter(stroke_vp), joints_vp[f])
+        to_line.append(d / size)
+        to_target.append(np.linalg.norm(joints_vp[f] - targets_vp[f], axis=1) / size)
+    return np.array(to_line), np.array(to_target)
+
+
+def _rna_value(value):
+    if isinstance(value, float):
+        return round(value, 6)
+    if hasattr(value, "__len__") and not isinstance(value, str):
+        flat = np.array(value, dtype=np.float64).ravel() if len(value) else np.zeros(0)
+        return tuple(np.round(flat, 6))
+    if hasattr(value, "name") and not isinstance(value, (str, int, bool)):
+        return value.name
+    return value
+
+
+def rna_settings(data, skip=()):
+    """Every property of an RNA struct that is a value (numbers, flags, enums, strings, arrays, the name
+    of a pointed-to ID or bone), as a sorted tuple."""
+    out = []
+    for prop in data.bl_rna.properties:
+        key = prop.identifier
+        if key in skip or key == "rna_type" or prop.type == 'COLLECTION':
+            continue
+        if prop.type == 'POINTER' and not isinstance(getattr(data, key), bpy.types.ID):
+            continue
+        out.append((key, _rna_value(getattr(data, key))))
+    return tuple(out)
+
+
+def rig_state(rig, keyed=(), every_setting=False):
+    """Everything of the rig a bake must leave alone: every bone's settings, every constraint (with its
+    influence and target), every pose bone's rotation mode and (off the keyed bones) channels, the rig's
+    custom properties (the IK/FK switches) and its drivers. With every_setting, the bones' and the
+    constraints' every RNA value (Child Of's inverse, Stretch To's rest length) and the bones' collections,
+    and the bone collections' visibility."""
+    anim = rig.animation_data
+    if every_setting:
+        state = {
+            "bones": [(b.name, rna_settings(b, skip=("select", "select_head", "select_tail")),
+                       tuple(c.name for c in b.collections)) for b in rig.data.bones],
+            "collections": [(c.name, c.is_visible) for c in rig.data.collections_all],
+            "constraints": [(pb.name, rna_settings(c, skip=("active", "show_expanded", "is_override_data_editable")))
+                            for pb in rig.pose.bones for c in pb.constraints],
+        }
+    else:
+        state = {
+            "bones": [(b.name, b.parent.name if b.parent else None, b.use_connect, b.inherit_scale,
+                       b.use_inherit_rotation, b.use_local_location, tuple(b.head_local), tuple(b.tail_local))
+                      for b in rig.data.bones],
+            "constraints": [(pb.name, c.name, c.type, round(c.influence, 6), c.enabled, getattr(c, "subtarget", ""))
+                            for pb in rig.pose.bones for c in pb.constraints],
+        }
+    state.update({
+        "modes": [(pb.name, pb.rotation_mode) for pb in rig.pose.bones],
+        "channels": [(pb.name, tuple(pb.location), tuple(pb.rotation_quaternion), tuple(pb.rotation_euler),
+                      tuple(pb.scale)) for pb in rig.pose.bones if pb.name not in keyed],
+        "properties": [(pb.name, k, float(pb[k])) for pb in rig.pose.bones for k in pb.keys()
+                       if isinstance(pb[k], (int, float))],
+        "drivers": 0 if anim is None else len(anim.drivers),
+    })
+    return state
+
+
+def keyed_bones(rig):
+    """The bones the rig's keys are on."""
+    return {bone_of(path) for path, _ in U.all_keys(rig)}
+
+
+def refused(rig, bake, *words, state=rig_state):
+    """bake() raises a BakeError in one line holding every one of `words`, and leaves the rig as it was
+    (state(rig)) and unkeyed; the message."""
+    before = state(rig)
+    with pytest.raises(U.addon("errors").BakeError) as info:
+        bake()
+    text = str(info.value)
+    assert "\n" not in text
+    for word in words:
+        assert word in text, text
+    assert state(rig) == before
+    assert keyed_bones(rig) == set()
+    return text

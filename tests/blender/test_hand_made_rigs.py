@@ -30,53 +30,14 @@ JOINTS_AS = [(0.0, 0.0, 1.0), (0.0, 0.5, 1.12), (0.0, 1.0, 1.16), (0.0, 1.45, 1.
 CONTROLS = ["ctrl_0", "ctrl_1", "ctrl_2", "ctrl_3"]
 
 
-def _rna_value(value):
-    if isinstance(value, float):
-        return round(value, 6)
-    if hasattr(value, "__len__") and not isinstance(value, str):
-        flat = np.array(value, dtype=np.float64).ravel() if len(value) else np.zeros(0)
-        return tuple(np.round(flat, 6))
-    if hasattr(value, "name") and not isinstance(value, (str, int, bool)):
-        return value.name
-    return value
-
-
-def rna_settings(data, skip=()):
-    """Every property of an RNA struct that is a value (numbers, flags, enums, strings, arrays, the name
-    of a pointed-to ID or bone), as a sorted tuple."""
-    out = []
-    for prop in data.bl_rna.properties:
-        key = prop.identifier
-        if key in skip or key == "rna_type" or prop.type == 'COLLECTION':
-            continue
-        if prop.type == 'POINTER' and not isinstance(getattr(data, key), bpy.types.ID):
-            continue
-        out.append((key, _rna_value(getattr(data, key))))
-    return tuple(out)
-
-
 def rig_state(rig, keyed=()):
     """Everything of the rig a bake must leave alone: every bone's settings and collections, every
     constraint's settings (Child Of's inverse, Stretch To's rest length), the pose bones' rotation modes
     and (off the keyed bones) channels, the bone collections' visibility, custom properties, drivers."""
-    anim = rig.animation_data
-    return {
-        "bones": [(b.name, rna_settings(b, skip=("select", "select_head", "select_tail")),
-                   tuple(c.name for c in b.collections)) for b in rig.data.bones],
-        "collections": [(c.name, c.is_visible) for c in rig.data.collections_all],
-        "constraints": [(pb.name, rna_settings(c, skip=("active", "show_expanded", "is_override_data_editable")))
-                        for pb in rig.pose.bones for c in pb.constraints],
-        "modes": [(pb.name, pb.rotation_mode) for pb in rig.pose.bones],
-        "channels": [(pb.name, tuple(pb.location), tuple(pb.rotation_quaternion), tuple(pb.rotation_euler),
-                      tuple(pb.scale)) for pb in rig.pose.bones if pb.name not in keyed],
-        "properties": [(pb.name, k, float(pb[k])) for pb in rig.pose.bones for k in pb.keys()
-                       if isinstance(pb[k], (int, float))],
-        "drivers": 0 if anim is None else len(anim.drivers),
-    }
+    return R.rig_state(rig, keyed, every_setting=True)
 
 
-def keyed_bones(rig):
-    return {R.bone_of(path) for path, _ in U.all_keys(rig)}
+keyed_bones = R.keyed_bones
 
 
 def chain_specs(prefix, parent=None, connect_first=False):
@@ -241,16 +202,7 @@ def baked_on_the_controls(rig, cam, stroke_ws, line, controls):
 
 
 def refused(rig, line, *words):
-    before = rig_state(rig)
-    with pytest.raises(U.addon("errors").BakeError) as info:
-        bake(line)
-    text = str(info.value)
-    assert "\n" not in text
-    for word in words:
-        assert word in text, text
-    assert rig_state(rig) == before
-    assert keyed_bones(rig) == set()
-    return text
+    return R.refused(rig, lambda: bake(line), *words, state=rig_state)
 
 
 # --- Controls driving deform bones through Copy Transforms and Child Of ----------------------------------

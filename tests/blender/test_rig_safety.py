@@ -317,14 +317,7 @@ def test_allow_bone_on_the_command_line_lets_the_bake_through():
 def generated_human_rig():
     """The rig Rigify generates from its Human metarig (headless), a camera and a stroke."""
     U.new_scene()
-    R.enable_rigify()
-    assert bpy.ops.object.armature_human_metarig_add() == {'FINISHED'}
-    metarig = bpy.context.active_object
-    before = set(bpy.data.objects)
-    assert bpy.ops.pose.rigify_generate() == {'FINISHED'}
-    (rig,) = [o for o in set(bpy.data.objects) - before if o.type == 'ARMATURE']
-    rig.name = "Rig"
-    metarig.hide_set(True)
+    rig = R.generate_rigify("armature_human_metarig_add", make_active=False)
     camera_and_stroke()
     return rig
 

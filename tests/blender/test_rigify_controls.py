@@ -24,6 +24,7 @@ import rig_util as R
 FRAMES = (1, 24)
 ORG_LINE = ("ORG-upper_arm.L", "ORG-hand.L")
 FK_LINE = ("upper_arm_fk.L", "hand_fk.L")
+ARM = ["ORG-upper_arm.L", "ORG-forearm.L", "ORG-hand.L"]  # the left arm's bones, shoulder to hand
 CONTROLS = ["upper_arm_fk.L", "forearm_fk.L", "hand_fk.L"]
 # The visible joints: (bone, end) of the deform bones the animator sees.
 DEF_JOINTS = [("DEF-upper_arm.L", "head"), ("DEF-forearm.L", "head"), ("DEF-hand.L", "head"), ("DEF-hand.L", "tail")]
@@ -34,16 +35,7 @@ def generated_rig():
     """Rigify's Basic Human generated headless, named Rig; the metarig hidden."""
     scene = U.new_scene()
     scene.frame_start, scene.frame_end = FRAMES
-    R.enable_rigify()
-    assert bpy.ops.object.armature_basic_human_metarig_add() == {'FINISHED'}
-    metarig = bpy.context.active_object
-    before = set(bpy.data.objects)
-    assert bpy.ops.pose.rigify_generate() == {'FINISHED'}
-    (rig,) = [o for o in set(bpy.data.objects) - before if o.type == 'ARMATURE']
-    rig.name = "Rig"
-    metarig.hide_set(True)
-    bpy.context.view_layer.objects.active = rig
-    return rig
+    return R.generate_rigify()
 
 
 def set_fk(rig, value=1.0):
@@ -55,57 +47,24 @@ def set_fk(rig, value=1.0):
 def shot(rig, stroke="arc_steady", width=1.1):
     """A perspective camera across the left arm and a recorded pen stroke in front of it, about as long
     as the arm (the arm turns and stretches a little to follow it)."""
-    bones = rig.data.bones
-    rest_as = np.array([bones["ORG-upper_arm.L"].head_local, bones["ORG-forearm.L"].head_local,
-                        bones["ORG-hand.L"].head_local, bones["ORG-hand.L"].tail_local], dtype=np.float64)
-    line_ws = R.rest_line_ws(rig, rest_as)
-    cam = R.add_fitted_camera(line_ws, R.view_direction(line_ws, (0, 0, 1), tilt=0.2), orthographic=False,
-                              frames=FRAMES)
-    shape, delta_time = R.stroke_shape(stroke)
-    points_ws = R.fitted_stroke_ws(cam, line_ws, shape, width_factor=width).astype(np.float32)
-    U.add_stroke("Stroke", points_ws, delta_time)
-    return cam, points_ws.astype(np.float64)
+    rest_as = R.chain_rest_as(rig, ARM)
+    cam, points_ws, _ = R.camera_and_stroke(rig, rest_as, (0, 0, 1), FRAMES, stroke=stroke, width=width)
+    return cam, points_ws
 
 
 def bake(line, **settings):
     return U.bake(stroke="Stroke", armature="Rig", from_bone=line[0], to_bone=line[1], frames=FRAMES, **settings)
 
 
-def rig_state(rig, keyed=()):
-    """Everything of the rig a bake must leave alone: every bone's settings, every constraint (with its
-    influence and target), every pose bone's rotation mode and (off the keyed bones) channels, the
-    rig's custom properties (the IK/FK switches) and its drivers."""
-    anim = rig.animation_data
-    return {
-        "bones": [(b.name, b.parent.name if b.parent else None, b.use_connect, b.inherit_scale,
-                   b.use_inherit_rotation, b.use_local_location, tuple(b.head_local), tuple(b.tail_local))
-                  for b in rig.data.bones],
-        "constraints": [(pb.name, c.name, c.type, round(c.influence, 6), c.enabled, getattr(c, "subtarget", ""))
-                        for pb in rig.pose.bones for c in pb.constraints],
-        "modes": [(pb.name, pb.rotation_mode) for pb in rig.pose.bones],
-        "channels": [(pb.name, tuple(pb.location), tuple(pb.rotation_quaternion), tuple(pb.rotation_euler),
-                      tuple(pb.scale)) for pb in rig.pose.bones if pb.name not in keyed],
-        "properties": [(pb.name, k, float(pb[k])) for pb in rig.pose.bones for k in pb.keys()
-                       if isinstance(pb[k], (int, float))],
-        "drivers": 0 if anim is None else len(anim.drivers),
-    }
-
-
-def keyed_bones(rig):
-    return {R.bone_of(path) for path, _ in U.all_keys(rig)}
+rig_state = R.rig_state
+keyed_bones = R.keyed_bones
 
 
 def visible_joints_vp(rig, cam, frames):
     """Blender's evaluation of the whole rig at each frame: the DEF joints projected into the view
     plane, (F, J, 2)."""
-    ev = R.evaluate_frames(bpy.context.scene, rig, cam, frames)
-    joints_as = R.joints_from(ev, DEF_JOINTS)
-    out = []
-    for f in range(len(frames)):
-        m = ev["world_from_armature"][f]
-        joints_ws = joints_as[f] @ m[:3, :3].T + m[:3, 3]
-        out.append(R.to_view_plane(ev["world_from_camera"][f], joints_ws, orthographic=False))
-    return np.array(out), ev["world_from_camera"]
+    joints_vp, cams, _ = R.joints_vp(rig, cam, frames, DEF_JOINTS)
+    return joints_vp, cams
 
 
 def off_the_line(rig, cam, stroke_ws, summary):
@@ -113,14 +72,7 @@ def off_the_line(rig, cam, stroke_ws, summary):
     joint's target on the line of action, both over the stroke's projected length."""
     frames = range(FRAMES[0], FRAMES[1] + 1)
     joints_vp, cams = visible_joints_vp(rig, cam, frames)
-    to_line, to_target = [], []
-    for f in range(len(frames)):
-        stroke_vp = R.to_view_plane(cams[f], stroke_ws, orthographic=False)
-        size = R.polyline_length(stroke_vp)
-        d, _ = R.locate_on_polyline(stroke_vp, R.arc_length_parameter(stroke_vp), joints_vp[f])
-        to_line.append(d / size)
-        to_target.append(np.linalg.norm(joints_vp[f] - summary.targets_vp[f], axis=1) / size)
-    return np.array(to_line), np.array(to_target)
+    return R.distances_to_line(joints_vp, cams, stroke_ws, summary.targets_vp)
 
 
 @pytest.mark.parametrize("line", [ORG_LINE, FK_LINE], ids=["org-bones", "fk-controls"])
@@ -174,16 +126,7 @@ def test_sparse_keys_on_the_controls_stay_on_the_line():
 
 
 def refused(rig, line, *words, **settings):
-    before = rig_state(rig)
-    with pytest.raises(U.addon("errors").BakeError) as info:
-        bake(line, **settings)
-    text = str(info.value)
-    assert "\n" not in text
-    for word in words:
-        assert word in text, text
-    assert rig_state(rig) == before
-    assert keyed_bones(rig) == set()
-    return text
+    return R.refused(rig, lambda: bake(line, **settings), *words)
 
 
 @pytest.mark.parametrize("line", [ORG_LINE, ("DEF-upper_arm.L", "DEF-hand.L")], ids=["org-bones", "def-bones"])

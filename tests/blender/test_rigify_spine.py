@@ -31,15 +31,9 @@ LINES = {"def-bones": ("DEF-spine", "DEF-spine.003"), "org-bones": ("ORG-spine",
 
 def shot(rig, stroke="arc_steady", width=1.1):
     """A perspective camera at the rig's side and a recorded pen stroke across its spine."""
-    bones = rig.data.bones
-    rest_as = np.array([bones[b].head_local for b in SPINE] + [bones[SPINE[-1]].tail_local], dtype=np.float64)
-    line_ws = R.rest_line_ws(rig, rest_as)
-    cam = R.add_fitted_camera(line_ws, R.view_direction(line_ws, (0, 1, 0), tilt=0.2), orthographic=False,
-                              frames=FRAMES)
-    shape, delta_time = R.stroke_shape(stroke)
-    points_ws = R.fitted_stroke_ws(cam, line_ws, shape, width_factor=width).astype(np.float32)
-    U.add_stroke("Stroke", points_ws, delta_time)
-    return cam, points_ws.astype(np.float64)
+    cam, points_ws, _ = R.camera_and_stroke(rig, R.chain_rest_as(rig, SPINE), (0, 1, 0), FRAMES, stroke=stroke,
+                                            width=width)
+    return cam, points_ws
 
 
 def bake(line, **settings):
@@ -48,14 +42,7 @@ def bake(line, **settings):
 
 def def_joints_vp(rig, cam, frames):
     """Blender's evaluation of the whole rig at each frame: the DEF spine's joints in the view plane."""
-    ev = R.evaluate_frames(bpy.context.scene, rig, cam, frames)
-    joints_as = R.joints_from(ev, DEF_JOINTS)
-    out = []
-    for f in range(len(frames)):
-        m = ev["world_from_armature"][f]
-        joints_ws = joints_as[f] @ m[:3, :3].T + m[:3, 3]
-        out.append(R.to_view_plane(ev["world_from_camera"][f], joints_ws, orthographic=False))
-    return np.array(out), ev["world_from_camera"], np.asarray(joints_as)
+    return R.joints_vp(rig, cam, frames, DEF_JOINTS)
 
 
 def off_the_line(rig, cam, stroke_ws, summary):
@@ -63,17 +50,11 @@ def off_the_line(rig, cam, stroke_ws, summary):
     stroke's projected length; and the joints themselves."""
     frames = range(FRAMES[0], FRAMES[1] + 1)
     joints_vp, cams, joints_as = def_joints_vp(rig, cam, frames)
-    to_line, to_target = [], []
-    for f in range(len(frames)):
-        stroke_vp = R.to_view_plane(cams[f], stroke_ws, orthographic=False)
-        size = R.polyline_length(stroke_vp)
-        d, _ = R.locate_on_polyline(stroke_vp, R.arc_length_parameter(stroke_vp), joints_vp[f])
-        to_line.append(d / size)
-        to_target.append(np.linalg.norm(joints_vp[f] - summary.targets_vp[f], axis=1) / size)
+    to_line, to_target = R.distances_to_line(joints_vp, cams, stroke_ws, summary.targets_vp)
     rest = rig.data.bones
     size = sum(rest[b].length for b in SPINE)
     to_solved = np.linalg.norm(joints_as - summary.joints_as, axis=2) / size
-    return np.array(to_line), np.array(to_target), joints_vp, to_solved
+    return to_line, to_target, joints_vp, to_solved
 
 
 @pytest.mark.parametrize("bones", ["stretch", "rigid"])
@@ -122,16 +103,7 @@ def test_the_three_namings_write_the_same_keys():
 
 
 def refused(rig, line, *words, **settings):
-    before = rig_state(rig)
-    with pytest.raises(U.addon("errors").BakeError) as info:
-        bake(line, **settings)
-    text = str(info.value)
-    assert "\n" not in text
-    for word in words:
-        assert word in text, text
-    assert rig_state(rig) == before
-    assert keyed_bones(rig) == set()
-    return text
+    return R.refused(rig, lambda: bake(line, **settings), *words)
 
 
 @pytest.mark.parametrize("bone", ["hips", "chest"])
