@@ -19,7 +19,9 @@ import numpy as np
 import pytest
 
 import blender_util as U
-from gui_test_panel_stack import crop, in_view, park, screenshot, sidebar, to_screen, view3d, xdotool
+import gui_util as G
+from gui_test_panel_stack import crop, in_view, park, screenshot, to_screen
+from gui_util import sidebar, view3d, xdotool
 
 ops = U.addon("ops")
 
@@ -29,43 +31,29 @@ LIVE = {"error": None, "checks": {}}
 
 # --- Recording what the panel draws ------------------------------------------------------------------
 
-class _Recorder:
+class _Recorder(G.LayoutRecorder):
     """A UILayout passed through to the real one, recording the labels drawn: (kind, text, split),
     kind "label" or "prop" (a property's label, drawn in the split's label column when split)."""
 
     drop = set()  # operators not drawn (to find a button on screen: what changes without it)
 
-    def __init__(self, layout, seen):
-        object.__setattr__(self, "_layout", layout)
-        object.__setattr__(self, "_seen", seen)
+    def _skip(self, name, args):
+        return name == "operator" and args and args[0] in _Recorder.drop
 
-    def __getattr__(self, name):
-        attr = getattr(self._layout, name)
-        if not callable(attr):
-            return attr
-
-        def call(*args, **kw):
-            if name == "operator" and args and args[0] in _Recorder.drop:
-                return None
-            out = attr(*args, **kw)
-            split = self._layout.use_property_split
-            if kw.get("placeholder"):
-                self._seen.append(("placeholder", kw["placeholder"], split))
-            if name == "label":
-                self._seen.append(("label", kw.get("text", args[0] if args else ""), False))
-            elif name in ("prop", "prop_search") and len(args) >= 2:
-                text = kw.get("text")
-                if text is None:
-                    text = args[0].bl_rna.properties[args[1]].name
-                if text:
-                    self._seen.append(("prop", text, split))
-            elif name == "operator":
-                self._seen.append(("button", kw.get("text") or _op_label(args[0]), False))
-            return _Recorder(out, self._seen) if isinstance(out, bpy.types.UILayout) else out
-        return call
-
-    def __setattr__(self, name, value):
-        setattr(self._layout, name, value)
+    def _record(self, name, args, kw):
+        split = self._layout.use_property_split
+        if kw.get("placeholder"):
+            self._seen.append(("placeholder", kw["placeholder"], split))
+        if name == "label":
+            self._seen.append(("label", kw.get("text", args[0] if args else ""), False))
+        elif name in ("prop", "prop_search") and len(args) >= 2:
+            text = kw.get("text")
+            if text is None:
+                text = args[0].bl_rna.properties[args[1]].name
+            if text:
+                self._seen.append(("prop", text, split))
+        elif name == "operator":
+            self._seen.append(("button", kw.get("text") or _op_label(args[0]), False))
 
 
 def _op_label(idname):
@@ -96,21 +84,7 @@ class _Drawn:
         self.seen.clear()
 
     def _wrap(self, name, draw):
-        drawn = self
-
-        class Self:
-            def __init__(self, panel):
-                self.layout = _Recorder(panel.layout, drawn.seen[name])
-
-        def wrapped(panel, context):
-            drawn.calls[name] += 1
-            drawn.seen[name].clear()
-            try:
-                draw(Self(panel), context)
-            except Exception:
-                drawn.errors.append(f"{name}: {traceback.format_exc()}")
-                raise
-        return wrapped
+        return G.recorded_draw(name, draw, self.calls, self.errors, self.seen, _Recorder)
 
 
 # --- Reading the screen ----------------------------------------------------------------------------
@@ -219,12 +193,7 @@ def _draw_as_the_pen(gp, points):
         rx, ry = x - window.x - region.x, (height - y) - window.y - region.y
         world.append(tuple(region_2d_to_location_3d(region, rv3d, (rx, ry), gp.matrix_world.translation)))
     drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
-    drawing.add_strokes([len(world)])
-    data = drawing.attributes["position"].data
-    flat = np.empty(3 * len(data), np.float32)
-    data.foreach_get("vector", flat)
-    flat[len(flat) - 3 * len(world):] = np.asarray(world, np.float32).ravel()
-    data.foreach_set("vector", flat)
+    G.add_stroke_to(drawing, world)
 
 
 def arc_on_screen(region, height, box=None, n=30):
@@ -311,16 +280,9 @@ def live():
 
 def _live(drawn, reports):
     checks = LIVE["checks"]
-    yield from xdotool("key", "Escape")  # the splash
-    yield 1.0
-    yield from xdotool("key", "Escape")  # 4.3 opens it again, late
-    yield 1.0
+    bar = yield from G.open_sidebar()
     window, area, region = view3d()
     space = area.spaces.active
-    area.spaces[0].show_region_ui = True
-    yield 0.5
-    bar = sidebar()
-    bar.active_panel_category = "Space-Time"
     height = window.height
     checks["sidebar width"] = bar.width
     drawn.install()

@@ -25,6 +25,8 @@ import numpy as np
 import pytest
 
 import blender_util as U
+import gui_util as G
+from gui_util import sidebar, view3d, xdotool
 
 ui = U.addon("ui")
 
@@ -35,20 +37,6 @@ A, B = "b0-b3", "c0-c2"  # the two motions of Rig
 
 
 # --- The GUI ---------------------------------------------------------------------------------------
-
-def view3d():
-    for window in bpy.context.window_manager.windows:
-        for area in window.screen.areas:
-            if area.type == 'VIEW_3D':
-                region = next(r for r in area.regions if r.type == 'WINDOW')
-                return window, area, region
-    raise AssertionError("no 3D view in the GUI")
-
-
-def sidebar():
-    _, area, _ = view3d()
-    return next(r for r in area.regions if r.type == 'UI')
-
 
 def in_view():
     """The context of the panel's buttons: the 3D view (its main region, as a button's
@@ -143,13 +131,7 @@ def draw_on(gp_name, layer_name, frame, points):
     gp = bpy.data.objects[gp_name]
     layer = next(x for x in gp.data.layers if x.name == layer_name)
     keyframe = next((f for f in layer.frames if f.frame_number == frame), None) or layer.frames.new(frame)
-    drawing = keyframe.drawing
-    drawing.add_strokes([len(points)])
-    data = drawing.attributes["position"].data
-    flat = np.empty(3 * len(data), np.float32)
-    data.foreach_get("vector", flat)
-    flat[len(flat) - 3 * len(points):] = np.asarray(points, np.float32).ravel()
-    data.foreach_set("vector", flat)
+    G.add_stroke_to(keyframe.drawing, points)
 
 
 def new_motion(stroke, from_bone, to_bone, **settings):
@@ -292,27 +274,12 @@ def bone_keys(keys, prefix):
 LIVE = {"error": None, "shots": {}, "checks": {}}
 
 
-class _Recorder:
+class _Recorder(G.LayoutRecorder):
     """A UILayout passed through to the real one, recording every property drawn: (owner, name)."""
 
-    def __init__(self, layout, seen):
-        object.__setattr__(self, "_layout", layout)
-        object.__setattr__(self, "_seen", seen)
-
-    def __getattr__(self, name):
-        attr = getattr(self._layout, name)
-        if not callable(attr):
-            return attr
-
-        def call(*args, **kw):
-            out = attr(*args, **kw)
-            if name in ("prop", "prop_search") and args:
-                self._seen.append((args[0].as_pointer(), args[1]))
-            return _Recorder(out, self._seen) if isinstance(out, bpy.types.UILayout) else out
-        return call
-
-    def __setattr__(self, name, value):
-        setattr(self._layout, name, value)
+    def _record(self, name, args, kw):
+        if name in ("prop", "prop_search") and args:
+            self._seen.append((args[0].as_pointer(), args[1]))
 
 
 class _Drawn:
@@ -345,21 +312,7 @@ class _Drawn:
         self.items.clear()
 
     def _panel(self, name, draw):
-        drawn = self
-
-        class Self:
-            def __init__(self, panel):
-                self.layout = _Recorder(panel.layout, drawn.props[name])
-
-        def wrapped(panel, context):
-            drawn.calls[name] += 1
-            drawn.props[name].clear()
-            try:
-                draw(Self(panel), context)
-            except Exception:
-                drawn.errors.append(f"{name}: {traceback.format_exc()}")
-                raise
-        return wrapped
+        return G.recorded_draw(name, draw, self.calls, self.errors, self.props, _Recorder)
 
     def _item(self, name, draw_item):
         drawn = self
@@ -424,15 +377,6 @@ def changed_fraction(a, b):
     return float((a != b).any(axis=2).mean())
 
 
-def xdotool(*args):
-    """Real input through the X server: xdotool run in the background (Blender's event loop goes on,
-    as it must to see the input), waited for until it is sent."""
-    process = subprocess.Popen(["xdotool", *args])
-    while process.poll() is None:
-        yield 0.05
-    assert process.returncode == 0, f"xdotool {' '.join(args)} failed"
-
-
 def park():
     """The pointer over the 3D view's middle: no hover highlight or tooltip in the sidebar."""
     window, _, region = view3d()
@@ -467,15 +411,8 @@ def live():
 
 def _live(drawn):
     checks = LIVE["checks"]
-    yield from xdotool("key", "Escape")  # the splash
-    yield 1.0
-    yield from xdotool("key", "Escape")  # 4.3 opens it again, late
-    yield 1.0
+    bar = yield from G.open_sidebar()
     _, area, _ = view3d()
-    area.spaces[0].show_region_ui = True
-    yield 0.5
-    bar = sidebar()
-    bar.active_panel_category = "Space-Time"
     drawn.install()
     yield from park()
 

@@ -5,15 +5,7 @@ import bpy
 import numpy as np
 
 import blender_util as U
-
-
-def view3d():
-    for window in bpy.context.window_manager.windows:
-        for area in window.screen.areas:
-            if area.type == 'VIEW_3D':
-                region = next(r for r in area.regions if r.type == 'WINDOW')
-                return window, area, region
-    raise AssertionError("no 3D view in the GUI")
+from gui_util import view3d
 
 
 def build():

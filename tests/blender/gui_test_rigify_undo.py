@@ -4,21 +4,11 @@ no keys, every bone's and constraint's settings, the pose, the IK/FK switches an
 were (issue 12, point 5)."""
 
 import bpy
-import numpy as np
 
 import blender_util as U
+from gui_util import view3d
 import rig_util as R
-import test_hand_made_rigs as H
 import test_rigify_controls as RC
-
-
-def view3d():
-    for window in bpy.context.window_manager.windows:
-        for area in window.screen.areas:
-            if area.type == 'VIEW_3D':
-                region = next(r for r in area.regions if r.type == 'WINDOW')
-                return window, area, region
-    raise AssertionError("no 3D view in the GUI")
 
 
 def build():
@@ -29,37 +19,23 @@ def build():
         bpy.data.objects.remove(obj)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = RC.FRAMES
-    R.enable_rigify()
-    assert bpy.ops.object.armature_basic_human_metarig_add() == {'FINISHED'}
-    metarig = bpy.context.active_object
-    before = set(bpy.data.objects)
-    assert bpy.ops.pose.rigify_generate() == {'FINISHED'}
-    (rig,) = [o for o in set(bpy.data.objects) - before if o.type == 'ARMATURE']
-    rig.name = "Rig"
-    metarig.hide_set(True)
-    bpy.context.view_layer.objects.active = rig
+    rig = R.generate_rigify()
     RC.set_fk(rig)
-    bones = rig.data.bones
-    rest_as = np.array([bones["ORG-upper_arm.L"].head_local, bones["ORG-forearm.L"].head_local,
-                        bones["ORG-hand.L"].head_local, bones["ORG-hand.L"].tail_local], dtype=np.float64)
-    line_ws = R.rest_line_ws(rig, rest_as)
-    cam = R.add_fitted_camera(line_ws, R.view_direction(line_ws, (0, 0, 1), tilt=0.2), orthographic=False,
-                              frames=RC.FRAMES)
+    rest_as = R.chain_rest_as(rig, RC.ARM)
+    cam, _, gp = R.camera_and_stroke(rig, rest_as, (0, 0, 1), RC.FRAMES, timed=False)
     scene.camera = cam
-    shape, _ = R.stroke_shape("arc_steady")
-    gp = U.add_stroke("Stroke", R.fitted_stroke_ws(cam, line_ws, shape, width_factor=1.1))
     s = scene.spacetime_sketch
     s.stroke, s.armature, s.from_bone, s.to_bone = gp, rig, RC.ORG_LINE[0], RC.ORG_LINE[1]
     return rig
 
 
 def whole_rig(rig):
-    """The rig as a bake could change it: H.rig_state (every bone and constraint setting, the pose, the
+    """The rig as a bake could change it: R.rig_state with every setting (every bone and constraint setting, the pose, the
     switches), its animation data and the file's actions in use."""
     anim = rig.animation_data
     drivers = [] if anim is None else [(fc.data_path, fc.array_index, fc.driver.expression) for fc in anim.drivers]
     return {
-        "rig": H.rig_state(rig),
+        "rig": R.rig_state(rig, every_setting=True),
         "action": None if anim is None or anim.action is None else anim.action.name,
         "keys": len(U.all_keys(rig)),
         "drivers": drivers,
