@@ -20,8 +20,7 @@ import pytest
 
 import blender_util as U
 import gui_util as G
-from gui_test_panel_stack import crop, in_view, park, screenshot, to_screen
-from gui_util import sidebar, view3d, xdotool
+from gui_util import click, crop, in_view, park, press, screenshot, to_screen, view3d, xdotool
 
 ops = U.addon("ops")
 
@@ -235,9 +234,7 @@ def click_bake(drawn, bar, settle, baked):
         yield from settle()
         height = bpy.context.window_manager.windows[0].height
         x, y = to_screen(bar, bar.width * 0.25, rows[0] + 10, height)
-        yield from xdotool("mousemove", str(x), str(y))
-        yield 0.3
-        yield from xdotool("click", "1")
+        yield from click(x, y)
         for _ in range(100):
             yield 0.1
             if baked():
@@ -376,11 +373,6 @@ def _live(drawn, reports):
     checks["bake 2 report"] = dict(reports[-1]) if len(reports) > 1 else None
     checks["bake 2 status"] = changed_columns(before_bake, status_bar(shot))
     checks["status width"] = status_bar(shot).shape[1]
-
-
-def press(name, **props):
-    with in_view():
-        return getattr(bpy.ops.spacetime_sketch, name)('INVOKE_DEFAULT', True, **props)
 
 
 # --- The tests: what live() saw ----------------------------------------------------------------------

@@ -17,7 +17,6 @@ context, each call its own undo step)."""
 
 import collections
 import os
-import subprocess
 import traceback
 
 import bpy
@@ -26,7 +25,7 @@ import pytest
 
 import blender_util as U
 import gui_util as G
-from gui_util import sidebar, view3d, xdotool
+from gui_util import click, crop, in_view, park, press, screenshot, shots_dir, to_screen, view3d, xdotool
 
 ui = U.addon("ui")
 
@@ -37,20 +36,6 @@ A, B = "b0-b3", "c0-c2"  # the two motions of Rig
 
 
 # --- The GUI ---------------------------------------------------------------------------------------
-
-def in_view():
-    """The context of the panel's buttons: the 3D view (its main region, as a button's
-    INVOKE_REGION_WIN call has it)."""
-    window, area, region = view3d()
-    return bpy.context.temp_override(window=window, area=area, region=region)
-
-
-def press(name, **props):
-    """A button of the panel: the operator invoked in the 3D view, pushing its undo step as a button
-    does. Returns its result."""
-    with in_view():
-        return getattr(bpy.ops.spacetime_sketch, name)('INVOKE_DEFAULT', True, **props)
-
 
 def push(message):
     with in_view():
@@ -271,7 +256,7 @@ def bone_keys(keys, prefix):
 
 # --- live(): the panel as Blender draws it, screenshots, real input ---------------------------------------
 
-LIVE = {"error": None, "shots": {}, "checks": {}}
+LIVE = {"error": None, "checks": {}}
 
 
 class _Recorder(G.LayoutRecorder):
@@ -330,43 +315,6 @@ class _Drawn:
         return wrapped
 
 
-def shots_dir():
-    return os.path.join(U.tmp_dir(), "screenshots")
-
-
-def screenshot(name):
-    """The whole X screen as Blender drew it (ImageMagick's import), kept in the test's tmp dir and read
-    back: pixels H x W x 3 (uint8), row 0 at the top. Blender's window fills the screen."""
-    path = os.path.join(shots_dir(), f"{name.replace(' ', '-')}.png")
-    subprocess.run(["import", "-window", "root", path], check=True, timeout=60, capture_output=True)
-    image = bpy.data.images.load(path, check_existing=False)
-    try:
-        w, h = image.size
-        flat = np.empty(w * h * image.channels, np.float32)
-        image.pixels.foreach_get(flat)
-        pixels = flat.reshape(h, w, image.channels)[::-1, :, :3]
-    finally:
-        bpy.data.images.remove(image)
-    pixels = np.round(pixels * 255).astype(np.uint8)
-    window = bpy.context.window_manager.windows[0]
-    assert (window.x, window.y, window.width, window.height) == (0, 0, w, h), "the window does not fill the screen"
-    LIVE["shots"][name] = path
-    return pixels
-
-
-def region_box(region, screen_height):
-    """(top, bottom, left, right) of a region in the screenshot (X's rows from the top)."""
-    window = bpy.context.window_manager.windows[0]
-    left = window.x + region.x
-    bottom = screen_height - (window.y + region.y)
-    return bottom - region.height, bottom, left, left + region.width
-
-
-def crop(pixels, region):
-    top, bottom, left, right = region_box(region, pixels.shape[0])
-    return pixels[top:bottom, left:right]
-
-
 def changed_rows(a, b):
     """The rows (from the region's top) where the panels in two crops of the sidebar differ (the
     tabs and the scroll bar at its right edge left out)."""
@@ -375,19 +323,6 @@ def changed_rows(a, b):
 
 def changed_fraction(a, b):
     return float((a != b).any(axis=2).mean())
-
-
-def park():
-    """The pointer over the 3D view's middle: no hover highlight or tooltip in the sidebar."""
-    window, _, region = view3d()
-    height = window.height
-    x, y = to_screen(region, region.width // 3, region.height // 2, height)
-    yield from xdotool("mousemove", str(x), str(y))
-
-
-def to_screen(region, x, y_from_top, screen_height):
-    top, _, left, _ = region_box(region, screen_height)
-    return int(left + x), int(top + y_from_top)
 
 
 def live():
@@ -500,9 +435,7 @@ def _live_rename(drawn, bar, area, settle):
         y, x, _ = yield from _find_row(bar, settle, rename, what)
         sx, sy = to_screen(bar, x, y, height)
         stack_before, keys_before = stack_state(), keys_state()
-        yield from xdotool("mousemove", str(sx), str(sy))
-        yield 0.3
-        yield from xdotool("click", "--repeat", "2", "--delay", "60", "1")
+        yield from click(sx, sy, "--repeat", "2", "--delay", "60", "1")
         yield 0.8
         new = f"Renamed {what}"
         yield from xdotool("key", "ctrl+a")  # all of the old name, whatever the double-click selected
@@ -550,9 +483,7 @@ def _live_mute(drawn, bar, area, settle):
     y, _, left = yield from _find_row(bar, settle, rename, "muted layer")
     before = {"stack": stack_state(), "keys": keys_state()}
     sx, sy = to_screen(bar, left - 18, y, height)  # the eye, left of the name
-    yield from xdotool("mousemove", str(sx), str(sy))
-    yield 0.3
-    yield from xdotool("click", "1")
+    yield from click(sx, sy)
     yield 1.0
     yield from park()
     yield from settle()
@@ -598,9 +529,7 @@ def _click_header(bar, settle, name):
     height = bpy.context.window_manager.windows[0].height
     top, bottom = yield from _header(bar, settle, name)
     x, y = to_screen(bar, bar.width // 2, (top + bottom) // 2, height)
-    yield from xdotool("mousemove", str(x), str(y))
-    yield 0.3
-    yield from xdotool("click", "1")
+    yield from click(x, y)
     yield 0.5
     yield from park()
     yield from settle()
@@ -727,7 +656,7 @@ def test_the_screenshots_show_the_sidebar_and_its_changes():
         assert colours > 20, f"the sidebar looks blank ({name}): {colours} colours"
     assert crops["empty vs no motions"] > 0.002, crops
     assert crops["no motions vs two motions"] > 0.02, crops
-    for path in LIVE["shots"].values():
+    for path in G.SHOTS.values():
         assert os.path.getsize(path) > 10000, path
 
 
@@ -947,7 +876,7 @@ def test_over_sketching_in_the_gui():
 
 def test_keep_the_screenshots():
     """Not a check: the screenshots stay in the test's tmp dir (listed here)."""
-    for path in LIVE["shots"].values():
+    for path in G.SHOTS.values():
         assert os.path.isfile(path)
-    print("screenshots:", *sorted(LIVE["shots"].values()), sep="\n  ")
+    print("screenshots:", *sorted(G.SHOTS.values()), sep="\n  ")
     print("live checks:", *(f"{k}: {v}" for k, v in LIVE["checks"].items()), sep="\n  ")

@@ -1,11 +1,16 @@
 """Helpers for the GUI tests (gui_test_*.py, run by run_gui.py; test code, not shipped): the 3D view
 of the window, and the panels' draw wrapped to record what it draws."""
 
+import os
 import subprocess
 import traceback
 
 import bpy
 import numpy as np
+
+import blender_util as U
+
+SHOTS = {}  # the screenshots taken, by name: their paths
 
 
 def view3d():
@@ -107,3 +112,75 @@ def add_stroke_to(drawing, points):
     data.foreach_get("vector", flat)
     flat[len(flat) - 3 * len(points):] = np.asarray(points, np.float32).ravel()
     data.foreach_set("vector", flat)
+
+
+def in_view():
+    """The context of the panel's buttons: the 3D view (its main region, as a button's
+    INVOKE_REGION_WIN call has it)."""
+    window, area, region = view3d()
+    return bpy.context.temp_override(window=window, area=area, region=region)
+
+
+def press(name, **props):
+    """A button of the panel: the operator invoked in the 3D view, pushing its undo step as a button
+    does. Returns its result."""
+    with in_view():
+        return getattr(bpy.ops.spacetime_sketch, name)('INVOKE_DEFAULT', True, **props)
+
+
+def shots_dir():
+    return os.path.join(U.tmp_dir(), "screenshots")
+
+
+def screenshot(name):
+    """The whole X screen as Blender drew it (ImageMagick's import), kept in the test's tmp dir and read
+    back: pixels H x W x 3 (uint8), row 0 at the top. Blender's window fills the screen."""
+    path = os.path.join(shots_dir(), f"{name.replace(' ', '-')}.png")
+    subprocess.run(["import", "-window", "root", path], check=True, timeout=60, capture_output=True)
+    image = bpy.data.images.load(path, check_existing=False)
+    try:
+        w, h = image.size
+        flat = np.empty(w * h * image.channels, np.float32)
+        image.pixels.foreach_get(flat)
+        pixels = flat.reshape(h, w, image.channels)[::-1, :, :3]
+    finally:
+        bpy.data.images.remove(image)
+    pixels = np.round(pixels * 255).astype(np.uint8)
+    window = bpy.context.window_manager.windows[0]
+    assert (window.x, window.y, window.width, window.height) == (0, 0, w, h), "the window does not fill the screen"
+    SHOTS[name] = path
+    return pixels
+
+
+def region_box(region, screen_height):
+    """(top, bottom, left, right) of a region in the screenshot (X's rows from the top)."""
+    window = bpy.context.window_manager.windows[0]
+    left = window.x + region.x
+    bottom = screen_height - (window.y + region.y)
+    return bottom - region.height, bottom, left, left + region.width
+
+
+def crop(pixels, region):
+    top, bottom, left, right = region_box(region, pixels.shape[0])
+    return pixels[top:bottom, left:right]
+
+
+def park():
+    """The pointer over the 3D view's middle: no hover highlight or tooltip in the sidebar."""
+    window, _, region = view3d()
+    height = window.height
+    x, y = to_screen(region, region.width // 3, region.height // 2, height)
+    yield from xdotool("mousemove", str(x), str(y))
+
+
+def to_screen(region, x, y_from_top, screen_height):
+    top, _, left, _ = region_box(region, screen_height)
+    return int(left + x), int(top + y_from_top)
+
+
+def click(x, y, *button):
+    """A real click at screen point (x, y): the pointer moved there first, and given time to be seen
+    there (hover) before the button goes down; button: xdotool's click arguments (default: "1")."""
+    yield from xdotool("mousemove", str(x), str(y))
+    yield 0.3
+    yield from xdotool("click", *(button or ("1",)))
