@@ -5,6 +5,7 @@ import importlib
 import json
 import os
 import subprocess
+import sys
 
 import bpy
 import numpy as np
@@ -49,7 +50,15 @@ def panel_bake(gp, arm, from_bone, to_bone, **settings):
 def run_command(blend, *args):
     """`blender -b blend --command spacetime_sketch ARGS` in a separate process, as a render farm runs it."""
     cmd = [bpy.app.binary_path, "-b", blend, "--command", "spacetime_sketch", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
+    if r.returncode < 0 and "Unhandled SIGBUS caught" in r.stderr:
+        # Blender's own handler for a bus error outside any mapped .blend (a mapped library's page
+        # lost under the loaded clean-machine CI, seen once in 4.3 before our code ran): said and run
+        # again once; a crash of ours crashes twice and fails.
+        print(f"run_command: Blender died of SIGBUS before printing anything ({r.stdout!r}); running it again once",
+              file=sys.stderr)
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
+    return r
 
 
 def digest(path):
