@@ -165,14 +165,15 @@ def commit(gathered, pending):
         keys_out = ChainKeys(g.arm, g.gp.name, chain, g.common, g.frames, sparse=g.key_tolerance is not None,
                              connected=g.connected, keep_settings=g.controls is not None)
     try:
-        if g.key_tolerance is not None and g.spine is None:  # while the key fit runs: the flat channels' keys, and the others' made
+        converter = g.spine if g.spine is not None else g.curl
+        if g.key_tolerance is not None and converter is None:  # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
             keys_out.make_sparse()
         result = pending.result()
-        if g.spine is not None:
-            converted = g.spine.convert(result)
+        if converter is not None:  # the core's line turned into the controls' own channels
+            converted = converter.convert(result)
             if g.key_tolerance is not None:  # the controls' own keys, the core's key frames among them
-                converted["sparse"] = g.spine.sparse(converted, g.key_tolerance, result["sparse"]["frames"])
+                converted["sparse"] = converter.sparse(converted, g.key_tolerance, result["sparse"]["frames"])
             result = converted
     except BakeError:
         keys_out.discard()

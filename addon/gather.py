@@ -47,6 +47,7 @@ class Gathered:
     controls: object = None     # controls.ControlLine when the line was mapped to its controls (settings kept)
     connected: list = None      # per line bone, whether its head is held at its parent's tail (as the core takes it)
     spine: object = None        # spine.SpineLine when the line is solved on its visible chain and keyed on its controls
+    curl: object = None         # tail.TailLine when the controls' line is solved plain and their curl undone after
 
     @property
     def chain(self):
@@ -341,7 +342,7 @@ def gather(context, motion, arm):
     bones = arm.data.bones
     names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
                                       motion.from_bone, motion.to_bone, f"armature {arm.name!r}")
-    from . import controls, rig_safety, spine
+    from . import controls, rig_safety, spine, tail
     # A line named by what the animator sees (ORG/DEF bones, or controls through mechanism bones):
     # the controls that move it, when they are a chain in disguise (else one line refusing it), or
     # a visible chain whose segments are each carried by one control hanging from an anchor (the
@@ -349,7 +350,13 @@ def gather(context, motion, arm):
     spine_line, mapping = None, None
     if rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones)):
         spine_line = spine.resolve(arm, motion.from_bone, motion.to_bone, set(s.allow_bones), context)
-    if spine_line is None:
+    tail_line = None
+    if spine_line is None and rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones)):
+        # Rigify's tail: its controls' curl undone on their plain chain (safety checked there).
+        tail_line = tail.resolve(context, arm, names, set(s.allow_bones), (motion.from_bone, motion.to_bone))
+    if tail_line is not None:
+        mapping = tail_line.mapping
+    elif spine_line is None:
         mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))
     if spine_line is not None:
         rig_safety.check_untouched(arm, spine_line.controls, set(s.allow_bones))
@@ -358,8 +365,9 @@ def gather(context, motion, arm):
                      f"{spine_line.visible[0]}..{spine_line.visible[-1]}")
     if mapping is not None:
         names, common = mapping.names, mapping.common
-        notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}")
-    if spine_line is None:
+        notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}"
+                     + (" (their curl taken out of their own rotations)" if tail_line is not None else ""))
+    if spine_line is None and tail_line is None:
         rig_safety.check_untouched(arm, names, set(s.allow_bones))
     chain = [bones[n] for n in names]
     ancestor = chain[common]
@@ -499,7 +507,7 @@ def gather(context, motion, arm):
                     layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
-                    connected=connected_line, spine=spine_line)
+                    connected=connected_line, spine=spine_line, curl=tail_line)
 
 
 def _reference(rig, base, layers, layer, key, frame, default_span):

@@ -136,29 +136,8 @@ class SpineLine:
         return converted
 
     def sparse(self, converted, tolerance, forced=()):
-        """Sparse keys of the controls' channels (converted: convert()'s), as the core's result gives
-        them ("sparse": frames, handles, channels (K, m, 10) value / left_value / right_value), fitted
-        within `tolerance` of the line's length: the channels weighed by how far an error in them can
-        move a joint (a quaternion component by twice the line's length, a scale by its length, a
-        location by itself), the core's own key frames (contacts, parts, over-sketched keys) kept."""
-        import spacetime_sketch_native as native
-        dense = np.asarray(converted["channels"], dtype=np.float64)
-        frames, m = dense.shape[0], dense.shape[1]
-        weight = np.tile(np.r_[np.full(4, 2.0), np.ones(3), np.full(3, 1.0 / self.size)], m)
-        fit = native.fit_sparse_keys(np.ascontiguousarray(dense.reshape(frames, -1) * weight), float(tolerance),
-                                     [int(f) for f in (forced if forced is not None else ())])
-        k = len(fit["frames"])
-
-        def block(values):
-            return (np.asarray(values) / weight).reshape(k, m, 10)
-        channels = {"value": block(fit["values"]), "left_value": block(fit["left_value"]),
-                    "right_value": block(fit["right_value"])}
-        out = {"frames": np.asarray(fit["frames"]), "left_frame": np.asarray(fit["left_frame"]),
-               "right_frame": np.asarray(fit["right_frame"]), "channels": channels,
-               "max_error": float(fit["max_error"]), "tolerance": tolerance}
-        for name, (a, b) in {"rotation": (0, 4), "scale": (4, 7), "location": (7, 10)}.items():
-            out[name] = {field: v[..., a:b] for field, v in channels.items()}
-        return out
+        """Sparse keys of the controls' channels (converted: convert()'s): fit_channels'."""
+        return fit_channels(converted["channels"], tolerance, forced, self.size)
 
     def _offset(self, above_pose_as, name):
         """(F, 4, 4): where control `name` stands with an identity basis, its keyed control above posed
@@ -168,6 +147,32 @@ class SpineLine:
             pose = pose @ (np.linalg.inv(self.rest_as[parent]) @ self.rest_as[bone])
             parent = bone
         return pose
+
+
+def fit_channels(channels, tolerance, forced, size):
+    """Sparse keys of keyed controls' channels (F, m, 10), as the core's result gives them ("sparse":
+    frames, handles, channels (K, m, 10) value / left_value / right_value), fitted within `tolerance`
+    of the line's length (size): the channels weighed by how far an error in them can move a joint (a
+    quaternion component by twice the line's length, a scale by its length, a location by itself),
+    the core's own key frames (contacts, parts, over-sketched keys) kept."""
+    import spacetime_sketch_native as native
+    dense = np.asarray(channels, dtype=np.float64)
+    frames, m = dense.shape[0], dense.shape[1]
+    weight = np.tile(np.r_[np.full(4, 2.0), np.ones(3), np.full(3, 1.0 / size)], m)
+    fit = native.fit_sparse_keys(np.ascontiguousarray(dense.reshape(frames, -1) * weight), float(tolerance),
+                                 [int(f) for f in (forced if forced is not None else ())])
+    k = len(fit["frames"])
+
+    def block(values):
+        return (np.asarray(values) / weight).reshape(k, m, 10)
+    channels = {"value": block(fit["values"]), "left_value": block(fit["left_value"]),
+                "right_value": block(fit["right_value"])}
+    out = {"frames": np.asarray(fit["frames"]), "left_frame": np.asarray(fit["left_frame"]),
+           "right_frame": np.asarray(fit["right_frame"]), "channels": channels,
+           "max_error": float(fit["max_error"]), "tolerance": tolerance}
+    for name, (a, b) in {"rotation": (0, 4), "scale": (4, 7), "location": (7, 10)}.items():
+        out[name] = {field: v[..., a:b] for field, v in channels.items()}
+    return out
 
 
 def _matrices(q):
