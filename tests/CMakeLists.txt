@@ -206,3 +206,28 @@ add_custom_command(OUTPUT ${_demo}/oversketch.png
   VERBATIM)
 add_custom_target(demo-oversketch DEPENDS ${_demo}/oversketch.png)
 add_dependencies(demo-oversketch extension_zip)
+
+# The production-rig picture: Rigify's Basic Human generated headless, its limbs posed in a leap
+# (rigify_scene.py), its DEF spine baked along the recorded pen arc (arc-length timing: the spine
+# keeps its length), rendered as onion skins with frame 49 in focus.
+set(_rigify ${_demo}/rigify)
+add_custom_command(OUTPUT ${_demo}/rigify.png
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${_rigify}
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/rigify_scene.py
+          -- ${CMAKE_CURRENT_SOURCE_DIR}/data/strokes/arc_steady.json ${_rigify}/shot.blend
+  COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_PACKAGING_BLENDER} -DUSER_RESOURCES=${_rigify}/user -DZIP=${STS_ZIP}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
+  COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${_rigify}/user
+          ${STS_PACKAGING_BLENDER} -b ${_rigify}/shot.blend --command spacetime_sketch bake
+          --stroke Stroke --armature Rig --chain DEF-spine:DEF-spine.003 --scene-range --timing arc
+          --output ${_rigify}/baked.blend
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1 ${_rigify}/baked.blend
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py -- ${_demo}/rigify.png 24 --highlight 49
+          --label "a generated Rigify Basic Human, its spine's controls baked from one stroke" --label-at bottom
+  DEPENDS ${STS_ZIP} ${CMAKE_CURRENT_SOURCE_DIR}/demo/rigify_scene.py ${CMAKE_CURRENT_SOURCE_DIR}/demo/make_scene.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py ${CMAKE_CURRENT_SOURCE_DIR}/data/strokes/arc_steady.json
+  COMMENT "Demo: bake a generated Rigify spine along the example arc headless, render build/demo/rigify.png"
+  VERBATIM)
+add_custom_target(demo-rigify DEPENDS ${_demo}/rigify.png)
+add_dependencies(demo-rigify extension_zip)
