@@ -355,6 +355,10 @@ def gather(context, motion, arm):
         # Rigify's tail: its controls' curl undone on their plain chain (safety checked there).
         tail_line = tail.resolve(context, arm, names, set(s.allow_bones), (motion.from_bone, motion.to_bone))
     if tail_line is not None:
+        if not use_keys:
+            raise BakeError(f"the tail {tail_line.controls[0]!r}..{tail_line.controls[-1]!r} turns about its base, which "
+                            f"the body holds: a space-time curve would carry it along; draw it as key lines (a stroke "
+                            f"on each of two or more keyframes of one layer), or bake the spine")
         mapping = tail_line.mapping
     elif spine_line is None:
         mapping = controls.resolve(context, arm, names, common, set(s.allow_bones))

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import compat, rig_safety
+from .rotations import basis_channels, fit_channels, make_continuous, quat_matrices
 from .errors import BakeError
 
 SPAN_TOLERANCE = 1e-3   # relative to the visible line's rest length: a control spans a segment
@@ -89,7 +90,7 @@ class SpineLine:
         rest_r = self.rest_seg_as[:, :3, :3]
         # World rotations of the virtual segments (a plain chain from its root, parent identity,
         # children inheriting rotation).
-        local_r = _matrices(rot)                                      # (F, n, 3, 3)
+        local_r = quat_matrices(rot)                                      # (F, n, 3, 3)
         seg_r = np.empty_like(local_r)
         seg_r[:, 0] = rest_r[0] @ local_r[:, 0]
         for k in range(1, n):
@@ -107,7 +108,7 @@ class SpineLine:
         pose_as[self.anchor] = anchor_pose
         out = np.zeros((frames, len(self.controls), 10))
         basis = np.linalg.inv(np.repeat(at_rest[None], frames, 0)) @ anchor_pose
-        out[:, 0] = _channels(basis)
+        out[:, 0] = basis_channels(basis)
         for name in self.topdown[1:]:  # (each after the control it hangs from)
             m, k = self.controls.index(name), order[name]
             target = np.repeat(np.eye(4)[None], frames, axis=0)
@@ -124,12 +125,12 @@ class SpineLine:
             target[:, :3, 3] = joints_as[:, self.head_joint[k]]
             offset = self._offset(pose_as[self.above[name]], name)
             basis = np.linalg.inv(offset) @ target
-            channels = _channels(basis)
+            channels = basis_channels(basis)
             if np.abs(channels[:, 7:]).max() <= 1e-6 * self.size:
                 channels[:, 7:] = 0.0  # its head held where its links put it
             out[:, m] = channels
             pose_as[name] = target
-        _continuous(out[:, :, :4])
+        make_continuous(out[:, :, :4])
         converted = dict(result)
         converted["channels"] = out
         converted["rotation"], converted["scale"], converted["location"] = out[..., :4], out[..., 4:7], out[..., 7:]
@@ -147,93 +148,6 @@ class SpineLine:
             pose = pose @ (np.linalg.inv(self.rest_as[parent]) @ self.rest_as[bone])
             parent = bone
         return pose
-
-
-def fit_channels(channels, tolerance, forced, size):
-    """Sparse keys of keyed controls' channels (F, m, 10), as the core's result gives them ("sparse":
-    frames, handles, channels (K, m, 10) value / left_value / right_value), fitted within `tolerance`
-    of the line's length (size): the channels weighed by how far an error in them can move a joint (a
-    quaternion component by twice the line's length, a scale by its length, a location by itself),
-    the core's own key frames (contacts, parts, over-sketched keys) kept."""
-    import spacetime_sketch_native as native
-    dense = np.asarray(channels, dtype=np.float64)
-    frames, m = dense.shape[0], dense.shape[1]
-    weight = np.tile(np.r_[np.full(4, 2.0), np.ones(3), np.full(3, 1.0 / size)], m)
-    fit = native.fit_sparse_keys(np.ascontiguousarray(dense.reshape(frames, -1) * weight), float(tolerance),
-                                 [int(f) for f in (forced if forced is not None else ())])
-    k = len(fit["frames"])
-
-    def block(values):
-        return (np.asarray(values) / weight).reshape(k, m, 10)
-    channels = {"value": block(fit["values"]), "left_value": block(fit["left_value"]),
-                "right_value": block(fit["right_value"])}
-    out = {"frames": np.asarray(fit["frames"]), "left_frame": np.asarray(fit["left_frame"]),
-           "right_frame": np.asarray(fit["right_frame"]), "channels": channels,
-           "max_error": float(fit["max_error"]), "tolerance": tolerance}
-    for name, (a, b) in {"rotation": (0, 4), "scale": (4, 7), "location": (7, 10)}.items():
-        out[name] = {field: v[..., a:b] for field, v in channels.items()}
-    return out
-
-
-def _matrices(q):
-    """(..., 4) unit quaternions w x y z as (..., 3, 3) rotation matrices."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
-
-
-def _quaternions(r):
-    """(F, 3, 3) rotation matrices as (F, 4) quaternions w x y z (Shepperd's method, vectorized)."""
-    m = r
-    trace = np.trace(m, axis1=-2, axis2=-1)
-    cands = np.stack([trace, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], -1)
-    pick = np.argmax(cands, axis=-1)
-    out = np.empty(r.shape[:-2] + (4,))
-    d21, d02, d10 = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
-    s01, s02, s12 = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
-    for p, diag in enumerate((None, 0, 1, 2)):
-        at = pick == p
-        if not at.any():
-            continue
-        if diag is None:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + trace[at], 1e-300))
-            out[at] = np.column_stack([0.25 * s, d21[at] / s, d02[at] / s, d10[at] / s])
-        elif diag == 0:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + m[at, 0, 0] - m[at, 1, 1] - m[at, 2, 2], 1e-300))
-            out[at] = np.column_stack([d21[at] / s, 0.25 * s, s01[at] / s, s02[at] / s])
-        elif diag == 1:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + m[at, 1, 1] - m[at, 0, 0] - m[at, 2, 2], 1e-300))
-            out[at] = np.column_stack([d02[at] / s, s01[at] / s, 0.25 * s, s12[at] / s])
-        else:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + m[at, 2, 2] - m[at, 0, 0] - m[at, 1, 1], 1e-300))
-            out[at] = np.column_stack([d10[at] / s, s02[at] / s, s12[at] / s, 0.25 * s])
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
-
-
-def _channels(basis):
-    """(F, 4, 4) local matrices (rotation . scale, no shear) as (F, 10) channels: w x y z, scale, location."""
-    linear = basis[:, :3, :3]
-    scale = np.linalg.norm(linear, axis=1)                       # column norms
-    rotation = linear / scale[:, None, :]
-    out = np.empty((basis.shape[0], 10))
-    out[:, :4] = _quaternions(rotation)
-    out[:, 4:7] = scale
-    out[:, 7:] = basis[:, :3, 3]
-    return out
-
-
-def _continuous(q):
-    """Quaternions (F, m, 4) made continuous over the frames (each the sign nearer the one before),
-    the first with w >= 0, in place."""
-    first = np.where(q[0, :, 0] < 0.0, -1.0, 1.0)
-    q[0] *= first[:, None]
-    if len(q) > 1:
-        flips = np.einsum("fmk,fmk->fm", q[1:], q[:-1]) < 0.0      # (F - 1, m): against the one before
-        sign = np.cumprod(np.where(flips, -1.0, 1.0), axis=0)
-        q[1:] *= sign[:, :, None]
 
 
 def _mat(bone):
@@ -393,7 +307,6 @@ def resolve(arm, first, last, allowed=(), context=None):
         return None
     # The links: rigid rest offsets (no pose, driver or keys of their own; their constraints copy
     # the local transform of bones at rest).
-    evaluated = None
     for c in segment_controls:
         for link in paths[c]:
             pb, bone = arm.pose.bones[link], bones[link]
@@ -491,7 +404,7 @@ def _probe_pose(line):
     angles = 0.15 + 0.1 * np.arange(n)
     rot = np.column_stack([np.cos(angles / 2), np.sin(angles / 2)[:, None] * axis[None, :]])
     scale = np.tile([1.0, 1.15, 1.0], (n, 1))
-    local_r = _matrices(rot)
+    local_r = quat_matrices(rot)
     joints = [rest[0, :3, 3] + line.size * np.array([0.05, 0.03, -0.02])]
     world = rest[0, :3, :3] @ local_r[0]
     for k in range(n):

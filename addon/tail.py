@@ -30,11 +30,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import compat, rig_safety
+from . import rig_safety
 from .chain import resolve_body_line
 from .controls import ControlLine
 from .errors import BakeError
-from .spine import _continuous, _matrices, _quaternions, fit_channels
+from .rotations import fit_channels, make_continuous, matrix_quaternions, quat_matrices
 
 JOINT_TOLERANCE = 1e-3  # relative to the line's rest length: joints that are "the same"
 POSE_TOLERANCE = 1e-5
@@ -58,10 +58,10 @@ def xz_part(r, use=(True, False, True)):
     z = np.arctan2(r[..., 1, 0], r[..., 0, 0])
     x, y, z = (a if u else np.zeros_like(a) for a, u in zip((x, y, z), use))
 
-    def about(axis, angle):
+    def about(axis, angle):  # the right-handed rotation about a coordinate axis
         c, s = np.cos(angle), np.sin(angle)
         m = np.zeros(angle.shape + (3, 3))
-        i, j = [k for k in range(3) if k != axis]
+        i, j = (axis + 1) % 3, (axis + 2) % 3   # (y, z) for x, (z, x) for y, (x, y) for z
         m[..., axis, axis] = 1.0
         m[..., i, i], m[..., j, j] = c, c
         m[..., i, j], m[..., j, i] = -s, s
@@ -84,13 +84,13 @@ class TailLine:
 
     def own_rotations(self, effective):
         """(F, n, 4) effective local rotations (w x y z) as the controls' own channels: (F, n, 4)."""
-        e = _matrices(np.asarray(effective, dtype=np.float64))
+        e = quat_matrices(np.asarray(effective, dtype=np.float64))
         copied = np.empty_like(e)
         copied[:, 0] = xz_part(np.broadcast_to(self.master_r, e[:, 0].shape), self.use[0])
         for i in range(1, e.shape[1]):
             copied[:, i] = xz_part(e[:, i - 1], self.use[i])
-        own = _quaternions((np.swapaxes(copied, -1, -2) @ e).reshape(-1, 3, 3)).reshape(e.shape[:2] + (4,))
-        _continuous(own)
+        own = matrix_quaternions((np.swapaxes(copied, -1, -2) @ e).reshape(-1, 3, 3)).reshape(e.shape[:2] + (4,))
+        make_continuous(own)
         return own
 
     def convert(self, result):
@@ -219,6 +219,7 @@ def resolve(context, arm, names, allowed=(), ends=None):
     master = curls[controls[0]].subtarget
     if master not in bones:
         raise BakeError(f"{where}: its first control copies {master!r}, which the armature does not have")
+    from . import compat  # (bpy: the rest of this module needs none)
     mpb = pose[master]
     keyed = compat.bone_keyed_channels(arm, master)
     if keyed or any(_acting(c) for c in mpb.constraints):
@@ -271,7 +272,7 @@ def probe(context, arm, line):
         arm.update_tag()
     # The plain chain's joints: each control's effective rotation about its held head.
     rest = [np.array(bones[c].matrix_local, dtype=np.float64) for c in names]
-    local_r = _matrices(effective[0])
+    local_r = quat_matrices(effective[0])
     pose_as, joints = None, []
     for k in range(n):
         basis = np.eye(4)

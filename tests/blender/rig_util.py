@@ -510,12 +510,23 @@ def bone_of(data_path):
 
 # --- Generated Rigify rigs, their shots, and what a bake must leave alone -------------------------------
 
-def generate_rigify(metarig_add="armature_basic_human_metarig_add", make_active=True):
+def generate_rigify(metarig_add="armature_basic_human_metarig_add", make_active=True, without_face=False):
     """The rig Rigify generates (headless) from the metarig that bpy.ops.object.<metarig_add> adds,
-    named Rig; the metarig hidden; the rig made the active object unless make_active is False."""
+    named Rig; the metarig (kept, hidden: rigify_parts reads it) named Metarig; the rig made the
+    active object unless make_active is False. without_face: the metarig's face rigs (faces.*)
+    removed first (they take most of a Human's, Wolf's or Cat's generation time: 45-62 s)."""
     enable_rigify()
     assert getattr(bpy.ops.object, metarig_add)() == {'FINISHED'}
     metarig = bpy.context.active_object
+    metarig.name = "Metarig"
+    if without_face:
+        faces = [pb.name for pb in metarig.pose.bones if pb.rigify_type.startswith("faces.")]
+        bpy.ops.object.mode_set(mode='EDIT')
+        edit = metarig.data.edit_bones
+        for name in faces:
+            for bone in [edit[name]] + list(edit[name].children_recursive):
+                edit.remove(bone)
+        bpy.ops.object.mode_set(mode='OBJECT')
     before = set(bpy.data.objects)
     assert bpy.ops.pose.rigify_generate() == {'FINISHED'}
     (rig,) = [o for o in set(bpy.data.objects) - before if o.type == 'ARMATURE']
@@ -524,6 +535,23 @@ def generate_rigify(metarig_add="armature_basic_human_metarig_add", make_active=
     if make_active:
         bpy.context.view_layer.objects.active = rig
     return rig
+
+
+def rigify_parts(metarig):
+    """{rig type: [the metarig's bones it covers, from the one that carries the type along its
+    connected single children]} of a metarig, e.g. {"spines.basic_tail": [["spine.002", "spine.001",
+    "spine"]]} (the Shark's tail, base to tip)."""
+    types = {pb.name: pb.rigify_type for pb in metarig.pose.bones if pb.rigify_type}
+    parts = {}
+    for name, kind in types.items():
+        chain = [name]
+        while True:
+            kids = [c for c in metarig.data.bones[chain[-1]].children if c.use_connect]
+            if len(kids) != 1 or kids[0].name in types:
+                break
+            chain.append(kids[0].name)
+        parts.setdefault(kind, []).append(chain)
+    return parts
 
 
 def chain_rest_as(rig, names):
