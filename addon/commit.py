@@ -18,6 +18,7 @@ from . import compat
 from .errors import BakeError
 from .gather import _enum_identifiers, connected as _connected
 from .keys import BezierKeys, LinearKeys, replace_keys_bezier_many, replace_keys_many
+from .rotations import EULER_ORDERS, fit_channels, rotation_channels
 
 
 @dataclass
@@ -166,7 +167,9 @@ def commit(gathered, pending):
                              connected=g.connected, keep_settings=g.controls is not None)
     try:
         converter = g.spine if g.spine is not None else g.curl
-        if g.key_tolerance is not None and converter is None:  # while the key fit runs: the flat channels' keys, and the others' made
+        kept_modes = any(keys_out.kept_modes)  # controls rotating in Euler or axis-angle: their own channels
+        if g.key_tolerance is not None and converter is None and not kept_modes:
+            # while the key fit runs: the flat channels' keys, and the others' made
             keys_out.write_constant(*pending.constant_channels())
             keys_out.make_sparse()
         result = pending.result()
@@ -175,6 +178,8 @@ def commit(gathered, pending):
             if g.key_tolerance is not None:  # the controls' own keys, the core's key frames among them
                 converted["sparse"] = converter.sparse(converted, g.key_tolerance, result["sparse"]["frames"])
             result = converted
+        if kept_modes:
+            result = in_rotation_modes(result, keys_out.kept_modes, sum(b.length for b in chain), g.key_tolerance)
     except BakeError:
         keys_out.discard()
         raise
@@ -229,11 +234,32 @@ def _pose_arrays(arm, names):
     rows = [row_of[name] for name in names]
     location = np.empty(3 * len(row_of), np.float32)
     pose_bones.foreach_get("location", location)
-    modes = np.empty(len(row_of), np.uint8)
+    modes = np.empty(len(row_of), np.int32)  # (AXIS_ANGLE is -1)
     pose_bones.foreach_get("rotation_mode", modes)
     identifiers = _enum_identifiers(bpy.types.PoseBone, "rotation_mode")
     paths = [f'pose.bones["{bpy.utils.escape_identifier(name)}"]' for name in names]
     return paths, location.reshape(-1, 3)[rows], [identifiers[int(modes[r])] for r in rows]
+
+
+_ROTATION_PROPS = {"AXIS_ANGLE": ("rotation_axis_angle", "rotation", 4)}
+_ROTATION_PROPS.update({order: ("rotation_euler", "rotation", 3) for order in EULER_ORDERS})
+
+
+def in_rotation_modes(result, modes, size, tolerance=None):
+    """The result's channels with each bone's quaternions turned into its kept rotation mode's
+    channels (modes: per bone, an Euler order, AXIS_ANGLE, or None for quaternions), and its sparse
+    keys fitted anew on those channels (within `tolerance` of the line's length `size`, the core's
+    key frames kept) when it has them: a copy."""
+    channels = np.array(result["channels"], dtype=np.float64)
+    for i, mode in enumerate(modes):
+        if mode is not None:
+            channels[:, i, :4] = rotation_channels(channels[:, i, :4], mode)
+    out = dict(result)
+    out["channels"] = channels
+    out["rotation"], out["scale"], out["location"] = channels[..., :4], channels[..., 4:7], channels[..., 7:]
+    if result.get("sparse") is not None:
+        out["sparse"] = fit_channels(channels, tolerance, result["sparse"]["frames"], size)
+    return out
 
 
 def _moves(chain, common, index, has_location, connected=None):
@@ -279,10 +305,14 @@ class ChainKeys:
         self._fcurves, self._columns = [], []  # the F-curves written, and (result name, bone, component) of each
         self._maybe_location = []  # bones whose location keys depend on the solve
         self._paths, location, self._rotation_modes = _pose_arrays(arm, [b.name for b in chain])
+        # Kept rotation modes (a rig's controls): the keys go into the bone's own rotation channels.
+        self.kept_modes = [mode if self._keep_settings and mode != 'QUATERNION' else None
+                           for mode in self._rotation_modes]
         for i, base in enumerate(self._paths):
             location_path = base + ".location"
             has_location = bool(location[i].any()) or any(self._channels.get(location_path, k) for k in range(3))
-            props = [("rotation_quaternion", "rotation", 4), ("scale", "scale", 3)]
+            props = [_ROTATION_PROPS.get(self.kept_modes[i], ("rotation_quaternion", "rotation", 4)),
+                     ("scale", "scale", 3)]
             moves = _moves(chain, common, i, has_location, self._connected)
             if self._only is not None:
                 props = [p for p in props if p[1] in self._only[i]]

@@ -429,11 +429,5 @@ def resolve(context, arm, names, common, allowed=()):
     for name, (owner, c) in r.stretch.items():
         if name in follows:
             _check_stretch(r, arm, name, owner, c, controls.index(follows[name]), controls, connected, top)
-    for name in controls:
-        mode = arm.pose.bones[name].rotation_mode
-        if mode != 'QUATERNION':
-            raise BakeError(f"control {name!r} rotates in {mode} (Euler or axis-angle): a bake keys quaternions and "
-                            "keeps the controls' rotation modes, so it only keys quaternion controls for now; set its "
-                            "rotation mode to Quaternion to bake it")
     return ControlLine(names=controls, common=top, inherit_scale=inherit, connected=connected, follows=follows,
                        links=links, asked=list(names))

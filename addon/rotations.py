@@ -91,3 +91,57 @@ def make_continuous(q):
         flips = np.einsum("fmk,fmk->fm", q[1:], q[:-1]) < 0.0      # (F - 1, m): against the one before
         sign = np.cumprod(np.where(flips, -1.0, 1.0), axis=0)
         q[1:] *= sign[:, :, None]
+
+
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def euler_from_matrices(r, order):
+    """(F, 3, 3) rotation matrices as Blender's Euler angles (F, 3) [x, y, z] in rotation mode
+    `order` ('XYZ': X applied first, R = Rz . Ry . Rx), each frame's the solution nearest the frame
+    before (as Blender's compatible Euler: the other solution of the same rotation, and turns of 2 pi,
+    chosen so the angles stay continuous), the first frame's the principal one (middle angle in
+    [-pi/2, pi/2])."""
+    i, j, k = ("XYZ".index(a) for a in order)
+    sign = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+    a = np.arctan2(sign * r[:, k, j], r[:, k, k])
+    b = np.arcsin(np.clip(-sign * r[:, k, i], -1.0, 1.0))
+    c = np.arctan2(sign * r[:, j, i], r[:, i, i])
+    first = np.column_stack([a, b, c])                       # angles about axes i, j, k
+    second = np.column_stack([a + np.pi, np.pi - b, c + np.pi])
+    out = np.empty_like(first)
+    previous = None
+    for f in range(len(first)):
+        if previous is None:
+            out[f] = first[f]
+        else:
+            candidates = [s + 2.0 * np.pi * np.round((previous - s) / (2.0 * np.pi)) for s in (first[f], second[f])]
+            out[f] = min(candidates, key=lambda s: np.abs(s - previous).sum())
+        previous = out[f]
+    euler = np.empty_like(out)
+    euler[:, [i, j, k]] = out
+    return euler
+
+
+def axis_angle_from_quaternions(q):
+    """(F, 4) unit quaternions (w x y z, continuous over the frames) as Blender's axis-angle channels
+    (F, 4): angle, then the axis (the identity: angle 0 about y, as Blender keeps it)."""
+    q = q * np.where(q[:, :1] < 0.0, -1.0, 1.0)
+    s = np.linalg.norm(q[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(s, q[:, 0])
+    axis = np.where(s[:, None] > 1e-12, q[:, 1:] / np.maximum(s, 1e-300)[:, None], [0.0, 1.0, 0.0])
+    return np.column_stack([angle, axis])
+
+
+def rotation_channels(q, mode):
+    """(F, 4) quaternions as the rotation channels of a bone in rotation mode `mode`: (F, 4), the
+    first 3 Euler angles (the fourth 0) for an Euler mode, angle and axis for AXIS_ANGLE, the
+    quaternions themselves for QUATERNION."""
+    q = np.asarray(q, dtype=np.float64)
+    if mode == 'QUATERNION':
+        return q.copy()
+    if mode == 'AXIS_ANGLE':
+        return axis_angle_from_quaternions(q)
+    out = np.zeros_like(q)
+    out[:, :3] = euler_from_matrices(quat_matrices(q), mode)
+    return out

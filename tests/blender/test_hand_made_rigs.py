@@ -264,3 +264,47 @@ def test_a_game_rig_bakes_on_its_own_bones():
     assert moved > 0.05, moved
     assert to_target.max() < EXACT, to_target.max()
     assert to_line.max() < EXACT, to_line.max()
+
+
+# --- Controls in Euler and axis-angle rotation (issue 12, point 3: keep the rig's rotation modes) ------
+
+MODES = {"ctrl_0": "XYZ", "ctrl_1": "ZXY", "ctrl_2": "AXIS_ANGLE", "ctrl_3": "YZX"}
+MODE_PATHS = {"XYZ": "rotation_euler", "ZXY": "rotation_euler", "YZX": "rotation_euler",
+              "AXIS_ANGLE": "rotation_axis_angle"}
+
+
+@pytest.mark.parametrize("keys", ["every-frame", "sparse"])
+def test_controls_in_euler_and_axis_angle_are_keyed_in_their_own_channels(keys):
+    rig, cam, stroke_ws = puppet()
+    for name, mode in MODES.items():
+        rig.pose.bones[name].rotation_mode = mode
+    before = rig_state(rig, keyed=CONTROLS)
+    summary = bake(DEFORM, keys=keys)
+    assert summary.chain == CONTROLS and summary.changed_settings == {}, summary.changed_settings
+    assert rig_state(rig, keyed=CONTROLS) == before  # (the rotation modes among the settings)
+    assert {name: rig.pose.bones[name].rotation_mode for name in MODES} == MODES
+    # Each control's rotation keys are in its own mode's channels, and only there.
+    rotation_paths = {}
+    for fc in R.fcurves(rig):
+        prop = fc.data_path.rsplit(".", 1)[1]
+        if prop.startswith("rotation"):
+            rotation_paths.setdefault(R.bone_of(fc.data_path), set()).add(prop)
+    assert rotation_paths == {name: {MODE_PATHS[mode]} for name, mode in MODES.items()}, rotation_paths
+    if keys == "sparse":
+        counts = [len(fc.keyframe_points) for fc in R.fcurves(rig)]
+        assert max(counts) < FRAMES[1] - FRAMES[0] + 1, counts
+    # Blender's evaluation of the deform chain (through those channels) lies on the drawn line.
+    to_line, to_target, moved = off_the_line(rig, cam, stroke_ws, summary, DEFORM)
+    assert moved > 0.05, moved
+    limit = EXACT if keys == "every-frame" else 0.02
+    assert to_target.max() < limit, to_target.max()
+    assert to_line.max() < limit, to_line.max()
+
+
+def test_a_bone_in_axis_angle_elsewhere_in_the_rig_does_not_stop_a_bake():
+    """(Reading the rig's rotation modes in bulk used to fail on AXIS_ANGLE, whose value is -1.)"""
+    rig, cam, stroke_ws = game()
+    rig.pose.bones["pelvis"].rotation_mode = 'AXIS_ANGLE'
+    summary = bake(GAME)
+    assert summary.chain == GAME
+    assert rig.pose.bones["pelvis"].rotation_mode == 'AXIS_ANGLE'

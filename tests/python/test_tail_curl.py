@@ -57,3 +57,34 @@ def test_own_rotations_give_back_the_solved_ones_through_the_curl(use):
     # (and the curl matters: keying the solved rotations themselves would be wrong)
     assert np.abs(quat_matrices(effective) - own).max() > 0.05
     assert matrix_quaternions(own.reshape(-1, 3, 3)).shape == (frames * n, 4)
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_euler_angles_in_every_order_recompose_the_rotation_and_stay_continuous(order):
+    from spacetime_sketch.rotations import euler_from_matrices
+
+    def compose(euler):  # Blender: the first axis of the order applied first
+        m = np.eye(3)
+        for axis in ("XYZ".index(a) for a in order):
+            m = about(axis, euler[axis]) @ m
+        return m
+    # A turn that sweeps past where the principal angles wrap (the first axis goes round 1.5 turns).
+    t = np.linspace(0.0, 1.0, 200)
+    first = "XYZ".index(order[0])
+    truth = np.zeros((len(t), 3))
+    truth[:, first] = 3.0 * np.pi * t
+    truth[:, "XYZ".index(order[1])] = 0.4 * np.sin(5 * t)
+    truth[:, "XYZ".index(order[2])] = 0.3 * t
+    r = np.array([compose(e) for e in truth])
+    got = euler_from_matrices(r, order)
+    for f in range(len(t)):
+        np.testing.assert_allclose(compose(got[f]), r[f], atol=1e-10)
+    assert np.abs(np.diff(got, axis=0)).max() < 0.1  # no jump of 2 pi or to the other solution
+    np.testing.assert_allclose(got, truth, atol=1e-9)
+
+
+def test_axis_angle_channels():
+    from spacetime_sketch.rotations import axis_angle_from_quaternions
+    q = np.array([[1.0, 0, 0, 0], [np.cos(0.4), 0, 0, np.sin(0.4)], [-np.cos(0.4), 0, 0, -np.sin(0.4)]])
+    np.testing.assert_allclose(axis_angle_from_quaternions(q), [[0, 0, 1, 0], [0.8, 0, 0, 1], [0.8, 0, 0, 1]],
+                               atol=1e-12)
