@@ -315,9 +315,10 @@ def test_allow_bone_on_the_command_line_lets_the_bake_through():
 # --- The bug: a Rigify rig's FK spine ----------------------------------------------------------------
 
 def generated_human_rig():
-    """The rig Rigify generates from its Human metarig (headless), a camera and a stroke."""
+    """The rig Rigify generates from its Human metarig (headless), a camera and a stroke. Its face
+    is left out: it plays no part in the spine, and takes 50 of the 54 s the Human takes to generate."""
     U.new_scene()
-    rig = R.generate_rigify("armature_human_metarig_add", make_active=False)
+    rig = R.generate_rigify("armature_human_metarig_add", make_active=False, without_face=True)
     camera_and_stroke()
     return rig
 
