@@ -1,7 +1,8 @@
 """In Blender's GUI (the undo stack needs a window): a bake on a generated Rigify rig's FK arm, named by
-its ORG bones, is one undo step, and one Ctrl+Z (ed.undo) restores the whole rig exactly: no action,
-no keys, every bone's and constraint's settings, the pose, the IK/FK switches and the drivers as they
-were (issue 12, point 5)."""
+its ORG bones, or on its spine, named by its DEF bones (solved on the visible chain, keyed on torso and
+the FK controls, after a probe that poses the controls and puts them back), is one undo step, and one
+Ctrl+Z (ed.undo) restores the whole rig exactly: no action, no keys, every bone's and constraint's
+settings, the pose, the IK/FK switches and the drivers as they were (issue 12, point 5)."""
 
 import bpy
 
@@ -11,21 +12,25 @@ import rig_util as R
 import test_rigify_controls as RC
 
 
-def build():
+SPINE = ["DEF-spine", "DEF-spine.001", "DEF-spine.002", "DEF-spine.003"]
+SPINE_CONTROLS = {"torso", "spine_fk", "spine_fk.001", "spine_fk.002", "spine_fk.003"}
+
+
+def build(line=RC.ORG_LINE, visible=RC.ARM, hint=(0, 0, 1)):
     """Rigify's Basic Human generated (not U.new_scene(): reloading the home file under a live UI would
-    swap the window's screen), its left arm in FK, a camera across the arm and a stroke (no pen timing:
-    the bake takes the scene's range)."""
+    swap the window's screen), its left arm in FK, a camera across the line's visible bones and a
+    stroke (no pen timing: the bake takes the scene's range)."""
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = RC.FRAMES
     rig = R.generate_rigify()
     RC.set_fk(rig)
-    rest_as = R.chain_rest_as(rig, RC.ARM)
-    cam, _, gp = R.camera_and_stroke(rig, rest_as, (0, 0, 1), RC.FRAMES, timed=False)
+    rest_as = R.chain_rest_as(rig, visible)
+    cam, _, gp = R.camera_and_stroke(rig, rest_as, hint, RC.FRAMES, timed=False)
     scene.camera = cam
     s = scene.spacetime_sketch
-    s.stroke, s.armature, s.from_bone, s.to_bone = gp, rig, RC.ORG_LINE[0], RC.ORG_LINE[1]
+    s.stroke, s.armature, s.from_bone, s.to_bone = gp, rig, line[0], line[-1]
     return rig
 
 
@@ -43,18 +48,26 @@ def whole_rig(rig):
     }
 
 
-def test_a_bake_on_the_rigify_fk_arm_is_undone_whole():
+def baked_and_undone(keyed, **shot):
     window, area, region = view3d()
     with bpy.context.temp_override(window=window, area=area, region=region):
-        rig = build()
+        rig = build(**shot)
         before = whole_rig(rig)
         bpy.ops.ed.undo_push(message="rig built")
         assert bpy.ops.spacetime_sketch.bake('EXEC_DEFAULT', True) == {'FINISHED'}
         rig = bpy.data.objects["Rig"]
-        # The bake did something: the FK controls are keyed (only them).
+        # The bake did something: the controls are keyed (only them).
         assert rig.animation_data is not None and rig.animation_data.action is not None
-        assert {R.bone_of(path) for path, _ in U.all_keys(rig)} == set(RC.CONTROLS)
+        assert {R.bone_of(path) for path, _ in U.all_keys(rig)} == set(keyed)
         assert whole_rig(rig) != before
         bpy.ops.ed.undo()
     rig = bpy.data.objects["Rig"]  # undo reloads the data: look it up again
     assert whole_rig(rig) == before
+
+
+def test_a_bake_on_the_rigify_fk_arm_is_undone_whole():
+    baked_and_undone(RC.CONTROLS)
+
+
+def test_a_bake_on_the_rigify_spine_is_undone_whole():
+    baked_and_undone(SPINE_CONTROLS, line=(SPINE[0], SPINE[-1]), visible=SPINE, hint=(0, 1, 0))
