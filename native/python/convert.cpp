@@ -237,11 +237,30 @@ sts::SketchedKey sketched_key(const py::dict& d, const std::string& what, bool o
   return key;
 }
 
+sts::WaveLayer wave_layer(Fields& f, bool orthographic) {
+  sts::WaveLayer wave;
+  wave.points_ws = points3(f, "points_ws");
+  wave.camera.world_from_camera = mat4(f.array("world_from_camera", {4, 4}));
+  wave.camera.orthographic = orthographic;
+  wave.cycles = f.value_or<double>("cycles", 1.0);
+  wave.travel = choice<sts::WaveDloa::Travel>(
+      f.value_or<std::string>("travel", "head_to_tail"), "a wave's travel",
+      {{"head_to_tail", sts::WaveDloa::Travel::kHeadToTail}, {"tail_to_head", sts::WaveDloa::Travel::kTailToHead}});
+  wave.amplitude = f.value_or<double>("amplitude", 1.0);
+  if (f.has("influence")) {
+    const Array in = f.array("influence", {4});  // start, peak, hold, end (time units; +-inf allowed)
+    wave.influence = sts::Influence{in.at(0), in.at(1), in.at(3), in.at(2)};
+  }
+  f.done();
+  return wave;
+}
+
 sts::Layer layer_of(const py::dict& d, size_t index, bool orthographic) {
   const std::string what = "layer " + std::to_string(index + 1);
   Fields f(d, what);
   const auto kind = f.value<std::string>("kind");
-  if (kind != "sketch") throw std::invalid_argument(what + "'s kind must be 'sketch', not '" + kind + "'");
+  if (kind == "wave") return wave_layer(f, orthographic);
+  if (kind != "sketch") throw std::invalid_argument(what + "'s kind must be 'sketch' or 'wave', not '" + kind + "'");
   sts::SketchLayer layer;
   const py::sequence keys = f.get("keys");
   f.done();

@@ -118,7 +118,11 @@ layers (list of dicts, bottom first; leave muted ones out): {"kind": "sketch", "
   nearest to the key), "points_ws": N by 3, "world_from_camera": 4 by 4 at the key's frame,
   "before", "after": the interval of influence each side in time units (None: up to the
   neighbouring key, else default_span), "relative": bool, "reference_vp": R by 2 and
-  "reference_s": R (relative keys: the line underneath when the key was made, see line_at)}]}.
+  "reference_s": R (relative keys: the line underneath when the key was made, see line_at)}]}, or
+  {"kind": "wave", "points_ws": N by 3, "world_from_camera": 4 by 4 at the frame it was drawn on,
+  "cycles": turns over the range (1), "travel": "head_to_tail" (default) or "tail_to_head",
+  "amplitude": scale of its angles (1), "influence": (start, peak, hold, end) in time units (the
+  weight rises from start to peak, holds, falls to 0 at end; omitted: 1 everywhere)}.
 default_span: a key's interval each side when it has no neighbour there (time units).
 key_tolerance: when given, also fit sparse Bezier keys (one set of key frames for the whole line,
   contacts, part boundaries and over-sketched keys among them) keeping every joint within

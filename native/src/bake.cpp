@@ -196,6 +196,9 @@ struct Bake::Stack {
     size_t replaced = 0;
     Points2 reference_vp;
     Eigen::VectorXd reference_s;
+    bool wave = false;                  // a wave layer's one node (key_vp: the wave, projected)
+    double window = 0.0;
+    WaveDloa::Options wave_options;
   };
   std::vector<Node> nodes;              // layers bottom first, each layer's keys in time order
   DloaPtr full;                         // the whole stack in the first view
@@ -261,11 +264,59 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
     KeyframedDloa check(stack.key_lines);  // its checks (times increasing), before the layers use them
   }
 
+  // The body's rest length as the first frame's camera sees it (a wave's window is measured by it).
+  auto rest_length_in_first_view = [&] {
+    const Points3 joints_as = rig.chain.joints_as();
+    Points3 joints_ws(joints_as.rows(), 3);
+    for (Eigen::Index j = 0; j < joints_as.rows(); ++j) {
+      joints_ws.row(j) = (world_from_armature_[0] * joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
+    }
+    const Points2 vp = project_all(first_view, joints_ws);
+    double length = 0.0;
+    for (Eigen::Index j = 1; j < vp.rows(); ++j) length += (vp.row(j) - vp.row(j - 1)).norm();
+    return length;
+  };
+
   // The layers' keys: times, intervals, orientation, in stack order. Each node's line underneath
   // (for its orientation) is the stack built so far.
   out.layer_keys.assign(in.layers.size(), {});
   bool only_sketches_below = true;  // key lines can still be replaced
   for (size_t l = 0; l < in.layers.size(); ++l) {
+    if (const auto* wave = std::get_if<WaveLayer>(&in.layers[l])) {
+      only_sketches_below = false;
+      const std::string what = "the wave of layer " + std::to_string(l + 1);
+      if (wave->points_ws.rows() < 2 || !wave->points_ws.allFinite()) {
+        throw std::invalid_argument(what + " needs at least 2 finite points");
+      }
+      Stack::Node node;
+      node.layer = l;
+      node.wave = true;
+      node.key_vp = project_all(wave->camera, wave->points_ws);
+      double wave_length = 0.0;
+      for (Eigen::Index j = 1; j < node.key_vp.rows(); ++j) {
+        wave_length += (node.key_vp.row(j) - node.key_vp.row(j - 1)).norm();
+      }
+      const double body_length = rest_length_in_first_view();
+      if (!(wave_length > 0.0)) throw std::invalid_argument(what + " has no length as its camera sees it");
+      node.window = body_length / wave_length;
+      if (node.window > 1.0) {
+        std::ostringstream msg;
+        msg.precision(3);
+        msg << what << " is shorter than the body line as the camera sees it (body " << body_length << ", wave "
+            << wave_length << " in view-plane units): draw the wave at least as long as the body";
+        throw std::invalid_argument(msg.str());
+      }
+      if (!std::isfinite(wave->cycles) || !std::isfinite(wave->amplitude)) {
+        throw std::invalid_argument(what + ": its cycles and amplitude must be finite");
+      }
+      const Influence& in_w = wave->influence;
+      if (!(in_w.start <= in_w.peak && in_w.hold >= 0.0 && in_w.peak + in_w.hold <= in_w.end)) {
+        throw std::invalid_argument(what + ": its interval of influence needs start <= peak <= peak + hold <= end");
+      }
+      node.wave_options = WaveDloa::Options{wave->cycles, wave->travel, wave->amplitude, wave->influence};
+      stack.nodes.push_back(std::move(node));
+      continue;
+    }
     const auto* layer = std::get_if<SketchLayer>(&in.layers[l]);
     if (layer == nullptr) {
       only_sketches_below = false;
@@ -396,7 +447,9 @@ DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {
   for (auto it = stack.nodes.begin(); it != applied; ++it) {
     const Stack::Node& node = *it;
     if (node.layer >= layers || node.replaces) continue;
-    if (node.relative) {
+    if (node.wave) {
+      line = std::make_shared<const WaveDloa>(line, node.key_vp, node.window, node.wave_options);
+    } else if (node.relative) {
       line = std::make_shared<const RelativeKeyDloa>(line, node.key_vp, node.reference_vp, node.reference_s,
                                                      node.influence);
     } else {

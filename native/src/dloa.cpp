@@ -403,6 +403,67 @@ PolarLine RelativeKeyDloa::at(double t, const Eigen::VectorXd& s) const {
   return line;
 }
 
+WaveDloa::WaveDloa(DloaPtr base, const Points2& wave_vp, double window, Options options)
+    : base_(std::move(base)), wave_(wave_vp), window_(window), options_(options) {
+  if (!base_) throw std::invalid_argument("a wave needs a line of action underneath");
+  if (wave_.rows() < 2 || !wave_.allFinite()) throw std::invalid_argument("a wave needs at least 2 finite points");
+  if (!(window_ > 0.0 && window_ <= 1.0 + 1e-9)) {
+    throw std::invalid_argument("the body is longer than the wave stroke: draw the wave at least as long as the body");
+  }
+  if (!std::isfinite(options_.cycles) || !std::isfinite(options_.amplitude)) {
+    throw std::invalid_argument("a wave's cycles and amplitude must be finite");
+  }
+  const Eigen::Index n = wave_.rows();
+  arc_.resize(n);
+  arc_(0) = 0.0;
+  for (Eigen::Index j = 1; j < n; ++j) arc_(j) = arc_(j - 1) + (wave_.row(j) - wave_.row(j - 1)).norm();
+  if (!(arc_(n - 1) > 0.0)) throw std::invalid_argument("a wave stroke needs a length");
+  arc_ /= arc_(n - 1);
+  reference_ = (wave_.row(n - 1) - wave_.row(0)).transpose();
+  if (!(reference_.norm() > 0.0)) {
+    throw std::invalid_argument("a wave stroke must not end where it starts (its reference axis has no direction)");
+  }
+}
+
+Vec2 WaveDloa::extended(double u) const {
+  const double turns = std::floor(u);
+  const double f = u - turns;
+  const Eigen::Index n = wave_.rows();
+  // (arc_ is increasing from 0 to 1: the segment holding f)
+  const auto* begin = arc_.data();
+  Eigen::Index j = std::upper_bound(begin, begin + n, f) - begin;
+  j = std::clamp<Eigen::Index>(j, 1, n - 1);
+  const double seg = arc_(j) - arc_(j - 1);
+  const double a = seg > 0.0 ? std::clamp((f - arc_(j - 1)) / seg, 0.0, 1.0) : 1.0;
+  const Vec2 point = ((1.0 - a) * wave_.row(j - 1) + a * wave_.row(j)).transpose();
+  return point + turns * reference_;
+}
+
+Eigen::VectorXd WaveDloa::offsets(double t, const Eigen::VectorXd& s) const {
+  check_parameters(s);
+  const double phase = options_.cycles * t;
+  const double sign = options_.travel == Travel::kHeadToTail ? -1.0 : 1.0;
+  const Vec2 x = reference_.normalized();
+  Eigen::VectorXd out(s.size() - 1);
+  Vec2 previous = extended(window_ * s(0) + sign * phase);
+  for (Eigen::Index k = 0; k + 1 < s.size(); ++k) {
+    const Vec2 next = extended(window_ * s(k + 1) + sign * phase);
+    const Vec2 chord = next - previous;
+    out(k) = std::atan2(x.x() * chord.y() - x.y() * chord.x(), x.dot(chord));
+    previous = next;
+  }
+  return out;
+}
+
+PolarLine WaveDloa::at(double t, const Eigen::VectorXd& s) const {
+  PolarLine line = base_->at(t, s);
+  const double w = options_.amplitude * options_.influence.weight(t);
+  if (w == 0.0) return line;
+  line.angle += w * offsets(t, s);
+  line.direction.resize(0, 2);  // the angles changed: the cached directions no longer hold
+  return line;
+}
+
 TrajectoryCorrection::TrajectoryCorrection(DloaPtr base, std::function<Vec2(double)> trajectory, Influence influence)
     : base_(std::move(base)), trajectory_(std::move(trajectory)), influence_(influence) {
   if (!base_ || !trajectory_) throw std::invalid_argument("a trajectory correction needs a line and a trajectory");

@@ -97,8 +97,20 @@ struct SketchLayer {
   std::vector<SketchedKey> keys;
 };
 
-// The kinds of layer that stack over a base (waves, twists and secondary lines join here).
-using Layer = std::variant<SketchLayer>;
+// A wave curve (Sec. 5.2): one stroke, drawn through `camera`, that travels through the line of
+// everything below it (WaveDloa). Its window is the body's rest length in the first frame's view
+// over the wave's length in its own view: the wave must be drawn at least as long as the body.
+struct WaveLayer {
+  Points3 points_ws;                  // #N >= 2, world space, in drawing order
+  Camera camera;                      // the camera at the frame it was drawn on
+  double cycles = 1.0;                // turns of the window along the wave over the motion's range
+  WaveDloa::Travel travel = WaveDloa::Travel::kHeadToTail;
+  double amplitude = 1.0;
+  Influence influence = WaveDloa::Options{}.influence;  // in time units; weight 1 everywhere by default
+};
+
+// The kinds of layer that stack over a base (twists and secondary lines join here).
+using Layer = std::variant<SketchLayer, WaveLayer>;
 
 struct BakeInput {
   Rig rig;

@@ -177,6 +177,43 @@ class RelativeKeyDloa : public Dloa {
   mutable std::shared_ptr<const Offset> cache_;
 };
 
+// A wave curve (Sec. 5.2; notes §4): a relative, layered refinement that travels through the line.
+// The wave stroke c (in the view plane, parameterised by arc-length fraction u) is extended
+// periodically, c(u + 1) = c(u) + x_ref with x_ref = c(1) - c(0), and a window of width b (the
+// body's length over the wave's) slides along it: w(s, t) = b s - phase(t) (head to tail: a crest
+// moves from s = 0 towards s = 1) or b s + phase(t) (tail to head), phase(t) = cycles t. Each
+// segment k of the query (s_k to s_k+1) gets the angle of the wave's chord over its window,
+// Δθ_k(t) = ∠(x_ref, c(w(s_k+1, t)) - c(w(s_k, t))), times amplitude and the influence's weight at
+// t, added to the angle of the line underneath; lengths and the root are the line's. So the
+// motion underneath stays editable (any base, any layers below), two waves add, and the wave is
+// periodic in t with period 1 / cycles. Throws std::invalid_argument for a wave of fewer than 2
+// points or no length, b outside (0, 1], or a non-finite cycles or amplitude.
+class WaveDloa : public Dloa {
+ public:
+  enum class Travel { kHeadToTail, kTailToHead };
+  struct Options {
+    double cycles = 1.0;                // the window's turns along the wave over t in [0, 1]
+    Travel travel = Travel::kHeadToTail;
+    double amplitude = 1.0;             // Δθ's scale (0: no wave, negative: mirrored)
+    Influence influence{-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                        std::numeric_limits<double>::infinity()};  // (weight 1 everywhere)
+  };
+  WaveDloa(DloaPtr base, const Points2& wave_vp, double window, Options options);
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+  // The wave's angles Δθ (#K - 1, before amplitude and influence) for the query s at time t.
+  Eigen::VectorXd offsets(double t, const Eigen::VectorXd& s) const;
+
+ private:
+  Vec2 extended(double u) const;  // c(u) extended periodically along x_ref
+
+  DloaPtr base_;
+  Points2 wave_;
+  Eigen::VectorXd arc_;  // arc-length fraction at each wave point
+  Vec2 reference_;       // x_ref
+  double window_;
+  Options options_;
+};
+
 // Moves a DLOA's line so that its centre of mass m̂(t) follows a trajectory T(t): the paper's
 // Δx(t) = T(t) - m̂(t) added to the line, weighted by an influence (1 everywhere by default).
 class TrajectoryCorrection : public Dloa {
