@@ -85,6 +85,15 @@ def _add_key(context, args):
     return summary.line(), None
 
 
+def _add_wave(context, args):
+    from . import operations
+    summary = operations.add_wave(context, operations.armature(args.armature), args.motion, args.stroke, args.layer,
+                                  args.frame, cycles=args.cycles, frames_per_cycle=args.frames_per_cycle,
+                                  travel=args.travel, amplitude=args.amplitude, interval=args.interval,
+                                  ease=args.ease, replace_existing=args.replace)
+    return summary.line(), None
+
+
 def _copy(context, args):
     from . import operations
     from_bone, to_bone = args.chain
@@ -158,11 +167,18 @@ def _list(args):
                 keys = ": keys at " + (", ".join(
                     f"{key['frame']}" + (" relative" if key["relative"] else "")
                     + (" curve-timed" if key["time"] == "curve" else "") for key in layer["keys"]) or "none yet")
+            if "wave" in layer:
+                w = layer["wave"]
+                keys = (f": the wave at frame {layer['frame']}, "
+                        + (f"{w['cycles']:g} cycles" if w["cycles"] is not None else f"every {w['frames_per_cycle']:g} frames")
+                        + f", {w['travel']}, amplitude {w['amplitude']:g}"
+                        + (f", frames {w['interval'][0]:g}-{w['interval'][1]:g} eased {w['ease']:g}" if w["interval"] else ""))
             print(f"  {k}. {layer['name']} [{layer['kind']}] on {layer['stroke']} / {layer['gp_layer']}{mute}{keys}")
     return 0
 
 
-COMMANDS = {"bake": _bake, "rebake": _rebake, "add-key": _add_key, "copy-motion": _copy, "layer": _layer,
+COMMANDS = {"bake": _bake, "rebake": _rebake, "add-key": _add_key, "add-wave": _add_wave, "copy-motion": _copy,
+            "layer": _layer,
             "set-base": _set_base, "set": _set, "remove-motion": _remove}
 
 

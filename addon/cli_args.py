@@ -206,6 +206,35 @@ def build_parser():
                          help="the frame is a key already (a bake took up its keyframe): give it these settings")
     _output(add_key)
 
+    add_wave = sub.add_parser(
+        "add-wave", help="a wave curve: make a stroke a wave travelling through a motion's line, and re-bake",
+        description="Wave curves (paper Sec. 5.2): the last stroke on a keyframe of a Grease Pencil layer becomes a "
+                    "wave layer on top of the motion's stack. Its bends, taken against the line from its start to "
+                    "its end, travel through the body line over time and add to the angles of the motion "
+                    "underneath (which stays editable: redraw the base and the wave stays). Draw the wave at least "
+                    "as long as the body. Then the motion is baked again.")
+    _motion_options(add_wave)
+    add_wave.add_argument("--stroke", required=True, metavar="GP_OBJECT", help="the Grease Pencil object holding the wave")
+    add_wave.add_argument("--layer", metavar="GP_LAYER", help="its layer holding the wave (default: the active one)")
+    add_wave.add_argument("--frame", type=int, metavar="FRAME",
+                          help="the keyframe the wave is drawn on (default: the layer's only keyframe with a stroke)")
+    timing = add_wave.add_mutually_exclusive_group()
+    timing.add_argument("--cycles", type=float, metavar="N",
+                        help="how many times the wave travels through the body over the motion's range (default 1)")
+    timing.add_argument("--frames-per-cycle", type=float, metavar="P",
+                        help="or: the frames it takes to travel through once")
+    add_wave.add_argument("--travel", choices=("head-to-tail", "tail-to-head"), default="head-to-tail",
+                          help="the way it travels: from the body line's From end to its To end (default), or back")
+    add_wave.add_argument("--amplitude", type=float, default=1.0, metavar="X",
+                          help="the scale of its angles (default 1: as drawn; 0 none; negative mirrored)")
+    add_wave.add_argument("--interval", metavar="A:B", type=_interval,
+                          help="the frames it applies over (default: the motion's whole range)")
+    add_wave.add_argument("--ease", type=float, default=0.0, metavar="FRAMES",
+                          help="with --interval: frames over which it fades in at A and out at B (default 0)")
+    add_wave.add_argument("--replace", action="store_true",
+                          help="the motion has a wave on that Grease Pencil layer already: give it these settings")
+    _output(add_wave)
+
     copy = sub.add_parser(
         "copy-motion", help="copy a motion to another armature and body line, and bake it there",
         description="One motion, any character: a stored motion is copied, with its layers, settings and strokes (the "

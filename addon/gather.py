@@ -449,6 +449,14 @@ def gather(context, motion, arm):
     updated = [updated_base]
     default_span = float(s.key_span) / span
     for layer in motion.layers[1:]:
+        if layer.kind == M.WAVE:
+            entry, layer = _wave_entry(scene, cam, motion, layer, frames, warnings)
+            updated.append(layer)
+            if not layer.mute:
+                layers.append(entry)
+                layer_names.append(layer.name)
+                key_frames.append([])
+            continue
         if layer.kind != M.OVERSKETCH:  # (the only other kind is the base)
             updated.append(layer)
             continue
@@ -512,6 +520,38 @@ def gather(context, motion, arm):
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
                     connected=connected_line, spine=spine_line, curl=tail_line)
+
+
+def _wave_entry(scene, cam, motion, layer, frames, warnings):
+    """A wave layer as the core takes it, and the layer brought up to date: its stroke is the last
+    of its keyframe (the only keyframe with a stroke when the one it had is gone: redrawn on
+    another frame), seen through the motion's camera at that frame."""
+    obj, gp_lay = _layer_of(motion, layer)
+    where = f"the wave of layer {layer.name!r} of motion {motion.name!r}"
+    frame = layer.frame
+    if compat.read_keyframe_stroke(obj, gp_lay, frame) is None:
+        drawn = [f for f in compat.stroke_frames(obj, gp_lay)]
+        if len(drawn) != 1:
+            raise BakeError(f"{where} was drawn at frame {frame}, which holds no stroke now, and its Grease Pencil "
+                            f"layer {gp_lay.name!r} has {len(drawn)} keyframes with strokes: keep the wave on one "
+                            "keyframe")
+        frame = int(drawn[0])
+        layer = replace(layer, frame=frame)
+    points_ws, _ = compat.read_keyframe_stroke(obj, gp_lay, frame)
+    if len(points_ws) < 2:
+        raise BakeError(f"{where} has {len(points_ws)} point{'' if len(points_ws) == 1 else 's'}: at least 2 are "
+                        "needed")
+    camera_ws = world_matrices(scene, [frame], cam)[0][0]
+    check_in_front(cam, camera_ws[None], [frame], points_ws, where)
+    warnings += view_warnings(scene, cam, camera_ws[None], points_ws, where, [frame])
+    w = layer.wave
+    entry = {"kind": "wave", "points_ws": points_ws, "world_from_camera": camera_ws,
+             "cycles": float(M.wave_cycles(w, frames)), "travel": w.travel.replace("-", "_"),
+             "amplitude": float(w.amplitude)}
+    influence = M.wave_influence(w, frames)
+    if influence is not None:
+        entry["influence"] = np.array(influence, dtype=np.float64)
+    return entry, layer
 
 
 def _reference(rig, base, layers, layer, key, frame, default_span):

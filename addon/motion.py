@@ -8,7 +8,9 @@ its frame range, every bake setting, and an ordered stack of layers, bottom firs
   line per keyframe of a Grease Pencil layer), read from a Grease Pencil object and layer;
 - over-sketch layers: one over-sketched key per keyframe of their Grease Pencil layer, each with
   settings of its own (KeySettings);
-- (waves, twists and secondary lines join here.)
+- wave layers: one wave stroke (the last stroke of one keyframe of their Grease Pencil layer) that
+  travels through the line of everything below it, with its settings (WaveSettings);
+- (twists and secondary lines join here.)
 
 Baking evaluates the stack; nothing else holds state. store.py keeps a Motion in the .blend (on
 the armature object, versioned) and reads it back; gather.py turns it into the core's arrays.
@@ -27,7 +29,10 @@ DATA_VERSION = 1
 
 BASE = "base"
 OVERSKETCH = "oversketch"
-LAYER_KINDS = (BASE, OVERSKETCH)
+WAVE = "wave"
+LAYER_KINDS = (BASE, OVERSKETCH, WAVE)
+# Which way a wave travels through the body line: from its From end (s = 0) to its To end, or back.
+TRAVELS = ("head-to-tail", "tail-to-head")
 
 # A relative key keeps the line underneath it at its time (its reference) as view-plane points at
 # line parameters s from 0 (the From end) to 1 (the To end): at the body line's joints, where a
@@ -83,17 +88,31 @@ class KeySettings:
 
 
 @dataclass
+class WaveSettings:
+    """A wave layer's settings. The wave is the last stroke of its layer's keyframe `frame`."""
+
+    cycles: float = 1.0          # the window's turns along the wave over the motion's range...
+    frames_per_cycle: float = None  # ...or, when set, one turn every this many frames
+    travel: str = "head-to-tail"  # one of TRAVELS
+    amplitude: float = 1.0       # its angles' scale (0: none; negative: mirrored)
+    start: float = None          # its interval of influence, frames (None: the motion's whole range)...
+    end: float = None
+    ease: float = 0.0            # ...eased in and out over this many frames at each end
+
+
+@dataclass
 class Layer:
     """One layer of a motion's stack, and the Grease Pencil strokes it refers to."""
 
     name: str
-    kind: str                    # BASE or OVERSKETCH
+    kind: str                    # BASE, OVERSKETCH or WAVE
     stroke: str                  # the Grease Pencil object's name
     gp_layer: str                # its layer's name
-    frame: int = None            # the base: the keyframe whose last stroke is the space-time curve
+    frame: int = None            # the base (a wave): the keyframe whose last stroke is the space-time curve (the wave)
     mute: bool = False
     keys: list = field(default_factory=list)  # over-sketch: KeySettings, in frame order
     stroke_found: bool = True    # False: the object it referred to was deleted (stroke: its last name)
+    wave: WaveSettings = None    # a wave layer's settings
 
 
 @dataclass
@@ -229,6 +248,10 @@ def validate(motion):
             raise damaged(name, f"its layer {layer.name!r} refers to no Grease Pencil object or layer")
         if layer.kind == BASE and layer.mute:
             raise damaged(name, "its base is muted")
+        if layer.kind == WAVE:
+            _validate_wave(name, layer)
+        elif layer.wave is not None:
+            raise damaged(name, f"its layer {layer.name!r} holds wave settings but is a {layer.kind}")
         frames_seen = set()
         for key in layer.keys:
             if layer.kind != OVERSKETCH:
@@ -247,6 +270,61 @@ def validate(motion):
                 raise damaged(name, f"the key at frame {key.frame} of layer {layer.name!r} has a reference of "
                                     f"{len(key.reference)} points that does not run along the line (its parameters "
                                     "must rise from 0 to 1)")
+
+
+def _validate_wave(name, layer):
+    w = layer.wave
+    if w is None:
+        raise damaged(name, f"its wave layer {layer.name!r} has no wave settings")
+    if layer.frame is None:
+        raise damaged(name, f"its wave layer {layer.name!r} has no keyframe")
+    if w.travel not in TRAVELS:
+        raise damaged(name, f"its wave layer {layer.name!r} travels {w.travel!r}, not one of {', '.join(TRAVELS)}")
+    if not (math.isfinite(w.cycles) and math.isfinite(w.amplitude)):
+        raise damaged(name, f"its wave layer {layer.name!r} has cycles {w.cycles} and amplitude {w.amplitude}")
+    if w.frames_per_cycle is not None and not (math.isfinite(w.frames_per_cycle) and w.frames_per_cycle > 0.0):
+        raise damaged(name, f"its wave layer {layer.name!r} has {w.frames_per_cycle} frames per cycle")
+    if not (math.isfinite(w.ease) and w.ease >= 0.0):
+        raise damaged(name, f"its wave layer {layer.name!r} eases over {w.ease} frames")
+    if (w.start is None) != (w.end is None) or (w.start is not None and not w.end > w.start):
+        raise damaged(name, f"its wave layer {layer.name!r} has an interval {w.start}-{w.end}")
+
+
+def check_wave(wave, where):
+    """A wave's settings as given (command line, panel): BakeError naming the bad one."""
+    if wave.travel not in TRAVELS:
+        raise BakeError(f"{where}: a wave travels {' or '.join(TRAVELS)}, not {wave.travel!r}")
+    if not math.isfinite(wave.cycles) or wave.cycles == 0.0:
+        raise BakeError(f"{where}: a wave needs a number of cycles other than 0, not {wave.cycles}")
+    if wave.frames_per_cycle is not None and not (math.isfinite(wave.frames_per_cycle) and wave.frames_per_cycle > 0):
+        raise BakeError(f"{where}: a wave's frames per cycle must be positive, not {wave.frames_per_cycle}")
+    if not math.isfinite(wave.amplitude):
+        raise BakeError(f"{where}: a wave's amplitude must be a number, not {wave.amplitude}")
+    if wave.start is not None and not wave.end > wave.start:
+        raise BakeError(f"{where}: a wave's interval {wave.start:g}:{wave.end:g} must end after it starts")
+    if not (math.isfinite(wave.ease) and wave.ease >= 0.0):
+        raise BakeError(f"{where}: a wave's ease must be 0 frames or more, not {wave.ease}")
+    if wave.start is not None and 2.0 * wave.ease > wave.end - wave.start:
+        raise BakeError(f"{where}: a wave eased over {wave.ease:g} frames at each end needs an interval of at least "
+                        f"{2.0 * wave.ease:g} frames, not {wave.start:g}:{wave.end:g}")
+
+
+def wave_influence(wave, frames):
+    """A wave's interval of influence in the core's time units over the motion's frames (start,
+    peak, hold, end), or None for its whole range (weight 1 everywhere)."""
+    if wave.start is None:
+        return None
+    span = float(frames[1] - frames[0])
+    a, b = (wave.start - frames[0]) / span, (wave.end - frames[0]) / span
+    e = min(wave.ease, 0.5 * (wave.end - wave.start)) / span
+    return (a, a + e, (b - e) - (a + e), b)
+
+
+def wave_cycles(wave, frames):
+    """The window's turns along the wave over the motion's frames."""
+    if wave.frames_per_cycle is not None:
+        return float(frames[1] - frames[0]) / wave.frames_per_cycle
+    return wave.cycles
 
 
 def _reference_ok(reference):
@@ -331,7 +409,11 @@ def as_stored(motion):
     s = motion.settings
     settings = replace(s, stretch=_f32(s.stretch), max_stretch=_f32(s.max_stretch), tolerance=_f32(s.tolerance),
                        key_span=_f32(s.key_span), speed=_f32(s.speed), allow_bones=tuple(s.allow_bones))
-    layers = [replace(layer, keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
+    def wave_stored(w):
+        return None if w is None else replace(w, cycles=_f32(w.cycles), frames_per_cycle=_f32(w.frames_per_cycle),
+                                              amplitude=_f32(w.amplitude), start=_f32(w.start), end=_f32(w.end),
+                                              ease=_f32(w.ease))
+    layers = [replace(layer, wave=wave_stored(layer.wave), keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
                                            reference=None if k.reference is None
                                            else [(_f32(s), _f32(x), _f32(y)) for s, x, y in k.reference])
                                    for k in layer.keys])

@@ -196,6 +196,51 @@ def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="fr
     return _edit(context, arm, name, change)
 
 
+def add_wave(context, arm, name, stroke, gp_layer=None, frame=None, cycles=None, frames_per_cycle=None,
+             travel="head-to-tail", amplitude=1.0, interval=None, ease=0.0, replace_existing=False):
+    """A wave curve (paper Sec. 5.2): the last stroke of Grease Pencil layer `gp_layer` of `stroke`
+    at keyframe `frame` (default: its only keyframe with a stroke) becomes a wave layer on top of the
+    motion's stack, travelling through the line underneath `cycles` times over the motion's range
+    (or once every `frames_per_cycle` frames), scaled by `amplitude`, over `interval` (frames A, B;
+    default: the whole range) eased in and out over `ease` frames; then the motion is baked again.
+    A wave layer already on that Grease Pencil layer gets these settings only with replace_existing."""
+    gp = _object(stroke, 'GREASEPENCIL', "stroke")
+    lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
+    if lay is None:
+        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+    if frame is None:
+        drawn = list(compat.stroke_frames(gp, lay))
+        if len(drawn) != 1:
+            raise BakeError(f"layer {lay.name!r} of {gp.name!r} has {len(drawn)} keyframes with strokes: say which one "
+                            "holds the wave (--frame)")
+        frame = int(drawn[0])
+    if compat.read_keyframe_stroke(gp, lay, frame) is None:
+        raise BakeError(f"layer {lay.name!r} of {gp.name!r} has no stroke at frame {frame}: draw the wave there first")
+    if cycles is not None and frames_per_cycle is not None:
+        raise BakeError("a wave takes its cycles over the range or its frames per cycle, not both")
+    wave = M.WaveSettings(cycles=1.0 if cycles is None else float(cycles),
+                          frames_per_cycle=None if frames_per_cycle is None else float(frames_per_cycle),
+                          travel=travel, amplitude=float(amplitude),
+                          start=None if interval is None else float(interval[0]),
+                          end=None if interval is None else float(interval[1]), ease=float(ease))
+    M.check_wave(wave, f"the wave on layer {lay.name!r} of {gp.name!r}")
+
+    def change(motion):
+        existing = next((x for x in motion.layers[1:] if x.kind == M.WAVE and x.stroke == gp.name
+                         and x.gp_layer == lay.name), None)
+        layers = list(motion.layers)
+        if existing is not None:
+            if not replace_existing:
+                raise BakeError(f"motion {motion.name!r} already has the wave layer {existing.name!r} on layer "
+                                f"{lay.name!r} of {gp.name!r} (pass --replace to give it these settings)")
+            layers[layers.index(existing)] = replace(existing, frame=frame, wave=wave)
+        else:
+            layers.append(M.Layer(name=M.unique_name(lay.name, {x.name for x in motion.layers}), kind=M.WAVE,
+                                  stroke=gp.name, gp_layer=lay.name, frame=frame, wave=wave))
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change)
+
+
 def copy_motion(context, arm, name, target, from_bone, to_bone, new_name=None, share_strokes=False,
                 replace_existing=False):
     """One motion, any character: a stored motion copied to another armature (or body line) with its
@@ -372,10 +417,17 @@ def describe(arm, m):
                                   "interval": "neighbours" if k.before is None else [k.frame - k.before,
                                                                                       k.frame + k.after],
                                   "time": k.time, "relative": k.relative} for k in layer.keys]}
-                       if layer.kind == M.OVERSKETCH else {})}
+                       if layer.kind == M.OVERSKETCH else {}),
+                    **({"frame": layer.frame, "wave": _wave_listing(layer.wave)} if layer.kind == M.WAVE else {})}
                    for layer in m.layers],
     }
 
 
 def camera_of(context, motion):
     return resolve_camera(context.scene, motion.camera, motion.camera_found)
+
+
+def _wave_listing(w):
+    return {"cycles": None if w.frames_per_cycle is not None else w.cycles, "frames_per_cycle": w.frames_per_cycle,
+            "travel": w.travel, "amplitude": w.amplitude,
+            "interval": None if w.start is None else [w.start, w.end], "ease": w.ease}

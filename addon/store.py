@@ -59,7 +59,11 @@ LABELS = {
              "sparse": ("Sparse Bezier", "Bezier keys editable in the Graph Editor: one at least every 16 frames, "
                                          "more where needed to keep every joint within the tolerance on screen")},
     "kind": {M.BASE: ("Base", "The motion's base: a space-time curve or key lines"),
-             M.OVERSKETCH: ("Over-sketch", "Keys drawn over the body, one per keyframe of its Grease Pencil layer")},
+             M.OVERSKETCH: ("Over-sketch", "Keys drawn over the body, one per keyframe of its Grease Pencil layer"),
+             M.WAVE: ("Wave", "A wave stroke that travels through the line underneath (the last stroke of one "
+                              "keyframe of its Grease Pencil layer)")},
+    "travel": {"head-to-tail": ("Head to Tail", "The wave travels from the body line's From end to its To end"),
+               "tail-to-head": ("Tail to Head", "The wave travels from the body line's To end to its From end")},
     "range": {"auto": ("Automatic", "As long as the drawing when the base stroke has pen timing, else the scene's "
                                     "range"),
               "drawing": ("As Drawn", "The drawing's own duration at the motion's speed, from its start frame"),
@@ -107,6 +111,24 @@ class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
     frame: bpy.props.IntProperty(name="Keyframe", description="The base: the keyframe holding the space-time curve")
     keys: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Key)
     active_key: bpy.props.IntProperty()
+    # A wave layer's settings (motion.WaveSettings); its stroke is the last of keyframe `frame`.
+    cycles: bpy.props.FloatProperty(name="Cycles", default=1.0, soft_min=-10.0, soft_max=10.0,
+                                    description="A wave: how many times it travels through the body over the motion's "
+                                                "range")
+    use_frames_per_cycle: bpy.props.BoolProperty(
+        name="Frames per Cycle", default=False,
+        description="A wave: time its travel by frames per cycle instead of cycles over the range")
+    frames_per_cycle: bpy.props.FloatProperty(name="Frames", default=24.0, min=0.01, soft_max=500.0,
+                                              description="A wave: the frames it takes to travel through once")
+    travel: bpy.props.EnumProperty(name="Travel", items=_items(M.TRAVELS, LABELS["travel"]), default="head-to-tail")
+    amplitude: bpy.props.FloatProperty(name="Amplitude", default=1.0, soft_min=-3.0, soft_max=3.0,
+                                       description="A wave: the scale of its angles (0: none, negative: mirrored)")
+    use_wave_interval: bpy.props.BoolProperty(
+        name="Own Interval", default=False, description="A wave: apply over frames of its own (else the whole range)")
+    wave_start: bpy.props.FloatProperty(name="Start", default=1.0, description="A wave: the first frame it applies on")
+    wave_end: bpy.props.FloatProperty(name="End", default=100.0, description="A wave: the last frame it applies on")
+    ease: bpy.props.FloatProperty(name="Ease", default=0.0, min=0.0, soft_max=100.0,
+                                  description="A wave: frames over which it fades in at its start and out at its end")
 
 
 def _setting(setting, **kw):
@@ -220,9 +242,15 @@ def _read_motion(m):
     layers = []
     for lay in m.layers:
         found = lay.stroke is not None
+        wave = None
+        if lay.kind == M.WAVE:
+            wave = M.WaveSettings(cycles=lay.cycles, frames_per_cycle=lay.frames_per_cycle if lay.use_frames_per_cycle
+                                  else None, travel=lay.travel, amplitude=lay.amplitude,
+                                  start=lay.wave_start if lay.use_wave_interval else None,
+                                  end=lay.wave_end if lay.use_wave_interval else None, ease=lay.ease)
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
                               gp_layer=lay.gp_layer, frame=lay.frame, mute=lay.mute,
-                              keys=[_read_key(k) for k in lay.keys], stroke_found=found))
+                              keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave))
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
                     camera=m.camera.name if m.camera is not None else (m.camera_name or None),
@@ -293,6 +321,15 @@ def _write_layer(lay, layer):
     lay.keys.clear()
     for key in layer.keys:
         _write_key(lay.keys.add(), key)
+    w = layer.wave
+    if w is not None:
+        lay.cycles, lay.travel, lay.amplitude, lay.ease = w.cycles, w.travel, w.amplitude, w.ease
+        lay.use_frames_per_cycle = w.frames_per_cycle is not None
+        if w.frames_per_cycle is not None:
+            lay.frames_per_cycle = w.frames_per_cycle
+        lay.use_wave_interval = w.start is not None
+        if w.start is not None:
+            lay.wave_start, lay.wave_end = w.start, w.end
     lay.active_key = min(lay.active_key, max(0, len(lay.keys) - 1))
 
 

@@ -43,7 +43,14 @@ def base_muted(m):
     (lambda m: dataclasses.replace(m, layers=[over()]), "its base is not its first layer"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [m.base]), "second base"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over(), over()]), "two of its layers are named"),
-    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="wave")]), "unknown kind 'wave'"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="twist")]), "unknown kind 'twist'"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="wave")]), "wave layer 'Over-sketch' has no wave settings"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(kind="wave"), frame=3, wave=M.WaveSettings(
+        travel="up"))]), "travels 'up'"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(kind="wave"), frame=3, wave=M.WaveSettings(
+        start=5.0, end=2.0))]), "has an interval 5.0-2.0"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(), wave=M.WaveSettings())]),
+     "holds wave settings but is a oversketch"),
     (base_muted, "its base is muted"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(4), M.KeySettings(4)])]),
      "two keys at frame 4"),
@@ -181,3 +188,22 @@ def test_bad_motion_words_are_one_line(argv, words):
     with pytest.raises(ArgumentError, match=words) as info:
         parse(argv)
     assert "\n" not in str(info.value)
+
+
+def test_a_waves_interval_and_cycles_in_the_cores_time():
+    w = M.WaveSettings(start=11.0, end=31.0, ease=5.0)
+    assert M.wave_influence(w, (1, 41)) == pytest.approx((0.25, 0.375, 0.25, 0.75))
+    assert M.wave_influence(M.WaveSettings(), (1, 41)) is None
+    assert M.wave_cycles(M.WaveSettings(cycles=3.0), (1, 41)) == 3.0
+    assert M.wave_cycles(M.WaveSettings(frames_per_cycle=10.0), (1, 41)) == 4.0
+
+
+def test_wave_options_on_the_command_line():
+    a = parse(["add-wave", "--armature", "Rig", "--motion", "m", "--stroke", "GP", "--layer", "Wave",
+               "--frames-per-cycle", "12", "--travel", "tail-to-head", "--amplitude", "0.5", "--interval", "5:30",
+               "--ease", "4"])
+    assert (a.action, a.frames_per_cycle, a.cycles, a.travel, a.amplitude, a.interval, a.ease, a.frame) == \
+        ("add-wave", 12.0, None, "tail-to-head", 0.5, (5.0, 30.0), 4.0, None)
+    with pytest.raises(ArgumentError):
+        parse(["add-wave", "--armature", "Rig", "--motion", "m", "--stroke", "GP", "--cycles", "2",
+               "--frames-per-cycle", "12"])
