@@ -452,7 +452,10 @@ def gather(context, motion, arm):
         if layer.kind == M.WAVE:
             entry, layer = _wave_entry(scene, cam, motion, layer, frames, warnings)
             updated.append(layer)
-            if not layer.mute:
+            if entry is None:
+                notes.append(f"the wave layer {layer.name!r} has no stroke yet: draw the wave on its Grease Pencil "
+                             f"layer {layer.gp_layer!r}")
+            elif not layer.mute:
                 layers.append(entry)
                 layer_names.append(layer.name)
                 key_frames.append([])
@@ -524,13 +527,16 @@ def gather(context, motion, arm):
 
 def _wave_entry(scene, cam, motion, layer, frames, warnings):
     """A wave layer as the core takes it, and the layer brought up to date: its stroke is the last
-    of its keyframe (the only keyframe with a stroke when the one it had is gone: redrawn on
-    another frame), seen through the motion's camera at that frame."""
+    of its keyframe (the only keyframe with a stroke when it has none yet, or the one it had is
+    gone: redrawn on another frame), seen through the motion's camera at that frame. (None, layer)
+    for a layer made without a stroke that still has none."""
     obj, gp_lay = _layer_of(motion, layer)
     where = f"the wave of layer {layer.name!r} of motion {motion.name!r}"
     frame = layer.frame
-    if compat.read_keyframe_stroke(obj, gp_lay, frame) is None:
+    if frame is None or compat.read_keyframe_stroke(obj, gp_lay, frame) is None:
         drawn = [f for f in compat.stroke_frames(obj, gp_lay)]
+        if not drawn and frame is None:
+            return None, layer  # (a layer just made: its wave is still to be drawn)
         if len(drawn) != 1:
             raise BakeError(f"{where} was drawn at frame {frame}, which holds no stroke now, and its Grease Pencil "
                             f"layer {gp_lay.name!r} has {len(drawn)} keyframes with strokes: keep the wave on one "

@@ -276,8 +276,6 @@ def _validate_wave(name, layer):
     w = layer.wave
     if w is None:
         raise damaged(name, f"its wave layer {layer.name!r} has no wave settings")
-    if layer.frame is None:
-        raise damaged(name, f"its wave layer {layer.name!r} has no keyframe")
     if w.travel not in TRAVELS:
         raise damaged(name, f"its wave layer {layer.name!r} travels {w.travel!r}, not one of {', '.join(TRAVELS)}")
     if not (math.isfinite(w.cycles) and math.isfinite(w.amplitude)):

@@ -375,15 +375,19 @@ def edit_layer(context, arm, name, layer_name, mute=None, rename=None, move=None
     return _edit(context, arm, name, change, bake)
 
 
-def add_layer(context, arm, name, stroke=None, gp_layer="Over-sketch", layer_name=None):
-    """A new over-sketch layer on top of a motion's stack, on Grease Pencil layer `gp_layer` of
-    `stroke` (default: the base's object), made there when missing. Returns the layer's name."""
+def add_layer(context, arm, name, stroke=None, gp_layer="Over-sketch", layer_name=None, kind=M.OVERSKETCH):
+    """A new over-sketch (or wave: kind) layer on top of a motion's stack, on Grease Pencil layer
+    `gp_layer` of `stroke` (default: the base's object), made there when missing; a wave layer's
+    wave is the stroke drawn there next (default settings: add_wave sets them). Returns the layer's name."""
     motion = store.read_motion(arm, name)
     gp = _object(stroke or motion.base.stroke, 'GREASEPENCIL', "stroke")
+    if kind not in (M.OVERSKETCH, M.WAVE):
+        raise BakeError(f"a layer added to a motion is an over-sketch or a wave layer, not {kind!r}")
     if _over_sketch_layer(motion, gp.name, gp_layer) is not None:
         raise BakeError(f"motion {name!r} already has an over-sketch layer on layer {gp_layer!r} of {gp.name!r}")
     new_name = M.unique_name(layer_name or gp_layer, {x.name for x in motion.layers})
-    layer = M.Layer(name=new_name, kind=M.OVERSKETCH, stroke=gp.name, gp_layer=gp_layer)
+    layer = M.Layer(name=new_name, kind=kind, stroke=gp.name, gp_layer=gp_layer,
+                    wave=M.WaveSettings() if kind == M.WAVE else None)
     edited = replace(motion, layers=motion.layers + [layer])
     M.check_layers_apart(edited)
     compat.ensure_layer(gp, gp_layer)

@@ -191,6 +191,28 @@ class SPACETIME_SKETCH_OT_add_layer(_Operation):
         return f"added layer {layer!r} to motion {name!r}"
 
 
+class SPACETIME_SKETCH_OT_add_wave_layer(_Operation):
+    """Add a wave layer to the active motion, on a Grease Pencil layer of its own (made and made
+    active): the stroke drawn there next is the wave, travelling through the line underneath"""
+
+    bl_idname = "spacetime_sketch.add_wave_layer"
+    bl_label = "Add Wave Layer"
+
+    def run(self, context):
+        from . import compat, operations, store
+        from . import motion as M
+        arm, name = self.motion(context)
+        motion = store.read_motion(arm, name)
+        taken = {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke}
+        gp_layer = M.unique_name("Wave", taken)
+        layer = operations.add_layer(context, arm, name, gp_layer=gp_layer, kind=M.WAVE)
+        item = arm.spacetime_sketch.motions[name]
+        item.active_layer = len(item.layers) - 1
+        gp = bpy.data.objects[motion.base.stroke]
+        gp.data.layers.active = compat.find_layer(gp, gp_layer)
+        return f"added the wave layer {layer!r} to motion {name!r}: draw the wave on its Grease Pencil layer, then Bake"
+
+
 class _LayerOperation(_Operation):
     index: bpy.props.IntProperty(default=-1, options={'SKIP_SAVE'})
 
@@ -384,6 +406,7 @@ bone: a one-segment line)"""
 
 classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_bake_all, SPACETIME_SKETCH_OT_new_motion,
            SPACETIME_SKETCH_OT_remove_motion, SPACETIME_SKETCH_OT_copy_motion, SPACETIME_SKETCH_OT_add_layer,
+           SPACETIME_SKETCH_OT_add_wave_layer,
            SPACETIME_SKETCH_OT_remove_layer, SPACETIME_SKETCH_OT_move_layer, SPACETIME_SKETCH_OT_mute_layer,
            SPACETIME_SKETCH_OT_draw_key, SPACETIME_SKETCH_OT_use_selected_bones,
            SPACETIME_SKETCH_OT_look_through_camera)

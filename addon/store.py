@@ -127,6 +127,7 @@ class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
         name="Own Interval", default=False, description="A wave: apply over frames of its own (else the whole range)")
     wave_start: bpy.props.FloatProperty(name="Start", default=1.0, description="A wave: the first frame it applies on")
     wave_end: bpy.props.FloatProperty(name="End", default=100.0, description="A wave: the last frame it applies on")
+    wave_drawn: bpy.props.BoolProperty(description="A wave: its stroke was found (on keyframe `frame`)")
     ease: bpy.props.FloatProperty(name="Ease", default=0.0, min=0.0, soft_max=100.0,
                                   description="A wave: frames over which it fades in at its start and out at its end")
 
@@ -248,8 +249,9 @@ def _read_motion(m):
                                   else None, travel=lay.travel, amplitude=lay.amplitude,
                                   start=lay.wave_start if lay.use_wave_interval else None,
                                   end=lay.wave_end if lay.use_wave_interval else None, ease=lay.ease)
+        frame = lay.frame if lay.kind != M.WAVE or lay.wave_drawn else None
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
-                              gp_layer=lay.gp_layer, frame=lay.frame, mute=lay.mute,
+                              gp_layer=lay.gp_layer, frame=frame, mute=lay.mute,
                               keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave))
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
@@ -321,6 +323,7 @@ def _write_layer(lay, layer):
     lay.keys.clear()
     for key in layer.keys:
         _write_key(lay.keys.add(), key)
+    lay.wave_drawn = layer.frame is not None
     w = layer.wave
     if w is not None:
         lay.cycles, lay.travel, lay.amplitude, lay.ease = w.cycles, w.travel, w.amplitude, w.ease

@@ -42,8 +42,12 @@ class SPACETIME_SKETCH_UL_layers(bpy.types.UIList):
         sub.alignment = 'RIGHT'
         sub.active = not item.mute
         # Short, so that the name keeps the room (an over-sketch layer's strokes are shown below the list).
-        sub.label(text=f"{len(item.keys)} key{'s' if len(item.keys) != 1 else ''}" if item.kind == 'oversketch'
-                  else item.gp_layer)
+        if item.kind == 'oversketch':
+            sub.label(text=f"{len(item.keys)} key{'s' if len(item.keys) != 1 else ''}")
+        elif item.kind == 'wave':
+            sub.label(text="wave", icon='FORCE_HARMONIC')
+        else:
+            sub.label(text=item.gp_layer)
 
 
 class SPACETIME_SKETCH_UL_keys(bpy.types.UIList):
@@ -203,8 +207,10 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
         col.separator()
         col.operator("spacetime_sketch.move_layer", icon='TRIA_UP', text="").direction = "up"
         col.operator("spacetime_sketch.move_layer", icon='TRIA_DOWN', text="").direction = "down"
-        layout.operator("spacetime_sketch.draw_key", icon='GREASEPENCIL',
-                        text=f"Over-sketch at Frame {context.scene.frame_current}")
+        row = layout.row(align=True)
+        row.operator("spacetime_sketch.draw_key", icon='GREASEPENCIL',
+                     text=f"Over-sketch at Frame {context.scene.frame_current}")
+        row.operator("spacetime_sketch.add_wave_layer", icon='FORCE_HARMONIC', text="Wave")
         if not 0 <= motion.active_layer < len(motion.layers):
             return
         layer = motion.layers[motion.active_layer]
@@ -221,6 +227,9 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             if motion.lines != "keys":
                 col.prop(layer, "frame")
             return
+        if layer.kind == 'wave':
+            _draw_wave(col, layer)
+            return
         if not len(layer.keys):
             col.label(text="No keys yet: draw one, then Bake", icon='INFO')
             return
@@ -235,6 +244,20 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             sub.active = key.use_interval
             sub.prop(key, "before")
             sub.prop(key, "after")
+
+
+def _draw_wave(col, layer):
+    """A wave layer's settings: how it travels (cycles or frames per cycle, which way), how much, when."""
+    col.prop(layer, "travel")
+    col.prop(layer, "use_frames_per_cycle")
+    col.prop(layer, "frames_per_cycle" if layer.use_frames_per_cycle else "cycles")
+    col.prop(layer, "amplitude")
+    col.prop(layer, "use_wave_interval")
+    sub = col.column(align=True)
+    sub.active = layer.use_wave_interval
+    sub.prop(layer, "wave_start")
+    sub.prop(layer, "wave_end")
+    sub.prop(layer, "ease")
 
 
 class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):

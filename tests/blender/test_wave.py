@@ -213,3 +213,28 @@ def test_add_wave_on_the_command_line_stores_the_layer_and_bakes_what_the_panel_
     assert bad.returncode == 1, (bad.stdout, bad.stderr)
     assert "ease must be 0 frames or more" in bad.stdout + bad.stderr
     assert not os.path.exists(shot + ".bad.blend")
+
+
+def test_in_the_panel_add_wave_layer_then_draw_then_bake():
+    """The panel's way: Add Wave Layer makes the layer (its Grease Pencil layer made and active), a
+    bake before anything is drawn says so and bakes the base alone, the wave drawn there is then
+    baked with the layer's settings as the panel sets them."""
+    scene, cam, arm, _ = build(base="still")
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.spacetime_sketch.add_wave_layer() == {'FINISHED'}
+    gp = bpy.data.objects["Stroke"]
+    assert gp.data.layers.active.name == "Wave"
+    item = arm.spacetime_sketch.motions[MOTION]
+    layer = item.layers[item.active_layer]
+    assert (layer.kind, layer.gp_layer) == ("wave", "Wave")
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+    np.testing.assert_allclose(segment_angles(scene, arm, FRAMES), 0.3, atol=1e-6)  # (nothing drawn yet)
+    draw("Stroke", "Wave", 10, sine())
+    layer = arm.spacetime_sketch.motions[MOTION].layers[-1]
+    layer.cycles, layer.amplitude = 2.0, 0.6
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+    got = segment_angles(scene, arm, FRAMES)
+    s = joint_s(arm)
+    want = np.array([0.3 + 0.6 * expected_offsets(sine(), s, t, 2.0) for t in times()])
+    assert np.abs(wrapped(got - want)).max() < SEGMENT_TOLERANCE
+    assert arm.spacetime_sketch.motions[MOTION].layers[-1].frame == 10  # (the keyframe it found the wave on)
