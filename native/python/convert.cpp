@@ -255,12 +255,23 @@ sts::WaveLayer wave_layer(Fields& f, bool orthographic) {
   return wave;
 }
 
+sts::TwistLayer twist_layer(Fields& f) {
+  const Array cans = f.array("cans", {-1, 3});  // s, t, angle (radians), one row per can
+  f.done();
+  sts::TwistLayer twist;
+  for (py::ssize_t k = 0; k < cans.shape(0); ++k) twist.cans.push_back({cans.at(k, 0), cans.at(k, 1), cans.at(k, 2)});
+  return twist;
+}
+
 sts::Layer layer_of(const py::dict& d, size_t index, bool orthographic) {
   const std::string what = "layer " + std::to_string(index + 1);
   Fields f(d, what);
   const auto kind = f.value<std::string>("kind");
   if (kind == "wave") return wave_layer(f, orthographic);
-  if (kind != "sketch") throw std::invalid_argument(what + "'s kind must be 'sketch' or 'wave', not '" + kind + "'");
+  if (kind == "twist") return twist_layer(f);
+  if (kind != "sketch") {
+    throw std::invalid_argument(what + "'s kind must be 'sketch', 'wave' or 'twist', not '" + kind + "'");
+  }
   sts::SketchLayer layer;
   const py::sequence keys = f.get("keys");
   f.done();

@@ -122,7 +122,9 @@ layers (list of dicts, bottom first; leave muted ones out): {"kind": "sketch", "
   {"kind": "wave", "points_ws": N by 3, "world_from_camera": 4 by 4 at the frame it was drawn on,
   "cycles": turns over the range (1), "travel": "head_to_tail" (default) or "tail_to_head",
   "amplitude": scale of its angles (1), "influence": (start, peak, hold, end) in time units (the
-  weight rises from start to peak, holds, falls to 0 at end; omitted: 1 everywhere)}.
+  weight rises from start to peak, holds, falls to 0 at end; omitted: 1 everywhere)}, or {"kind":
+  "twist", "cans": K by 3 (s along the line in [0, 1], t, roll angle in radians)}: each bone rolled
+  about its own axis after the match by the cans' twist at its middle (joints unchanged).
 default_span: a key's interval each side when it has no neighbour there (time units).
 key_tolerance: when given, also fit sparse Bezier keys (one set of key frames for the whole line,
   contacts, part boundaries and over-sketched keys among them) keeping every joint within

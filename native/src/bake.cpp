@@ -177,7 +177,103 @@ std::string key_name(size_t layer, size_t key) {
   return msg.str();
 }
 
+// Cubic Hermite through (x_k, y_k), x increasing, Catmull-Rom tangents (one-sided at the ends),
+// held beyond the first and last: what key lines use over time (paper eq. 3).
+double hermite(const std::vector<double>& x, const std::vector<double>& y, double at) {
+  const size_t n = x.size();
+  if (n == 1 || at <= x.front()) return y.front();
+  if (at >= x.back()) return y.back();
+  size_t k = static_cast<size_t>(std::upper_bound(x.begin(), x.end(), at) - x.begin()) - 1;
+  auto slope = [&](size_t i) {
+    if (i == 0) return (y[1] - y[0]) / (x[1] - x[0]);
+    if (i == n - 1) return (y[n - 1] - y[n - 2]) / (x[n - 1] - x[n - 2]);
+    return (y[i + 1] - y[i - 1]) / (x[i + 1] - x[i - 1]);
+  };
+  const double h = x[k + 1] - x[k], u = (at - x[k]) / h;
+  const double h00 = (1 + 2 * u) * (1 - u) * (1 - u), h10 = u * (1 - u) * (1 - u);
+  const double h01 = u * u * (3 - 2 * u), h11 = u * u * (u - 1);
+  return h00 * y[k] + h10 * h * slope(k) + h01 * y[k + 1] + h11 * h * slope(k + 1);
+}
+
+// Each bone's middle as a parameter along the line: the rest head and tail located among the
+// line's rest joints (nearest joint's parameter).
+std::vector<double> bone_middles(const ChainRest& chain, const Eigen::VectorXd& s) {
+  const Points3 joints = chain.joints_as();
+  auto parameter = [&](const Vec3& p) {
+    Eigen::Index best = 0;
+    (joints.rowwise() - p.transpose()).rowwise().squaredNorm().minCoeff(&best);
+    return s(best);
+  };
+  std::vector<double> out;
+  for (int b = 0; b < chain.bone_count(); ++b) {
+    const Mat4& rest = chain.rest_as[static_cast<size_t>(b)];
+    const Vec3 head = rest.topRightCorner<3, 1>();
+    const Vec3 tail = (rest * Eigen::Vector4d(0.0, chain.length[static_cast<size_t>(b)], 0.0, 1.0)).head<3>();
+    out.push_back(0.5 * (parameter(head) + parameter(tail)));
+  }
+  return out;
+}
+
+Mat3 roll(double angle) { return Eigen::AngleAxisd(angle, Vec3::UnitY()).toRotationMatrix(); }
+
+// Rolls each bone of a bake's channels about its own axis by `rolls` (per frame and bone), keeping
+// every joint: a bone's basis B becomes Q B Ry(r) with Q = Off^-1 Ry(-r_parent) Off (Off: its rest
+// offset from its parent in the line; Q = identity for the line's common ancestor), so its pose
+// is its old pose times Ry(r). (Its scale is axisymmetric about y in every bone-stretch mode, so
+// Ry commutes with it.)
+void apply_rolls(const ChainRest& chain, const Eigen::MatrixXd& rolls, Channels* channels) {
+  const int n = chain.bone_count();
+  for (Eigen::Index f = 0; f < channels->rows(); ++f) {
+    for (int b = 0; b < n; ++b) {
+      auto c = channels->block<1, 10>(f, 10 * b);
+      const Quat q(c(0), c(1), c(2), c(3));
+      Mat3 r = q.normalized().toRotationMatrix() * roll(rolls(f, b));
+      Vec3 loc(c(7), c(8), c(9));
+      const int p = chain.parent_of(b);
+      if (p >= 0 && rolls(f, p) != 0.0) {
+        const Mat4 off = chain.rest_as[static_cast<size_t>(p)].inverse() * chain.rest_as[static_cast<size_t>(b)];
+        Mat4 undo = Mat4::Identity();
+        undo.topLeftCorner<3, 3>() = roll(-rolls(f, p));
+        const Mat4 qm = off.inverse() * undo * off;
+        r = qm.topLeftCorner<3, 3>() * r;
+        loc = qm.topLeftCorner<3, 3>() * loc + qm.topRightCorner<3, 1>();
+      }
+      Quat out(r);
+      if (out.coeffs().dot(q.coeffs()) < 0.0) out.coeffs() *= -1.0;  // (the sign nearer the untwisted one)
+      c(0) = out.w(), c(1) = out.x(), c(2) = out.y(), c(3) = out.z();
+      c(7) = loc.x(), c(8) = loc.y(), c(9) = loc.z();
+    }
+  }
+  // Quaternions continuous over the frames again.
+  for (int b = 0; b < n; ++b) {
+    for (Eigen::Index f = 1; f < channels->rows(); ++f) {
+      auto now = channels->block<1, 4>(f, 10 * b);
+      if (now.dot(channels->block<1, 4>(f - 1, 10 * b)) < 0.0) now *= -1.0;
+    }
+  }
+}
+
 }  // namespace
+
+double twist_at(const std::vector<TwistCan>& cans, double s, double t) {
+  if (cans.empty()) throw std::invalid_argument("a twist needs at least one can");
+  std::vector<double> times;
+  for (const TwistCan& can : cans) times.push_back(can.t);
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  std::vector<double> at_times;
+  for (double time : times) {
+    std::vector<std::pair<double, double>> along;
+    for (const TwistCan& can : cans) {
+      if (can.t == time) along.emplace_back(can.s, can.angle);
+    }
+    std::sort(along.begin(), along.end());
+    std::vector<double> xs, ys;
+    for (const auto& [x, y] : along) xs.push_back(x), ys.push_back(y);
+    at_times.push_back(hermite(xs, ys, s));
+  }
+  return hermite(times, at_times, t);
+}
 
 // The motion's stack as built once: the base in the first frame's view (and what other views need
 // to rebuild it), and every over-sketched key resolved to a node, in stack order.
@@ -282,6 +378,24 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
   out.layer_keys.assign(in.layers.size(), {});
   bool only_sketches_below = true;  // key lines can still be replaced
   for (size_t l = 0; l < in.layers.size(); ++l) {
+    if (const auto* twist = std::get_if<TwistLayer>(&in.layers[l])) {
+      const std::string what = "the twist of layer " + std::to_string(l + 1);
+      if (twist->cans.empty()) throw std::invalid_argument(what + " has no cans");
+      for (size_t i = 0; i < twist->cans.size(); ++i) {
+        const TwistCan& can = twist->cans[i];
+        if (!(can.s >= 0.0 && can.s <= 1.0 && can.t >= -1e-12 && can.t <= 1.0 + 1e-12 && std::isfinite(can.angle))) {
+          throw std::invalid_argument(what + ": can " + std::to_string(i + 1) +
+                                      " lies outside the line (s in [0, 1]) or the motion's range, or has no angle");
+        }
+        for (size_t j = 0; j < i; ++j) {
+          if (twist->cans[j].s == can.s && twist->cans[j].t == can.t) {
+            throw std::invalid_argument(what + ": cans " + std::to_string(j + 1) + " and " + std::to_string(i + 1) +
+                                        " are at one point of the line at one time");
+          }
+        }
+      }
+      continue;  // (it turns the bones after the match: the line is the one underneath)
+    }
     if (const auto* wave = std::get_if<WaveLayer>(&in.layers[l])) {
       only_sketches_below = false;
       const std::string what = "the wave of layer " + std::to_string(l + 1);
@@ -498,6 +612,22 @@ BakeResult Bake::solve() {
                  };
                },
                &out_);
+  // Twists, after the match: each bone rolled about its own axis by the twist at its middle.
+  const auto frames = out_.channels.rows();
+  Eigen::MatrixXd rolls = Eigen::MatrixXd::Zero(frames, rig.chain.bone_count());
+  bool twisted = false;
+  std::vector<double> middles;
+  for (const Layer& layer : in_.layers) {
+    const auto* twist = std::get_if<TwistLayer>(&layer);
+    if (twist == nullptr) continue;
+    if (middles.empty()) middles = bone_middles(rig.chain, s_);
+    for (Eigen::Index f = 0; f < frames; ++f) {
+      const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
+      for (int b = 0; b < rig.chain.bone_count(); ++b) rolls(f, b) += twist_at(twist->cans, middles[static_cast<size_t>(b)], t);
+    }
+    twisted = true;
+  }
+  if (twisted) apply_rolls(rig.chain, rolls, &out_.channels);
   return std::move(out_);
 }
 

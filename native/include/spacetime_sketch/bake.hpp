@@ -109,8 +109,26 @@ struct WaveLayer {
   Influence influence = WaveDloa::Options{}.influence;  // in time units; weight 1 everywhere by default
 };
 
-// The kinds of layer that stack over a base (twists and secondary lines join here).
-using Layer = std::variant<SketchLayer, WaveLayer>;
+// Twist with the two cans (Sec. 5.3, Fig. 11): cans at points of the body line (s in [0, 1]) and
+// times (t in [0, 1]), each with a roll angle (radians). The twist at (s, t) is interpolated between
+// the cans along the line at each of their times, then over time across those times, both by cubic
+// Hermite with Catmull-Rom tangents (one-sided at the first and last, held beyond them), angles as
+// numbers (no wrapping: 170 to 190 degrees goes through 180, never back through 0). A bake applies
+// it after the match as a roll of each bone about its own axis by the twist at the bone's middle:
+// each bone's pose becomes its matched pose times a rotation about its y axis, its children's
+// channels compensating, so every joint stays exactly where the match put it while whatever hangs
+// off the line (legs, wings, the mesh) turns with its bone. Twist layers add.
+struct TwistCan {
+  double s = 0.0, t = 0.0, angle = 0.0;
+};
+struct TwistLayer {
+  std::vector<TwistCan> cans;         // >= 1; no two at one (s, t)
+};
+// The twist of a layer's cans at (s, t) (throws std::invalid_argument for no cans).
+double twist_at(const std::vector<TwistCan>& cans, double s, double t);
+
+// The kinds of layer that stack over a base (secondary lines join here).
+using Layer = std::variant<SketchLayer, WaveLayer, TwistLayer>;
 
 struct BakeInput {
   Rig rig;
