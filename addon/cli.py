@@ -94,6 +94,13 @@ def _add_wave(context, args):
     return summary.line(), None
 
 
+def _add_twist(context, args):
+    from . import operations
+    summary = operations.add_twist(context, operations.armature(args.armature), args.motion, args.at,
+                                   layer_name=args.layer)
+    return summary.line(), None
+
+
 def _copy(context, args):
     from . import operations
     from_bone, to_bone = args.chain
@@ -167,17 +174,22 @@ def _list(args):
                 keys = ": keys at " + (", ".join(
                     f"{key['frame']}" + (" relative" if key["relative"] else "")
                     + (" curve-timed" if key["time"] == "curve" else "") for key in layer["keys"]) or "none yet")
+            if "cans" in layer:
+                keys = ": cans " + (", ".join(f"{c['s']:g}@{c['frame']:g}:{c['degrees']:g}" for c in layer["cans"])
+                                    or "none yet")
             if "wave" in layer:
                 w = layer["wave"]
                 keys = (f": the wave at frame {layer['frame']}, "
                         + (f"{w['cycles']:g} cycles" if w["cycles"] is not None else f"every {w['frames_per_cycle']:g} frames")
                         + f", {w['travel']}, amplitude {w['amplitude']:g}"
                         + (f", frames {w['interval'][0]:g}-{w['interval'][1]:g} eased {w['ease']:g}" if w["interval"] else ""))
-            print(f"  {k}. {layer['name']} [{layer['kind']}] on {layer['stroke']} / {layer['gp_layer']}{mute}{keys}")
+            where = f" on {layer['stroke']} / {layer['gp_layer']}" if layer["kind"] != "twist" else ""
+            print(f"  {k}. {layer['name']} [{layer['kind']}]{where}{mute}{keys}")
     return 0
 
 
-COMMANDS = {"bake": _bake, "rebake": _rebake, "add-key": _add_key, "add-wave": _add_wave, "copy-motion": _copy,
+COMMANDS = {"bake": _bake, "rebake": _rebake, "add-key": _add_key, "add-wave": _add_wave, "add-twist": _add_twist,
+            "copy-motion": _copy,
             "layer": _layer,
             "set-base": _set_base, "set": _set, "remove-motion": _remove}
 

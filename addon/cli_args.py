@@ -68,6 +68,18 @@ def _interval(text):
     return start, end
 
 
+def _can(text):
+    """'S@FRAME:DEGREES' -> (s, frame, degrees)."""
+    place, at, rest = text.partition("@")
+    frame, colon, degrees = rest.partition(":")
+    try:
+        if not (at and colon):
+            raise ValueError
+        return float(place), float(frame), float(degrees)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes S@FRAME:DEGREES (e.g. 0.5@24:90), got {text!r}") from None
+
+
 def _setting_options(parser, defaults):
     """The bake settings, as options. defaults: the values when an option is not given (a new
     motion's defaults), or None for all (a stored motion's setting stays as it is)."""
@@ -234,6 +246,22 @@ def build_parser():
     add_wave.add_argument("--replace", action="store_true",
                           help="the motion has a wave on that Grease Pencil layer already: give it these settings")
     _output(add_wave)
+
+    add_twist = sub.add_parser(
+        "add-twist", help="twist with the two cans: roll the body line's bones about their axes, and re-bake",
+        description="Twist (paper Sec. 5.3): cans on the body line, each at a place S (0 at its From end, 1 at its To "
+                    "end) and a frame, with a roll in degrees. The twist is interpolated between the cans along the "
+                    "line and over time (cubic Hermite, Catmull-Rom tangents) and applied after the match: each bone "
+                    "rolls about its own axis by the twist at its middle, the joints staying where they were, while "
+                    "whatever hangs off the line turns with it. The cans go on the motion's twist layer (made on top "
+                    "of its stack when missing; a can at the same place and frame is replaced). Then the motion is "
+                    "baked again.")
+    _motion_options(add_twist)
+    add_twist.add_argument("--at", required=True, action="append", type=_can, metavar="S@FRAME:DEGREES",
+                           help="a can: e.g. 0.5@24:90 rolls the line's middle by 90 degrees at frame 24 (repeat "
+                                "--at for more cans)")
+    add_twist.add_argument("--layer", default="Twist", metavar="NAME", help="the twist layer (default: Twist)")
+    _output(add_twist)
 
     copy = sub.add_parser(
         "copy-motion", help="copy a motion to another armature and body line, and bake it there",

@@ -449,6 +449,21 @@ def gather(context, motion, arm):
     updated = [updated_base]
     default_span = float(s.key_span) / span
     for layer in motion.layers[1:]:
+        if layer.kind == M.TWIST:
+            updated.append(layer)
+            if not layer.cans:
+                notes.append(f"the twist layer {layer.name!r} has no cans yet")
+            elif not layer.mute:
+                for can in layer.cans:
+                    if not frames[0] <= can.frame <= frames[1]:
+                        raise BakeError(f"the can at {can.s:g}@{can.frame:g} of the twist layer {layer.name!r} of motion "
+                                        f"{motion.name!r} lies outside the motion's frames {frames[0]}-{frames[1]}: "
+                                        "move it inside them, or widen the motion's range")
+                layers.append({"kind": "twist", "cans": np.array([(c.s, time_of(c.frame), c.angle) for c in layer.cans],
+                                                                  dtype=np.float64)})
+                layer_names.append(layer.name)
+                key_frames.append([])
+            continue
         if layer.kind == M.WAVE:
             entry, layer = _wave_entry(scene, cam, motion, layer, frames, warnings)
             updated.append(layer)

@@ -10,7 +10,9 @@ its frame range, every bake setting, and an ordered stack of layers, bottom firs
   settings of its own (KeySettings);
 - wave layers: one wave stroke (the last stroke of one keyframe of their Grease Pencil layer) that
   travels through the line of everything below it, with its settings (WaveSettings);
-- (twists and secondary lines join here.)
+- twist layers: cans at points of the body line and frames, each with a roll angle (Can): after
+  the match each bone rolls about its own axis by the cans' twist at its middle;
+- (secondary lines join here.)
 
 Baking evaluates the stack; nothing else holds state. store.py keeps a Motion in the .blend (on
 the armature object, versioned) and reads it back; gather.py turns it into the core's arrays.
@@ -30,7 +32,9 @@ DATA_VERSION = 1
 BASE = "base"
 OVERSKETCH = "oversketch"
 WAVE = "wave"
-LAYER_KINDS = (BASE, OVERSKETCH, WAVE)
+TWIST = "twist"
+LAYER_KINDS = (BASE, OVERSKETCH, WAVE, TWIST)
+NO_STROKES = (TWIST,)  # the kinds of layer that read no Grease Pencil strokes
 # Which way a wave travels through the body line: from its From end (s = 0) to its To end, or back.
 TRAVELS = ("head-to-tail", "tail-to-head")
 
@@ -101,6 +105,16 @@ class WaveSettings:
 
 
 @dataclass
+class Can:
+    """A twist can: at a point of the body line (s: 0 at its From end, 1 at its To end), at a frame,
+    rolling the bones there by `angle` (radians)."""
+
+    s: float
+    frame: float
+    angle: float
+
+
+@dataclass
 class Layer:
     """One layer of a motion's stack, and the Grease Pencil strokes it refers to."""
 
@@ -113,6 +127,7 @@ class Layer:
     keys: list = field(default_factory=list)  # over-sketch: KeySettings, in frame order
     stroke_found: bool = True    # False: the object it referred to was deleted (stroke: its last name)
     wave: WaveSettings = None    # a wave layer's settings
+    cans: list = field(default_factory=list)  # a twist layer's Cans, in (frame, s) order
 
 
 @dataclass
@@ -191,6 +206,8 @@ def check_layers_apart(motion):
     lines. BakeError naming the two."""
     seen = {}
     for layer in motion.layers:
+        if layer.kind in NO_STROKES:
+            continue
         where = (layer.stroke, layer.gp_layer)
         other = seen.setdefault(where, layer)
         if other is not layer:
@@ -244,8 +261,12 @@ def validate(motion):
         if not layer.name or layer.name in layer_names:
             raise damaged(name, f"two of its layers are named {layer.name!r}" if layer.name else "a layer has no name")
         layer_names.add(layer.name)
-        if not layer.stroke or not layer.gp_layer:
+        if layer.kind in NO_STROKES:
+            _validate_cans(name, layer)
+        elif not layer.stroke or not layer.gp_layer:
             raise damaged(name, f"its layer {layer.name!r} refers to no Grease Pencil object or layer")
+        elif layer.cans:
+            raise damaged(name, f"its layer {layer.name!r} holds twist cans but is a {layer.kind}")
         if layer.kind == BASE and layer.mute:
             raise damaged(name, "its base is muted")
         if layer.kind == WAVE:
@@ -286,6 +307,33 @@ def _validate_wave(name, layer):
         raise damaged(name, f"its wave layer {layer.name!r} eases over {w.ease} frames")
     if (w.start is None) != (w.end is None) or (w.start is not None and not w.end > w.start):
         raise damaged(name, f"its wave layer {layer.name!r} has an interval {w.start}-{w.end}")
+
+
+def _validate_cans(name, layer):
+    seen = set()
+    for can in layer.cans:
+        if not (all(math.isfinite(v) for v in (can.s, can.frame, can.angle)) and 0.0 <= can.s <= 1.0):
+            raise damaged(name, f"its twist layer {layer.name!r} has a can at {can.s}@{can.frame} of {can.angle}")
+        if (can.s, can.frame) in seen:
+            raise damaged(name, f"its twist layer {layer.name!r} has two cans at {can.s:g}@{can.frame:g}")
+        seen.add((can.s, can.frame))
+
+
+def check_can(can, where):
+    """A can as given (command line, panel): BakeError naming the problem."""
+    if not all(math.isfinite(v) for v in (can.s, can.frame, can.angle)):
+        raise BakeError(f"{where}: a can needs numbers, not {can.s}@{can.frame}:{can.angle}")
+    if not 0.0 <= can.s <= 1.0:
+        raise BakeError(f"{where}: the can at {can.s:g}@{can.frame:g} lies outside the body line (its place along "
+                        "the line runs from 0, the From end, to 1, the To end)")
+
+
+def with_cans(cans, added):
+    """Cans with `added` put in (an added can replaces one at the same place and frame), in (frame, s) order."""
+    out = {(c.s, c.frame): c for c in cans}
+    for c in added:
+        out[(c.s, c.frame)] = c
+    return sorted(out.values(), key=lambda c: (c.frame, c.s))
 
 
 def check_wave(wave, where):
@@ -411,7 +459,8 @@ def as_stored(motion):
         return None if w is None else replace(w, cycles=_f32(w.cycles), frames_per_cycle=_f32(w.frames_per_cycle),
                                               amplitude=_f32(w.amplitude), start=_f32(w.start), end=_f32(w.end),
                                               ease=_f32(w.ease))
-    layers = [replace(layer, wave=wave_stored(layer.wave), keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
+    layers = [replace(layer, wave=wave_stored(layer.wave),
+                      cans=[Can(_f32(c.s), _f32(c.frame), _f32(c.angle)) for c in layer.cans], keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
                                            reference=None if k.reference is None
                                            else [(_f32(s), _f32(x), _f32(y)) for s, x, y in k.reference])
                                    for k in layer.keys])

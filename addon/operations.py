@@ -10,6 +10,7 @@ only once its bake has gone through.
 """
 
 from dataclasses import replace
+import math
 
 import bpy
 
@@ -241,6 +242,63 @@ def add_wave(context, arm, name, stroke, gp_layer=None, frame=None, cycles=None,
     return _edit(context, arm, name, change)
 
 
+def add_twist(context, arm, name, cans, layer_name="Twist"):
+    """Twist with the two cans (paper Sec. 5.3): cans (s along the body line from 0 at its From end
+    to 1 at its To end, frame, angle in degrees) put on the motion's twist layer `layer_name` (made
+    on top of its stack when missing; a can at the same place and frame is replaced), and the
+    motion baked again: each bone rolls about its own axis by the cans' twist at its middle."""
+    if not cans:
+        raise BakeError("a twist needs at least one can (--at S@FRAME:DEGREES)")
+    added = [M.Can(s=float(s), frame=float(frame), angle=math.radians(float(degrees))) for s, frame, degrees in cans]
+    for can in added:
+        M.check_can(can, f"the twist layer {layer_name!r}")
+
+    def change(motion):
+        layers = list(motion.layers)
+        existing = next((x for x in layers[1:] if x.name == layer_name), None)
+        if existing is not None and existing.kind != M.TWIST:
+            raise BakeError(f"layer {layer_name!r} of motion {motion.name!r} is a {existing.kind} layer, not a twist "
+                            "layer: name another (--layer NAME)")
+        if existing is None:
+            layers.append(M.Layer(name=layer_name, kind=M.TWIST, stroke="", gp_layer="", stroke_found=False,
+                                  cans=M.with_cans([], added)))
+        else:
+            layers[layers.index(existing)] = replace(existing, cans=M.with_cans(existing.cans, added))
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change)
+
+
+def add_twist_can(context, arm, name, can, layer_name="Twist"):
+    """The panel's Add Twist Can: one can (s, frame, angle in radians) put on twist layer `layer_name`
+    (made when missing), stored without baking (its roll is set next, then Bake)."""
+    added = M.Can(s=float(can[0]), frame=float(can[1]), angle=float(can[2]))
+    M.check_can(added, f"the twist layer {layer_name!r}")
+
+    def change(motion):
+        layers = list(motion.layers)
+        existing = next((x for x in layers[1:] if x.name == layer_name), None)
+        if existing is None:
+            layers.append(M.Layer(name=layer_name, kind=M.TWIST, stroke="", gp_layer="", stroke_found=False,
+                                  cans=[added]))
+        else:
+            layers[layers.index(existing)] = replace(existing, cans=M.with_cans(existing.cans, [added]))
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change, bake=False)
+
+
+def remove_twist_can(context, arm, name, layer_name, s, frame):
+    """Removes the can at (s, frame) of twist layer `layer_name`, and bakes the motion again."""
+    def change(motion):
+        layers = list(motion.layers)
+        layer = motion.layer(layer_name)
+        kept = [c for c in layer.cans if not (abs(c.s - s) < 1e-6 and abs(c.frame - frame) < 1e-6)]
+        if len(kept) == len(layer.cans):
+            raise BakeError(f"the twist layer {layer_name!r} has no can at {s:g}@{frame:g}")
+        layers[layers.index(layer)] = replace(layer, cans=kept)
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change)
+
+
 def copy_motion(context, arm, name, target, from_bone, to_bone, new_name=None, share_strokes=False,
                 replace_existing=False):
     """One motion, any character: a stored motion copied to another armature (or body line) with its
@@ -255,7 +313,7 @@ def copy_motion(context, arm, name, target, from_bone, to_bone, new_name=None, s
     renamed, made = {}, []
     try:
         if not share_strokes:
-            for stroke in dict.fromkeys(layer.stroke for layer in motion.layers):
+            for stroke in dict.fromkeys(layer.stroke for layer in motion.layers if layer.kind not in M.NO_STROKES):
                 source = bpy.data.objects.get(stroke)
                 if source is None:
                     raise BakeError(f"the Grease Pencil object {stroke!r} of motion {name!r} is gone: it cannot be "
@@ -422,7 +480,9 @@ def describe(arm, m):
                                                                                       k.frame + k.after],
                                   "time": k.time, "relative": k.relative} for k in layer.keys]}
                        if layer.kind == M.OVERSKETCH else {}),
-                    **({"frame": layer.frame, "wave": _wave_listing(layer.wave)} if layer.kind == M.WAVE else {})}
+                    **({"frame": layer.frame, "wave": _wave_listing(layer.wave)} if layer.kind == M.WAVE else {}),
+                    **({"cans": [{"s": c.s, "frame": c.frame, "degrees": math.degrees(c.angle)} for c in layer.cans]}
+                       if layer.kind == M.TWIST else {})}
                    for layer in m.layers],
     }
 

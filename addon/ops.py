@@ -213,6 +213,52 @@ class SPACETIME_SKETCH_OT_add_wave_layer(_Operation):
         return f"added the wave layer {layer!r} to motion {name!r}: draw the wave on its Grease Pencil layer, then Bake"
 
 
+class SPACETIME_SKETCH_OT_add_can(_Operation):
+    """Add a twist can at the current frame, in the middle of the body line, on the active twist
+    layer (or a new one, Twist): then set where it sits and how far it rolls, and Bake"""
+
+    bl_idname = "spacetime_sketch.add_can"
+    bl_label = "Add Twist Can"
+
+    def run(self, context):
+        from . import operations, store
+        from . import motion as M
+        arm, name = self.motion(context)
+        motion = store.read_motion(arm, name)
+        item = arm.spacetime_sketch.motions[name]
+        active = item.layers[item.active_layer] if 0 <= item.active_layer < len(item.layers) else None
+        layer = active.name if active is not None and active.kind == M.TWIST else next(
+            (x.name for x in motion.layers if x.kind == M.TWIST), "Twist")
+        frame = float(context.scene.frame_current)
+        taken = {c.s for x in motion.layers if x.name == layer for c in x.cans if c.frame == frame}
+        s = next(v for v in (0.5, 0.0, 1.0, 0.25, 0.75) if v not in taken) if len(taken) < 5 else 0.5
+        operations.add_twist_can(context, arm, name, (s, frame, 0.0), layer_name=layer)
+        item = arm.spacetime_sketch.motions[name]
+        index = next(k for k, x in enumerate(item.layers) if x.name == layer)
+        item.active_layer = index
+        twist = item.layers[index]
+        twist.active_can = next(k for k, c in enumerate(twist.cans) if c.frame == frame and abs(c.s - s) < 1e-6)
+        return f"added a twist can at {s:g} of the line, frame {frame:g}, to layer {layer!r}: set its roll, then Bake"
+
+
+class SPACETIME_SKETCH_OT_remove_can(_Operation):
+    """Remove the active can of the active twist layer (the motion is baked again)"""
+
+    bl_idname = "spacetime_sketch.remove_can"
+    bl_label = "Remove Twist Can"
+
+    def run(self, context):
+        from . import operations
+        arm, name = self.motion(context)
+        item = arm.spacetime_sketch.motions[name]
+        layer = item.layers[item.active_layer] if 0 <= item.active_layer < len(item.layers) else None
+        if layer is None or layer.kind != 'twist' or not 0 <= layer.active_can < len(layer.cans):
+            raise BakeError("select a can of a twist layer to remove")
+        can = layer.cans[layer.active_can]
+        operations.remove_twist_can(context, arm, name, layer.name, can.s, can.frame)
+        return f"removed the can at {can.s:g}@{can.frame:g} from layer {layer.name!r}"
+
+
 class _LayerOperation(_Operation):
     index: bpy.props.IntProperty(default=-1, options={'SKIP_SAVE'})
 
@@ -406,7 +452,7 @@ bone: a one-segment line)"""
 
 classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_bake_all, SPACETIME_SKETCH_OT_new_motion,
            SPACETIME_SKETCH_OT_remove_motion, SPACETIME_SKETCH_OT_copy_motion, SPACETIME_SKETCH_OT_add_layer,
-           SPACETIME_SKETCH_OT_add_wave_layer,
+           SPACETIME_SKETCH_OT_add_wave_layer, SPACETIME_SKETCH_OT_add_can, SPACETIME_SKETCH_OT_remove_can,
            SPACETIME_SKETCH_OT_remove_layer, SPACETIME_SKETCH_OT_move_layer, SPACETIME_SKETCH_OT_mute_layer,
            SPACETIME_SKETCH_OT_draw_key, SPACETIME_SKETCH_OT_use_selected_bones,
            SPACETIME_SKETCH_OT_look_through_camera)

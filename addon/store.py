@@ -61,7 +61,8 @@ LABELS = {
     "kind": {M.BASE: ("Base", "The motion's base: a space-time curve or key lines"),
              M.OVERSKETCH: ("Over-sketch", "Keys drawn over the body, one per keyframe of its Grease Pencil layer"),
              M.WAVE: ("Wave", "A wave stroke that travels through the line underneath (the last stroke of one "
-                              "keyframe of its Grease Pencil layer)")},
+                              "keyframe of its Grease Pencil layer)"),
+             M.TWIST: ("Twist", "Cans on the body line, each rolling the bones there about their own axes at a frame")},
     "travel": {"head-to-tail": ("Head to Tail", "The wave travels from the body line's From end to its To end"),
                "tail-to-head": ("Tail to Head", "The wave travels from the body line's To end to its From end")},
     "range": {"auto": ("Automatic", "As long as the drawing when the base stroke has pen timing, else the scene's "
@@ -100,6 +101,16 @@ class SPACETIME_SKETCH_Key(bpy.types.PropertyGroup):
     reference: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Point)
 
 
+class SPACETIME_SKETCH_Can(bpy.types.PropertyGroup):
+    """A twist can: a place on the body line, a frame, a roll."""
+
+    s: bpy.props.FloatProperty(name="Along", default=0.5, min=0.0, max=1.0,
+                               description="Where on the body line: 0 at its From end, 1 at its To end")
+    frame: bpy.props.FloatProperty(name="Frame", default=1.0, description="The frame the can's roll is set for")
+    angle: bpy.props.FloatProperty(name="Roll", default=0.0, subtype='ANGLE', soft_min=-6.2832, soft_max=6.2832,
+                                   description="How far the bones there roll about their own axes")
+
+
 class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
     # name: the PropertyGroup's own (the list's rename)
     kind: bpy.props.EnumProperty(name="Kind", items=_items(M.LAYER_KINDS, LABELS["kind"]), default=M.OVERSKETCH)
@@ -127,6 +138,8 @@ class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
         name="Own Interval", default=False, description="A wave: apply over frames of its own (else the whole range)")
     wave_start: bpy.props.FloatProperty(name="Start", default=1.0, description="A wave: the first frame it applies on")
     wave_end: bpy.props.FloatProperty(name="End", default=100.0, description="A wave: the last frame it applies on")
+    cans: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Can)  # a twist layer's
+    active_can: bpy.props.IntProperty()
     wave_drawn: bpy.props.BoolProperty(description="A wave: its stroke was found (on keyframe `frame`)")
     ease: bpy.props.FloatProperty(name="Ease", default=0.0, min=0.0, soft_max=100.0,
                                   description="A wave: frames over which it fades in at its start and out at its end")
@@ -191,7 +204,7 @@ class SPACETIME_SKETCH_Store(bpy.types.PropertyGroup):
     active_motion: bpy.props.IntProperty()
 
 
-classes = (SPACETIME_SKETCH_Point, SPACETIME_SKETCH_Key, SPACETIME_SKETCH_Layer, SPACETIME_SKETCH_Motion,
+classes = (SPACETIME_SKETCH_Point, SPACETIME_SKETCH_Key, SPACETIME_SKETCH_Can, SPACETIME_SKETCH_Layer, SPACETIME_SKETCH_Motion,
            SPACETIME_SKETCH_Store)
 
 
@@ -252,7 +265,8 @@ def _read_motion(m):
         frame = lay.frame if lay.kind != M.WAVE or lay.wave_drawn else None
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
                               gp_layer=lay.gp_layer, frame=frame, mute=lay.mute,
-                              keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave))
+                              keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave,
+                              cans=[M.Can(s=c.s, frame=c.frame, angle=c.angle) for c in lay.cans]))
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
                     camera=m.camera.name if m.camera is not None else (m.camera_name or None),
@@ -323,6 +337,11 @@ def _write_layer(lay, layer):
     lay.keys.clear()
     for key in layer.keys:
         _write_key(lay.keys.add(), key)
+    lay.cans.clear()
+    for can in layer.cans:
+        c = lay.cans.add()
+        c.s, c.frame, c.angle = can.s, can.frame, can.angle
+    lay.active_can = min(lay.active_can, max(0, len(lay.cans) - 1))
     lay.wave_drawn = layer.frame is not None
     w = layer.wave
     if w is not None:

@@ -46,6 +46,8 @@ class SPACETIME_SKETCH_UL_layers(bpy.types.UIList):
             sub.label(text=f"{len(item.keys)} key{'s' if len(item.keys) != 1 else ''}")
         elif item.kind == 'wave':
             sub.label(text="wave", icon='FORCE_HARMONIC')
+        elif item.kind == 'twist':
+            sub.label(text=f"{len(item.cans)} can{'s' if len(item.cans) != 1 else ''}", icon='MOD_SCREW')
         else:
             sub.label(text=item.gp_layer)
 
@@ -211,12 +213,16 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
         row.operator("spacetime_sketch.draw_key", icon='GREASEPENCIL',
                      text=f"Over-sketch at Frame {context.scene.frame_current}")
         row.operator("spacetime_sketch.add_wave_layer", icon='FORCE_HARMONIC', text="Wave")
+        row.operator("spacetime_sketch.add_can", icon='MOD_SCREW', text="Twist")
         if not 0 <= motion.active_layer < len(motion.layers):
             return
         layer = motion.layers[motion.active_layer]
         layout.use_property_split = True
         layout.use_property_decorate = False
         col = layout.column()
+        if layer.kind == 'twist':
+            _draw_twist(layout, layer)
+            return
         col.prop(layer, "stroke")
         if layer.stroke is not None:
             col.prop_search(layer, "gp_layer", layer.stroke.data, "layers")
@@ -244,6 +250,32 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             sub.active = key.use_interval
             sub.prop(key, "before")
             sub.prop(key, "after")
+
+
+class SPACETIME_SKETCH_UL_cans(bpy.types.UIList):
+    """A twist layer's cans: where along the line, at which frame, how far it rolls."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_property, index=0, flt_flag=0):
+        row = layout.row(align=True)
+        row.prop(item, "s", text="", emboss=False)
+        row.prop(item, "frame", text="", emboss=False)
+        row.prop(item, "angle", text="", emboss=False)
+
+
+def _draw_twist(layout, layer):
+    """A twist layer's cans (Along, Frame, Roll), with buttons to add one at the current frame and
+    remove the active one; the bake re-reads them."""
+    row = layout.row()
+    row.template_list("SPACETIME_SKETCH_UL_cans", "", layer, "cans", layer, "active_can", rows=2)
+    col = row.column(align=True)
+    col.operator("spacetime_sketch.add_can", icon='ADD', text="")
+    col.operator("spacetime_sketch.remove_can", icon='REMOVE', text="")
+    if 0 <= layer.active_can < len(layer.cans):
+        can = layer.cans[layer.active_can]
+        col = layout.column()
+        col.prop(can, "s")
+        col.prop(can, "frame")
+        col.prop(can, "angle")
 
 
 def _draw_wave(col, layer):
@@ -342,7 +374,7 @@ class SPACETIME_SKETCH_PT_copy(_MotionPanel, bpy.types.Panel):
         layout.operator("spacetime_sketch.copy_motion", icon='DUPLICATE', text="Copy and Bake")
 
 
-classes = (SPACETIME_SKETCH_UL_motions, SPACETIME_SKETCH_UL_layers, SPACETIME_SKETCH_UL_keys, SPACETIME_SKETCH_PT_bake,
+classes = (SPACETIME_SKETCH_UL_motions, SPACETIME_SKETCH_UL_layers, SPACETIME_SKETCH_UL_keys, SPACETIME_SKETCH_UL_cans, SPACETIME_SKETCH_PT_bake,
            SPACETIME_SKETCH_PT_layers, SPACETIME_SKETCH_PT_settings, SPACETIME_SKETCH_PT_more_settings,
            SPACETIME_SKETCH_PT_new, SPACETIME_SKETCH_PT_copy)
 

@@ -43,7 +43,7 @@ def base_muted(m):
     (lambda m: dataclasses.replace(m, layers=[over()]), "its base is not its first layer"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [m.base]), "second base"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over(), over()]), "two of its layers are named"),
-    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="twist")]), "unknown kind 'twist'"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="secondary")]), "unknown kind 'secondary'"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="wave")]), "wave layer 'Over-sketch' has no wave settings"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(kind="wave"), frame=3, wave=M.WaveSettings(
         travel="up"))]), "travels 'up'"),
@@ -51,6 +51,14 @@ def base_muted(m):
         start=5.0, end=2.0))]), "has an interval 5.0-2.0"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(), wave=M.WaveSettings())]),
      "holds wave settings but is a oversketch"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [M.Layer(name="Twist", kind=M.TWIST, stroke="", gp_layer="",
+                                                                 cans=[M.Can(1.5, 3.0, 0.1)])]),
+     "twist layer 'Twist' has a can at 1.5@3.0"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [M.Layer(name="Twist", kind=M.TWIST, stroke="", gp_layer="",
+                                                                 cans=[M.Can(0.5, 3.0, 0.1), M.Can(0.5, 3.0, 0.2)])]),
+     "two cans at 0.5@3"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(), cans=[M.Can(0.5, 3.0, 0.1)])]),
+     "holds twist cans but is a oversketch"),
     (base_muted, "its base is muted"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over([M.KeySettings(4), M.KeySettings(4)])]),
      "two keys at frame 4"),
@@ -207,3 +215,16 @@ def test_wave_options_on_the_command_line():
     with pytest.raises(ArgumentError):
         parse(["add-wave", "--armature", "Rig", "--motion", "m", "--stroke", "GP", "--cycles", "2",
                "--frames-per-cycle", "12"])
+
+
+def test_twist_cans_on_the_command_line_and_in_order():
+    a = parse(["add-twist", "--armature", "Rig", "--motion", "m", "--at", "0.5@24:90", "--at", "1@1:-30"])
+    assert (a.action, a.at, a.layer) == ("add-twist", [(0.5, 24.0, 90.0), (1.0, 1.0, -30.0)], "Twist")
+    for bad in ("0.5", "0.5@24", "x@1:2"):
+        with pytest.raises(ArgumentError):
+            parse(["add-twist", "--armature", "Rig", "--motion", "m", "--at", bad])
+    cans = M.with_cans([M.Can(0.5, 24.0, 1.0)], [M.Can(0.0, 1.0, 0.0), M.Can(0.5, 24.0, 2.0)])
+    assert cans == [M.Can(0.0, 1.0, 0.0), M.Can(0.5, 24.0, 2.0)]
+    m = motion()
+    M.validate(dataclasses.replace(m, layers=m.layers + [M.Layer(name="Twist", kind=M.TWIST, stroke="", gp_layer="",
+                                                                 cans=cans)]))
