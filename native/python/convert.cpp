@@ -194,8 +194,9 @@ std::variant<sts::CurveBase, sts::KeyLinesBase> base_of(const py::dict& d, bool 
     const auto k = static_cast<py::ssize_t>(py::len(lines));
     const Array t = f.array("t", {k});
     const Array world_from_camera = f.array("world_from_camera", {k, 4, 4});
-    f.done();
     sts::KeyLinesBase keyed;
+    keyed.period = f.value_or<double>("period", 0.0);
+    f.done();
     for (py::ssize_t j = 0; j < k; ++j) {
       const Array line = Array::ensure(lines[static_cast<size_t>(j)]);
       if (!line) throw std::invalid_argument("each key line must be an array of numbers");

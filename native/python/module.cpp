@@ -112,7 +112,8 @@ base (dict): {"kind": "curve", "stroke_ws": N by 3, "delta_time": N or None, "ti
   "index" | "arc", "stretch": 1 as drawn / 0 rigid / > 1 exaggerated, "max_stretch": ratio clamp,
   "behavior": "auto" | "path" | "bounce" | "roll"}, or {"kind": "key_lines", "lines_ws": K arrays
   N_k by 3, "t": K increasing times ((frame - first) / (last - first)), "world_from_camera": K by
-  4 by 4, the camera at each key's frame}.
+  4 by 4, the camera at each key's frame, "period": optional, > 0: the keys loop every period (time
+  units), C1 across the seam}.
 layers (list of dicts, bottom first; leave muted ones out): {"kind": "sketch", "keys": [{"t": time,
   "time": "given" (default) or "curve" (the time the body's middle passes the curve's point
   nearest to the key), "points_ws": N by 3, "world_from_camera": 4 by 4 at the key's frame,

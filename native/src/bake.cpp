@@ -281,6 +281,7 @@ struct Bake::Stack {
   std::optional<SpaceTimeCurve> curve;  // a curve base, in the first view
   SpaceTimeCurveOptions options;
   std::vector<KeyLine> key_lines;       // a key-lines base, projected (view-independent)
+  double period = 0.0;                  // its loop (0: none)
   struct Node {
     size_t layer = 0;
     size_t key = 0;                     // its index in the layer's keys as given
@@ -357,7 +358,8 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
       if (key.points_ws.rows() < 2) throw std::invalid_argument("a key line has fewer than 2 points");
       stack.key_lines.push_back({key.t, project_all(key.camera, key.points_ws)});
     }
-    KeyframedDloa check(stack.key_lines);  // its checks (times increasing), before the layers use them
+    stack.period = keyed.period;
+    KeyframedDloa check(stack.key_lines, stack.period);  // its checks (times, loop), before the layers use them
   }
 
   // The body's rest length as the first frame's camera sees it (a wave's window is measured by it).
@@ -556,7 +558,7 @@ DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {
     for (auto node = stack.nodes.begin(); node != applied; ++node) {
       if (node->layer < layers && node->replaces) keys[node->replaced].points_vp = node->key_vp;
     }
-    line = std::make_shared<const KeyframedDloa>(std::move(keys));
+    line = std::make_shared<const KeyframedDloa>(std::move(keys), stack.period);
   }
   for (auto it = stack.nodes.begin(); it != applied; ++it) {
     const Stack::Node& node = *it;

@@ -236,7 +236,7 @@ PolarLine PathFollowingDloa::at(double t, const Eigen::VectorXd& s) const {
 
 // --- Keyframed lines ----------------------------------------------------------------------------
 
-KeyframedDloa::KeyframedDloa(std::vector<KeyLine> keys) : keys_(std::move(keys)) {
+KeyframedDloa::KeyframedDloa(std::vector<KeyLine> keys, double period) : keys_(std::move(keys)), period_(period) {
   if (keys_.empty()) throw std::invalid_argument("a keyframed line of action needs at least one key");
   for (size_t k = 0; k < keys_.size(); ++k) {
     const Points2& p = keys_[k].points_vp;
@@ -259,6 +259,22 @@ KeyframedDloa::KeyframedDloa(std::vector<KeyLine> keys) : keys_(std::move(keys))
     const double flipped = (first(cur) - last(prev)).norm() + (last(cur) - first(prev)).norm();
     if (flipped < same) cur = cur.colwise().reverse().eval();
   }
+  if (!(period_ >= 0.0) || !std::isfinite(period_)) throw std::invalid_argument("a loop's period must be 0 or more");
+  if (period_ > 0.0) {
+    first_t_ = keys_.front().t;
+    if (!(keys_.back().t - first_t_ < period_)) {
+      throw std::invalid_argument("looping key lines must lie within one period from the first (their span is not "
+                                  "shorter than the loop)");
+    }
+    // The loop's neighbours: the last key one period before the first, the first two one period
+    // after the last, so the interpolation and its tangents run on across the seam.
+    const std::vector<KeyLine> one = keys_;
+    keys_.clear();
+    keys_.push_back({one.back().t - period_, one.back().points_vp});
+    keys_.insert(keys_.end(), one.begin(), one.end());
+    keys_.push_back({one.front().t + period_, one.front().points_vp});
+    if (one.size() > 1) keys_.push_back({one[1].t + period_, one[1].points_vp});
+  }
 }
 
 std::shared_ptr<const KeyframedDloa::Resampled> KeyframedDloa::keys_at(const Eigen::VectorXd& s) const {
@@ -280,6 +296,10 @@ std::shared_ptr<const KeyframedDloa::Resampled> KeyframedDloa::keys_at(const Eig
 
 PolarLine KeyframedDloa::at(double t, const Eigen::VectorXd& s) const {
   check_parameters(s);
+  if (period_ > 0.0) {
+    const double into = std::fmod(t - first_t_, period_);
+    t = first_t_ + (into < 0.0 ? into + period_ : into);
+  }
   const std::shared_ptr<const Resampled> resampled = keys_at(s);
   const std::vector<PolarLine>& k = resampled->lines;
   const size_t n = k.size();

@@ -60,6 +60,7 @@ struct KeyLineWs {
 // interpolated in polar form (KeyframedDloa).
 struct KeyLinesBase {
   std::vector<KeyLineWs> keys;        // >= 1, strictly increasing t
+  double period = 0.0;                // > 0: the keys loop every period (time units; KeyframedDloa)
 };
 
 // An over-sketched key (Sec. 5.1): a line drawn over the body at one time. At its time the body

@@ -101,10 +101,16 @@ struct KeyLine {
 // key to key; tangents are one-sided at the first and last key and zero at both ends of a hold
 // (two neighbouring keys alike), so a hold stays still. Before the first key and after the last,
 // the line holds. Local lengths are preserved: a segment as long in every key keeps that length.
+//
+// Looping (period > 0): the keys, all within one period from the first (t_last - t_first < period),
+// repeat every `period`: at t the line is the one at t_first + ((t - t_first) mod period), and the
+// interpolation runs on across the seam from the last key to the first key of the next period
+// with Catmull-Rom tangents taken around the loop, so the motion is C1 there too (a flap).
 class KeyframedDloa : public Dloa {
  public:
-  // keys: >= 1, strictly increasing times. Throws std::invalid_argument otherwise.
-  explicit KeyframedDloa(std::vector<KeyLine> keys);
+  // keys: >= 1, strictly increasing times; period: 0 (no loop) or more than the keys' span.
+  // Throws std::invalid_argument otherwise.
+  explicit KeyframedDloa(std::vector<KeyLine> keys, double period = 0.0);
   PolarLine at(double t, const Eigen::VectorXd& s) const override;
   const std::vector<KeyLine>& keys() const { return keys_; }
 
@@ -115,7 +121,8 @@ class KeyframedDloa : public Dloa {
   };
   std::shared_ptr<const Resampled> keys_at(const Eigen::VectorXd& s) const;
 
-  std::vector<KeyLine> keys_;
+  std::vector<KeyLine> keys_;          // (looping: with the loop's neighbours each side, see the constructor)
+  double period_ = 0.0, first_t_ = 0.0;
   // Keys resampled at the last query's s (queries usually share one s). Safe to query from several
   // threads: the cache is replaced whole, under the mutex, and each query keeps the one it read.
   mutable std::mutex cache_mutex_;
