@@ -126,6 +126,9 @@ def _setting_options(parser, defaults):
     parser.add_argument("--speed", metavar="FACTOR", type=_positive, default=default(1.0),
                         help="a motion as long as its drawing: how many times as fast as drawn (default 1: real time "
                              "at the scene's frame rate)")
+    parser.add_argument("--loop", metavar="FRAMES", type=_number(0.0), default=default(0.0),
+                        help="key lines: repeat them every FRAMES frames, smoothly across the seam (a flap; default "
+                             "0: no loop)")
     parser.add_argument("--key-span", metavar="FRAMES", type=_positive, default=default(10.0),
                         help="over-sketched keys: the frames each side a key blends over when it has no neighbouring "
                              "key there (default 10)")
@@ -338,7 +341,7 @@ def build_parser():
 
 
 SETTINGS = ("lines", "behavior", "timing", "stretch", "max_stretch", "joints", "bone_stretch", "inherit_stretch",
-            "keys", "tolerance", "key_span", "speed", "allow_bones")
+            "keys", "tolerance", "key_span", "speed", "loop", "allow_bones")
 
 
 def settings_of(args):

@@ -427,6 +427,12 @@ def gather(context, motion, arm):
             check_in_front(cam, camera_ws[None], [frame], points, f"the key line at frame {frame} of {gp.name!r}")
         base = {"kind": "key_lines", "lines_ws": [p for _, p in keys], "t": (key_frames - frames[0]) / span,
                 "world_from_camera": key_cameras}
+        if s.loop > 0.0:
+            if not key_frames[-1] - key_frames[0] < s.loop:
+                raise BakeError(f"the key lines of motion {motion.name!r} span frames {int(key_frames[0])}-"
+                                f"{int(key_frames[-1])}: a loop of {s.loop:g} frames must be longer than that (the keys "
+                                "of one period repeat every loop)")
+            base["period"] = float(s.loop) / span
         warnings = []
         for (frame, points), camera_ws in zip(keys, key_cameras):
             warnings += view_warnings(scene, cam, camera_ws[None], points, f"the key line at frame {frame} of {gp.name!r}",
@@ -443,6 +449,9 @@ def gather(context, motion, arm):
                 "stretch": s.stretch, "behavior": s.behavior,
                 "max_stretch": float("inf") if s.max_stretch is None else s.max_stretch}
         points_count = len(points_ws)
+        if s.loop > 0.0:
+            raise BakeError(f"motion {motion.name!r} loops every {s.loop:g} frames, but its base is a space-time curve: "
+                            "a loop repeats key lines (set Loop to 0, or draw key lines)")
 
     # The layers above it, bottom first; each over-sketch layer's keys follow its keyframes.
     layers, layer_names, key_frames = [], [], []

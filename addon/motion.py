@@ -75,6 +75,7 @@ class Settings:
     tolerance: float = 0.002     # sparse keys: the joints' largest drift on screen, over the line's length
     key_span: float = 10.0       # over-sketched keys: frames each side when a key has no neighbour there
     speed: float = 1.0           # a motion as long as its drawing: how many times as fast as drawn
+    loop: float = 0.0            # key lines: > 0, they repeat every this many frames (C1 across the seam)
     allow_bones: tuple = ()      # bones the user allows a bake to key although the rig protects them
 
 
@@ -246,6 +247,8 @@ def validate(motion):
         value = getattr(s, setting)
         if not (math.isfinite(value) and (value > low if setting != "stretch" else value >= low)):
             raise damaged(name, f"its setting {setting} is {value}")
+    if not (math.isfinite(s.loop) and s.loop >= 0.0):
+        raise damaged(name, f"its setting loop is {s.loop}")
     if s.max_stretch is not None and not s.max_stretch >= 1.0:
         raise damaged(name, f"its setting max_stretch is {s.max_stretch} (it must be at least 1)")
     if not motion.layers:
@@ -454,7 +457,8 @@ def as_stored(motion):
     for bit)."""
     s = motion.settings
     settings = replace(s, stretch=_f32(s.stretch), max_stretch=_f32(s.max_stretch), tolerance=_f32(s.tolerance),
-                       key_span=_f32(s.key_span), speed=_f32(s.speed), allow_bones=tuple(s.allow_bones))
+                       key_span=_f32(s.key_span), speed=_f32(s.speed), loop=_f32(s.loop),
+                       allow_bones=tuple(s.allow_bones))
     def wave_stored(w):
         return None if w is None else replace(w, cycles=_f32(w.cycles), frames_per_cycle=_f32(w.frames_per_cycle),
                                               amplitude=_f32(w.amplitude), start=_f32(w.start), end=_f32(w.end),

@@ -188,6 +188,9 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
         name="Tolerance", default=0.002, min=1e-6, soft_max=0.05, precision=4,
         description="Sparse keys: how far a joint may drift on screen from the exact solution, as a fraction of the "
                     "body line's length")
+    loop: bpy.props.FloatProperty(
+        name="Loop", default=0.0, min=0.0, soft_max=500.0,
+        description="Key lines: repeat them every this many frames, smoothly across the seam (0: no loop)")
     key_span: bpy.props.FloatProperty(
         name="Key Span", default=10.0, min=0.1, soft_max=100.0,
         description="Over-sketched keys: the frames each side a key blends over when it has no neighbouring key there")
@@ -251,7 +254,7 @@ def _read_motion(m):
     s = M.Settings(lines=m.lines, behavior=m.behavior, timing=m.timing, stretch=m.stretch,
                    max_stretch=m.max_stretch if m.use_max_stretch else None, joints=m.joints,
                    bone_stretch=m.bone_stretch, inherit_stretch=m.inherit_stretch, keys=m.keys,
-                   tolerance=m.tolerance, key_span=m.key_span, speed=m.speed,
+                   tolerance=m.tolerance, key_span=m.key_span, speed=m.speed, loop=m.loop,
                    allow_bones=tuple(b.strip() for b in m.allow_bones.split(",") if b.strip()))
     layers = []
     for lay in m.layers:
@@ -386,6 +389,7 @@ def write(arm, motion, index=None):
     m.inherit_stretch = s.inherit_stretch
     m.tolerance = s.tolerance
     m.key_span = s.key_span
+    m.loop = s.loop
     m.speed = s.speed
     m.allow_bones = ", ".join(s.allow_bones)
     # Layers: the stored list made to match, item by item (kept items keep their place in the UI).

@@ -347,6 +347,7 @@ class SPACETIME_SKETCH_PT_more_settings(_MotionPanel, bpy.types.Panel):
         sub.active = m.use_max_stretch
         sub.prop(m, "max_stretch", text="")
         col.prop(m, "key_span")
+        col.prop(m, "loop")
         col.prop(m, "allow_bones")
 
 
