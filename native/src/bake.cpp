@@ -214,7 +214,6 @@ std::vector<double> bone_middles(const ChainRest& chain, const Eigen::VectorXd& 
   return out;
 }
 
-Mat3 roll(double angle) { return Eigen::AngleAxisd(angle, Vec3::UnitY()).toRotationMatrix(); }
 
 // Rolls each bone of a bake's channels about its own axis by `rolls` (per frame and bone), keeping
 // every joint: a bone's basis B becomes Q B Ry(r) with Q = Off^-1 Ry(-r_parent) Off (Off: its rest
@@ -223,27 +222,40 @@ Mat3 roll(double angle) { return Eigen::AngleAxisd(angle, Vec3::UnitY()).toRotat
 // Ry commutes with it.)
 void apply_rolls(const ChainRest& chain, const Eigen::MatrixXd& rolls, Channels* channels) {
   const int n = chain.bone_count();
-  for (Eigen::Index f = 0; f < channels->rows(); ++f) {
-    for (int b = 0; b < n; ++b) {
-      auto c = channels->block<1, 10>(f, 10 * b);
-      const Quat q(c(0), c(1), c(2), c(3));
-      Mat3 r = q.normalized().toRotationMatrix() * roll(rolls(f, b));
-      Vec3 loc(c(7), c(8), c(9));
-      const int p = chain.parent_of(b);
-      if (p >= 0 && rolls(f, p) != 0.0) {
-        const Mat4 off = chain.rest_as[static_cast<size_t>(p)].inverse() * chain.rest_as[static_cast<size_t>(b)];
-        Mat4 undo = Mat4::Identity();
-        undo.topLeftCorner<3, 3>() = roll(-rolls(f, p));
-        const Mat4 qm = off.inverse() * undo * off;
-        r = qm.topLeftCorner<3, 3>() * r;
-        loc = qm.topLeftCorner<3, 3>() * loc + qm.topRightCorner<3, 1>();
-      }
-      Quat out(r);
-      if (out.coeffs().dot(q.coeffs()) < 0.0) out.coeffs() *= -1.0;  // (the sign nearer the untwisted one)
-      c(0) = out.w(), c(1) = out.x(), c(2) = out.y(), c(3) = out.z();
-      c(7) = loc.x(), c(8) = loc.y(), c(9) = loc.z();
-    }
+  // Each bone's rest offset from its parent in the line (rotation as a quaternion, translation) and
+  // its inverse: constant over the frames. In quaternions: B's rotation q becomes
+  // q_inv . qy(-r_parent) . q_off . q . qy(r), its location l becomes Q l + (Q's translation).
+  std::vector<Quat> off_q(static_cast<size_t>(n), Quat::Identity()), inv_q(static_cast<size_t>(n), Quat::Identity());
+  std::vector<Vec3> off_t(static_cast<size_t>(n), Vec3::Zero()), inv_t(static_cast<size_t>(n), Vec3::Zero());
+  for (int b = 0; b < n; ++b) {
+    const int p = chain.parent_of(b);
+    if (p < 0) continue;
+    const Mat4 off = chain.rest_as[static_cast<size_t>(p)].inverse() * chain.rest_as[static_cast<size_t>(b)];
+    const Mat4 inv = off.inverse();
+    const auto i = static_cast<size_t>(b);
+    off_q[i] = Quat(Mat3(off.topLeftCorner<3, 3>())).normalized(), off_t[i] = off.topRightCorner<3, 1>();
+    inv_q[i] = Quat(Mat3(inv.topLeftCorner<3, 3>())).normalized(), inv_t[i] = inv.topRightCorner<3, 1>();
   }
+  const auto about_y = [](double angle) { return Quat(std::cos(0.5 * angle), 0.0, std::sin(0.5 * angle), 0.0); };
+  parallel_chunks(static_cast<int>(channels->rows()), 64, [&](int begin, int end) {
+    for (int f = begin; f < end; ++f) {
+      for (int b = 0; b < n; ++b) {
+        auto c = channels->block<1, 10>(f, 10 * b);
+        const Quat q(c(0), c(1), c(2), c(3));
+        Quat out = q * about_y(rolls(f, b));
+        const int p = chain.parent_of(b);
+        if (p >= 0 && rolls(f, p) != 0.0) {
+          const auto i = static_cast<size_t>(b);
+          const Quat undo = inv_q[i] * about_y(-rolls(f, p));
+          out = undo * off_q[i] * out;
+          const Vec3 loc = undo * (off_t[i] + off_q[i] * Vec3(c(7), c(8), c(9))) + inv_t[i];
+          c(7) = loc.x(), c(8) = loc.y(), c(9) = loc.z();
+        }
+        if (out.coeffs().dot(q.coeffs()) < 0.0) out.coeffs() *= -1.0;  // (the sign nearer the untwisted one)
+        c(0) = out.w(), c(1) = out.x(), c(2) = out.y(), c(3) = out.z();
+      }
+    }
+  });
   // Quaternions continuous over the frames again.
   for (int b = 0; b < n; ++b) {
     for (Eigen::Index f = 1; f < channels->rows(); ++f) {
@@ -255,25 +267,52 @@ void apply_rolls(const ChainRest& chain, const Eigen::MatrixXd& rolls, Channels*
 
 }  // namespace
 
-double twist_at(const std::vector<TwistCan>& cans, double s, double t) {
-  if (cans.empty()) throw std::invalid_argument("a twist needs at least one can");
+namespace {
+
+// The cans' times, and at each the twist interpolated along the line at the points `s` asked:
+// what stays the same over the frames (each frame then interpolates these over time only).
+struct TwistAlong {
   std::vector<double> times;
-  for (const TwistCan& can : cans) times.push_back(can.t);
-  std::sort(times.begin(), times.end());
-  times.erase(std::unique(times.begin(), times.end()), times.end());
-  std::vector<double> at_times;
-  for (double time : times) {
-    std::vector<std::pair<double, double>> along;
-    for (const TwistCan& can : cans) {
-      if (can.t == time) along.emplace_back(can.s, can.angle);
+  std::vector<std::vector<double>> at;  // at[k][i]: at times[k], at s_i
+  TwistAlong(const std::vector<TwistCan>& cans, const std::vector<double>& s) {
+    if (cans.empty()) throw std::invalid_argument("a twist needs at least one can");
+    for (const TwistCan& can : cans) times.push_back(can.t);
+    std::sort(times.begin(), times.end());
+    times.erase(std::unique(times.begin(), times.end()), times.end());
+    for (double time : times) {
+      std::vector<std::pair<double, double>> along;
+      for (const TwistCan& can : cans) {
+        if (can.t == time) along.emplace_back(can.s, can.angle);
+      }
+      std::sort(along.begin(), along.end());
+      std::vector<double> xs, ys;
+      for (const auto& [x, y] : along) xs.push_back(x), ys.push_back(y);
+      std::vector<double> values;
+      for (double at_s : s) values.push_back(hermite(xs, ys, at_s));
+      at.push_back(std::move(values));
     }
-    std::sort(along.begin(), along.end());
-    std::vector<double> xs, ys;
-    for (const auto& [x, y] : along) xs.push_back(x), ys.push_back(y);
-    at_times.push_back(hermite(xs, ys, s));
   }
-  return hermite(times, at_times, t);
-}
+  double operator()(size_t i, double t) const {
+    std::vector<double> over_time(times.size());
+    for (size_t k = 0; k < times.size(); ++k) over_time[k] = at[k][i];
+    return hermite(times, over_time, t);
+  }
+  // The interpolation over time as weights of the times' values (it is linear in them, Catmull-Rom
+  // tangents included): twist(s_i, t) = sum_k weights(t)[k] at[k][i].
+  std::vector<double> weights(double t) const {
+    std::vector<double> w(times.size()), unit(times.size(), 0.0);
+    for (size_t k = 0; k < times.size(); ++k) {
+      unit[k] = 1.0;
+      w[k] = hermite(times, unit, t);
+      unit[k] = 0.0;
+    }
+    return w;
+  }
+};
+
+}  // namespace
+
+double twist_at(const std::vector<TwistCan>& cans, double s, double t) { return TwistAlong(cans, {s})(0, t); }
 
 // The motion's stack as built once: the base in the first frame's view (and what other views need
 // to rebuild it), and every over-sketched key resolved to a node, in stack order.
@@ -623,9 +662,14 @@ BakeResult Bake::solve() {
     const auto* twist = std::get_if<TwistLayer>(&layer);
     if (twist == nullptr) continue;
     if (middles.empty()) middles = bone_middles(rig.chain, s_);
+    const TwistAlong along(twist->cans, middles);
     for (Eigen::Index f = 0; f < frames; ++f) {
       const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
-      for (int b = 0; b < rig.chain.bone_count(); ++b) rolls(f, b) += twist_at(twist->cans, middles[static_cast<size_t>(b)], t);
+      const std::vector<double> w = along.weights(t);
+      for (size_t k = 0; k < w.size(); ++k) {
+        if (w[k] == 0.0) continue;
+        for (int b = 0; b < rig.chain.bone_count(); ++b) rolls(f, b) += w[k] * along.at[k][static_cast<size_t>(b)];
+      }
     }
     twisted = true;
   }

@@ -74,6 +74,31 @@ BakeInput with_keys(BakeInput in, int count) {
   return in;
 }
 
+// The same motion refined (issue 13, point 7, secondary lines aside): a wave layer (a sine of
+// three periods, three body lengths long, drawn in the camera's plane) and a twist layer of two
+// cans (from 0 at the line's start at t = 0 to 90 degrees at its end at t = 1).
+BakeInput with_wave_and_twist(BakeInput in) {
+  const Camera& cam = in.rig.cameras[0];
+  const Points3& stroke = std::get<CurveBase>(in.base).stroke_ws;
+  const double depth = cam.depth(stroke.row(0).transpose());
+  double body = 0.0;
+  const Points3 joints = in.rig.chain.joints_as();
+  for (Eigen::Index j = 1; j < joints.rows(); ++j) body += (joints.row(j) - joints.row(j - 1)).norm();
+  WaveLayer wave;
+  const int points = 300;
+  wave.points_ws.resize(points, 3);
+  for (int j = 0; j < points; ++j) {
+    const double x = 3.0 * body * j / (points - 1);
+    const Vec2 p(x, 0.1 * body * std::sin(2.0 * std::numbers::pi * 3.0 * j / (points - 1)));
+    wave.points_ws.row(j) = cam.unproject_ws(p, depth).transpose();
+  }
+  wave.camera = cam;
+  wave.cycles = 2.0;
+  in.layers.push_back(std::move(wave));
+  in.layers.push_back(TwistLayer{{{0.0, 0.0, 0.0}, {1.0, 1.0, 0.5 * std::numbers::pi}}});
+  return in;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -105,14 +130,21 @@ int main(int argc, char** argv) {
   // turn, so the machine's drifting load weighs on both alike), best of the rounds; on one
   // thread too (a background bake in Blender leaves the other to the add-on).
   const BakeInput keyed = with_keys(in, 5);
+  const BakeInput refined = with_wave_and_twist(in);
+  BakeInput wave_only = refined, twist_only = refined;
+  wave_only.layers.pop_back();
+  twist_only.layers.erase(twist_only.layers.begin());
   struct Pair {
-    double alone = 1e300, with_five = 1e300;
+    double alone = 1e300, with_five = 1e300, refined = 1e300, wave = 1e300, twist = 1e300;
   } all_threads, single, first_step;
   for (int r = 0; r < repeats; ++r) {
     for (Pair* pair : {&all_threads, &single}) {
       set_max_threads(pair == &single ? 1 : 0);
       pair->alone = std::min(pair->alone, bench::best_ms(1, [&] { checksum += bake(in).channels(125, 0); }));
       pair->with_five = std::min(pair->with_five, bench::best_ms(1, [&] { checksum += bake(keyed).channels(125, 0); }));
+      pair->refined = std::min(pair->refined, bench::best_ms(1, [&] { checksum += bake(refined).channels(125, 0); }));
+      pair->wave = std::min(pair->wave, bench::best_ms(1, [&] { checksum += bake(wave_only).channels(125, 0); }));
+      pair->twist = std::min(pair->twist, bench::best_ms(1, [&] { checksum += bake(twist_only).channels(125, 0); }));
     }
     first_step.alone = std::min(first_step.alone, bench::best_ms(1, [&] { checksum += Bake(in).input().layers.size(); }));
     first_step.with_five =
@@ -134,5 +166,12 @@ int main(int argc, char** argv) {
               repeats, all_threads.alone, all_threads.with_five, all_threads.with_five / all_threads.alone);
   std::printf("  on one thread: %.2f ms and %.2f ms: %.2fx; the first step: %.3f ms and %.3f ms\n", single.alone,
               single.with_five, single.with_five / single.alone, first_step.alone, first_step.with_five);
+  std::printf("refined (a wave and a twist of two cans), interleaved: the base alone %.2f ms, refined %.2f ms: %.2fx "
+              "(issue 13's goal for curve, wave, cans and a looping secondary line: at most 2x); on one thread "
+              "%.2fx\n",
+              all_threads.alone, all_threads.refined, all_threads.refined / all_threads.alone,
+              single.refined / single.alone);
+  std::printf("  the wave alone %.2fx, the twist alone %.2fx\n", all_threads.wave / all_threads.alone,
+              all_threads.twist / all_threads.alone);
   return std::isfinite(checksum) ? 0 : 1;
 }

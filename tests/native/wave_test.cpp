@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <vector>
 
 #include "test_util.hpp"
 
@@ -51,16 +52,16 @@ Eigen::VectorXd uniform(int joints = 5) { return Eigen::VectorXd::LinSpaced(join
 // The wave's point at arc-length fraction u, extended periodically by its end-to-end vector
 // (computed here from the polyline itself, independently of WaveDloa).
 Vec2 wave_at(const Points2& wave, double u) {
-  Eigen::VectorXd arc(wave.rows());
-  arc(0) = 0.0;
-  for (Eigen::Index j = 1; j < wave.rows(); ++j) arc(j) = arc(j - 1) + (wave.row(j) - wave.row(j - 1)).norm();
+  std::vector<double> arc{0.0};
+  for (Eigen::Index j = 1; j < wave.rows(); ++j) arc.push_back(arc.back() + (wave.row(j) - wave.row(j - 1)).norm());
   const double turns = std::floor(u);
-  const double a = (u - turns) * arc(wave.rows() - 1);
-  Eigen::Index j = 1;
-  while (j < wave.rows() - 1 && arc(j) < a) ++j;
-  const double f = (a - arc(j - 1)) / (arc(j) - arc(j - 1));
+  const double a = (u - turns) * arc.back();
+  size_t j = 1;
+  while (j + 1 < arc.size() && arc[j] < a) ++j;
+  const double f = (a - arc[j - 1]) / (arc[j] - arc[j - 1]);
   const Vec2 end_to_end = (wave.row(wave.rows() - 1) - wave.row(0)).transpose();
-  return ((1.0 - f) * wave.row(j - 1) + f * wave.row(j)).transpose() + turns * end_to_end;
+  const auto row = static_cast<Eigen::Index>(j);
+  return ((1.0 - f) * wave.row(row - 1) + f * wave.row(row)).transpose() + turns * end_to_end;
 }
 
 // The angles the wave adds to segment k at time t: its chord over the window, against x_ref.
