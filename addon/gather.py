@@ -115,6 +115,46 @@ def world_matrices(scene, frame_numbers, *objects):
     return [np.array(m) for m in out]
 
 
+def _moves_over_frames(arm, parent, line):
+    """Whether bone `parent` of armature object `arm` may move over the frames: it, an ancestor, or
+    a bone a constraint of theirs follows (and so on), not counting the line's own bones, has keys
+    or a driven channel."""
+    bones, pose = arm.data.bones, arm.pose.bones
+    anim = arm.animation_data
+    if anim is None or (anim.action is None and not len(anim.nla_tracks) and not len(anim.drivers)):
+        return False
+    seen, todo = set(line), [parent]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in bones:
+            continue
+        seen.add(name)
+        if compat.bone_keyed_channels(arm, name):
+            return True
+        if any(fc.data_path.startswith(f'pose.bones["{bpy.utils.escape_identifier(name)}"]') for fc in anim.drivers):
+            return True
+        if bones[name].parent is not None:
+            todo.append(bones[name].parent.name)
+        for c in pose[name].constraints:
+            if c.enabled and getattr(c, "target", None) == arm and getattr(c, "subtarget", ""):
+                todo.append(c.subtarget)
+    return False
+
+
+def _pose_per_frame(scene, arm, bone, frame_numbers):
+    """The bone's evaluated pose (armature space) at each frame: F x 4 x 4 (the scene stepped through
+    the frames, then put back)."""
+    current = scene.frame_current, scene.frame_subframe
+    out = []
+    try:
+        for f in frame_numbers:
+            scene.frame_set(int(f))
+            out.append(np.array(arm.pose.bones[bone].matrix, dtype=np.float64))
+    finally:
+        scene.frame_set(current[0], subframe=current[1])
+    return np.array(out)
+
+
 def check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
     """A perspective camera sees only what lies in front of it: every point must be beyond its clip
     start at every frame (world_from_camera: F x 4 x 4 without scale, one per frame)."""
@@ -389,6 +429,12 @@ def gather(context, motion, arm):
         parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
     else:
         parent_pose = parent_rest = np.eye(4)
+    # A line whose parent moves over the frames (keyed, or moved by keyed bones through its
+    # ancestors and constraints: an arm on a baked spine, a wing on a flying body) is matched in
+    # each frame's pose of the parent (the core takes one per frame).
+    if spine_line is None and ancestor.parent is not None and _moves_over_frames(arm, ancestor.parent.name, names):
+        parent_pose = _pose_per_frame(scene, arm, ancestor.parent.name, range(frames[0], frames[1] + 1))
+        notes.append(f"matched in each frame's pose of {ancestor.parent.name!r}, which moves over the motion's frames")
     # A bone's stretch must not pass down the line unless the user wants it: the children (every
     # line bone but the common ancestor) get Inherit Scale None when the file is written.
     # On controls (mapping) the rig's settings are kept: the core takes them as the pose follows them.

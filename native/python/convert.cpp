@@ -138,7 +138,17 @@ sts::Rig rig_of(const py::dict& d) {
   chain.local_location = flags(f, "local_location", n);
   chain.connected = flags(f, "connected", n);
   chain.common = f.value_or<int>("common", 0);
-  chain.root_parent_pose_as = f.has("root_parent_pose_as") ? mat4(f.array("root_parent_pose_as", {4, 4})) : sts::Mat4::Identity();
+  std::vector<sts::Mat4> parent_per_frame;
+  if (f.has("root_parent_pose_as")) {
+    const Array parent = Array::ensure(f.get("root_parent_pose_as"));
+    if (parent && parent.ndim() == 3) {  // a moving parent: F by 4 by 4
+      require_shape(parent, {-1, 4, 4}, "root_parent_pose_as (4 by 4, or F by 4 by 4)");
+      for (py::ssize_t k = 0; k < parent.shape(0); ++k) parent_per_frame.push_back(mat4(parent, k));
+      chain.root_parent_pose_as = parent_per_frame.front();
+    } else {
+      chain.root_parent_pose_as = mat4(f.array("root_parent_pose_as", {4, 4}));
+    }
+  }
   chain.root_parent_rest_as = f.has("root_parent_rest_as") ? mat4(f.array("root_parent_rest_as", {4, 4})) : sts::Mat4::Identity();
   chain.even_joints =
       choice<bool>(f.value_or<std::string>("joints", "length"), "joints", {{"length", false}, {"even", true}});
@@ -147,6 +157,7 @@ sts::Rig rig_of(const py::dict& d) {
       {{"stretch", sts::BoneStretch::kStretch}, {"volume", sts::BoneStretch::kVolume}, {"rigid", sts::BoneStretch::kRigid}});
   const Array world_from_camera = f.array("world_from_camera", {-1, 4, 4});
   rig.cameras = cameras(world_from_camera, f.value<bool>("orthographic"));
+  rig.root_parent_pose_per_frame = std::move(parent_per_frame);
   const Array world_from_armature = Array::ensure(f.get("world_from_armature"));
   if (world_from_armature && world_from_armature.ndim() == 2) {
     require_shape(world_from_armature, {4, 4}, "world_from_armature (4 by 4, or F by 4 by 4)");

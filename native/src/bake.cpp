@@ -47,7 +47,8 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
 // is the one the first failing frame throws, as if the frames were solved in order.
 template <typename MakeLine>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
-                  const std::vector<Camera>& cameras, const MakeLine& make_line, BakeResult* out) {
+                  const std::vector<Camera>& cameras, const MakeLine& make_line, BakeResult* out,
+                  const std::vector<Mat4>& parent_per_frame = {}) {
   const ChainSolver solver(chain);
   const int n = chain.bone_count();
   const auto joints = static_cast<int>(solver.joint_refs().size());
@@ -67,7 +68,14 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
       const Points2 targets = line(f, t);
       if (!targets.allFinite()) throw std::invalid_argument("the line of action is not finite at a frame");
       out->targets_vp.row(f) = Eigen::Map<const Eigen::RowVectorXd>(targets.data(), 2 * joints);
-      solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose, false);
+      if (parent_per_frame.empty()) {
+        solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose, false);
+      } else {  // (a moving parent: the frame's own solver, its parent transform worked out for it)
+        ChainRest at_frame = chain;
+        at_frame.root_parent_pose_as = parent_per_frame[static_cast<size_t>(f)];
+        ChainSolver(at_frame).solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)],
+                                    targets, &pose, false);
+      }
       fallbacks[static_cast<size_t>(f)] = pose.fallbacks;
       out_of_reach[static_cast<size_t>(f)] = pose.out_of_reach;
       double* row = out->channels.row(f).data();
@@ -347,6 +355,16 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
   const Rig& rig = in.rig;
   rig.chain.validate();
   world_from_armature_ = armature_per_frame(rig.world_from_armature, rig.world_from_armature_per_frame, rig.cameras);
+  if (!rig.root_parent_pose_per_frame.empty()) {
+    if (rig.root_parent_pose_per_frame.size() != rig.cameras.size()) {
+      throw std::invalid_argument("a moving parent needs one pose per frame of the bake");
+    }
+    for (const Mat4& m : rig.root_parent_pose_per_frame) {
+      if (!m.allFinite() || std::abs(m.topLeftCorner<3, 3>().determinant()) < 1e-15) {
+        throw std::invalid_argument("the body line's parent has a degenerate or non-finite pose at a frame");
+      }
+    }
+  }
   if (!(in.default_span > 0.0) || !std::isfinite(in.default_span)) {
     throw std::invalid_argument("the default interval of influence must be a positive time");
   }
@@ -652,7 +670,7 @@ BakeResult Bake::solve() {
                    return own->at(t, s_).points();
                  };
                },
-               &out_);
+               &out_, rig.root_parent_pose_per_frame);
   // Twists, after the match: each bone rolled about its own axis by the twist at its middle.
   const auto frames = out_.channels.rows();
   Eigen::MatrixXd rolls = Eigen::MatrixXd::Zero(frames, rig.chain.bone_count());

@@ -29,6 +29,10 @@ struct Rig {
   Mat4 world_from_armature = Mat4::Identity();      // the armature object's matrix_world...
   std::vector<Mat4> world_from_armature_per_frame;  // ...or #F of them when the object moves
   std::vector<Camera> cameras;                      // #F, the camera at each frame (F >= 1)
+  // A line whose parent moves (an arm on a baked spine, a wing on a flying body): the common
+  // ancestor's parent's pose at each frame (#F, armature space), each frame matched in its own;
+  // empty: chain.root_parent_pose_as at every frame.
+  std::vector<Mat4> root_parent_pose_per_frame;
 };
 
 // How a space-time curve's samples get their parameter u (its clock).
