@@ -101,6 +101,15 @@ def _add_twist(context, args):
     return summary.line(), None
 
 
+def _add_secondary(context, args):
+    from . import operations
+    from_bone, to_bone = args.chain
+    summary = operations.add_secondary(context, operations.armature(args.armature), args.motion, from_bone, to_bone,
+                                       args.stroke, args.layer, camera=args.camera, loop=args.loop, wins=args.wins,
+                                       layer_name=args.name, replace_existing=args.replace)
+    return summary.line(), None
+
+
 def _copy(context, args):
     from . import operations
     from_bone, to_bone = args.chain
@@ -189,7 +198,7 @@ def _list(args):
 
 
 COMMANDS = {"bake": _bake, "rebake": _rebake, "add-key": _add_key, "add-wave": _add_wave, "add-twist": _add_twist,
-            "copy-motion": _copy,
+            "add-secondary": _add_secondary, "copy-motion": _copy,
             "layer": _layer,
             "set-base": _set_base, "set": _set, "remove-motion": _remove}
 

@@ -266,6 +266,30 @@ def build_parser():
     add_twist.add_argument("--layer", default="Twist", metavar="NAME", help="the twist layer (default: Twist)")
     _output(add_twist)
 
+    add_secondary = sub.add_parser(
+        "add-secondary", help="a secondary line: another body line driven by key lines from its own view, baked with "
+                              "the motion",
+        description="Secondary lines (paper Sec. 5.4): a second body line of the same armature (a wing, the tail, the "
+                    "neck and head), driven by key lines drawn on a Grease Pencil layer of its own (one per keyframe), "
+                    "seen through a camera of its own, over the motion's frames and synchronised with it (its keys' "
+                    "times are the motion's frames); it can loop. It becomes a layer of the motion and is baked with "
+                    "it, after it (a line hanging off the body moves with it).")
+    _motion_options(add_secondary)
+    add_secondary.add_argument("--chain", required=True, type=_chain, metavar="FROM:TO",
+                               help="the secondary body line's two end bones")
+    add_secondary.add_argument("--stroke", required=True, metavar="GP_OBJECT",
+                               help="the Grease Pencil object holding its key lines")
+    add_secondary.add_argument("--layer", metavar="GP_LAYER", help="its layer of key lines (default: the active one)")
+    add_secondary.add_argument("--camera", metavar="CAMERA", default="",
+                               help="the camera its key lines are drawn through (default: the motion's)")
+    add_secondary.add_argument("--loop", type=_number(0.0), default=0.0, metavar="FRAMES",
+                               help="repeat its key lines every FRAMES frames, smoothly across the seam (a flap)")
+    add_secondary.add_argument("--wins", choices=("main", "secondary"), default="",
+                               help="which line keys the bones both drive (needed when they share bones)")
+    add_secondary.add_argument("--name", metavar="NAME", help="the layer's name (default: after its body line)")
+    add_secondary.add_argument("--replace", action="store_true", help="give a secondary layer of that name this line")
+    _output(add_secondary)
+
     copy = sub.add_parser(
         "copy-motion", help="copy a motion to another armature and body line, and bake it there",
         description="One motion, any character: a stored motion is copied, with its layers, settings and strokes (the "

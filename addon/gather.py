@@ -48,6 +48,7 @@ class Gathered:
     connected: list = None      # per line bone, whether its head is held at its parent's tail (as the core takes it)
     spine: object = None        # spine.SpineLine when the line is solved on its visible chain and keyed on its controls
     curl: object = None         # tail.TailLine when the controls' line is solved plain and their curl undone after
+    secondaries: list = field(default_factory=list)  # the motion's unmuted secondary layers (baked after it)
 
     @property
     def chain(self):
@@ -503,7 +504,13 @@ def gather(context, motion, arm):
     layers, layer_names, key_frames = [], [], []
     updated = [updated_base]
     default_span = float(s.key_span) / span
+    secondaries = []
     for layer in motion.layers[1:]:
+        if layer.kind == M.SECONDARY:  # (baked after the motion, on its keys: operations._bake)
+            updated.append(layer)
+            if not layer.mute:
+                secondaries.append(layer)
+            continue
         if layer.kind == M.TWIST:
             updated.append(layer)
             if not layer.cans:
@@ -592,7 +599,7 @@ def gather(context, motion, arm):
                     layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
-                    connected=connected_line, spine=spine_line, curl=tail_line)
+                    connected=connected_line, spine=spine_line, curl=tail_line, secondaries=secondaries)
 
 
 def _wave_entry(scene, cam, motion, layer, frames, warnings):

@@ -12,7 +12,9 @@ its frame range, every bake setting, and an ordered stack of layers, bottom firs
   travels through the line of everything below it, with its settings (WaveSettings);
 - twist layers: cans at points of the body line and frames, each with a roll angle (Can): after
   the match each bone rolls about its own axis by the cans' twist at its middle;
-- (secondary lines join here.)
+- secondary layers: a second body line of the same armature (a wing, the tail, the neck), driven
+  by key lines drawn on their own Grease Pencil layer through their own camera, over the motion's
+  frames and after it (SecondarySettings): baked with the motion, in one bake.
 
 Baking evaluates the stack; nothing else holds state. store.py keeps a Motion in the .blend (on
 the armature object, versioned) and reads it back; gather.py turns it into the core's arrays.
@@ -33,7 +35,9 @@ BASE = "base"
 OVERSKETCH = "oversketch"
 WAVE = "wave"
 TWIST = "twist"
-LAYER_KINDS = (BASE, OVERSKETCH, WAVE, TWIST)
+SECONDARY = "secondary"
+LAYER_KINDS = (BASE, OVERSKETCH, WAVE, TWIST, SECONDARY)
+WINS = ("", "main", "secondary")  # who keys the bones a secondary line shares with the main one ("": none shared)
 NO_STROKES = (TWIST,)  # the kinds of layer that read no Grease Pencil strokes
 # Which way a wave travels through the body line: from its From end (s = 0) to its To end, or back.
 TRAVELS = ("head-to-tail", "tail-to-head")
@@ -106,6 +110,18 @@ class WaveSettings:
 
 
 @dataclass
+class SecondarySettings:
+    """A secondary line: its body line, the camera its key lines are drawn through ("": the motion's),
+    its loop (frames; 0 none), and which line keys the bones it shares with the motion's."""
+
+    from_bone: str
+    to_bone: str
+    camera: str = ""
+    loop: float = 0.0
+    wins: str = ""
+
+
+@dataclass
 class Can:
     """A twist can: at a point of the body line (s: 0 at its From end, 1 at its To end), at a frame,
     rolling the bones there by `angle` (radians)."""
@@ -129,6 +145,7 @@ class Layer:
     stroke_found: bool = True    # False: the object it referred to was deleted (stroke: its last name)
     wave: WaveSettings = None    # a wave layer's settings
     cans: list = field(default_factory=list)  # a twist layer's Cans, in (frame, s) order
+    secondary: SecondarySettings = None  # a secondary layer's line
 
 
 @dataclass
@@ -272,6 +289,14 @@ def validate(motion):
             raise damaged(name, f"its layer {layer.name!r} holds twist cans but is a {layer.kind}")
         if layer.kind == BASE and layer.mute:
             raise damaged(name, "its base is muted")
+        if layer.kind == SECONDARY:
+            sec = layer.secondary
+            if sec is None or not sec.from_bone or not sec.to_bone:
+                raise damaged(name, f"its secondary layer {layer.name!r} has no body line")
+            if sec.wins not in WINS or not (math.isfinite(sec.loop) and sec.loop >= 0.0):
+                raise damaged(name, f"its secondary layer {layer.name!r} has wins {sec.wins!r} and loop {sec.loop}")
+        elif layer.secondary is not None:
+            raise damaged(name, f"its layer {layer.name!r} holds a secondary line but is a {layer.kind}")
         if layer.kind == WAVE:
             _validate_wave(name, layer)
         elif layer.wave is not None:
@@ -337,6 +362,18 @@ def with_cans(cans, added):
     for c in added:
         out[(c.s, c.frame)] = c
     return sorted(out.values(), key=lambda c: (c.frame, c.s))
+
+
+def secondary_motion(motion, layer, frames):
+    """The motion a secondary layer bakes: its body line and camera, the motion's frames and
+    settings, its key lines (its Grease Pencil layer) as the base, its loop."""
+    sec = layer.secondary
+    base = Layer(name="Base", kind=BASE, stroke=layer.stroke, gp_layer=layer.gp_layer, frame=None,
+                 stroke_found=layer.stroke_found)
+    return Motion(name=f"{motion.name} / {layer.name}", from_bone=sec.from_bone, to_bone=sec.to_bone,
+                  camera=sec.camera or motion.camera, frames=(int(frames[0]), int(frames[1])), range="custom",
+                  settings=replace(motion.settings, lines="keys", loop=sec.loop), layers=[base],
+                  camera_found=True)
 
 
 def check_wave(wave, where):

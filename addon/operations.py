@@ -42,14 +42,56 @@ def settings_from(**words):
     return s
 
 
+def _keyed(g):
+    """The bones a gathered motion keys."""
+    return list(g.spine.controls) if g.spine is not None else [b.name for b in g.chain]
+
+
+def _secondaries(context, arm, g):
+    """The motion's secondary lines gathered (each checked, as far as it can be before the motion's
+    keys are written: its bones, strokes, camera and loop) with which of the two keys shared bones:
+    [(layer, its motion, gathered now, wins)]. BakeError for a line sharing bones nobody wins."""
+    out = []
+    main = set(_keyed(g))
+    for layer in g.secondaries:
+        sub = M.secondary_motion(g.motion, layer, g.frames)
+        sg = gather(context, M.as_stored(sub), arm)
+        start(sg, check_first=True)  # (the core's checks, before anything is written)
+        shared = sorted(main & set(_keyed(sg)))
+        wins = layer.secondary.wins
+        if shared and not wins:
+            raise BakeError(f"the secondary line {layer.secondary.from_bone}..{layer.secondary.to_bone} of layer "
+                            f"{layer.name!r} shares the bones {', '.join(shared)} with motion {g.motion.name!r}: say "
+                            "which line keys them (Shared Bones in the panel, --wins main|secondary)")
+        out.append((layer, sub, wins if shared else ""))
+    return out
+
+
 def _bake(context, arm, motion, check_first=False):
-    """Gathers, solves and commits a motion of `arm` (stored or not yet), then stores it (brought
+    """Gathers, solves and commits a motion of `arm` (stored or not yet), then its secondary lines
+    (each on the motion's keys just written: its parent moves with them), then stores it (brought
     up to date). Returns the BakeSummary."""
     stored = M.as_stored(motion)
     g = gather(context, stored, arm)
-    summary = commit(g, start(g, check_first=check_first))
+    secondaries = _secondaries(context, arm, g) if g.secondaries else []
+    summary = commit(g, start(g, check_first=check_first or bool(secondaries)))
+    _bake_secondaries(context, arm, stored, secondaries, summary)
     store.write(arm, g.motion)
     return summary
+
+
+def _bake_secondaries(context, arm, stored, secondaries, summary):
+    """Bakes a motion's secondary lines (_secondaries') once its own keys are written: each gathered
+    again on them (its parent moves with them); where the motion wins the bones both drive, its
+    keys are written again after. Notes each in the motion's summary."""
+    for layer, sub, wins in secondaries:
+        sg = gather(context, M.as_stored(sub), arm)
+        done = commit(sg, start(sg, check_first=True))
+        if wins == "main":  # (the motion's keys written again over the bones both drive)
+            again = gather(context, stored, arm)
+            commit(again, start(again, check_first=True))
+        summary.notes.append(f"baked the secondary line {sub.from_bone}..{sub.to_bone} of layer {layer.name!r}: "
+                             f"{done.line()}")
 
 
 def _check_new_name(arm, name, replace_existing):
@@ -133,11 +175,13 @@ def rebake_all(context, armatures):
                                     "or give them body lines that do not share bones")
                 driven[bone] = m.name
         todo += [(arm, M.as_stored(m)) for m in motions]
-    gathered = [(arm, gather(context, m, arm)) for arm, m in todo]
-    pending = [(arm, g, start(g, check_first=True)) for arm, g in gathered]
+    gathered = [(arm, m, gather(context, m, arm)) for arm, m in todo]
+    pending = [(arm, m, g, start(g, check_first=True), _secondaries(context, arm, g) if g.secondaries else [])
+               for arm, m, g in gathered]
     summaries = []
-    for arm, g, p in pending:
+    for arm, m, g, p, secondaries in pending:
         summaries.append(commit(g, p))
+        _bake_secondaries(context, arm, m, secondaries, summaries[-1])
         store.write(arm, g.motion)
     return summaries
 
@@ -297,6 +341,59 @@ def remove_twist_can(context, arm, name, layer_name, s, frame):
         layers[layers.index(layer)] = replace(layer, cans=kept)
         return replace(motion, layers=layers)
     return _edit(context, arm, name, change)
+
+
+def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, camera="", loop=0.0, wins="",
+                  layer_name=None, replace_existing=False):
+    """A secondary line (paper Sec. 5.4): body line from_bone..to_bone of the same armature, driven by
+    the key lines on Grease Pencil layer `gp_layer` of `stroke` (one per keyframe) drawn through
+    `camera` ("" the motion's), over the motion's frames and synchronised with it, looping every
+    `loop` frames (0: no loop); `wins` says which line keys bones both drive. Made a layer of the
+    motion (named after its body line) and baked with it."""
+    gp = _object(stroke, 'GREASEPENCIL', "stroke")
+    lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
+    if lay is None:
+        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+    if camera:
+        _object(camera, 'CAMERA', "camera")
+    if wins not in M.WINS:
+        raise BakeError(f"a secondary line's shared bones are won by main or secondary, not {wins!r}")
+    if not (loop >= 0.0):
+        raise BakeError(f"a secondary line's loop must be 0 frames or more, not {loop}")
+    resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
+                      f"armature {arm.name!r}")
+    sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone, camera=camera or "", loop=float(loop), wins=wins)
+    wanted = layer_name or M.default_name(from_bone, to_bone)
+
+    def change(motion):
+        layers = list(motion.layers)
+        existing = next((x for x in layers[1:] if x.name == wanted), None)
+        if existing is not None and not (replace_existing and existing.kind == M.SECONDARY):
+            raise BakeError(f"motion {motion.name!r} already has a layer named {wanted!r}"
+                            + (" (pass --replace to give it this line)" if existing.kind == M.SECONDARY else ""))
+        layer = M.Layer(name=wanted, kind=M.SECONDARY, stroke=gp.name, gp_layer=lay.name, secondary=sec)
+        if existing is not None:
+            layers[layers.index(existing)] = layer
+        else:
+            layers.append(layer)
+        return replace(motion, layers=layers)
+    return _edit(context, arm, name, change)
+
+
+def add_secondary_layer(context, arm, name, from_bone, to_bone, stroke, gp_layer):
+    """The panel's Add Secondary Line: the layer stored (not baked: its key lines are drawn next).
+    Returns its name."""
+    resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
+                      f"armature {arm.name!r}")
+    sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone)
+    motion = store.read_motion(arm, name)
+    new_name = M.unique_name(M.default_name(from_bone, to_bone), {x.name for x in motion.layers})
+
+    def change(motion):
+        return replace(motion, layers=motion.layers + [M.Layer(name=new_name, kind=M.SECONDARY, stroke=stroke,
+                                                               gp_layer=gp_layer, secondary=sec)])
+    _edit(context, arm, name, change, bake=False)
+    return new_name
 
 
 def copy_motion(context, arm, name, target, from_bone, to_bone, new_name=None, share_strokes=False,
@@ -483,7 +580,11 @@ def describe(arm, m):
                        if layer.kind == M.OVERSKETCH else {}),
                     **({"frame": layer.frame, "wave": _wave_listing(layer.wave)} if layer.kind == M.WAVE else {}),
                     **({"cans": [{"s": c.s, "frame": c.frame, "degrees": math.degrees(c.angle)} for c in layer.cans]}
-                       if layer.kind == M.TWIST else {})}
+                       if layer.kind == M.TWIST else {}),
+                    **({"secondary": {"from": layer.secondary.from_bone, "to": layer.secondary.to_bone,
+                                      "camera": layer.secondary.camera or None, "loop": layer.secondary.loop,
+                                      "wins": layer.secondary.wins or None}}
+                       if layer.kind == M.SECONDARY else {})}
                    for layer in m.layers],
     }
 

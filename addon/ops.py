@@ -213,6 +213,37 @@ class SPACETIME_SKETCH_OT_add_wave_layer(_Operation):
         return f"added the wave layer {layer!r} to motion {name!r}: draw the wave on its Grease Pencil layer, then Bake"
 
 
+class SPACETIME_SKETCH_OT_add_secondary_layer(_Operation):
+    """Add a secondary line to the active motion: the bones selected in pose mode (two: the active
+    one is its To end), driven by the key lines drawn next on a Grease Pencil layer of its own (made
+    and made active), seen through the motion's camera (set another in the layer's details)"""
+
+    bl_idname = "spacetime_sketch.add_secondary_layer"
+    bl_label = "Add Secondary Line"
+
+    def run(self, context):
+        from . import compat, operations, store
+        from . import motion as M
+        from .selection import chain_from_selection
+        arm, name = self.motion(context)
+        if context.mode != 'POSE':
+            raise BakeError("select the secondary line's bones in pose mode first (two: the active one is its end)")
+        armature, first, last = chain_from_selection(context)
+        if armature != arm.name:
+            raise BakeError(f"the bones selected are of {armature!r}, not of {arm.name!r} whose motion this is")
+        motion = store.read_motion(arm, name)
+        taken = {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke}
+        gp_layer = M.unique_name("Secondary", taken)
+        gp = bpy.data.objects[motion.base.stroke]
+        compat.ensure_layer(gp, gp_layer)
+        layer = operations.add_secondary_layer(context, arm, name, first, last, gp.name, gp_layer)
+        item = arm.spacetime_sketch.motions[name]
+        item.active_layer = len(item.layers) - 1
+        gp.data.layers.active = compat.find_layer(gp, gp_layer)
+        return (f"added the secondary line {first}..{last} to motion {name!r} (layer {layer!r}): draw its key lines on "
+                f"the Grease Pencil layer {gp_layer!r}, one per keyframe, then Bake")
+
+
 class SPACETIME_SKETCH_OT_add_can(_Operation):
     """Add a twist can at the current frame, in the middle of the body line, on the active twist
     layer (or a new one, Twist): then set where it sits and how far it rolls, and Bake"""
@@ -453,6 +484,7 @@ bone: a one-segment line)"""
 classes = (SPACETIME_SKETCH_OT_bake, SPACETIME_SKETCH_OT_bake_all, SPACETIME_SKETCH_OT_new_motion,
            SPACETIME_SKETCH_OT_remove_motion, SPACETIME_SKETCH_OT_copy_motion, SPACETIME_SKETCH_OT_add_layer,
            SPACETIME_SKETCH_OT_add_wave_layer, SPACETIME_SKETCH_OT_add_can, SPACETIME_SKETCH_OT_remove_can,
+           SPACETIME_SKETCH_OT_add_secondary_layer,
            SPACETIME_SKETCH_OT_remove_layer, SPACETIME_SKETCH_OT_move_layer, SPACETIME_SKETCH_OT_mute_layer,
            SPACETIME_SKETCH_OT_draw_key, SPACETIME_SKETCH_OT_use_selected_bones,
            SPACETIME_SKETCH_OT_look_through_camera)

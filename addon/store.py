@@ -62,7 +62,9 @@ LABELS = {
              M.OVERSKETCH: ("Over-sketch", "Keys drawn over the body, one per keyframe of its Grease Pencil layer"),
              M.WAVE: ("Wave", "A wave stroke that travels through the line underneath (the last stroke of one "
                               "keyframe of its Grease Pencil layer)"),
-             M.TWIST: ("Twist", "Cans on the body line, each rolling the bones there about their own axes at a frame")},
+             M.TWIST: ("Twist", "Cans on the body line, each rolling the bones there about their own axes at a frame"),
+             M.SECONDARY: ("Secondary", "A second body line of the armature, driven by key lines drawn through a "
+                                        "camera of its own, baked with the motion")},
     "travel": {"head-to-tail": ("Head to Tail", "The wave travels from the body line's From end to its To end"),
                "tail-to-head": ("Tail to Head", "The wave travels from the body line's To end to its From end")},
     "range": {"auto": ("Automatic", "As long as the drawing when the base stroke has pen timing, else the scene's "
@@ -138,6 +140,20 @@ class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
         name="Own Interval", default=False, description="A wave: apply over frames of its own (else the whole range)")
     wave_start: bpy.props.FloatProperty(name="Start", default=1.0, description="A wave: the first frame it applies on")
     wave_end: bpy.props.FloatProperty(name="End", default=100.0, description="A wave: the last frame it applies on")
+    # A secondary layer's line: its body line, its camera, its loop, who keys shared bones.
+    sec_from: bpy.props.StringProperty(name="From", description="A secondary line: the bone at its start")
+    sec_to: bpy.props.StringProperty(name="To", description="A secondary line: the bone at its end")
+    sec_camera: bpy.props.PointerProperty(name="Camera", type=bpy.types.Object, poll=_is_camera,
+                                          description="A secondary line: the camera its key lines are drawn "
+                                                      "through (empty: the motion's)")
+    sec_loop: bpy.props.FloatProperty(name="Loop", default=0.0, min=0.0, soft_max=500.0,
+                                      description="A secondary line: repeat its key lines every this many frames "
+                                                  "(0: no loop)")
+    sec_wins: bpy.props.EnumProperty(
+        name="Shared Bones", default="none",
+        items=[("none", "None Shared", "The secondary line shares no bone with the motion's"),
+               ("main", "Main Wins", "Bones both lines drive keep the motion's keys"),
+               ("secondary", "Secondary Wins", "Bones both lines drive take the secondary line's keys")])
     cans: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Can)  # a twist layer's
     active_can: bpy.props.IntProperty()
     wave_drawn: bpy.props.BoolProperty(description="A wave: its stroke was found (on keyframe `frame`)")
@@ -266,10 +282,16 @@ def _read_motion(m):
                                   start=lay.wave_start if lay.use_wave_interval else None,
                                   end=lay.wave_end if lay.use_wave_interval else None, ease=lay.ease)
         frame = lay.frame if lay.kind != M.WAVE or lay.wave_drawn else None
+        secondary = None
+        if lay.kind == M.SECONDARY:
+            secondary = M.SecondarySettings(from_bone=lay.sec_from, to_bone=lay.sec_to,
+                                            camera=lay.sec_camera.name if lay.sec_camera is not None else "",
+                                            loop=lay.sec_loop, wins="" if lay.sec_wins == "none" else lay.sec_wins)
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
                               gp_layer=lay.gp_layer, frame=frame, mute=lay.mute,
                               keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave,
-                              cans=[M.Can(s=c.s, frame=c.frame, angle=c.angle) for c in lay.cans]))
+                              cans=[M.Can(s=c.s, frame=c.frame, angle=c.angle) for c in lay.cans],
+                              secondary=secondary))
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
                     camera=m.camera.name if m.camera is not None else (m.camera_name or None),
@@ -340,6 +362,12 @@ def _write_layer(lay, layer):
     lay.keys.clear()
     for key in layer.keys:
         _write_key(lay.keys.add(), key)
+    sec = layer.secondary
+    if sec is not None:
+        lay.sec_from, lay.sec_to, lay.sec_loop = sec.from_bone, sec.to_bone, sec.loop
+        cam = bpy.data.objects.get(sec.camera) if sec.camera else None
+        lay.sec_camera = cam if cam is not None and cam.type == 'CAMERA' else None
+        lay.sec_wins = sec.wins or "none"
     lay.cans.clear()
     for can in layer.cans:
         c = lay.cans.add()

@@ -209,11 +209,12 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
         col.separator()
         col.operator("spacetime_sketch.move_layer", icon='TRIA_UP', text="").direction = "up"
         col.operator("spacetime_sketch.move_layer", icon='TRIA_DOWN', text="").direction = "down"
-        row = layout.row(align=True)
-        row.operator("spacetime_sketch.draw_key", icon='GREASEPENCIL',
-                     text=f"Over-sketch at Frame {context.scene.frame_current}")
+        layout.operator("spacetime_sketch.draw_key", icon='GREASEPENCIL',
+                        text=f"Over-sketch at Frame {context.scene.frame_current}")
+        row = layout.row(align=True)  # (the other refinements: each adds its layer)
         row.operator("spacetime_sketch.add_wave_layer", icon='FORCE_HARMONIC', text="Wave")
         row.operator("spacetime_sketch.add_can", icon='MOD_SCREW', text="Twist")
+        row.operator("spacetime_sketch.add_secondary_layer", icon='BONE_DATA', text="Secondary")
         if not 0 <= motion.active_layer < len(motion.layers):
             return
         layer = motion.layers[motion.active_layer]
@@ -235,6 +236,13 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             return
         if layer.kind == 'wave':
             _draw_wave(col, layer)
+            return
+        if layer.kind == 'secondary':
+            col.prop(layer, "sec_from")
+            col.prop(layer, "sec_to")
+            col.prop(layer, "sec_camera")
+            col.prop(layer, "sec_loop")
+            col.prop(layer, "sec_wins")
             return
         if not len(layer.keys):
             col.label(text="No keys yet: draw one, then Bake", icon='INFO')

@@ -43,7 +43,11 @@ def base_muted(m):
     (lambda m: dataclasses.replace(m, layers=[over()]), "its base is not its first layer"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [m.base]), "second base"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over(), over()]), "two of its layers are named"),
-    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="secondary")]), "unknown kind 'secondary'"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="mystery")]), "unknown kind 'mystery'"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="secondary")]),
+     "secondary layer 'Over-sketch' has no body line"),
+    (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(kind="secondary"), secondary=M.SecondarySettings(
+        "w0", "w1", wins="both"))]), "has wins 'both'"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [over(kind="wave")]), "wave layer 'Over-sketch' has no wave settings"),
     (lambda m: dataclasses.replace(m, layers=m.layers + [dataclasses.replace(over(kind="wave"), frame=3, wave=M.WaveSettings(
         travel="up"))]), "travels 'up'"),
@@ -228,3 +232,17 @@ def test_twist_cans_on_the_command_line_and_in_order():
     m = motion()
     M.validate(dataclasses.replace(m, layers=m.layers + [M.Layer(name="Twist", kind=M.TWIST, stroke="", gp_layer="",
                                                                  cans=cans)]))
+
+
+def test_a_secondary_line_bakes_as_its_own_key_lines_motion_over_the_main_ones_frames():
+    m = motion()
+    layer = M.Layer(name="w0-w1", kind=M.SECONDARY, stroke="Wing", gp_layer="Keys",
+                    secondary=M.SecondarySettings("w0", "w1", camera="Top", loop=12.0))
+    sub = M.secondary_motion(m, layer, (5, 60))
+    assert (sub.from_bone, sub.to_bone, sub.camera, sub.frames, sub.range) == ("w0", "w1", "Top", (5, 60), "custom")
+    assert (sub.settings.lines, sub.settings.loop) == ("keys", 12.0)
+    assert (sub.base.stroke, sub.base.gp_layer) == ("Wing", "Keys")
+    M.validate(sub)
+    a = parse(["add-secondary", "--armature", "Rig", "--motion", "m", "--chain", "w0:w1", "--stroke", "Wing",
+               "--camera", "Top", "--loop", "12", "--wins", "secondary"])
+    assert (a.chain, a.camera, a.loop, a.wins) == (("w0", "w1"), "Top", 12.0, "secondary")
