@@ -158,11 +158,37 @@ def _bones_of(arm, motion):
                              motion.from_bone, motion.to_bone, f"armature {arm.name!r}")[0]
 
 
+def _in_dependency_order(arm, motions):
+    """The motions of one armature, each after those whose lines move the bones it hangs from (a tail
+    after the spine it hangs off), otherwise in their order."""
+    bones = arm.data.bones
+    lines = {m.name: set(_bones_of(arm, m)) for m in motions}
+
+    def hangs_from(m):
+        names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
+                                          m.from_bone, m.to_bone, f"armature {arm.name!r}")
+        out, bone = set(), bones[names[common]].parent
+        while bone is not None:
+            out.add(bone.name)
+            bone = bone.parent
+        return out
+    above = {m.name: hangs_from(m) for m in motions}
+    done, ordered = set(), []
+    while len(ordered) < len(motions):
+        ready = [m for m in motions if m.name not in done
+                 and not any(lines[o.name] & above[m.name] for o in motions if o.name not in done and o.name != m.name)]
+        m = ready[0] if ready else next(m for m in motions if m.name not in done)  # (a cycle: stored order)
+        ordered.append(m)
+        done.add(m.name)
+    return ordered
+
+
 def rebake_all(context, armatures):
-    """Bakes every stored motion of the given armature objects, in their order. Every motion is read,
-    gathered and checked by the core before any is written, so bad input changes nothing. Two
-    motions of one armature that drive one bone are refused (the later would overwrite the
-    earlier's keys)."""
+    """Bakes every stored motion of the given armature objects, each armature's motions after those
+    that move what they hang from. Every motion is read, gathered and checked by the core before any
+    is written, so bad input changes nothing; each is then gathered again just before it is written
+    (on the keys written before it: a line on a moving parent). Two motions of one armature that
+    drive one bone are refused (the later would overwrite the earlier's keys)."""
     todo = []
     for arm in armatures:
         motions = store.read(arm)
@@ -174,13 +200,17 @@ def rebake_all(context, armatures):
                                     f"{bone!r}: one of them would overwrite the other's keys; bake them one at a time, "
                                     "or give them body lines that do not share bones")
                 driven[bone] = m.name
-        todo += [(arm, M.as_stored(m)) for m in motions]
-    gathered = [(arm, m, gather(context, m, arm)) for arm, m in todo]
-    pending = [(arm, m, g, start(g, check_first=True), _secondaries(context, arm, g) if g.secondaries else [])
-               for arm, m, g in gathered]
+        todo += [(arm, M.as_stored(m)) for m in _in_dependency_order(arm, motions)]
+    for arm, m in todo:  # every one checked first
+        g = gather(context, m, arm)
+        start(g, check_first=True)
+        if g.secondaries:
+            _secondaries(context, arm, g)
     summaries = []
-    for arm, m, g, p, secondaries in pending:
-        summaries.append(commit(g, p))
+    for arm, m in todo:
+        g = gather(context, m, arm)
+        secondaries = _secondaries(context, arm, g) if g.secondaries else []
+        summaries.append(commit(g, start(g, check_first=True)))
         _bake_secondaries(context, arm, m, secondaries, summaries[-1])
         store.write(arm, g.motion)
     return summaries
