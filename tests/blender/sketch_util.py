@@ -93,6 +93,23 @@ def build(base="curve", scene_frames=(FIRST, LAST), camera="orthographic", **set
     return scene, cam, arm, summary
 
 
+def arc_scene_with(more_bones, bake=True):
+    """The arc (Stroke) seen by the orthographic camera from +X, and a rig of the chain b0..b3 (HEADS,
+    connected) with `more_bones` besides (R.add_armature's bone dicts), its motion b0-b3 baked along
+    the arc unless bake is False. Returns (scene, armature)."""
+    import rig_util as R
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = FIRST, LAST
+    U.add_camera(orthographic=True, location=(20, 0, 0))
+    U.add_stroke("Stroke", arc())
+    bones = [dict(name=n, head=HEADS[k], tail=HEADS[k + 1], parent=CHAIN[k - 1] if k else None, connect=bool(k))
+             for k, n in enumerate(CHAIN)]
+    arm = R.add_armature("Rig", bones + list(more_bones))
+    if bake:
+        U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    return scene, arm
+
+
 def key_lines(bent=False):
     """Three key lines: straight, or bent."""
     if bent:

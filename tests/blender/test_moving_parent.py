@@ -9,8 +9,7 @@ in each frame's pose of its moving parent. With the parent still, nothing change
 import numpy as np
 
 import blender_util as U
-import rig_util as R
-from sketch_util import CHAIN, FIRST, HEADS, LAST, arc, draw, straight
+from sketch_util import FIRST, LAST, arc_scene_with, draw, straight
 
 KEY_FRAMES = (FIRST, 21, LAST)
 KEYS = [straight((0, -3.0, 4.0), 0.9, length=2.0), straight((0, 0.5, 5.0), 0.2, length=2.0),
@@ -18,17 +17,9 @@ KEYS = [straight((0, -3.0, 4.0), 0.9, length=2.0), straight((0, 0.5, 5.0), 0.2, 
 
 
 def rig_with_branch(bake_main=True):
-    scene = U.new_scene()
-    scene.frame_start, scene.frame_end = FIRST, LAST
-    U.add_camera(orthographic=True, location=(20, 0, 0))
-    U.add_stroke("Stroke", arc())
-    bones = [dict(name=n, head=HEADS[k], tail=HEADS[k + 1], parent=CHAIN[k - 1] if k else None, connect=bool(k))
-             for k, n in enumerate(CHAIN)]
-    bones += [dict(name="w0", head=(0.0, 1.6, 0.0), tail=(0.0, 1.6, 1.0), parent="b1"),
-              dict(name="w1", head=(0.0, 1.6, 1.0), tail=(0.0, 1.6, 2.0), parent="w0", connect=True)]
-    arm = R.add_armature("Rig", bones)
-    if bake_main:
-        U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    scene, arm = arc_scene_with([dict(name="w0", head=(0.0, 1.6, 0.0), tail=(0.0, 1.6, 1.0), parent="b1"),
+                                 dict(name="w1", head=(0.0, 1.6, 1.0), tail=(0.0, 1.6, 2.0), parent="w0",
+                                      connect=True)], bake=bake_main)
     for frame, line in zip(KEY_FRAMES, KEYS):
         draw("Wing", "Keys", frame, line)
     return scene, arm

@@ -20,22 +20,13 @@ import pytest
 
 import blender_util as U
 import rig_util as R
-from sketch_util import CHAIN, FIRST, HEADS, LAST, MOTION, arc, joint_s, ops
+from sketch_util import CHAIN, FIRST, LAST, MOTION, arc_scene_with, joint_s, ops
 
 FRAMES = list(range(FIRST, LAST + 1))
 
 
 def scene_with_leg():
-    scene = U.new_scene()
-    scene.frame_start, scene.frame_end = FIRST, LAST
-    U.add_camera(orthographic=True, location=(20, 0, 0))
-    U.add_stroke("Stroke", arc())
-    bones = [dict(name=n, head=HEADS[k], tail=HEADS[k + 1], parent=CHAIN[k - 1] if k else None, connect=bool(k))
-             for k, n in enumerate(CHAIN)]
-    bones.append(dict(name="leg", head=(0.0, 1.5, 0.0), tail=(0.0, 1.5, -1.0), parent="b1"))
-    arm = R.add_armature("Rig", bones)
-    U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
-    return scene, arm
+    return arc_scene_with([dict(name="leg", head=(0.0, 1.5, 0.0), tail=(0.0, 1.5, -1.0), parent="b1")])
 
 
 def poses(scene, arm, names=CHAIN + ["leg"]):
