@@ -106,7 +106,7 @@ def _add_secondary(context, args):
     from_bone, to_bone = args.chain
     summary = operations.add_secondary(context, operations.armature(args.armature), args.motion, from_bone, to_bone,
                                        args.stroke, args.layer, camera=args.camera, loop=args.loop, wins=args.wins,
-                                       layer_name=args.name, replace_existing=args.replace)
+                                       layer_name=args.name, replace_existing=args.replace, mirror=args.mirror)
     return summary.line(), None
 
 

@@ -286,6 +286,9 @@ def build_parser():
                                help="repeat its key lines every FRAMES frames, smoothly across the seam (a flap)")
     add_secondary.add_argument("--wins", choices=("main", "secondary"), default="",
                                help="which line keys the bones both drive (needed when they share bones)")
+    add_secondary.add_argument("--mirror", action="store_true",
+                               help="also key its mirror line (the .L/.R bones opposite), mirrored across the "
+                                    "armature's X axis: the second wing from the first")
     add_secondary.add_argument("--name", metavar="NAME", help="the layer's name (default: after its body line)")
     add_secondary.add_argument("--replace", action="store_true", help="give a secondary layer of that name this line")
     _output(add_secondary)

@@ -119,6 +119,7 @@ class SecondarySettings:
     camera: str = ""
     loop: float = 0.0
     wins: str = ""
+    mirror: bool = False         # also key its mirror line (.L <-> .R bones), mirrored across the armature's X
 
 
 @dataclass

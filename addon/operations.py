@@ -57,6 +57,12 @@ def _secondaries(context, arm, g):
         sub = M.secondary_motion(g.motion, layer, g.frames)
         sg = gather(context, M.as_stored(sub), arm)
         start(sg, check_first=True)  # (the core's checks, before anything is written)
+        if layer.secondary.mirror:
+            mirrored = _mirror_names(arm, _keyed(sg), f"the mirror of the secondary line of layer {layer.name!r}")
+            shared_mirror = sorted(main & set(mirrored.values()))
+            if shared_mirror:
+                raise BakeError(f"the mirror of the secondary line of layer {layer.name!r} would key "
+                                f"{', '.join(shared_mirror)}, bones of motion {g.motion.name!r}: mirror another line")
         shared = sorted(main & set(_keyed(sg)))
         wins = layer.secondary.wins
         if shared and not wins:
@@ -65,6 +71,65 @@ def _secondaries(context, arm, g):
                             "which line keys them (Shared Bones in the panel, --wins main|secondary)")
         out.append((layer, sub, wins if shared else ""))
     return out
+
+
+# A pose mirrored across the armature's X axis, in a bone's own channels (its mirror bone's rest
+# being the mirror image, as Blender's Symmetrize makes it): each channel's sign.
+_MIRROR_SIGNS = {"rotation_quaternion": (1, 1, -1, -1), "rotation_euler": (1, -1, -1),
+                 "rotation_axis_angle": (1, 1, -1, -1), "location": (-1, 1, 1), "scale": (1, 1, 1)}
+
+
+def _mirror_names(arm, names, what):
+    """{bone: its mirror bone (.L <-> .R, Blender's flip_name)} for bones of the armature; BakeError
+    naming a bone with no mirror."""
+    out = {}
+    for name in names:
+        flipped = bpy.utils.flip_name(name)
+        if flipped == name or flipped not in arm.data.bones:
+            raise BakeError(f"{what}: bone {name!r} has no mirror bone ({flipped!r} is not a bone of "
+                            f"{arm.name!r}): name the line by its .L or .R bones")
+        out[name] = flipped
+    return out
+
+
+def _write_mirrored(arm, mirrored, frames):
+    """Keys the mirror bones with their bones' keys over the frames, mirrored (_MIRROR_SIGNS): each
+    F-curve's keys (frames, values, handles, interpolation) copied with its sign, in bulk."""
+    import numpy as np
+    from .keys import replace_keys_bezier_many, replace_keys_many
+    action, slot, to_action = compat.key_target(arm, f"{arm.name}Action")
+    channels = compat.Channels(action, slot)
+    lo, hi = (float(v) for v in to_action(np.array(frames, dtype=np.float64)))
+    lo, hi = min(lo, hi), max(lo, hi)
+    for source in list(channels.all()):
+        path = source.data_path
+        bone = next((b for b in mirrored if path.startswith(f'pose.bones["{bpy.utils.escape_identifier(b)}"].')), None)
+        prop = path.rsplit(".", 1)[1]
+        if bone is None or prop not in _MIRROR_SIGNS:
+            continue
+        sign = _MIRROR_SIGNS[prop][source.array_index]
+        points = source.keyframe_points
+        n = len(points)
+        co, left, right = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+        points.foreach_get("co", co)
+        points.foreach_get("handle_left", left)
+        points.foreach_get("handle_right", right)
+        co, left, right = co.reshape(-1, 2), left.reshape(-1, 2), right.reshape(-1, 2)
+        inside = (co[:, 0] >= lo - 0.5) & (co[:, 0] <= hi + 0.5)
+        if not inside.any():
+            continue
+        target_path = f'pose.bones["{bpy.utils.escape_identifier(mirrored[bone])}"].{prop}'
+        target = channels.ensure(target_path, source.array_index, mirrored[bone])
+        linear = all(points[k].interpolation == 'LINEAR' for k in np.flatnonzero(inside))
+        if linear:
+            replace_keys_many([target], co[inside, 0], sign * co[inside, 1][None])
+        else:
+            flip = np.array([1.0, sign])
+            replace_keys_bezier_many([target], co[inside, 0], sign * co[inside, 1][None], (left[inside] * flip)[None],
+                                     (right[inside] * flip)[None])
+    pose = arm.pose.bones
+    for bone, mirror in mirrored.items():
+        pose[mirror].rotation_mode = pose[bone].rotation_mode
 
 
 def _bake(context, arm, motion, check_first=False):
@@ -92,6 +157,11 @@ def _bake_secondaries(context, arm, stored, secondaries, summary):
             commit(again, start(again, check_first=True))
         summary.notes.append(f"baked the secondary line {sub.from_bone}..{sub.to_bone} of layer {layer.name!r}: "
                              f"{done.line()}")
+        if layer.secondary.mirror:
+            mirrored = _mirror_names(arm, _keyed(sg), f"the mirror of layer {layer.name!r}")
+            _write_mirrored(arm, mirrored, sg.frames)
+            summary.notes.append(f"keyed its mirror line {', '.join(mirrored.values())}, mirrored across the "
+                                 "armature's X axis")
 
 
 def _check_new_name(arm, name, replace_existing):
@@ -374,7 +444,7 @@ def remove_twist_can(context, arm, name, layer_name, s, frame):
 
 
 def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, camera="", loop=0.0, wins="",
-                  layer_name=None, replace_existing=False):
+                  layer_name=None, replace_existing=False, mirror=False):
     """A secondary line (paper Sec. 5.4): body line from_bone..to_bone of the same armature, driven by
     the key lines on Grease Pencil layer `gp_layer` of `stroke` (one per keyframe) drawn through
     `camera` ("" the motion's), over the motion's frames and synchronised with it, looping every
@@ -392,7 +462,8 @@ def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, came
         raise BakeError(f"a secondary line's loop must be 0 frames or more, not {loop}")
     resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
                       f"armature {arm.name!r}")
-    sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone, camera=camera or "", loop=float(loop), wins=wins)
+    sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone, camera=camera or "", loop=float(loop), wins=wins,
+                              mirror=bool(mirror))
     wanted = layer_name or M.default_name(from_bone, to_bone)
 
     def change(motion):
@@ -613,7 +684,7 @@ def describe(arm, m):
                        if layer.kind == M.TWIST else {}),
                     **({"secondary": {"from": layer.secondary.from_bone, "to": layer.secondary.to_bone,
                                       "camera": layer.secondary.camera or None, "loop": layer.secondary.loop,
-                                      "wins": layer.secondary.wins or None}}
+                                      "wins": layer.secondary.wins or None, "mirror": layer.secondary.mirror}}
                        if layer.kind == M.SECONDARY else {})}
                    for layer in m.layers],
     }

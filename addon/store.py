@@ -149,6 +149,10 @@ class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
     sec_loop: bpy.props.FloatProperty(name="Loop", default=0.0, min=0.0, soft_max=500.0,
                                       description="A secondary line: repeat its key lines every this many frames "
                                                   "(0: no loop)")
+    sec_mirror: bpy.props.BoolProperty(
+        name="Mirror", default=False,
+        description="A secondary line: also key its mirror line (the .L/.R bones opposite), mirrored across the "
+                    "armature's X axis (the second wing from the first)")
     sec_wins: bpy.props.EnumProperty(
         name="Shared Bones", default="none",
         items=[("none", "None Shared", "The secondary line shares no bone with the motion's"),
@@ -286,7 +290,8 @@ def _read_motion(m):
         if lay.kind == M.SECONDARY:
             secondary = M.SecondarySettings(from_bone=lay.sec_from, to_bone=lay.sec_to,
                                             camera=lay.sec_camera.name if lay.sec_camera is not None else "",
-                                            loop=lay.sec_loop, wins="" if lay.sec_wins == "none" else lay.sec_wins)
+                                            loop=lay.sec_loop, wins="" if lay.sec_wins == "none" else lay.sec_wins,
+                                            mirror=lay.sec_mirror)
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
                               gp_layer=lay.gp_layer, frame=frame, mute=lay.mute,
                               keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave,
@@ -368,6 +373,7 @@ def _write_layer(lay, layer):
         cam = bpy.data.objects.get(sec.camera) if sec.camera else None
         lay.sec_camera = cam if cam is not None and cam.type == 'CAMERA' else None
         lay.sec_wins = sec.wins or "none"
+        lay.sec_mirror = sec.mirror
     lay.cans.clear()
     for can in layer.cans:
         c = lay.cans.add()

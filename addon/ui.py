@@ -242,6 +242,7 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             col.prop(layer, "sec_to")
             col.prop(layer, "sec_camera")
             col.prop(layer, "sec_loop")
+            col.prop(layer, "sec_mirror")
             col.prop(layer, "sec_wins")
             return
         if not len(layer.keys):

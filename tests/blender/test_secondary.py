@@ -115,7 +115,7 @@ def test_add_secondary_on_the_command_line():
     listed = U.run_command(out, "list", "--json")
     layers = json.loads(listed.stdout[listed.stdout.index("{"):listed.stdout.rindex("}") + 1])["motions"][0]["layers"]
     assert layers[-1]["kind"] == "secondary" and layers[-1]["secondary"] == \
-        {"from": "w0", "to": "w1", "camera": "Side", "loop": 45.0, "wins": None}
+        {"from": "w0", "to": "w1", "camera": "Side", "loop": 45.0, "wins": None, "mirror": False}
     bad = U.run_command(shot, "add-secondary", "--armature", "Rig", "--motion", MOTION, "--chain", "w0:nope",
                         "--stroke", "Wing", "--layer", "Flap")
     assert bad.returncode == 1 and "no bone named 'nope'" in bad.stdout + bad.stderr
@@ -153,3 +153,34 @@ def test_bake_all_bakes_the_secondary_lines_too_and_a_rebake_writes_the_same_key
     assert again.keys() == first.keys()
     for channel in first:
         np.testing.assert_allclose(again[channel], first[channel], atol=1e-6, err_msg=str(channel))
+
+
+def test_a_mirrored_secondary_line_keys_the_other_wing_as_its_mirror_image():
+    """Issue 13, point 4's mirrored line: the second wing from the first. The rig is symmetric about
+    its X axis (wings .L at x = +0.3, .R at x = -0.3, hanging off b1, which moves in the plane
+    x = 0); with Mirror, Blender's evaluation of the .R wing is the .L wing's mirror image at every
+    frame."""
+    from sketch_util import arc_scene_with
+    wings = []
+    for side, x in (("L", 0.3), ("R", -0.3)):
+        wings += [dict(name=f"w0.{side}", head=(x, 1.6, 0.0), tail=(x, 1.6, 1.0), parent="b1"),
+                  dict(name=f"w1.{side}", head=(x, 1.6, 1.0), tail=(x, 1.6, 2.0), parent=f"w0.{side}", connect=True)]
+    scene, arm = arc_scene_with(wings)
+    for frame, line in zip(KEY_FRAMES, WING_KEYS):
+        draw("Wing", "Flap", frame, line)
+    summary = ops().add_secondary(bpy.context, arm, MOTION, "w0.L", "w1.L", "Wing", "Flap", mirror=True)
+    assert any("keyed its mirror line w0.R, w1.R" in n for n in summary.notes), summary.notes
+    size = 2.0
+    moved = 0.0
+    for f in range(FIRST, LAST + 1):
+        scene.frame_set(f)
+        p = arm.pose.bones
+        left = np.array([p["w0.L"].head, p["w1.L"].head, p["w1.L"].tail])
+        right = np.array([p["w0.R"].head, p["w1.R"].head, p["w1.R"].tail])
+        assert np.abs(right - left * [-1.0, 1.0, 1.0]).max() < 1e-4 * size, (f, left, right)
+        moved = max(moved, np.abs(right[-1] - [-0.3, 1.6, 2.0]).max())
+    assert moved > 0.5
+    draw("Wing", "Other", FIRST, WING_KEYS[0])
+    with pytest.raises(U.addon("errors").BakeError) as info:  # (a line without a mirror bone)
+        ops().add_secondary(bpy.context, arm, MOTION, "b2", "b3", "Wing", "Other", mirror=True, wins="secondary")
+    assert "bone 'b2' has no mirror bone" in str(info.value)

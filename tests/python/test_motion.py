@@ -245,4 +245,6 @@ def test_a_secondary_line_bakes_as_its_own_key_lines_motion_over_the_main_ones_f
     M.validate(sub)
     a = parse(["add-secondary", "--armature", "Rig", "--motion", "m", "--chain", "w0:w1", "--stroke", "Wing",
                "--camera", "Top", "--loop", "12", "--wins", "secondary"])
-    assert (a.chain, a.camera, a.loop, a.wins) == (("w0", "w1"), "Top", 12.0, "secondary")
+    assert (a.chain, a.camera, a.loop, a.wins, a.mirror) == (("w0", "w1"), "Top", 12.0, "secondary", False)
+    assert parse(["add-secondary", "--armature", "Rig", "--motion", "m", "--chain", "w0.L:w1.L", "--stroke", "Wing",
+                  "--mirror"]).mirror
