@@ -45,6 +45,28 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
 // called for the chunk's frames in order. Each frame is worked out on its own (the result does not
 // depend on the threads); the quaternions are made continuous from frame to frame last. An error
 // is the one the first failing frame throws, as if the frames were solved in order.
+// Continuous quaternions over a bake's frames (channels: F by 10 n): each the sign nearer the
+// previous frame's (q and -q are one rotation).
+void continuous_quaternions(int n, Channels* channels) {
+  for (Eigen::Index f = 1; f < channels->rows(); ++f) {
+    double* row = channels->row(f).data();
+    const double* before = channels->row(f - 1).data();
+    for (int i = 0; i < n; ++i, row += 10, before += 10) {
+      const double dot = row[0] * before[0] + row[1] * before[1] + row[2] * before[2] + row[3] * before[3];
+      if (dot < 0.0) {
+        for (int k = 0; k < 4; ++k) row[k] = -row[k];
+      }
+    }
+  }
+}
+
+// The length of a polyline (#N by 2).
+double length_of(const Points2& p) {
+  double length = 0.0;
+  for (Eigen::Index j = 1; j < p.rows(); ++j) length += (p.row(j) - p.row(j - 1)).norm();
+  return length;
+}
+
 template <typename MakeLine>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
                   const std::vector<Camera>& cameras, const MakeLine& make_line, BakeResult* out,
@@ -94,17 +116,7 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
     out->fallbacks += fallbacks[static_cast<size_t>(f)];
     out->out_of_reach += out_of_reach[static_cast<size_t>(f)];
   }
-  // Continuous quaternions: each the sign nearer the previous frame's (q and -q are one rotation).
-  for (Eigen::Index f = 1; f < frames; ++f) {
-    double* row = out->channels.row(f).data();
-    const double* before = out->channels.row(f - 1).data();
-    for (int i = 0; i < n; ++i, row += 10, before += 10) {
-      const double dot = row[0] * before[0] + row[1] * before[1] + row[2] * before[2] + row[3] * before[3];
-      if (dot < 0.0) {
-        for (int k = 0; k < 4; ++k) row[k] = -row[k];
-      }
-    }
-  }
+  continuous_quaternions(n, &out->channels);
 }
 
 }  // namespace
@@ -222,7 +234,6 @@ std::vector<double> bone_middles(const ChainRest& chain, const Eigen::VectorXd& 
   return out;
 }
 
-
 // Rolls each bone of a bake's channels about its own axis by `rolls` (per frame and bone), keeping
 // every joint: a bone's basis B becomes Q B Ry(r) with Q = Off^-1 Ry(-r_parent) Off (Off: its rest
 // offset from its parent in the line; Q = identity for the line's common ancestor), so its pose
@@ -264,18 +275,8 @@ void apply_rolls(const ChainRest& chain, const Eigen::MatrixXd& rolls, Channels*
       }
     }
   });
-  // Quaternions continuous over the frames again.
-  for (int b = 0; b < n; ++b) {
-    for (Eigen::Index f = 1; f < channels->rows(); ++f) {
-      auto now = channels->block<1, 4>(f, 10 * b);
-      if (now.dot(channels->block<1, 4>(f - 1, 10 * b)) < 0.0) now *= -1.0;
-    }
-  }
+  continuous_quaternions(n, channels);  // (continuous over the frames again)
 }
-
-}  // namespace
-
-namespace {
 
 // The cans' times, and at each the twist interpolated along the line at the points `s` asked:
 // what stays the same over the frames (each frame then interpolates these over time only).
@@ -373,6 +374,14 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
   s_ = rig.chain.joint_parameters();
   Stack& stack = *stack_;
   const Camera& first_view = rig.cameras[0];
+  // The body line at rest as the first frame's camera sees it: a curve's b and a wave's window are
+  // measured by it.
+  const Points3 rest_joints_as = rig.chain.joints_as();
+  Points3 rest_joints_ws(rest_joints_as.rows(), 3);
+  for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
+    rest_joints_ws.row(j) = (world_from_armature_[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
+  }
+  const Points2 rest_vp = project_all(first_view, rest_joints_ws);
 
   if (const auto* curve = std::get_if<CurveBase>(&in.base)) {
     if (curve->stroke_ws.rows() < 2) {
@@ -385,13 +394,7 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
                      ? arc_length_parameter(curve->stroke_ws)
                      : clean_timing(curve->stroke_ws,
                                     curve->timing == TimingChoice::kPen ? curve->delta_time : Eigen::VectorXd());
-    // b from the rest pose and the stroke as the first frame's camera sees them.
-    const Points3 rest_joints_as = rig.chain.joints_as();
-    Points3 rest_joints_ws(rest_joints_as.rows(), 3);
-    for (Eigen::Index j = 0; j < rest_joints_as.rows(); ++j) {
-      rest_joints_ws.row(j) =
-          (world_from_armature_[0] * rest_joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
-    }
+    // b from the rest pose and the stroke as the first frame's camera sees them (rest_vp).
     // The features are found on the stroke as drawn (first view); the line follows a C1 curve
     // through its samples (smooth_polyline), keeping corners at the cusps. Corners found in the
     // first view are kept in every view (a turn near the threshold must not become a corner in
@@ -403,7 +406,7 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
     const StrokeFeatures features = detect_features(drawn_vp, stack.options.features);
     out.line_corners = line_corners(drawn_vp, features);
     out.line_vp = followed_line(drawn_vp, out.line_corners);
-    out.body_ratio = body_ratio(project_all(first_view, rest_joints_ws), out.line_vp);
+    out.body_ratio = body_ratio(rest_vp, out.line_vp);
     stack.curve = build_space_time_curve(out.line_vp, out.body_ratio, stack.options, features);
     out.features = stack.curve->features;
     out.parts = stack.curve->parts;
@@ -418,19 +421,6 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
     stack.period = keyed.period;
     KeyframedDloa check(stack.key_lines, stack.period);  // its checks (times, loop), before the layers use them
   }
-
-  // The body's rest length as the first frame's camera sees it (a wave's window is measured by it).
-  auto rest_length_in_first_view = [&] {
-    const Points3 joints_as = rig.chain.joints_as();
-    Points3 joints_ws(joints_as.rows(), 3);
-    for (Eigen::Index j = 0; j < joints_as.rows(); ++j) {
-      joints_ws.row(j) = (world_from_armature_[0] * joints_as.row(j).transpose().homogeneous()).head<3>().transpose();
-    }
-    const Points2 vp = project_all(first_view, joints_ws);
-    double length = 0.0;
-    for (Eigen::Index j = 1; j < vp.rows(); ++j) length += (vp.row(j) - vp.row(j - 1)).norm();
-    return length;
-  };
 
   // The layers' keys: times, intervals, orientation, in stack order. Each node's line underneath
   // (for its orientation) is the stack built so far.
@@ -465,11 +455,7 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
       node.layer = l;
       node.wave = true;
       node.key_vp = project_all(wave->camera, wave->points_ws);
-      double wave_length = 0.0;
-      for (Eigen::Index j = 1; j < node.key_vp.rows(); ++j) {
-        wave_length += (node.key_vp.row(j) - node.key_vp.row(j - 1)).norm();
-      }
-      const double body_length = rest_length_in_first_view();
+      const double wave_length = length_of(node.key_vp), body_length = length_of(rest_vp);
       if (!(wave_length > 0.0)) throw std::invalid_argument(what + " has no length as its camera sees it");
       node.window = body_length / wave_length;
       if (node.window > 1.0) {
