@@ -151,6 +151,18 @@ def start(gathered, check_first=False):
         raise BakeError(_core_message(str(exc), g)) from None
 
 
+def check(gathered):
+    """The core's checks of a gathered motion's input, without solving it (a pass that only checks
+    what a later bake will write): BakeError as start() raises it."""
+    import spacetime_sketch_native as native
+
+    g = gathered
+    try:
+        native.line_at(g.rig, g.base, g.layers, t=0.0, default_span=g.default_span)
+    except ValueError as exc:
+        raise BakeError(_core_message(str(exc), g)) from None
+
+
 def commit(gathered, pending):
     """Writes a gathered motion's solved keys (pending: start()'s) and settings; returns a
     BakeSummary. Raises BakeError, leaving the file as it was, when the core refuses the input."""

@@ -104,16 +104,21 @@ def world_matrices(scene, frame_numbers, *objects):
         return np.array(m, dtype=np.float64)
     if not any(_animated(obj) for obj in objects):
         return [np.repeat(matrix(obj)[None], len(frame_numbers), axis=0) for obj in objects]
+    per_frame = _over_frames(scene, frame_numbers, lambda: [matrix(obj) for obj in objects])
+    return [np.array([m[k] for m in per_frame]) for k in range(len(objects))]
+
+
+def _over_frames(scene, frame_numbers, read):
+    """read() at each of the frames (the scene stepped through them, then put back where it was)."""
     current = scene.frame_current, scene.frame_subframe
-    out = [[] for _ in objects]
+    out = []
     try:
         for f in frame_numbers:
             scene.frame_set(int(f))
-            for k, obj in enumerate(objects):
-                out[k].append(matrix(obj))
+            out.append(read())
     finally:
         scene.frame_set(current[0], subframe=current[1])
-    return [np.array(m) for m in out]
+    return out
 
 
 def _moves_over_frames(arm, parent, line):
@@ -143,17 +148,8 @@ def _moves_over_frames(arm, parent, line):
 
 
 def _pose_per_frame(scene, arm, bone, frame_numbers):
-    """The bone's evaluated pose (armature space) at each frame: F x 4 x 4 (the scene stepped through
-    the frames, then put back)."""
-    current = scene.frame_current, scene.frame_subframe
-    out = []
-    try:
-        for f in frame_numbers:
-            scene.frame_set(int(f))
-            out.append(np.array(arm.pose.bones[bone].matrix, dtype=np.float64))
-    finally:
-        scene.frame_set(current[0], subframe=current[1])
-    return np.array(out)
+    """The bone's evaluated pose (armature space) at each frame: F x 4 x 4."""
+    return np.array(_over_frames(scene, frame_numbers, lambda: np.array(arm.pose.bones[bone].matrix, dtype=np.float64)))
 
 
 def check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
@@ -388,11 +384,11 @@ def gather(context, motion, arm):
     # the controls that move it, when they are a chain in disguise (else one line refusing it), or
     # a visible chain whose segments are each carried by one control hanging from an anchor (the
     # Rigify spine: solved on the visible chain, then turned into the controls' channels).
-    spine_line, mapping = None, None
-    if rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones)):
+    spine_line, mapping, tail_line = None, None, None
+    protected = rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones))
+    if protected:
         spine_line = spine.resolve(arm, motion.from_bone, motion.to_bone, set(s.allow_bones), context)
-    tail_line = None
-    if spine_line is None and rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones)):
+    if spine_line is None and protected:
         # Rigify's tail: its controls' curl undone on their plain chain (safety checked there).
         tail_line = tail.resolve(context, arm, names, set(s.allow_bones), (motion.from_bone, motion.to_bone))
     if tail_line is not None:

@@ -17,7 +17,7 @@ import bpy
 from . import compat, store
 from . import motion as M
 from .chain import check_frames, resolve_body_line
-from .commit import commit, start
+from .commit import check, commit, start
 from .errors import BakeError
 from .gather import _object, gather, resolve_camera
 
@@ -56,7 +56,7 @@ def _secondaries(context, arm, g):
     for layer in g.secondaries:
         sub = M.secondary_motion(g.motion, layer, g.frames)
         sg = gather(context, M.as_stored(sub), arm)
-        start(sg, check_first=True)  # (the core's checks, before anything is written)
+        check(sg)  # (the core's checks, before anything is written)
         if layer.secondary.mirror:
             mirrored = _mirror_names(arm, _keyed(sg), f"the mirror of the secondary line of layer {layer.name!r}")
             shared_mirror = sorted(main & set(mirrored.values()))
@@ -271,15 +271,14 @@ def rebake_all(context, armatures):
                                     "or give them body lines that do not share bones")
                 driven[bone] = m.name
         todo += [(arm, M.as_stored(m)) for m in _in_dependency_order(arm, motions)]
+    checked = []
     for arm, m in todo:  # every one checked first
         g = gather(context, m, arm)
-        start(g, check_first=True)
-        if g.secondaries:
-            _secondaries(context, arm, g)
+        check(g)
+        checked.append(_secondaries(context, arm, g) if g.secondaries else [])
     summaries = []
-    for arm, m in todo:
+    for (arm, m), secondaries in zip(todo, checked):
         g = gather(context, m, arm)
-        secondaries = _secondaries(context, arm, g) if g.secondaries else []
         summaries.append(commit(g, start(g, check_first=True)))
         _bake_secondaries(context, arm, m, secondaries, summaries[-1])
         store.write(arm, g.motion)
@@ -305,6 +304,15 @@ def _over_sketch_layer(motion, gp_name, gp_layer):
                  if layer.kind == M.OVERSKETCH and layer.stroke == gp_name and layer.gp_layer == gp_layer), None)
 
 
+def _gp_layer(gp, name):
+    """Layer `name` of Grease Pencil object gp (its active layer when name is empty); BakeError when
+    it has none of that name."""
+    lay = compat.find_layer(gp, name) if name else compat.find_layer(gp, gp.data.layers.active.name)
+    if lay is None:
+        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {name!r}")
+    return lay
+
+
 def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="frame", relative=False,
             replace_existing=False):
     """Over-sketching: the stroke drawn at `frame` on Grease Pencil layer `gp_layer` of `stroke`
@@ -312,9 +320,7 @@ def add_key(context, arm, name, stroke, gp_layer, frame, interval=None, time="fr
     missing), and the motion is baked again. A key already at that frame (one a bake took up from
     its keyframe) gets these settings only with replace_existing."""
     gp = _object(stroke, 'GREASEPENCIL', "stroke")
-    lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
-    if lay is None:
-        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+    lay = _gp_layer(gp, gp_layer)
     if compat.read_keyframe_stroke(gp, lay, frame) is None:
         raise BakeError(f"layer {lay.name!r} of {gp.name!r} has no stroke at frame {frame}: draw the key on that "
                         "frame first")
@@ -350,9 +356,7 @@ def add_wave(context, arm, name, stroke, gp_layer=None, frame=None, cycles=None,
     default: the whole range) eased in and out over `ease` frames; then the motion is baked again.
     A wave layer already on that Grease Pencil layer gets these settings only with replace_existing."""
     gp = _object(stroke, 'GREASEPENCIL', "stroke")
-    lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
-    if lay is None:
-        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+    lay = _gp_layer(gp, gp_layer)
     if frame is None:
         drawn = list(compat.stroke_frames(gp, lay))
         if len(drawn) != 1:
@@ -386,14 +390,9 @@ def add_wave(context, arm, name, stroke, gp_layer=None, frame=None, cycles=None,
     return _edit(context, arm, name, change)
 
 
-def add_twist(context, arm, name, cans, layer_name="Twist"):
-    """Twist with the two cans (paper Sec. 5.3): cans (s along the body line from 0 at its From end
-    to 1 at its To end, frame, angle in degrees) put on the motion's twist layer `layer_name` (made
-    on top of its stack when missing; a can at the same place and frame is replaced), and the
-    motion baked again: each bone rolls about its own axis by the cans' twist at its middle."""
-    if not cans:
-        raise BakeError("a twist needs at least one can (--at S@FRAME:DEGREES)")
-    added = [M.Can(s=float(s), frame=float(frame), angle=math.radians(float(degrees))) for s, frame, degrees in cans]
+def _put_cans(context, arm, name, added, layer_name, bake):
+    """Cans put on the motion's twist layer `layer_name` (made on top of its stack when missing; a can
+    at the same place and frame replaced), the motion then baked unless bake is False."""
     for can in added:
         M.check_can(can, f"the twist layer {layer_name!r}")
 
@@ -409,25 +408,25 @@ def add_twist(context, arm, name, cans, layer_name="Twist"):
         else:
             layers[layers.index(existing)] = replace(existing, cans=M.with_cans(existing.cans, added))
         return replace(motion, layers=layers)
-    return _edit(context, arm, name, change)
+    return _edit(context, arm, name, change, bake)
+
+
+def add_twist(context, arm, name, cans, layer_name="Twist"):
+    """Twist with the two cans (paper Sec. 5.3): cans (s along the body line from 0 at its From end
+    to 1 at its To end, frame, angle in degrees) put on the motion's twist layer `layer_name` (made
+    on top of its stack when missing; a can at the same place and frame is replaced), and the
+    motion baked again: each bone rolls about its own axis by the cans' twist at its middle."""
+    if not cans:
+        raise BakeError("a twist needs at least one can (--at S@FRAME:DEGREES)")
+    added = [M.Can(s=float(s), frame=float(frame), angle=math.radians(float(degrees))) for s, frame, degrees in cans]
+    return _put_cans(context, arm, name, added, layer_name, bake=True)
 
 
 def add_twist_can(context, arm, name, can, layer_name="Twist"):
     """The panel's Add Twist Can: one can (s, frame, angle in radians) put on twist layer `layer_name`
     (made when missing), stored without baking (its roll is set next, then Bake)."""
     added = M.Can(s=float(can[0]), frame=float(can[1]), angle=float(can[2]))
-    M.check_can(added, f"the twist layer {layer_name!r}")
-
-    def change(motion):
-        layers = list(motion.layers)
-        existing = next((x for x in layers[1:] if x.name == layer_name), None)
-        if existing is None:
-            layers.append(M.Layer(name=layer_name, kind=M.TWIST, stroke="", gp_layer="", stroke_found=False,
-                                  cans=[added]))
-        else:
-            layers[layers.index(existing)] = replace(existing, cans=M.with_cans(existing.cans, [added]))
-        return replace(motion, layers=layers)
-    return _edit(context, arm, name, change, bake=False)
+    return _put_cans(context, arm, name, [added], layer_name, bake=False)
 
 
 def remove_twist_can(context, arm, name, layer_name, s, frame):
@@ -444,16 +443,14 @@ def remove_twist_can(context, arm, name, layer_name, s, frame):
 
 
 def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, camera="", loop=0.0, wins="",
-                  layer_name=None, replace_existing=False, mirror=False):
+                  layer_name=None, replace_existing=False, mirror=False, bake=True):
     """A secondary line (paper Sec. 5.4): body line from_bone..to_bone of the same armature, driven by
     the key lines on Grease Pencil layer `gp_layer` of `stroke` (one per keyframe) drawn through
     `camera` ("" the motion's), over the motion's frames and synchronised with it, looping every
     `loop` frames (0: no loop); `wins` says which line keys bones both drive. Made a layer of the
-    motion (named after its body line) and baked with it."""
+    motion (named after its body line) and baked with it (only stored with bake False)."""
     gp = _object(stroke, 'GREASEPENCIL', "stroke")
-    lay = compat.find_layer(gp, gp_layer) if gp_layer else compat.find_layer(gp, gp.data.layers.active.name)
-    if lay is None:
-        raise BakeError(f"Grease Pencil object {gp.name!r} has no layer named {gp_layer!r}")
+    lay = _gp_layer(gp, gp_layer)
     if camera:
         _object(camera, 'CAMERA', "camera")
     if wins not in M.WINS:
@@ -478,22 +475,15 @@ def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, came
         else:
             layers.append(layer)
         return replace(motion, layers=layers)
-    return _edit(context, arm, name, change)
+    return _edit(context, arm, name, change, bake)
 
 
 def add_secondary_layer(context, arm, name, from_bone, to_bone, stroke, gp_layer):
-    """The panel's Add Secondary Line: the layer stored (not baked: its key lines are drawn next).
-    Returns its name."""
-    resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
-                      f"armature {arm.name!r}")
-    sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone)
+    """The panel's Add Secondary Line: the layer (named after its body line, made unique) stored, not
+    baked: its key lines are drawn next. Returns its name."""
     motion = store.read_motion(arm, name)
     new_name = M.unique_name(M.default_name(from_bone, to_bone), {x.name for x in motion.layers})
-
-    def change(motion):
-        return replace(motion, layers=motion.layers + [M.Layer(name=new_name, kind=M.SECONDARY, stroke=stroke,
-                                                               gp_layer=gp_layer, secondary=sec)])
-    _edit(context, arm, name, change, bake=False)
+    add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, layer_name=new_name, bake=False)
     return new_name
 
 

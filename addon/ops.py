@@ -172,6 +172,24 @@ class SPACETIME_SKETCH_OT_copy_motion(_Operation):
                      f"copied motion {name!r} to {target.name!r}")
 
 
+def _free_gp_layer(motion, prefix):
+    """A name for a new Grease Pencil layer of the motion's base object: prefix, or prefix.001 ...
+    (none of the motion's layers on that object reads it)."""
+    from . import motion as M
+    return M.unique_name(prefix, {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke})
+
+
+def _show_new_layer(arm, name, motion, gp_layer=None):
+    """The motion's new (last) layer made the active one of its list; with gp_layer, that Grease
+    Pencil layer of the base's object made active (the next stroke is drawn there)."""
+    from . import compat
+    item = arm.spacetime_sketch.motions[name]
+    item.active_layer = len(item.layers) - 1
+    if gp_layer is not None:
+        gp = bpy.data.objects[motion.base.stroke]
+        gp.data.layers.active = compat.find_layer(gp, gp_layer)
+
+
 class SPACETIME_SKETCH_OT_add_layer(_Operation):
     """Add an over-sketch layer to the active motion (its Grease Pencil layer made when missing)"""
 
@@ -180,14 +198,10 @@ class SPACETIME_SKETCH_OT_add_layer(_Operation):
 
     def run(self, context):
         from . import operations, store
-        from . import motion as M
         arm, name = self.motion(context)
         motion = store.read_motion(arm, name)
-        taken = {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke}
-        gp_layer = M.unique_name("Over-sketch", taken)
-        layer = operations.add_layer(context, arm, name, gp_layer=gp_layer)
-        item = arm.spacetime_sketch.motions[name]
-        item.active_layer = len(item.layers) - 1
+        layer = operations.add_layer(context, arm, name, gp_layer=_free_gp_layer(motion, "Over-sketch"))
+        _show_new_layer(arm, name, motion)
         return f"added layer {layer!r} to motion {name!r}"
 
 
@@ -199,17 +213,13 @@ class SPACETIME_SKETCH_OT_add_wave_layer(_Operation):
     bl_label = "Add Wave Layer"
 
     def run(self, context):
-        from . import compat, operations, store
+        from . import operations, store
         from . import motion as M
         arm, name = self.motion(context)
         motion = store.read_motion(arm, name)
-        taken = {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke}
-        gp_layer = M.unique_name("Wave", taken)
+        gp_layer = _free_gp_layer(motion, "Wave")
         layer = operations.add_layer(context, arm, name, gp_layer=gp_layer, kind=M.WAVE)
-        item = arm.spacetime_sketch.motions[name]
-        item.active_layer = len(item.layers) - 1
-        gp = bpy.data.objects[motion.base.stroke]
-        gp.data.layers.active = compat.find_layer(gp, gp_layer)
+        _show_new_layer(arm, name, motion, gp_layer)
         return f"added the wave layer {layer!r} to motion {name!r}: draw the wave on its Grease Pencil layer, then Bake"
 
 
@@ -223,7 +233,6 @@ class SPACETIME_SKETCH_OT_add_secondary_layer(_Operation):
 
     def run(self, context):
         from . import compat, operations, store
-        from . import motion as M
         from .selection import chain_from_selection
         arm, name = self.motion(context)
         if context.mode != 'POSE':
@@ -232,14 +241,11 @@ class SPACETIME_SKETCH_OT_add_secondary_layer(_Operation):
         if armature != arm.name:
             raise BakeError(f"the bones selected are of {armature!r}, not of {arm.name!r} whose motion this is")
         motion = store.read_motion(arm, name)
-        taken = {layer.gp_layer for layer in motion.layers if layer.stroke == motion.base.stroke}
-        gp_layer = M.unique_name("Secondary", taken)
+        gp_layer = _free_gp_layer(motion, "Secondary")
         gp = bpy.data.objects[motion.base.stroke]
         compat.ensure_layer(gp, gp_layer)
         layer = operations.add_secondary_layer(context, arm, name, first, last, gp.name, gp_layer)
-        item = arm.spacetime_sketch.motions[name]
-        item.active_layer = len(item.layers) - 1
-        gp.data.layers.active = compat.find_layer(gp, gp_layer)
+        _show_new_layer(arm, name, motion, gp_layer)
         return (f"added the secondary line {first}..{last} to motion {name!r} (layer {layer!r}): draw its key lines on "
                 f"the Grease Pencil layer {gp_layer!r}, one per keyframe, then Bake")
 

@@ -187,12 +187,12 @@ def resolve(context, arm, names, allowed=(), ends=None):
             return None
     where = f"the tail {controls[0]!r}..{controls[-1]!r}"
     pose = arm.pose.bones
+    facts = rig_safety.read_bone_facts(arm, controls)
     use = []
     for k, name in enumerate(controls):
         con = curls[name]
         what = f"the constraint {con.name!r} (COPY_ROTATION of {con.subtarget!r}) on {name!r}"
-        driven = rig_safety.read_bone_facts(arm, [name])[name]
-        driven_con = next((c for c in driven.constraints if c.name == con.name), None)
+        driven_con = next((c for c in facts[name].constraints if c.name == con.name), None)
         if driven_con is not None and driven_con.driven:
             raise BakeError(f"{where}: {what} has a driven influence: the bake has no closed form for it")
         if not con.enabled or con.influence < rig_safety.FULL_INFLUENCE:
@@ -229,7 +229,6 @@ def resolve(context, arm, names, allowed=(), ends=None):
     master_r = np.array(mpb.matrix_basis.to_3x3(), dtype=np.float64)
     # Safety: the controls keyed must be ones the rig lets a bake touch (the curl aside: it adds to
     # their own rotation, it does not override it).
-    facts = rig_safety.read_bone_facts(arm, controls)
     for name in controls:
         facts[name] = replace(facts[name], constraints=tuple(c for c in facts[name].constraints
                                                                if c.name != curls[name].name))
