@@ -211,10 +211,10 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
         col.operator("spacetime_sketch.move_layer", icon='TRIA_DOWN', text="").direction = "down"
         layout.operator("spacetime_sketch.draw_key", icon='GREASEPENCIL',
                         text=f"Over-sketch at Frame {context.scene.frame_current}")
-        row = layout.row(align=True)  # (the other refinements: each adds its layer)
+        row = layout.row(align=True)  # (the other refinements: each adds its layer; "Secondary" did not fit a third)
         row.operator("spacetime_sketch.add_wave_layer", icon='FORCE_HARMONIC', text="Wave")
         row.operator("spacetime_sketch.add_can", icon='MOD_SCREW', text="Twist")
-        row.operator("spacetime_sketch.add_secondary_layer", icon='BONE_DATA', text="Secondary")
+        layout.operator("spacetime_sketch.add_secondary_layer", icon='BONE_DATA', text="Secondary Line")
         if not 0 <= motion.active_layer < len(motion.layers):
             return
         layer = motion.layers[motion.active_layer]
