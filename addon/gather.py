@@ -379,19 +379,32 @@ def gather(context, motion, arm):
     bones = arm.data.bones
     names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
                                       motion.from_bone, motion.to_bone, f"armature {arm.name!r}")
-    from . import controls, rig_safety, spine, tail
+    from . import controls, neck, rig_safety, spine, tail
     # A line named by what the animator sees (ORG/DEF bones, or controls through mechanism bones):
     # the controls that move it, when they are a chain in disguise (else one line refusing it), or
     # a visible chain whose segments are each carried by one control hanging from an anchor (the
     # Rigify spine: solved on the visible chain, then turned into the controls' channels).
     spine_line, mapping, tail_line = None, None, None
     protected = rig_safety.untouchable(rig_safety.read_bone_facts(arm, names), names, set(s.allow_bones))
+    neck_line = None
     if protected:
+        # Rigify's neck and head: solved on the visible line, set on its controls through Blender's evaluation.
+        neck_line = neck.resolve(arm, names, set(s.allow_bones), (motion.from_bone, motion.to_bone), scene)
+    if protected and neck_line is None:
         spine_line = spine.resolve(arm, motion.from_bone, motion.to_bone, set(s.allow_bones), context)
-    if spine_line is None and protected:
+    if spine_line is None and neck_line is None and protected:
         # Rigify's tail: its controls' curl undone on their plain chain (safety checked there).
         tail_line = tail.resolve(context, arm, names, set(s.allow_bones), (motion.from_bone, motion.to_bone))
-    if tail_line is not None:
+    if neck_line is not None:
+        if not use_keys:
+            raise BakeError(f"the neck and head {neck_line.visible[0]!r}..{neck_line.visible[-1]!r} turn about the "
+                            f"neck's base, which the body holds: a space-time curve would carry it along; draw them "
+                            f"as key lines (a stroke on each of two or more keyframes of one layer), or bake the spine")
+        rig_safety.check_untouched(arm, neck_line.controls, set(s.allow_bones))
+        names, common = list(neck_line.visible), 0
+        notes.append(f"keyed the controls {', '.join(neck_line.controls)} that move {neck_line.visible[0]}.."
+                     f"{neck_line.visible[-1]} (set frame by frame through Blender's evaluation of the rig)")
+    elif tail_line is not None:
         if not use_keys:
             raise BakeError(f"the tail {tail_line.controls[0]!r}..{tail_line.controls[-1]!r} turns about its base, which "
                             f"the body holds: a space-time curve would carry it along; draw it as key lines (a stroke "
@@ -408,7 +421,7 @@ def gather(context, motion, arm):
         names, common = mapping.names, mapping.common
         notes.append(f"keyed the controls {', '.join(names)} that move {mapping.asked[0]}..{mapping.asked[-1]}"
                      + (" (their curl taken out of their own rotations)" if tail_line is not None else ""))
-    if spine_line is None and tail_line is None:
+    if spine_line is None and tail_line is None and neck_line is None:
         rig_safety.check_untouched(arm, names, set(s.allow_bones))
     chain = [bones[n] for n in names]
     ancestor = chain[common]
@@ -435,7 +448,7 @@ def gather(context, motion, arm):
     # A bone's stretch must not pass down the line unless the user wants it: the children (every
     # line bone but the common ancestor) get Inherit Scale None when the file is written.
     # On controls (mapping) the rig's settings are kept: the core takes them as the pose follows them.
-    if spine_line is not None:
+    if spine_line is not None or neck_line is not None:
         inherit_scale = ['FULL'] + ['NONE'] * (len(names) - 1)
         line["use_inherit_rotation"] = np.ones(len(names), bool)
         line["use_local_location"] = np.ones(len(names), bool)
@@ -446,8 +459,12 @@ def gather(context, motion, arm):
                          for k, mode in enumerate(line["inherit_scale"])]
     if spine_line is not None:
         connected_line = [False] + [True] * (len(names) - 1)
+    elif neck_line is not None:  # (held at its base, where the body carries it)
+        connected_line = [True] * len(names)
     else:
         connected_line = list(mapping.connected) if mapping is not None else [connected(b) for b in chain]
+    if neck_line is not None:
+        neck_line = replace(neck_line, frames=tuple(frames), parent_pose_as=parent_pose, parent_rest_as=parent_rest)
     frame_numbers = range(frames[0], frames[1] + 1)
     world_from_camera, world_from_armature = world_matrices(scene, frame_numbers, cam, arm)
     rig = dict(rest_as=line["matrix_local"], length=line["length"], inherit_scale=inherit_scale,
@@ -595,7 +612,7 @@ def gather(context, motion, arm):
                     layer_names=layer_names, key_frames=key_frames, default_span=default_span,
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
-                    connected=connected_line, spine=spine_line, curl=tail_line, secondaries=secondaries)
+                    connected=connected_line, spine=spine_line if spine_line is not None else neck_line, curl=tail_line, secondaries=secondaries)
 
 
 def _wave_entry(scene, cam, motion, layer, frames, warnings):

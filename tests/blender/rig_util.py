@@ -681,3 +681,27 @@ def refused(rig, bake, *words, state=rig_state):
     assert state(rig) == before
     assert keyed_bones(rig) == set()
     return text
+
+
+def draw_bent_key_lines(rest_ws, view_ws, key_frames, bends, stroke="Stroke", layer="Lines"):
+    """Key lines from a line's base (rest_ws: its rest joints, world space), each an arc in the plane
+    facing the view direction view_ws, bent by `bends[k]` radians over the line's length, drawn on
+    Grease Pencil object `stroke`'s layer at key_frames[k]: the arcs' points (world space)."""
+    from sketch_util import draw
+    length = float(np.linalg.norm(np.diff(rest_ws, axis=0), axis=1).sum())
+    start = np.asarray(rest_ws[0])
+    axis = (rest_ws[-1] - rest_ws[0]) / np.linalg.norm(rest_ws[-1] - rest_ws[0])
+    side = np.cross(view_ws, axis)
+    side /= np.linalg.norm(side)
+    lines = []
+    for frame, bend in zip(key_frames, bends):
+        s = np.linspace(0.0, length, 25)
+        if abs(bend) < 1e-9:
+            along, across = s, np.zeros_like(s)
+        else:  # the arc's points: along `axis` turning towards `side` (integrated exactly)
+            k = bend / length
+            along, across = np.sin(k * s) / k, (1.0 - np.cos(k * s)) / k
+        points = start + along[:, None] * axis + across[:, None] * side
+        draw(stroke, layer, frame, points)
+        lines.append(points)
+    return lines

@@ -7,9 +7,8 @@ real Blender through the installed extension. On each character:
   within 0.5% of its length at every frame;
 - an FK limb (the Human's arm, the Wolf's and Cat's front paw, the Bird's leg), switched to FK and
   named by its ORG bones, is keyed on its FK controls only, its DEF joints on the line the same way;
-- the neck and head (spines.super_head), which follow torso's rotation through a driven Copy
-  Rotation, are refused in one line naming the bone and its constraint, and nothing is written.
-The tails (spines.basic_tail) are test_rigify_tail's. Nothing but the keyed controls changes.
+The tails (spines.basic_tail) are test_rigify_tail's, the neck and head (spines.super_head)
+test_rigify_neck's. Nothing but the keyed controls changes.
 
 Spaces: _as armature space, _ws world, _vp the camera's view plane (as rig_util projects).
 """
@@ -102,14 +101,3 @@ def test_an_fk_limb_of_each_character_follows_the_stroke_on_its_fk_controls(kind
     # (a paw's foot deforms in two segments: the limb's tip is the second one's tail)
     tip = visible[-1] + ".001" if visible[-1] + ".001" in rig.data.bones else visible[-1]
     assert_follows(rig, visible, ("ORG-" + chain[0], "ORG-" + chain[-1]), controls, tip)
-
-
-@pytest.mark.parametrize("kind", KINDS)
-def test_the_neck_and_head_are_refused_in_one_line(kind):
-    rig, parts = character(kind)
-    (chain,) = parts["spines.super_head"]
-    shot(rig, ["DEF-" + b for b in chain])
-    text = R.refused(rig, lambda: bake("ORG-" + chain[0], "ORG-" + chain[-1]), "bone '")
-    assert "(STRETCH_TO)" in text or "(COPY_ROTATION" in text, text  # (the constraint that stops it)
-    # and named by its controls, the reason: the neck and head follow torso's rotation
-    R.refused(rig, lambda: bake("neck", "head"), "bone 'MCH-ROT-", "COPY_ROTATION", "of 'torso'", "no closed form")

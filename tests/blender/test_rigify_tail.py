@@ -21,7 +21,7 @@ import pytest
 
 import blender_util as U
 import rig_util as R
-from sketch_util import distance_to_polyline, draw
+from sketch_util import distance_to_polyline
 from test_rigify_controls import EXACT, keyed_bones, rig_state
 
 FRAMES = (1, 40)
@@ -67,24 +67,7 @@ def shot(rig, tail):
     rest_ws = tail_rest_ws(rig, tail)
     view = R.view_direction(rest_ws, (1.0, 0.0, 0.0), tilt=0.0)
     cam = R.add_fitted_camera(rest_ws, view, orthographic=True, up_ws=(0, 1, 0))
-    length = float(np.linalg.norm(np.diff(rest_ws, axis=0), axis=1).sum())
-    start = np.asarray(rest_ws[0])
-    axis = (rest_ws[-1] - rest_ws[0]) / np.linalg.norm(rest_ws[-1] - rest_ws[0])
-    side = np.cross(view, axis)
-    side /= np.linalg.norm(side)
-    lines = []
-    for frame, bend in zip(KEY_FRAMES, CURLS):
-        s = np.linspace(0.0, length, 25)
-        # the arc's points: along `axis` turning towards `side` by `angle` (integrated exactly)
-        if abs(bend) < 1e-9:
-            along, across = s, np.zeros_like(s)
-        else:
-            k = bend / length
-            along, across = np.sin(k * s) / k, (1.0 - np.cos(k * s)) / k
-        points = start + along[:, None] * axis + across[:, None] * side  # (in a plane facing the camera)
-        draw("Stroke", "Lines", frame, points)
-        lines.append(points)
-    return cam, lines
+    return cam, R.draw_bent_key_lines(rest_ws, view, KEY_FRAMES, CURLS)
 
 
 def bake(line, **settings):
