@@ -72,7 +72,8 @@ class NeckLine:
 
     def segment_rotations(self, result):
         """(F, n, 3, 3) the solved visible bones' rotations in armature space (the core's local
-        rotations carried down the virtual chain from its root's parent)."""
+        rotations carried down the virtual chain from its root's parent; about right only under a
+        parent that scales unevenly, where the neck and head are swung onto the solved joints)."""
         local_r = quat_matrices(np.asarray(result["rotation"], dtype=np.float64))
         frames, n = local_r.shape[:2]
         rest_r = self.rest_seg_as[:, :3, :3]
@@ -113,7 +114,10 @@ class NeckLine:
         # The head: the last visible bone's pose (its scale the solve's, when the bones stretch).
         head_rest = np.array(bones[self.head].matrix_local, dtype=np.float64)
         head_as = np.repeat(np.eye(4)[None], frames, axis=0)
-        head_as[:, :3, :3] = (seg_r[:, n - 1] @ (rest_r[n - 1].T @ head_rest[:3, :3])) * seg_scale[:, n - 1][:, None, :]
+        head_r = seg_r[:, n - 1] @ (rest_r[n - 1].T @ head_rest[:3, :3])
+        tip = joints_as[:, n] - joints_as[:, n - 1]  # (its y axis exactly on the solved last segment)
+        head_r = _swing(head_r[:, :, 1], tip / np.linalg.norm(tip, axis=1, keepdims=True)) @ head_r
+        head_as[:, :3, :3] = head_r * seg_scale[:, n - 1][:, None, :]
         head_as[:, :3, 3] = joints_as[:, n - 1]
         return neck_as, head_as, joints_as
 

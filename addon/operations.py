@@ -228,25 +228,33 @@ def _bones_of(arm, motion):
                              motion.from_bone, motion.to_bone, f"armature {arm.name!r}")[0]
 
 
-def _in_dependency_order(arm, motions):
-    """The motions of one armature, each after those whose lines move the bones it hangs from (a tail
-    after the spine it hangs off), otherwise in their order."""
-    bones = arm.data.bones
-    lines = {m.name: set(_bones_of(arm, m)) for m in motions}
+def _moved_by(arm, bone):
+    """The bones whose keys may move bone `bone` of armature object `arm`: its ancestors, the bones
+    their constraints follow, and so on."""
+    bones, pose = arm.data.bones, arm.pose.bones
+    seen, todo = set(), [bones[bone].parent.name] if bones[bone].parent is not None else []
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in bones:
+            continue
+        seen.add(name)
+        if bones[name].parent is not None:
+            todo.append(bones[name].parent.name)
+        todo += [c.subtarget for c in pose[name].constraints
+                 if c.enabled and getattr(c, "target", None) == arm and getattr(c, "subtarget", "")]
+    return seen
 
-    def hangs_from(m):
-        names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
-                                          m.from_bone, m.to_bone, f"armature {arm.name!r}")
-        out, bone = set(), bones[names[common]].parent
-        while bone is not None:
-            out.add(bone.name)
-            bone = bone.parent
-        return out
-    above = {m.name: hangs_from(m) for m in motions}
+
+def _in_dependency_order(arm, motions, gathered):
+    """The motions of one armature (gathered: {name: its Gathered}), each after those that key the
+    bones its line hangs from (a tail after the spine it hangs off, a neck and head after the spine
+    carrying the neck's base), otherwise in their order."""
+    keyed = {m.name: set(_keyed(gathered[m.name])) for m in motions}
+    above = {m.name: _moved_by(arm, gathered[m.name].names[gathered[m.name].common]) for m in motions}
     done, ordered = set(), []
     while len(ordered) < len(motions):
         ready = [m for m in motions if m.name not in done
-                 and not any(lines[o.name] & above[m.name] for o in motions if o.name not in done and o.name != m.name)]
+                 and not any(keyed[o.name] & above[m.name] for o in motions if o.name not in done and o.name != m.name)]
         m = ready[0] if ready else next(m for m in motions if m.name not in done)  # (a cycle: stored order)
         ordered.append(m)
         done.add(m.name)
@@ -270,14 +278,19 @@ def rebake_all(context, armatures):
                                     f"{bone!r}: one of them would overwrite the other's keys; bake them one at a time, "
                                     "or give them body lines that do not share bones")
                 driven[bone] = m.name
-        todo += [(arm, M.as_stored(m)) for m in _in_dependency_order(arm, motions)]
-    checked = []
-    for arm, m in todo:  # every one checked first
-        g = gather(context, m, arm)
-        check(g)
-        checked.append(_secondaries(context, arm, g) if g.secondaries else [])
+        gathered, keying = {}, {}
+        for m in motions:  # every one checked first
+            g = gathered[m.name] = gather(context, M.as_stored(m), arm)
+            check(g)
+            for bone in _keyed(g):  # (lines named apart that key the same controls)
+                if keying.setdefault(bone, m.name) != m.name:
+                    raise BakeError(f"motions {keying[bone]!r} and {m.name!r} of armature {arm.name!r} both key "
+                                    f"bone {bone!r}: one of them would overwrite the other's keys; bake them one at "
+                                    "a time, or give them body lines moved by other controls")
+        todo += [(arm, M.as_stored(m), _secondaries(context, arm, gathered[m.name]) if gathered[m.name].secondaries
+                  else []) for m in _in_dependency_order(arm, motions, gathered)]
     summaries = []
-    for (arm, m), secondaries in zip(todo, checked):
+    for arm, m, secondaries in todo:
         g = gather(context, m, arm)
         summaries.append(commit(g, start(g, check_first=True)))
         _bake_secondaries(context, arm, m, secondaries, summaries[-1])

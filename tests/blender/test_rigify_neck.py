@@ -167,3 +167,30 @@ def test_a_control_moved_by_a_constraint_is_refused_and_nothing_is_written():
     con = rig.pose.bones["head"].constraints.new('DAMPED_TRACK')
     con.target, con.subtarget = rig, "torso"
     R.refused(rig, lambda: bake(neck.lines["org-bones"]), "'head'", "DAMPED_TRACK")
+
+
+def test_bake_all_bakes_the_spine_before_the_neck_it_carries():
+    """Two motions of one rig, stored neck first: Bake All bakes the spine first (it keys the bones
+    the neck hangs from), so with the spine's key lines redrawn the neck still lies on its solved
+    chain at every frame; and two motions keying the same controls are refused, nothing written."""
+    rig, neck = character()
+    cam, _ = shot(rig, neck)
+    spine = ["DEF-spine", "DEF-spine.001", "DEF-spine.002", "DEF-spine.003"]
+    m = np.array(rig.matrix_world, dtype=np.float64)
+    spine_ws = R.chain_rest_as(rig, spine) @ m[:3, :3].T + m[:3, 3]
+    view = R.view_direction(neck_rest_ws(rig, neck), (1.0, 0.0, 0.0), tilt=0.0)
+    R.draw_bent_key_lines(spine_ws, view, KEY_FRAMES, (0.2, -0.2, 0.1), stroke="Spine")
+    bake(neck.lines["controls"], motion="neck")
+    U.bake(stroke="Spine", armature="Rig", from_bone=spine[0], to_bone=spine[-1], frames=FRAMES, motion="spine")
+    assert [mo.name for mo in U.addon("store").read(rig)] == ["neck", "spine"]
+    R.draw_bent_key_lines(spine_ws, view, KEY_FRAMES, (0.6, -0.5, 0.4), stroke="Spine")  # the spine redrawn
+    summaries = U.addon("operations").rebake_all(bpy.context, [rig])
+    assert [s.motion for s in summaries] == ["spine", "neck"]
+    off, _ = neck_off(rig, neck, cam, summaries[1])
+    assert off.max() < EXACT, off.max()
+    # A third motion keying the neck's controls again (named by its DEF bones) is refused by Bake All.
+    bake(neck.lines["def-bones"], motion="again")
+    before = R.key_snapshot(rig)
+    with pytest.raises(U.addon("errors").BakeError, match="motions 'neck' and 'again' of armature 'Rig' both key bone"):
+        U.addon("operations").rebake_all(bpy.context, [rig])
+    assert R.key_snapshot(rig).keys() == before.keys()
