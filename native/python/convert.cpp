@@ -197,6 +197,7 @@ std::variant<sts::CurveBase, sts::KeyLinesBase> base_of(const py::dict& d, bool 
                                                   {"path", sts::BehaviorChoice::kPath},
                                                   {"bounce", sts::BehaviorChoice::kBounce},
                                                   {"roll", sts::BehaviorChoice::kRoll}});
+    curve.trail_behind = f.value_or<double>("trail_behind", 0.0);
     f.done();
     return curve;
   }

@@ -323,6 +323,23 @@ struct TwistAlong {
 
 double twist_at(const std::vector<TwistCan>& cans, double s, double t) { return TwistAlong(cans, {s})(0, t); }
 
+namespace {
+
+// A curve base's line of action in one view (line_vp: the followed line seen there, b: the body
+// ratio): the space-time curve's, or, for a line continuing another (trail_behind > 0), the
+// TrailingDloa behind it, path following throughout.
+SpaceTimeCurve curve_in_view(const CurveBase& curve, const Polyline2& line_vp, double b,
+                             const SpaceTimeCurveOptions& options, const std::optional<StrokeFeatures>& features) {
+  if (!(curve.trail_behind > 0.0)) return build_space_time_curve(line_vp, b, options, features);
+  SpaceTimeCurve out;
+  out.dloa = std::make_shared<const TrailingDloa>(line_vp, curve.trail_behind, b, options.stretch);
+  out.features = features ? *features : detect_features(line_vp, options.features);
+  out.parts = {{Behavior::kPath, 0.0, 1.0, 0.0, 1.0}};
+  return out;
+}
+
+}  // namespace
+
 // The motion's stack as built once: the base in the first frame's view (and what other views need
 // to rebuild it), and every over-sketched key resolved to a node, in stack order.
 struct Bake::Stack {
@@ -406,8 +423,12 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
     const StrokeFeatures features = detect_features(drawn_vp, stack.options.features);
     out.line_corners = line_corners(drawn_vp, features);
     out.line_vp = followed_line(drawn_vp, out.line_corners);
+    if (curve->trail_behind > 0.0 && curve->behavior != BehaviorChoice::kAuto &&
+        curve->behavior != BehaviorChoice::kPath) {
+      throw std::invalid_argument("a line continuing another follows its curve: its behavior must be path");
+    }
     out.body_ratio = body_ratio(rest_vp, out.line_vp);
-    stack.curve = build_space_time_curve(out.line_vp, out.body_ratio, stack.options, features);
+    stack.curve = curve_in_view(*curve, out.line_vp, out.body_ratio, stack.options, features);
     out.features = stack.curve->features;
     out.parts = stack.curve->parts;
     out.contacts = stack.curve->contacts;
@@ -592,8 +613,8 @@ DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {
     } else {
       const auto& curve = std::get<CurveBase>(in_.base);
       const Polyline2 seen(project_all(view, curve.stroke_ws), out_.timing.u);
-      line = build_space_time_curve(followed_line(seen, out_.line_corners), out_.body_ratio, stack.options,
-                                    out_.features)
+      line = curve_in_view(curve, followed_line(seen, out_.line_corners), out_.body_ratio, stack.options,
+                           out_.features)
                  .dloa;
     }
   } else {

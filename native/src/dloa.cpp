@@ -209,12 +209,34 @@ PolarLine blend(const PolarLine& a, const PolarLine& b, double w) {
 
 // --- Path following ---------------------------------------------------------------------------
 
-PathFollowingDloa::PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, StretchOptions options)
-    : path_(std::move(stroke_vp), body_ratio), options_(options) {
-  if (!(options_.exaggeration >= 0.0) || !std::isfinite(options_.exaggeration)) {
+namespace {
+
+void check_stretch(const StretchOptions& options) {
+  if (!(options.exaggeration >= 0.0) || !std::isfinite(options.exaggeration)) {
     throw std::invalid_argument("the stretch exaggeration must be a finite number >= 0");
   }
-  if (!(options_.max_stretch >= 1.0)) throw std::invalid_argument("the stretch clamp must be >= 1");
+  if (!(options.max_stretch >= 1.0)) throw std::invalid_argument("the stretch clamp must be >= 1");
+}
+
+// The squash and stretch of a followed line: each segment's ratio to its rest length (its share
+// s_{k+1} - s_k of rest_length) exaggerated and clamped as the options say.
+PolarLine stretched(PolarLine line, const Eigen::VectorXd& s, double rest_length, const StretchOptions& options) {
+  const bool plain = options.exaggeration == 1.0 && std::isinf(options.max_stretch);
+  if (plain || !(rest_length > 0.0)) return line;
+  const double clamp_lo = 1.0 / options.max_stretch, clamp_hi = options.max_stretch;
+  for (Eigen::Index j = 0; j < line.segments(); ++j) {
+    const double rest = (s(j + 1) - s(j)) * rest_length;
+    const double ratio = line.length(j) / rest;
+    line.length(j) = rest * std::clamp(std::pow(ratio, options.exaggeration), clamp_lo, clamp_hi);
+  }
+  return line;
+}
+
+}  // namespace
+
+PathFollowingDloa::PathFollowingDloa(Polyline2 stroke_vp, double body_ratio, StretchOptions options)
+    : path_(std::move(stroke_vp), body_ratio), options_(options) {
+  check_stretch(options_);
   rest_length_ = path_.body_ratio() * path_.stroke().length();
 }
 
@@ -222,16 +244,38 @@ PolarLine PathFollowingDloa::at(double t, const Eigen::VectorXd& s) const {
   check_parameters(s);
   Eigen::VectorXd w(s.size());
   for (Eigen::Index k = 0; k < s.size(); ++k) w(k) = PathFollowing::window(s(k), t, path_.body_ratio());
-  PolarLine line = PolarLine::from_points(path_.stroke().at_increasing(w));
-  const bool plain = options_.exaggeration == 1.0 && std::isinf(options_.max_stretch);
-  if (plain || !(rest_length_ > 0.0)) return line;
-  const double clamp_lo = 1.0 / options_.max_stretch, clamp_hi = options_.max_stretch;
-  for (Eigen::Index j = 0; j < line.segments(); ++j) {
-    const double rest = (s(j + 1) - s(j)) * rest_length_;
-    const double ratio = line.length(j) / rest;
-    line.length(j) = rest * std::clamp(std::pow(ratio, options_.exaggeration), clamp_lo, clamp_hi);
+  return stretched(PolarLine::from_points(path_.stroke().at_increasing(w)), s, rest_length_, options_);
+}
+
+TrailingDloa::TrailingDloa(Polyline2 stroke_vp, double lead_ratio, double body_ratio, StretchOptions options)
+    : stroke_(std::move(stroke_vp)), lead_(lead_ratio), b_(body_ratio), options_(options) {
+  if (!(lead_ > 0.0 && lead_ < 1.0)) throw std::invalid_argument("the body ratio of the line continued must lie in (0, 1)");
+  if (!(b_ > 0.0) || !std::isfinite(b_)) throw std::invalid_argument("a continuing line's body ratio must be > 0");
+  check_stretch(options_);
+  length_ = stroke_.length();
+  rest_length_ = b_ * length_;
+  const Points2& p = stroke_.points();
+  start_ = p.row(0).transpose();
+  // Backwards from the start: away from the first point at least 1% of the stroke's length on.
+  back_ = Vec2(-1.0, 0.0);
+  for (Eigen::Index j = 1; j < p.rows(); ++j) {
+    const Vec2 d = start_ - Vec2(p.row(j).transpose());
+    if (d.norm() >= 0.01 * length_ || j == p.rows() - 1) {
+      if (d.norm() > 0.0) back_ = d.normalized();
+      break;
+    }
   }
-  return line;
+}
+
+PolarLine TrailingDloa::at(double t, const Eigen::VectorXd& s) const {
+  check_parameters(s);
+  Eigen::VectorXd w(s.size());
+  for (Eigen::Index k = 0; k < s.size(); ++k) w(k) = window(s(k), t, lead_, b_);
+  Points2 points = stroke_.at_increasing(w.cwiseMax(0.0));
+  for (Eigen::Index k = 0; k < s.size() && w(k) < 0.0; ++k) {
+    points.row(k) = (start_ + (-w(k)) * length_ * back_).transpose();  // on the extension
+  }
+  return stretched(PolarLine::from_points(points), s, rest_length_, options_);
 }
 
 // --- Keyframed lines ----------------------------------------------------------------------------

@@ -211,6 +211,48 @@ TEST(PathFollowingDloa, WindowEndsAtTheStrokesEnds) {
   EXPECT_LT((Vec2(dloa.at(1.0, even(3)).points().row(2).transpose()) - Vec2(10, 0)).norm(), 1e-12);
 }
 
+// A line continuing another behind it (issue 13, point 4): the tail behind the spine.
+TEST(TrailingDloa, ContinuesTheLineAheadAndPassesTheSamePointsLater) {
+  const double b = 0.2, tail = 0.15;
+  const PathFollowingDloa ahead(uneven_stroke(), b);
+  const TrailingDloa behind(uneven_stroke(), b, tail);
+  const Eigen::VectorXd s = even(6);
+  for (double t = 0.0; t <= 1.0; t += 0.05) {
+    // Its s = 1 end is where the line ahead starts.
+    const PolarLine a = ahead.at(t, s), line = behind.at(t, s);
+    EXPECT_LT((Vec2(line.points().row(5).transpose()) - a.root).norm(), 1e-12) << t;
+    // Where its window is on the stroke, each point is the stroke's point there: the point the
+    // line ahead passed earlier.
+    for (Eigen::Index k = 0; k < s.size(); ++k) {
+      const double w = TrailingDloa::window(s(k), t, b, tail);
+      if (w < 0.0) continue;
+      EXPECT_LT((Vec2(line.points().row(k).transpose()) - uneven_stroke().at(w)).norm(), 1e-12) << t << " " << k;
+      const double earlier = (w - b * s(k)) / (1.0 - b);  // the time the line ahead's point s(k) was there
+      ASSERT_LE(earlier, t);
+      EXPECT_LT((Vec2(ahead.at(earlier, s).points().row(k).transpose()) - uneven_stroke().at(w)).norm(), 1e-9);
+    }
+  }
+}
+
+TEST(TrailingDloa, BeforeTheStrokeItLiesOnTheStraightExtensionAtRestLengths) {
+  // A straight stroke along x from 0 to 10, drawn at an even speed: the extension is the -x axis.
+  const double b = 0.25, tail = 0.3;
+  const TrailingDloa behind(straight_stroke(11, 10.0), b, tail, {0.0});
+  const PolarLine line = behind.at(0.0, even(4));  // window [-0.3, 0]: wholly before the start
+  for (Eigen::Index k = 0; k < 4; ++k) {
+    const double w = TrailingDloa::window(even(4)(k), 0.0, b, tail);
+    EXPECT_LT((Vec2(line.points().row(k).transpose()) - Vec2(10.0 * w, 0.0)).norm(), 1e-12) << k;
+  }
+  EXPECT_NEAR(line.total_length(), tail * 10.0, 1e-12);  // its rest length
+  // Partly on the stroke (as drawn: no stretch option): straight through the start, even lengths.
+  const PolarLine later = TrailingDloa(straight_stroke(11, 10.0), b, tail).at(0.2, even(7));
+  EXPECT_LT(later.angle.cwiseAbs().maxCoeff(), 1e-12);
+  for (Eigen::Index j = 0; j < later.segments(); ++j) EXPECT_NEAR(later.length(j), tail * 10.0 / 6.0, 1e-12) << j;
+  EXPECT_THROW(TrailingDloa(straight_stroke(11, 10.0), 1.0, 0.2), std::invalid_argument);
+  EXPECT_THROW(TrailingDloa(straight_stroke(11, 10.0), 0.2, 0.0), std::invalid_argument);
+  EXPECT_THROW(TrailingDloa(straight_stroke(11, 10.0), 0.2, 0.1, {-1.0}), std::invalid_argument);
+}
+
 TEST(Influence, WeightsAreSmoothAndBounded) {
   const Influence in{0.2, 0.5, 0.9};
   EXPECT_EQ(in.weight(0.1), 0.0);

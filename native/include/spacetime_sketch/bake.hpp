@@ -51,6 +51,9 @@ struct CurveBase {
   StretchOptions stretch;             // squash and stretch from drawing speed: as drawn, rigid, exaggerated
   BehaviorChoice behavior = BehaviorChoice::kAuto;
   double contact_fraction = 0.15;     // how long a bounce's contact lasts (see SpaceTimeCurveOptions)
+  // > 0: this line continues, behind it, the line of that body ratio following the same curve (a
+  // tail behind the spine): TrailingDloa, path following throughout (behavior auto or path).
+  double trail_behind = 0.0;
 };
 
 // A line drawn at one time, in world space, and the camera that saw it.

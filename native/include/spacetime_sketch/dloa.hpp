@@ -88,6 +88,30 @@ class PathFollowingDloa : public Dloa {
   StretchOptions options_;
 };
 
+// A line that continues a path-following one behind it (issue 13, point 4: a tail behind the
+// spine, on the same stroke later in time, as a body longer than the drawn window). The line it
+// continues has window (1 - lead) t + lead s (lead: its body ratio); this one, of body ratio b (its
+// own rest length over the stroke's), has w(s, t) = (1 - lead) t - b (1 - s): its s = 1 end is
+// where the line it continues starts, and each of its points passes the stroke's points later in
+// time. Where w < 0 (early frames, the body longer than the drawn window) it lies on the stroke's
+// straight extension before its start, at the stroke's mean speed per unit of its parameter (so at
+// its rest lengths there). Squash and stretch as PathFollowingDloa's.
+class TrailingDloa : public Dloa {
+ public:
+  // Throws std::invalid_argument for lead outside (0, 1), b <= 0, or bad options.
+  TrailingDloa(Polyline2 stroke_vp, double lead_ratio, double body_ratio, StretchOptions options = {});
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+  static double window(double s, double t, double lead_ratio, double body_ratio) {
+    return (1.0 - lead_ratio) * t - body_ratio * (1.0 - s);
+  }
+
+ private:
+  Polyline2 stroke_;
+  double lead_, b_, rest_length_, length_;
+  Vec2 start_, back_;  // the stroke's first point, and the unit direction backwards from it
+  StretchOptions options_;
+};
+
 // A line drawn at one time: a key of a keyframed DLOA.
 struct KeyLine {
   double t = 0.0;
