@@ -104,9 +104,16 @@ def _add_twist(context, args):
 def _add_secondary(context, args):
     from . import operations
     from_bone, to_bone = args.chain
+    if not args.continues and not args.stroke:
+        raise BakeError("add-secondary needs --stroke (the Grease Pencil object holding its key lines), or "
+                        "--continues")
+    if args.continues and (args.stroke or args.layer):
+        raise BakeError("a continuing line (--continues) follows the motion's own stroke: it takes no --stroke or "
+                        "--layer")
     summary = operations.add_secondary(context, operations.armature(args.armature), args.motion, from_bone, to_bone,
                                        args.stroke, args.layer, camera=args.camera, loop=args.loop, wins=args.wins,
-                                       layer_name=args.name, replace_existing=args.replace, mirror=args.mirror)
+                                       layer_name=args.name, replace_existing=args.replace, mirror=args.mirror,
+                                       continues=args.continues)
     return summary.line(), None
 
 

@@ -273,12 +273,17 @@ def build_parser():
                     "neck and head), driven by key lines drawn on a Grease Pencil layer of its own (one per keyframe), "
                     "seen through a camera of its own, over the motion's frames and synchronised with it (its keys' "
                     "times are the motion's frames); it can loop. It becomes a layer of the motion and is baked with "
-                    "it, after it (a line hanging off the body moves with it).")
+                    "it, after it (a line hanging off the body moves with it). With --continues it has no strokes of "
+                    "its own: it continues the motion's line behind it along the motion's space-time curve, later "
+                    "in time (a tail behind the spine).")
     _motion_options(add_secondary)
     add_secondary.add_argument("--chain", required=True, type=_chain, metavar="FROM:TO",
                                help="the secondary body line's two end bones")
-    add_secondary.add_argument("--stroke", required=True, metavar="GP_OBJECT",
-                               help="the Grease Pencil object holding its key lines")
+    add_secondary.add_argument("--stroke", metavar="GP_OBJECT",
+                               help="the Grease Pencil object holding its key lines (needed unless --continues)")
+    add_secondary.add_argument("--continues", action="store_true",
+                               help="continue the motion's line behind it along the motion's space-time curve, later "
+                                    "in time (a tail behind the spine): no --stroke, --camera or --loop")
     add_secondary.add_argument("--layer", metavar="GP_LAYER", help="its layer of key lines (default: the active one)")
     add_secondary.add_argument("--camera", metavar="CAMERA", default="",
                                help="the camera its key lines are drawn through (default: the motion's)")

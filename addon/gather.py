@@ -396,7 +396,7 @@ def gather(context, motion, arm):
         # Rigify's tail: its controls' curl undone on their plain chain (safety checked there).
         tail_line = tail.resolve(context, arm, names, set(s.allow_bones), (motion.from_bone, motion.to_bone))
     if neck_line is not None:
-        if not use_keys:
+        if not use_keys and not s.trail_behind > 0.0:
             raise BakeError(f"the neck and head {neck_line.visible[0]!r}..{neck_line.visible[-1]!r} turn about the "
                             f"neck's base, which the body holds: a space-time curve would carry it along; draw them "
                             f"as key lines (a stroke on each of two or more keyframes of one layer), or bake the spine")
@@ -405,7 +405,7 @@ def gather(context, motion, arm):
         notes.append(f"keyed the controls {', '.join(neck_line.controls)} that move {neck_line.visible[0]}.."
                      f"{neck_line.visible[-1]} (set frame by frame through Blender's evaluation of the rig)")
     elif tail_line is not None:
-        if not use_keys:
+        if not use_keys and not s.trail_behind > 0.0:  # (a tail continuing the spine follows its curve)
             raise BakeError(f"the tail {tail_line.controls[0]!r}..{tail_line.controls[-1]!r} turns about its base, which "
                             f"the body holds: a space-time curve would carry it along; draw it as key lines (a stroke "
                             f"on each of two or more keyframes of one layer), or bake the spine")
@@ -508,6 +508,8 @@ def gather(context, motion, arm):
         base = {"kind": "curve", "stroke_ws": points_ws, "delta_time": delta_time, "timing": s.timing,
                 "stretch": s.stretch, "behavior": s.behavior,
                 "max_stretch": float("inf") if s.max_stretch is None else s.max_stretch}
+        if s.trail_behind > 0.0:  # (a line continuing the motion's, behind it)
+            base["trail_behind"] = float(s.trail_behind)
         points_count = len(points_ws)
         if s.loop > 0.0:
             raise BakeError(f"motion {motion.name!r} loops every {s.loop:g} frames, but its base is a space-time curve: "

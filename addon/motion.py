@@ -81,6 +81,9 @@ class Settings:
     speed: float = 1.0           # a motion as long as its drawing: how many times as fast as drawn
     loop: float = 0.0            # key lines: > 0, they repeat every this many frames (C1 across the seam)
     allow_bones: tuple = ()      # bones the user allows a bake to key although the rig protects them
+    # (not stored: a continuing line's bake sets it) > 0: the line continues, behind it, the line of
+    # this body ratio following the same curve
+    trail_behind: float = 0.0
 
 
 @dataclass
@@ -120,6 +123,8 @@ class SecondarySettings:
     loop: float = 0.0
     wins: str = ""
     mirror: bool = False         # also key its mirror line (.L <-> .R bones), mirrored across the armature's X
+    continues: bool = False      # it continues the motion's line behind it, on the motion's space-time curve
+                                 # later in time (a tail behind the spine): no strokes or camera of its own
 
 
 @dataclass
@@ -225,8 +230,8 @@ def check_layers_apart(motion):
     lines. BakeError naming the two."""
     seen = {}
     for layer in motion.layers:
-        if layer.kind in NO_STROKES:
-            continue
+        if layer.kind in NO_STROKES or (layer.secondary is not None and layer.secondary.continues):
+            continue  # (a continuing line reads the base's stroke, as the base)
         where = (layer.stroke, layer.gp_layer)
         other = seen.setdefault(where, layer)
         if other is not layer:
@@ -365,10 +370,18 @@ def with_cans(cans, added):
     return sorted(out.values(), key=lambda c: (c.frame, c.s))
 
 
-def secondary_motion(motion, layer, frames):
+def secondary_motion(motion, layer, frames, trail_behind=0.5):
     """The motion a secondary layer bakes: its body line and camera, the motion's frames and
-    settings, its key lines (its Grease Pencil layer) as the base, its loop."""
+    settings, its key lines (its Grease Pencil layer) as the base, its loop. A line that continues
+    the motion's: the motion's base (its space-time curve) and camera, followed behind a line of
+    body ratio trail_behind (the motion's, once solved; a stand-in for the checks before)."""
     sec = layer.secondary
+    if sec.continues:
+        return Motion(name=f"{motion.name} / {layer.name}", from_bone=sec.from_bone, to_bone=sec.to_bone,
+                      camera=motion.camera, frames=(int(frames[0]), int(frames[1])), range="custom",
+                      settings=replace(motion.settings, lines="curve", behavior="path", loop=0.0,
+                                       trail_behind=float(trail_behind)),
+                      layers=[replace(motion.layers[0], name="Base")], camera_found=motion.camera_found)
     base = Layer(name="Base", kind=BASE, stroke=layer.stroke, gp_layer=layer.gp_layer, frame=None,
                  stroke_found=layer.stroke_found)
     return Motion(name=f"{motion.name} / {layer.name}", from_bone=sec.from_bone, to_bone=sec.to_bone,

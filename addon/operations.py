@@ -54,7 +54,13 @@ def _secondaries(context, arm, g):
     out = []
     main = set(_keyed(g))
     for layer in g.secondaries:
+        if layer.secondary.continues and g.use_keys:
+            raise BakeError(f"the secondary line {layer.secondary.from_bone}..{layer.secondary.to_bone} of layer "
+                            f"{layer.name!r} continues the line of motion {g.motion.name!r} along its space-time "
+                            "curve, but that motion's base is key lines: draw its base as one stroke")
         sub = M.secondary_motion(g.motion, layer, g.frames)
+        if layer.secondary.continues:
+            sub = _continuing(arm, g.motion, sub)
         sg = gather(context, M.as_stored(sub), arm)
         check(sg)  # (the core's checks, before anything is written)
         if layer.secondary.mirror:
@@ -139,17 +145,86 @@ def _bake(context, arm, motion, check_first=False):
     stored = M.as_stored(motion)
     g = gather(context, stored, arm)
     secondaries = _secondaries(context, arm, g) if g.secondaries else []
-    summary = commit(g, start(g, check_first=check_first or bool(secondaries)))
+    summary = commit(g, _start_main(g, secondaries, check_first))
     _bake_secondaries(context, arm, stored, secondaries, summary)
     store.write(arm, g.motion)
     return summary
 
 
+def _line_ends_as(arm, from_bone, to_bone):
+    """A body line's two end points (its From end, its To end) at rest, armature space: a line up the
+    chain starts at From's head and ends at To's tail, one down the chain the other way round."""
+    import numpy as np
+    bones = arm.data.bones
+    a, b = bones[from_bone], bones[to_bone]
+    if a.name in {p.name for p in b.parent_recursive} or a == b:
+        return np.array(a.head_local), np.array(b.tail_local)
+    if b.name in {p.name for p in a.parent_recursive}:
+        return np.array(a.tail_local), np.array(b.head_local)
+    return np.array(a.tail_local), np.array(b.tail_local)
+
+
+def _continuing(arm, motion, sub):
+    """A continuing line's motion turned, if need be, so that its To end is the one that meets the
+    main line's From end (a tail named base to tip, as a selection names it, runs tip to base)."""
+    main_start, _ = _line_ends_as(arm, motion.from_bone, motion.to_bone)
+    start, end = _line_ends_as(arm, sub.from_bone, sub.to_bone)
+    import numpy as np
+    if np.linalg.norm(start - main_start) < np.linalg.norm(end - main_start):
+        return replace(sub, from_bone=sub.to_bone, to_bone=sub.from_bone)
+    return sub
+
+
+class _Solved:
+    """A started bake whose result is taken before commit (to check it before anything is written)
+    and given to commit again."""
+
+    def __init__(self, pending):
+        self._pending, self._result = pending, None
+
+    def result(self):
+        if self._result is None:
+            self._result = self._pending.result()
+        return self._result
+
+    def constant_channels(self):
+        return self._pending.constant_channels()
+
+
+def _start_main(g, secondaries, check_first=False):
+    """start() for a motion with secondary lines (_secondaries'): when one continues the motion's line
+    along its curve, the motion's solve is taken first and refused (nothing written yet) unless it
+    follows the curve throughout."""
+    pending = start(g, check_first=check_first or bool(secondaries))
+    continuing = [layer for layer, _, _ in secondaries if layer.secondary.continues]
+    if not continuing:
+        return pending
+    solved = _Solved(pending)
+    try:
+        parts = solved.result().get("parts", [])
+    except ValueError:
+        return solved  # (commit says why)
+    other = next((p for p in parts if p["behavior"] != "path"), None)
+    if other is not None:
+        span = g.frames[1] - g.frames[0]
+        first, last = (round(g.frames[0] + t * span, 1) for t in (other["t_begin"], other["t_end"]))
+        sec = continuing[0].secondary
+        raise BakeError(f"the secondary line {sec.from_bone}..{sec.to_bone} of layer {continuing[0].name!r} continues "
+                        f"the line of motion {g.motion.name!r} along its curve, but that motion does a "
+                        f"{other['behavior']} at frames {first:g}-{last:g}: a continuing line follows path following "
+                        "only (set the motion's Behavior to Path)")
+    return solved
+
+
 def _bake_secondaries(context, arm, stored, secondaries, summary):
     """Bakes a motion's secondary lines (_secondaries') once its own keys are written: each gathered
     again on them (its parent moves with them); where the motion wins the bones both drive, its
-    keys are written again after. Notes each in the motion's summary."""
+    keys are written again after. A line continuing the motion's follows it behind its body
+    (summary.body_ratio). Notes each in the motion's summary."""
     for layer, sub, wins in secondaries:
+        if layer.secondary.continues:
+            sub = _continuing(arm, stored, M.secondary_motion(stored, layer, summary.frames,
+                                                              trail_behind=summary.body_ratio))
         sg = gather(context, M.as_stored(sub), arm)
         done = commit(sg, start(sg, check_first=True))
         if wins == "main":  # (the motion's keys written again over the bones both drive)
@@ -292,7 +367,7 @@ def rebake_all(context, armatures):
     summaries = []
     for arm, m, secondaries in todo:
         g = gather(context, m, arm)
-        summaries.append(commit(g, start(g, check_first=True)))
+        summaries.append(commit(g, _start_main(g, secondaries, check_first=True)))
         _bake_secondaries(context, arm, m, secondaries, summaries[-1])
         store.write(arm, g.motion)
     return summaries
@@ -456,12 +531,20 @@ def remove_twist_can(context, arm, name, layer_name, s, frame):
 
 
 def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, camera="", loop=0.0, wins="",
-                  layer_name=None, replace_existing=False, mirror=False, bake=True):
+                  layer_name=None, replace_existing=False, mirror=False, bake=True, continues=False):
     """A secondary line (paper Sec. 5.4): body line from_bone..to_bone of the same armature, driven by
     the key lines on Grease Pencil layer `gp_layer` of `stroke` (one per keyframe) drawn through
     `camera` ("" the motion's), over the motion's frames and synchronised with it, looping every
-    `loop` frames (0: no loop); `wins` says which line keys bones both drive. Made a layer of the
-    motion (named after its body line) and baked with it (only stored with bake False)."""
+    `loop` frames (0: no loop); `wins` says which line keys bones both drive. With `continues`, it
+    has no strokes of its own (stroke, gp_layer and camera unused): it continues the motion's line
+    behind it along the motion's space-time curve, later in time (a tail behind the spine). Made a
+    layer of the motion (named after its body line) and baked with it (only stored with bake False)."""
+    if continues:
+        if camera or loop:
+            raise BakeError("a continuing line follows the motion's curve through the motion's camera: it takes no "
+                            "camera or loop of its own")
+        base = store.read_motion(arm, name).layers[0]
+        stroke, gp_layer = base.stroke, base.gp_layer
     gp = _object(stroke, 'GREASEPENCIL', "stroke")
     lay = _gp_layer(gp, gp_layer)
     if camera:
@@ -473,7 +556,7 @@ def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, came
     resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
                       f"armature {arm.name!r}")
     sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone, camera=camera or "", loop=float(loop), wins=wins,
-                              mirror=bool(mirror))
+                              mirror=bool(mirror), continues=bool(continues))
     wanted = layer_name or M.default_name(from_bone, to_bone)
 
     def change(motion):
@@ -687,7 +770,8 @@ def describe(arm, m):
                        if layer.kind == M.TWIST else {}),
                     **({"secondary": {"from": layer.secondary.from_bone, "to": layer.secondary.to_bone,
                                       "camera": layer.secondary.camera or None, "loop": layer.secondary.loop,
-                                      "wins": layer.secondary.wins or None, "mirror": layer.secondary.mirror}}
+                                      "wins": layer.secondary.wins or None, "mirror": layer.secondary.mirror,
+                                      "continues": layer.secondary.continues}}
                        if layer.kind == M.SECONDARY else {})}
                    for layer in m.layers],
     }

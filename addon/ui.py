@@ -240,8 +240,11 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
         if layer.kind == 'secondary':
             col.prop(layer, "sec_from")
             col.prop(layer, "sec_to")
-            col.prop(layer, "sec_camera")
-            col.prop(layer, "sec_loop")
+            col.prop(layer, "sec_continues")
+            own = col.column()
+            own.active = not layer.sec_continues  # (a continuing line: the motion's curve, camera, no loop)
+            own.prop(layer, "sec_camera")
+            own.prop(layer, "sec_loop")
             col.prop(layer, "sec_mirror")
             col.prop(layer, "sec_wins")
             return

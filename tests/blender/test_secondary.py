@@ -115,7 +115,7 @@ def test_add_secondary_on_the_command_line():
     listed = U.run_command(out, "list", "--json")
     layers = json.loads(listed.stdout[listed.stdout.index("{"):listed.stdout.rindex("}") + 1])["motions"][0]["layers"]
     assert layers[-1]["kind"] == "secondary" and layers[-1]["secondary"] == \
-        {"from": "w0", "to": "w1", "camera": "Side", "loop": 45.0, "wins": None, "mirror": False}
+        {"from": "w0", "to": "w1", "camera": "Side", "loop": 45.0, "wins": None, "mirror": False, "continues": False}
     bad = U.run_command(shot, "add-secondary", "--armature", "Rig", "--motion", MOTION, "--chain", "w0:nope",
                         "--stroke", "Wing", "--layer", "Flap")
     assert bad.returncode == 1 and "no bone named 'nope'" in bad.stdout + bad.stderr
