@@ -208,6 +208,7 @@ std::variant<sts::CurveBase, sts::KeyLinesBase> base_of(const py::dict& d, bool 
     const Array world_from_camera = f.array("world_from_camera", {k, 4, 4});
     sts::KeyLinesBase keyed;
     keyed.period = f.value_or<double>("period", 0.0);
+    keyed.carried = f.value_or<bool>("carried", false);
     f.done();
     for (py::ssize_t j = 0; j < k; ++j) {
       const Array line = Array::ensure(lines[static_cast<size_t>(j)]);

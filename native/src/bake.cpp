@@ -328,6 +328,37 @@ namespace {
 // A curve base's line of action in one view (line_vp: the followed line seen there, b: the body
 // ratio): the space-time curve's, or, for a line continuing another (trail_behind > 0), the
 // TrailingDloa behind it, path following throughout.
+// Per frame, the frame carrying key lines drawn relative to what the line hangs from: the line's
+// first joint at rest, carried by its root's parent (its pose that frame), and the parent's y axis,
+// both as that frame's camera sees them: the point (#F x 2) and the axis' angle, unwrapped (#F).
+void carrying_frames(const Rig& rig, const std::vector<Mat4>& world_from_armature, Points2* root_vp,
+                     Eigen::VectorXd* phi) {
+  const size_t frames = rig.cameras.size();
+  const Vec3 first_as = rig.chain.joints_as().row(0).transpose();
+  const Mat4 rest_inverse = rig.chain.root_parent_rest_as.inverse();
+  double reach = 0.0;
+  for (const double l : rig.chain.length) reach += l;
+  reach = std::max(reach, 1e-6);
+  root_vp->resize(static_cast<Eigen::Index>(frames), 2);
+  phi->resize(static_cast<Eigen::Index>(frames));
+  for (size_t f = 0; f < frames; ++f) {
+    const Mat4& parent = rig.root_parent_pose_per_frame.empty() ? rig.chain.root_parent_pose_as
+                                                                : rig.root_parent_pose_per_frame[f];
+    const Vec3 at_as = (parent * rest_inverse * first_as.homogeneous()).head<3>();
+    const Vec3 along_as = parent.block<3, 1>(0, 1).normalized();
+    Points3 ws(2, 3);
+    ws.row(0) = (world_from_armature[f] * at_as.homogeneous()).head<3>().transpose();
+    ws.row(1) = (world_from_armature[f] * (at_as + 0.25 * reach * along_as).homogeneous()).head<3>().transpose();
+    const Points2 vp = project_all(rig.cameras[f], ws);
+    const Eigen::Index k = static_cast<Eigen::Index>(f);
+    root_vp->row(k) = vp.row(0);
+    const Vec2 d = (vp.row(1) - vp.row(0)).transpose();
+    double angle = std::atan2(d.y(), d.x());
+    if (k > 0) angle += 2.0 * std::numbers::pi * std::round(((*phi)(k - 1) - angle) / (2.0 * std::numbers::pi));
+    (*phi)(k) = angle;
+  }
+}
+
 SpaceTimeCurve curve_in_view(const CurveBase& curve, const Polyline2& line_vp, double b,
                              const SpaceTimeCurveOptions& options, const std::optional<StrokeFeatures>& features) {
   if (!(curve.trail_behind > 0.0)) return build_space_time_curve(line_vp, b, options, features);
@@ -347,6 +378,8 @@ struct Bake::Stack {
   SpaceTimeCurveOptions options;
   std::vector<KeyLine> key_lines;       // a key-lines base, projected (view-independent)
   double period = 0.0;                  // its loop (0: none)
+  Points2 carried_root_vp;              // carried key lines: per frame, the frame carrying them (empty: none)
+  Eigen::VectorXd carried_phi;
   struct Node {
     size_t layer = 0;
     size_t key = 0;                     // its index in the layer's keys as given
@@ -440,6 +473,21 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
       stack.key_lines.push_back({key.t, project_all(key.camera, key.points_ws)});
     }
     stack.period = keyed.period;
+    if (keyed.carried) {
+      if (!in.layers.empty()) {
+        throw std::invalid_argument("key lines carried by what the line hangs from take no layers above them");
+      }
+      carrying_frames(rig, world_from_armature_, &stack.carried_root_vp, &stack.carried_phi);
+      const CarriedDloa frame(std::make_shared<const KeyframedDloa>(stack.key_lines), stack.carried_root_vp,
+                              stack.carried_phi);
+      for (KeyLine& key : stack.key_lines) {  // each into the frame of its time
+        const auto [root, phi] = frame.frame_at(key.t);
+        const Eigen::Rotation2Dd back(-phi);
+        for (Eigen::Index j = 0; j < key.points_vp.rows(); ++j) {
+          key.points_vp.row(j) = (back * (Vec2(key.points_vp.row(j).transpose()) - root)).transpose();
+        }
+      }
+    }
     KeyframedDloa check(stack.key_lines, stack.period);  // its checks (times, loop), before the layers use them
   }
 
@@ -623,6 +671,7 @@ DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {
       if (node->layer < layers && node->replaces) keys[node->replaced].points_vp = node->key_vp;
     }
     line = std::make_shared<const KeyframedDloa>(std::move(keys), stack.period);
+    if (stack.carried_phi.size()) line = std::make_shared<const CarriedDloa>(line, stack.carried_root_vp, stack.carried_phi);
   }
   for (auto it = stack.nodes.begin(); it != applied; ++it) {
     const Stack::Node& node = *it;

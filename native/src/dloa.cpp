@@ -278,6 +278,36 @@ PolarLine TrailingDloa::at(double t, const Eigen::VectorXd& s) const {
   return stretched(PolarLine::from_points(points), s, rest_length_, options_);
 }
 
+// --- Lines carried by what they hang from ----------------------------------------------------------
+
+CarriedDloa::CarriedDloa(DloaPtr relative, Points2 root_vp, Eigen::VectorXd phi)
+    : relative_(std::move(relative)), root_vp_(std::move(root_vp)), phi_(std::move(phi)) {
+  if (!relative_) throw std::invalid_argument("a carried line needs a line to carry");
+  if (phi_.size() == 0 || root_vp_.rows() != phi_.size() || !root_vp_.allFinite() || !phi_.allFinite()) {
+    throw std::invalid_argument("a carried line needs one finite root place and turn per frame");
+  }
+}
+
+std::pair<Vec2, double> CarriedDloa::frame_at(double t) const {
+  const Eigen::Index n = phi_.size();
+  if (n == 1) return {Vec2(root_vp_.row(0).transpose()), phi_(0)};
+  const double x = std::clamp(t, 0.0, 1.0) * static_cast<double>(n - 1);
+  const Eigen::Index k = std::min<Eigen::Index>(static_cast<Eigen::Index>(std::floor(x)), n - 2);
+  const double f = x - static_cast<double>(k);
+  return {Vec2(((1.0 - f) * root_vp_.row(k) + f * root_vp_.row(k + 1)).transpose()),
+          (1.0 - f) * phi_(k) + f * phi_(k + 1)};
+}
+
+PolarLine CarriedDloa::at(double t, const Eigen::VectorXd& s) const {
+  PolarLine line = relative_->at(t, s);
+  const auto [root, phi] = frame_at(t);
+  const Eigen::Rotation2Dd turn(phi);
+  line.root = turn * line.root + root;
+  line.angle.array() += phi;
+  line.direction.resize(0, 2);
+  return line;
+}
+
 // --- Keyframed lines ----------------------------------------------------------------------------
 
 KeyframedDloa::KeyframedDloa(std::vector<KeyLine> keys, double period) : keys_(std::move(keys)), period_(period) {

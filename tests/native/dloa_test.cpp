@@ -253,6 +253,28 @@ TEST(TrailingDloa, BeforeTheStrokeItLiesOnTheStraightExtensionAtRestLengths) {
   EXPECT_THROW(TrailingDloa(straight_stroke(11, 10.0), 0.2, 0.1, {-1.0}), std::invalid_argument);
 }
 
+// Key lines drawn relative to what the line hangs from, carried by it (a flap on a flying body).
+TEST(CarriedDloa, TurnsAndMovesTheLineWithItsFrame) {
+  Points2 key(2, 2);
+  key << 0.0, 0.0, 1.0, 0.0;
+  const auto relative = std::make_shared<const KeyframedDloa>(std::vector<KeyLine>{{0.0, key}});
+  Points2 root(3, 2);
+  root << 0.0, 0.0, 1.0, 0.0, 2.0, 0.0;
+  Eigen::VectorXd phi(3);
+  phi << 0.0, kPi / 4.0, kPi / 2.0;
+  const CarriedDloa carried(relative, root, phi);
+  const Points2 end = carried.at(1.0, even(2)).points();
+  EXPECT_LT((Vec2(end.row(0).transpose()) - Vec2(2.0, 0.0)).norm(), 1e-12);
+  EXPECT_LT((Vec2(end.row(1).transpose()) - Vec2(2.0, 1.0)).norm(), 1e-12);
+  const Points2 middle = carried.at(0.5, even(2)).points();  // (a sample: frame 1 of 3)
+  EXPECT_LT((Vec2(middle.row(1).transpose()) - Vec2(1.0 + std::sqrt(0.5), std::sqrt(0.5))).norm(), 1e-12);
+  const auto [r, turn] = carried.frame_at(0.25);  // between samples: linear
+  EXPECT_LT((r - Vec2(0.5, 0.0)).norm(), 1e-12);
+  EXPECT_NEAR(turn, kPi / 8.0, 1e-12);
+  EXPECT_NEAR(carried.at(0.3, even(3)).total_length(), 1.0, 1e-12);  // lengths kept
+  EXPECT_THROW(CarriedDloa(relative, Points2(2, 2), Eigen::VectorXd(3)), std::invalid_argument);
+}
+
 TEST(Influence, WeightsAreSmoothAndBounded) {
   const Influence in{0.2, 0.5, 0.9};
   EXPECT_EQ(in.weight(0.1), 0.0);

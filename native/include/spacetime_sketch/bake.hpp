@@ -68,6 +68,10 @@ struct KeyLineWs {
 struct KeyLinesBase {
   std::vector<KeyLineWs> keys;        // >= 1, strictly increasing t
   double period = 0.0;                // > 0: the keys loop every period (time units; KeyframedDloa)
+  // The keys are drawn relative to what the line hangs from (a wing on a flying body): each is
+  // taken in the frame of its time (the line's first joint carried by the root's parent, the
+  // parent's y axis, both in the view) and carried by that frame at every frame (CarriedDloa).
+  bool carried = false;
 };
 
 // An over-sketched key (Sec. 5.1): a line drawn over the body at one time. At its time the body

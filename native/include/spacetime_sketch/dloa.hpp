@@ -16,6 +16,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <utility>
 #include <vector>
 
 namespace sts {
@@ -151,6 +152,26 @@ class KeyframedDloa : public Dloa {
   // threads: the cache is replaced whole, under the mutex, and each query keeps the one it read.
   mutable std::mutex cache_mutex_;
   mutable std::shared_ptr<const Resampled> cache_;
+};
+
+// A line drawn relative to what it hangs from (issue 13, point 3: a flap on a flying body): the
+// line underneath is in the frame of the line's root and its parent (origin: the root joint's place
+// in the view; x axis: the parent's direction in the view) and is carried at each time by that
+// frame as it moves: rotated by the parent's turn phi(t) and moved to the root's place r(t). r and
+// phi are sampled at #F even times over [0, 1] (frames) and interpolated linearly between them
+// (phi unwrapped: no jump of 2 pi).
+class CarriedDloa : public Dloa {
+ public:
+  // Throws std::invalid_argument for no samples, or r and phi of different sizes.
+  CarriedDloa(DloaPtr relative, Points2 root_vp, Eigen::VectorXd phi);
+  PolarLine at(double t, const Eigen::VectorXd& s) const override;
+  // The carrying frame at time t: the root's place and the parent's turn.
+  std::pair<Vec2, double> frame_at(double t) const;
+
+ private:
+  DloaPtr relative_;
+  Points2 root_vp_;
+  Eigen::VectorXd phi_;
 };
 
 // Where a blend applies (the paper's interval of influence): weight 0 up to start, rising smoothly
