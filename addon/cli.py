@@ -113,7 +113,7 @@ def _add_secondary(context, args):
     summary = operations.add_secondary(context, operations.armature(args.armature), args.motion, from_bone, to_bone,
                                        args.stroke, args.layer, camera=args.camera, loop=args.loop, wins=args.wins,
                                        layer_name=args.name, replace_existing=args.replace, mirror=args.mirror,
-                                       continues=args.continues)
+                                       continues=args.continues, follow_body=args.follow_body)
     return summary.line(), None
 
 

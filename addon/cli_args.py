@@ -289,6 +289,9 @@ def build_parser():
                                help="the camera its key lines are drawn through (default: the motion's)")
     add_secondary.add_argument("--loop", type=_number(0.0), default=0.0, metavar="FRAMES",
                                help="repeat its key lines every FRAMES frames, smoothly across the seam (a flap)")
+    add_secondary.add_argument("--follow-body", action="store_true",
+                               help="its key lines are drawn relative to what it hangs from and travel with it (a "
+                                    "flap that loops on a flying body); default: they stay where drawn in the view")
     add_secondary.add_argument("--wins", choices=("main", "secondary"), default="",
                                help="which line keys the bones both drive (needed when they share bones)")
     add_secondary.add_argument("--mirror", action="store_true",

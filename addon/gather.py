@@ -493,6 +493,8 @@ def gather(context, motion, arm):
                                 f"{int(key_frames[-1])}: a loop of {s.loop:g} frames must be longer than that (the keys "
                                 "of one period repeat every loop)")
             base["period"] = float(s.loop) / span
+        if s.carried:  # (a secondary line's, drawn relative to what it hangs from)
+            base["carried"] = True
         warnings = []
         for (frame, points), camera_ws in zip(keys, key_cameras):
             warnings += view_warnings(scene, cam, camera_ws[None], points, f"the key line at frame {frame} of {gp.name!r}",

@@ -84,6 +84,8 @@ class Settings:
     # (not stored: a continuing line's bake sets it) > 0: the line continues, behind it, the line of
     # this body ratio following the same curve
     trail_behind: float = 0.0
+    # (not stored: a secondary line's bake sets it) its key lines are carried by what it hangs from
+    carried: bool = False
 
 
 @dataclass
@@ -125,6 +127,7 @@ class SecondarySettings:
     mirror: bool = False         # also key its mirror line (.L <-> .R bones), mirrored across the armature's X
     continues: bool = False      # it continues the motion's line behind it, on the motion's space-time curve
                                  # later in time (a tail behind the spine): no strokes or camera of its own
+    follow_body: bool = False    # its key lines are drawn relative to what it hangs from, and travel with it
 
 
 @dataclass
@@ -386,7 +389,8 @@ def secondary_motion(motion, layer, frames, trail_behind=0.5):
                  stroke_found=layer.stroke_found)
     return Motion(name=f"{motion.name} / {layer.name}", from_bone=sec.from_bone, to_bone=sec.to_bone,
                   camera=sec.camera or motion.camera, frames=(int(frames[0]), int(frames[1])), range="custom",
-                  settings=replace(motion.settings, lines="keys", loop=sec.loop), layers=[base],
+                  settings=replace(motion.settings, lines="keys", loop=sec.loop, carried=sec.follow_body),
+                  layers=[base],
                   camera_found=True)
 
 

@@ -531,13 +531,15 @@ def remove_twist_can(context, arm, name, layer_name, s, frame):
 
 
 def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, camera="", loop=0.0, wins="",
-                  layer_name=None, replace_existing=False, mirror=False, bake=True, continues=False):
+                  layer_name=None, replace_existing=False, mirror=False, bake=True, continues=False,
+                  follow_body=False):
     """A secondary line (paper Sec. 5.4): body line from_bone..to_bone of the same armature, driven by
     the key lines on Grease Pencil layer `gp_layer` of `stroke` (one per keyframe) drawn through
     `camera` ("" the motion's), over the motion's frames and synchronised with it, looping every
     `loop` frames (0: no loop); `wins` says which line keys bones both drive. With `continues`, it
     has no strokes of its own (stroke, gp_layer and camera unused): it continues the motion's line
-    behind it along the motion's space-time curve, later in time (a tail behind the spine). Made a
+    behind it along the motion's space-time curve, later in time (a tail behind the spine). With
+    `follow_body`, its key lines are drawn relative to what it hangs from and travel with it. Made a
     layer of the motion (named after its body line) and baked with it (only stored with bake False)."""
     if continues:
         if camera or loop:
@@ -556,7 +558,7 @@ def add_secondary(context, arm, name, from_bone, to_bone, stroke, gp_layer, came
     resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}, from_bone, to_bone,
                       f"armature {arm.name!r}")
     sec = M.SecondarySettings(from_bone=from_bone, to_bone=to_bone, camera=camera or "", loop=float(loop), wins=wins,
-                              mirror=bool(mirror), continues=bool(continues))
+                              mirror=bool(mirror), continues=bool(continues), follow_body=bool(follow_body))
     wanted = layer_name or M.default_name(from_bone, to_bone)
 
     def change(motion):
@@ -771,7 +773,8 @@ def describe(arm, m):
                     **({"secondary": {"from": layer.secondary.from_bone, "to": layer.secondary.to_bone,
                                       "camera": layer.secondary.camera or None, "loop": layer.secondary.loop,
                                       "wins": layer.secondary.wins or None, "mirror": layer.secondary.mirror,
-                                      "continues": layer.secondary.continues}}
+                                      "continues": layer.secondary.continues,
+                                      "follow_body": layer.secondary.follow_body}}
                        if layer.kind == M.SECONDARY else {})}
                    for layer in m.layers],
     }

@@ -157,6 +157,10 @@ class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
         name="Continues", default=False,
         description="A secondary line: continue the motion's line behind it, on the motion's space-time curve later "
                     "in time (a tail behind the spine); it has no strokes of its own")
+    sec_follow_body: bpy.props.BoolProperty(
+        name="Follow Body", default=False,
+        description="A secondary line: its key lines are drawn relative to what it hangs from and travel with it "
+                    "(a flap that loops on a flying body); off: they stay where they were drawn in the view")
     sec_wins: bpy.props.EnumProperty(
         name="Shared Bones", default="none",
         items=[("none", "None Shared", "The secondary line shares no bone with the motion's"),
@@ -295,7 +299,8 @@ def _read_motion(m):
             secondary = M.SecondarySettings(from_bone=lay.sec_from, to_bone=lay.sec_to,
                                             camera=lay.sec_camera.name if lay.sec_camera is not None else "",
                                             loop=lay.sec_loop, wins="" if lay.sec_wins == "none" else lay.sec_wins,
-                                            mirror=lay.sec_mirror, continues=lay.sec_continues)
+                                            mirror=lay.sec_mirror, continues=lay.sec_continues,
+                                            follow_body=lay.sec_follow_body)
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
                               gp_layer=lay.gp_layer, frame=frame, mute=lay.mute,
                               keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave,
@@ -377,7 +382,7 @@ def _write_layer(lay, layer):
         cam = bpy.data.objects.get(sec.camera) if sec.camera else None
         lay.sec_camera = cam if cam is not None and cam.type == 'CAMERA' else None
         lay.sec_wins = sec.wins or "none"
-        lay.sec_mirror, lay.sec_continues = sec.mirror, sec.continues
+        lay.sec_mirror, lay.sec_continues, lay.sec_follow_body = sec.mirror, sec.continues, sec.follow_body
     lay.cans.clear()
     for can in layer.cans:
         c = lay.cans.add()

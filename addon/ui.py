@@ -245,6 +245,7 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             own.active = not layer.sec_continues  # (a continuing line: the motion's curve, camera, no loop)
             own.prop(layer, "sec_camera")
             own.prop(layer, "sec_loop")
+            own.prop(layer, "sec_follow_body")
             col.prop(layer, "sec_mirror")
             col.prop(layer, "sec_wins")
             return

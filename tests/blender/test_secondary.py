@@ -19,7 +19,7 @@ import pytest
 
 import blender_util as U
 import rig_util as R
-from sketch_util import FIRST, LAST, MOTION, draw, ops, straight
+from sketch_util import FIRST, LAST, MOTION, distance_to_polyline, draw, ops, straight
 from test_moving_parent import branch_joints, rig_with_branch
 from test_panel_selection import pose_mode_with
 
@@ -88,6 +88,49 @@ def test_a_looping_secondary_line_repeats_every_period():
         np.testing.assert_allclose(values[:-15], values[15:], atol=1e-5, err_msg=fc.data_path)
 
 
+def test_a_flap_that_follows_the_body_loops_with_it_as_it_flies():
+    """Follow Body: key lines drawn relative to what the line hangs from (b1, flying along the arc)
+    travel with it. Seen through the main camera (the wing and the body in its view plane): at each
+    key the wing lies on its stroke; at every frame it stays on b1 (w0's head where b1 carries it);
+    in b1's frame it repeats every period although the body has moved on."""
+    scene, arm = rig_with_branch()
+
+    def frame_of_b1(f):  # b1's head and direction angle in the view plane (world y, z), and w0's head
+        scene.frame_set(f)
+        m, p = arm.matrix_world, arm.pose.bones
+        head, tail = (np.array(m @ v)[1:] for v in (p["b1"].head, p["b1"].tail))
+        d = tail - head
+        return head, np.arctan2(d[1], d[0]), np.array(m @ p["w0"].head)[1:]
+
+    def turn(phi):
+        return np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    patterns = [np.column_stack([np.zeros(12), np.linspace(0.0, 2.0 * np.cos(a), 12), np.linspace(0.0, 2.0 * np.sin(a), 12)])
+                for a in (1.2, 1.9, 1.4)]  # (y, z) directions relative to b1, as angles from it
+    drawn = []
+    for frame, pattern in zip((FIRST, 6, 11), patterns):
+        _, phi, root = frame_of_b1(frame)
+        yz = root + pattern[:, 1:] @ turn(phi).T
+        line = np.column_stack([np.zeros(len(yz)), yz])
+        draw("Wing", "Flap", frame, line)
+        drawn.append((frame, yz))
+    rest = {f: frame_of_b1(f) for f in range(FIRST, LAST + 1)}
+    ops().add_secondary(bpy.context, arm, MOTION, "w0", "w1", "Wing", "Flap", loop=15.0, follow_body=True)
+    assert np.linalg.norm(rest[FIRST][0] - rest[LAST][0]) > 2.0  # (the body flies)
+
+    def wing(f):  # the wing's joints, world (y, z), and from its root turned as b1 is (b1 stretches)
+        scene.frame_set(f)
+        m, p = arm.matrix_world, arm.pose.bones
+        yz = np.array([np.array(m @ v)[1:] for v in (p["w0"].head, p["w1"].head, p["w1"].tail)])
+        _, phi, _ = rest[f]
+        return yz, (yz - yz[0]) @ turn(phi)
+    for frame, line in drawn:
+        assert distance_to_polyline(wing(frame)[0], line).max() < 1e-3 * 2.0, frame
+    for f in range(FIRST, LAST + 1):
+        assert np.linalg.norm(wing(f)[0][0] - rest[f][2]) < 1e-3, f  # w0 stays where b1 carries it
+        if f + 15 <= LAST:
+            np.testing.assert_allclose(wing(f)[1], wing(f + 15)[1], atol=2e-3, err_msg=str(f))
+
+
 def test_a_secondary_line_sharing_bones_is_refused_until_told_who_wins():
     scene, arm, side = with_wing()
     keys = U.all_keys(arm)
@@ -115,7 +158,7 @@ def test_add_secondary_on_the_command_line():
     listed = U.run_command(out, "list", "--json")
     layers = json.loads(listed.stdout[listed.stdout.index("{"):listed.stdout.rindex("}") + 1])["motions"][0]["layers"]
     assert layers[-1]["kind"] == "secondary" and layers[-1]["secondary"] == \
-        {"from": "w0", "to": "w1", "camera": "Side", "loop": 45.0, "wins": None, "mirror": False, "continues": False}
+        {"from": "w0", "to": "w1", "camera": "Side", "loop": 45.0, "wins": None, "mirror": False, "continues": False, "follow_body": False}
     bad = U.run_command(shot, "add-secondary", "--armature", "Rig", "--motion", MOTION, "--chain", "w0:nope",
                         "--stroke", "Wing", "--layer", "Flap")
     assert bad.returncode == 1 and "no bone named 'nope'" in bad.stdout + bad.stderr
