@@ -217,7 +217,7 @@ double hermite(const std::vector<double>& x, const std::vector<double>& y, doubl
 
 // Each bone's middle as a parameter along the line: the rest head and tail located among the
 // line's rest joints (nearest joint's parameter).
-std::vector<double> bone_middles(const ChainRest& chain, const Eigen::VectorXd& s) {
+std::vector<double> bone_middles(const ChainRest& chain, const Eigen::VectorXd& s, std::vector<double>* along = nullptr) {
   const Points3 joints = chain.joints_as();
   auto parameter = [&](const Vec3& p) {
     Eigen::Index best = 0;
@@ -230,6 +230,8 @@ std::vector<double> bone_middles(const ChainRest& chain, const Eigen::VectorXd& 
     const Vec3 head = rest.topRightCorner<3, 1>();
     const Vec3 tail = (rest * Eigen::Vector4d(0.0, chain.length[static_cast<size_t>(b)], 0.0, 1.0)).head<3>();
     out.push_back(0.5 * (parameter(head) + parameter(tail)));
+    // (+1: the bone runs along the line, head to tail; -1: against it, as a tail named tip first)
+    if (along) along->push_back(parameter(tail) >= parameter(head) ? 1.0 : -1.0);
   }
   return out;
 }
@@ -727,22 +729,25 @@ BakeResult Bake::solve() {
                  };
                },
                &out_, rig.root_parent_pose_per_frame);
-  // Twists, after the match: each bone rolled about its own axis by the twist at its middle.
+  // Twists, after the match: each bone rolled about its own axis by the twist at its middle (the
+  // line's direction through it: a bone running against the line rolls by minus the twist).
   const auto frames = out_.channels.rows();
   Eigen::MatrixXd rolls = Eigen::MatrixXd::Zero(frames, rig.chain.bone_count());
   bool twisted = false;
-  std::vector<double> middles;
+  std::vector<double> middles, along;  // (a bone running against the line rolls the other way about its own axis)
   for (const Layer& layer : in_.layers) {
     const auto* twist = std::get_if<TwistLayer>(&layer);
     if (twist == nullptr) continue;
-    if (middles.empty()) middles = bone_middles(rig.chain, s_);
-    const TwistAlong along(twist->cans, middles);
+    if (middles.empty()) middles = bone_middles(rig.chain, s_, &along);
+    const TwistAlong along_line(twist->cans, middles);
     for (Eigen::Index f = 0; f < frames; ++f) {
       const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
-      const std::vector<double> w = along.weights(t);
+      const std::vector<double> w = along_line.weights(t);
       for (size_t k = 0; k < w.size(); ++k) {
         if (w[k] == 0.0) continue;
-        for (int b = 0; b < rig.chain.bone_count(); ++b) rolls(f, b) += w[k] * along.at[k][static_cast<size_t>(b)];
+        for (int b = 0; b < rig.chain.bone_count(); ++b) {
+          rolls(f, b) += w[k] * along_line.at[k][static_cast<size_t>(b)] * along[static_cast<size_t>(b)];
+        }
       }
     }
     twisted = true;

@@ -63,7 +63,9 @@ void expect_rolled(const BakeInput& plain, const BakeInput& twisted, const std::
   // Each bone's middle: its rest head and tail among the line's joints.
   const Points3 rest = plain.rig.chain.joints_as();
   const Eigen::VectorXd s = plain.rig.chain.joint_parameters();
-  std::vector<double> middle(static_cast<size_t>(n));
+  // (and its direction along the line: a bone running against it, before the common ancestor,
+  // rolls by minus the twist about its own axis, so that every bone turns the same way about the line)
+  std::vector<double> middle(static_cast<size_t>(n)), along(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     const Mat4& m = plain.rig.chain.rest_as[static_cast<size_t>(i)];
     const Vec3 head = m.topRightCorner<3, 1>();
@@ -72,6 +74,7 @@ void expect_rolled(const BakeInput& plain, const BakeInput& twisted, const std::
     (rest.rowwise() - head.transpose()).rowwise().squaredNorm().minCoeff(&h);
     (rest.rowwise() - tail.transpose()).rowwise().squaredNorm().minCoeff(&t);
     middle[static_cast<size_t>(i)] = 0.5 * (s(h) + s(t));
+    along[static_cast<size_t>(i)] = s(t) >= s(h) ? 1.0 : -1.0;
   }
   double turned = 0.0;
   for (Eigen::Index f = 0; f < a.channels.rows(); ++f) {
@@ -82,7 +85,7 @@ void expect_rolled(const BakeInput& plain, const BakeInput& twisted, const std::
     EXPECT_LT((ja - jb).cwiseAbs().maxCoeff(), 1e-9) << f;  // the joints stay where the match put them
     const double t = double(f) / double(a.channels.rows() - 1);
     for (int i = 0; i < n; ++i) {
-      const double r = twist_at(cans, middle[static_cast<size_t>(i)], t);
+      const double r = along[static_cast<size_t>(i)] * twist_at(cans, middle[static_cast<size_t>(i)], t);
       const Mat3 want = pa[static_cast<size_t>(i)].lin * Eigen::AngleAxisd(r, Vec3::UnitY()).toRotationMatrix();
       EXPECT_LT((pb[static_cast<size_t>(i)].lin - want).cwiseAbs().maxCoeff(), 1e-9) << f << " " << i;
       EXPECT_LT((pb[static_cast<size_t>(i)].t - pa[static_cast<size_t>(i)].t).norm(), 1e-9);
