@@ -48,12 +48,13 @@ def wrapped(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def expected_offsets(points_ws, s, t, cycles, sign=-1.0):
+def expected_offsets(points_ws, s, t, cycles, sign=-1.0, body=4.0):
     """The wave's angles for the segments between parameters s at time t (this file's own reading
-    of Sec. 5.2: the chord over the window w = b s + sign cycles t of the wave extended periodically)."""
+    of Sec. 5.2: the chord over the window w = b s + sign cycles t of the wave extended periodically;
+    b: the body's length, 4 in this file's scenes, over the wave's)."""
     wave = np.asarray(points_ws)[:, 1:]
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(wave, axis=0), axis=1))])
-    b = 4.0 / arc[-1]
+    b = body / arc[-1]
     end_to_end = wave[-1] - wave[0]
 
     def at(u):
