@@ -231,3 +231,24 @@ add_custom_command(OUTPUT ${_demo}/rigify.png
   VERBATIM)
 add_custom_target(demo-rigify DEPENDS ${_demo}/rigify.png)
 add_dependencies(demo-rigify extension_zip)
+
+# The dragon picture (issue 13, point 8): Rigify's Bird metarig flying along one stroke with a wave,
+# a twist and a looping, mirrored wing flap, all baked by the add-on in one bake (dragon_scene.py,
+# the scene of test_dragon.py), rendered as onion skins with frame 25 in focus.
+set(_dragon ${_demo}/dragon)
+add_custom_command(OUTPUT ${_demo}/dragon.png
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${_dragon}
+  COMMAND ${CMAKE_COMMAND} -DBLENDER=${STS_PACKAGING_BLENDER} -DUSER_RESOURCES=${_dragon}/user -DZIP=${STS_ZIP}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_extension.cmake
+  COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${_dragon}/user STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+          ${STS_PACKAGING_BLENDER} -b --python-exit-code 1 -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/dragon_scene.py
+          -- ${_dragon}/baked.blend
+  COMMAND ${STS_PACKAGING_BLENDER} -b --factory-startup --python-exit-code 1 ${_dragon}/baked.blend
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py -- ${_demo}/dragon.png 6 --highlight 25
+          --label "Rigify's Bird metarig: one flight stroke, a wave, a twist, a looping wing flap" --label-at bottom
+  DEPENDS ${STS_ZIP} ${CMAKE_CURRENT_SOURCE_DIR}/demo/dragon_scene.py ${CMAKE_CURRENT_SOURCE_DIR}/demo/rigify_scene.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/demo/render_png.py ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_dragon.py
+  COMMENT "Demo: the dragon baked headless, render build/demo/dragon.png"
+  VERBATIM)
+add_custom_target(demo-dragon DEPENDS ${_demo}/dragon.png)
+add_dependencies(demo-dragon extension_zip)

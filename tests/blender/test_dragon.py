@@ -38,12 +38,13 @@ MOTION, BODY = "Flight", ("spine", "spine.006")
 WING = ["Wing.L", "Wing.001.L", "Wing.002.L"]
 CANS = [(0.0, 1, 0.0), (1.0, 1, 40.0), (0.5, LAST, -30.0)]
 CYCLES = 2.0
+WAVE_Z = 5.5  # (the wave stroke is drawn above the flight, in the side camera's frame)
 FLAP = (0.5, 0.0, -0.45)  # per wing key: the wing's angle from the shoulder's direction, front view (radians)
 
 
 def front_camera():
     return U.add_camera("Front", orthographic=True, location=(0.0, -40.0, 0.0), rotation=(math.pi / 2, 0.0, 0.0),
-                        ortho_scale=14.0)
+                        ortho_scale=30.0)
 
 
 def turn(phi):
@@ -76,7 +77,7 @@ def dragon():
     U.add_stroke("Stroke", arc(top=4.0, bend=0.03, half=9.0)[::-1])  # (the bird faces -y: it flies that way)
     U.bake(stroke="Stroke", armature="Rig", from_bone=BODY[0], to_bone=BODY[1], motion=MOTION, behavior="path",
            timing="arc")
-    draw("Sketch", "Wave", FIRST, sine(height=0.5, z=9.0))
+    draw("Sketch", "Wave", FIRST, sine(height=0.5, z=WAVE_Z))
     ops().add_wave(bpy.context, rig, MOTION, "Sketch", "Wave", FIRST, cycles=CYCLES)
     ops().add_twist(bpy.context, rig, MOTION, CANS)
     # The wing's key lines, drawn where the wing is at their frames (the body flies meanwhile),
@@ -144,7 +145,7 @@ def test_the_dragon_flies_waves_twists_and_flaps_in_one_bake():
         return np.arctan2(d[..., 1], d[..., 0])
     offsets = wrapped(angles(everything) - angles(unwaved))
     t = (np.array(FRAMES, dtype=float) - FIRST) / (LAST - FIRST)
-    want = np.array([expected_offsets(sine(height=0.5, z=9.0), s, tk, CYCLES, body=SCALE * lengths.sum())
+    want = np.array([expected_offsets(sine(height=0.5, z=WAVE_Z), s, tk, CYCLES, body=SCALE * lengths.sum())
                      for tk in t])
     assert np.abs(wrapped(offsets - want)).max() < 1e-3, np.abs(wrapped(offsets - want)).max()
     assert np.abs(want).max() > 0.2  # (the wave is there)
