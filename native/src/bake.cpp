@@ -85,6 +85,9 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
   parallel_chunks(static_cast<int>(frames), min_chunk, [&](int begin, int end) {
     auto line = make_line();
     ChainPose pose;  // reused from frame to frame (no allocation per frame)
+    // (a moving parent: this chunk's own solver, its parent transform worked out per frame)
+    std::optional<ChainSolver> moving;
+    if (!parent_per_frame.empty()) moving.emplace(solver);
     for (int f = begin; f < end; ++f) {
       const double t = frames > 1 ? double(f) / double(frames - 1) : 0.0;
       const Points2 targets = line(f, t);
@@ -92,11 +95,10 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
       out->targets_vp.row(f) = Eigen::Map<const Eigen::RowVectorXd>(targets.data(), 2 * joints);
       if (parent_per_frame.empty()) {
         solver.solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose, false);
-      } else {  // (a moving parent: the frame's own solver, its parent transform worked out for it)
-        ChainRest at_frame = chain;
-        at_frame.root_parent_pose_as = parent_per_frame[static_cast<size_t>(f)];
-        ChainSolver(at_frame).solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)],
-                                    targets, &pose, false);
+      } else {
+        moving->set_root_parent_pose(parent_per_frame[static_cast<size_t>(f)]);
+        moving->solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose,
+                      false);
       }
       fallbacks[static_cast<size_t>(f)] = pose.fallbacks;
       out_of_reach[static_cast<size_t>(f)] = pose.out_of_reach;
@@ -259,15 +261,17 @@ void apply_rolls(const ChainRest& chain, const Eigen::MatrixXd& rolls, Channels*
   }
   const auto about_y = [](double angle) { return Quat(std::cos(0.5 * angle), 0.0, std::sin(0.5 * angle), 0.0); };
   parallel_chunks(static_cast<int>(channels->rows()), 64, [&](int begin, int end) {
+    std::vector<Quat> roll(static_cast<size_t>(n));  // (each bone's roll, once per frame: its children undo it)
     for (int f = begin; f < end; ++f) {
+      for (int b = 0; b < n; ++b) roll[static_cast<size_t>(b)] = about_y(rolls(f, b));
       for (int b = 0; b < n; ++b) {
         auto c = channels->block<1, 10>(f, 10 * b);
         const Quat q(c(0), c(1), c(2), c(3));
-        Quat out = q * about_y(rolls(f, b));
+        Quat out = q * roll[static_cast<size_t>(b)];
         const int p = chain.parent_of(b);
         if (p >= 0 && rolls(f, p) != 0.0) {
           const auto i = static_cast<size_t>(b);
-          const Quat undo = inv_q[i] * about_y(-rolls(f, p));
+          const Quat undo = inv_q[i] * roll[static_cast<size_t>(p)].conjugate();
           out = undo * off_q[i] * out;
           const Vec3 loc = undo * (off_t[i] + off_q[i] * Vec3(c(7), c(8), c(9))) + inv_t[i];
           c(7) = loc.x(), c(8) = loc.y(), c(9) = loc.z();

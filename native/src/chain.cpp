@@ -607,8 +607,13 @@ ChainSolver::ChainSolver(ChainRest chain) : chain_(std::move(chain)) {
     }
     bone_rest_.push_back(b);
   }
+  set_root_parent_pose(chain_.root_parent_pose_as);
+}
+
+void ChainSolver::set_root_parent_pose(const Mat4& root_parent_pose_as) {
+  chain_.root_parent_pose_as = root_parent_pose_as;
   root_parent_inverse_ = chain_.root_parent_pose_as.topLeftCorner<3, 3>().inverse();
-  const ParentTransform root = parent_of(c, {});
+  const ParentTransform root = parent_of(chain_.common, {});
   root_rotscale_ = root.rotscale.topLeftCorner<3, 3>();
   root_post_scale_ = root.post_scale;
   root_loc_lin_ = root.loc.topLeftCorner<3, 3>();

@@ -99,6 +99,53 @@ BakeInput with_wave_and_twist(BakeInput in) {
   return in;
 }
 
+// The looping secondary line of issue 13, point 7: a 16-bone chain (a wing) hanging off the main
+// line's middle, driven by three key lines over a period of 20 frames that repeat over the range,
+// drawn relative to its parent (carried), which flies along with the main line (one pose per frame:
+// the parent moved along the stroke's chord and turned a little).
+BakeInput secondary_line(const BakeInput& main) {
+  BakeInput in;
+  const int bones = 16, frames = static_cast<int>(main.rig.cameras.size());
+  const double seg = 4.0 / bones;
+  for (int i = 0; i < bones; ++i) {
+    Mat4 rest = Mat4::Identity();
+    rest(2, 3) = seg * i;  // up +Z from the main line's middle (a bone along +Z: turned from +Y about X)
+    rest.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.5 * std::numbers::pi, Vec3::UnitX()).toRotationMatrix();
+    rest(1, 3) = 4.0;
+    in.rig.chain.rest_as.push_back(rest);
+    in.rig.chain.length.push_back(seg);
+    in.rig.chain.inherit_scale.push_back(i == 0 ? InheritScale::kFull : InheritScale::kNone);
+    in.rig.chain.connected.push_back(i > 0);
+  }
+  in.rig.cameras = main.rig.cameras;
+  for (int f = 0; f < frames; ++f) {
+    const double t = double(f) / (frames - 1);
+    Mat4 pose = Mat4::Identity();
+    pose.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3 * std::sin(2.0 * std::numbers::pi * t), Vec3::UnitX()).toRotationMatrix();
+    pose(1, 3) = -20.0 + 40.0 * t;
+    in.rig.root_parent_pose_per_frame.push_back(pose);
+  }
+  const Camera& cam = main.rig.cameras[0];
+  KeyLinesBase keyed;
+  const double period = 20.0 / (frames - 1);
+  for (int k = 0; k < 3; ++k) {
+    KeyLineWs key;
+    key.t = period * k / 3.0;
+    key.camera = cam;
+    key.points_ws.resize(30, 3);
+    const double flap = (k - 1) * 0.6;
+    for (int j = 0; j < 30; ++j) {
+      const double u = 4.0 * j / 29.0;
+      key.points_ws.row(j) << 0.0, -20.0 + 4.0 + u * std::sin(flap), u * std::cos(flap);
+    }
+    keyed.keys.push_back(std::move(key));
+  }
+  keyed.period = period;
+  keyed.carried = true;
+  in.base = std::move(keyed);
+  return in;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -134,8 +181,9 @@ int main(int argc, char** argv) {
   BakeInput wave_only = refined, twist_only = refined;
   wave_only.layers.pop_back();
   twist_only.layers.erase(twist_only.layers.begin());
+  const BakeInput wing = secondary_line(in);
   struct Pair {
-    double alone = 1e300, with_five = 1e300, refined = 1e300, wave = 1e300, twist = 1e300;
+    double alone = 1e300, with_five = 1e300, refined = 1e300, wave = 1e300, twist = 1e300, wing = 1e300;
   } all_threads, single, first_step;
   for (int r = 0; r < repeats; ++r) {
     for (Pair* pair : {&all_threads, &single}) {
@@ -145,6 +193,15 @@ int main(int argc, char** argv) {
       pair->refined = std::min(pair->refined, bench::best_ms(1, [&] { checksum += bake(refined).channels(125, 0); }));
       pair->wave = std::min(pair->wave, bench::best_ms(1, [&] { checksum += bake(wave_only).channels(125, 0); }));
       pair->twist = std::min(pair->twist, bench::best_ms(1, [&] { checksum += bake(twist_only).channels(125, 0); }));
+      pair->wing = std::min(pair->wing, bench::best_ms(1, [&] { checksum += bake(wing).channels(125, 0); }));
+      if (std::getenv("WINGEXP")) {
+        BakeInput a = wing; std::get<KeyLinesBase>(a.base).carried = false;
+        BakeInput b = a; b.rig.root_parent_pose_per_frame.clear();
+        BakeInput c = b; std::get<KeyLinesBase>(c.base).period = 0.0;
+        std::printf("wing %.3f, uncarried %.3f, still parent %.3f, no loop %.3f\n", bench::best_ms(3, [&] { checksum += bake(wing).channels(125, 0); }),
+          bench::best_ms(3, [&] { checksum += bake(a).channels(125, 0); }), bench::best_ms(3, [&] { checksum += bake(b).channels(125, 0); }),
+          bench::best_ms(3, [&] { checksum += bake(c).channels(125, 0); }));
+      }
     }
     first_step.alone = std::min(first_step.alone, bench::best_ms(1, [&] { checksum += Bake(in).input().layers.size(); }));
     first_step.with_five =
@@ -173,5 +230,21 @@ int main(int argc, char** argv) {
               single.refined / single.alone);
   std::printf("  the wave alone %.2fx, the twist alone %.2fx\n", all_threads.wave / all_threads.alone,
               all_threads.twist / all_threads.alone);
+  std::printf("  with the looping secondary line (16 bones, carried key lines; baked after the motion, as the "
+              "add-on does): %.2f ms more, the whole %.2fx the curve alone (goal: at most 2x); on one thread %.2fx\n",
+              all_threads.wing, (all_threads.refined + all_threads.wing) / all_threads.alone,
+              (single.refined + single.wing) / single.alone);
+  // The stack's evaluation (no solve) over frames x samples: linear in both.
+  const Bake stack(refined);
+  auto evaluate_ms = [&](int frames, int samples) {
+    const Eigen::VectorXd s = Eigen::VectorXd::LinSpaced(samples, 0.0, 1.0);
+    return bench::best_ms(repeats, [&] {
+      for (int f = 0; f < frames; ++f) checksum += stack.line_at(double(f) / (frames - 1), s)(samples / 2, 0);
+    });
+  };
+  const double eval_base = evaluate_ms(250, 64);
+  std::printf("the refined stack evaluated (curve, wave, twist) over 250 frames x 64 samples: %.2f ms; ratio for "
+              "twice the frames: %.2f, twice the samples: %.2f (2 = linear)\n",
+              eval_base, evaluate_ms(500, 64) / eval_base, evaluate_ms(250, 128) / eval_base);
   return std::isfinite(checksum) ? 0 : 1;
 }

@@ -116,6 +116,9 @@ class ChainSolver {
   const ChainRest& chain() const { return chain_; }
   const std::vector<ChainRest::JointRef>& joint_refs() const { return refs_; }
   ChainPose solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp) const;
+  // The root's parent moved (a line on a moving parent: one pose per frame): what depends on it
+  // worked out again, the rest kept (cheaper than a new solver per frame).
+  void set_root_parent_pose(const Mat4& root_parent_pose_as);
   // The same into *pose, reusing its storage (a solve per frame then allocates nothing). Without
   // orientations, pose->rotation_as is left as it was (a bake needs only the channels and joints).
   void solve(const Mat4& world_from_armature, const Camera& camera, const Points2& targets_vp, ChainPose* pose,
