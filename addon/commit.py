@@ -54,6 +54,19 @@ class BakeSummary:
     targets_vp: object = None   # numpy (F, J, 2): the line's targets in the camera's view plane
     line_vp: object = None      # curves: numpy (M, 2): the line followed, in the first frame's view plane
     line_corners: list = None   # curves: the stroke samples that line keeps as corners
+    # Plain chains keyed at every frame, no constraint on them: (the core's rig, the channels
+    # written), from which poses_as() gives each line bone's pose as Blender evaluates the keys.
+    solved: tuple = None
+
+    def poses_as(self):
+        """{bone: (F, 4, 4) its pose, armature space, at each frame} of a plain chain keyed at every
+        frame (what Blender's evaluation of the keys gives, without stepping the scene), or {}."""
+        if self.solved is None:
+            return {}
+        import spacetime_sketch_native as native
+        rig, channels = self.solved
+        poses = native.poses_as(rig, channels)
+        return {name: poses[:, k] for k, name in enumerate(self.chain)}
 
     def report(self):
         """A dict for --report: what was baked, and what was found where."""
@@ -234,8 +247,16 @@ def commit(gathered, pending):
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),
+                       solved=(g.rig, np.asarray(result["channels"])) if _plain_and_dense(g) else None,
                        key_frames=len(result["sparse"]["frames"]) if "sparse" in result else 0,
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
+
+
+def _plain_and_dense(g):
+    """Whether Blender's evaluation of a bake's keys is the core's forward kinematics of its channels:
+    a plain chain (no controls, spine or curl mapping) keyed at every frame, no constraint on it."""
+    return (g.controls is None and g.spine is None and g.curl is None and g.key_tolerance is None
+            and not any(len(g.arm.pose.bones[b.name].constraints) for b in g.chain))
 
 
 def _pose_arrays(arm, names):

@@ -362,9 +362,11 @@ def frame_range(scene, motion, curve):
     return frames, why
 
 
-def gather(context, motion, arm):
+def gather(context, motion, arm, known_poses=None):
     """Reads a stored motion of armature object `arm` and the scene into a Gathered. Raises
-    BakeError on bad input; writes nothing."""
+    BakeError on bad input; writes nothing. known_poses: {bone: (F, 4, 4) its pose at each of the
+    motion's frames} as a bake just written gives them (a secondary line on its main line's bones:
+    read there instead of stepping the scene through the frames)."""
     scene = context.scene
     s = motion.settings
     if arm.mode == 'EDIT':
@@ -432,18 +434,26 @@ def gather(context, motion, arm):
         # root, in armature space (its root's parent taken as the identity).
         parent_pose = parent_rest = np.eye(4)
     elif ancestor.parent is not None:
-        # The pose as Blender evaluates the keys now, also those a bake just wrote (another motion's):
-        # what a bake after saving and opening the file again would read.
-        context.view_layer.update()
-        parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
         parent_rest = np.array(ancestor.parent.matrix_local, dtype=np.float64)
+        known = (known_poses or {}).get(ancestor.parent.name)
+        if known is not None and len(known) == frames[1] - frames[0] + 1:
+            parent_pose = np.array(known)  # (per frame, as the keys just written put it)
+            if np.abs(parent_pose - parent_pose[0]).max() <= 1e-12:
+                parent_pose = parent_pose[0]  # (it stays still)
+        else:
+            # The pose as Blender evaluates the keys now, also those a bake just wrote (another
+            # motion's): what a bake after saving and opening the file again would read.
+            context.view_layer.update()
+            parent_pose = np.array(arm.pose.bones[ancestor.parent.name].matrix, dtype=np.float64)
     else:
         parent_pose = parent_rest = np.eye(4)
     # A line whose parent moves over the frames (keyed, or moved by keyed bones through its
     # ancestors and constraints: an arm on a baked spine, a wing on a flying body) is matched in
     # each frame's pose of the parent (the core takes one per frame).
-    if spine_line is None and ancestor.parent is not None and _moves_over_frames(arm, ancestor.parent.name, names):
-        parent_pose = _pose_per_frame(scene, arm, ancestor.parent.name, range(frames[0], frames[1] + 1))
+    if spine_line is None and ancestor.parent is not None and (
+            parent_pose.ndim == 3 or _moves_over_frames(arm, ancestor.parent.name, names)):
+        if parent_pose.ndim != 3:
+            parent_pose = _pose_per_frame(scene, arm, ancestor.parent.name, range(frames[0], frames[1] + 1))
         notes.append(f"matched in each frame's pose of {ancestor.parent.name!r}, which moves over the motion's frames")
     # A bone's stretch must not pass down the line unless the user wants it: the children (every
     # line bone but the common ancestor) get Inherit Scale None when the file is written.

@@ -221,11 +221,12 @@ def _bake_secondaries(context, arm, stored, secondaries, summary):
     again on them (its parent moves with them); where the motion wins the bones both drive, its
     keys are written again after. A line continuing the motion's follows it behind its body
     (summary.body_ratio). Notes each in the motion's summary."""
+    known = summary.poses_as()  # (the main line's bones as its keys put them: no stepping through the frames)
     for layer, sub, wins in secondaries:
         if layer.secondary.continues:
             sub = _continuing(arm, stored, M.secondary_motion(stored, layer, summary.frames,
                                                               trail_behind=summary.body_ratio))
-        sg = gather(context, M.as_stored(sub), arm)
+        sg = gather(context, M.as_stored(sub), arm, known_poses=known)
         done = commit(sg, start(sg, check_first=True))
         if wins == "main":  # (the motion's keys written again over the bones both drive)
             again = gather(context, stored, arm)

@@ -119,6 +119,8 @@ endif()
 set(_bench_blender_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/blender_bake_bench.py)
 # The Rigify spine's bake against the metarig's (issue 12, point 6): the ratio printed, never failed on.
 set(_bench_rigify_spine_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/rigify_spine_bench.py)
+# A refined motion (wave, twist, a looping secondary line) against its curve alone (issue 13, point 7).
+set(_bench_refined_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/refined_bench.py)
 set(_bench_blender_commands)
 set(_bench_blender_depends extension_zip)
 foreach(label IN LISTS STS_BLENDER_LABELS)
@@ -129,7 +131,9 @@ foreach(label IN LISTS STS_BLENDER_LABELS)
     COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} SPACETIME_SKETCH_TEST_HOOKS=1
             ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_blender_script} -- --repeats 7
     COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
-            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_rigify_spine_script} -- --repeats 7)
+            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_rigify_spine_script} -- --repeats 7
+    COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${user} STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+            ${STS_BLENDER_${label}} -b --python-exit-code 1 -P ${_bench_refined_script} -- --repeats 9)
   list(APPEND _bench_blender_depends ${STS_BLENDER_${label}_DEPENDS})
 endforeach()
 add_custom_target(bench-blender ${_bench_blender_commands} USES_TERMINAL VERBATIM
@@ -149,6 +153,13 @@ add_test(NAME bench.rigify_spine_runs
           ${STS_BLENDER_${_bench_label}} -b --python-exit-code 1 -P ${_bench_rigify_spine_script}
           -- --repeats 1 --frames 12)
 set_tests_properties(bench.rigify_spine_runs PROPERTIES FIXTURES_REQUIRED blender_${_bench_label}
+  LABELS "blender;bench" TIMEOUT 300)
+add_test(NAME bench.refined_runs
+  COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${CMAKE_BINARY_DIR}/blender-user/${_bench_label}
+          STS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
+          ${STS_BLENDER_${_bench_label}} -b --python-exit-code 1 -P ${_bench_refined_script}
+          -- --repeats 1 --frames 40)
+set_tests_properties(bench.refined_runs PROPERTIES FIXTURES_REQUIRED blender_${_bench_label}
   LABELS "blender;bench" TIMEOUT 300)
 
 # The demo: the bundled example shot baked headless by the installed extension's command line.

@@ -68,6 +68,38 @@ py::array_t<double> joint_parameters(const py::dict& rig) {
   return sts_py::array(s.data(), {s.size()});
 }
 
+// Each bone's armature-space pose at each frame of a bake's channels (F, n, 10): (F, n, 4, 4), the
+// line's root's parent posed as the rig says (one pose per frame when it moves). What Blender's
+// evaluation gives a plain chain keyed with those channels.
+py::array_t<double> poses_as(const py::dict& rig, const Array& channels) {
+  const sts::Rig r = sts_py::rig_input(rig);
+  const int n = r.chain.bone_count();
+  if (channels.ndim() != 3 || channels.shape(1) != n || channels.shape(2) != 10) {
+    throw std::invalid_argument("channels (F by bones by 10) has the wrong shape");
+  }
+  const py::ssize_t frames = channels.shape(0);
+  if (!r.root_parent_pose_per_frame.empty() && static_cast<py::ssize_t>(r.root_parent_pose_per_frame.size()) != frames) {
+    throw std::invalid_argument("the rig's parent poses and the channels have different frame counts");
+  }
+  sts::ChainSolver solver(r.chain);
+  py::array_t<double> out({frames, py::ssize_t(n), py::ssize_t(4), py::ssize_t(4)});
+  double* o = out.mutable_data();
+  std::vector<sts::ChainSolver::BonePose> poses;
+  sts::Points3 joints;
+  for (py::ssize_t f = 0; f < frames; ++f) {
+    if (!r.root_parent_pose_per_frame.empty()) solver.set_root_parent_pose(r.root_parent_pose_per_frame[static_cast<size_t>(f)]);
+    solver.forward_kinematics(channels.data() + f * n * 10, &poses, &joints);
+    for (int b = 0; b < n; ++b, o += 16) {
+      sts::Mat4 m = sts::Mat4::Identity();
+      m.topLeftCorner<3, 3>() = poses[static_cast<size_t>(b)].lin;
+      m.topRightCorner<3, 1>() = poses[static_cast<size_t>(b)].t;
+      Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>> into(o);
+      into = m;
+    }
+  }
+  return out;
+}
+
 // The line a curve's bake follows in one view (sts::followed_line), from the stroke in that view
 // and its u; corners: the bake's line_corners, or None to find them in this view.
 py::tuple followed_line(const Array& points_vp, const Array& u, const std::optional<std::vector<Eigen::Index>>& corners) {
@@ -197,6 +229,9 @@ through s (as line_at), as frame `frame`'s camera sees it, with the layers below
 its own layer before it in time applied. What a relative key keeps as its reference (on a fine grid
 of s); that key may be given as absolute for this (it is not applied). ValueError when there is no
 such key.)");
+  m.def("poses_as", &poses_as, py::arg("rig"), py::arg("channels"),
+        R"(Each bone's armature-space pose (F, n, 4, 4) at each frame of a bake's channels (F, n, 10), the
+line's root's parent posed as the rig says: what Blender's evaluation gives a plain chain keyed with them.)");
   m.def("joint_parameters", &joint_parameters, py::arg("rig"),
         R"(The body line's joints' parameters s along the line (J increasing values from 0 to 1, by the
 bones' rest lengths or evenly as the rig's "joints" says): where a bake asks the line of action.)");
