@@ -15,45 +15,27 @@ import os
 import sys
 
 import bpy
-import numpy as np
 from mathutils import Matrix, Vector
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "blender"))
 sys.path.insert(0, HERE)
 import test_dragon as D  # noqa: E402
-from rigify_scene import capsule  # noqa: E402
+from rigify_scene import capsule_body  # noqa: E402
 
 PARTS = ("spine", "neck", "head", "Wing", "shoulder", "thigh", "shin", "foot")
 
 
 def add_body(scene, rig, line, wings):
-    verts, faces, colour, groups = [], [], [], []
+    """Capsules for the body line (orange), the wings (blue) and the rest of PARTS (grey)."""
+    parts = []
     for bone in rig.data.bones:
-        if not bone.name.split(".")[0] in PARTS:
+        if bone.name.split(".")[0] not in PARTS:
             continue
         r = max((0.05 if bone.name.startswith("Wing") else 0.12) * bone.length, 0.004)
-        v, f = capsule(np.array(bone.head_local), np.array(bone.tail_local), 1.1 * r, 0.8 * r, sides=12)
-        start = len(verts)
-        verts += v
-        faces += [tuple(start + i for i in face) for face in f]
-        colour += [1 if bone.name in line else 2 if bone.name in wings else 0] * len(f)
-        groups.append((bone.name, list(range(start, len(verts)))))
-    mesh = bpy.data.meshes.new("Body")
-    mesh.from_pydata([tuple(v) for v in verts], [], faces)
-    body = bpy.data.objects.new("Body", mesh)
-    scene.collection.objects.link(body)
-    body.parent = rig
-    body.modifiers.new("Armature", 'ARMATURE').object = rig
-    for name, indices in groups:
-        body.vertex_groups.new(name=name).add(indices, 1.0, 'REPLACE')
-    for name, rgba in (("Skin", (0.72, 0.74, 0.8, 1.0)), ("Line", (0.85, 0.35, 0.2, 1.0)),
-                       ("Wing", (0.25, 0.45, 0.85, 1.0))):
-        material = bpy.data.materials.new(name)
-        material.diffuse_color = rgba
-        mesh.materials.append(material)
-    mesh.polygons.foreach_set("material_index", np.array(colour, np.int32))
-    mesh.polygons.foreach_set("use_smooth", np.ones(len(faces), bool))
+        parts.append((bone.name, 1.1 * r, 0.8 * r, 1 if bone.name in line else 2 if bone.name in wings else 0))
+    capsule_body(scene, rig, parts, (("Skin", (0.72, 0.74, 0.8, 1.0)), ("Line", (0.85, 0.35, 0.2, 1.0)),
+                                     ("Wing", (0.25, 0.45, 0.85, 1.0))), sides=12)
 
 
 def main():

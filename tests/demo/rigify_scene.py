@@ -113,19 +113,19 @@ def capsule(head, tail, r_head, r_tail, sides=16, cap_rings=4, rings=4):
     return verts, faces
 
 
-def add_body(scene, rig):
-    """One mesh of capsules, each weighted wholly to its deform bone, deformed by the rig: grey,
-    the spine's DEF bones orange."""
-    verts, faces, on_spine, groups = [], [], [], []
-    for bone in rig.data.bones:
-        if not bone.name.startswith("DEF-") or kind(bone.name) not in RADII:
-            continue
-        v, f = capsule(np.array(bone.head_local), np.array(bone.tail_local), *RADII[kind(bone.name)])
+def capsule_body(scene, rig, parts, materials, sides=16):
+    """One mesh of capsules deformed by the rig, each weighted wholly to its bone: parts, per bone
+    (name, radius at its head, at its tail, material index); materials, (name, RGBA) each."""
+    verts, faces, material_of, groups = [], [], [], []
+    bones = rig.data.bones
+    for name, r_head, r_tail, material in parts:
+        bone = bones[name]
+        v, f = capsule(np.array(bone.head_local), np.array(bone.tail_local), r_head, r_tail, sides=sides)
         start = len(verts)
         verts += v
         faces += [tuple(start + i for i in face) for face in f]
-        on_spine += [bone.name in SPINE] * len(f)
-        groups.append((bone.name, list(range(start, len(verts)))))
+        material_of += [material] * len(f)
+        groups.append((name, list(range(start, len(verts)))))
     mesh = bpy.data.meshes.new("Body")
     mesh.from_pydata([tuple(v) for v in verts], [], faces)
     body = bpy.data.objects.new("Body", mesh)
@@ -134,13 +134,20 @@ def add_body(scene, rig):
     body.modifiers.new("Armature", 'ARMATURE').object = rig
     for name, indices in groups:
         body.vertex_groups.new(name=name).add(indices, 1.0, 'REPLACE')
-    for name, colour in (("Skin", (0.72, 0.74, 0.8, 1.0)), ("Spine", (0.85, 0.35, 0.2, 1.0))):
+    for name, colour in materials:
         material = bpy.data.materials.new(name)
         material.diffuse_color = colour
         mesh.materials.append(material)
-    mesh.polygons.foreach_set("material_index", np.array(on_spine, np.int32))
+    mesh.polygons.foreach_set("material_index", np.array(material_of, np.int32))
     mesh.polygons.foreach_set("use_smooth", np.ones(len(faces), bool))
     return body
+
+
+def add_body(scene, rig):
+    """The capsules of every deform bone RADII lists: grey, the spine's DEF bones orange."""
+    parts = [(b.name, *RADII[kind(b.name)], int(b.name in SPINE)) for b in rig.data.bones
+             if b.name.startswith("DEF-") and kind(b.name) in RADII]
+    return capsule_body(scene, rig, parts, (("Skin", (0.72, 0.74, 0.8, 1.0)), ("Spine", (0.85, 0.35, 0.2, 1.0))))
 
 
 def main():
