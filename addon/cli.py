@@ -191,7 +191,7 @@ def _list(args):
                     f"{key['frame']}" + (" relative" if key["relative"] else "")
                     + (" curve-timed" if key["time"] == "curve" else "") for key in layer["keys"]) or "none yet")
             if "cans" in layer:
-                keys = ": cans " + (", ".join(f"{c['s']:g}@{c['frame']:g}:{c['degrees']:g}" for c in layer["cans"])
+                keys = ": cans " + (", ".join(f"{c['s']:g}@{c['frame']:g}{' (curve ' + format(c['curve'], 'g') + ')' if 'curve' in c else ''}:{c['degrees']:g}" for c in layer["cans"])
                                     or "none yet")
             if "wave" in layer:
                 w = layer["wave"]

@@ -69,15 +69,19 @@ def _interval(text):
 
 
 def _can(text):
-    """'S@FRAME:DEGREES' -> (s, frame, degrees)."""
+    """'S@FRAME:DEGREES' -> (s, frame, degrees); 'S@curve=U:DEGREES' -> (s, None, degrees, u): at the
+    point u of the space-time curve (a fraction of its length)."""
     place, at, rest = text.partition("@")
     frame, colon, degrees = rest.partition(":")
     try:
         if not (at and colon):
             raise ValueError
+        if frame.startswith("curve="):
+            return float(place), None, float(degrees), float(frame[len("curve="):])
         return float(place), float(frame), float(degrees)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"takes S@FRAME:DEGREES (e.g. 0.5@24:90), got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"takes S@FRAME:DEGREES or S@curve=U:DEGREES (e.g. 0.5@24:90, "
+                                         f"0.5@curve=0.3:90), got {text!r}") from None
 
 
 def _setting_options(parser, defaults):
@@ -261,8 +265,9 @@ def build_parser():
                     "baked again.")
     _motion_options(add_twist)
     add_twist.add_argument("--at", required=True, action="append", type=_can, metavar="S@FRAME:DEGREES",
-                           help="a can: e.g. 0.5@24:90 rolls the line's middle by 90 degrees at frame 24 (repeat "
-                                "--at for more cans)")
+                           help="a can: e.g. 0.5@24:90 rolls the line's middle by 90 degrees at frame 24; "
+                                "0.5@curve=0.3:90 when the body's middle passes the point 30%% along the space-time "
+                                "curve (repeat --at for more cans)")
     add_twist.add_argument("--layer", default="Twist", metavar="NAME", help="the twist layer (default: Twist)")
     _output(add_twist)
 

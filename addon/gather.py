@@ -539,6 +539,8 @@ def gather(context, motion, arm, known_poses=None):
                 secondaries.append(layer)
             continue
         if layer.kind == M.TWIST:
+            if any(c.u is not None for c in layer.cans):  # cans at points of the curve: their frames now
+                layer = replace(layer, cans=_curve_timed(rig, base, layer, frames, use_keys, motion.name))
             updated.append(layer)
             if not layer.cans:
                 notes.append(f"the twist layer {layer.name!r} has no cans yet")
@@ -627,6 +629,23 @@ def gather(context, motion, arm, known_poses=None):
                     key_tolerance=s.tolerance if s.keys == "sparse" else None, use_keys=use_keys, where=where,
                     points=points_count, notes=notes, range_why=range_why, warnings=warnings, controls=mapping,
                     connected=connected_line, spine=spine_line if spine_line is not None else neck_line, curl=tail_line, secondaries=secondaries)
+
+
+def _curve_timed(rig, base, layer, frames, use_keys, motion_name):
+    """A twist layer's cans with those at points of the space-time curve given the frame at which the
+    body's middle passes there (the core's path-following timing), in (frame, s) order."""
+    import spacetime_sketch_native as native
+    out = []
+    for can in layer.cans:
+        if can.u is not None:
+            if use_keys:
+                raise BakeError(f"the can at {can.s:g} of the twist layer {layer.name!r} of motion {motion_name!r} is "
+                                f"timed by a point of the space-time curve, but the motion's base is key lines: time it "
+                                "by a frame")
+            t = native.time_at_curve_point(rig, base, float(can.u))
+            can = replace(can, frame=float(frames[0] + t * (frames[1] - frames[0])))
+        out.append(can)
+    return sorted(out, key=lambda c: (c.frame, c.s))
 
 
 def _wave_entry(scene, cam, motion, layer, frames, warnings):

@@ -138,6 +138,8 @@ class Can:
     s: float
     frame: float
     angle: float
+    u: float = None              # at a point of the space-time curve (a fraction of its length, 0 to 1): its
+                                 # frame is then when the body's middle passes there (found again at each bake)
 
 
 @dataclass
@@ -351,6 +353,8 @@ def _validate_cans(name, layer):
     for can in layer.cans:
         if not (all(math.isfinite(v) for v in (can.s, can.frame, can.angle)) and 0.0 <= can.s <= 1.0):
             raise damaged(name, f"its twist layer {layer.name!r} has a can at {can.s}@{can.frame} of {can.angle}")
+        if can.u is not None and not 0.0 <= can.u <= 1.0:
+            raise damaged(name, f"its twist layer {layer.name!r} has a can at the curve's point {can.u}")
         if (can.s, can.frame) in seen:
             raise damaged(name, f"its twist layer {layer.name!r} has two cans at {can.s:g}@{can.frame:g}")
         seen.add((can.s, can.frame))
@@ -363,6 +367,9 @@ def check_can(can, where):
     if not 0.0 <= can.s <= 1.0:
         raise BakeError(f"{where}: the can at {can.s:g}@{can.frame:g} lies outside the body line (its place along "
                         "the line runs from 0, the From end, to 1, the To end)")
+    if can.u is not None and not (math.isfinite(can.u) and 0.0 <= can.u <= 1.0):
+        raise BakeError(f"{where}: a can at a point of the curve takes a fraction of the curve's length from 0 to 1, "
+                        f"not {can.u}")
 
 
 def with_cans(cans, added):
@@ -519,7 +526,7 @@ def as_stored(motion):
                                               amplitude=_f32(w.amplitude), start=_f32(w.start), end=_f32(w.end),
                                               ease=_f32(w.ease))
     layers = [replace(layer, wave=wave_stored(layer.wave),
-                      cans=[Can(_f32(c.s), _f32(c.frame), _f32(c.angle)) for c in layer.cans], keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
+                      cans=[Can(_f32(c.s), _f32(c.frame), _f32(c.angle), _f32(c.u)) for c in layer.cans], keys=[replace(k, before=_f32(k.before), after=_f32(k.after),
                                            reference=None if k.reference is None
                                            else [(_f32(s), _f32(x), _f32(y)) for s, x, y in k.reference])
                                    for k in layer.keys])

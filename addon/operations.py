@@ -504,10 +504,18 @@ def add_twist(context, arm, name, cans, layer_name="Twist"):
     """Twist with the two cans (paper Sec. 5.3): cans (s along the body line from 0 at its From end
     to 1 at its To end, frame, angle in degrees) put on the motion's twist layer `layer_name` (made
     on top of its stack when missing; a can at the same place and frame is replaced), and the
-    motion baked again: each bone rolls about its own axis by the cans' twist at its middle."""
+    motion baked again: each bone rolls about its own axis by the cans' twist at its middle. A can
+    given as (s, None, degrees, u) sits at the point u of the space-time curve (a fraction of its
+    length): its frame is when the body's middle passes there, found at each bake."""
     if not cans:
         raise BakeError("a twist needs at least one can (--at S@FRAME:DEGREES)")
-    added = [M.Can(s=float(s), frame=float(frame), angle=math.radians(float(degrees))) for s, frame, degrees in cans]
+    added = []
+    for can in cans:
+        s, frame, degrees = can[:3]
+        u = float(can[3]) if len(can) > 3 and can[3] is not None else None
+        # (a can at a point of the curve: a stand-in frame, distinct per point, until the bake finds its own)
+        added.append(M.Can(s=float(s), frame=float(frame) if u is None else 1.0 + u, angle=math.radians(float(degrees)),
+                           u=u))
     return _put_cans(context, arm, name, added, layer_name, bake=True)
 
 
@@ -769,7 +777,8 @@ def describe(arm, m):
                                   "time": k.time, "relative": k.relative} for k in layer.keys]}
                        if layer.kind == M.OVERSKETCH else {}),
                     **({"frame": layer.frame, "wave": _wave_listing(layer.wave)} if layer.kind == M.WAVE else {}),
-                    **({"cans": [{"s": c.s, "frame": c.frame, "degrees": math.degrees(c.angle)} for c in layer.cans]}
+                    **({"cans": [{"s": c.s, "frame": c.frame, "degrees": math.degrees(c.angle),
+                                  **({"curve": c.u} if c.u is not None else {})} for c in layer.cans]}
                        if layer.kind == M.TWIST else {}),
                     **({"secondary": {"from": layer.secondary.from_bone, "to": layer.secondary.to_bone,
                                       "camera": layer.secondary.camera or None, "loop": layer.secondary.loop,

@@ -111,6 +111,12 @@ class SPACETIME_SKETCH_Can(bpy.types.PropertyGroup):
     frame: bpy.props.FloatProperty(name="Frame", default=1.0, description="The frame the can's roll is set for")
     angle: bpy.props.FloatProperty(name="Roll", default=0.0, subtype='ANGLE', soft_min=-6.2832, soft_max=6.2832,
                                    description="How far the bones there roll about their own axes")
+    use_curve: bpy.props.BoolProperty(
+        name="At a Point of the Curve", default=False,
+        description="Time the can by a point of the space-time curve: its frame is when the body's middle passes "
+                    "there (found again at each bake, so it follows a redrawn curve)")
+    u: bpy.props.FloatProperty(name="Curve Point", default=0.5, min=0.0, max=1.0, subtype='FACTOR',
+                               description="The point of the space-time curve, as a fraction of its length")
 
 
 class SPACETIME_SKETCH_Layer(bpy.types.PropertyGroup):
@@ -304,7 +310,8 @@ def _read_motion(m):
         layers.append(M.Layer(name=lay.name, kind=lay.kind, stroke=lay.stroke.name if found else lay.stroke_name,
                               gp_layer=lay.gp_layer, frame=frame, mute=lay.mute,
                               keys=[_read_key(k) for k in lay.keys], stroke_found=found, wave=wave,
-                              cans=[M.Can(s=c.s, frame=c.frame, angle=c.angle) for c in lay.cans],
+                              cans=[M.Can(s=c.s, frame=c.frame, angle=c.angle, u=c.u if c.use_curve else None)
+                                    for c in lay.cans],
                               secondary=secondary))
     camera_found = m.camera is not None or not m.camera_name
     return M.Motion(name=m.name, from_bone=m.from_bone, to_bone=m.to_bone,
@@ -387,6 +394,7 @@ def _write_layer(lay, layer):
     for can in layer.cans:
         c = lay.cans.add()
         c.s, c.frame, c.angle = can.s, can.frame, can.angle
+        c.use_curve, c.u = can.u is not None, can.u if can.u is not None else 0.5
     lay.active_can = min(lay.active_can, max(0, len(lay.cans) - 1))
     lay.wave_drawn = layer.frame is not None
     w = layer.wave

@@ -287,7 +287,12 @@ def _draw_twist(layout, layer):
         can = layer.cans[layer.active_can]
         col = layout.column()
         col.prop(can, "s")
-        col.prop(can, "frame")
+        col.prop(can, "use_curve")
+        if can.use_curve:
+            col.prop(can, "u")
+        sub = col.column()
+        sub.active = not can.use_curve  # (a can at a point of the curve: its frame found at each bake)
+        sub.prop(can, "frame")
         col.prop(can, "angle")
 
 

@@ -652,6 +652,23 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
   stack.full = stack_for(0, SIZE_MAX);
 }
 
+double Bake::time_at_curve_point(double arc_fraction) const {
+  if (!stack_->curve) throw std::invalid_argument("a time from the curve needs a space-time curve base, not key lines");
+  if (!(arc_fraction >= 0.0 && arc_fraction <= 1.0)) {
+    throw std::invalid_argument("a point of the curve is a fraction of its length in [0, 1]");
+  }
+  const Points2& p = out_.line_vp.points();
+  const Eigen::VectorXd& u = out_.line_vp.parameters();
+  Eigen::VectorXd arc = Eigen::VectorXd::Zero(p.rows());
+  for (Eigen::Index j = 1; j < p.rows(); ++j) arc(j) = arc(j - 1) + (p.row(j) - p.row(j - 1)).norm();
+  const double want = arc_fraction * arc(arc.size() - 1);
+  const Eigen::Index j = std::min<Eigen::Index>(
+      static_cast<Eigen::Index>(std::upper_bound(arc.data(), arc.data() + arc.size(), want) - arc.data()), p.rows() - 1);
+  const double f = j > 0 && arc(j) > arc(j - 1) ? (want - arc(j - 1)) / (arc(j) - arc(j - 1)) : 0.0;
+  const double at = j > 0 ? (1.0 - f) * u(j - 1) + f * u(j) : u(0);
+  return time_at_parameter(at, out_.body_ratio);
+}
+
 // The stack in frame f's view with the layers below `layers` applied (of them, the first `nodes`
 // keys). The full stack in the first view is kept (stack_->full); the others are built on demand.
 DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {

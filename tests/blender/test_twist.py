@@ -177,6 +177,13 @@ def test_add_twist_on_the_command_line():
     assert np.abs(angle - want).max() < 1e-4
     bad = U.run_command(shot, "add-twist", "--armature", "Rig", "--motion", MOTION, "--at", "half@1:0")
     assert bad.returncode != 0 and "S@FRAME:DEGREES" in bad.stdout + bad.stderr
+    # A can at a point of the curve: S@curve=U:DEGREES (its frame found by the bake).
+    r = U.run_command(shot, "add-twist", "--armature", "Rig", "--motion", MOTION, "--at", "0.5@curve=0.6:60",
+                      "--output", out)
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    listed = U.run_command(out, "list", "--json")
+    (can,) = json.loads(listed.stdout[listed.stdout.index("{"):listed.stdout.rindex("}") + 1])["motions"][0]["layers"][-1]["cans"]
+    assert can["curve"] == pytest.approx(0.6) and FIRST < can["frame"] < LAST, can
 
 
 def test_in_the_panel_add_a_can_set_its_roll_bake_and_remove_it():
@@ -200,3 +207,57 @@ def test_in_the_panel_add_a_can_set_its_roll_bake_and_remove_it():
     assert bpy.ops.spacetime_sketch.remove_can() == {'FINISHED'}  # (baked again: no twist left)
     after = U.all_keys(arm)
     assert after.keys() == keys.keys() and all(np.allclose(after[c], keys[c], atol=1e-6) for c in keys)
+
+
+def test_a_can_at_a_point_of_the_curve_turns_when_the_body_passes_there_and_follows_a_redrawn_curve():
+    """A can placed at a point of the space-time curve (60% along it): its frame is when the body's
+    middle passes there (Blender's evaluation puts the middle nearest that point then), the twist
+    there is its roll, and redrawing the curve moves its frame. On key lines it is refused."""
+    from sketch_util import arc, draw
+    scene, arm = scene_with_leg()
+    store = U.addon("store")
+    ops().add_twist(bpy.context, arm, MOTION, [(0.5, 1, 0.0), (0.5, None, 60.0, 0.6)])
+
+    def curve_can():
+        (layer,) = [x for x in store.read_motion(arm, MOTION).layers if x.kind == "twist"]
+        return next(c for c in layer.cans if c.u is not None)
+    frame = curve_can().frame
+    assert curve_can().u == pytest.approx(0.6) and FIRST < frame < LAST
+
+    def passing_frame(points):  # the frame at which the line's middle is nearest the stroke's point 60% along
+        yz = np.asarray(points)[:, 1:]
+        arc_len = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(yz, axis=0), axis=1))])
+        target = np.array([np.interp(0.6 * arc_len[-1], arc_len, yz[:, k]) for k in (0, 1)])
+        s = joint_s(arm)
+        d = []
+        for f in FRAMES:
+            scene.frame_set(f)
+            m, p = arm.matrix_world, arm.pose.bones
+            joints = np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail])[:, 1:]
+            middle = np.array([np.interp(0.5, s, joints[:, k]) for k in (0, 1)])
+            d.append(np.linalg.norm(middle - target))
+        k = int(np.argmin(d))
+        return FRAMES[k]
+    assert abs(passing_frame(arc()) - frame) <= 1.0, (passing_frame(arc()), frame)
+    # The roll at that frame is the can's (the twist between the two cans: computed here from them).
+    after = poses(scene, arm)
+    cans = [(0.5, 1, 0.0), (0.5, frame, 60.0)]
+    k = int(round(frame)) - FIRST
+    want = twist_at(cans, middles(arm)[1], FRAMES[k])
+    ops().edit_layer(bpy.context, arm, MOTION, "Twist", mute=True)
+    plain = poses(scene, arm)
+    angle, _ = roll_between(plain["b1"][k:k + 1], after["b1"][k:k + 1])
+    assert abs(angle[0] - want) < 1e-4, (angle[0], want)
+    ops().edit_layer(bpy.context, arm, MOTION, "Twist", mute=False)
+    # Redrawn flatter and longer: the body passes 60% of it at another frame, and the can follows.
+    longer = arc(top=2.0, bend=0.03, half=9.0)
+    draw("Stroke", "Lines", FIRST, longer)
+    ops().rebake(bpy.context, arm, MOTION)
+    assert curve_can().frame != pytest.approx(frame, abs=0.5)
+    assert abs(passing_frame(longer) - curve_can().frame) <= 1.0
+    # On key lines: refused, in one line.
+    for f, line in ((FIRST, longer[:15]), (LAST, longer[-15:])):
+        draw("Keys", "K", f, line)
+    with pytest.raises(U.addon("errors").BakeError, match="timed by a point of the space-time curve, but the "
+                                                           "motion's base is key lines"):
+        ops().set_base(bpy.context, arm, MOTION, "Keys", "K", lines="keys")

@@ -113,6 +113,34 @@ TEST(Twist, OnALineThroughItsCommonAncestorTheBonesBeforeItRollToo) {
   expect_rolled(plain, twisted, cans);
 }
 
+// A can placed at a point of the space-time curve (issue 13, point 2): its time is when the body's
+// middle passes that point, as path following times it.
+TEST(Twist, ACanAtAPointOfTheCurveTakesTheTimeTheBodyPassesIt) {
+  Points3 straight(41, 3);
+  for (int j = 0; j < 41; ++j) straight.row(j) << 0.0, -10.0 + 0.5 * j, 0.0;  // even speed: u is arc length
+  BakeInput in = test::curve_input(straight, Eigen::VectorXd(), four_bones(), std::vector<Camera>(11, right_view()),
+                                   BehaviorChoice::kPath);
+  std::get<CurveBase>(in.base).timing = TimingChoice::kArcLength;
+  const Bake prepared(in);
+  const double b = bake(in).body_ratio;
+  std::vector<Vec2> middles;
+  for (double at : {0.2, 0.5, 0.8}) {
+    const double t = prepared.time_at_curve_point(at);
+    EXPECT_NEAR(t, std::clamp((at - 0.5 * b) / (1.0 - b), 0.0, 1.0), 1e-9) << at;
+    const Points2 line = prepared.line_at(t, (Eigen::VectorXd(3) << 0.0, 0.5, 1.0).finished());
+    middles.push_back(line.row(1).transpose());
+  }
+  // (at those times the body's middle is at those points of the 20-unit stroke: 6 units apart)
+  EXPECT_NEAR((middles[1] - middles[0]).norm(), 6.0, 1e-6);
+  EXPECT_NEAR((middles[2] - middles[1]).norm(), 6.0, 1e-6);
+  EXPECT_THROW(prepared.time_at_curve_point(1.5), std::invalid_argument);
+  BakeInput keyed = in;
+  KeyLinesBase lines;
+  lines.keys.push_back({0.0, straight.topRows(10), right_view()});
+  keyed.base = lines;
+  EXPECT_THROW(Bake(keyed).time_at_curve_point(0.5), std::invalid_argument);
+}
+
 TEST(Twist, TwoTwistLayersAddAndBadCansAreRefused) {
   BakeInput plain = test::curve_input(arc(), Eigen::VectorXd(), four_bones(), std::vector<Camera>(5, right_view()),
                                       BehaviorChoice::kPath);

@@ -231,6 +231,11 @@ class Bake {
   // relative key keeps as its reference (the key itself may be given as absolute then: it is not
   // applied). #K by 2 view-plane points; std::invalid_argument for a key that is not there.
   Points2 line_under(size_t layer, size_t key, const Eigen::VectorXd& s, Eigen::Index frame = 0) const;
+  // A curve base: the time at which the body's middle passes the point of the followed line at
+  // `arc_fraction` of its length (0: its start, 1: its end), as path following times it (a twist
+  // can placed at a point of the space-time curve). Throws std::invalid_argument for a base of key
+  // lines or a fraction outside [0, 1].
+  double time_at_curve_point(double arc_fraction) const;
 
  private:
   struct Stack;
