@@ -115,6 +115,23 @@ def test_on_a_moving_bent_base_the_waves_offsets_are_the_same():
     assert np.abs(wrapped(got - under - want)).max() < SEGMENT_TOLERANCE
 
 
+def test_on_a_bounce_the_waves_offsets_are_the_same():
+    """A base that hops (a space-time curve with cusps: bounces, found by the core), the wave on it:
+    each segment's angle is the bounce's plus the wave's chord at that phase."""
+    from test_bounce_roll import hops_stroke
+    scene, cam, arm, _ = build(base="still")
+    bpy.data.objects.remove(bpy.data.objects["Stroke"])
+    U.add_stroke("Stroke", hops_stroke(count=2, width=9.0, height=4.0)[0])
+    summary = ops().set_base(bpy.context, arm, MOTION, "Stroke", lines="curve")
+    assert any(p["behavior"] == "bounce" for p in summary.parts), summary.parts
+    under = segment_angles(scene, arm, FRAMES)
+    add_wave(arm, cycles=1.0)
+    got = segment_angles(scene, arm, FRAMES)
+    s = joint_s(arm)
+    want = np.array([expected_offsets(sine(), s, t, 1.0) for t in times()])
+    assert np.abs(wrapped(got - under - want)).max() < SEGMENT_TOLERANCE
+
+
 def test_amplitude_interval_and_ease_and_two_waves_add():
     scene, cam, arm, _ = build(base="still")
     add_wave(arm, cycles=2.0, amplitude=0.5, interval=(11, 31), ease=5)
