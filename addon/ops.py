@@ -97,6 +97,7 @@ def _new_from_draft(context, bake=True):
     # As long as the drawing (when drawn with a pen), from the current frame: where the animator is.
     out = make(context, s.stroke.name, arm.name, s.from_bone, s.to_bone, camera=s.camera.name if s.camera else "",
                motion=name, start=context.scene.frame_current)
+    arm.spacetime_sketch.motions[name].live = True  # (a motion made in the GUI: Live, live.py)
     return Baked(out) if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
 
 

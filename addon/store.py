@@ -233,6 +233,12 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
                                         "separated by commas")
     layers: bpy.props.CollectionProperty(type=SPACETIME_SKETCH_Layer)
     active_layer: bpy.props.IntProperty()
+    live: bpy.props.BoolProperty(
+        name="Live", default=False,
+        description="Bake the motion again as soon as a stroke is finished on one of its Grease Pencil layers (in "
+                    "the stroke's own undo step)")
+    live_error: bpy.props.StringProperty(name="Live Message",
+                                         description="Why the last live re-bake kept the motion's keys")
 
 
 class SPACETIME_SKETCH_Store(bpy.types.PropertyGroup):

@@ -180,6 +180,18 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         row.scale_y = 1.4
         row.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
         row.operator("spacetime_sketch.bake_all", text="Bake All")
+        layout.prop(motion, "live", icon='REC' if motion.live else 'PAUSE')
+        if motion.live and motion.live_error:
+            box = layout.box()
+            box.label(text="Live kept the last keys:", icon='ERROR')
+            for line in _wrapped(motion.live_error, 48):
+                box.label(text=line)
+
+
+def _wrapped(text, width):
+    """A message in lines of at most about `width` characters (the panel's labels do not wrap)."""
+    import textwrap
+    return textwrap.wrap(text, width) or [""]
 
 
 class _MotionPanel:

@@ -1,0 +1,192 @@
+"""In Blender's GUI, with a real pen stroke (xdotool under Xvfb): a Live motion is baked again by the
+stroke itself (issue 14, point 1). A chain b0..b3 baked along a high arc A; Live on; in draw mode, on
+the base's layer, the pen draws a low arc B: Blender's evaluation then puts the body on B (the last
+stroke of the base's keyframe), not on A, without pressing Bake. One Ctrl+Z takes the stroke and its
+re-bake back together (the keys are A's again, the stroke gone). With Live off, a stroke re-bakes
+nothing."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras import view3d_utils
+
+import blender_util as U
+import gui_util as G
+from gui_util import view3d
+from sketch_util import distance_to_polyline
+
+LIVE = {"error": None, "checks": {}}
+FRAMES = (1, 48)
+CHAIN = ["b0", "b1", "b2", "b3"]
+
+
+def arc_a():
+    y = np.linspace(-8.0, 8.0, 40)
+    return np.column_stack([np.zeros_like(y), y, 3.0 - 0.05 * y ** 2])
+
+
+def arc_b():
+    y = np.linspace(-8.0, 8.0, 40)
+    return np.column_stack([np.zeros_like(y), y, -3.0 + 0.05 * y ** 2])
+
+
+def build():
+    # Not U.new_scene(): reloading the home file under a live UI would swap the window's screen.
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = FRAMES
+    scene.frame_set(1)
+    U.add_camera(orthographic=True, location=(40, 0, 0), ortho_scale=24.0)
+    U.add_chain("Rig", [(0, -2, 0), (0, -1, 0), (0, 0, 0), (0, 1, 0), (0, 2, 0)])
+    bpy.ops.object.select_all(action='DESELECT')
+    bpy.ops.object.grease_pencil_add(type='EMPTY', location=(0, 0, 0))
+    gp = bpy.context.active_object
+    gp.name = "Stroke"
+    layer = gp.data.layers.active
+    frame = next((f for f in layer.frames if f.frame_number == 1), None) or layer.frames.new(1)
+    G.add_stroke_to(frame.drawing, [tuple(p) for p in arc_a()])
+    # (path following: a pen's hook at the stroke's start is not taken for a hop)
+    U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3", frames=FRAMES, behavior="path")
+    rig = bpy.data.objects["Rig"]
+    rig.spacetime_sketch.motions["b0-b3"].live = True
+    return gp
+
+
+def pen_ready(gp):
+    """Draw mode on the stroke's object, its layer active; 4.3 (Debian ships no brush assets) given a
+    brush of its own as blender-live.md says."""
+    with G.in_view():
+        bpy.context.view_layer.objects.active = gp
+        gp.select_set(True)
+        if bpy.context.mode != 'PAINT_GREASE_PENCIL':
+            bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
+        paint = bpy.context.scene.tool_settings.gpencil_paint
+        if paint.brush is None:
+            brush = bpy.data.brushes.new("Pen", mode='PAINT_GREASE_PENCIL')
+            bpy.data.brushes.create_gpencil_data(brush)
+            paint.brush = brush
+            brush.asset_mark()
+            bpy.ops.brush.asset_activate(asset_library_type='LOCAL', relative_asset_identifier='Brush/Pen')
+        bpy.ops.wm.tool_set_by_id(name="builtin.brush")
+
+
+def strokes(gp):
+    frame = next((f for f in gp.data.layers.active.frames if f.frame_number == 1), None)
+    return 0 if frame is None or frame.drawing is None else len(frame.drawing.strokes)
+
+
+def on_screen(points_ws, region, height):
+    rv3d = region.data
+    out = []
+    for p in points_ws:
+        x, y = view3d_utils.location_3d_to_region_2d(region, rv3d, p)
+        out.append(G.to_screen(region, x, region.height - y, height))
+    return out
+
+
+def pen(points):
+    """A real stroke: button down, moves with the pen's pauses, up."""
+    yield from G.xdotool("mousemove", str(points[0][0] + 4), str(points[0][1] + 4))
+    yield 0.4
+    args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
+    for x, y in points[1:]:
+        args += ["sleep", "0.02", "mousemove", str(x), str(y)]
+    args += ["sleep", "0.05", "mouseup", "1"]
+    yield from G.xdotool(*args)
+    yield 1.0
+
+
+def body_yz(frame):
+    scene, rig = bpy.context.scene, bpy.data.objects["Rig"]
+    scene.frame_set(frame)
+    m, p = rig.matrix_world, rig.pose.bones
+    return np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail])[:, 1:]
+
+
+def live():
+    try:
+        yield from _live()
+    except Exception:
+        import traceback
+        LIVE["error"] = traceback.format_exc()
+        print(LIVE["error"])
+
+
+def _live():
+    checks = LIVE["checks"]
+    yield from G.xdotool("key", "Escape")  # the splash
+    yield 1.0
+    yield from G.xdotool("key", "Escape")  # (4.3 opens it again, late)
+    yield 1.0
+    window, area, region = view3d()
+    with G.in_view():
+        gp = build()
+        bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X: the plane x = 0 faces the view
+        bpy.ops.ed.undo_push(message="motion baked along A, Live on")
+    ts = bpy.context.scene.tool_settings
+    ts.gpencil_sculpt.lock_axis, ts.gpencil_stroke_placement_view3d = 'AXIS_X', 'ORIGIN'
+    area.tag_redraw()
+    yield 1.0
+    with G.in_view():
+        bpy.ops.view3d.view_all()
+    yield 0.5
+    pen_ready(gp)
+    yield 1.0
+    height = window.height
+    checks["on A"] = body_yz(24)
+    checks["strokes before"] = strokes(gp)
+    yield from pen(on_screen(arc_b(), region, height))
+    gp = bpy.data.objects["Stroke"]
+    checks["strokes after"] = strokes(gp)
+    drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
+    last = drawing.strokes[len(drawing.strokes) - 1]
+    checks["drawn"] = np.array([tuple(gp.matrix_world @ p.position) for p in last.points])
+    checks["after B"] = body_yz(24)
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
+    gp = bpy.data.objects["Stroke"]
+    checks["strokes undone"] = strokes(gp)
+    checks["undone"] = body_yz(24)
+    # Live off: a stroke re-bakes nothing.
+    bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live = False
+    pen_ready(bpy.data.objects["Stroke"])  # (undo reloaded the data)
+    yield 1.0
+    yield from pen(on_screen(arc_b(), region, height))
+    checks["strokes not live"] = strokes(bpy.data.objects["Stroke"])
+    checks["not live"] = body_yz(24)
+    with G.in_view():
+        bpy.ops.object.mode_set(mode='OBJECT')
+
+
+def live_checks():
+    if LIVE["error"]:
+        pytest.fail("live() failed:\n" + LIVE["error"])
+    return LIVE["checks"]
+
+
+def off(joints, points):
+    return distance_to_polyline(joints, points[:, 1:]).max()
+
+
+def test_a_stroke_drawn_on_a_live_motions_layer_bakes_it_again():
+    c = live_checks()
+    assert c["strokes after"] == c["strokes before"] + 1, c  # (a real stroke, drawn by the pen)
+    assert off(c["on A"], arc_a()) < 0.1 and off(c["on A"], arc_b()) > 1.0, c
+    # The body on the stroke the pen drew (B as it lies on the drawing plane), far from A.
+    # (within a tenth of the body's length: the bake follows the stroke smoothed, the pen's is jittery)
+    assert off(c["after B"], c["drawn"]) < 0.1 * 4.0, (off(c["after B"], c["drawn"]), c)
+    assert off(c["drawn"][:, 1:], arc_b()) < 0.5  # (the pen drew B)
+    assert off(c["after B"], arc_a()) > 1.0, c
+
+
+def test_one_ctrl_z_takes_the_stroke_and_its_rebake_back():
+    c = live_checks()
+    assert c["strokes undone"] == c["strokes before"], c
+    np.testing.assert_allclose(c["undone"], c["on A"], atol=1e-6)
+
+
+def test_with_live_off_a_stroke_bakes_nothing():
+    c = live_checks()
+    assert c["strokes not live"] == c["strokes before"] + 1, c
+    np.testing.assert_allclose(c["not live"], c["on A"], atol=1e-6)
