@@ -105,20 +105,12 @@ def body_yz(frame):
 
 
 def live():
-    try:
-        yield from _live()
-    except Exception:
-        import traceback
-        LIVE["error"] = traceback.format_exc()
-        print(LIVE["error"])
+    return G.guarded(LIVE, _live())
 
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.xdotool("key", "Escape")  # the splash
-    yield 1.0
-    yield from G.xdotool("key", "Escape")  # (4.3 opens it again, late)
-    yield 1.0
+    yield from G.dismiss_splash()
     window, area, region = view3d()
     with G.in_view():
         gp = build()

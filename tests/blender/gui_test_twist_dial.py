@@ -76,20 +76,12 @@ def ring_radius(xs, ys, centre):
 
 
 def live():
-    try:
-        yield from _live()
-    except Exception:
-        import traceback
-        LIVE["error"] = traceback.format_exc()
-        print(LIVE["error"])
+    return G.guarded(LIVE, _live())
 
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.xdotool("key", "Escape")  # the splash
-    yield 1.0
-    yield from G.xdotool("key", "Escape")
-    yield 1.0
+    yield from G.dismiss_splash()
     window, area, region = view3d()
     with G.in_view():
         arm = build()

@@ -38,13 +38,28 @@ def xdotool(*args):
     assert process.returncode == 0, f"xdotool {' '.join(args)} failed"
 
 
+def guarded(state, steps):
+    """A live() generator running `steps` (a generator), keeping a failure's traceback in
+    state["error"] for the tests (a live() step must not raise into Blender's timers)."""
+    try:
+        yield from steps
+    except Exception:
+        state["error"] = traceback.format_exc()
+        print(state["error"])
+
+
+def dismiss_splash():
+    """A live() step: the splash dismissed (twice: 4.3 opens it again, late)."""
+    yield from xdotool("key", "Escape")
+    yield 1.0
+    yield from xdotool("key", "Escape")
+    yield 1.0
+
+
 def open_sidebar():
     """A live() step (`bar = yield from open_sidebar()`): the splash dismissed (twice: 4.3 opens it again,
     late), the 3D view's sidebar shown on the Space-Time tab; the sidebar."""
-    yield from xdotool("key", "Escape")  # the splash
-    yield 1.0
-    yield from xdotool("key", "Escape")  # 4.3 opens it again, late
-    yield 1.0
+    yield from dismiss_splash()
     _, area, _ = view3d()
     area.spaces[0].show_region_ui = True
     yield 0.5
