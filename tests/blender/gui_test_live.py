@@ -2,8 +2,9 @@
 stroke itself (issue 14, point 1). A chain b0..b3 baked along a high arc A; Live on; in draw mode, on
 the base's layer, the pen draws a low arc B: Blender's evaluation then puts the body on B (the last
 stroke of the base's keyframe), not on A, without pressing Bake. One Ctrl+Z takes the stroke and its
-re-bake back together (the keys are A's again, the stroke gone). With Live off, a stroke re-bakes
-nothing."""
+re-bake back together (the keys are A's again, the stroke gone). A stroke the motion cannot use
+(shorter than the body) keeps the last keys and says why in the panel's Live message. With Live
+off, a stroke re-bakes nothing."""
 
 import bpy
 import numpy as np
@@ -140,6 +141,16 @@ def _live():
     gp = bpy.data.objects["Stroke"]
     checks["strokes undone"] = strokes(gp)
     checks["undone"] = body_yz(24)
+    # A stroke the motion cannot use (much shorter than the body): the last keys stay, and why shows.
+    pen_ready(gp)
+    yield 1.0
+    short = np.column_stack([np.zeros(8), np.linspace(-0.6, 0.6, 8), np.full(8, -1.0)])
+    yield from pen(on_screen(short, region, height))
+    checks["strokes short"] = strokes(bpy.data.objects["Stroke"])
+    checks["short"] = body_yz(24)
+    checks["live error"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
     # Live off: a stroke re-bakes nothing.
     bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live = False
     pen_ready(bpy.data.objects["Stroke"])  # (undo reloaded the data)
@@ -182,3 +193,11 @@ def test_with_live_off_a_stroke_bakes_nothing():
     c = live_checks()
     assert c["strokes not live"] == c["strokes before"] + 1, c
     np.testing.assert_allclose(c["not live"], c["on A"], atol=1e-6)
+
+
+def test_a_stroke_the_motion_cannot_use_keeps_the_last_keys_and_says_why():
+    c = live_checks()
+    assert c["strokes short"] == c["strokes before"] + 1, c
+    np.testing.assert_allclose(c["short"], c["on A"], atol=1e-6)
+    assert "shorter than the body" in c["live error"], c["live error"]
+
