@@ -46,7 +46,7 @@ class Gathered:
     warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
     controls: object = None     # controls.ControlLine when the line was mapped to its controls (settings kept)
     connected: list = None      # per line bone, whether its head is held at its parent's tail (as the core takes it)
-    spine: object = None        # spine.SpineLine when the line is solved on its visible chain and keyed on its controls
+    spine: object = None        # spine.SpineLine (or neck.NeckLine) when the line is solved on its visible chain and keyed on its controls
     curl: object = None         # tail.TailLine when the controls' line is solved plain and their curl undone after
     secondaries: list = field(default_factory=list)  # the motion's unmuted secondary layers (baked after it)
 
@@ -402,8 +402,7 @@ def gather(context, motion, arm, known_poses=None):
             raise BakeError(f"the neck and head {neck_line.visible[0]!r}..{neck_line.visible[-1]!r} turn about the "
                             f"neck's base, which the body holds: a space-time curve would carry it along; draw them "
                             f"as key lines (a stroke on each of two or more keyframes of one layer), or bake the spine")
-        rig_safety.check_untouched(arm, neck_line.controls, set(s.allow_bones))
-        names, common = list(neck_line.visible), 0
+        names, common = list(neck_line.visible), 0  # (its controls' safety checked by neck.resolve)
         notes.append(f"keyed the controls {', '.join(neck_line.controls)} that move {neck_line.visible[0]}.."
                      f"{neck_line.visible[-1]} (set frame by frame through Blender's evaluation of the rig)")
     elif tail_line is not None:

@@ -311,10 +311,7 @@ def resolve(arm, names, allowed=(), ends=None, scene=None):
     line = NeckLine(visible=list(visible), neck=neck, middles=list(middles), head=head, asked=list(ends), size=size,
                     rest_seg_as=np.array([np.array(bones[b].matrix_local, dtype=np.float64) for b in visible]),
                     arm=arm, scene=scene)
-    message = rig_safety.refusal(rig_safety.read_bone_facts(arm, line.controls), line.controls, allowed,
-                                 f"armature {arm.name!r}")
-    if message is not None:
-        raise BakeError(message)
+    rig_safety.check_untouched(arm, line.controls, allowed)
     for name in line.controls:
         keyed_elsewhere = [c for c in arm.pose.bones[name].constraints if c.enabled and c.influence > 0.0]
         if keyed_elsewhere:
