@@ -634,16 +634,14 @@ def _curve_timed(rig, base, layer, frames, use_keys, motion_name):
     """A twist layer's cans with those at points of the space-time curve given the frame at which the
     body's middle passes there (the core's path-following timing), in (frame, s) order."""
     import spacetime_sketch_native as native
-    out = []
-    for can in layer.cans:
-        if can.u is not None:
-            if use_keys:
-                raise BakeError(f"the can at {can.s:g} of the twist layer {layer.name!r} of motion {motion_name!r} is "
-                                f"timed by a point of the space-time curve, but the motion's base is key lines: time it "
-                                "by a frame")
-            t = native.time_at_curve_point(rig, base, float(can.u))
-            can = replace(can, frame=float(frames[0] + t * (frames[1] - frames[0])))
-        out.append(can)
+    timed = [can for can in layer.cans if can.u is not None]
+    if use_keys:
+        raise BakeError(f"the can at {timed[0].s:g} of the twist layer {layer.name!r} of motion {motion_name!r} is "
+                        f"timed by a point of the space-time curve, but the motion's base is key lines: time it "
+                        "by a frame")
+    times = iter(native.times_at_curve_points(rig, base, [float(c.u) for c in timed]))
+    out = [replace(can, frame=float(frames[0] + next(times) * (frames[1] - frames[0]))) if can.u is not None else can
+           for can in layer.cans]
     return sorted(out, key=lambda c: (c.frame, c.s))
 
 

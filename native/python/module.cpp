@@ -63,9 +63,11 @@ py::array_t<double> line_under(const py::dict& rig, const py::dict& base, const 
   });
 }
 
-double time_at_curve_point(const py::dict& rig, const py::dict& base, double arc_fraction) {
-  const sts::Bake prepared(sts_py::bake_input(rig, base, py::list(), 0.1));
-  return prepared.time_at_curve_point(arc_fraction);
+std::vector<double> times_at_curve_points(const py::dict& rig, const py::dict& base, const std::vector<double>& fractions) {
+  const sts::Bake prepared(sts_py::bake_input(rig, base, py::list(), 0.1));  // (the curve set up once for all)
+  std::vector<double> out;
+  for (const double f : fractions) out.push_back(prepared.time_at_curve_point(f));
+  return out;
 }
 
 py::array_t<double> joint_parameters(const py::dict& rig) {
@@ -237,10 +239,10 @@ such key.)");
   m.def("poses_as", &poses_as, py::arg("rig"), py::arg("channels"),
         R"(Each bone's armature-space pose (F, n, 4, 4) at each frame of a bake's channels (F, n, 10), the
 line's root's parent posed as the rig says: what Blender's evaluation gives a plain chain keyed with them.)");
-  m.def("time_at_curve_point", &time_at_curve_point, py::arg("rig"), py::arg("base"), py::arg("arc_fraction"),
-        R"(A curve base: the time t in [0, 1] at which the body's middle passes the point at `arc_fraction` of the
-followed line's length, as path following times it (a twist can placed at a point of the space-time curve).
-ValueError for key lines or a fraction outside [0, 1].)");
+  m.def("times_at_curve_points", &times_at_curve_points, py::arg("rig"), py::arg("base"), py::arg("fractions"),
+        R"(A curve base: for each of `fractions`, the time t in [0, 1] at which the body's middle passes the point at
+that fraction of the followed line's length, as path following times it (twist cans placed at points of the
+space-time curve). ValueError for key lines or a fraction outside [0, 1].)");
   m.def("joint_parameters", &joint_parameters, py::arg("rig"),
         R"(The body line's joints' parameters s along the line (J increasing values from 0 to 1, by the
 bones' rest lengths or evenly as the rig's "joints" says): where a bake asks the line of action.)");
