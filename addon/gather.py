@@ -121,30 +121,33 @@ def _over_frames(scene, frame_numbers, read):
     return out
 
 
-def _moves_over_frames(arm, parent, line):
-    """Whether bone `parent` of armature object `arm` may move over the frames: it, an ancestor, or
-    a bone a constraint of theirs follows (and so on), not counting the line's own bones, has keys
-    or a driven channel."""
+def bones_moving(arm, bone, skip=()):
+    """The bones of armature object `arm` whose motion may move bone `bone`: it, its ancestors, the
+    bones their enabled constraints follow, and so on (the bones in `skip` and beyond them aside)."""
     bones, pose = arm.data.bones, arm.pose.bones
-    anim = arm.animation_data
-    if anim is None or (anim.action is None and not len(anim.nla_tracks) and not len(anim.drivers)):
-        return False
-    seen, todo = set(line), [parent]
+    seen, todo, out = set(skip), [bone], []
     while todo:
         name = todo.pop()
         if name in seen or name not in bones:
             continue
         seen.add(name)
-        if compat.bone_keyed_channels(arm, name):
-            return True
-        if any(fc.data_path.startswith(f'pose.bones["{bpy.utils.escape_identifier(name)}"]') for fc in anim.drivers):
-            return True
+        out.append(name)
         if bones[name].parent is not None:
             todo.append(bones[name].parent.name)
-        for c in pose[name].constraints:
-            if c.enabled and getattr(c, "target", None) == arm and getattr(c, "subtarget", ""):
-                todo.append(c.subtarget)
-    return False
+        todo += [c.subtarget for c in pose[name].constraints
+                 if c.enabled and getattr(c, "target", None) == arm and getattr(c, "subtarget", "")]
+    return out
+
+
+def _moves_over_frames(arm, parent, line):
+    """Whether bone `parent` of armature object `arm` may move over the frames: one of the bones
+    that may move it (bones_moving), not counting the line's own bones, has keys or a driven channel."""
+    anim = arm.animation_data
+    if anim is None or (anim.action is None and not len(anim.nla_tracks) and not len(anim.drivers)):
+        return False
+    return any(compat.bone_keyed_channels(arm, name)
+               or any(fc.data_path.startswith(f'pose.bones["{bpy.utils.escape_identifier(name)}"]') for fc in anim.drivers)
+               for name in bones_moving(arm, parent, skip=line))
 
 
 def _pose_per_frame(scene, arm, bone, frame_numbers):

@@ -19,7 +19,7 @@ from . import motion as M
 from .chain import check_frames, resolve_body_line
 from .commit import check, commit, start
 from .errors import BakeError
-from .gather import _object, gather, resolve_camera
+from .gather import _object, bones_moving, gather, resolve_camera
 
 
 def armature(name):
@@ -304,29 +304,15 @@ def _bones_of(arm, motion):
                              motion.from_bone, motion.to_bone, f"armature {arm.name!r}")[0]
 
 
-def _moved_by(arm, bone):
-    """The bones whose keys may move bone `bone` of armature object `arm`: its ancestors, the bones
-    their constraints follow, and so on."""
-    bones, pose = arm.data.bones, arm.pose.bones
-    seen, todo = set(), [bones[bone].parent.name] if bones[bone].parent is not None else []
-    while todo:
-        name = todo.pop()
-        if name in seen or name not in bones:
-            continue
-        seen.add(name)
-        if bones[name].parent is not None:
-            todo.append(bones[name].parent.name)
-        todo += [c.subtarget for c in pose[name].constraints
-                 if c.enabled and getattr(c, "target", None) == arm and getattr(c, "subtarget", "")]
-    return seen
-
-
 def _in_dependency_order(arm, motions, gathered):
     """The motions of one armature (gathered: {name: its Gathered}), each after those that key the
     bones its line hangs from (a tail after the spine it hangs off, a neck and head after the spine
     carrying the neck's base), otherwise in their order."""
     keyed = {m.name: set(_keyed(gathered[m.name])) for m in motions}
-    above = {m.name: _moved_by(arm, gathered[m.name].names[gathered[m.name].common]) for m in motions}
+    def hangs_from(g):  # the bones whose keys may move what the line hangs from
+        parent = arm.data.bones[g.names[g.common]].parent
+        return set(bones_moving(arm, parent.name)) if parent is not None else set()
+    above = {m.name: hangs_from(gathered[m.name]) for m in motions}
     done, ordered = set(), []
     while len(ordered) < len(motions):
         ready = [m for m in motions if m.name not in done
