@@ -255,6 +255,19 @@ def _line_arrays(bones, names):
     return out
 
 
+def line_joints(arm, from_bone, to_bone, even=False):
+    """A body line of armature object `arm`: its joints as the core takes them, [(bone name, "head" |
+    "tail")] in line order, and their parameters s along it (by rest length, or evenly), from the
+    rest pose (the line's few bones read one by one). BakeError when it is not a body line."""
+    import spacetime_sketch_native as native
+    bones = arm.data.bones
+    names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
+                                      from_bone, to_bone, f"armature {arm.name!r}")
+    rest_as = np.array([np.array(bones[n].matrix_local, dtype=np.float64) for n in names])
+    refs, s = native.line_joints(rest_as, [float(bones[n].length) for n in names], common, even)
+    return [(names[b], end) for b, end in refs], np.asarray(s)
+
+
 def connected(bone):
     """Whether the bone's head is held at its parent's tail (its location does not move it there)."""
     return bone.use_connect and bone.parent is not None

@@ -15,7 +15,8 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from .chain import resolve_body_line
+from .errors import BakeError
+from .gather import line_joints
 
 
 def _active_twist(context):
@@ -39,22 +40,15 @@ def cans_at_frame(layer, frame):
     return [k for k, can in enumerate(layer.cans) if abs(can.frame - frame) < 0.5]
 
 
-def line_points_ws(arm, from_bone, to_bone):
-    """The body line as the pose stands (world space): its joints in line order ((J, 3)) and their
-    parameters s along it by rest length ((J,)); None when the line is not a body line of the rig."""
-    bones = arm.data.bones
+def line_points_ws(arm, from_bone, to_bone, even=False):
+    """The body line as the pose stands (world space): its joints as the core takes them, in line
+    order ((J, 3)), and their parameters s along it ((J,)); None when it is not a body line of the rig."""
     try:
-        names, common = resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in bones},
-                                          from_bone, to_bone, f"armature {arm.name!r}")
-    except Exception:
+        joints, s = line_joints(arm, from_bone, to_bone, even)
+    except BakeError:
         return None
     pose, m = arm.pose.bones, arm.matrix_world
-    # a bone before the common ancestor runs down the chain: tail first
-    ends = [(pose[n].tail, pose[n].head) if k < common else (pose[n].head, pose[n].tail) for k, n in enumerate(names)]
-    points = np.array([m @ ends[0][0]] + [m @ end for _, end in ends], dtype=np.float64)
-    lengths = np.array([bones[n].length for n in names])
-    s = np.concatenate([[0.0], np.cumsum(lengths)]) / max(lengths.sum(), 1e-12)
-    return points, s
+    return np.array([m @ getattr(pose[bone], end) for bone, end in joints], dtype=np.float64), s
 
 
 def dial_matrix(points_ws, s, at):
@@ -89,7 +83,7 @@ class SPACETIME_SKETCH_OT_turn_can(bpy.types.Operator):
         """The can's place on screen (region pixels), or None when it is behind the view."""
         from bpy_extras import view3d_utils
         arm, motion, _ = found
-        line = line_points_ws(arm, motion.from_bone, motion.to_bone)
+        line = line_points_ws(arm, motion.from_bone, motion.to_bone, motion.joints == "even")
         if line is None:
             return None
         at = dial_matrix(*line, can.s).translation
@@ -133,7 +127,7 @@ class SPACETIME_SKETCH_OT_turn_can(bpy.types.Operator):
         positive roll about it), else -1."""
         found, can = self._can(context)
         arm, motion, _ = found
-        line = line_points_ws(arm, motion.from_bone, motion.to_bone)
+        line = line_points_ws(arm, motion.from_bone, motion.to_bone, motion.joints == "even")
         along = dial_matrix(*line, can.s).col[2].xyz
         towards_viewer = context.region_data.view_rotation @ Vector((0.0, 0.0, 1.0))
         return 1.0 if along.dot(towards_viewer) >= 0.0 else -1.0
@@ -178,7 +172,7 @@ class SPACETIME_SKETCH_GGT_twist_cans(bpy.types.GizmoGroup):
         if found is None:
             return
         arm, motion, layer = found
-        line = line_points_ws(arm, motion.from_bone, motion.to_bone)
+        line = line_points_ws(arm, motion.from_bone, motion.to_bone, motion.joints == "even")
         if line is None:
             return
         points_ws, s = line

@@ -19,7 +19,7 @@ from . import motion as M
 from .chain import check_frames, resolve_body_line
 from .commit import check, commit, start
 from .errors import BakeError
-from .gather import _object, bones_moving, gather, resolve_camera
+from .gather import _object, bones_moving, gather, line_joints, resolve_camera
 
 
 def armature(name):
@@ -152,16 +152,13 @@ def _bake(context, arm, motion, check_first=False):
 
 
 def _line_ends_as(arm, from_bone, to_bone):
-    """A body line's two end points (its From end, its To end) at rest, armature space: a line up the
-    chain starts at From's head and ends at To's tail, one down the chain the other way round."""
+    """A body line's two end points (its first joint, its last one, as the core takes them) at rest,
+    armature space."""
     import numpy as np
+    joints, _ = line_joints(arm, from_bone, to_bone)
     bones = arm.data.bones
-    a, b = bones[from_bone], bones[to_bone]
-    if a.name in {p.name for p in b.parent_recursive} or a == b:
-        return np.array(a.head_local), np.array(b.tail_local)
-    if b.name in {p.name for p in a.parent_recursive}:
-        return np.array(a.tail_local), np.array(b.head_local)
-    return np.array(a.tail_local), np.array(b.tail_local)
+    return tuple(np.array(bones[b].tail_local if end == "tail" else bones[b].head_local) for b, end in
+                 (joints[0], joints[-1]))
 
 
 def _continuing(arm, motion, sub):

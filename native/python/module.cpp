@@ -70,6 +70,28 @@ std::vector<double> times_at_curve_points(const py::dict& rig, const py::dict& b
   return out;
 }
 
+// A body line's joints as the core takes them (ChainRest::joint_refs: in line order, coincident
+// neighbours merged, the common ancestor's far end) and their parameters along the line, from the
+// line's rest matrices (n, 4, 4) and lengths alone: ([(bone index, "head" | "tail")], (J,)).
+py::tuple line_joints(const Array& rest_as, const std::vector<double>& length, int common, bool even_joints) {
+  if (rest_as.ndim() != 3 || rest_as.shape(1) != 4 || rest_as.shape(2) != 4 ||
+      rest_as.shape(0) != static_cast<py::ssize_t>(length.size()) || length.empty()) {
+    throw std::invalid_argument("rest_as (n by 4 by 4) and length (n) do not match");
+  }
+  sts::ChainRest chain;
+  for (py::ssize_t i = 0; i < rest_as.shape(0); ++i) {
+    chain.rest_as.push_back(Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(rest_as.data() + 16 * i));
+  }
+  chain.length = length;
+  chain.common = common;
+  chain.even_joints = even_joints;
+  if (common < 0 || common >= chain.bone_count()) throw std::invalid_argument("the common ancestor is not a bone of the line");
+  py::list refs;
+  for (const auto& ref : chain.joint_refs()) refs.append(py::make_tuple(ref.bone, ref.tail ? "tail" : "head"));
+  const Eigen::VectorXd s = chain.joint_parameters();
+  return py::make_tuple(refs, sts_py::array(s.data(), {s.size()}));
+}
+
 py::array_t<double> joint_parameters(const py::dict& rig) {
   const Eigen::VectorXd s = sts_py::rig_input(rig).chain.joint_parameters();
   return sts_py::array(s.data(), {s.size()});
@@ -243,6 +265,10 @@ line's root's parent posed as the rig says: what Blender's evaluation gives a pl
         R"(A curve base: for each of `fractions`, the time t in [0, 1] at which the body's middle passes the point at
 that fraction of the followed line's length, as path following times it (twist cans placed at points of the
 space-time curve). ValueError for key lines or a fraction outside [0, 1].)");
+  m.def("line_joints", &line_joints, py::arg("rest_as"), py::arg("length"), py::arg("common"),
+        py::arg("even_joints") = false,
+        R"(A body line's joints as the core takes them, from its bones' rest matrices (n, 4, 4, armature space),
+lengths and common ancestor's index: ([(bone index, "head" | "tail")] in line order, their parameters s (J,)).)");
   m.def("joint_parameters", &joint_parameters, py::arg("rig"),
         R"(The body line's joints' parameters s along the line (J increasing values from 0 to 1, by the
 bones' rest lengths or evenly as the rig's "joints" says): where a bake asks the line of action.)");

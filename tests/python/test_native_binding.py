@@ -319,3 +319,22 @@ def test_the_test_hook_is_only_there_when_asked_for():
     with_hooks = subprocess.run([sys.executable, "-c", probe], env=dict(env, SPACETIME_SKETCH_TEST_HOOKS="1"),
                                 capture_output=True, text=True, check=True)
     assert with_hooks.stdout.strip() == "True"
+
+
+def test_line_joints_are_the_cores_in_line_order():
+    """A line up a chain from its root: heads, then the last tail; a line down to its common ancestor
+    (a tail named tip first): the tip's tail first, ending at the ancestor's head; parameters by rest
+    length (or even)."""
+    rest = np.repeat(np.eye(4)[None], 3, axis=0)
+    for k in range(3):
+        rest[k, 1, 3] = k  # bones along +Y, 1 long, connected
+    refs, s = native.line_joints(rest, [1.0, 1.0, 1.0], 0)
+    assert refs == [(0, "head"), (1, "head"), (2, "head"), (2, "tail")]
+    np.testing.assert_allclose(s, [0.0, 1 / 3, 2 / 3, 1.0])
+    down = rest[::-1].copy()  # the same bones, the tip first: the common ancestor last
+    refs, s = native.line_joints(down, [1.0, 1.0, 1.0], 2)
+    assert refs == [(0, "tail"), (0, "head"), (1, "head"), (2, "head")]
+    _, even = native.line_joints(rest, [1.0, 1.0, 3.0], 0, even_joints=True)
+    np.testing.assert_allclose(even, [0.0, 1 / 3, 2 / 3, 1.0])
+    with pytest.raises(ValueError):
+        native.line_joints(rest, [1.0, 1.0], 0)
