@@ -35,7 +35,7 @@ import numpy as np
 from . import rig_safety
 from .controls import _ancestors
 from .errors import BakeError
-from .rotations import basis_channels, fit_channels, make_continuous, quat_matrices
+from .rotations import basis_channels, chain_rotations, fit_channels, make_continuous, quat_matrices
 
 JOINT_TOLERANCE = 1e-3  # relative to the line's rest length: joints that are "the same"
 PROBE_TOLERANCE = 1e-3  # relative to the line's rest length: Blender's evaluation agrees with the solve
@@ -75,16 +75,10 @@ class NeckLine:
         rotations carried down the virtual chain from its root's parent; about right only under a
         parent that scales unevenly, where the neck and head are swung onto the solved joints)."""
         local_r = quat_matrices(np.asarray(result["rotation"], dtype=np.float64))
-        frames, n = local_r.shape[:2]
-        rest_r = self.rest_seg_as[:, :3, :3]
-        parent = np.broadcast_to(np.asarray(self.parent_pose_as, dtype=np.float64), (frames, 4, 4))
+        parent = np.broadcast_to(np.asarray(self.parent_pose_as, dtype=np.float64), (len(local_r), 4, 4))
         carried = parent[:, :3, :3] @ np.linalg.inv(np.asarray(self.parent_rest_as, dtype=np.float64)[:3, :3])
         carried = carried / np.linalg.norm(carried, axis=1, keepdims=True)  # (its scale aside)
-        seg_r = np.empty_like(local_r)
-        seg_r[:, 0] = carried @ rest_r[0] @ local_r[:, 0]
-        for k in range(1, n):
-            seg_r[:, k] = seg_r[:, k - 1] @ (rest_r[k - 1].T @ rest_r[k]) @ local_r[:, k]
-        return seg_r
+        return chain_rotations(local_r, self.rest_seg_as[:, :3, :3], carried)
 
     def targets(self, result):
         """Per frame, the armature-space pose the neck and the head are set to (F, 4, 4 each) and

@@ -82,6 +82,17 @@ def basis_channels(basis):
     return out
 
 
+def chain_rotations(local_r, rest_r, root_r=None):
+    """(F, n, 3, 3) the armature-space rotations of a plain chain's bones (each inheriting its parent's
+    rotation) from their local rotations (F, n, 3, 3) and rest rotations (n, 3, 3); root_r: (F, 3, 3)
+    what carries the first bone's rest frame (its parent's pose over its rest), else the identity."""
+    out = np.empty_like(local_r)
+    out[:, 0] = (rest_r[0] if root_r is None else root_r @ rest_r[0]) @ local_r[:, 0]
+    for k in range(1, local_r.shape[1]):
+        out[:, k] = out[:, k - 1] @ (rest_r[k - 1].T @ rest_r[k]) @ local_r[:, k]
+    return out
+
+
 def make_continuous(q):
     """Quaternions (F, m, 4) made continuous over the frames (each the sign nearer the one before),
     the first with w >= 0, in place."""

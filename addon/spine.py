@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import compat, rig_safety
-from .rotations import basis_channels, fit_channels, make_continuous, quat_matrices
+from .rotations import basis_channels, chain_rotations, fit_channels, make_continuous, quat_matrices
 from .errors import BakeError
 
 SPAN_TOLERANCE = 1e-3   # relative to the visible line's rest length: a control spans a segment
@@ -90,11 +90,7 @@ class SpineLine:
         rest_r = self.rest_seg_as[:, :3, :3]
         # World rotations of the virtual segments (a plain chain from its root, parent identity,
         # children inheriting rotation).
-        local_r = quat_matrices(rot)                                      # (F, n, 3, 3)
-        seg_r = np.empty_like(local_r)
-        seg_r[:, 0] = rest_r[0] @ local_r[:, 0]
-        for k in range(1, n):
-            seg_r[:, k] = seg_r[:, k - 1] @ (rest_r[k - 1].T @ rest_r[k]) @ local_r[:, k]
+        seg_r = chain_rotations(quat_matrices(rot), rest_r)                # (F, n, 3, 3)
         order = {name: k for k, name in enumerate(self.segment_controls)}
         pose_as = {}
         # The anchor: rest rotation and scale, moved so the first control's head lands on its joint.
