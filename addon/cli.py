@@ -68,9 +68,10 @@ def _rebake(context, args):
         if not arms:
             raise BakeError("the file has no stored motions to bake")
         summaries = operations.rebake_all(context, arms)
-        lines = "; ".join(s.line() for s in summaries)
-        return f"baked {len(summaries)} motion{'s' if len(summaries) != 1 else ''}: {lines}", \
-            {"motions": [s.report() for s in summaries]}
+        names = ", ".join(repr(a.name) for a in arms)
+        # (one line per motion follows the command's line: what a farm's log greps for)
+        return f"baked {len(summaries)} motion{'s' if len(summaries) != 1 else ''} of {names}", \
+            {"motions": [s.report() for s in summaries]}, [s.line() for s in summaries]
     if not args.armature:
         raise BakeError("rebake --motion NAME needs --armature ARMATURE")
     summary = operations.rebake(context, operations.armature(args.armature), args.motion)
@@ -226,7 +227,7 @@ def run(argv):
     if output is None and not bpy.data.filepath:
         return _fail("the opened file has never been saved: pass --output OUT.blend")
     try:
-        line, report = COMMANDS[args.action](bpy.context, args)
+        line, report, *details = COMMANDS[args.action](bpy.context, args)
         saved = _save(output)
     except BakeError as exc:
         return _fail(str(exc))
@@ -236,6 +237,8 @@ def run(argv):
         except OSError as exc:
             return _fail(f"could not write the report {args.report}: {exc.strerror}")
     print(f"spacetime_sketch: {line}; saved {saved}")
+    for detail in (details[0] if details else ()):
+        print(f"  {detail}")
     return 0
 
 

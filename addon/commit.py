@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""A bake's last step: the core's result written into the file (keys and bone settings).
+"""A bake's second and last steps (after gather.py's): solve(gathered) starts the core's solve on
+its background thread; commit, the core's result written into the file (keys and bone settings).
 
 commit(gathered, pending) waits for the core (pending: the native bake running in the background
 while the action and F-curves are made here, ChainKeys), writes the solved values, sets the bone
@@ -151,7 +152,7 @@ def _core_message(message, g):
     return message
 
 
-def start(gathered, check_first=False):
+def solve(gathered, check_first=False):
     """The core's bake of a gathered motion, started on its background thread (a PendingBake).
     check_first: check the input here first (ValueError now rather than from the result)."""
     import spacetime_sketch_native as native
@@ -166,7 +167,7 @@ def start(gathered, check_first=False):
 
 def check(gathered):
     """The core's checks of a gathered motion's input, without solving it (a pass that only checks
-    what a later bake will write): BakeError as start() raises it."""
+    what a later bake will write): BakeError as solve() raises it."""
     import spacetime_sketch_native as native
 
     g = gathered
@@ -177,7 +178,7 @@ def check(gathered):
 
 
 def commit(gathered, pending):
-    """Writes a gathered motion's solved keys (pending: start()'s) and settings; returns a
+    """Writes a gathered motion's solved keys (pending: solve()'s) and settings; returns a
     BakeSummary. Raises BakeError, leaving the file as it was, when the core refuses the input."""
     g = gathered
     if g.spine is not None:  # solved on the visible chain, keyed on its controls
@@ -247,12 +248,12 @@ def commit(gathered, pending):
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),
-                       solved=(g.rig, np.asarray(result["channels"])) if _plain_and_dense(g) else None,
+                       solved=(g.rig, np.asarray(result["channels"])) if _plain_every_frame(g) else None,
                        key_frames=len(result["sparse"]["frames"]) if "sparse" in result else 0,
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
 
 
-def _plain_and_dense(g):
+def _plain_every_frame(g):
     """Whether Blender's evaluation of a bake's keys is the core's forward kinematics of its channels:
     a plain chain (no controls, spine or curl mapping) keyed at every frame, no constraint on it."""
     return (g.controls is None and g.spine is None and g.curl is None and g.key_tolerance is None

@@ -17,7 +17,7 @@ import bpy
 from . import compat, store
 from . import motion as M
 from .chain import check_frames, resolve_body_line
-from .commit import check, commit, start
+from .commit import check, commit, solve
 from .errors import BakeError
 from .gather import _object, bones_moving, gather, line_joints, resolve_camera
 
@@ -189,10 +189,10 @@ class _Solved:
 
 
 def _start_main(g, secondaries, check_first=False):
-    """start() for a motion with secondary lines (_secondaries'): when one continues the motion's line
+    """solve() for a motion with secondary lines (_secondaries'): when one continues the motion's line
     along its curve, the motion's solve is taken first and refused (nothing written yet) unless it
     follows the curve throughout."""
-    pending = start(g, check_first=check_first or bool(secondaries))
+    pending = solve(g, check_first=check_first or bool(secondaries))
     continuing = [layer for layer, _, _ in secondaries if layer.secondary.continues]
     if not continuing:
         return pending
@@ -224,10 +224,10 @@ def _bake_secondaries(context, arm, stored, secondaries, summary):
             sub = _continuing(arm, stored, M.secondary_motion(stored, layer, summary.frames,
                                                               trail_behind=summary.body_ratio))
         sg = gather(context, M.as_stored(sub), arm, known_poses=known)
-        done = commit(sg, start(sg, check_first=True))
+        done = commit(sg, solve(sg, check_first=True))
         if wins == "main":  # (the motion's keys written again over the bones both drive)
             again = gather(context, stored, arm)
-            commit(again, start(again, check_first=True))
+            commit(again, solve(again, check_first=True))
         summary.notes.append(f"baked the secondary line {sub.from_bone}..{sub.to_bone} of layer {layer.name!r}: "
                              f"{done.line()}")
         if layer.secondary.mirror:

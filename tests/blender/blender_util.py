@@ -157,8 +157,10 @@ def to_pixels(scene, camera, points_ws):
 
 
 def evaluated_joints_ws(scene, arm, chain, frame):
-    """Blender's own evaluation of the chain at a frame: heads of the bones and the tip's tail."""
-    scene.frame_set(frame)
+    """Blender's own evaluation of the chain at a frame (a float: between frames, as F-curves give
+    it): heads of the bones and the tip's tail."""
+    whole = int(np.floor(frame))
+    scene.frame_set(whole, subframe=float(frame) - whole)
     m = arm.matrix_world
     bones = [arm.pose.bones[n] for n in chain]
     return np.array([m @ b.head for b in bones] + [m @ bones[-1].tail])
@@ -184,9 +186,16 @@ def all_keys(obj):
     out = {}
     for fc in fcurves:
         n = len(fc.keyframe_points)
-        co = np.empty(2 * n, np.float32)
-        fc.keyframe_points.foreach_get("co", co)
-        out[(fc.data_path, fc.array_index)] = co.reshape(n, 2)
+        columns = []
+        for prop in ("co", "handle_left", "handle_right"):
+            values = np.empty(2 * n, np.float32)
+            fc.keyframe_points.foreach_get(prop, values)
+            columns.append(values.reshape(n, 2))
+        interpolation = np.empty(n, np.int32)  # (an enum: its index)
+        fc.keyframe_points.foreach_get("interpolation", interpolation)
+        columns.append(interpolation.reshape(n, 1).astype(np.float32))
+        # (frame, value, left handle's frame and value, right handle's, interpolation)
+        out[(fc.data_path, fc.array_index)] = np.hstack(columns)
     return out
 
 

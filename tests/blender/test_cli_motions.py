@@ -168,6 +168,17 @@ def test_add_key_with_interval_and_relative_as_the_operation_does(shot):
     scene, cam, arm = opened(out)
     assert_on_stroke(scene, cam, arm, 32, LATER)
     assert_on_stroke(scene, cam, arm, 20, OVER)
+    # The key at 20 given other settings: refused without --replace (nothing written), taken with it.
+    before = digest(out)
+    r = run(out, "add-key", "--armature", "Rig", "--motion", MOTION, "--stroke", "Sketch", "--layer", "Over",
+            "--frame", "20", "--interval", "16:25")
+    assert r.returncode == 1 and "already has a key at frame 20" in r.stderr and digest(out) == before, r.stderr
+    ok(run(out, "add-key", "--armature", "Rig", "--motion", MOTION, "--stroke", "Sketch", "--layer", "Over",
+           "--frame", "20", "--interval", "16:25", "--replace"))
+    m = motion_item(listed(out))
+    assert m["layers"][1]["keys"][0] == {"frame": 20, "interval": [16, 25], "time": "frame", "relative": False}
+    scene, cam, arm = opened(out)
+    assert_on_stroke(scene, cam, arm, 20, OVER)
 
 
 def test_add_key_timed_by_the_curve_on_the_active_layer(shot):
@@ -232,8 +243,11 @@ def test_rebake_one_motion_or_all_from_redrawn_strokes(keyed):
     one, every = keyed + ".one.blend", keyed + ".all.blend"
     line = ok(run(keyed, "rebake", "--armature", "Rig", "--motion", MOTION, "--output", one))
     assert "baked motion 'b0-b3'" in line
-    line = ok(run(keyed, "rebake", "--all", "--output", every))
-    assert line.startswith("spacetime_sketch: baked 1 motion:"), line
+    r = run(keyed, "rebake", "--armature", "Rig", "--all", "--output", every)
+    line = ok(r)
+    assert line.startswith("spacetime_sketch: baked 1 motion of 'Rig'; saved"), line
+    # One line per motion after it.
+    assert sum(x.startswith(f"  baked motion '{MOTION}': 4 bones") for x in r.stdout.splitlines()) == 1, r.stdout
     assert digest(keyed) == redrawn
     headless = keys_of(one)
     assert frames_differing(headless, before) == set(range(FRAMES[0], FRAMES[1] + 1))

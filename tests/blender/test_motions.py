@@ -122,7 +122,11 @@ def test_save_reload_and_rebake_give_the_same_keys(tmp_path):
     assert_same_keys(keys_of(rig), first)
     # From the command line too, on the saved file.
     r = U.run_command(path, "rebake", "--all")
-    assert r.returncode == 0 and "baked 2 motions" in r.stdout, r.stderr
+    assert r.returncode == 0 and "baked 2 motions of 'Rig'" in r.stdout, r.stderr
+    # One line per motion (what a farm's log shows).
+    per_motion = [x for x in r.stdout.splitlines() if x.startswith("  baked motion")]
+    assert len(per_motion) == 2 and "'b0-b2'" in per_motion[0] + per_motion[1] \
+        and "'tail'" in per_motion[0] + per_motion[1], r.stdout
     bpy.ops.wm.open_mainfile(filepath=path)
     assert_same_keys(keys_of(bpy.data.objects["Rig"]), first)
 
@@ -342,6 +346,42 @@ def test_the_sharks_motion_copied_to_the_wolfs_spine():
     assert store.read(shark)[0].settings.timing == "arc"
     assert_same_keys(keys_of(shark), shark_keys)
     operations.rebake(bpy.context, shark, "swim")
+    assert_same_keys(keys_of(shark), shark_keys)
+
+
+def test_the_sharks_motion_copied_with_its_layers_keeps_them_on_the_wolf():
+    scene, shark, wolf, cam = shark_and_wolf()
+    shark_spec, wolf_spec = R.METARIG_LINES["shark"], R.METARIG_LINES["wolf-spine"]
+    U.bake(stroke="Swim", armature=shark.name, from_bone=shark_spec["root"], to_bone=shark_spec["tip"],
+           motion="swim", timing="arc", behavior="path")
+    # A wave on its own Grease Pencil layer of the stroke's object (the shape matters, not where it
+    # is), drawn facing the camera (which looks down -Z), longer than the body.
+    swim = bpy.data.objects["Swim"]
+    x = np.linspace(0.0, 12.0, 241)
+    wave = np.column_stack([x, 0.6 * np.sin(2 * np.pi * 2 * x / 12.0), np.zeros_like(x)]).astype(np.float32)
+    wave_layer = swim.data.layers.new("Wave")
+    drawing = wave_layer.frames.new(1).drawing
+    drawing.add_strokes([len(wave)])
+    drawing.attributes["position"].data.foreach_set("vector", wave.ravel())
+    operations.add_wave(bpy.context, shark, "swim", "Swim", "Wave", 1, cycles=1.0)
+    operations.add_twist(bpy.context, shark, "swim", [(0.5, 24, 40.0)])
+    shark_keys = keys_of(shark)
+    operations.copy_motion(bpy.context, shark, "swim", wolf, wolf_spec["root"], wolf_spec["tip"], new_name="swim")
+    (copy,) = store.read(wolf)
+    (original,) = store.read(shark)
+    assert [(x.name, x.kind) for x in copy.layers] == [(x.name, x.kind) for x in original.layers]
+    assert [x.kind for x in copy.layers[1:]] == ["wave", "twist"]
+    # The wave reads the copied object's Wave layer, the twist keeps its cans.
+    assert copy.layers[1].stroke == copy.base.stroke != "Swim" and copy.layers[1].gp_layer == "Wave"
+    assert copy.layers[2].cans == original.layers[2].cans
+    # Both apply on the wolf: muting either changes its keys; the shark keeps its own.
+    baked = keys_of(wolf)
+    for layer in ("Wave", "Twist"):
+        name = next(x.name for x in copy.layers if x.name.startswith(layer))
+        operations.edit_layer(bpy.context, wolf, "swim", name, mute=True)
+        assert any(not np.array_equal(keys_of(wolf)[k], baked[k]) for k in baked), layer
+        operations.edit_layer(bpy.context, wolf, "swim", name, mute=False)
+        assert_same_keys(keys_of(wolf), baked)
     assert_same_keys(keys_of(shark), shark_keys)
 
 

@@ -131,6 +131,28 @@ def test_default_intervals_reach_the_neighbouring_keys_or_the_key_span():
     assert frames_differing(with_keys, without) == set(range(8, 36))
 
 
+def test_a_keys_interval_and_time_edited_as_the_panel_does_apply_at_the_next_bake():
+    scene, cam, arm, _ = build(key_span=8.0)
+    without = U.all_keys(arm)
+    stroke = hump(y0=2.0, y1=6.0, z=1.0, height=0.8)  # over the arc's right part, about y = 4
+    add_key(arm, 21, stroke)
+    item = arm.spacetime_sketch.motions[MOTION]
+    key = item.layers["Over"].keys[0]  # the fields of the panel's Keys list, as it edits them
+    key.use_interval, key.before, key.after = True, 3.0, 5.0
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}  # the panel's Bake: the active motion
+    (resolved,) = stored_keys(arm)
+    assert (resolved.before, resolved.after) == (3.0, 5.0)
+    keys = U.all_keys(arm)
+    assert frames_differing(keys, without) == set(range(19, 26))  # (18, 26): the open interval
+    assert_on_stroke(scene, cam, arm, 21, stroke)
+    key.time = 'curve'  # its time from the curve's point nearest to the stroke
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}
+    moved = ops().rebake(bpy.context, arm, MOTION).sketched_keys[0]["frame"]
+    assert moved > 26 and frames_differing(U.all_keys(arm), keys)  # (the arc's y = 4: about frame 32)
+    assert_on_stroke(scene, cam, arm, moved, stroke, tolerance=1e-2)
+
+
 def test_on_key_lines_a_key_between_them_blends_up_to_them():
     scene, cam, arm, _ = build("keys")
     without = U.all_keys(arm)
