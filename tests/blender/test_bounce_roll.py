@@ -99,19 +99,28 @@ def drawn_top(points, u, u0, u1):
     return np.array([np.interp(0.5 * arc[-1], arc, stretch[:, k]) for k in (0, 1)])
 
 
-@pytest.mark.parametrize("name", ["hops2_steady", "hops2_bursty"])
-def test_a_hop_goes_where_it_was_drawn(name):
+@pytest.mark.parametrize("name, range_mode", [
+    ("hops2_steady", "scene"), ("hops2_bursty", "scene"), ("hops2_steady", "auto"),
+    # Known, not fixed (issue 11's note): the bursty drawing over its own 28 frames puts the rig's
+    # centre 6.5% of the body's length behind the drawn top at mid-flight (4.9% over 250 frames):
+    # the four-joint rig matched to a line stretched by the fast pen, and keys a frame apart.
+    pytest.param("hops2_bursty", "auto", marks=pytest.mark.xfail(strict=True, reason="6.5% > 5% of the body")),
+])
+def test_a_hop_goes_where_it_was_drawn(name, range_mode):
     """Issue 11: at each hop's apex frame (mid-flight) the body line's centre of mass, as Blender
     evaluates the rig, lies on the drawn arc's top within 5% of the body's length, and no joint ever
-    rises more than the body's length above the stroke's highest point."""
+    rises more than the body's length above the stroke's highest point. Over the scene's 250 frames,
+    and over the newcomer's default, as long as the drawing (about two seconds: coarser frames)."""
     points, delta_time = U.recorded_stroke(name)
     scene, camera, gp, arm = scene_with(points, delta_time, frames=(1, 250))
-    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
-    stroke_px = U.to_pixels(scene, camera, points)
     rest_px = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, 1))
+    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3", range_mode=range_mode)
+    first, last = summary.frames
+    assert (first, last) == (1, 250) if range_mode == "scene" else last - first < 100
+    stroke_px = U.to_pixels(scene, camera, points)
     body_px = np.linalg.norm(np.diff(rest_px, axis=0), axis=1).sum()
     highest = stroke_px[:, 1].max()
-    for frame in range(scene.frame_start, scene.frame_end + 1):
+    for frame in range(first, last + 1):
         joints = U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, frame))
         assert joints[:, 1].max() <= highest + body_px, frame
     import spacetime_sketch_native as native
@@ -123,13 +132,9 @@ def test_a_hop_goes_where_it_was_drawn(name):
         if f1 <= f0:
             continue
         top = drawn_top(stroke_px, u, c0["u"], c1["u"])
-        # Mid-flight falls between two frames: Blender's evaluation at both, the centre in between
-        # (it moves smoothly: over one frame it is all but straight).
+        # Mid-flight falls between two frames: Blender's evaluation there (F-curves between frames).
         apex = 0.5 * (f0 + f1)
-        lo = int(np.floor(apex))
-        centres = [centre_of_mass(U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, f)))
-                   for f in (lo, lo + 1)]
-        centre = centres[0] + (apex - lo) * (centres[1] - centres[0])
+        centre = centre_of_mass(U.to_pixels(scene, camera, U.evaluated_joints_ws(scene, arm, CHAIN, apex)))
         assert np.linalg.norm(centre - top) < 0.05 * body_px, (apex, centre, top)
         hops += 1
     assert hops == 2
