@@ -13,9 +13,9 @@ _modules = []
 
 
 def register():
-    from . import cli, gizmos, live, ops, props, store, ui
+    from . import cli, gizmos, live, ops, props, quick, store, ui
 
-    _modules[:] = [store, props, ops, live, ui, gizmos, cli]
+    _modules[:] = [store, props, ops, live, quick, ui, gizmos, cli]
     for module in _modules:
         module.register()
 

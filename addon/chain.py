@@ -65,3 +65,40 @@ def resolve_body_line(parents, first, last, armature_name="the armature"):
     side_a = from_first[:from_first.index(common)]
     side_b = from_last[:from_last.index(common)]
     return side_a + [common] + side_b[::-1], len(side_a)
+
+
+def longest_chain(parents, start=None):
+    """The longest chain down the armature from bone `start` (from its root bones when None):
+    (first bone, last bone), following at each bone the child with the most bones below it (ties
+    broken by name, so the answer does not depend on the order Blender lists bones in).
+
+    parents: {bone name: parent name or None}. Raises BakeError on an armature without bones or an
+    unknown start bone."""
+    if not parents:
+        raise BakeError("the armature has no bones")
+    if start is not None and start not in parents:
+        raise BakeError(f"the armature has no bone named {start!r}")
+    children = {name: [] for name in parents}
+    for name, parent in parents.items():
+        if parent is not None:
+            children[parent].append(name)
+    depth = {}
+
+    def depth_of(name):  # bones on the longest chain down from `name`, itself included (no recursion)
+        stack = [name]
+        while stack:
+            top = stack[-1]
+            pending = [c for c in children[top] if c not in depth]
+            if pending:
+                stack.extend(pending)
+                continue
+            depth[top] = 1 + max((depth[c] for c in children[top]), default=0)
+            stack.pop()
+        return depth[name]
+
+    roots = [start] if start is not None else [n for n, p in parents.items() if p is None]
+    first = max(sorted(roots), key=depth_of)  # (max keeps the first of equals: by name)
+    last = first
+    while children[last]:
+        last = max(sorted(children[last]), key=depth_of)  # (max keeps the first of equals: by name)
+    return first, last

@@ -98,10 +98,36 @@ def active_layer(obj, frame):
     return layer.name, gp_frame.frame_number
 
 
+def _grease_pencils():
+    """Grease Pencil v3 data: 4.3's bpy.data.grease_pencils_v3, 5.0+'s bpy.data.grease_pencils."""
+    return bpy.data.grease_pencils_v3 if VERSION < (5, 0, 0) else bpy.data.grease_pencils
+
+
+def new_grease_pencil_data(name):
+    """New, empty Grease Pencil v3 data."""
+    return _grease_pencils().new(name)
+
+
 def remove_grease_pencil_data(data):
-    """Removes Grease Pencil v3 data (4.3: bpy.data.grease_pencils_v3; 5.0+: bpy.data.grease_pencils)."""
-    collection = bpy.data.grease_pencils_v3 if VERSION < (5, 0, 0) else bpy.data.grease_pencils
-    collection.remove(data)
+    """Removes Grease Pencil v3 data."""
+    _grease_pencils().remove(data)
+
+
+def ensure_draw_brush(context):
+    """Draw mode's brush: Debian's 4.3 ships no brush assets, so the draw tool has no brush and
+    draws nothing; then a Pen brush is made, marked as a local asset and activated (the way
+    blender-live.md verified; activated only with a window). Returns whether one was made. In draw mode."""
+    paint = context.scene.tool_settings.gpencil_paint
+    if paint.brush is not None:
+        return False
+    brush = bpy.data.brushes.new("Pen", mode='PAINT_GREASE_PENCIL')
+    bpy.data.brushes.create_gpencil_data(brush)
+    paint.brush = brush
+    brush.asset_mark()
+    if not bpy.app.background:  # (activating an asset crashed 4.3 in background mode)
+        bpy.ops.brush.asset_activate(asset_library_type='LOCAL', relative_asset_identifier=f"Brush/{brush.name}")
+        bpy.ops.wm.tool_set_by_id(name="builtin.brush")
+    return True
 
 
 def find_layer(obj, name):

@@ -16,6 +16,7 @@ reason shows in the status bar and in the panel (the motion's Live message).
 import bpy
 
 from .errors import BakeError
+from .quick import BASE_ROLES
 
 # (only the keymap whose poll needs a brush: in 4.3 as Debian ships it, with no brush assets, the
 # brush stroke would crash Blender from the Paint Mode keymap)
@@ -38,6 +39,24 @@ def live_motions_reading(gp_name, gp_layer):
     return out
 
 
+def _switching_base(gp_name, gp_layer):
+    """[(armature object, motion name)] of the live motions whose base is read from the other base
+    role's layer of that Grease Pencil object (Quick Start's Path and Keys): drawing on Keys makes
+    key lines the motion's base, drawing on Path a space-time curve."""
+    if gp_layer not in BASE_ROLES:
+        return []
+    out = []
+    for arm in bpy.data.objects:
+        if arm.type != 'ARMATURE':
+            continue
+        for item in arm.spacetime_sketch.motions:
+            base = item.layers[0] if len(item.layers) else None
+            if item.live and base is not None and base.stroke is not None and base.stroke.name == gp_name \
+                    and base.gp_layer in BASE_ROLES and base.gp_layer != gp_layer:
+                out.append((arm, item.name))
+    return out
+
+
 class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
     """Bake again the live motions that read the Grease Pencil layer just drawn on (Draw (Live)'s
     second step)"""
@@ -51,9 +70,13 @@ class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
         gp = context.active_object
         if gp is None or gp.type != 'GREASEPENCIL' or gp.data.layers.active is None:
             return {'FINISHED'}
-        for arm, name in live_motions_reading(gp.name, gp.data.layers.active.name):
+        drawn = gp.data.layers.active.name
+        for arm, name in live_motions_reading(gp.name, drawn) + _switching_base(gp.name, drawn):
             try:
-                operations.rebake(context, arm, name)
+                if arm.spacetime_sketch.motions[name].layers[0].gp_layer != drawn:  # (a base by role: quick.py)
+                    operations.set_base(context, arm, name, gp.name, gp_layer=drawn, lines=BASE_ROLES[drawn])
+                else:
+                    operations.rebake(context, arm, name)
             except BakeError as exc:  # (the last good keys stay: a refused bake writes nothing)
                 arm.spacetime_sketch.motions[name].live_error = str(exc)
                 self.report({'WARNING'}, f"Live: motion {name!r} of {arm.name!r} kept its keys: {exc}")

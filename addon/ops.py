@@ -387,15 +387,21 @@ then press Bake"""
         gp.data.layers.active = gp_layer
         item.active_layer = next(k for k, x in enumerate(item.layers) if x.name == layer_name)
         context.scene.spacetime_sketch.armature = arm
-        if context.mode != 'OBJECT':
-            bpy.ops.object.mode_set(mode='OBJECT')
-        for obj in context.view_layer.objects.selected:
-            obj.select_set(False)
-        gp.select_set(True)
-        context.view_layer.objects.active = gp
-        bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
+        draw_mode_on(context, gp)
         return (f"draw the key over the body on layer {gp_layer.name!r} at frame {context.scene.frame_current}, "
                 "then press Bake")
+
+
+def draw_mode_on(context, gp):
+    """Grease Pencil object gp alone selected, active and in draw mode (the next stroke is drawn on
+    its active layer)."""
+    if context.mode != 'OBJECT':
+        bpy.ops.object.mode_set(mode='OBJECT')
+    for obj in context.view_layer.objects.selected:
+        obj.select_set(False)
+    gp.select_set(True)
+    context.view_layer.objects.active = gp
+    bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
 
 
 def bake_camera(context):
@@ -441,19 +447,24 @@ facing it: a stroke drawn then is seen by the bake as it was drawn"""
         return True
 
     def run(self, context):
-        from . import compat
-        cam = bake_camera(context)
-        changed = compat.draw_facing_view(context.scene.tool_settings)
-        plane = "Grease Pencil draws facing the view" + (f" ({', '.join(changed)})" if changed else "")
-        space = _view3d(context)
-        if space is None:
-            return f"{plane}; no 3D view to look through camera {cam.name!r}"
-        if cam != context.scene.camera or space.use_local_camera:
-            # Another camera than the scene's: the view's own (the scene's, which renders, is left alone).
-            space.use_local_camera = cam != context.scene.camera
-            space.camera = cam
-        space.region_3d.view_perspective = 'CAMERA'
-        return f"looking through camera {cam.name!r}; {plane}"
+        return look_through(context, bake_camera(context))
+
+
+def look_through(context, cam):
+    """The 3D view looks through camera object `cam`, Grease Pencil drawing on a plane facing it.
+    Returns what was done, in the interface's words."""
+    from . import compat
+    changed = compat.draw_facing_view(context.scene.tool_settings)
+    plane = "Grease Pencil draws facing the view" + (f" ({', '.join(changed)})" if changed else "")
+    space = _view3d(context)
+    if space is None:
+        return f"{plane}; no 3D view to look through camera {cam.name!r}"
+    if cam != context.scene.camera or space.use_local_camera:
+        # Another camera than the scene's: the view's own (the scene's, which renders, is left alone).
+        space.use_local_camera = cam != context.scene.camera
+        space.camera = cam
+    space.region_3d.view_perspective = 'CAMERA'
+    return f"looking through camera {cam.name!r}; {plane}"
 
 
 class SPACETIME_SKETCH_OT_use_selected_bones(bpy.types.Operator):

@@ -22,7 +22,12 @@ def chain_from_selection(context):
         count = len(bones)
         where = " (in pose mode)" if count == 0 else ""
         raise BakeError(f"select one bone or two bones{where}, {count} are selected")
-    a, b = bones
+    return (bones[0].id_data.name,) + line_between(bones[0], bones[1], getattr(context, "active_pose_bone", None))
+
+
+def line_between(a, b, active=None):
+    """(From, To) of the body line between pose bones a and b: the ancestor first when one is above
+    the other, else the active one is To. BakeError when they are in different armatures."""
     if a.id_data != b.id_data:
         raise BakeError(f"bones {a.name!r} and {b.name!r} are in different armatures {a.id_data.name!r} and "
                         f"{b.id_data.name!r}: pick two bones of one armature")
@@ -31,7 +36,6 @@ def chain_from_selection(context):
     elif b.name in {p.name for p in a.parent_recursive}:
         first, last = b, a
     else:
-        active = getattr(context, "active_pose_bone", None)
         first, last = (b, a) if active is not None and active.id_data == a.id_data and active.name == a.name \
             else (a, b)
-    return a.id_data.name, first.name, last.name
+    return first.name, last.name

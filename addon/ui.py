@@ -150,6 +150,10 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
             layout.operator("spacetime_sketch.look_through_camera", icon='VIEW_CAMERA')
             return
         store = arm.spacetime_sketch
+        if not len(store.motions):
+            row = layout.row()
+            row.scale_y = 1.4
+            row.operator("spacetime_sketch.quick_start", icon='GREASEPENCIL')
         layout.label(text=f"Motions of {arm.name}")
         row = layout.row()
         row.template_list("SPACETIME_SKETCH_UL_motions", "", store, "motions", store, "active_motion", rows=2)

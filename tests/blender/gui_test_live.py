@@ -86,18 +86,6 @@ def on_screen(points_ws, region, height):
     return out
 
 
-def pen(points):
-    """A real stroke: button down, moves with the pen's pauses, up."""
-    yield from G.xdotool("mousemove", str(points[0][0] + 4), str(points[0][1] + 4))
-    yield 0.4
-    args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
-    for x, y in points[1:]:
-        args += ["sleep", "0.02", "mousemove", str(x), str(y)]
-    args += ["sleep", "0.05", "mouseup", "1"]
-    yield from G.xdotool(*args)
-    yield 1.0
-
-
 def body_yz(frame):
     scene, rig = bpy.context.scene, bpy.data.objects["Rig"]
     scene.frame_set(frame)
@@ -129,7 +117,7 @@ def _live():
     height = window.height
     checks["on A"] = body_yz(24)
     checks["strokes before"] = strokes(gp)
-    yield from pen(on_screen(arc_b(), region, height))
+    yield from G.pen(on_screen(arc_b(), region, height))
     gp = bpy.data.objects["Stroke"]
     checks["strokes after"] = strokes(gp)
     drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
@@ -145,7 +133,7 @@ def _live():
     pen_ready(gp)
     yield 1.0
     short = np.column_stack([np.zeros(8), np.linspace(-0.6, 0.6, 8), np.full(8, -1.0)])
-    yield from pen(on_screen(short, region, height))
+    yield from G.pen(on_screen(short, region, height))
     checks["strokes short"] = strokes(bpy.data.objects["Stroke"])
     checks["short"] = body_yz(24)
     checks["live error"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
@@ -155,7 +143,7 @@ def _live():
     bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live = False
     pen_ready(bpy.data.objects["Stroke"])  # (undo reloaded the data)
     yield 1.0
-    yield from pen(on_screen(arc_b(), region, height))
+    yield from G.pen(on_screen(arc_b(), region, height))
     checks["strokes not live"] = strokes(bpy.data.objects["Stroke"])
     checks["not live"] = body_yz(24)
     with G.in_view():

@@ -150,6 +150,7 @@ def shots_dir():
 def screenshot(name):
     """The whole X screen as Blender drew it (ImageMagick's import), kept in the test's tmp dir and read
     back: pixels H x W x 3 (uint8), row 0 at the top. Blender's window fills the screen."""
+    os.makedirs(shots_dir(), exist_ok=True)
     path = os.path.join(shots_dir(), f"{name.replace(' ', '-')}.png")
     subprocess.run(["import", "-window", "root", path], check=True, timeout=60, capture_output=True)
     image = bpy.data.images.load(path, check_existing=False)
@@ -199,3 +200,15 @@ def click(x, y, *button):
     yield from xdotool("mousemove", str(x), str(y))
     yield 0.3
     yield from xdotool("click", *(button or ("1",)))
+
+
+def pen(points):
+    """A real stroke: button down, moves with the pen's pauses, up."""
+    yield from xdotool("mousemove", str(points[0][0] + 4), str(points[0][1] + 4))
+    yield 0.4
+    args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
+    for x, y in points[1:]:
+        args += ["sleep", "0.02", "mousemove", str(x), str(y)]
+    args += ["sleep", "0.05", "mouseup", "1"]
+    yield from xdotool(*args)
+    yield 1.0
