@@ -13,9 +13,9 @@ _modules = []
 
 
 def register():
-    from . import cli, gizmos, live, ops, props, quick, store, ui
+    from . import cli, gizmos, live, ops, props, quick, speed_ops, store, ui
 
-    _modules[:] = [store, props, ops, live, quick, ui, gizmos, cli]
+    _modules[:] = [store, props, ops, live, quick, speed_ops, ui, gizmos, cli]
     for module in _modules:
         module.register()
 

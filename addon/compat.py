@@ -85,6 +85,38 @@ def _last_stroke(obj, layer, gp_frame):
     return points_ls @ matrix[:3, :3].T + matrix[:3, 3], delta_time
 
 
+def drawing_points(drawing):
+    """A drawing's points in bulk: (positions N x 3 float64 in layer space, stroke offsets (S + 1
+    int32), selected N bool (a stroke selected as a whole selects its points), delta_time N
+    float64 or None when the drawing has no pen timing)."""
+    count = len(drawing.attributes["position"].data) if "position" in drawing.attributes else 0
+    positions = _get(drawing.attributes["position"].data, "vector", count, 3).astype(np.float64) if count \
+        else np.zeros((0, 3))
+    offsets = _get(drawing.curve_offsets, "value", len(drawing.curve_offsets), dtype=np.int32)
+    selected = np.zeros(count, bool)
+    sel = drawing.attributes.get(".selection")
+    if sel is not None and sel.data_type == 'BOOLEAN':
+        values = _get(sel.data, "value", len(sel.data), dtype=bool)
+        if sel.domain == 'POINT':
+            selected = values
+        elif sel.domain == 'CURVE':
+            selected = np.repeat(values, np.diff(offsets))
+    timing = drawing.attributes.get("delta_time")
+    delta_time = None
+    if timing is not None and timing.domain == 'POINT' and timing.data_type == 'FLOAT':
+        delta_time = _get(timing.data, "value", count).astype(np.float64)
+    return positions, offsets, selected, delta_time
+
+
+def set_delta_time(drawing, delta_time):
+    """Writes a drawing's pen timing (seconds since each stroke's first point), the attribute made
+    when missing."""
+    timing = drawing.attributes.get("delta_time")
+    if timing is None:
+        timing = drawing.attributes.new("delta_time", 'FLOAT', 'POINT')
+    timing.data.foreach_set("value", np.ascontiguousarray(delta_time, dtype=np.float32))
+
+
 def active_layer(obj, frame):
     """The layer a new motion's base is read from: the object's active layer (else its first),
     shown and unlocked, and the frame number of its keyframe shown at `frame` (the first keyframe

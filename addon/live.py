@@ -57,6 +57,30 @@ def _switching_base(gp_name, gp_layer):
     return out
 
 
+def rebake_live(context, gp_name, gp_layer, report):
+    """Bakes again every live motion that reads layer `gp_layer` of Grease Pencil object `gp_name`
+    (and makes it the base of those whose base is the other base role's layer: quick.py). A motion
+    that cannot use the strokes keeps its last keys: why goes to its Live message and to
+    report({'WARNING'}, ...). Returns the names of the motions baked."""
+    from . import operations
+    baked = []
+    switching = _switching_base(gp_name, gp_layer)
+    reading = [m for m in live_motions_reading(gp_name, gp_layer) if m not in switching]
+    for arm, name in reading + switching:
+        try:
+            if (arm, name) in switching:
+                operations.set_base(context, arm, name, gp_name, gp_layer=gp_layer, lines=BASE_ROLES[gp_layer])
+            else:
+                operations.rebake(context, arm, name)
+        except BakeError as exc:  # (the last good keys stay: a refused bake writes nothing)
+            arm.spacetime_sketch.motions[name].live_error = str(exc)
+            report({'WARNING'}, f"Live: motion {name!r} of {arm.name!r} kept its keys: {exc}")
+        else:
+            arm.spacetime_sketch.motions[name].live_error = ""
+            baked.append(name)
+    return baked
+
+
 class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
     """Bake again the live motions that read the Grease Pencil layer just drawn on (Draw (Live)'s
     second step)"""
@@ -66,22 +90,10 @@ class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO', 'INTERNAL'}
 
     def execute(self, context):
-        from . import operations
         gp = context.active_object
         if gp is None or gp.type != 'GREASEPENCIL' or gp.data.layers.active is None:
             return {'FINISHED'}
-        drawn = gp.data.layers.active.name
-        for arm, name in live_motions_reading(gp.name, drawn) + _switching_base(gp.name, drawn):
-            try:
-                if arm.spacetime_sketch.motions[name].layers[0].gp_layer != drawn:  # (a base by role: quick.py)
-                    operations.set_base(context, arm, name, gp.name, gp_layer=drawn, lines=BASE_ROLES[drawn])
-                else:
-                    operations.rebake(context, arm, name)
-            except BakeError as exc:  # (the last good keys stay: a refused bake writes nothing)
-                arm.spacetime_sketch.motions[name].live_error = str(exc)
-                self.report({'WARNING'}, f"Live: motion {name!r} of {arm.name!r} kept its keys: {exc}")
-            else:
-                arm.spacetime_sketch.motions[name].live_error = ""
+        rebake_live(context, gp.name, gp.data.layers.active.name, self.report)
         return {'FINISHED'}
 
 

@@ -185,6 +185,10 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         row.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
         row.operator("spacetime_sketch.bake_all", text="Bake All")
         layout.prop(motion, "live", icon='REC' if motion.live else 'PAUSE')
+        if context.mode == 'EDIT_GREASE_PENCIL':  # (the selected points of a stroke re-timed: speed_ops.py)
+            row = layout.row(align=True)
+            row.operator("spacetime_sketch.set_speed")
+            row.operator("spacetime_sketch.even_speed")
         if motion.live and motion.live_error:
             box = layout.box()
             box.label(text="Live kept the last keys:", icon='ERROR')
