@@ -436,3 +436,16 @@ class Channels:
 
     def all(self):
         return list(self._fcurves)
+
+
+# --- gpu ------------------------------------------------------------------------------------------
+
+def point_shader():
+    """The built-in shader for round-less points of one colour: 5.x's POINT_UNIFORM_COLOR; 4.3 has
+    none of that name, its UNIFORM_COLOR draws points (at gpu.state.point_size_set's size)."""
+    import gpu
+    try:
+        return gpu.shader.from_builtin('POINT_UNIFORM_COLOR')
+    except ValueError:
+        return gpu.shader.from_builtin('UNIFORM_COLOR')
+

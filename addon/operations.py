@@ -14,7 +14,7 @@ import math
 
 import bpy
 
-from . import compat, store
+from . import compat, overlay, store
 from . import motion as M
 from .chain import check_frames, resolve_body_line
 from .commit import check, commit, solve
@@ -148,6 +148,7 @@ def _bake(context, arm, motion, check_first=False):
     summary = commit(g, _start_main(g, secondaries, check_first))
     _bake_secondaries(context, arm, stored, secondaries, summary)
     store.write(arm, g.motion)
+    overlay.remember(g, summary)
     return summary
 
 
@@ -354,6 +355,7 @@ def rebake_all(context, armatures):
         summaries.append(commit(g, _start_main(g, secondaries, check_first=True)))
         _bake_secondaries(context, arm, m, secondaries, summaries[-1])
         store.write(arm, g.motion)
+        overlay.remember(g, summaries[-1])
     return summaries
 
 
@@ -618,6 +620,7 @@ def remove_motion(arm, name):
     """Removes a stored motion (its keys stay: they are ordinary keys)."""
     store.read_motion(arm, name)
     store.remove(arm, name)
+    overlay.forget(arm.name, name)
 
 
 def set_settings(context, arm, name, bake=True, frames=None, range_mode=None, start=None, camera=None, **settings):

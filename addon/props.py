@@ -18,6 +18,11 @@ def _is_camera(_self, obj):
     return obj.type == 'CAMERA'
 
 
+def _sync_overlay():
+    from . import overlay
+    overlay.sync()
+
+
 class SpacetimeSketchSettings(bpy.types.PropertyGroup):
     armature: bpy.props.PointerProperty(
         name="Armature", type=bpy.types.Object, poll=_is_armature,
@@ -37,6 +42,10 @@ class SpacetimeSketchSettings(bpy.types.PropertyGroup):
                                              description="The armature to copy the active motion to")
     copy_from: bpy.props.StringProperty(name="From", description="The copy's body line: the bone at its start")
     copy_to: bpy.props.StringProperty(name="To", description="The copy's body line: the bone at its end")
+    show_line: bpy.props.BoolProperty(
+        name="Show Line", default=True, update=lambda self, context: _sync_overlay(),
+        description="Draw baked motions' line of action at the current frame in the 3D view, with the path of "
+                    "its centre (a tick per frame, coloured by behaviour), contacts and over-sketched keys")
 
 
 classes = (SpacetimeSketchSettings,)

@@ -1,0 +1,238 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The line in the viewport (issue 14, point 3): a 3D view overlay drawn with Blender's gpu module.
+
+For each baked motion of a visible armature:
+- the line of action at the current frame (the line the body is matched to), over the rig;
+- the path of the line's centre of mass with one tick per frame, like Motion Paths (their spacing
+  shows the speed), each part coloured by its behaviour (path, bounce, roll); contacts marked;
+- over-sketched keys' intervals of influence along that path, and the key's own frame.
+
+What is drawn comes from the motion's last bake in this session (remember(), called by every bake:
+the panel, Live, the command line), in world space; nothing is stored in the file, and a motion not
+baked since the file was opened shows nothing until it is. The draw handler exists only while the
+overlay is on (Scene > Space-Time Sketch > Show Line, in the panel and in the viewport's Overlays
+popover): off, it costs nothing.
+
+Coordinate spaces: the core's targets are in each frame's camera view plane (x/-z, y/-z in camera
+space for a perspective camera; x, y for an orthographic one); they are lifted back into world space
+at the depth of the joint the solve put there, so the line sits on the rig and, through the camera,
+exactly where the line of action is.
+"""
+
+import bpy
+import numpy as np
+
+from . import compat
+
+# Colours (linear RGBA): the line of action, and the path per behaviour.
+LINE = (1.0, 0.45, 0.0, 1.0)
+BEHAVIOUR = {"path": (0.2, 0.6, 1.0, 1.0), "bounce": (0.2, 0.9, 0.3, 1.0), "roll": (0.8, 0.3, 1.0, 1.0)}
+KEY = (1.0, 0.9, 0.1, 1.0)
+CONTACT = (1.0, 0.15, 0.15, 1.0)
+
+_cache = {}      # (armature name, motion name) -> Shown
+_handle = None   # the SpaceView3D draw handler while the overlay is on
+
+
+class Shown:
+    """What the overlay draws of one motion, world space: per frame of `frames` the line of action
+    (F x J x 3) and its centre of mass (F x 3); per frame its behaviour; the contacts' frames; the
+    over-sketched keys' (frame, first, last)."""
+
+    def __init__(self, frames, line_ws, behaviours, contacts, keys):
+        self.frames, self.line_ws, self.behaviours = tuple(frames), line_ws, behaviours
+        seg = np.linalg.norm(np.diff(line_ws, axis=1), axis=2)  # (F, J - 1)
+        mid = 0.5 * (line_ws[:, 1:] + line_ws[:, :-1])
+        self.centre_ws = (mid * seg[:, :, None]).sum(axis=1) / np.maximum(seg.sum(axis=1), 1e-12)[:, None]
+        self.contacts, self.keys = contacts, keys
+        self.batches = None  # (made in the draw callback, where there is a GPU context)
+
+    def at(self, frame):
+        """The line of action at a scene frame (clamped to the motion's frames)."""
+        k = int(np.clip(round(frame) - self.frames[0], 0, len(self.line_ws) - 1))
+        return self.line_ws[k]
+
+
+def lift(targets_vp, joints_as, world_from_armature, world_from_camera, orthographic):
+    """The core's per-frame targets (F x J x 2, view plane) in world space (F x J x 3), each at the
+    camera-space depth of its solved joint (joints_as: F x J x 3, armature space)."""
+    targets_vp, joints_as = np.asarray(targets_vp, float), np.asarray(joints_as, float)
+    wa, wc = np.asarray(world_from_armature, float), np.asarray(world_from_camera, float)
+    joints_ws = np.einsum("fij,fkj->fki", wa[:, :3, :3], joints_as) + wa[:, None, :3, 3]
+    camera_from_world = np.linalg.inv(wc)
+    joints_cs = np.einsum("fij,fkj->fki", camera_from_world[:, :3, :3], joints_ws) + camera_from_world[:, None, :3, 3]
+    depth = -joints_cs[:, :, 2:3]
+    xy = targets_vp if orthographic else targets_vp * depth
+    p_cs = np.concatenate([xy, -depth], axis=2)
+    return np.einsum("fij,fkj->fki", wc[:, :3, :3], p_cs) + wc[:, None, :3, 3]
+
+
+def remember(gathered, summary):
+    """Keeps what the overlay draws of a motion just baked (gathered: gather.Gathered, summary: its
+    commit.BakeSummary)."""
+    if summary.targets_vp is None or summary.joints_as is None:
+        return
+    g, rig = gathered, gathered.rig
+    frames = summary.frames
+    count = frames[1] - frames[0] + 1
+    line_ws = lift(summary.targets_vp, summary.joints_as, rig["world_from_armature"], rig["world_from_camera"],
+                   rig["orthographic"])
+    behaviours = ["path"] * count
+    for part in summary.parts or []:
+        first, last = part["frames"]
+        for k in range(max(0, int(np.floor(first)) - frames[0]), min(count, int(np.ceil(last)) - frames[0] + 1)):
+            behaviours[k] = part["behavior"]
+    contacts = [float(c["frame"]) for c in summary.contacts or []]
+    keys = [(float(k["frame"]), float(k["interval"][0]), float(k["interval"][1])) for k in summary.sketched_keys or []]
+    _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys)
+    _redraw()
+
+
+def forget(arm_name=None, motion=None):
+    """Drops what is drawn of a motion (removed), an armature's, or everything (a file loaded)."""
+    for key in list(_cache):
+        if arm_name is None or (key[0] == arm_name and (motion is None or key[1] == motion)):
+            del _cache[key]
+    _redraw()
+
+
+def shown(arm_name, motion):
+    return _cache.get((arm_name, motion))
+
+
+def _redraw():
+    wm = getattr(bpy.context, "window_manager", None)
+    for window in (wm.windows if wm is not None else ()):
+        for area in window.screen.areas:
+            if area.type == 'VIEW_3D':
+                area.tag_redraw()
+
+
+def _visible(arm_name, motion):
+    arm = bpy.data.objects.get(arm_name)
+    if arm is None or arm.type != 'ARMATURE' or motion not in arm.spacetime_sketch.motions:
+        return False
+    try:
+        return arm.visible_get()
+    except RuntimeError:  # (not in the view layer)
+        return False
+
+
+def _batches(entry):
+    """The path's GPU batches, made once per bake: the path per behaviour, its ticks per behaviour,
+    the keys' intervals, the keys' and the contacts' points."""
+    from gpu_extras.batch import batch_for_shader
+    import gpu
+    line_shader = gpu.shader.from_builtin('POLYLINE_UNIFORM_COLOR')
+    point_shader = compat.point_shader()
+    out = []
+    frames = np.arange(entry.frames[0], entry.frames[1] + 1, dtype=float)
+    centre = entry.centre_ws.astype(np.float32)
+    for behaviour, colour in BEHAVIOUR.items():
+        mask = np.array([b == behaviour for b in entry.behaviours])
+        if not mask.any():
+            continue
+        idx = np.flatnonzero(mask[:-1] & mask[1:])
+        if len(idx):
+            segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
+            out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), colour, 2.0, None))
+        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": centre[mask]}), colour, None, 5.0))
+    for frame, first, last in entry.keys:
+        inside = (frames >= first) & (frames <= last)
+        idx = np.flatnonzero(inside[:-1] & inside[1:])
+        if len(idx):
+            segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
+            out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), KEY, 5.0, None))
+        at = centre[[int(np.clip(round(frame - entry.frames[0]), 0, len(centre) - 1))]]
+        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at}), KEY, None, 12.0))
+    if entry.contacts:
+        at = centre[[int(np.clip(round(c - entry.frames[0]), 0, len(centre) - 1)) for c in entry.contacts]]
+        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at}), CONTACT, None, 11.0))
+    return out
+
+
+def _draw():
+    import gpu
+    from gpu_extras.batch import batch_for_shader
+    context = bpy.context
+    if not context.scene.spacetime_sketch.show_line:
+        return
+    region = context.region
+    viewport = (region.width, region.height) if region is not None else (1, 1)
+    frame = context.scene.frame_current
+    gpu.state.blend_set('ALPHA')
+    gpu.state.depth_test_set('NONE')
+    line_shader = gpu.shader.from_builtin('POLYLINE_UNIFORM_COLOR')
+    for (arm_name, motion), entry in list(_cache.items()):
+        if not _visible(arm_name, motion):
+            continue
+        if entry.batches is None:
+            entry.batches = _batches(entry)
+        for shader, batch, colour, width, size in entry.batches:
+            shader.bind()
+            shader.uniform_float("color", colour)
+            if width is not None:
+                shader.uniform_float("viewportSize", viewport)
+                shader.uniform_float("lineWidth", width)
+            else:
+                gpu.state.point_size_set(size)
+            batch.draw(shader)
+        line = entry.at(frame).astype(np.float32)
+        batch = batch_for_shader(line_shader, 'LINE_STRIP', {"pos": line})
+        line_shader.bind()
+        line_shader.uniform_float("color", LINE)
+        line_shader.uniform_float("viewportSize", viewport)
+        line_shader.uniform_float("lineWidth", 4.0)
+        batch.draw(line_shader)
+    gpu.state.point_size_set(1.0)
+    gpu.state.blend_set('NONE')
+
+
+def sync(scene=None):
+    """The draw handler there exactly while some scene shows the line (none in background mode)."""
+    global _handle
+    if bpy.app.background:
+        return
+    wanted = any(s.spacetime_sketch.show_line for s in bpy.data.scenes)
+    if wanted and _handle is None:
+        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), 'WINDOW', 'POST_VIEW')
+    elif not wanted and _handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
+        _handle = None
+    _redraw()
+
+
+def active():
+    """Whether the draw handler is installed (for tests: none while the overlay is off)."""
+    return _handle is not None
+
+
+@bpy.app.handlers.persistent
+def _loaded(_):
+    forget()
+    sync()
+
+
+def _overlay_popover(self, context):
+    layout = self.layout
+    layout.label(text="Space-Time Sketch")
+    layout.prop(context.scene.spacetime_sketch, "show_line")
+
+
+def register():
+    bpy.app.handlers.load_post.append(_loaded)
+    bpy.types.VIEW3D_PT_overlay.append(_overlay_popover)
+    bpy.app.timers.register(sync, first_interval=0.0)  # (after the file's scenes are readable)
+
+
+def unregister():
+    global _handle
+    if bpy.app.timers.is_registered(sync):
+        bpy.app.timers.unregister(sync)
+    bpy.types.VIEW3D_PT_overlay.remove(_overlay_popover)
+    if _loaded in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_loaded)
+    if _handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
+        _handle = None
+    _cache.clear()

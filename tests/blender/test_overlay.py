@@ -1,0 +1,81 @@
+"""The line in the viewport (issue 14, point 3), headless in both Blenders: what the overlay draws,
+in world space, from a motion's bake. The pixels are checked in gui_test_overlay.py."""
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+import rig_util as R
+import sketch_util as S
+
+overlay = U.addon("overlay")
+
+
+@pytest.mark.parametrize("camera", ["orthographic", "perspective"])
+def test_the_line_drawn_is_the_line_of_action_seen_through_the_camera_and_on_the_rig(camera):
+    scene, cam, arm, summary = S.build(camera=camera)
+    shown = overlay.shown("Rig", S.MOTION)
+    assert shown is not None and shown.frames == tuple(summary.frames)
+    first = summary.frames[0]
+    ortho = cam.data.type == 'ORTHO'
+    for frame in (first, 14, 27, summary.frames[1]):  # (the motion: frames 1-41)
+        line_ws = shown.at(frame)
+        # Through the bake's camera it is the line the body is matched to (the core's targets)...
+        evaluation = R.evaluate_frames(scene, arm, cam, [frame])
+        seen = R.to_view_plane(evaluation["world_from_camera"][0], line_ws, ortho)
+        np.testing.assert_allclose(seen, summary.targets_vp[frame - first], atol=1e-6)
+        # ... and it lies on the rig: at each solved joint's depth, so on the joint where it is reached.
+        joints_ws = U.evaluated_joints_ws(scene, arm, S.CHAIN, frame)
+        assert np.linalg.norm(line_ws - joints_ws, axis=1).max() < 1e-3 * R.polyline_length(joints_ws)
+
+
+def test_the_path_has_a_tick_per_frame_coloured_by_behaviour_with_contacts_and_keys():
+    points, delta_time = U.recorded_stroke("hops2_steady")
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = 1, 120
+    U.add_camera(orthographic=True)
+    U.add_stroke("Stroke", points, delta_time)
+    U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0), (0, 1.2, 0)])
+    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    shown = overlay.shown("Rig", "b0-b3")
+    count = summary.frames[1] - summary.frames[0] + 1
+    assert shown.centre_ws.shape == (count, 3) and len(shown.behaviours) == count
+    assert "bounce" in shown.behaviours
+    for part in summary.parts:  # each frame of a part drawn in its behaviour's colour
+        a, b = (int(np.ceil(part["frames"][0])), int(np.floor(part["frames"][1])))
+        assert {shown.behaviours[f - summary.frames[0]] for f in range(a, b + 1)} == {part["behavior"]}, part
+    assert shown.contacts == [float(c["frame"]) for c in summary.contacts] and len(shown.contacts) >= 2
+    # The ticks are the line's centre of mass at each frame.
+    for frame in (10, 40, 80):
+        line = shown.at(frame)
+        seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        centre = ((line[1:] + line[:-1]) * 0.5 * seg[:, None]).sum(axis=0) / seg.sum()
+        np.testing.assert_allclose(shown.centre_ws[frame - summary.frames[0]], centre, atol=1e-9)
+    # An over-sketched key: its frame and interval are kept for drawing.
+    S.draw("Sketch", "Over", 60, S.hump(y0=-1.0, y1=1.0, z=0.5, height=0.4))
+    resolved = U.addon("operations").add_key(bpy.context, bpy.data.objects["Rig"], "b0-b3", "Sketch", "Over", 60,
+                                            interval=(50, 70)).sketched_keys
+    assert overlay.shown("Rig", "b0-b3").keys == [(60.0, 50.0, 70.0)] == [
+        (k["frame"], *k["interval"]) for k in resolved]
+
+
+def test_a_removed_motion_is_no_longer_drawn_and_background_mode_has_no_handler():
+    S.build()
+    assert overlay.shown("Rig", S.MOTION) is not None
+    U.addon("operations").remove_motion(bpy.data.objects["Rig"], S.MOTION)
+    assert overlay.shown("Rig", S.MOTION) is None
+    assert not overlay.active()  # (no 3D view to draw in)
+
+
+def test_lift_puts_view_plane_points_back_at_their_depth():
+    rng = np.random.default_rng(3)
+    wc = np.eye(4)[None].repeat(2, axis=0)
+    wc[1, :3, 3] = (1.0, -2.0, 5.0)
+    wa = np.eye(4)[None].repeat(2, axis=0)
+    joints_as = rng.uniform(-1, 1, (2, 5, 3)) + np.array([0.0, 0.0, -8.0])
+    for ortho in (False, True):
+        joints_ws = joints_as + wa[:, None, :3, 3]
+        cs = joints_ws - wc[:, None, :3, 3]
+        vp = cs[:, :, :2] if ortho else cs[:, :, :2] / -cs[:, :, 2:3]
+        np.testing.assert_allclose(overlay.lift(vp, joints_as, wa, wc, ortho), joints_ws, atol=1e-12)
