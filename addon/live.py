@@ -18,10 +18,6 @@ import bpy
 from .errors import BakeError
 from .quick import BASE_ROLES
 
-# (only the keymap whose poll needs a brush: in 4.3 as Debian ships it, with no brush assets, the
-# brush stroke would crash Blender from the Paint Mode keymap)
-KEYMAPS = ("Grease Pencil Brush Stroke",)
-_keymap_items = []
 
 
 def live_motions_reading(gp_name, gp_layer):
@@ -57,16 +53,19 @@ def _switching_base(gp_name, gp_layer):
     return out
 
 
-def rebake_live(context, gp_name, gp_layer, report):
+def rebake_live(context, gp_name, gp_layer, report, skip=()):
     """Bakes again every live motion that reads layer `gp_layer` of Grease Pencil object `gp_name`
     (and makes it the base of those whose base is the other base role's layer: quick.py). A motion
     that cannot use the strokes keeps its last keys: why goes to its Live message and to
-    report({'WARNING'}, ...). Returns the names of the motions baked."""
+    report({'WARNING'}, ...). Motions in `skip` ((armature name, motion name)) are left alone.
+    Returns the (armature name, motion name) of those baked."""
     from . import operations
     baked = []
     switching = _switching_base(gp_name, gp_layer)
     reading = [m for m in live_motions_reading(gp_name, gp_layer) if m not in switching]
     for arm, name in reading + switching:
+        if (arm.name, name) in skip:  # (baked already for another layer it reads)
+            continue
         try:
             if (arm, name) in switching:
                 operations.set_base(context, arm, name, gp_name, gp_layer=gp_layer, lines=BASE_ROLES[gp_layer])
@@ -77,46 +76,115 @@ def rebake_live(context, gp_name, gp_layer, report):
             report({'WARNING'}, f"Live: motion {name!r} of {arm.name!r} kept its keys: {exc}")
         else:
             arm.spacetime_sketch.motions[name].live_error = ""
-            baked.append(name)
+            baked.append((arm.name, name))
     return baked
 
 
+def _scope_layers(context, scope):
+    """[(Grease Pencil object name, layer name)] a Live Re-bake looks at: the active object's active
+    layer (a stroke drawn), its every layer (points moved in edit mode), or every layer with a
+    selected keyframe in any Grease Pencil object (keyframes slid in the Dope Sheet)."""
+    if scope == 'KEYFRAMES':
+        return [(obj.name, layer.name) for obj in bpy.data.objects if obj.type == 'GREASEPENCIL'
+                for layer in obj.data.layers if any(f.select for f in layer.frames)]
+    gp = context.active_object
+    if gp is None or gp.type != 'GREASEPENCIL' or gp.data.layers.active is None:
+        return []
+    if scope == 'OBJECT':
+        return [(gp.name, layer.name) for layer in gp.data.layers]
+    return [(gp.name, gp.data.layers.active.name)]
+
+
 class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
-    """Bake again the live motions that read the Grease Pencil layer just drawn on (Draw (Live)'s
-    second step)"""
+    """Bake again the live motions that read the Grease Pencil layers just changed (the second step
+    of the Live macros)"""
 
     bl_idname = "spacetime_sketch.live_bake"
     bl_label = "Live Re-bake"
     bl_options = {'REGISTER', 'UNDO', 'INTERNAL'}
 
+    scope: bpy.props.EnumProperty(
+        name="Scope", default='LAYER',
+        items=[('LAYER', "Active Layer", "The layer just drawn on"),
+               ('OBJECT', "Object", "Every layer of the active Grease Pencil object (points moved)"),
+               ('KEYFRAMES', "Selected Keyframes", "Every layer with a selected keyframe (keyframes slid)")])
+
     def execute(self, context):
-        gp = context.active_object
-        if gp is None or gp.type != 'GREASEPENCIL' or gp.data.layers.active is None:
-            return {'FINISHED'}
-        rebake_live(context, gp.name, gp.data.layers.active.name, self.report)
+        done = set()
+        for gp_name, layer in _scope_layers(context, self.scope):
+            done.update(rebake_live(context, gp_name, layer, self.report, skip=done))
         return {'FINISHED'}
 
 
-class SPACETIME_SKETCH_OT_draw_live(bpy.types.Macro):
-    """Draw a stroke, then bake again the live motions that read its layer (one undo step)"""
+def _macro(idname, label, doc, first):
+    """A Live macro class: operator `first`, then Live Re-bake (one undo step)."""
+    return type(f"SPACETIME_SKETCH_OT_{idname}", (bpy.types.Macro,),
+                {"bl_idname": f"spacetime_sketch.{idname}", "bl_label": label, "__doc__": doc,
+                 "bl_options": {'REGISTER', 'UNDO'}, "first": first})
 
-    bl_idname = "spacetime_sketch.draw_live"
-    bl_label = "Draw (Live)"
-    bl_options = {'REGISTER', 'UNDO'}
+
+# (macro, its Live Re-bake's scope, [(keymap name, space type, key, ctrl, shift, the first step's properties)])
+MACROS = [
+    (_macro("draw_live", "Draw (Live)", "Draw a stroke, then bake again the live motions that read its layer "
+            "(one undo step)", "GREASE_PENCIL_OT_brush_stroke"), 'LAYER',
+     # (only the keymap whose poll needs a brush: in 4.3 as Debian ships it, with no brush assets,
+     # the brush stroke would crash Blender from the Paint Mode keymap; Ctrl and Shift: the brush's
+     # own variants, as the built-in items have them)
+     [("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', False, False, {}),
+      ("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', True, False, {}),
+      ("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', False, True, {})]),
+    (_macro("move_live", "Move (Live)", "Move the selected points, then bake again the live motions that read "
+            "their object's layers (one undo step)", "TRANSFORM_OT_translate"), 'OBJECT',
+     [("Grease Pencil Edit Mode", 'EMPTY', 'G', False, False, {})]),
+    (_macro("rotate_live", "Rotate (Live)", "Rotate the selected points, then bake again the live motions that "
+            "read their object's layers (one undo step)", "TRANSFORM_OT_rotate"), 'OBJECT',
+     [("Grease Pencil Edit Mode", 'EMPTY', 'R', False, False, {})]),
+    (_macro("scale_live", "Scale (Live)", "Scale the selected points, then bake again the live motions that read "
+            "their object's layers (one undo step)", "TRANSFORM_OT_resize"), 'OBJECT',
+     [("Grease Pencil Edit Mode", 'EMPTY', 'S', False, False, {})]),
+    (_macro("slide_live", "Slide Keyframes (Live)", "Slide the selected keyframes in time, then bake again the live "
+            "motions that read the layers of the selected Grease Pencil keyframes (one undo step)",
+            "TRANSFORM_OT_transform"), 'KEYFRAMES',
+     [("Dopesheet", 'DOPESHEET_EDITOR', 'G', False, False, {"mode": 'TIME_TRANSLATE'})]),
+]
+_keymap_items = []
+
+
+@bpy.app.handlers.persistent
+def _edit_undone(_scene):
+    """In Grease Pencil edit mode an undo step holds only the Grease Pencil data (a step of edit
+    mode's own undo system), not the keys a Live macro baked with it: after Ctrl+Z (or redo) there,
+    the live motions that read the object are baked again from the strokes restored, so that keys
+    and strokes agree (the keys are derived: the same strokes give the same keys, bit for bit)."""
+    context = bpy.context
+    gp = context.active_object
+    if context.mode != 'EDIT_GREASE_PENCIL' or gp is None or gp.type != 'GREASEPENCIL':
+        return
+    done = []
+    for layer in gp.data.layers:
+        done += rebake_live(context, gp.name, layer.name, lambda _kind, message: print(message), skip=done)
 
 
 def register():
+    bpy.app.handlers.undo_post.append(_edit_undone)
+    bpy.app.handlers.redo_post.append(_edit_undone)
     bpy.utils.register_class(SPACETIME_SKETCH_OT_live_bake)
-    bpy.utils.register_class(SPACETIME_SKETCH_OT_draw_live)
-    SPACETIME_SKETCH_OT_draw_live.define("GREASE_PENCIL_OT_brush_stroke")
-    SPACETIME_SKETCH_OT_draw_live.define("SPACETIME_SKETCH_OT_live_bake")
+    for macro, scope, _ in MACROS:
+        bpy.utils.register_class(macro)
+        macro.define(macro.first)
+        macro.define("SPACETIME_SKETCH_OT_live_bake").properties.scope = scope
     keyconfigs = bpy.context.window_manager.keyconfigs
     addon = keyconfigs.addon if keyconfigs is not None else None
     if addon is None:  # (background mode: no keymaps, nothing is drawn by hand)
         return
-    for name in KEYMAPS:
-        km = addon.keymaps.new(name=name, space_type='EMPTY', region_type='WINDOW')
-        _keymap_items.append((km, km.keymap_items.new(SPACETIME_SKETCH_OT_draw_live.bl_idname, 'LEFTMOUSE', 'PRESS')))
+    for macro, _, items in MACROS:
+        for name, space, key, ctrl, shift, props in items:
+            km = addon.keymaps.new(name=name, space_type=space, region_type='WINDOW')
+            kmi = km.keymap_items.new(macro.bl_idname, key, 'PRESS', ctrl=ctrl, shift=shift)
+            first = getattr(kmi.properties, macro.first, None)
+            for prop, value in props.items():
+                setattr(first, prop, value)
+            _keymap_items.append((km, kmi))
 
 
 def unregister():
@@ -126,5 +194,9 @@ def unregister():
         except (ReferenceError, RuntimeError):
             pass
     _keymap_items.clear()
-    bpy.utils.unregister_class(SPACETIME_SKETCH_OT_draw_live)
+    for macro, _, _ in reversed(MACROS):
+        bpy.utils.unregister_class(macro)
     bpy.utils.unregister_class(SPACETIME_SKETCH_OT_live_bake)
+    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
+        if _edit_undone in handlers:
+            handlers.remove(_edit_undone)

@@ -76,12 +76,14 @@ class _Retime(bpy.types.Operator):
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         gp = context.active_object
-        baked = [name for layer in layers for name in rebake_live(context, gp.name, layer, self.report)]
+        baked = []
+        for layer in layers:
+            baked += rebake_live(context, gp.name, layer, self.report, skip=baked)
         words = [f"{self.what} on {points} points of {strokes} stroke{'s' if strokes != 1 else ''}"]
         if given:
             words.append(f"{given} stroke{'s' if given != 1 else ''} without pen timing given an even one first")
         if baked:
-            words.append(f"re-baked {', '.join(repr(n) for n in baked)}")
+            words.append(f"re-baked {', '.join(repr(name) for _, name in baked)}")
         self.report({'INFO'}, "; ".join(words))
         return {'FINISHED'}
 

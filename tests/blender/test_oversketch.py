@@ -264,6 +264,35 @@ def test_sliding_the_keyframe_moves_the_pose_and_the_key_keeps_its_settings():
     assert np.abs(new[14] - old[14]).max() > 0.05 * length  # it did move
 
 
+def test_a_live_motion_follows_its_keyframe_slid_in_the_dope_sheet():
+    # (issue 14 point 1: Slide Keyframes (Live) is the Dope Sheet's G then this Live Re-bake; the
+    # GUI test gui_test_live_edits.py presses G there)
+    frames = list(range(FIRST, LAST + 1))
+    scene, cam, arm, _ = build("still")
+    add_key(arm, 15, hump(y0=-2, y1=2.2, z=0.0), interval=(11, 22))
+    arm.spacetime_sketch.motions[MOTION].live = True
+    old = motion_px(scene, cam, arm, frames)
+    sketch = bpy.data.objects["Sketch"]
+    for obj in bpy.data.objects:  # (only the slid keyframe selected, as the Dope Sheet leaves it)
+        if obj.type == 'GREASEPENCIL':
+            for layer in obj.data.layers:
+                for f in layer.frames:
+                    f.select = False
+    layer = sketch.data.layers["Over"]
+    layer.frames.move(15, 20)
+    next(f for f in layer.frames if f.frame_number == 20).select = True
+    assert bpy.ops.spacetime_sketch.live_bake(scope='KEYFRAMES') == {'FINISHED'}
+    new = motion_px(scene, cam, arm, frames)
+    length = arc_fractions(old[14])[1]
+    np.testing.assert_allclose(new[5:], old[:-5], atol=1e-5 * length, rtol=0)  # the pose moved by 5 frames
+    # Nothing selected on the motion's layers: nothing baked (the keys stay, even if stale).
+    layer.frames.move(20, 25)
+    for f in layer.frames:
+        f.select = False
+    assert bpy.ops.spacetime_sketch.live_bake(scope='KEYFRAMES') == {'FINISHED'}
+    np.testing.assert_allclose(motion_px(scene, cam, arm, frames), new, atol=1e-9, rtol=0)
+
+
 def test_sliding_a_key_on_a_moving_motion_moves_its_interval():
     scene, cam, arm, _ = build()
     without = U.all_keys(arm)
