@@ -148,17 +148,16 @@ def remove_grease_pencil_data(data):
 def ensure_draw_brush(context):
     """Draw mode's brush: Debian's 4.3 ships no brush assets, so the draw tool has no brush and
     draws nothing; then a Pen brush is made, marked as a local asset and activated (the way
-    blender-live.md verified; activated only with a window). Returns whether one was made. In draw mode."""
+    blender-live.md verified; not in background mode). Returns whether one was made. In draw mode."""
     paint = context.scene.tool_settings.gpencil_paint
-    if paint.brush is not None:
+    if paint.brush is not None or bpy.app.background:  # (nothing is drawn by hand there; asset_mark crashed 4.3)
         return False
     brush = bpy.data.brushes.new("Pen", mode='PAINT_GREASE_PENCIL')
     bpy.data.brushes.create_gpencil_data(brush)
     paint.brush = brush
     brush.asset_mark()
-    if not bpy.app.background:  # (activating an asset crashed 4.3 in background mode)
-        bpy.ops.brush.asset_activate(asset_library_type='LOCAL', relative_asset_identifier=f"Brush/{brush.name}")
-        bpy.ops.wm.tool_set_by_id(name="builtin.brush")
+    bpy.ops.brush.asset_activate(asset_library_type='LOCAL', relative_asset_identifier=f"Brush/{brush.name}")
+    bpy.ops.wm.tool_set_by_id(name="builtin.brush")
     return True
 
 
