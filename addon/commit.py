@@ -95,6 +95,16 @@ class BakeSummary:
             text += f"; set {self._SETTING_WORDS.get(setting, setting)} on {len(names)} bone{'s' if len(names) != 1 else ''}"
         return text
 
+    def status_line(self, what=""):
+        """The status bar's line (a warning when the strokes have one): `what` was done (or short_line()
+        without it), then the first warning in a few words; the full warnings are in line()."""
+        if not self.warnings:
+            return (f"{what}; " if what else "") + self.short_line()
+        shorts = list(dict.fromkeys(getattr(w, "short", w) for w in self.warnings))
+        more = f"+{len(shorts) - 1} more, " if len(shorts) > 1 else ""
+        head = what or f"Baked {self.motion!r}: {self.keys:,} keys"
+        return f"{head}. Warning: {shorts[0]} ({more}see Info)"
+
     def line(self):
         text = (f"baked motion {self.motion!r}: {len(self.chain)} bone{'s' if len(self.chain) != 1 else ''} "
                 f"({self.chain[0]}..{self.chain[-1]}) of {self.armature!r} along {self.stroke!r} "

@@ -178,10 +178,21 @@ def check_in_front(cam, world_from_camera, frame_numbers, points_ws, what):
 FORESHORTENED_DEGREES = 30.0
 
 
-def view_warnings(scene, cam, world_from_camera, points_ws, what, frame_numbers):
+class ViewWarning(str):
+    """A view warning: the full line (the str itself: the Info editor, the command line, --report)
+    and `short`, the same in a few words for the status bar."""
+
+    def __new__(cls, line, short=""):
+        self = super().__new__(cls, line)
+        self.short = short or line
+        return self
+
+
+def view_warnings(scene, cam, world_from_camera, points_ws, what, frame_numbers, noun="the stroke"):
     """What is wrong with a stroke as the bake's camera sees it, in one line each (the bake still
     runs): drawn on a plane far from facing the camera, or partly outside the camera's frame.
-    world_from_camera: F x 4 x 4 (scale removed), one per frame of frame_numbers."""
+    world_from_camera: F x 4 x 4 (scale removed), one per frame of frame_numbers. Each a ViewWarning,
+    its short form naming the stroke as `noun`."""
     out = []
     points = np.asarray(points_ws, dtype=np.float64)
     if len(points) < 2:
@@ -201,8 +212,9 @@ def view_warnings(scene, cam, world_from_camera, points_ws, what, frame_numbers)
     else:
         angle = 0.0
     if angle > FORESHORTENED_DEGREES:
-        out.append(f"{what} is drawn on a plane turned {angle:.0f} degrees away from camera {cam.name!r}, which sees "
-                   "it foreshortened: draw it looking through the camera (Look Through Camera in the panel)")
+        out.append(ViewWarning(f"{what} is drawn on a plane turned {angle:.0f} degrees away from camera {cam.name!r}, "
+                               "which sees it foreshortened: draw it looking through the camera (Look Through Camera "
+                               "in the panel)", f"{noun} is foreshortened from the camera"))
     # Inside the camera's frame (its view frame, shift and sensor fit included), at the first, middle
     # and last frames.
     corners = np.array([tuple(c) for c in cam.data.view_frame(scene=scene)])
@@ -219,8 +231,9 @@ def view_warnings(scene, cam, world_from_camera, points_ws, what, frame_numbers)
             xy = p_cs[:, :2] * (depth / z)[:, None]
         outside = ~((xy >= lo) & (xy <= hi)).all(axis=1)
         if outside.any():
-            out.append(f"{int(outside.sum())} of the {len(points)} points of {what} lie outside camera {cam.name!r}'s "
-                       f"frame at frame {list(frame_numbers)[k]}: the body will leave the shot there")
+            out.append(ViewWarning(f"{int(outside.sum())} of the {len(points)} points of {what} lie outside camera "
+                                   f"{cam.name!r}'s frame at frame {list(frame_numbers)[k]}: the body will leave the "
+                                   "shot there", f"{noun} leaves the camera's frame"))
             break
     return out
 
@@ -523,7 +536,7 @@ def gather(context, motion, arm, known_poses=None):
         warnings = []
         for (frame, points), camera_ws in zip(keys, key_cameras):
             warnings += view_warnings(scene, cam, camera_ws[None], points, f"the key line at frame {frame} of {gp.name!r}",
-                                      [frame])
+                                      [frame], noun="a key line")
         points_count = sum(len(p) for _, p in keys)
         where = (f"layer {gp_layer.name!r}, {len(keys)} key line{'s' if len(keys) != 1 else ''} at frames "
                  + ", ".join(str(int(f)) for f in key_frames))
@@ -609,7 +622,8 @@ def gather(context, motion, arm, known_poses=None):
             check_in_front(cam, camera_ws[None], [key.frame], points_ws,
                            f"the key at frame {key.frame} of {where_layer}")
             warnings += view_warnings(scene, cam, camera_ws[None], points_ws,
-                                      f"the key at frame {key.frame} of {where_layer}", [key.frame])
+                                      f"the key at frame {key.frame} of {where_layer}", [key.frame],
+                                      noun="an over-sketched key")
             entry = {"t": time_of(key.frame), "time": "given" if key.time == "frame" else "curve",
                      "points_ws": points_ws, "world_from_camera": camera_ws, "relative": key.relative,
                      "before": None if key.before is None else key.before / span,
@@ -685,7 +699,7 @@ def _wave_entry(scene, cam, motion, layer, frames, warnings):
                         "needed")
     camera_ws = world_matrices(scene, [frame], cam)[0][0]
     check_in_front(cam, camera_ws[None], [frame], points_ws, where)
-    warnings += view_warnings(scene, cam, camera_ws[None], points_ws, where, [frame])
+    warnings += view_warnings(scene, cam, camera_ws[None], points_ws, where, [frame], noun="the wave")
     w = layer.wave
     entry = {"kind": "wave", "points_ws": points_ws, "world_from_camera": camera_ws,
              "cycles": float(M.wave_cycles(w, frames)), "travel": w.travel.replace("-", "_"),

@@ -30,21 +30,21 @@ def active_motion(context):
 
 
 class Baked:
-    """What an operator that baked says: the full line (summary.line(), with `what` done first) to
-    the Info editor, then a short line that fits the status bar, in the interface's words; with a
-    warning about the strokes, that line is a warning."""
+    """What an operator that baked says: the full line (summary.line(), with `what` done first, its
+    warnings whole) to the Info editor, then a short line that fits the status bar, in the
+    interface's words; with a warning about the strokes, that line is a warning in a few words."""
 
     def __init__(self, summary, what=""):
         self.summary, self.what = summary, what
 
+    def status(self):
+        """The status bar's line (BakeSummary.status_line: the warning in a few words, see Info)."""
+        return self.summary.status_line(self.what[:1].upper() + self.what[1:])
+
     def report(self, op):
         prefix = f"{self.what}; " if self.what else ""
         op.report({'INFO'}, prefix + self.summary.line())
-        short = (self.what[:1].upper() + self.what[1:] + "; " if self.what else "") + self.summary.short_line()
-        if self.summary.warnings:
-            op.report({'WARNING'}, f"{short}. Warning: {self.summary.warnings[0]}")
-        else:
-            op.report({'INFO'}, short)
+        op.report({'WARNING'} if self.summary.warnings else {'INFO'}, self.status())
 
 
 class _Operation(bpy.types.Operator):

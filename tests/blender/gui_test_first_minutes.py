@@ -1,10 +1,16 @@
-"""In Blender's GUI: what a newcomer sees in the first minutes (issue 11, points 2, 4, 5). From the
-default scene (its camera looking at the origin at an angle), a stroke drawn for real (xdotool's
-pen) in front view: the panel shows which stroke will be baked and warns that the camera sees it
-foreshortened (a red box around Look Through Camera); Bake warns in the status bar. Look Through
-Camera: the 3D view is the camera view and Grease Pencil draws facing it; a stroke drawn for real
-there bakes without a warning, and the status bar shows the short success line (its width on
-screen is the short line's, not the full one's). Every label the panel draws fits the sidebar.
+"""In Blender's GUI: what a newcomer sees in the first minutes (issue 11, points 2, 4, 5, 7). From
+the default scene (its camera looking at the origin at an angle), a stroke drawn for real (xdotool's
+pen, in both Blenders: 4.3, which Debian ships without brush assets, given its Pen brush first as
+the add-on does) in front view: the panel shows which stroke will be baked, that the bake sets
+Inherit Scale: None, and warns that the camera sees it foreshortened (a red box around Look Through
+Camera); Bake warns in the status bar in a few words (its width on screen is the short warning
+line's), the whole warning in the Info editor. Look Through Camera: the 3D view is the camera view
+and Grease Pencil draws facing it; a stroke drawn for real there is not warned about until the
+camera zooms in (the panel: it leaves the camera's frame), bakes without a warning, and the status
+bar shows the short success line (its width on screen is the short line's, not the full one's,
+which is in the Info editor). The Settings sub-panel groups its settings under Line, Timing, Bones
+and Keys; More Settings, opened by a real click on its header, holds the rare ones. Every label the
+panel and those sub-panels draw fits the sidebar.
 
 live() runs first, with Blender's event loop; screenshots are kept in the test's tmp dir under
 screenshots/ and read back; the tests check what it saw."""
@@ -25,6 +31,7 @@ from gui_util import click, crop, in_view, park, press, screenshot, to_screen, v
 ops = U.addon("ops")
 
 PANEL = "SPACETIME_SKETCH_PT_bake"
+SETTINGS, MORE = "SPACETIME_SKETCH_PT_settings", "SPACETIME_SKETCH_PT_more_settings"
 LIVE = {"error": None, "checks": {}}
 
 
@@ -32,7 +39,9 @@ LIVE = {"error": None, "checks": {}}
 
 class _Recorder(G.LayoutRecorder):
     """A UILayout passed through to the real one, recording the labels drawn: (kind, text, split),
-    kind "label" or "prop" (a property's label, drawn in the split's label column when split)."""
+    kind "label", "prop" (a property's label, drawn in the split's label column when split; a row's
+    or column's heading likewise), "check" (a checkbox's label: beside it, in the split's field
+    column when split), "button" or "placeholder"."""
 
     drop = set()  # operators not drawn (to find a button on screen: what changes without it)
 
@@ -43,14 +52,18 @@ class _Recorder(G.LayoutRecorder):
         split = self._layout.use_property_split
         if kw.get("placeholder"):
             self._seen.append(("placeholder", kw["placeholder"], split))
+        if kw.get("heading"):
+            self._seen.append(("prop", kw["heading"], split))
         if name == "label":
             self._seen.append(("label", kw.get("text", args[0] if args else ""), False))
         elif name in ("prop", "prop_search") and len(args) >= 2:
             text = kw.get("text")
+            rna = args[0].bl_rna.properties[args[1]]
             if text is None:
-                text = args[0].bl_rna.properties[args[1]].name
+                text = rna.name
+            check = name == "prop" and rna.type == 'BOOLEAN' and not kw.get("icon") and not kw.get("toggle")
             if text:
-                self._seen.append(("prop", text, split))
+                self._seen.append(("check" if check else "prop", text, split))
         elif name == "operator":
             self._seen.append(("button", kw.get("text") or _op_label(args[0]), False))
 
@@ -149,11 +162,17 @@ def build():
 
 
 def draw_stroke(points):
-    """A real stroke: in Grease Pencil draw mode, xdotool's button down, moves, up (screen pixels)."""
+    """A real stroke: in Grease Pencil draw mode, xdotool's button down, moves, up (screen pixels).
+    Draw mode's brush set up first as the add-on does (compat.ensure_draw_brush: Debian's 4.3 ships
+    no brush assets, and its draw tool has no brush then). The pen must draw it: no stroke added
+    otherwise (live() stops, naming it)."""
     with in_view():
         if bpy.context.mode != 'PAINT_GREASE_PENCIL':
             bpy.ops.object.mode_set(mode='PAINT_GREASE_PENCIL')
+        made = U.addon("compat").ensure_draw_brush(bpy.context)
         bpy.ops.wm.tool_set_by_id(name="builtin.brush")  # the Draw tool (4.3 may start with another)
+    brush = bpy.context.scene.tool_settings.gpencil_paint.brush
+    LIVE["checks"].setdefault("brushes", []).append((brush.name if brush is not None else None, made))
     yield 1.0
     # The pointer into the view first (the tool's cursor and brush take it up before the press).
     yield from xdotool("mousemove", str(points[0][0] + 5), str(points[0][1] + 5))
@@ -166,11 +185,11 @@ def draw_stroke(points):
     before = _stroke_count(gp)
     yield from xdotool(*args)
     yield 0.5
-    if _stroke_count(gp) == before:
-        # 4.3 under Xvfb draws nothing from xdotool's pen (5.2 does): the stroke the pen would have
-        # left, its screen points put on the drawing plane (facing the view, through the origin).
-        LIVE["checks"].setdefault("drawn from a script", []).append(bpy.app.version_string)
-        _draw_as_the_pen(gp, points)
+    after = _stroke_count(gp)
+    LIVE["checks"].setdefault("pen", []).append((before, after))
+    if after != before + 1:
+        raise AssertionError(f"the pen drew {after - before} strokes in Blender {bpy.app.version_string} "
+                             f"(1 expected; brush {LIVE['checks']['brushes'][-1]})")
     with in_view():
         bpy.ops.object.mode_set(mode='OBJECT')
     yield 0.3
@@ -180,19 +199,6 @@ def _stroke_count(gp):
     layer = gp.data.layers.active
     frame = next((f for f in layer.frames if f.frame_number == 1), None)
     return 0 if frame is None or frame.drawing is None else len(frame.drawing.strokes)
-
-
-def _draw_as_the_pen(gp, points):
-    from bpy_extras.view3d_utils import region_2d_to_location_3d
-    window, _, region = view3d()
-    height = window.height
-    rv3d = region.data
-    world = []
-    for x, y in points:
-        rx, ry = x - window.x - region.x, (height - y) - window.y - region.y
-        world.append(tuple(region_2d_to_location_3d(region, rv3d, (rx, ry), gp.matrix_world.translation)))
-    drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
-    G.add_stroke_to(drawing, world)
 
 
 def arc_on_screen(region, height, box=None, n=30):
@@ -247,6 +253,74 @@ def click_bake(drawn, bar, settle, baked):
         LIVE["checks"]["bake clicks retried"] += 1
 
 
+def info_editor_reports():
+    """What the Info editor lists (every report of the window manager's): the Properties editor
+    turned into an Info editor for a moment, its reports selected and copied (Ctrl+C there), read
+    back from the clipboard."""
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == 'PROPERTIES')
+    area.type = 'INFO'
+    try:
+        region = next(r for r in area.regions if r.type == 'WINDOW')
+        with bpy.context.temp_override(window=window, area=area, region=region):
+            bpy.context.window_manager.clipboard = ""
+            assert bpy.ops.info.select_all(action='SELECT') == {'FINISHED'}
+            assert bpy.ops.info.report_copy() == {'FINISHED'}
+        return bpy.context.window_manager.clipboard.splitlines()
+    finally:
+        area.type = 'PROPERTIES'
+
+
+def _header(bar, settle, name):
+    """Where a sub-panel's header is drawn: the sidebar drawn without it (its poll patched to say no)
+    differs from its header down. Returns (top, bottom) of its label's line, from the region's top."""
+    cls = getattr(bpy.types, name)
+    yield from settle()
+    shown = crop(screenshot(f"{name}-to-locate"), bar)
+    cls.poll = classmethod(lambda cls, context: False)
+    try:
+        yield from settle()
+        hidden = crop(screenshot(f"{name}-hidden"), bar)
+    finally:
+        del cls.poll  # the sub-panels' own again
+    rows = np.flatnonzero((shown[:, :-40] != hidden[:, :-40]).any(axis=(1, 2)))
+    assert len(rows), f"the header of {name} is not drawn"
+    breaks = np.flatnonzero(np.diff(rows) > 1)
+    line = rows[:breaks[0] + 1] if len(breaks) else rows
+    assert line[-1] - line[0] < 30 and line[-1] < bar.height - 4, (name, line)
+    return int(line[0]), int(line[-1])
+
+
+def open_more_settings(drawn, bar, settle):
+    """More Settings (closed at first) opened by a real click on its header. To bring its header into
+    the sidebar's height, Layers and Settings above it are drawn empty meanwhile (their headers stay;
+    screenshots then show Settings, and More Settings open). Returns how many times More Settings
+    was drawn just before and just after the click."""
+    blanked = [getattr(bpy.types, name) for name in ("SPACETIME_SKETCH_PT_layers", SETTINGS)]
+    saved = [cls.draw for cls in blanked]
+    try:
+        blanked[0].draw = lambda self, context: None
+        yield from settle()
+        screenshot("8-settings")  # (Settings under the Layers header)
+        blanked[1].draw = lambda self, context: None
+        top, bottom = yield from _header(bar, settle, MORE)
+        yield from settle()
+        closed = drawn.calls[MORE]
+        height = bpy.context.window_manager.windows[0].height
+        x, y = to_screen(bar, bar.width // 2, (top + bottom) // 2, height)
+        yield from click(x, y)
+        yield 0.5
+        yield from park()
+        yield from settle()
+        screenshot("8-more-settings-open")
+        opened = drawn.calls[MORE]
+    finally:
+        for cls, draw in zip(blanked, saved):
+            cls.draw = draw
+    yield from settle()
+    return closed, opened
+
+
 def last_stroke_points(gp):
     layer = gp.data.layers.active
     drawing = next(f for f in layer.frames if f.frame_number == 1).drawing
@@ -270,7 +344,7 @@ def live():
     original = ops.Baked.report
 
     def report(self, op):  # what the bake said: kept for the tests, then said
-        reports.append({"short": self.summary.short_line(), "full": self.summary.line(),
+        reports.append({"short": self.summary.short_line(), "full": self.summary.line(), "status": self.status(),
                         "warnings": list(self.summary.warnings)})
         return original(self, op)
     ops.Baked.report = report
@@ -331,6 +405,8 @@ def _live(drawn, reports):
     checks["bake 1 report"] = dict(reports[-1]) if reports else None
     checks["bake 1 status"] = changed_columns(before_bake, status_bar(shot))
     checks["bake 1 status pixels"] = status_bar(shot)
+    checks["status width"] = status_bar(shot).shape[1]
+    checks["info 1"] = info_editor_reports()
     yield from settle()
     shot = screenshot("3-the-motion")
     checks["motion"] = {"seen": list(drawn.seen[PANEL]), "red": red_pixels(crop(shot, bar)),
@@ -363,6 +439,17 @@ def _live(drawn, reports):
     strokes, points = last_stroke_points(gp)
     checks["camera"] = {"strokes": strokes, "points": points, "seen": list(drawn.seen[PANEL]),
                         "red": red_pixels(crop(shot, bar)), "errors": list(drawn.errors)}
+    # The camera zoomed in (four times the focal length): the stroke leaves its frame, the panel says so.
+    lens = bpy.context.scene.camera.data.lens
+    bpy.context.scene.camera.data.lens = 4.0 * lens
+    try:
+        yield from settle()
+        shot = screenshot("5-zoomed-in-the-stroke-leaves-the-frame")
+        checks["out of frame"] = {"seen": list(drawn.seen[PANEL]), "red": red_pixels(crop(shot, bar)),
+                                  "errors": list(drawn.errors)}
+    finally:
+        bpy.context.scene.camera.data.lens = lens
+    yield from settle()
     yield 6.0  # the first bake's report faded
     shot = screenshot("6-before-the-second-bake")
     before_bake = status_bar(shot)
@@ -372,7 +459,13 @@ def _live(drawn, reports):
     shot = screenshot("7-baked")
     checks["bake 2 report"] = dict(reports[-1]) if len(reports) > 1 else None
     checks["bake 2 status"] = changed_columns(before_bake, status_bar(shot))
-    checks["status width"] = status_bar(shot).shape[1]
+    checks["info 2"] = info_editor_reports()
+    # 5. The Settings sub-panel (open) and More Settings, opened by its header.
+    yield from settle()
+    settings_drawn = drawn.calls[SETTINGS]
+    closed, opened = yield from open_more_settings(drawn, bar, settle)
+    checks["settings"] = {"seen": list(drawn.seen[SETTINGS]), "more": list(drawn.seen[MORE]),
+                          "calls": (settings_drawn, closed, opened, drawn.calls[MORE]), "errors": list(drawn.errors)}
 
 
 # --- The tests: what live() saw ----------------------------------------------------------------------
@@ -396,6 +489,19 @@ def test_a_stroke_drawn_in_front_view_shows_the_stroke_and_the_warning_in_the_pa
     assert "Camera sees it foreshortened" in shown, shown
     assert "Look Through Camera" in labels(front["seen"], "button")
     assert front["red"] > 500, front["red"]  # the alert box's button, on screen
+    # Before the bake: the line's child bones (b1, b2) will be set to Inherit Scale: None.
+    assert "Sets Inherit Scale: None on 2 bones" in shown, shown
+
+
+def test_the_strokes_are_drawn_by_the_pen():
+    """Both strokes drawn for real, by xdotool's pen (each added one stroke), in 4.3 too: its Pen
+    brush made as the add-on makes it (Debian's 4.3 ships no brush assets); 5.2 keeps its own."""
+    checks = live_checks()
+    assert checks["pen"] == [(0, 1), (1, 2)], checks["pen"]
+    (first, second) = checks["brushes"]
+    assert first[0] is not None and second == (first[0], False), checks["brushes"]  # (made once at most)
+    if bpy.app.version < (5, 0, 0):
+        assert first == ("Pen", True), checks["brushes"]
 
 
 def test_bake_warns_in_the_status_bar():
@@ -410,6 +516,38 @@ def test_bake_warns_in_the_status_bar():
     assert orange > 50, orange
 
 
+def test_the_status_bars_warning_is_short_and_fits():
+    checks = live_checks()
+    report = checks["bake 1 report"]
+    status = report["status"]
+    # In the interface's words, what was baked and the warning in a few words (the rest: see Info).
+    assert status.startswith("Baked 'b0-b2': ") and " keys. Warning: the stroke is foreshortened from the camera (" \
+        in status and status.endswith("see Info)"), status
+    assert len(status) <= 100 and "degrees" not in status, status
+    (warning,) = [w for w in report["warnings"] if "foreshortened" in w]
+    assert warning not in status and f"warning: {warning}" in report["full"]
+    # On screen: the width of what changed in the status bar is the short warning line's (and its
+    # icon's), not the whole warning's; and it ends inside the status bar.
+    span = checks["bake 1 status"]
+    drawn = span[1] - span[0]
+    short, whole = text_width(status), text_width(warning)
+    assert whole > 1.5 * short, (short, whole)
+    assert 0.8 * short < drawn < short + 80, (drawn, short, whole, status)
+    assert span[1] < checks["status width"]
+
+
+def test_the_info_editor_has_the_full_lines():
+    """The full line of each bake (the body ratio, the whole warning) is in the Info editor, with
+    the short line the status bar showed."""
+    checks = live_checks()
+    for info, report in ((checks["info 1"], checks["bake 1 report"]), (checks["info 2"], checks["bake 2 report"])):
+        assert report["full"] in info, (report["full"], info)
+        assert report["status"] in info, (report["status"], info)
+        assert "body ratio b=" in report["full"] and "body ratio" not in report["status"]
+    (warning,) = [w for w in checks["bake 1 report"]["warnings"] if "foreshortened" in w]
+    assert any(f"warning: {warning}" in line for line in checks["info 1"]), checks["info 1"]
+
+
 def test_the_panel_shows_the_motions_base_stroke():
     motion = live_checks()["motion"]
     assert not motion["errors"] and motion["motions"] == ["b0-b2"], motion
@@ -417,6 +555,8 @@ def test_the_panel_shows_the_motions_base_stroke():
     points = live_checks()["front"]["points"]
     assert f"{live_checks()['layer']}, frame 1: {points} points" in shown, shown
     assert "Camera sees it foreshortened" in shown and motion["red"] > 500
+    # Baked: the bones are Inherit Scale: None already, the note is gone.
+    assert not any("Inherit Scale" in text for text in shown), shown
 
 
 def test_an_empty_camera_field_shows_the_scenes_camera():
@@ -444,6 +584,18 @@ def test_a_stroke_drawn_through_the_camera_is_not_warned_about():
     assert report and report["warnings"] == [], report
 
 
+def test_a_stroke_that_leaves_the_cameras_frame_is_warned_about_in_the_panel():
+    """The stroke drawn through the camera, the camera zoomed in: the panel's red box says it leaves
+    the camera's frame (and not that it is foreshortened)."""
+    out = live_checks()["out of frame"]
+    assert not out["errors"], out["errors"]
+    shown = labels(out["seen"], "label")
+    assert "Leaves the camera's frame" in shown, shown
+    assert "Camera sees it foreshortened" not in shown, shown
+    assert out["red"] > 500, out["red"]  # the alert box, on screen
+    assert live_checks()["camera"]["red"] < 50  # (not before the zoom)
+
+
 def test_the_short_success_line_is_in_the_status_bar():
     checks = live_checks()
     assert checks["bake 2"] == 1  # the click baked
@@ -457,6 +609,38 @@ def test_the_short_success_line_is_in_the_status_bar():
     # The short line (and its icon), not the full one; and it fits the status bar.
     assert 0.8 * short < drawn < short + 80, (drawn, short, full, report)
     assert span[1] < checks["status width"]
+    assert report["status"] == report["short"]  # (no warning: the short line itself)
+
+
+def grouped(seen):
+    """What a panel drew as [(heading label, [the labels of the properties under it])]."""
+    out = []
+    for kind, text, _ in seen:
+        if kind == "label":
+            out.append((text, []))
+        elif kind in ("prop", "check"):
+            assert out, f"{text!r} comes before any heading"
+            out[-1][1].append(text)
+    return out
+
+
+def test_the_settings_are_grouped_and_the_rare_ones_are_in_more_settings():
+    settings = live_checks()["settings"]
+    # Settings drawn (open at first), More Settings not until its header was clicked, then drawn.
+    drawn_settings, more_closed, more_opened, more_after = settings["calls"]
+    assert drawn_settings > 0 and more_closed == 0 and more_opened > 0 and more_after > 0, settings["calls"]
+    assert not settings["errors"], settings["errors"]
+    groups = grouped(settings["seen"])
+    assert [heading for heading, _ in groups] == ["Line", "Timing", "Bones", "Keys"], groups
+    groups = dict(groups)
+    assert groups["Line"] == ["Behavior", "Joints"], groups
+    assert groups["Timing"] == ["Timing", "Stretch", "Range", "Start", "Speed"], groups  # (as long as drawn)
+    assert groups["Bones"] == ["Bones", "Inherit Stretch"], groups
+    assert groups["Keys"][0] == "Keys", groups
+    # More Settings: the settings rarely changed.
+    more = labels(settings["more"])
+    assert more == ["Clamp Stretch", "Key Span", "Loop", "Allow Bones"], more
+    assert not set(more) & set(labels(settings["seen"]))
 
 
 def test_every_label_of_the_panel_fits_the_sidebar():
@@ -468,11 +652,16 @@ def test_every_label_of_the_panel_fits_the_sidebar():
     # label: 40% of it; its field (an ID's, with its icon and eyedropper): the rest.
     inner = width - 65 * scale
     room = {"label": inner - 25 * scale, "button": inner - 25 * scale, "prop": 0.4 * inner - 10 * scale,
-            "placeholder": 0.6 * inner - 50 * scale}
+            "placeholder": 0.6 * inner - 50 * scale, "check": 0.6 * inner - 30 * scale}
     assert text_width("Camera (scene's)") > room["prop"], (text_width("Camera (scene's)"), room)  # (was cut)
     cut = text_width("The camera sees the stroke foreshortened")
     assert cut > room["label"], (cut, room, width)  # (cut on the screenshot)
-    for state in ("front", "motion", "camera"):
-        for kind, text, split in checks[state]["seen"]:
+    drawn = {state: checks[state]["seen"] for state in ("front", "motion", "camera", "out of frame")}
+    # The sub-panels: Settings and More Settings (their columns as wide as the panel's: on the
+    # screenshot of More Settings open, its split labels end where the panel's do).
+    drawn["Settings"], drawn["More Settings"] = checks["settings"]["seen"], checks["settings"]["more"]
+    assert len(drawn["Settings"]) > 10 and len(drawn["More Settings"]) >= 4, drawn
+    for state, seen in drawn.items():
+        for kind, text, split in seen:
             limit = room[kind] if split or kind in ("label", "button", "placeholder") else room["label"]
             assert text_width(text) <= limit, (state, kind, text, text_width(text), limit)

@@ -195,6 +195,68 @@ def test_the_short_line_fits_the_status_bar_and_speaks_the_interfaces_words():
     assert len(summary.line()) > len(short)  # the full line stays for the Info editor and the command line
 
 
+class _Operator:
+    """What an operator's report() was given: [(kind, text)], in order."""
+
+    def __init__(self):
+        self.said = []
+
+    def report(self, kind, text):
+        self.said.append((kind, text))
+
+
+def said_by(baked):
+    op = _Operator()
+    baked.report(op)
+    return op.said
+
+
+def test_a_bakes_warning_is_short_in_the_status_bar_and_whole_in_the_info_editor():
+    ops = U.addon("ops")
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", front_view_stroke())
+    summary = bake(range_mode="scene")
+    (warning,) = [w for w in summary.warnings if "foreshortened" in w]
+    assert len(warning) > 150  # (the whole warning: far too long for the status bar)
+    (info, status) = said_by(ops.Baked(summary))
+    # The Info editor: the full line, the whole warning in it.
+    assert info == ({'INFO'}, summary.line()) and f"warning: {warning}" in info[1]
+    # The status bar: a warning, what was baked and the warning in a few words, in the interface's words.
+    assert status[0] == {'WARNING'}
+    assert status[1].startswith(f"Baked 'b0-b2': {summary.keys:,} keys. Warning: the stroke is foreshortened from "
+                                "the camera ("), status
+    assert status[1].endswith("see Info)") and len(status[1]) <= 100, (len(status[1]), status)
+    assert "degrees" not in status[1] and "camera 'Camera'" not in status[1]
+    # The full warnings stay plain text for --report.
+    assert json.loads(json.dumps(summary.report()["warnings"])) == [str(w) for w in summary.warnings]
+
+
+def test_the_status_bars_warning_for_a_stroke_that_leaves_the_frame_and_for_two_warnings():
+    ops = U.addon("ops")
+    scene, cam = newcomer_scene()
+    U.add_stroke("Stroke", camera_view_stroke(cam, width=6.0))
+    summary = bake(range_mode="scene")
+    (warning,) = summary.warnings
+    (info, status) = said_by(ops.Baked(summary))
+    assert f"warning: {warning}" in info[1] and "lie outside camera 'Camera''s frame at frame 1" in info[1]
+    assert status == ({'WARNING'}, f"Baked 'b0-b2': {summary.keys:,} keys. Warning: the stroke leaves the camera's "
+                                   "frame (see Info)")
+    # Drawn in front view, much wider: both, the first named, the other counted.
+    U.add_stroke("Wide", front_view_stroke() * np.array([4.0, 1.0, 1.0]))
+    summary = operations.bake_new(bpy.context, "Wide", "Rig", "b0", "b2", replace_existing=True, range_mode="scene")
+    assert len(summary.warnings) == 2, summary.warnings
+    (info, status) = said_by(ops.Baked(summary, "muted layer 'Over-sketch'"))
+    assert info[1].startswith("muted layer 'Over-sketch'; baked motion 'b0-b2'")
+    assert all(f"warning: {w}" in info[1] for w in summary.warnings)
+    assert status == ({'WARNING'}, "Muted layer 'Over-sketch'. Warning: the stroke is foreshortened from the camera "
+                                   "(+1 more, see Info)"), status
+    assert len(status[1]) <= 100
+    # No warning: the short success line, an INFO.
+    U.add_stroke("Framed", camera_view_stroke(cam))
+    summary = operations.bake_new(bpy.context, "Framed", "Rig", "b0", "b2", replace_existing=True, range_mode="scene")
+    assert said_by(ops.Baked(summary)) == [({'INFO'}, summary.line()), ({'INFO'}, summary.short_line())]
+
+
 def test_the_panel_asks_only_for_what_is_missing():
     scene, cam = newcomer_scene()
     U.add_stroke("Stroke", camera_view_stroke(cam))
@@ -259,6 +321,10 @@ def test_the_panel_previews_the_stroke_a_draft_and_a_motion_bake():
     # Seen through the default camera: foreshortened, as the bake will say.
     (warning,) = preview.warnings(scene, cam, shown, "the stroke")
     assert preview.short_warning(warning) == "Camera sees it foreshortened"
+    # Drawn looking through the camera but wider than its frame: the panel says it leaves the frame.
+    wide = U.add_stroke("Wide", camera_view_stroke(cam, width=6.0))
+    (warning,) = preview.warnings(scene, cam, preview.draft_stroke(scene, wide), "the stroke")
+    assert preview.short_warning(warning) == "Leaves the camera's frame"
     # The motion's base: the same stroke (the last one of its keyframe), now 40 points drawn in camera view.
     bake(range_mode="scene")
     item = bpy.data.objects["Rig"].spacetime_sketch.motions[0]

@@ -1,6 +1,7 @@
 """The Blender provisioning script: idempotent, and a clear one-line stop when it cannot work."""
 
 import os
+import re
 import shutil
 import subprocess
 import time
@@ -174,14 +175,176 @@ def test_the_archive_comes_from_the_machines_apt_sources(tmp_path):
         bookworm = "VERSION_CODENAME=bookworm" in f.read()
     if bookworm:
         assert run(env).stdout.strip() == "http://mirror.example/debian"
-    assert run({**env, "SPACETIME_SKETCH_MIRROR": "http://other/debian"}).stdout.strip() == "http://other/debian"
+    assert run({**env, "SPACETIME_SKETCH_MIRROR": "http://other.example/debian"}).stdout.strip() == \
+        "http://other.example/debian"
     # No archive named: nothing (debootstrap's own default then).
     empty = fake_tools(tmp_path / "x", installed=[], policy="") if (tmp_path / "x").mkdir() is None else None
     assert run(empty).stdout.strip() == ""
 
 
+def fake_apt(tmp_path, installed, sources):
+    """fake_tools() with an apt-get that only logs its arguments (one line a call, with
+    DEBIAN_FRONTEND) to apt.log, and a stand-in for /etc/apt (sources.list.d/ holding `sources`:
+    {file name: text}). Returns (env, log, etc_apt)."""
+    policy = f" 500 http://mirror.example/debian {_codename()}/main amd64 Packages"
+    env = fake_tools(tmp_path, installed=installed, policy=policy)
+    log = tmp_path / "apt.log"
+    log.touch()
+    apt_get = tmp_path / "fakebin" / "apt-get"
+    apt_get.write_text(f'#!/bin/sh\nprintf "%s\\n" "$* (DEBIAN_FRONTEND=$DEBIAN_FRONTEND)" >>"{log}"\n')
+    apt_get.chmod(0o755)
+    etc_apt = tmp_path / "etc-apt"
+    (etc_apt / "sources.list.d").mkdir(parents=True)
+    for name, text in sources.items():
+        (etc_apt / "sources.list.d" / name).write_text(text)
+    return env, log, etc_apt
+
+
+def _codename():
+    with open("/etc/os-release") as f:
+        return next((line.split("=", 1)[1].strip().strip('"') for line in f if line.startswith("VERSION_CODENAME=")),
+                    "")
+
+
+def host_deps_as_root(etc_apt, *args, env):
+    """host-deps.sh run as root, in a private mount namespace whose /etc/apt is `etc_apt`: what it
+    writes to apt's sources lands there; the machine's own /etc/apt is never touched. (Without the
+    caller's DEBIAN_FRONTEND and SPACETIME_SKETCH_MIRROR: the script's own choices are seen.)"""
+    script = os.path.join(TOOLS, "host-deps.sh")
+    return subprocess.run(["unshare", "--mount", "--propagation", "private", "--", "bash", "-c",
+                           'mount --bind "$1" /etc/apt && shift && exec bash "$@"', "_", str(etc_apt), script, *args],
+                          capture_output=True, text=True, timeout=60,
+                          env={**{k: v for k, v in os.environ.items()
+                                  if k not in ("DEBIAN_FRONTEND", "SPACETIME_SKETCH_MIRROR")}, **env})
+
+
+def _etc_apt_now():
+    return sorted((e.name, e.stat().st_mtime_ns) for e in os.scandir("/etc/apt/sources.list.d")) \
+        if os.path.isdir("/etc/apt/sources.list.d") else []
+
+
+BOOKWORM_SOURCES = {"debian.sources": "Types: deb\nURIs: http://mirror.example/debian\nSuites: bookworm\n"
+                                      "Components: main\n"}
+
+
+@needs_root
+def test_as_root_the_missing_packages_are_installed_with_apt_get(tmp_path):
+    """The configure step's install path (host-deps.sh as root, what tests/tools/host_deps.cmake runs):
+    apt-get update, then apt-get install of exactly the missing packages, without recommends, non
+    interactive; nothing really installed (apt-get and dpkg-query are stand-ins)."""
+    before = _etc_apt_now()
+    env, log, etc_apt = fake_apt(tmp_path, installed=["g++", "cmake", "make"], sources=BOOKWORM_SOURCES)
+    r = host_deps_as_root(etc_apt, "--core", env=env)
+    assert r.returncode == 0, r.stderr
+    assert log.read_text().splitlines() == [
+        "update -qq (DEBIAN_FRONTEND=)",
+        "install -y -qq --no-install-recommends libeigen3-dev libgtest-dev (DEBIAN_FRONTEND=noninteractive)"]
+    assert "installing libeigen3-dev libgtest-dev" in r.stderr
+    # The core alone needs nothing from bookworm-backports: apt's sources left alone.
+    assert sorted(p.name for p in (etc_apt / "sources.list.d").iterdir()) == ["debian.sources"]
+    assert _etc_apt_now() == before
+
+
+@needs_root
+def test_as_root_bookworm_backports_is_added_from_the_machines_own_archive(tmp_path):
+    """scikit-build-core missing and apt's sources without bookworm-backports: it is added (the archive
+    apt already uses, from apt-cache policy), then the plain packages and the backport installed
+    in two calls, the backport with -t bookworm-backports."""
+    before = _etc_apt_now()
+    (tmp_path / "all").mkdir()
+    packages = host_deps("--missing", env=fake_tools(tmp_path / "all", installed=[]))
+    every = packages.stdout.split()
+    assert "python3-scikit-build-core" in every and "libeigen3-dev" in every, packages
+    installed = [p for p in every if p not in ("libeigen3-dev", "debootstrap", "python3-scikit-build-core")]
+    env, log, etc_apt = fake_apt(tmp_path, installed=installed, sources=BOOKWORM_SOURCES)
+    r = host_deps_as_root(etc_apt, env=env)
+    assert r.returncode == 0, r.stderr
+    added = etc_apt / "sources.list.d" / "spacetime-sketch-backports.sources"
+    assert added.read_text().split("\n")[:4] == ["Types: deb", "URIs: http://mirror.example/debian",
+                                                 "Suites: bookworm-backports", "Components: main"]
+    assert "adding bookworm-backports from http://mirror.example/debian" in r.stderr
+    assert log.read_text().splitlines() == [
+        "update -qq (DEBIAN_FRONTEND=)",
+        "install -y -qq --no-install-recommends libeigen3-dev debootstrap (DEBIAN_FRONTEND=noninteractive)",
+        "install -y -qq --no-install-recommends -t bookworm-backports python3-scikit-build-core "
+        "(DEBIAN_FRONTEND=noninteractive)"]
+    # Already in apt's sources: not added again.
+    added.unlink()
+    (etc_apt / "sources.list.d" / "backports.sources").write_text(
+        "Types: deb\nURIs: http://mirror.example/debian\nSuites: bookworm-backports\nComponents: main\n")
+    log.write_text("")
+    r = host_deps_as_root(etc_apt, env=env)
+    assert r.returncode == 0 and not added.exists(), r.stderr
+    calls = log.read_text().splitlines()
+    assert len(calls) == 3 and "-t bookworm-backports python3-scikit-build-core" in calls[2], calls
+    # And apt names no archive: one line saying so, nothing installed.
+    (tmp_path / "none").mkdir()
+    env, log, etc_apt = fake_apt(tmp_path / "none", installed=installed, sources={})
+    (tmp_path / "none" / "fakebin" / "apt-cache").write_text("#!/bin/sh\n")
+    r = host_deps_as_root(etc_apt, env=env)
+    assert r.returncode == 1 and log.read_text() == "", r.stderr
+    (line,) = r.stderr.strip().splitlines()
+    assert "apt names no Debian archive for this machine, so bookworm-backports" in line
+    assert _etc_apt_now() == before  # the machine's own sources untouched
+
+
+# Debian's archive hosts, and any http(s) address with "debian" in it, but for the hosts reserved for
+# examples and tests (RFC 2606 and 6761: .example, .invalid, .test, localhost, loopback): how these
+# tests name a fake archive.
+ARCHIVE_HOSTS = re.compile(r"\b(?:deb|security|snapshot|archive|httpredir|ftp(?:\.[a-z0-9-]+)?)\.debian\.org\b",
+                           re.I)
+DEBIAN_URLS = re.compile(r"\bhttps?://([^/\s'\"`<>()]+)[^\s'\"`<>()]*debian", re.I)
+RESERVED_HOSTS = re.compile(
+    r"^(?:localhost|127(?:\.\d+){3}|\[::1\]|[^:]*\.(?:example|invalid|test|localhost))(?::\d+)?$", re.I)
+
+
+def archive_addresses(text):
+    """The Debian archive addresses written in a text."""
+    found = [m.group(0) for m in ARCHIVE_HOSTS.finditer(text)]
+    return found + [m.group(0) for m in DEBIAN_URLS.finditer(text) if not RESERVED_HOSTS.match(m.group(1))]
+
+
+def tracked_files():
+    """The repository's tracked files (git ls-files), or, in a copy of them without git (the
+    clean-machine run's checkout), every file but the build trees."""
+    try:
+        r = subprocess.run(["git", "-c", f"safe.directory={SOURCE}", "-C", SOURCE, "ls-files", "-z"],
+                           capture_output=True, timeout=60)
+    except FileNotFoundError:  # (no git)
+        r = None
+    if r is not None and r.returncode == 0 and r.stdout:
+        return [p for p in r.stdout.decode().split("\0") if p and os.path.isfile(os.path.join(SOURCE, p))]
+    assert not os.path.exists(os.path.join(SOURCE, ".git")), r.stderr if r is not None else "no git"
+    out = []
+    for folder, dirs, files in os.walk(SOURCE):
+        top = os.path.relpath(folder, SOURCE) == "."
+        dirs[:] = [d for d in dirs if not (top and d.startswith("build")) and d not in ("__pycache__", ".pytest_cache")]
+        out += [os.path.relpath(os.path.join(folder, name), SOURCE) for name in files]
+    return out
+
+
+def test_the_archive_patterns_catch_debians_archives():
+    known = [a.format(http="http", debian="debian.org") for a in (
+        "{http}://deb.{debian}/debian", "{http}s://deb.{debian}/debian-security", "{http}://security.{debian}",
+        "ftp.us.{debian}", "{http}://ftp.{debian}/debian", "{http}://snapshot.{debian}/archive/debian/20250101T000000Z",
+        "{http}://archive.{debian}/debian", "{http}://mirrors.kernel.org/debian/", "{http}s://mirror.one.com/debian")]
+    for address in known:
+        assert archive_addresses(f"URIs: {address} bookworm main"), address
+    for address in ("http://mirror.example/debian", "http://127.0.0.1:9/debian", "http://other.example/debian",
+                    "debian-mirror.sh", "Debian 12 (bookworm)"):
+        assert not archive_addresses(address), address
+
+
 def test_no_archive_address_is_written_in_the_repository():
-    for folder, _, files in os.walk(os.path.join(SOURCE, "tests", "tools")):
-        for name in files:
-            with open(os.path.join(folder, name)) as f:
-                assert "deb.debian.org" not in f.read(), name
+    files = tracked_files()
+    assert any(p.endswith("tests/tools/host-deps.sh") for p in files) and len(files) > 100, len(files)
+    found = {}
+    for path in files:
+        with open(os.path.join(SOURCE, path), "rb") as f:
+            data = f.read()
+        if b"\0" in data:
+            continue  # (a binary file: an image)
+        hits = archive_addresses(data.decode("utf-8", "replace"))
+        if hits:
+            found[path] = hits
+    assert not found, found
