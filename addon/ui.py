@@ -184,9 +184,8 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         row.scale_y = 1.4
         row.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
         row.operator("spacetime_sketch.bake_all", text="Bake All")
-        row = layout.row()
-        row.prop(motion, "live", icon='REC' if motion.live else 'PAUSE')
-        row.prop(s, "show_line", icon='OVERLAY')
+        layout.prop(motion, "live", icon='REC' if motion.live else 'PAUSE')
+        layout.prop(s, "show_line", icon='OVERLAY')
         if context.mode == 'EDIT_GREASE_PENCIL':  # (the selected points of a stroke re-timed: speed_ops.py)
             row = layout.row(align=True)
             row.operator("spacetime_sketch.set_speed")
