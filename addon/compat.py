@@ -437,6 +437,59 @@ class Channels:
         return list(self._fcurves)
 
 
+def existing_fcurves(obj):
+    """The F-curves of the object's action (4.4+: of its slot), creating nothing: (the action or
+    None, a list of F-curves)."""
+    anim = obj.animation_data
+    action = anim.action if anim is not None else None
+    if action is None:
+        return None, []
+    if not SLOTTED:
+        return action, list(action.fcurves)
+    from bpy_extras import anim_utils
+    bag = anim_utils.action_get_channelbag_for_slot(action, anim.action_slot) if anim.action_slot else None
+    return action, list(bag.fcurves) if bag is not None else []
+
+
+def remove_fcurve(obj, action, fc):
+    """Removes an F-curve of the object's action (4.4+: of its slot's channelbag)."""
+    if not SLOTTED:
+        action.fcurves.remove(fc)
+        return
+    from bpy_extras import anim_utils
+    anim_utils.action_get_channelbag_for_slot(action, obj.animation_data.action_slot).fcurves.remove(fc)
+
+
+_KEY_FLOATS = ("co", "handle_left", "handle_right")
+_KEY_ENUMS = ("interpolation", "handle_left_type", "handle_right_type", "easing", "type")
+
+
+def read_keyframes(fc):
+    """An F-curve's keyframes in bulk: {property: array} (positions and handles, N x 2; the enums
+    as their indices)."""
+    n = len(fc.keyframe_points)
+    out = {}
+    for prop in _KEY_FLOATS:
+        values = np.empty(2 * n, np.float32)
+        fc.keyframe_points.foreach_get(prop, values)
+        out[prop] = values
+    for prop in _KEY_ENUMS:
+        values = np.empty(n, np.int32)
+        fc.keyframe_points.foreach_get(prop, values)
+        out[prop] = values
+    return out
+
+
+def write_keyframes(fc, keys):
+    """Replaces an F-curve's keyframes with read_keyframes' arrays."""
+    n = len(keys["interpolation"])
+    fc.keyframe_points.clear()
+    fc.keyframe_points.add(n)
+    for prop in _KEY_FLOATS + _KEY_ENUMS:
+        fc.keyframe_points.foreach_set(prop, keys[prop])
+    # (no fc.update(): it would compute handles again, and these are the very ones that were kept)
+
+
 # --- gpu ------------------------------------------------------------------------------------------
 
 def point_shader():

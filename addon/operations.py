@@ -326,8 +326,20 @@ def rebake_all(context, armatures):
     that move what they hang from. Every motion is read, gathered and checked by the core before any
     is written, so bad input changes nothing; each is then gathered again just before it is written
     (on the keys written before it: a line on a moving parent). Two motions of one armature that
-    drive one bone are refused (the later would overwrite the earlier's keys)."""
-    todo = []
+    drive one bone are refused (the later would overwrite the earlier's keys). Returns the
+    BakeSummary of each, in the order baked."""
+    steps = rebake_all_steps(context, armatures)
+    next(steps)  # (the checks)
+    return [summary for _, _, summary in steps]
+
+
+def rebake_all_steps(context, armatures):
+    """rebake_all one motion at a time, for a bake that shows its progress and can be cancelled: a
+    generator that checks every motion first (BakeError: nothing written) and yields the number of
+    motions to bake and their frames in all, then yields (armature, motion name, BakeSummary) after
+    writing each. Stopped
+    half-way, the motions already written stay written (transaction.Snapshot puts them back)."""
+    todo, gathered_frames = [], []
     for arm in armatures:
         motions = store.read(arm)
         driven = {}
@@ -349,14 +361,15 @@ def rebake_all(context, armatures):
                                     "a time, or give them body lines moved by other controls")
         todo += [(arm, M.as_stored(m), _secondaries(context, arm, gathered[m.name]) if gathered[m.name].secondaries
                   else []) for m in _in_dependency_order(arm, motions, gathered)]
-    summaries = []
+        gathered_frames += [g.frames[1] - g.frames[0] + 1 for g in gathered.values()]
+    yield len(todo), sum(gathered_frames)
     for arm, m, secondaries in todo:
         g = gather(context, m, arm)
-        summaries.append(commit(g, _start_main(g, secondaries, check_first=True)))
-        _bake_secondaries(context, arm, m, secondaries, summaries[-1])
+        summary = commit(g, _start_main(g, secondaries, check_first=True))
+        _bake_secondaries(context, arm, m, secondaries, summary)
         store.write(arm, g.motion)
-        overlay.remember(g, summaries[-1])
-    return summaries
+        overlay.remember(g, summary)
+        yield arm, m.name, summary
 
 
 def _edit(context, arm, name, change, bake=True):

@@ -116,19 +116,103 @@ class SPACETIME_SKETCH_OT_bake(_Operation):
         return Baked(operations.rebake(context, arm, m.name))
 
 
+# Bake All from the panel shows its progress and can be cancelled when its motions have this many
+# frames in all (about a second's work); shorter, it bakes at once.
+MODAL_FRAMES = 2000
+
+
 class SPACETIME_SKETCH_OT_bake_all(_Operation):
-    """Bake every motion of the armature (each checked before any is written)"""
+    """Bake every motion of the armature (each checked before any is written); Esc cancels, nothing written"""
 
     bl_idname = "spacetime_sketch.bake_all"
     bl_label = "Bake All"
 
-    def run(self, context):
-        from . import operations
+    def _armature(self, context):
         arm = panel_armature(context)
         if arm is None or not len(arm.spacetime_sketch.motions):
             raise BakeError("the armature has no motions to bake")
-        summaries = operations.rebake_all(context, [arm])
-        return f"baked {len(summaries)} motion{'s' if len(summaries) != 1 else ''} of {arm.name!r}"
+        return arm
+
+    def run(self, context):  # (a script's call, or headless: all at once)
+        from . import operations, transaction
+        arm = self._armature(context)
+        snapshot = transaction.Snapshot([arm])
+        try:
+            summaries = operations.rebake_all(context, [arm])
+        except BakeError:  # (a motion refused after others were written: those put back too)
+            snapshot.restore()
+            raise
+        return _baked_all(len(summaries), arm)
+
+    # From the panel: one motion per step, Blender's progress (the cursor's counter and the status
+    # bar) between them, Esc puts everything back as it was (transaction.Snapshot).
+    def invoke(self, context, event):
+        from . import operations, transaction
+        if context.window is None:
+            return self.execute(context)
+        self._snapshot = None
+        try:
+            self._arm = self._armature(context)
+            self._snapshot = transaction.Snapshot([self._arm])
+            self._steps = operations.rebake_all_steps(context, [self._arm])
+            self._total, frames = next(self._steps)  # (every motion checked: nothing written on an error)
+            if frames < MODAL_FRAMES:  # (short: at once, no progress to show)
+                count = sum(1 for _ in self._steps)
+                self.report({'INFO'}, _baked_all(count, self._arm))
+                return {'FINISHED'}
+        except BakeError as exc:
+            if self._snapshot is not None:
+                self._snapshot.restore()
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        self._done = 0
+        wm = context.window_manager
+        wm.progress_begin(0, max(1, self._total))
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        self._status(context, "")
+        return {'RUNNING_MODAL'}
+
+    def _status(self, context, last):
+        done = f"; baked {last!r}" if last else ""
+        context.workspace.status_text_set(f"Bake All: {self._done} of {self._total} motions of {self._arm.name!r}"
+                                          f"{done} (Esc to cancel)")
+
+    def _finish(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._steps.close()
+            self._snapshot.restore()
+            self._finish(context)
+            self.report({'WARNING'}, f"Bake All cancelled after {self._done} of {self._total} motions: nothing "
+                                     "written (every motion as it was)")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}  # (nothing else while baking: the scene must not change underneath)
+        try:
+            _, name, _ = next(self._steps)
+        except StopIteration:
+            self._finish(context)
+            self.report({'INFO'}, _baked_all(self._done, self._arm))
+            return {'FINISHED'}
+        except BakeError as exc:
+            self._snapshot.restore()
+            self._finish(context)
+            self.report({'ERROR'}, f"{exc} (Bake All: nothing written)")
+            return {'CANCELLED'}
+        self._done += 1
+        context.window_manager.progress_update(self._done)
+        self._status(context, name)
+        return {'RUNNING_MODAL'}
+
+
+def _baked_all(count, arm):
+    return f"baked {count} motion{'s' if count != 1 else ''} of {arm.name!r}"
 
 
 class SPACETIME_SKETCH_OT_new_motion(_Operation):

@@ -1,0 +1,119 @@
+"""Bake All that can be cancelled (issue 14, point 5), headless in both Blenders: stopped half-way
+(Esc in the GUI, a motion refused), everything is put back as it was, bit for bit: keys (handles
+too), the action when the bake made one, bone settings, the stored motions. The GUI's progress and
+Esc are in gui_test_bake_all.py."""
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+import sketch_util as S
+
+operations = U.addon("operations")
+transaction = U.addon("transaction")
+store = U.addon("store")
+BakeError = U.addon("errors").BakeError
+CHAINS = ("a", "b", "c")
+
+
+def rig_of_three(frames=(1, 81)):
+    """One armature with three chains (a0-a2, b0-b2, c0-c2) side by side, each with its motion along
+    its own arc; none baked yet."""
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = frames
+    U.add_camera(orthographic=True)
+    data = bpy.data.armatures.new("Rig")
+    arm = bpy.data.objects.new("Rig", data)
+    scene.collection.objects.link(arm)
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode='EDIT')
+    for k, prefix in enumerate(CHAINS):
+        previous = None
+        for i in range(3):
+            bone = data.edit_bones.new(f"{prefix}{i}")
+            bone.head, bone.tail = (0, 0.5 * i, 2.0 * k), (0, 0.5 * (i + 1), 2.0 * k)
+            bone.parent, bone.use_connect = previous, previous is not None
+            previous = bone
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for k, prefix in enumerate(CHAINS):
+        S.draw(f"Stroke.{prefix}", "Lines", 1, S.arc(top=3.0 + 2.0 * k))
+        operations.create_motion(bpy.context, f"Stroke.{prefix}", "Rig", f"{prefix}0", f"{prefix}2",
+                                 motion=prefix, frames=frames)
+    return arm
+
+
+def state(arm):
+    return (U.all_keys(arm), [(m.name, m.layers, m.settings, m.frames) for m in store.read(arm)],
+            {b.name: b.inherit_scale for b in arm.data.bones}, {p.name: p.rotation_mode for p in arm.pose.bones})
+
+
+def assert_same(a, b):
+    keys_a, *rest_a = a
+    keys_b, *rest_b = b
+    assert keys_a.keys() == keys_b.keys()
+    for k in keys_a:
+        np.testing.assert_array_equal(keys_a[k], keys_b[k], err_msg=str(k))
+    assert rest_a == rest_b
+
+
+def redraw(arm):
+    for k, prefix in enumerate(CHAINS):
+        S.draw(f"Stroke.{prefix}", "Lines", 1, S.arc(top=1.0 + 2.0 * k, bend=0.05))
+
+
+def test_stopped_half_way_everything_is_put_back_bit_for_bit():
+    arm = rig_of_three()
+    operations.rebake_all(bpy.context, [arm])
+    before = state(arm)
+    redraw(arm)
+    snapshot = transaction.Snapshot([arm])
+    steps = operations.rebake_all_steps(bpy.context, [arm])
+    assert next(steps) == (3, 3 * 81)
+    _, name, _ = next(steps)  # one motion written on the redrawn strokes...
+    changed = U.all_keys(arm)
+    assert any(not np.array_equal(changed[k], before[0][k]) for k in changed)
+    steps.close()  # ... then stopped (Esc)
+    snapshot.restore()
+    assert_same(state(arm), before)
+
+
+def test_a_bake_that_made_the_action_leaves_none_when_put_back():
+    arm = rig_of_three()
+    assert arm.animation_data is None
+    snapshot = transaction.Snapshot([arm])
+    steps = operations.rebake_all_steps(bpy.context, [arm])
+    next(steps)
+    next(steps)
+    assert arm.animation_data is not None and arm.animation_data.action is not None
+    action = arm.animation_data.action.name
+    steps.close()
+    snapshot.restore()
+    assert arm.animation_data is None and action not in bpy.data.actions
+
+
+def test_bake_all_refused_half_way_writes_nothing():
+    import spacetime_sketch_native as native
+    arm = rig_of_three()
+    operations.rebake_all(bpy.context, [arm])
+    before = state(arm)
+    redraw(arm)
+    bpy.context.view_layer.objects.active = arm
+    # The operator, as a script calls it: the second motion's solve fails after the first is written.
+    steps_seen = []
+    real = operations.rebake_all_steps
+
+    def failing(context, armatures):
+        for k, step in enumerate(real(context, armatures)):
+            steps_seen.append(step)
+            if k == 1:
+                native._fail_next_solve("the solve failed on purpose")
+            yield step
+    operations.rebake_all_steps = failing
+    try:
+        with pytest.raises(RuntimeError, match="the solve failed on purpose"):
+            bpy.ops.spacetime_sketch.bake_all()
+    finally:
+        operations.rebake_all_steps = real
+    assert len(steps_seen) == 2  # (the checks, then one motion written before the failure)
+    assert_same(state(arm), before)
