@@ -58,13 +58,22 @@ def lift(targets_vp, joints_as, world_from_armature, world_from_camera, orthogra
     camera-space depth of its solved joint (joints_as: F x J x 3, armature space)."""
     targets_vp, joints_as = np.asarray(targets_vp, float), np.asarray(joints_as, float)
     wa, wc = np.asarray(world_from_armature, float), np.asarray(world_from_camera, float)
-    joints_ws = np.einsum("fij,fkj->fki", wa[:, :3, :3], joints_as) + wa[:, None, :3, 3]
-    camera_from_world = np.linalg.inv(wc)
-    joints_cs = np.einsum("fij,fkj->fki", camera_from_world[:, :3, :3], joints_ws) + camera_from_world[:, None, :3, 3]
+    # (the camera's matrices are rigid, scale removed: inverted as [R^T, -R^T t]; numpy's batched
+    # inverse costs 10 us a frame)
+    camera_from_world = np.zeros_like(wc)
+    camera_from_world[:, :3, :3] = wc[:, :3, :3].transpose(0, 2, 1)
+    camera_from_world[:, :3, 3] = -(camera_from_world[:, :3, :3] @ wc[:, :3, 3:4])[:, :, 0]
+    camera_from_world[:, 3, 3] = 1.0
+    joints_cs = _transformed(camera_from_world, _transformed(wa, joints_as))
     depth = -joints_cs[:, :, 2:3]
     xy = targets_vp if orthographic else targets_vp * depth
-    p_cs = np.concatenate([xy, -depth], axis=2)
-    return np.einsum("fij,fkj->fki", wc[:, :3, :3], p_cs) + wc[:, None, :3, 3]
+    return _transformed(wc, np.concatenate([xy, -depth], axis=2))
+
+
+def _transformed(m, points):
+    """Per frame f, the points (F x J x 3) through the 4 x 4 matrix m[f] (F x 4 x 4), as one batched
+    matrix product (einsum or broadcast products cost ten times as much on these small blocks)."""
+    return points @ m[:, :3, :3].transpose(0, 2, 1) + m[:, None, :3, 3]
 
 
 def remember(gathered, summary):

@@ -25,6 +25,8 @@ Methods (every run starts from the same state: no action on the armature):
                body at that frame (its line with a bump across it), registered with one
                operations.add_key; then timed: its re-bake (the five strokes and their camera
                matrices read, the keys found on their keyframes, the stack solved, keys written).
+  live         a Live motion's re-bake as a finished stroke triggers it (Live Re-bake on the base's layer,
+               the keys in place, the overlay's data made), against the 16 ms budget.
   splineik     what a user would do instead: a curve from the same stroke points, a short curve
                that travels along it (Curve modifier, its location animated), Spline IK on the tip
                bone (chain_count=B), then bpy.ops.nla.bake(visual_keying=True, bake_types={'POSE'}).
@@ -66,7 +68,7 @@ def parse_args():
     p.add_argument("--points", type=int, default=300)
     p.add_argument("--camera", choices=("ortho", "persp"), default="ortho")
     p.add_argument("--child", choices=("floor", "floor_linear", "floor_splineik", "anatomy", "bake", "sparse",
-                                       "oversketch", "splineik", "paired"))
+                                       "oversketch", "splineik", "paired", "live"))
     args = p.parse_args(argv)
     args.repeats = max(1, args.repeats)
     return args
@@ -362,6 +364,34 @@ def child_bake(args, kind="dense"):
     return result
 
 
+def child_live(args):
+    """A Live motion re-baked the way a finished stroke re-bakes it (issue 14 point 7: at most 16 ms
+    for 32 bones and 250 frames): Live Re-bake, the Draw (Live) macro's second step, on the base's
+    layer, the keys already there (what an animator's next stroke replaces); the overlay's data for
+    the motion made too (overlay.remember, part of every bake)."""
+    scene, camera, arm, gp, _ = build_scene(args)
+    new_motion(args, scene, camera, arm, gp, "live")
+    arm.spacetime_sketch.motions["live"].live = True
+    bpy.context.view_layer.objects.active = gp
+    gp.data.layers.active = gp.data.layers["Lines"]
+    overlay, live = U.addon("overlay"), U.addon("live")
+    state = {}
+
+    def run():  # (what Live Re-bake does: the stroke's own undo step is Blender's, pushed anyway)
+        assert live.rebake_live(bpy.context, gp.name, "Lines", print) == [(arm.name, "live")]
+        state["keys"] = count_keys(arm)
+
+    def run_operator():  # (the operator alone also pushes an undo step, which the macro does once)
+        assert bpy.ops.spacetime_sketch.live_bake() == {'FINISHED'}
+        state["keys"] = count_keys(arm)
+
+    result = {"live": measure(run, lambda: None, args.repeats, lambda: state["keys"]),
+              "live_operator": measure(run_operator, lambda: None, args.repeats, lambda: state["keys"])}
+    shown = overlay.shown(arm.name, "live")
+    result["overlay_frames"] = len(shown.line_ws) if shown is not None else 0
+    return result
+
+
 def phases(run, reset, repeats):
     """Best time of each phase of a bake, by wrapping the functions it calls (where they exist)."""
     import spacetime_sketch_native as native
@@ -544,7 +574,7 @@ CHILDREN = {"floor": lambda a: child_floor(a, "floor"), "floor_linear": lambda a
             "floor_splineik": lambda a: child_floor(a, "floor_splineik"),
             "anatomy": lambda a: child_floor(a, "anatomy"), "bake": child_bake,
             "sparse": lambda a: child_bake(a, "sparse"), "oversketch": lambda a: child_bake(a, "oversketch"),
-            "splineik": child_splineik, "paired": child_paired}
+            "splineik": child_splineik, "paired": child_paired, "live": child_live}
 
 
 # --- The parent: run every method in its own Blender, print the figures ---------------------------
@@ -610,6 +640,11 @@ def report(args, results):
           f"{pair_over['seconds']:.4f} s, best of {PAIR_ROUNDS * args.repeats} rounds of the two alone, interleaved; "
           f"medians {pair_over['median'] / pair_base['median']:.2f}x; "
           f"in the rounds of all six: {paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x)")
+    live, live_op = results["live"]["live"], results["live"]["live_operator"]
+    print(f"goal: a Live re-bake ({args.bones} bones, {args.frames} frames: Live Re-bake's work, keys in place, the "
+          f"overlay's data made) within 16 ms: {1e3 * live['seconds']:.1f} ms (median {1e3 * live['median']:.1f} ms, "
+          f"{live['seconds'] / 0.016:.2f}x the budget); called as an operator of its own, with its undo step: "
+          f"{1e3 * live_op['seconds']:.1f} ms")
     print(f"separate processes: dense bake {bake['bake']['seconds'] / floor['seconds']:.2f}x the floor; "
           f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
           f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")
@@ -687,7 +722,7 @@ def main():
     results = {"floor": {}}
     for method in ("floor", "floor_linear", "floor_splineik", "anatomy"):
         results["floor"].update(run_child(method, argv))
-    for method in ("bake", "sparse", "oversketch", "splineik", "paired"):
+    for method in ("bake", "sparse", "oversketch", "splineik", "paired", "live"):
         results[method] = run_child(method, argv)
     report(args, results)
     problems = check(args, results)
