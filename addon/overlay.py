@@ -128,11 +128,13 @@ def _visible(arm_name, motion):
 
 
 def _batches(entry):
-    """The path's GPU batches, made once per bake: the path per behaviour, its ticks per behaviour,
-    the keys' intervals, the keys' and the contacts' points."""
+    """The path's GPU batches, made once per bake: the path per behaviour (one-pixel lines: wide
+    lines cost a software renderer 0.1 ms a redraw for 250 frames), its ticks per behaviour, the
+    keys' intervals, the keys' and the contacts' points."""
     from gpu_extras.batch import batch_for_shader
     import gpu
     line_shader = gpu.shader.from_builtin('POLYLINE_UNIFORM_COLOR')
+    thin_shader = gpu.shader.from_builtin('UNIFORM_COLOR')  # (the path: one-pixel lines, as Motion Paths draw it)
     point_shader = compat.point_shader()
     out = []
     frames = np.arange(entry.frames[0], entry.frames[1] + 1, dtype=float)
@@ -144,7 +146,7 @@ def _batches(entry):
         idx = np.flatnonzero(mask[:-1] & mask[1:])
         if len(idx):
             segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
-            out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), colour, 2.0, None))
+            out.append((thin_shader, batch_for_shader(thin_shader, 'LINES', {"pos": segments}), colour, None, None))
         out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": centre[mask]}), colour, None, 5.0))
     for frame, first, last in entry.keys:
         inside = (frames >= first) & (frames <= last)
@@ -183,7 +185,7 @@ def _draw():
             if width is not None:
                 shader.uniform_float("viewportSize", viewport)
                 shader.uniform_float("lineWidth", width)
-            else:
+            elif size is not None:
                 gpu.state.point_size_set(size)
             batch.draw(shader)
         line = entry.at(frame).astype(np.float32)

@@ -162,6 +162,32 @@ add_test(NAME bench.refined_runs
 set_tests_properties(bench.refined_runs PROPERTIES FIXTURES_REQUIRED blender_${_bench_label}
   LABELS "blender;bench" TIMEOUT 300)
 
+# The viewport overlay's cost per redraw (issue 14, point 7), in each Blender with a GUI (Xvfb):
+# `cmake --build build --target bench-overlay` prints it; the ctest entry runs it small, once.
+set(_bench_overlay_script ${CMAKE_CURRENT_SOURCE_DIR}/bench/overlay_bench.py)
+set(_bench_overlay_commands)
+foreach(label IN LISTS STS_BLENDER_LABELS)
+  if(STS_BLENDER_GUI_${label})
+    list(APPEND _bench_overlay_commands
+      COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${CMAKE_BINARY_DIR}/blender-user/${label}
+              STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} ${STS_BLENDER_GUI_${label}} -P ${_bench_overlay_script})
+    if(NOT _bench_overlay_smoke)  # (the first Blender with a GUI)
+      add_test(NAME bench.overlay_runs
+        COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${CMAKE_BINARY_DIR}/blender-user/${label}
+                STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} ${STS_BLENDER_GUI_${label}} -P ${_bench_overlay_script}
+                -- --draws 6 --frames 30 --bones 4)
+      set_tests_properties(bench.overlay_runs PROPERTIES FIXTURES_REQUIRED blender_${label}
+        LABELS "blender;gui;bench" TIMEOUT 300 RUN_SERIAL ON)
+      set(_bench_overlay_smoke ON)
+    endif()
+  endif()
+endforeach()
+if(_bench_overlay_commands)
+  add_custom_target(bench-overlay ${_bench_overlay_commands} USES_TERMINAL VERBATIM
+    COMMENT "Viewport overlay benchmark (each Blender with a GUI in turn)")
+  add_dependencies(bench-overlay extension_zip)
+endif()
+
 # The demo: the bundled example shot baked headless by the installed extension's command line.
 set(_demo ${CMAKE_BINARY_DIR}/demo)
 add_custom_command(OUTPUT ${_demo}/demo.blend ${_demo}/demo.png
