@@ -90,8 +90,9 @@ def drawing_points(drawing):
     int32), selected N bool (a stroke selected as a whole selects its points), delta_time N
     float64 or None when the drawing has no pen timing)."""
     count = len(drawing.attributes["position"].data) if "position" in drawing.attributes else 0
-    positions = _get(drawing.attributes["position"].data, "vector", count, 3).astype(np.float64) if count \
-        else np.zeros((0, 3))
+    if count == 0 or len(drawing.curve_offsets) < 2:  # (an empty drawing: its one offset reads as none)
+        return np.zeros((0, 3)), np.zeros(1, np.int32), np.zeros(0, bool), None
+    positions = _get(drawing.attributes["position"].data, "vector", count, 3).astype(np.float64)
     offsets = _get(drawing.curve_offsets, "value", len(drawing.curve_offsets), dtype=np.int32)
     selected = np.zeros(count, bool)
     sel = drawing.attributes.get(".selection")

@@ -32,6 +32,12 @@ def build():
     return arm
 
 
+def body(arm, frame):
+    bpy.context.scene.frame_set(frame)
+    m, p = arm.matrix_world, arm.pose.bones
+    return np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail])
+
+
 def on_screen(points_ws, region, height):
     out = []
     for p in points_ws:
@@ -101,6 +107,66 @@ def _live():
         bodies.append(np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail]))
     checks["bodies"] = bodies
     G.screenshot("quick_start_drawn")
+    # An over-sketch, as an animator makes one: at a frame of the middle, the panel's Over-sketch Key
+    # (draw mode on the motion's Over-sketch layer), then the pen draws a bent line over the body.
+    key_frame = (first + last_frame) // 2
+    scene.frame_set(key_frame)
+    yield 0.5
+    checks["key frame"] = key_frame
+    checks["before key"] = body(arm, key_frame)
+    checks["draw key"] = G.press("draw_key")
+    yield 1.0
+    checks["key layer"] = bpy.context.active_object.data.layers.active.name
+    line = checks["before key"]
+    along = np.linspace(0.0, 1.0, 30)
+    key_ws = np.array([line[0] + t * (line[-1] - line[0]) for t in along])
+    key_ws[:, 2] += 1.2 * np.sin(np.pi * along)  # (a bump: the body bends up there)
+    checks["key drawn"] = key_ws
+    yield from G.pen(on_screen(key_ws, region, window.height))
+    yield 1.0
+    checks["after key"] = body(arm, key_frame)
+    checks["live error after key"] = arm.spacetime_sketch.motions[0].live_error
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
+    arm = bpy.data.objects["Rig"]  # (undo reloaded the data)
+    checks["key undone"] = body(arm, key_frame)
+    # Speed, as an animator sets it: Tab into edit mode on the Path layer, a box drawn around the
+    # middle third of the stroke selects those points, the panel's Set Speed (x2).
+    gp = bpy.data.objects["Rig Sketch"]  # (undo reloaded the data)
+    scene = bpy.context.scene
+    with G.in_view():
+        gp.data.layers.active = gp.data.layers["Path"]
+        scene.frame_set(1)
+    yield 0.5
+    before_keys = U.all_keys(arm)
+    path = gp.data.layers["Path"].frames[0].drawing
+    times_before = G.attribute(path, "delta_time")
+    yield from G.xdotool("key", "Tab")
+    yield 1.0
+    checks["edit mode"] = bpy.context.mode
+    drawn_px = np.array(on_screen(checks["drawn"], region, window.height))
+    n = len(drawn_px)
+    first_sel, last_sel = n // 3, 2 * n // 3
+    xs = drawn_px[first_sel:last_sel + 1, 0]
+    left, right = int(xs.min()) - 3, int(xs.max()) + 3
+    box_top, box_bottom, _, _ = G.region_box(region, window.height)  # (the box stays inside the view)
+    top = max(int(drawn_px[:, 1].min()) - 40, box_top + 5)
+    bottom = min(int(drawn_px[:, 1].max()) + 40, box_bottom - 5)
+    yield from G.xdotool("mousemove", str(left), str(top))
+    yield 0.5
+    drag = ["mousedown", "1", "sleep", "0.2"]
+    for t in np.linspace(0.1, 1.0, 8):  # (moved in steps: Blender sees a drag, then a box)
+        drag += ["mousemove", str(int(left + t * (right - left))), str(int(top + t * (bottom - top))), "sleep", "0.05"]
+    yield from G.xdotool(*drag, "sleep", "0.2", "mouseup", "1")
+    yield 0.8
+    selected = G.attribute(path, ".selection").astype(bool)
+    checks["selected"] = np.flatnonzero(selected)
+    checks["inside box"] = np.flatnonzero((drawn_px[:, 0] >= left) & (drawn_px[:, 0] <= right))
+    checks["set speed"] = G.press("set_speed", factor=2.0, ease=0.0)
+    yield 1.0
+    checks["times"] = (times_before, G.attribute(path, "delta_time"))
+    after_keys = U.all_keys(arm)
+    checks["keys changed by speed"] = any(not np.array_equal(after_keys[k], before_keys[k]) for k in before_keys)
     with G.in_view():
         bpy.ops.object.mode_set(mode='OBJECT')
 
@@ -139,3 +205,31 @@ def test_the_first_stroke_the_pen_draws_is_the_motion():
     for body in c["bodies"]:  # on the stroke, within a tenth of the body's length (a jittery pen)
         off = distance_to_polyline(body[:, 1:], drawn[:, 1:]).max()
         assert off < 0.1 * 4.0, (off, c["frames"], body, c["drawn"][::8])
+
+
+def test_an_over_sketch_drawn_with_the_pen_bends_the_body_there_and_ctrl_z_takes_it_back():
+    c = live_checks()
+    assert c["draw key"] == {'FINISHED'} and c["key layer"] == "Over-sketch", c
+    assert c["live error after key"] == "", c["live error after key"]
+    moved = np.abs(c["after key"] - c["before key"]).max()
+    assert moved > 0.3, moved  # the pose at the key's frame changed...
+    off = distance_to_polyline(c["after key"][:, 1:], c["key drawn"][:, 1:]).max()
+    assert off < 0.1 * 4.0, off  # ... onto the stroke the pen drew (within a tenth of the body: a jittery pen)
+    np.testing.assert_allclose(c["key undone"], c["before key"], atol=1e-6)  # one Ctrl+Z: stroke and re-bake
+
+
+def test_points_boxed_in_edit_mode_get_their_speed_set_and_the_motion_follows():
+    c = live_checks()
+    assert c["edit mode"] == 'EDIT_GREASE_PENCIL', c["edit mode"]
+    assert c["set speed"] == {'FINISHED'}, c["set speed"]
+    selected = set(c["selected"].tolist())
+    assert selected and selected <= set(c["inside box"].tolist()) | {min(selected), max(selected)}, (
+        sorted(selected), c["inside box"])
+    before, after = c["times"]
+    steps_before, steps_after = np.diff(before), np.diff(after)
+    inside = [k for k in range(len(steps_before)) if k in selected and k + 1 in selected]
+    outside = [k for k in range(len(steps_before)) if k not in selected and k + 1 not in selected]
+    assert len(inside) >= 5
+    np.testing.assert_allclose(steps_after[inside], steps_before[inside] / 2.0, rtol=1e-4, atol=1e-7)  # twice as fast there (float32 times)
+    np.testing.assert_allclose(steps_after[outside], steps_before[outside], rtol=1e-5, atol=1e-7)  # as drawn elsewhere
+    assert c["keys changed by speed"]  # and the Live motion baked again

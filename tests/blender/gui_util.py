@@ -212,3 +212,11 @@ def pen(points):
     args += ["sleep", "0.05", "mouseup", "1"]
     yield from xdotool(*args)
     yield 1.0
+
+
+def attribute(drawing, name):
+    """A drawing's point attribute in bulk (float or boolean values), a copy."""
+    attr = drawing.attributes[name]
+    values = np.empty(len(attr.data), bool if attr.data_type == 'BOOLEAN' else np.float32)
+    attr.data.foreach_get("value", values)
+    return values
