@@ -365,9 +365,11 @@ void carrying_frames(const Rig& rig, const std::vector<Mat4>& world_from_armatur
   }
 }
 
-SpaceTimeCurve curve_in_view(const CurveBase& curve, const Polyline2& line_vp, double b,
+// A curve's base in one view: drawn_vp, the stroke as that view sees it; line_vp, the line it follows
+// there (followed_line).
+SpaceTimeCurve curve_in_view(const CurveBase& curve, const Polyline2& drawn_vp, const Polyline2& line_vp, double b,
                              const SpaceTimeCurveOptions& options, const std::optional<StrokeFeatures>& features) {
-  if (!(curve.trail_behind > 0.0)) return build_space_time_curve(line_vp, b, options, features);
+  if (!(curve.trail_behind > 0.0)) return build_space_time_curve(line_vp, b, options, features, &drawn_vp);
   SpaceTimeCurve out;
   out.dloa = std::make_shared<const TrailingDloa>(line_vp, curve.trail_behind, b, options.stretch);
   out.features = features ? *features : detect_features(line_vp, options.features);
@@ -467,7 +469,7 @@ Bake::Bake(BakeInput input, BakeResult&& storage) : in_(std::move(input)), stack
       throw std::invalid_argument("a line continuing another follows its curve: its behavior must be path");
     }
     out.body_ratio = body_ratio(rest_vp, out.line_vp);
-    stack.curve = curve_in_view(*curve, out.line_vp, out.body_ratio, stack.options, features);
+    stack.curve = curve_in_view(*curve, drawn_vp, out.line_vp, out.body_ratio, stack.options, features);
     out.features = stack.curve->features;
     out.parts = stack.curve->parts;
     out.contacts = stack.curve->contacts;
@@ -684,7 +686,7 @@ DloaPtr Bake::stack_for(Eigen::Index frame, size_t layers, size_t nodes) const {
     } else {
       const auto& curve = std::get<CurveBase>(in_.base);
       const Polyline2 seen(project_all(view, curve.stroke_ws), out_.timing.u);
-      line = curve_in_view(curve, followed_line(seen, out_.line_corners), out_.body_ratio, stack.options,
+      line = curve_in_view(curve, seen, followed_line(seen, out_.line_corners), out_.body_ratio, stack.options,
                            out_.features)
                  .dloa;
     }

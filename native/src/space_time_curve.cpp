@@ -110,7 +110,7 @@ double time_at_parameter(double u, double body_ratio) {
 }
 
 SpaceTimeCurve build_space_time_curve(const Polyline2& stroke_vp, double b, const SpaceTimeCurveOptions& options,
-                                      const std::optional<StrokeFeatures>& known) {
+                                      const std::optional<StrokeFeatures>& known, const Polyline2* drawn_vp) {
   if (!(options.contact_fraction > 0.0 && options.contact_fraction < 1.0)) {
     throw std::invalid_argument("the contact fraction must lie in (0, 1)");
   }
@@ -118,6 +118,7 @@ SpaceTimeCurve build_space_time_curve(const Polyline2& stroke_vp, double b, cons
   DloaPtr dloa = std::make_shared<PathFollowingDloa>(stroke_vp, b, options.stretch);
   out.features = known ? *known : detect_features(stroke_vp, options.features);
   const ArcStroke arc(stroke_vp);
+  const ArcStroke drawn(drawn_vp ? *drawn_vp : stroke_vp);  // where the hops' tops are found
   const double body = b * arc.length();  // the body's rest length in the view plane
   const double reach = 0.5 * body;       // key lines follow the stroke's direction over half a body
 
@@ -205,13 +206,17 @@ SpaceTimeCurve build_space_time_curve(const Polyline2& stroke_vp, double b, cons
       // standing on the contact) through the drawn arc's apex, reached at mid-flight as a thrown
       // body's is, to its landing position: the drawn arc is the path the body's centre takes
       // (the paper's T(t) through c(u_0), c(u_air), c(u_3)). [R] c(u_air): the hop's top (see
-      // ArcStroke::top_between), wherever the pen's speed put it in time.
+      // ArcStroke::top_between), wherever the pen's speed put it in time, on the stroke as drawn:
+      // a line through its samples has other samples, and where the band of the top starts and
+      // ends moves with them (on a recorded stroke drawn in bursts, its samples up to a fifth of
+      // the body apart at the top, the smoothed line's top lay 4.9% of the body beside the drawn
+      // one).
       for (size_t j = 0; j + 1 < m; ++j) {
         const double f0 = t_at[j] + 0.5 * duration[j], f1 = t_at[j + 1] - 0.5 * duration[j + 1];
         if (!(f1 > f0)) continue;
         const Vec2 p0 = straight_centre(base[j], out_dir[j], body);
         const Vec2 p1 = straight_centre(base[j + 1], in_dir[j + 1], body);
-        const Vec2 apex = arc.top_between(u_at[j], u_at[j + 1]);
+        const Vec2 apex = drawn.top_between(u_at[j], u_at[j + 1]);
         dloa = std::make_shared<TrajectoryCorrection>(dloa, parabola(f0, f1, p0, apex, p1),
                                                       Influence{f0, f0, f1, f1 - f0});
       }

@@ -2,6 +2,8 @@
 // the contact point, off the stroke in flight), rolling through loops (a full turn), the
 // automatic choice and forced behaviours, and robustness on seeded random strokes.
 #include "spacetime_sketch/space_time_curve.hpp"
+#include "spacetime_sketch/bake.hpp"
+#include "spacetime_sketch/chain.hpp"
 #include "spacetime_sketch/timing.hpp"
 
 #include <gtest/gtest.h>
@@ -192,6 +194,51 @@ TEST(Bounce, RecordedHopsGoWhereTheyWereDrawn) {
       const double t_apex = std::round(0.5 * (f0 + f1) * 249.0) / 249.0;
       const Vec2 centre = curve.dloa->at(t_apex, params).centre_of_mass();
       EXPECT_LT((centre - top).norm(), 0.05 * body) << "hop " << k << ": " << centre.transpose() << " vs "
+                                                     << top.transpose();
+      ++hops_checked;
+    }
+    EXPECT_EQ(hops_checked, 2);
+  }
+}
+
+// Issue 11 on the rig: a bake of the recorded hops drives a chain of four bones (the Blender test's
+// rig, seen from the Right view), and at each hop's mid-flight the chain as the core solves it has
+// its centre of mass on the drawn arc's top, to rounding: the core aims at the top of the stroke
+// as drawn (its samples), not at the top of the smoothed line the body follows, whose band of
+// samples near the top starts and ends elsewhere (on the bursty stroke's first hop 4.9% of the
+// body beside the drawn top, 0.6% to 1.0% on the other hops). What is left of the issue's 5% is
+// Blender's evaluation between frames, measured by the Blender test.
+TEST(Bounce, RecordedHopsCarryTheRigsCentreThroughTheDrawnTop) {
+  const Camera camera = test::look_at(Vec3(20.0, 0.0, 0.0), Vec3::Zero(), Vec3::UnitZ(), true);
+  Points3 joints(5, 3);
+  joints << 0, 0, 0, 0, 0.3, 0, 0, 0.6, 0, 0, 0.9, 0, 0, 1.2, 0;
+  for (const std::string name : {"hops2_steady", "hops2_bursty"}) {
+    SCOPED_TRACE(name);
+    const test::RecordedStroke s = test::load_stroke(name);
+    const BakeInput in = test::curve_input(s.position, s.delta_time, test::make_chain(joints, {0, 0, 0, 0}),
+                                           std::vector<Camera>(250, camera));
+    Bake bake(in);
+    const BakeResult r = bake.solve();
+    const auto seen = [&](const Eigen::MatrixXd& points_as) {  // (the armature object is at the origin)
+      Points2 out(points_as.rows(), 2);
+      for (Eigen::Index j = 0; j < out.rows(); ++j) out.row(j) = camera.project_vp(points_as.row(j).transpose()).transpose();
+      return out;
+    };
+    const Points2 drawn = seen(s.position);
+    const double body = PolarLine::from_points(seen(joints)).total_length();
+    const ChainSolver solver(in.rig.chain);
+    ASSERT_GE(r.contacts.size(), 3u);
+    int hops_checked = 0;
+    for (size_t k = 0; k + 1 < r.contacts.size(); ++k) {
+      const Contact& c0 = r.contacts[k];
+      const Contact& c1 = r.contacts[k + 1];
+      const double f0 = c0.t + 0.5 * c0.duration, f1 = c1.t - 0.5 * c1.duration;
+      if (!(f1 > f0)) continue;
+      const Vec2 top = drawn_top(drawn, r.timing.u, c0.point, c1.point, c0.u, c1.u);
+      const double mid = 0.5 * (f0 + f1);
+      const ChainPose pose = solver.solve(Mat4::Identity(), camera, bake.line_at(mid, r.joint_parameters));
+      const Vec2 centre = PolarLine::from_points(seen(pose.joints_as)).centre_of_mass();
+      EXPECT_LT((centre - top).norm(), 1e-6 * body) << "hop " << k << ": " << centre.transpose() << " vs "
                                                      << top.transpose();
       ++hops_checked;
     }

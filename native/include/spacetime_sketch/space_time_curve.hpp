@@ -51,7 +51,9 @@ double time_at_parameter(double u, double body_ratio);
 // Builds the DLOA of a stroke. stroke_vp: the stroke in view-plane coordinates with its parameter
 // u in [0, 1] (clean_timing); body_ratio: b in (0, 1). features: the stroke's features when already
 // found (a moving camera re-projects the stroke but keeps what was found in the first view);
-// found here otherwise.
+// found here otherwise. drawn_vp: the stroke as drawn (its samples, with their u), when stroke_vp
+// is a line through them (followed_line): the hops' tops are the drawn ones, found on its samples;
+// nullptr: found on stroke_vp.
 //
 // [R] The paper's copy cuts the exact construction (eq. 7-8); this follows the notes (§3):
 //  - Path following underneath everywhere: PathFollowingDloa with the stretch options.
@@ -63,7 +65,7 @@ double time_at_parameter(double u, double body_ratio);
 //    a plateau for the contact). In flight, the trajectory correction moves the line's centre of
 //    mass along a parabola in time through its take-off position, the hop's apex (the drawn arc's
 //    top: the middle of its stretch farthest from the chord between the two contacts, within 90%
-//    of the farthest) at mid-flight, and its
+//    of the farthest, on the drawn stroke's samples) at mid-flight, and its
 //    landing position: Δx(t) = T(t) - m̂(t). So the drawn arc is the path the body's centre takes,
 //    and the body comes down with its base on the contact points.
 //  - Roll, for each loop: straight key lines tangent to the stroke at the loop's entry and exit
@@ -75,6 +77,7 @@ double time_at_parameter(double u, double body_ratio);
 // nothing to work with (no cusp to bounce on, no loop to roll through) or on bad input.
 SpaceTimeCurve build_space_time_curve(const Polyline2& stroke_vp, double body_ratio,
                                       const SpaceTimeCurveOptions& options = {},
-                                      const std::optional<StrokeFeatures>& features = std::nullopt);
+                                      const std::optional<StrokeFeatures>& features = std::nullopt,
+                                      const Polyline2* drawn_vp = nullptr);
 
 }  // namespace sts
