@@ -100,11 +100,7 @@ def drawn_top(points, u, u0, u1):
 
 
 @pytest.mark.parametrize("name, range_mode", [
-    ("hops2_steady", "scene"), ("hops2_bursty", "scene"), ("hops2_steady", "auto"),
-    # Known, not fixed (issue 11's note): the bursty drawing over its own 28 frames puts the rig's
-    # centre 6.5% of the body's length behind the drawn top at mid-flight (4.9% over 250 frames):
-    # the four-joint rig matched to a line stretched by the fast pen, and keys a frame apart.
-    pytest.param("hops2_bursty", "auto", marks=pytest.mark.xfail(strict=True, reason="6.5% > 5% of the body")),
+    ("hops2_steady", "scene"), ("hops2_bursty", "scene"), ("hops2_steady", "auto"), ("hops2_bursty", "auto"),
 ])
 def test_a_hop_goes_where_it_was_drawn(name, range_mode):
     """Issue 11: at each hop's apex frame (mid-flight) the body line's centre of mass, as Blender
