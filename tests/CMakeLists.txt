@@ -289,3 +289,18 @@ add_custom_command(OUTPUT ${_demo}/dragon.png
   VERBATIM)
 add_custom_target(demo-dragon DEPENDS ${_demo}/dragon.png)
 add_dependencies(demo-dragon extension_zip)
+
+# The GUI picture (issue 14, point 8): Blender's window under Xvfb with a two-hop pen stroke baked,
+# the overlay over the posed rig and the Space-Time panel (gui_scene.py; ImageMagick's import).
+if(STS_BLENDER_GUI_5.2)
+  add_custom_command(OUTPUT ${_demo}/gui.png
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${_demo}
+    COMMAND ${CMAKE_COMMAND} -E env BLENDER_USER_RESOURCES=${CMAKE_BINARY_DIR}/blender-user/5.2
+            STS_SOURCE_DIR=${CMAKE_SOURCE_DIR} ${STS_BLENDER_GUI_5.2} -P ${CMAKE_CURRENT_SOURCE_DIR}/demo/gui_scene.py
+            -- ${_demo}/gui.png
+    DEPENDS ${STS_ZIP} ${CMAKE_CURRENT_SOURCE_DIR}/demo/gui_scene.py
+    COMMENT "Demo: the GUI with a baked stroke and the overlay, screenshot build/demo/gui.png"
+    VERBATIM)
+  add_custom_target(demo-gui DEPENDS ${_demo}/gui.png)
+  add_dependencies(demo-gui extension_zip)
+endif()
