@@ -17,33 +17,9 @@ FRAMES = (1, 6000)
 
 
 def build():
-    for obj in list(bpy.data.objects):  # (not U.new_scene(): the window's screen must stay)
-        bpy.data.objects.remove(obj)
-    operations = U.addon("operations")
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = FRAMES
-    scene.frame_set(1)
-    U.add_camera(orthographic=True)
-    data = bpy.data.armatures.new("Rig")
-    arm = bpy.data.objects.new("Rig", data)
-    scene.collection.objects.link(arm)
-    bpy.context.view_layer.objects.active = arm
-    bpy.ops.object.mode_set(mode='EDIT')
-    for k, prefix in enumerate(CHAINS):
-        previous = None
-        for i in range(3):
-            bone = data.edit_bones.new(f"{prefix}{i}")
-            bone.head, bone.tail = (0, 0.5 * i, 2.0 * k), (0, 0.5 * (i + 1), 2.0 * k)
-            bone.parent, bone.use_connect = previous, previous is not None
-            previous = bone
-    bpy.ops.object.mode_set(mode='OBJECT')
-    for k, prefix in enumerate(CHAINS):
-        S.draw(f"Stroke.{prefix}", "Lines", 1, S.arc(top=3.0 + 2.0 * k))
-        operations.create_motion(bpy.context, f"Stroke.{prefix}", "Rig", f"{prefix}0", f"{prefix}2",
-                                 motion=prefix, frames=FRAMES)
-    operations.rebake_all(bpy.context, [arm])
-    for k, prefix in enumerate(CHAINS):  # redrawn: a bake now writes other keys
-        S.draw(f"Stroke.{prefix}", "Lines", 1, S.arc(top=1.0 + 2.0 * k, bend=0.05))
+    arm = S.chains_rig(CHAINS, FRAMES, fresh_scene=False)
+    U.addon("operations").rebake_all(bpy.context, [arm])
+    S.redraw_chains(CHAINS)  # (a bake now writes other keys)
     bpy.ops.object.select_all(action='DESELECT')
     arm.select_set(True)
     bpy.context.view_layer.objects.active = arm

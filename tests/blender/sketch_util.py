@@ -202,3 +202,42 @@ def frames_differing(a, b):
 
 def stored_keys(arm, layer="Over"):
     return U.addon("store").read_motion(arm, MOTION).layer(layer).keys
+
+
+def chains_rig(prefixes, frames, fresh_scene=True):
+    """One armature "Rig" with a chain of three bones per prefix (a0-a2, b0-b2, ...) side by side,
+    each with a motion (named after its prefix, frames of its own) along an arc on its own Grease
+    Pencil object "Stroke.<prefix>", stored, not baked; an orthographic camera. fresh_scene: a new
+    scene (headless), else the current one emptied (the GUI: its window's screen must stay)."""
+    if fresh_scene:
+        scene = U.new_scene()
+    else:
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = frames
+    U.add_camera(orthographic=True)
+    data = bpy.data.armatures.new("Rig")
+    arm = bpy.data.objects.new("Rig", data)
+    scene.collection.objects.link(arm)
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode='EDIT')
+    for k, prefix in enumerate(prefixes):
+        previous = None
+        for i in range(3):
+            bone = data.edit_bones.new(f"{prefix}{i}")
+            bone.head, bone.tail = (0, 0.5 * i, 2.0 * k), (0, 0.5 * (i + 1), 2.0 * k)
+            bone.parent, bone.use_connect = previous, previous is not None
+            previous = bone
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for k, prefix in enumerate(prefixes):
+        draw(f"Stroke.{prefix}", "Lines", 1, arc(top=3.0 + 2.0 * k))
+        ops().create_motion(bpy.context, f"Stroke.{prefix}", "Rig", f"{prefix}0", f"{prefix}2", motion=prefix,
+                            frames=frames)
+    return arm
+
+
+def redraw_chains(prefixes):
+    """chains_rig's strokes drawn anew, lower: a bake then writes other keys."""
+    for k, prefix in enumerate(prefixes):
+        draw(f"Stroke.{prefix}", "Lines", 1, arc(top=1.0 + 2.0 * k, bend=0.05))

@@ -18,29 +18,7 @@ CHAINS = ("a", "b", "c")
 
 
 def rig_of_three(frames=(1, 81)):
-    """One armature with three chains (a0-a2, b0-b2, c0-c2) side by side, each with its motion along
-    its own arc; none baked yet."""
-    scene = U.new_scene()
-    scene.frame_start, scene.frame_end = frames
-    U.add_camera(orthographic=True)
-    data = bpy.data.armatures.new("Rig")
-    arm = bpy.data.objects.new("Rig", data)
-    scene.collection.objects.link(arm)
-    bpy.context.view_layer.objects.active = arm
-    bpy.ops.object.mode_set(mode='EDIT')
-    for k, prefix in enumerate(CHAINS):
-        previous = None
-        for i in range(3):
-            bone = data.edit_bones.new(f"{prefix}{i}")
-            bone.head, bone.tail = (0, 0.5 * i, 2.0 * k), (0, 0.5 * (i + 1), 2.0 * k)
-            bone.parent, bone.use_connect = previous, previous is not None
-            previous = bone
-    bpy.ops.object.mode_set(mode='OBJECT')
-    for k, prefix in enumerate(CHAINS):
-        S.draw(f"Stroke.{prefix}", "Lines", 1, S.arc(top=3.0 + 2.0 * k))
-        operations.create_motion(bpy.context, f"Stroke.{prefix}", "Rig", f"{prefix}0", f"{prefix}2",
-                                 motion=prefix, frames=frames)
-    return arm
+    return S.chains_rig(CHAINS, frames)
 
 
 def state(arm):
@@ -58,8 +36,7 @@ def assert_same(a, b):
 
 
 def redraw(arm):
-    for k, prefix in enumerate(CHAINS):
-        S.draw(f"Stroke.{prefix}", "Lines", 1, S.arc(top=1.0 + 2.0 * k, bend=0.05))
+    S.redraw_chains(CHAINS)
 
 
 def test_stopped_half_way_everything_is_put_back_bit_for_bit():
