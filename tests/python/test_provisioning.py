@@ -207,15 +207,16 @@ def _codename():
 
 
 def host_deps_as_root(etc_apt, *args, env):
-    """host-deps.sh run as root, in a private mount namespace whose /etc/apt is `etc_apt`: what it
-    writes to apt's sources lands there; the machine's own /etc/apt is never touched. (Without the
-    caller's DEBIAN_FRONTEND and SPACETIME_SKETCH_MIRROR: the script's own choices are seen.)"""
+    """host-deps.sh run as root with `etc_apt` as apt's configuration directory
+    (SPACETIME_SKETCH_APT_DIR): what it writes to apt's sources lands there; the machine's own
+    /etc/apt is never touched. (A private mount namespace over /etc/apt failed inside the toolchain
+    tests' chroots: no mount propagation there. Without the caller's DEBIAN_FRONTEND and
+    SPACETIME_SKETCH_MIRROR: the script's own choices are seen.)"""
     script = os.path.join(TOOLS, "host-deps.sh")
-    return subprocess.run(["unshare", "--mount", "--propagation", "private", "--", "bash", "-c",
-                           'mount --bind "$1" /etc/apt && shift && exec bash "$@"', "_", str(etc_apt), script, *args],
-                          capture_output=True, text=True, timeout=60,
+    return subprocess.run(["bash", script, *args], capture_output=True, text=True, timeout=60,
                           env={**{k: v for k, v in os.environ.items()
-                                  if k not in ("DEBIAN_FRONTEND", "SPACETIME_SKETCH_MIRROR")}, **env})
+                                  if k not in ("DEBIAN_FRONTEND", "SPACETIME_SKETCH_MIRROR")},
+                               "SPACETIME_SKETCH_APT_DIR": str(etc_apt), **env})
 
 
 def _etc_apt_now():

@@ -45,11 +45,13 @@ fi
 [[ $(id -u) -eq 0 ]] || { say "error: missing Debian packages ${missing[*]}: run as root to install them (sudo bash tests/tools/host-deps.sh)"; exit 1; }
 needs_backports=false
 for p in "${backports[@]}"; do [[ " ${missing[*]} " == *" $p "* ]] && needs_backports=true; done
-if $needs_backports && ! grep -rqs "bookworm-backports" /etc/apt/sources.list /etc/apt/sources.list.d/; then
+# (apt's configuration directory: SPACETIME_SKETCH_APT_DIR only for the tests, which give a scratch one)
+apt_dir=${SPACETIME_SKETCH_APT_DIR:-/etc/apt}
+if $needs_backports && ! grep -rqs "bookworm-backports" "$apt_dir/sources.list" "$apt_dir/sources.list.d/"; then
     mirror=$("$here/debian-mirror.sh")
     [[ -n "$mirror" ]] || { say "error: apt names no Debian archive for this machine, so bookworm-backports (for ${backports[*]}) cannot be added; add it to apt's sources, or set SPACETIME_SKETCH_MIRROR"; exit 1; }
     say "adding bookworm-backports from $mirror to apt's sources"
-    cat >/etc/apt/sources.list.d/spacetime-sketch-backports.sources <<SRC
+    cat >"$apt_dir/sources.list.d/spacetime-sketch-backports.sources" <<SRC
 Types: deb
 URIs: $mirror
 Suites: bookworm-backports
