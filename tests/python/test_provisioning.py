@@ -306,8 +306,8 @@ def archive_addresses(text):
 
 
 def tracked_files():
-    """The repository's tracked files (git ls-files), or, in a copy of them without git (the
-    clean-machine run's checkout), every file but the build trees."""
+    """The repository's tracked files (git ls-files), or, where git cannot list them (no git in
+    the toolchain tests' roots; a copy without a repository), every file but the build trees."""
     try:
         r = subprocess.run(["git", "-c", f"safe.directory={SOURCE}", "-C", SOURCE, "ls-files", "-z"],
                            capture_output=True, timeout=60)
@@ -315,11 +315,11 @@ def tracked_files():
         r = None
     if r is not None and r.returncode == 0 and r.stdout:
         return [p for p in r.stdout.decode().split("\0") if p and os.path.isfile(os.path.join(SOURCE, p))]
-    assert not os.path.exists(os.path.join(SOURCE, ".git")), r.stderr if r is not None else "no git"
-    out = []
+    out = []  # (no git, as in the toolchain tests' roots, or no repository: the files there, git's own aside)
     for folder, dirs, files in os.walk(SOURCE):
         top = os.path.relpath(folder, SOURCE) == "."
-        dirs[:] = [d for d in dirs if not (top and d.startswith("build")) and d not in ("__pycache__", ".pytest_cache")]
+        dirs[:] = [d for d in dirs if not (top and d.startswith("build"))
+                   and d not in ("__pycache__", ".pytest_cache", ".git")]
         out += [os.path.relpath(os.path.join(folder, name), SOURCE) for name in files]
     return out
 
