@@ -5,7 +5,8 @@ For each baked motion of a visible armature:
 - the line of action at the current frame (the line the body is matched to), over the rig;
 - the path of the line's centre of mass with one tick per frame, like Motion Paths (their spacing
   shows the speed), each part coloured by its behaviour (path, bounce, roll); contacts marked;
-- over-sketched keys' intervals of influence along that path, and the key's own frame.
+- over-sketched keys' intervals of influence along that path, and the key's own frame; waves'
+  windows (their intervals of influence) along it.
 
 What is drawn comes from the motion's last bake in this session (remember(), called by every bake:
 the panel, Live, the command line), in world space; nothing is stored in the file, and a motion not
@@ -28,6 +29,7 @@ from . import compat
 LINE = (1.0, 0.45, 0.0, 1.0)
 BEHAVIOUR = {"path": (0.2, 0.6, 1.0, 1.0), "bounce": (0.2, 0.9, 0.3, 1.0), "roll": (0.8, 0.3, 1.0, 1.0)}
 KEY = (1.0, 0.9, 0.1, 1.0)
+WAVE = (0.1, 0.9, 0.9, 1.0)
 CONTACT = (1.0, 0.15, 0.15, 1.0)
 
 _cache = {}      # (armature name, motion name) -> Shown
@@ -39,12 +41,12 @@ class Shown:
     (F x J x 3) and its centre of mass (F x 3); per frame its behaviour; the contacts' frames; the
     over-sketched keys' (frame, first, last)."""
 
-    def __init__(self, frames, line_ws, behaviours, contacts, keys):
+    def __init__(self, frames, line_ws, behaviours, contacts, keys, waves=()):
         self.frames, self.line_ws, self.behaviours = tuple(frames), line_ws, behaviours
         seg = np.linalg.norm(np.diff(line_ws, axis=1), axis=2)  # (F, J - 1)
         mid = 0.5 * (line_ws[:, 1:] + line_ws[:, :-1])
         self.centre_ws = (mid * seg[:, :, None]).sum(axis=1) / np.maximum(seg.sum(axis=1), 1e-12)[:, None]
-        self.contacts, self.keys = contacts, keys
+        self.contacts, self.keys, self.waves = contacts, keys, list(waves)
         self.batches = None  # (made in the draw callback, where there is a GPU context)
 
     def at(self, frame):
@@ -93,7 +95,11 @@ def remember(gathered, summary):
             behaviours[k] = part["behavior"]
     contacts = [float(c["frame"]) for c in summary.contacts or []]
     keys = [(float(k["frame"]), float(k["interval"][0]), float(k["interval"][1])) for k in summary.sketched_keys or []]
-    _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys)
+    # Each applied wave's window, frames (its interval of influence; else the motion's range).
+    waves = [(float(frames[0] if x.wave.start is None else x.wave.start),
+              float(frames[1] if x.wave.end is None else x.wave.end))
+             for x in g.motion.layers[1:] if x.wave is not None and not x.mute]
+    _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys, waves)
     _redraw()
 
 
@@ -156,6 +162,12 @@ def _batches(entry):
             out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), KEY, 5.0, None))
         at = centre[[int(np.clip(round(frame - entry.frames[0]), 0, len(centre) - 1))]]
         out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at}), KEY, None, 12.0))
+    for first, last in entry.waves:
+        inside = (frames >= first) & (frames <= last)
+        idx = np.flatnonzero(inside[:-1] & inside[1:])
+        if len(idx):
+            segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
+            out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), WAVE, 3.0, None))
     if entry.contacts:
         at = centre[[int(np.clip(round(c - entry.frames[0]), 0, len(centre) - 1)) for c in entry.contacts]]
         out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at}), CONTACT, None, 11.0))

@@ -60,6 +60,17 @@ def test_the_path_has_a_tick_per_frame_coloured_by_behaviour_with_contacts_and_k
         (k["frame"], *k["interval"]) for k in resolved]
 
 
+def test_a_waves_window_is_kept_for_drawing_and_a_muted_wave_is_not():
+    scene, cam, arm, summary = S.build()
+    y = np.linspace(-4.0, 4.0, 241)
+    S.draw("Sketch", "Wave", S.FIRST, np.column_stack([np.zeros_like(y), y, 6.0 + 0.7 * np.sin(np.pi * (y + 4.0) / 2.0)]))
+    operations = U.addon("operations")
+    operations.add_wave(bpy.context, arm, S.MOTION, "Sketch", "Wave", S.FIRST, cycles=1.0, interval=(10, 30))
+    assert overlay.shown("Rig", S.MOTION).waves == [(10.0, 30.0)]
+    operations.edit_layer(bpy.context, arm, S.MOTION, "Wave", mute=True)
+    assert overlay.shown("Rig", S.MOTION).waves == []
+
+
 def test_a_removed_motion_is_no_longer_drawn_and_background_mode_has_no_handler():
     S.build()
     assert overlay.shown("Rig", S.MOTION) is not None
