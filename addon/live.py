@@ -80,6 +80,15 @@ def rebake_live(context, gp_name, gp_layer, report, skip=()):
     return baked
 
 
+def rebake_layers(context, layers, report):
+    """rebake_live for each (Grease Pencil object name, layer name) of `layers`, each motion baked
+    once however many of its layers are listed. Returns the (armature name, motion name) baked."""
+    done = []
+    for gp_name, layer in layers:
+        done += rebake_live(context, gp_name, layer, report, skip=done)
+    return done
+
+
 def _scope_layers(context, scope):
     """[(Grease Pencil object name, layer name)] a Live Re-bake looks at: the active object's active
     layer (a stroke drawn), its every layer (points moved in edit mode), or every layer with a
@@ -110,9 +119,7 @@ class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
                ('KEYFRAMES', "Selected Keyframes", "Every layer with a selected keyframe (keyframes slid)")])
 
     def execute(self, context):
-        done = set()
-        for gp_name, layer in _scope_layers(context, self.scope):
-            done.update(rebake_live(context, gp_name, layer, self.report, skip=done))
+        rebake_layers(context, _scope_layers(context, self.scope), self.report)
         return {'FINISHED'}
 
 
@@ -157,12 +164,8 @@ def _edit_undone(_scene):
     the live motions that read the object are baked again from the strokes restored, so that keys
     and strokes agree (the keys are derived: the same strokes give the same keys, bit for bit)."""
     context = bpy.context
-    gp = context.active_object
-    if context.mode != 'EDIT_GREASE_PENCIL' or gp is None or gp.type != 'GREASEPENCIL':
-        return
-    done = []
-    for layer in gp.data.layers:
-        done += rebake_live(context, gp.name, layer.name, lambda _kind, message: print(message), skip=done)
+    if context.mode == 'EDIT_GREASE_PENCIL':
+        rebake_layers(context, _scope_layers(context, 'OBJECT'), lambda _kind, message: print(message))
 
 
 def register():

@@ -337,8 +337,8 @@ def rebake_all_steps(context, armatures):
     """rebake_all one motion at a time, for a bake that shows its progress and can be cancelled: a
     generator that checks every motion first (BakeError: nothing written) and yields the number of
     motions to bake and their frames in all, then yields (armature, motion name, BakeSummary) after
-    writing each. Stopped
-    half-way, the motions already written stay written (transaction.Snapshot puts them back)."""
+    writing each. Stopped half-way, the motions already written stay written (transaction.Snapshot
+    puts them back)."""
     todo, gathered_frames = [], []
     for arm in armatures:
         motions = store.read(arm)

@@ -3,7 +3,7 @@
 a stroke (a space-time curve) drawn faster, slower or at an even speed. The points' recorded times
 (`delta_time`) are rewritten (speed.py does the arithmetic), so the body squashes or stretches
 there; a stroke drawn without timing gets an even one first (as long as the scene's range). Then
-the live motions that read the layer are baked again, in the same undo step (live.rebake_live)."""
+the live motions that read the layer are baked again, in the same undo step (live.rebake_layers)."""
 
 import bpy
 import numpy as np
@@ -69,16 +69,14 @@ class _Retime(bpy.types.Operator):
         return obj is not None and obj.type == 'GREASEPENCIL' and context.mode == 'EDIT_GREASE_PENCIL'
 
     def execute(self, context):
-        from .live import rebake_live
+        from .live import rebake_layers
         try:
             strokes, points, layers, given = retime(context, self.change)
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         gp = context.active_object
-        baked = []
-        for layer in layers:
-            baked += rebake_live(context, gp.name, layer, self.report, skip=baked)
+        baked = rebake_layers(context, [(gp.name, layer) for layer in layers], self.report)
         words = [f"{self.what} on {points} points of {strokes} stroke{'s' if strokes != 1 else ''}"]
         if given:
             words.append(f"{given} stroke{'s' if given != 1 else ''} without pen timing given an even one first")
