@@ -132,6 +132,18 @@ def add_chain(name, heads, connected=True, roll=0.0, location=(0, 0, 0), gap=(0.
     return obj
 
 
+def pose_mode_with(arm, names, active=None):
+    """Pose mode on armature object `arm` with the bones `names` selected and bone `active` the active
+    one (None: no active bone)."""
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode='POSE')
+    for pose_bone in arm.pose.bones:
+        # Selection lives on the pose bone in 5.0+, on the bone before.
+        holder = pose_bone if hasattr(pose_bone, "select") else pose_bone.bone
+        holder.select = pose_bone.name in names
+    arm.data.bones.active = arm.data.bones[active] if active else None
+
+
 def add_camera(name="Camera", orthographic=False, location=(20, 0, 0), rotation=(np.pi / 2, 0, np.pi / 2),
                ortho_scale=20.0):
     """A camera looking at the plane x = 0 from +X by default (screen right = +Y, up = +Z)."""

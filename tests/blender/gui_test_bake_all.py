@@ -4,7 +4,6 @@ run, it bakes every motion in one undo step."""
 
 import bpy
 import numpy as np
-import pytest
 
 import blender_util as U
 import gui_util as G
@@ -75,9 +74,7 @@ def _live():
 
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def test_bake_all_shows_its_progress_in_the_status_bar():

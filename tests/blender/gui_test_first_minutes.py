@@ -22,11 +22,10 @@ import traceback
 import blf
 import bpy
 import numpy as np
-import pytest
 
 import blender_util as U
 import gui_util as G
-from gui_util import click, crop, in_view, park, press, screenshot, to_screen, view3d, xdotool
+from gui_util import click, crop, in_view, park, press, screenshot, to_screen, view3d
 
 ops = U.addon("ops")
 
@@ -174,17 +173,9 @@ def draw_stroke(points):
     brush = bpy.context.scene.tool_settings.gpencil_paint.brush
     LIVE["checks"].setdefault("brushes", []).append((brush.name if brush is not None else None, made))
     yield 1.0
-    # The pointer into the view first (the tool's cursor and brush take it up before the press).
-    yield from xdotool("mousemove", str(points[0][0] + 5), str(points[0][1] + 5))
-    yield 0.5
-    args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
-    for x, y in points[1:]:
-        args += ["sleep", "0.02", "mousemove", str(x), str(y)]
-    args += ["sleep", "0.05", "mouseup", "1"]
     gp = bpy.context.active_object
     before = _stroke_count(gp)
-    yield from xdotool(*args)
-    yield 0.5
+    yield from G.pen(points)  # (the pointer into the view first: the tool's cursor takes it up)
     after = _stroke_count(gp)
     LIVE["checks"].setdefault("pen", []).append((before, after))
     if after != before + 1:
@@ -271,26 +262,6 @@ def info_editor_reports():
         area.type = 'PROPERTIES'
 
 
-def _header(bar, settle, name):
-    """Where a sub-panel's header is drawn: the sidebar drawn without it (its poll patched to say no)
-    differs from its header down. Returns (top, bottom) of its label's line, from the region's top."""
-    cls = getattr(bpy.types, name)
-    yield from settle()
-    shown = crop(screenshot(f"{name}-to-locate"), bar)
-    cls.poll = classmethod(lambda cls, context: False)
-    try:
-        yield from settle()
-        hidden = crop(screenshot(f"{name}-hidden"), bar)
-    finally:
-        del cls.poll  # the sub-panels' own again
-    rows = np.flatnonzero((shown[:, :-40] != hidden[:, :-40]).any(axis=(1, 2)))
-    assert len(rows), f"the header of {name} is not drawn"
-    breaks = np.flatnonzero(np.diff(rows) > 1)
-    line = rows[:breaks[0] + 1] if len(breaks) else rows
-    assert line[-1] - line[0] < 30 and line[-1] < bar.height - 4, (name, line)
-    return int(line[0]), int(line[-1])
-
-
 def open_more_settings(drawn, bar, settle):
     """More Settings (closed at first) opened by a real click on its header. To bring its header into
     the sidebar's height, Layers and Settings above it are drawn empty meanwhile (their headers stay;
@@ -303,7 +274,7 @@ def open_more_settings(drawn, bar, settle):
         yield from settle()
         screenshot("8-settings")  # (Settings under the Layers header)
         blanked[1].draw = lambda self, context: None
-        top, bottom = yield from _header(bar, settle, MORE)
+        top, bottom = yield from G.sub_panel_header(bar, settle, MORE)
         yield from settle()
         closed = drawn.calls[MORE]
         height = bpy.context.window_manager.windows[0].height
@@ -471,9 +442,7 @@ def _live(drawn, reports):
 # --- The tests: what live() saw ----------------------------------------------------------------------
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def labels(seen, kind=None):

@@ -8,8 +8,6 @@ off, a stroke re-bakes nothing."""
 
 import bpy
 import numpy as np
-import pytest
-from bpy_extras import view3d_utils
 
 import blender_util as U
 import gui_util as G
@@ -77,20 +75,9 @@ def strokes(gp):
     return 0 if frame is None or frame.drawing is None else len(frame.drawing.strokes)
 
 
-def on_screen(points_ws, region, height):
-    rv3d = region.data
-    out = []
-    for p in points_ws:
-        x, y = view3d_utils.location_3d_to_region_2d(region, rv3d, p)
-        out.append(G.to_screen(region, x, region.height - y, height))
-    return out
-
-
 def body_yz(frame):
-    scene, rig = bpy.context.scene, bpy.data.objects["Rig"]
-    scene.frame_set(frame)
-    m, p = rig.matrix_world, rig.pose.bones
-    return np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail])[:, 1:]
+    """Blender's evaluation of the chain's joints at a frame, in the plane x = 0 (y, z)."""
+    return U.evaluated_joints_ws(bpy.context.scene, bpy.data.objects["Rig"], CHAIN, frame)[:, 1:]
 
 
 def live():
@@ -117,7 +104,7 @@ def _live():
     height = window.height
     checks["on A"] = body_yz(24)
     checks["strokes before"] = strokes(gp)
-    yield from G.pen(on_screen(arc_b(), region, height))
+    yield from G.pen(G.on_screen(arc_b(), region, height))
     gp = bpy.data.objects["Stroke"]
     checks["strokes after"] = strokes(gp)
     drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
@@ -133,7 +120,7 @@ def _live():
     pen_ready(gp)
     yield 1.0
     short = np.column_stack([np.zeros(8), np.linspace(-0.6, 0.6, 8), np.full(8, -1.0)])
-    yield from G.pen(on_screen(short, region, height))
+    yield from G.pen(G.on_screen(short, region, height))
     checks["strokes short"] = strokes(bpy.data.objects["Stroke"])
     checks["short"] = body_yz(24)
     checks["live error"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
@@ -143,7 +130,7 @@ def _live():
     bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live = False
     pen_ready(bpy.data.objects["Stroke"])  # (undo reloaded the data)
     yield 1.0
-    yield from G.pen(on_screen(arc_b(), region, height))
+    yield from G.pen(G.on_screen(arc_b(), region, height))
     checks["strokes not live"] = strokes(bpy.data.objects["Stroke"])
     checks["not live"] = body_yz(24)
     with G.in_view():
@@ -151,9 +138,7 @@ def _live():
 
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def off(joints, points):

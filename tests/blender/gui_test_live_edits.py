@@ -6,7 +6,6 @@ Keyframes (Live)): the key's pose moves to the keyframe's new frame; one Ctrl+Z 
 
 import bpy
 import numpy as np
-import pytest
 
 import blender_util as U
 import gui_util as G
@@ -24,10 +23,7 @@ def hump():
 
 
 def body(frame):
-    scene, rig = bpy.context.scene, bpy.data.objects["Rig"]
-    scene.frame_set(frame)
-    m, p = rig.matrix_world, rig.pose.bones
-    return np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail])
+    return U.evaluated_joints_ws(bpy.context.scene, bpy.data.objects["Rig"], CHAIN, frame)
 
 
 def stroke_ws():
@@ -139,9 +135,7 @@ def _live():
 
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def off(joints, points):

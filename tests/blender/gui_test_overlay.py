@@ -6,8 +6,6 @@ with it off, none of those, and no draw handler at all."""
 
 import bpy
 import numpy as np
-import pytest
-from bpy_extras import view3d_utils
 
 import blender_util as U
 import gui_util as G
@@ -31,14 +29,6 @@ def build():
     bpy.data.objects["Stroke"].hide_set(True)  # (only the overlay's lines in the picture)
     scene.frame_set(FRAME)
     return summary
-
-
-def to_screen(points_ws, region, height):
-    out = []
-    for p in points_ws:
-        xy = view3d_utils.location_3d_to_region_2d(region, region.data, tuple(p))
-        out.append(G.to_screen(region, xy[0], region.height - xy[1], height) if xy is not None else None)
-    return out
 
 
 def near(shot, xy, colour, radius=3):
@@ -73,7 +63,7 @@ def _live():
     line = shown.at(FRAME)
     # Points along the line of action (between its joints) and the path's ticks, on screen.
     along = np.concatenate([a + np.linspace(0.15, 0.85, 4)[:, None] * (b - a) for a, b in zip(line[:-1], line[1:])])
-    checks["line px"] = to_screen(along, region, height)
+    checks["line px"] = G.on_screen(along, region, height)
     first = summary.frames[0]
     ticks = {}
     checks["behaviours"] = {b: shown.behaviours.count(b) for b in set(shown.behaviours)}
@@ -82,10 +72,10 @@ def _live():
         frames = [k for k, b in enumerate(shown.behaviours) if b == behaviour and abs(k + first - FRAME) > 6
                   and all(abs(k + first - c) > 3 for c in shown.contacts)]
         if len(frames) >= 8:
-            ticks[behaviour] = to_screen(shown.centre_ws[frames[len(frames) // 2: len(frames) // 2 + 3]], region,
+            ticks[behaviour] = G.on_screen(shown.centre_ws[frames[len(frames) // 2: len(frames) // 2 + 3]], region,
                                          height)
     checks["ticks px"] = ticks
-    checks["contacts px"] = to_screen(shown.centre_ws[[int(round(c)) - first for c in shown.contacts]], region, height)
+    checks["contacts px"] = G.on_screen(shown.centre_ws[[int(round(c)) - first for c in shown.contacts]], region, height)
     checks["on"] = G.screenshot("overlay-on")
     scene.spacetime_sketch.show_line = False
     yield 1.0
@@ -96,9 +86,7 @@ def _live():
 
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def overlay_colours():

@@ -502,26 +502,10 @@ def _live_mute(drawn, bar, area, settle):
 
 
 def _header(bar, settle, name):
-    """Where a sub-panel's header is drawn: the sidebar drawn without it (its poll patched to say no)
-    differs from its header down. Returns (top, bottom) of its label's line, from the region's top.
-    (The sidebar is drawn as it is when it starts.)"""
-    cls = getattr(bpy.types, name)
-    yield from settle()  # (what the caller changed drawn first: a mode left, the active motion)
-    shown = crop(screenshot(f"{name}-to-locate"), bar)
-    cls.poll = classmethod(lambda cls, context: False)
-    try:
-        yield from settle()
-        hidden = crop(screenshot(f"{name}-hidden"), bar)
-    finally:
-        del cls.poll  # the sub-panels' own again
-    rows = changed_rows(shown, hidden)
-    assert len(rows), f"the header of {name} is not drawn"
-    # Its label's line: the first run of changed rows (the headers below it moved up).
-    breaks = np.flatnonzero(np.diff(rows) > 1)
-    line = rows[:breaks[0] + 1] if len(breaks) else rows
-    assert line[-1] - line[0] < 30 and line[-1] < bar.height - 4, (name, line)
-    LIVE["checks"][f"{name} header"] = (int(line[0]), int(line[-1]))
-    return int(line[0]), int(line[-1])
+    """gui_util.sub_panel_header, its line kept in the checks (the headers below are placed from it)."""
+    top, bottom = yield from G.sub_panel_header(bar, settle, name)
+    LIVE["checks"][f"{name} header"] = (top, bottom)
+    return top, bottom
 
 
 def _click_header(bar, settle, name):
@@ -602,9 +586,7 @@ def _live_over_sketch(drawn, bar, area, settle):
 # --- The tests: what live() saw ----------------------------------------------------------------------
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def test_the_lists_and_sub_panels_are_registered():

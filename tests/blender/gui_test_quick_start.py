@@ -6,8 +6,6 @@ In 4.3 (no brush assets in Debian) Quick Start's own Pen brush is what draws."""
 
 import bpy
 import numpy as np
-import pytest
-from bpy_extras import view3d_utils
 
 import blender_util as U
 import gui_util as G
@@ -33,17 +31,7 @@ def build():
 
 
 def body(arm, frame):
-    bpy.context.scene.frame_set(frame)
-    m, p = arm.matrix_world, arm.pose.bones
-    return np.array([m @ p[n].head for n in CHAIN] + [m @ p[CHAIN[-1]].tail])
-
-
-def on_screen(points_ws, region, height):
-    out = []
-    for p in points_ws:
-        x, y = view3d_utils.location_3d_to_region_2d(region, region.data, p)
-        out.append(G.to_screen(region, x, region.height - y, height))
-    return out
+    return U.evaluated_joints_ws(bpy.context.scene, arm, CHAIN, frame)
 
 
 def live():
@@ -85,7 +73,7 @@ def _live():
     y = np.linspace(-7.0, 7.0, 40)
     arc = np.column_stack([np.zeros_like(y), y, 0.25 * y + 0.4 * np.sin(0.5 * y)])
     checks["arc"] = arc
-    yield from G.pen(on_screen(arc, region, window.height))
+    yield from G.pen(G.on_screen(arc, region, window.height))
     yield 1.0
     drawing = next(f for f in gp.data.layers["Path"].frames if f.frame_number == 1).drawing
     checks["strokes"] = len(drawing.strokes)
@@ -122,7 +110,7 @@ def _live():
     key_ws = np.array([line[0] + t * (line[-1] - line[0]) for t in along])
     key_ws[:, 2] += 1.2 * np.sin(np.pi * along)  # (a bump: the body bends up there)
     checks["key drawn"] = key_ws
-    yield from G.pen(on_screen(key_ws, region, window.height))
+    yield from G.pen(G.on_screen(key_ws, region, window.height))
     yield 1.0
     checks["after key"] = body(arm, key_frame)
     checks["live error after key"] = arm.spacetime_sketch.motions[0].live_error
@@ -144,7 +132,7 @@ def _live():
     yield from G.xdotool("key", "Tab")
     yield 1.0
     checks["edit mode"] = bpy.context.mode
-    drawn_px = np.array(on_screen(checks["drawn"], region, window.height))
+    drawn_px = np.array(G.on_screen(checks["drawn"], region, window.height))
     n = len(drawn_px)
     first_sel, last_sel = n // 3, 2 * n // 3
     xs = drawn_px[first_sel:last_sel + 1, 0]
@@ -172,9 +160,7 @@ def _live():
 
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def test_quick_start_makes_a_camera_from_the_view_and_looks_through_it():

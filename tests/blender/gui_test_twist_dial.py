@@ -124,9 +124,7 @@ def _live():
 
 
 def live_checks():
-    if LIVE["error"]:
-        pytest.fail("live() failed:\n" + LIVE["error"])
-    return LIVE["checks"]
+    return G.checks(LIVE)
 
 
 def test_the_can_is_a_dial_on_the_line_at_its_frame():

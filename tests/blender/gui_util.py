@@ -220,3 +220,46 @@ def attribute(drawing, name):
     values = np.empty(len(attr.data), bool if attr.data_type == 'BOOLEAN' else np.float32)
     attr.data.foreach_get("value", values)
     return values
+
+
+def checks(state):
+    """A GUI test's checks (state["checks"]) once its live() ran; the test fails with live()'s own
+    traceback when live() failed (gui_util.guarded kept it in state["error"])."""
+    import pytest
+    if state["error"]:
+        pytest.fail("live() failed:\n" + state["error"])
+    return state["checks"]
+
+
+def on_screen(points_ws, region, screen_height):
+    """World points as the 3D view's main region shows them: screen points (x, y from the top) for
+    xdotool, None for a point the view cannot show (behind it)."""
+    from bpy_extras import view3d_utils
+    out = []
+    for p in points_ws:
+        xy = view3d_utils.location_3d_to_region_2d(region, region.data, tuple(p))
+        out.append(to_screen(region, xy[0], region.height - xy[1], screen_height) if xy is not None else None)
+    return out
+
+
+def sub_panel_header(bar, settle, name):
+    """A live() step: where sub-panel `name`'s header is drawn in the sidebar `bar`. The sidebar
+    drawn without it (its poll patched to say no) differs from its header down. Returns (top,
+    bottom) of its label's line, from the region's top. settle: a live() step that lets the sidebar
+    draw (what the caller changed drawn first: a mode left, the active motion)."""
+    cls = getattr(bpy.types, name)
+    yield from settle()
+    shown = crop(screenshot(f"{name}-to-locate"), bar)
+    cls.poll = classmethod(lambda cls, context: False)
+    try:
+        yield from settle()
+        hidden = crop(screenshot(f"{name}-hidden"), bar)
+    finally:
+        del cls.poll  # the sub-panels' own again
+    rows = np.flatnonzero((shown[:, :-40] != hidden[:, :-40]).any(axis=(1, 2)))  # (tabs, scroll bar left out)
+    assert len(rows), f"the header of {name} is not drawn"
+    # Its label's line: the first run of changed rows (the headers below it moved up).
+    breaks = np.flatnonzero(np.diff(rows) > 1)
+    line = rows[:breaks[0] + 1] if len(breaks) else rows
+    assert line[-1] - line[0] < 30 and line[-1] < bar.height - 4, (name, line)
+    return int(line[0]), int(line[-1])

@@ -6,14 +6,7 @@ import pytest
 import blender_util as U
 
 
-def pose_mode_with(arm, names, active):
-    bpy.context.view_layer.objects.active = arm
-    bpy.ops.object.mode_set(mode='POSE')
-    for pose_bone in arm.pose.bones:
-        # Selection lives on the pose bone in 5.0+, on the bone before.
-        holder = pose_bone if hasattr(pose_bone, "select") else pose_bone.bone
-        holder.select = pose_bone.name in names
-    arm.data.bones.active = arm.data.bones[active]
+pose_mode_with = U.pose_mode_with
 
 
 def test_selected_bones_fill_the_line_ends():

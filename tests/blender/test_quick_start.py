@@ -32,13 +32,7 @@ def scene_with_rig(camera=True):
     return scene, arm
 
 
-def pose_select(arm, names, active=None):
-    bpy.context.view_layer.objects.active = arm
-    bpy.ops.object.mode_set(mode='POSE')
-    for pose_bone in arm.pose.bones:
-        holder = pose_bone if hasattr(pose_bone, "select") else pose_bone.bone  # (5.0+: on the pose bone)
-        holder.select = pose_bone.name in names
-    arm.data.bones.active = arm.data.bones[active] if active else None
+pose_select = U.pose_mode_with
 
 
 def test_quick_start_makes_a_live_motion_on_a_path_layer_and_draw_mode():
