@@ -18,6 +18,13 @@ SLOTTED = VERSION >= (4, 4, 0)
 
 # --- Grease Pencil ------------------------------------------------------------------------------
 
+def BRUSH_TOGGLE(value):  # noqa: N802 (a keymap item's properties, named like the keymap's)
+    """The brush stroke operator's property that makes its stroke erase or smooth (Ctrl and Shift
+    in Blender's keymap): {"mode": value} in 4.3, {"brush_toggle": value} later."""
+    names = bpy.ops.grease_pencil.brush_stroke.get_rna_type().properties.keys()
+    return {"brush_toggle" if "brush_toggle" in names else "mode": value}
+
+
 def _get(collection, prop, count, width=1, dtype=np.float32):
     buf = np.empty(count * width, dtype)
     collection.foreach_get(prop, buf)
