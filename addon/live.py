@@ -15,6 +15,7 @@ reason shows in the status bar and in the panel (the motion's Live message).
 
 import bpy
 
+from . import compat
 from .errors import BakeError
 from .quick import BASE_ROLES
 
@@ -53,26 +54,24 @@ def _switching_base(gp_name, gp_layer):
     return out
 
 
-def rebake_live(context, gp_name, gp_layer, report, skip=()):
-    """Bakes again every live motion that reads layer `gp_layer` of Grease Pencil object `gp_name`
-    (and makes it the base of those whose base is the other base role's layer: quick.py). A motion
-    that cannot use the strokes keeps its last keys: why goes to its Live message and to
-    report({'WARNING'}, ...). Motions in `skip` ((armature name, motion name)) are left alone.
+def rebake_motions(context, motions, report, base_from=None):
+    """Bakes again each (armature object, motion name) of `motions`; with `base_from` (Grease Pencil
+    object name, layer name), makes that layer their base first (quick.py's switch of base role). A
+    motion that cannot use the strokes keeps its last keys: why goes to its Live message and to
+    report({'WARNING'}, ...); it is stamped all the same (watch.py: those strokes were tried).
     Returns the (armature name, motion name) of those baked."""
-    from . import operations
+    from . import operations, watch
     baked = []
-    switching = _switching_base(gp_name, gp_layer)
-    reading = [m for m in live_motions_reading(gp_name, gp_layer) if m not in switching]
-    for arm, name in reading + switching:
-        if (arm.name, name) in skip:  # (baked already for another layer it reads)
-            continue
+    for arm, name in motions:
         try:
-            if (arm, name) in switching:
-                operations.set_base(context, arm, name, gp_name, gp_layer=gp_layer, lines=BASE_ROLES[gp_layer])
+            if base_from is not None:
+                operations.set_base(context, arm, name, base_from[0], gp_layer=base_from[1],
+                                    lines=BASE_ROLES[base_from[1]])
             else:
                 operations.rebake(context, arm, name)
         except BakeError as exc:  # (the last good keys stay: a refused bake writes nothing)
             arm.spacetime_sketch.motions[name].live_error = str(exc)
+            watch.stamp(arm, name)
             report({'WARNING'}, f"Live: motion {name!r} of {arm.name!r} kept its keys: {exc}")
         else:
             arm.spacetime_sketch.motions[name].live_error = ""
@@ -80,12 +79,31 @@ def rebake_live(context, gp_name, gp_layer, report, skip=()):
     return baked
 
 
-def rebake_layers(context, layers, report):
+def rebake_live(context, gp_name, gp_layer, report, skip=(), drawn=True):
+    """Bakes again every live motion that reads layer `gp_layer` of Grease Pencil object `gp_name`
+    (and, when a stroke was `drawn` there (or erased, smoothed: a brush stroke) and the layer still
+    holds one, makes it the base of those whose base is the other base role's layer: quick.py). Motions in `skip` ((armature name, motion name)) are left alone.
+    Returns the (armature name, motion name) of those baked (rebake_motions)."""
+    gp = bpy.data.objects.get(gp_name)
+    layer = compat.find_layer(gp, gp_layer) if gp is not None and gp.type == 'GREASEPENCIL' else None
+    # (a stroke drawn, erased or smoothed there; not when the layer was left with none to read)
+    drawn = drawn and layer is not None and bool(compat.stroke_frames(gp, layer))
+    switching = _switching_base(gp_name, gp_layer) if drawn else []
+    reading = [m for m in live_motions_reading(gp_name, gp_layer) if m not in switching]
+
+    def fresh(motions):
+        return [(arm, name) for arm, name in motions if (arm.name, name) not in skip]
+    return (rebake_motions(context, fresh(reading), report)
+            + rebake_motions(context, fresh(switching), report, base_from=(gp_name, gp_layer)))
+
+
+def rebake_layers(context, layers, report, drawn=False):
     """rebake_live for each (Grease Pencil object name, layer name) of `layers`, each motion baked
-    once however many of its layers are listed. Returns the (armature name, motion name) baked."""
+    once however many of its layers are listed; `drawn`: a stroke was drawn on them (rebake_live).
+    Returns the (armature name, motion name) baked."""
     done = []
     for gp_name, layer in layers:
-        done += rebake_live(context, gp_name, layer, report, skip=done)
+        done += rebake_live(context, gp_name, layer, report, skip=done, drawn=drawn)
     return done
 
 
@@ -119,7 +137,7 @@ class SPACETIME_SKETCH_OT_live_bake(bpy.types.Operator):
                ('KEYFRAMES', "Selected Keyframes", "Every layer with a selected keyframe (keyframes slid)")])
 
     def execute(self, context):
-        rebake_layers(context, _scope_layers(context, self.scope), self.report)
+        rebake_layers(context, _scope_layers(context, self.scope), self.report, drawn=self.scope == 'LAYER')
         return {'FINISHED'}
 
 
@@ -138,8 +156,9 @@ MACROS = [
      # the brush stroke would crash Blender from the Paint Mode keymap; Ctrl and Shift: the brush's
      # own variants, as the built-in items have them)
      [("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', False, False, {}),
-      ("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', True, False, {}),
-      ("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', False, True, {})]),
+      ("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', True, False, compat.BRUSH_TOGGLE('ERASE')),
+      ("Grease Pencil Brush Stroke", 'EMPTY', 'LEFTMOUSE', False, True, compat.BRUSH_TOGGLE('SMOOTH')),
+      ("Grease Pencil Brush Stroke", 'EMPTY', 'ERASER', False, False, compat.BRUSH_TOGGLE('ERASE'))]),
     (_macro("move_live", "Move (Live)", "Move the selected points, then bake again the live motions that read "
             "their object's layers (one undo step)", "TRANSFORM_OT_translate"), 'OBJECT',
      [("Grease Pencil Edit Mode", 'EMPTY', 'G', False, False, {})]),
@@ -157,20 +176,7 @@ MACROS = [
 _keymap_items = []
 
 
-@bpy.app.handlers.persistent
-def _edit_undone(_scene):
-    """In Grease Pencil edit mode an undo step holds only the Grease Pencil data (a step of edit
-    mode's own undo system), not the keys a Live macro baked with it: after Ctrl+Z (or redo) there,
-    the live motions that read the object are baked again from the strokes restored, so that keys
-    and strokes agree (the keys are derived: the same strokes give the same keys, bit for bit)."""
-    context = bpy.context
-    if context.mode == 'EDIT_GREASE_PENCIL':
-        rebake_layers(context, _scope_layers(context, 'OBJECT'), lambda _kind, message: print(message))
-
-
 def register():
-    bpy.app.handlers.undo_post.append(_edit_undone)
-    bpy.app.handlers.redo_post.append(_edit_undone)
     bpy.utils.register_class(SPACETIME_SKETCH_OT_live_bake)
     for macro, scope, _ in MACROS:
         bpy.utils.register_class(macro)
@@ -200,6 +206,3 @@ def unregister():
     for macro, _, _ in reversed(MACROS):
         bpy.utils.unregister_class(macro)
     bpy.utils.unregister_class(SPACETIME_SKETCH_OT_live_bake)
-    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
-        if _edit_undone in handlers:
-            handlers.remove(_edit_undone)

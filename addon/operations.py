@@ -14,7 +14,7 @@ import math
 
 import bpy
 
-from . import compat, overlay, store
+from . import compat, overlay, store, watch
 from . import motion as M
 from .chain import check_frames, resolve_body_line
 from .commit import check, commit, solve
@@ -148,6 +148,7 @@ def _bake(context, arm, motion, check_first=False):
     summary = commit(g, _start_main(g, secondaries, check_first))
     _bake_secondaries(context, arm, stored, secondaries, summary)
     store.write(arm, g.motion)
+    watch.stamp(arm, g.motion.name)
     overlay.remember(g, summary)
     return summary
 
@@ -368,6 +369,7 @@ def rebake_all_steps(context, armatures):
         summary = commit(g, _start_main(g, secondaries, check_first=True))
         _bake_secondaries(context, arm, m, secondaries, summary)
         store.write(arm, g.motion)
+        watch.stamp(arm, g.motion.name)
         overlay.remember(g, summary)
         yield arm, m.name, summary
 

@@ -239,6 +239,10 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
                     "the stroke's own undo step)")
     live_error: bpy.props.StringProperty(name="Live Message",
                                          description="Why the last live re-bake kept the motion's keys")
+    live_strokes: bpy.props.StringProperty(
+        name="Baked Strokes", options={'HIDDEN'},
+        description="The fingerprint of the strokes the motion was last baked from (watch.py: a live motion whose "
+                    "strokes no longer match is baked again)")
 
 
 class SPACETIME_SKETCH_Store(bpy.types.PropertyGroup):

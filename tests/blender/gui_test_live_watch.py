@@ -1,0 +1,149 @@
+"""In Blender's GUI, with real keys and pen (xdotool under Xvfb): a Live motion is baked again after
+edits no Live macro wraps, and after the eraser (issue 14, point 1). In edit mode, X > Points (the
+Delete menu) deletes the last third of the stroke's points (Blender's own operator): once it is done, the add-on's check
+bakes the motion again from the shorter stroke; Ctrl+Z brings the points back and the motion with
+them. In draw mode, the pen with Ctrl held (the eraser) rubs out the stroke's first part: the
+motion is baked again in the same undo step (Draw (Live)'s erase variant), and one Ctrl+Z takes the
+erasing and its re-bake back together."""
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_util as U
+import gui_util as G
+from gui_test_live import arc_a, body_yz, build, pen_ready
+from gui_util import view3d
+from sketch_util import distance_to_polyline
+
+LIVE = {"error": None, "checks": {}}
+END = 48
+# Debian's 4.3 ships no brush assets, so no eraser brush: the brush stroke's erase mode (Ctrl) crashes
+# it (Quick Start makes it a Pen, not an eraser)
+HAS_ERASER = bpy.app.version >= (4, 4, 0)
+
+
+def stroke_points(gp):
+    """The points of every stroke of the layer's keyframe at frame 1, world = layer space (N x 3),
+    and the strokes' point counts."""
+    drawing = next(f for f in gp.data.layers["Layer"].frames if f.frame_number == 1).drawing
+    n = len(drawing.attributes["position"].data)
+    points = np.empty(3 * n, np.float32)
+    drawing.attributes["position"].data.foreach_get("vector", points)
+    return points.reshape(-1, 3).astype(float), [len(s.points) for s in drawing.strokes]
+
+
+def baked_from_the_strokes():
+    watch = U.addon("watch")
+    item = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"]
+    return item.live_strokes == watch.fingerprint(item)
+
+
+def live():
+    return G.guarded(LIVE, _live())
+
+
+def _live():
+    checks = LIVE["checks"]
+    yield from G.dismiss_splash()
+    window, area, region = view3d()
+    height = window.height
+    with G.in_view():
+        gp = build()
+        gp.data.layers.active.name = "Layer"
+        bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X at the plane x = 0
+        bpy.ops.view3d.view_all()
+        bpy.ops.ed.undo_push(message="motion baked along A, Live on")
+    yield 1.0
+    checks["before"] = [body_yz(f) for f in (1, 24, END)]
+    # Edit mode; the last third of the points selected; X > Points with the pointer in the view.
+    with G.in_view():
+        bpy.ops.object.select_all(action='DESELECT')
+        gp.select_set(True)
+        bpy.context.view_layer.objects.active = gp
+    centre = G.to_screen(region, region.width // 2, region.height // 2, height)
+    yield from G.xdotool("mousemove", str(centre[0]), str(centre[1]))
+    yield 0.5
+    yield from G.xdotool("key", "Tab")
+    yield 1.0
+    checks["mode"] = bpy.context.mode
+    drawing = next(f for f in gp.data.layers["Layer"].frames if f.frame_number == 1).drawing
+    sel = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'POINT')
+    n = len(sel.data)
+    sel.data.foreach_set("value", np.arange(n) >= 2 * n // 3)
+    gp.data.update_tag()
+    yield 0.5
+    yield from G.xdotool("key", "x")  # (the Delete menu, its first item highlighted: Points)
+    yield 0.8
+    G.screenshot("delete-menu")
+    yield from G.xdotool("key", "Return")
+    yield 1.5
+    checks["deleted"] = stroke_points(gp)
+    checks["after delete"] = [body_yz(f) for f in (1, 24, END)]
+    checks["delete baked"] = baked_from_the_strokes()
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
+    gp = bpy.data.objects["Stroke"]  # (the undo may reload the file's data)
+    checks["undo mode"] = bpy.context.mode
+    checks["undone delete"] = stroke_points(gp)
+    checks["undone delete body"] = [body_yz(f) for f in (1, 24, END)]
+    yield from G.xdotool("key", "Tab")
+    yield 1.0
+    if not HAS_ERASER:
+        return
+    # Draw mode; the pen, Ctrl held, rubs across the stroke's first quarter.
+    pen_ready(gp)
+    yield 1.0
+    checks["draw mode"] = bpy.context.mode
+    first = arc_a()[:10]
+    across = G.on_screen(first, region, height)
+    yield from G.xdotool("keydown", "ctrl")
+    yield 0.3
+    yield from G.pen(across)
+    yield from G.xdotool("keyup", "ctrl")
+    yield 1.0
+    checks["erased"] = stroke_points(gp)
+    checks["after erase"] = [body_yz(f) for f in (1, 24, END)]
+    checks["erase baked"] = baked_from_the_strokes()
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
+    gp = bpy.data.objects["Stroke"]
+    checks["undone erase"] = stroke_points(gp)
+    checks["undone erase body"] = [body_yz(f) for f in (1, 24, END)]
+
+
+def live_checks():
+    return G.checks(LIVE)
+
+
+def on(joints_yz, points):
+    return distance_to_polyline(joints_yz, points[:, 1:]).max()
+
+
+def test_deleting_points_from_the_menu_bakes_the_live_motion_again():
+    c = live_checks()
+    assert c["mode"] == 'EDIT_GREASE_PENCIL', c["mode"]
+    points, counts = c["deleted"]
+    assert counts == [2 * len(arc_a()) // 3], counts  # (Blender deleted the selected third)
+    assert c["delete baked"]
+    # The body's path now ends where the shorter stroke ends: at the last frame it is on the stroke
+    # that is left, and far from where it was.
+    assert on(c["after delete"][2], points) < 0.1
+    assert np.abs(c["after delete"][2] - c["before"][2]).max() > 1.0
+    np.testing.assert_allclose(c["undone delete"][0], arc_a(), atol=1e-5)
+    for undone, before in zip(c["undone delete body"], c["before"]):
+        np.testing.assert_allclose(undone, before, atol=1e-6)
+
+
+def test_the_eraser_bakes_the_live_motion_again_in_one_undo_step():
+    if not HAS_ERASER:
+        pytest.skip("Debian's Blender 4.3 has no eraser brush (no brush assets)")
+    c = live_checks()
+    assert c["draw mode"] == 'PAINT_GREASE_PENCIL', c["draw mode"]
+    points, counts = c["erased"]
+    assert sum(counts) < len(arc_a()), counts  # (points were rubbed out)
+    assert c["erase baked"]
+    assert np.abs(c["after erase"][0] - c["before"][0]).max() > 1.0  # (its start is not where it was)
+    np.testing.assert_allclose(c["undone erase"][0], arc_a(), atol=1e-5)
+    for undone, before in zip(c["undone erase body"], c["before"]):
+        np.testing.assert_allclose(undone, before, atol=1e-6)
