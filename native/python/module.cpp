@@ -26,6 +26,11 @@ py::object bake(const py::dict& rig, const py::dict& base, const py::sequence& l
   return sts_py::run_bake(sts_py::bake_input(rig, base, layers, default_span), key_tolerance, background, check_first);
 }
 
+sts_py::SteppedBake bake_in_steps(const py::dict& rig, const py::dict& base, const py::sequence& layers,
+                                  double default_span, const std::optional<double>& key_tolerance) {
+  return sts_py::SteppedBake(sts_py::bake_input(rig, base, layers, default_span), key_tolerance);
+}
+
 // The line of a prepared stack at line parameters s (default: the body line's joints), as (n, 2)
 // view-plane points: `ask(prepared, params)` says which line (at a time, or under a key).
 template <class Ask>
@@ -243,6 +248,22 @@ Returns (points M x 2, u M, corners).)");
            "solve failed.");
   m.def("bake", &bake, py::arg("rig"), py::arg("base"), py::arg("layers") = py::list(), py::arg("default_span") = 0.1,
         py::arg("key_tolerance") = py::none(), py::arg("background") = false, py::arg("check_first") = true, kBakeDoc);
+  py::class_<sts_py::SteppedBake>(m, "SteppedBake",
+                                  "A bake whose input was accepted and whose frames its caller solves a few at a time.")
+      .def_property_readonly("frames", &sts_py::SteppedBake::frames, "How many frames the bake solves (F).")
+      .def_property_readonly("solved", &sts_py::SteppedBake::solved, "How many of them are solved (the first ones).")
+      .def("solve_next", &sts_py::SteppedBake::solve_next, py::arg("count"),
+           "Solves the next `count` frames here (releasing the GIL; those left at the most); returns how many are "
+           "solved now. ValueError when a frame cannot be solved.")
+      .def("finish", &sts_py::SteppedBake::finish,
+           "The frames left solved and the bake finished (the key fit too) on the background thread: a PendingBake, "
+           "as bake(background=True) gives, whose result is the same to the bit however the frames were stepped.");
+  m.def("bake_in_steps", &bake_in_steps, py::arg("rig"), py::arg("base"), py::arg("layers") = py::list(),
+        py::arg("default_span") = 0.1, py::arg("key_tolerance") = py::none(),
+        R"(bake()'s input checked (ValueError on bad input) and its stack built, its frames left for the
+caller to solve a few at a time (SteppedBake.solve_next: a bake that shows its progress, and may be
+stopped between steps), then finished (SteppedBake.finish(): a PendingBake). rig, base, layers,
+default_span and key_tolerance as bake().)");
   m.def("line_at", &line_at, py::arg("rig"), py::arg("base"), py::arg("layers") = py::list(), py::arg("t") = 0.0,
         py::arg("s") = py::none(), py::arg("layers_applied") = py::none(), py::arg("frame") = 0,
         py::arg("default_span") = 0.1,

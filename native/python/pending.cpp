@@ -189,9 +189,39 @@ py::dict PendingBake::result() {
   return to_dict();
 }
 
-py::object run_bake(sts::BakeInput&& in, const std::optional<double>& key_tolerance, bool background, bool check_first) {
-  auto storage = std::make_shared<sts::BakeResult>(
+namespace {
+
+std::shared_ptr<sts::BakeResult> storage_for(const sts::BakeInput& in) {
+  return std::make_shared<sts::BakeResult>(
       pooled_storage(in.rig.chain, static_cast<Eigen::Index>(in.rig.cameras.size())));
+}
+
+}  // namespace
+
+SteppedBake::SteppedBake(sts::BakeInput&& in, std::optional<double> key_tolerance) : key_tolerance_(key_tolerance) {
+  auto storage = storage_for(in);
+  py::gil_scoped_release release;
+  bake_ = std::make_shared<sts::Bake>(std::move(in), std::move(*storage));
+}
+
+py::ssize_t SteppedBake::frames() const { return static_cast<py::ssize_t>(bake_->frame_count()); }
+
+py::ssize_t SteppedBake::solved() const { return static_cast<py::ssize_t>(bake_->frames_solved()); }
+
+py::ssize_t SteppedBake::solve_next(py::ssize_t count) {
+  if (finished_) throw std::runtime_error("this bake was already finished");
+  py::gil_scoped_release release;
+  return static_cast<py::ssize_t>(bake_->solve_next(static_cast<Eigen::Index>(count)));
+}
+
+PendingBake SteppedBake::finish() {
+  if (finished_) throw std::runtime_error("this bake was already finished");
+  finished_ = true;
+  return PendingBake::launch([bake = bake_] { return bake; }, key_tolerance_);
+}
+
+py::object run_bake(sts::BakeInput&& in, const std::optional<double>& key_tolerance, bool background, bool check_first) {
+  auto storage = storage_for(in);
   if (background && !check_first) {
     auto input = std::make_shared<sts::BakeInput>(std::move(in));
     return py::cast(PendingBake::launch(

@@ -41,6 +41,25 @@ class PendingBake {
   std::shared_ptr<State> state_;
 };
 
+// A bake whose frames its caller solves a few at a time (a bake that shows its progress and may be
+// stopped between steps), then finishes as a background bake: the same result to the bit as
+// run_bake's. Its input is checked when it is made (std::invalid_argument, ValueError in Python).
+class SteppedBake {
+ public:
+  SteppedBake(sts::BakeInput&& in, std::optional<double> key_tolerance);
+  py::ssize_t frames() const;
+  py::ssize_t solved() const;
+  // Solves the next `count` frames here (without the GIL); returns how many are solved now.
+  py::ssize_t solve_next(py::ssize_t count);
+  // The frames left solved, and the bake finished (the key fit too), on the background thread.
+  PendingBake finish();
+
+ private:
+  std::shared_ptr<sts::Bake> bake_;
+  std::optional<double> key_tolerance_;
+  bool finished_ = false;
+};
+
 // Runs a bake: its input is checked (ValueError on bad input), then its frames are solved, here
 // without the GIL (a result dict), or, with background, on the background thread while the caller
 // goes on (a PendingBake). A background bake's input is checked here first (check_first), or on

@@ -39,12 +39,6 @@ std::vector<Mat4> armature_per_frame(const Mat4& single, const std::vector<Mat4>
   return out;
 }
 
-// Solves the chain at every frame against the targets the line gives, filling the per-frame
-// arrays of out. The frames are cut into chunks solved in parallel: make_line() gives each chunk
-// its own line, a callable line(f, t) returning the #J view-plane targets at frame f (time t),
-// called for the chunk's frames in order. Each frame is worked out on its own (the result does not
-// depend on the threads); the quaternions are made continuous from frame to frame last. An error
-// is the one the first failing frame throws, as if the frames were solved in order.
 // Continuous quaternions over a bake's frames (channels: F by 10 n): each the sign nearer the
 // previous frame's (q and -q are one rotation).
 void continuous_quaternions(int n, Channels* channels) {
@@ -67,22 +61,38 @@ double length_of(const Points2& p) {
   return length;
 }
 
+// Sizes the per-frame arrays of out for every frame of the range (F frames), before solve_frames.
+void start_frames(const ChainRest& chain, Eigen::Index frames, BakeResult* out) {
+  const auto joints = static_cast<Eigen::Index>(chain.joint_refs().size());
+  out->joint_parameters = chain.joint_parameters();
+  out->channels.resize(frames, 10 * chain.bone_count());
+  out->joints_as.resize(frames, 3 * joints);
+  out->targets_vp.resize(frames, 2 * joints);
+  out->fallbacks = out->out_of_reach = 0;
+}
+
+// Solves the chain at frames [first, last) of the range against the targets the line gives,
+// filling those rows of out's per-frame arrays (start_frames sized them). The frames are cut into
+// chunks solved in parallel: make_line() gives each chunk its own line, a callable line(f, t)
+// returning the #J view-plane targets at frame f (time t), called for the chunk's frames in order.
+// Each frame is worked out on its own: the result depends neither on the threads nor on how the
+// range is cut into calls (a bake solves it in one, or in steps). The quaternions are made
+// continuous from frame to frame once every frame is solved (continuous_quaternions). An error is
+// the one the first failing frame throws, as if the frames were solved in order.
 template <typename MakeLine>
 void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_armature,
                   const std::vector<Camera>& cameras, const MakeLine& make_line, BakeResult* out,
-                  const std::vector<Mat4>& parent_per_frame = {}) {
+                  const std::vector<Mat4>& parent_per_frame, Eigen::Index first, Eigen::Index last) {
   const ChainSolver solver(chain);
   const int n = chain.bone_count();
   const auto joints = static_cast<int>(solver.joint_refs().size());
   const auto frames = static_cast<Eigen::Index>(cameras.size());
-  out->joint_parameters = chain.joint_parameters();
-  out->channels.resize(frames, 10 * n);
-  out->joints_as.resize(frames, 3 * joints);
-  out->targets_vp.resize(frames, 2 * joints);
   // Enough work per chunk to outweigh waking a worker (about 30 us).
   const int min_chunk = std::max(1, 2000 / std::max(1, n));
-  std::vector<int> fallbacks(static_cast<size_t>(frames), 0), out_of_reach(static_cast<size_t>(frames), 0);
-  parallel_chunks(static_cast<int>(frames), min_chunk, [&](int begin, int end) {
+  const auto count = static_cast<size_t>(last - first);
+  std::vector<int> fallbacks(count, 0), out_of_reach(count, 0);  // (per frame of [first, last))
+  parallel_chunks(static_cast<int>(last - first), min_chunk, [&](int chunk_begin, int chunk_end) {
+    const int begin = static_cast<int>(first) + chunk_begin, end = static_cast<int>(first) + chunk_end;
     auto line = make_line();
     ChainPose pose;  // reused from frame to frame (no allocation per frame)
     // (a moving parent: this chunk's own solver, its parent transform worked out per frame)
@@ -100,8 +110,8 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
         moving->solve(world_from_armature[static_cast<size_t>(f)], cameras[static_cast<size_t>(f)], targets, &pose,
                       false);
       }
-      fallbacks[static_cast<size_t>(f)] = pose.fallbacks;
-      out_of_reach[static_cast<size_t>(f)] = pose.out_of_reach;
+      fallbacks[static_cast<size_t>(f - first)] = pose.fallbacks;
+      out_of_reach[static_cast<size_t>(f - first)] = pose.out_of_reach;
       double* row = out->channels.row(f).data();
       for (int i = 0; i < n; ++i, row += 10) {
         const Quat& q = pose.rotation[static_cast<size_t>(i)];
@@ -114,11 +124,10 @@ void solve_frames(const ChainRest& chain, const std::vector<Mat4>& world_from_ar
       out->joints_as.row(f) = Eigen::Map<const Eigen::RowVectorXd>(pose.joints_as.data(), 3 * joints);
     }
   });
-  for (Eigen::Index f = 0; f < frames; ++f) {
-    out->fallbacks += fallbacks[static_cast<size_t>(f)];
-    out->out_of_reach += out_of_reach[static_cast<size_t>(f)];
+  for (size_t k = 0; k < count; ++k) {
+    out->fallbacks += fallbacks[k];
+    out->out_of_reach += out_of_reach[k];
   }
-  continuous_quaternions(n, &out->channels);
 }
 
 }  // namespace
@@ -733,10 +742,17 @@ Points2 Bake::line_under(size_t layer, size_t key, const Eigen::VectorXd& s, Eig
   throw std::invalid_argument("line_under: " + key_name(layer, key) + " is not there");
 }
 
-BakeResult Bake::solve() {
-  if (solved_) throw std::logic_error("Bake::solve: already solved");
-  solved_ = true;
+Eigen::Index Bake::frame_count() const { return static_cast<Eigen::Index>(in_.rig.cameras.size()); }
+
+Eigen::Index Bake::solve_next(Eigen::Index count) {
+  if (solved_) throw std::logic_error("Bake::solve_next: already solved");
   const Rig& rig = in_.rig;
+  if (!started_) {
+    start_frames(rig.chain, frame_count(), &out_);
+    started_ = true;
+  }
+  const Eigen::Index first = frames_solved_, last = std::min(frame_count(), first + std::max<Eigen::Index>(0, count));
+  if (last == first) return last;
   // Each chunk of frames follows the stack in its frames' views: the first view's (shared:
   // evaluating a DLOA is safe from several threads), or its own, built for a view that differs.
   solve_frames(rig.chain, world_from_armature_, rig.cameras,
@@ -751,7 +767,17 @@ BakeResult Bake::solve() {
                    return own->at(t, s_).points();
                  };
                },
-               &out_, rig.root_parent_pose_per_frame);
+               &out_, rig.root_parent_pose_per_frame, first, last);
+  frames_solved_ = last;
+  return last;
+}
+
+BakeResult Bake::solve() {
+  if (solved_) throw std::logic_error("Bake::solve: already solved");
+  solve_next(frame_count() - frames_solved_);
+  solved_ = true;
+  const Rig& rig = in_.rig;
+  continuous_quaternions(rig.chain.bone_count(), &out_.channels);
   // Twists, after the match: each bone rolled about its own axis by the twist at its middle (the
   // line's direction through it: a bone running against the line rolls by minus the twist).
   const auto frames = out_.channels.rows();

@@ -291,6 +291,37 @@ TEST(Bake, QuaternionsStayContinuousThroughLoops) {
   EXPECT_GT(raw_flips, 0) << "the fixture should need sign fixes";
 }
 
+TEST(Bake, SolvedInStepsTheResultIsTheOneShotsToTheBit) {
+  // A caller showing progress solves the frames a few at a time (solve_next), then solve() the rest:
+  // the same bits as one solve(), also where the quaternions need sign fixes across the steps (the
+  // loops), each frame has a view of its own (the camera moving) and a twist rolls the bones.
+  const test::RecordedStroke s = test::load_stroke("loops2_steady");
+  BakeInput in = make_input(s.position, s.delta_time, right_view(true), 120);
+  for (size_t f = 60; f < in.rig.cameras.size(); ++f) {
+    const double a = 0.01 * double(f - 59);
+    in.rig.cameras[f] = test::look_at(Vec3(20.0 * std::cos(a), 20.0 * std::sin(a), 0.5), Vec3::Zero(), Vec3::UnitZ(), true);
+  }
+  in.layers.push_back(TwistLayer{{{0.0, 0.0, 0.2}, {1.0, 0.5, 1.1}, {0.5, 1.0, -0.7}}});
+  const BakeResult once = bake(in);
+  for (const Eigen::Index step : {1, 7, 50, 119, 500}) {
+    Bake stepped(in);
+    EXPECT_EQ(stepped.frame_count(), 120);
+    Eigen::Index solved = 0;
+    for (int k = 0; k < 3; ++k) {
+      solved = stepped.solve_next(step);
+      EXPECT_EQ(solved, std::min<Eigen::Index>(120, (k + 1) * step));
+      EXPECT_EQ(stepped.frames_solved(), solved);
+    }
+    const BakeResult r = stepped.solve();
+    EXPECT_TRUE(r.channels == once.channels) << "step " << step;
+    EXPECT_TRUE(r.joints_as == once.joints_as) << "step " << step;
+    EXPECT_TRUE(r.targets_vp == once.targets_vp) << "step " << step;
+    EXPECT_EQ(r.fallbacks, once.fallbacks);
+    EXPECT_EQ(r.out_of_reach, once.out_of_reach);
+    EXPECT_THROW(stepped.solve_next(1), std::logic_error);
+  }
+}
+
 // ----- Errors ----------------------------------------------------------------------------------
 
 TEST(Bake, TooShortStrokeThrows) {

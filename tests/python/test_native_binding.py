@@ -169,6 +169,31 @@ def test_a_background_bake_gives_the_same_result(kw):
         pending.result()
 
 
+@pytest.mark.parametrize("kw", [{}, {"key_tolerance": 0.002}], ids=["dense", "sparse"])
+def test_a_bake_solved_in_steps_gives_the_same_result(kw):
+    # (the panel's long Bake: a few frames a step, then finished in the background)
+    stepped = native.bake_in_steps(rig(250, 32), {"kind": "curve", "stroke_ws": arc()}, **kw)
+    assert isinstance(stepped, native.SteppedBake)
+    assert (stepped.frames, stepped.solved) == (250, 0)
+    assert [stepped.solve_next(100) for _ in range(2)] == [100, 200]
+    assert stepped.solved == 200
+    pending = stepped.finish()  # (the 50 frames left solved there)
+    assert isinstance(pending, native.PendingBake)
+    in_steps = pending.result()
+    at_once = bake(arc(), frames=250, n=32, **kw)
+    assert_same_result(in_steps, at_once)
+    if kw:
+        np.testing.assert_array_equal(in_steps["sparse"]["frames"], at_once["sparse"]["frames"])
+        np.testing.assert_array_equal(in_steps["sparse"]["channels"]["value"], at_once["sparse"]["channels"]["value"])
+    with pytest.raises(RuntimeError, match="already finished"):
+        stepped.solve_next(1)
+
+
+def test_bad_input_is_refused_before_a_bake_in_steps_starts():
+    with pytest.raises(ValueError, match="shorter than the body"):
+        native.bake_in_steps(rig(), {"kind": "curve", "stroke_ws": line(5, 2.0)})
+
+
 def key_lines_base(frames=(0.0, 1.0)):
     keys = [np.column_stack([np.zeros(5), np.linspace(0, 3, 5), z * np.linspace(0, 1, 5) ** 2]) for z in (0.0, 1.0)]
     return {"kind": "key_lines", "lines_ws": keys, "t": np.array(frames),

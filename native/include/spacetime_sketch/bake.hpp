@@ -203,7 +203,11 @@ Polyline2 followed_line(const Polyline2& stroke_vp, const std::vector<Eigen::Ind
 //    its key, a key timed by a curve on a key-lines base), works out the timing, the stroke's
 //    features, the line followed, the keys' times and intervals, and builds the stack of DLOAs.
 //  - solve() then solves every frame and gives the result (once; it touches nothing but this
-//    object, so it may run on another thread). Frame f of F gets t = f / (F - 1) (t = 0 for a
+//    object, so it may run on another thread). A caller that shows its progress (and may stop)
+//    solves the frames a few at a time first, in order (solve_next); solve() then solves those
+//    left and finishes: the result is the same to the bit however the frames were cut, since each
+//    frame is solved on its own (its targets from the stack built here) and what spans frames
+//    (quaternions made continuous, twists, the counts) is done in solve(), over all of them. Frame f of F gets t = f / (F - 1) (t = 0 for a
 //    single frame): a curve's body starts at the stroke's start at the first frame and ends at its
 //    end at the last. Quaternions are made continuous in time (no sign flips).
 //  - line_at() evaluates the stack (or its lower part) at any time without solving, for drawing
@@ -220,6 +224,10 @@ class Bake {
   Bake& operator=(const Bake&) = delete;
 
   BakeResult solve();
+  // Solves the next `count` frames (those left at the most); returns how many are solved now.
+  Eigen::Index solve_next(Eigen::Index count);
+  Eigen::Index frames_solved() const { return frames_solved_; }
+  Eigen::Index frame_count() const;  // F: the camera's frames
   const BakeInput& input() const { return in_; }
   // The line of action at time t through parameters s (#K >= 2 increasing in [0, 1]), as frame
   // f's camera sees it, with the first `layers` layers applied (all: layers >= layer count).
@@ -249,6 +257,8 @@ class Bake {
   Eigen::VectorXd s_;                      // the joints' parameters along the line
   BakeResult out_;                         // filled up to the per-frame matrices
   bool solved_ = false;
+  bool started_ = false;                   // the per-frame matrices sized (solve_next)
+  Eigen::Index frames_solved_ = 0;
 };
 
 // Both steps at once.
