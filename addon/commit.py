@@ -9,6 +9,7 @@ fail, everything made is taken back (compat.discard) before BakeError is raised:
 half-written. Storing the motion itself is the caller's (operations.py).
 """
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import re
 
@@ -162,17 +163,53 @@ def _core_message(message, g):
     return message
 
 
+@contextmanager
+def _core_errors(g):
+    """The core's ValueError raised as a BakeError in the motion's words."""
+    try:
+        yield
+    except ValueError as exc:
+        raise BakeError(_core_message(str(exc), g)) from None
+
+
 def solve(gathered, check_first=False):
     """The core's bake of a gathered motion, started on its background thread (a PendingBake).
     check_first: check the input here first (ValueError now rather than from the result)."""
     import spacetime_sketch_native as native
 
     g = gathered
-    try:
+    with _core_errors(g):
         return native.bake(g.rig, g.base, g.layers, default_span=g.default_span, key_tolerance=g.key_tolerance,
                            background=True, check_first=check_first)
-    except ValueError as exc:
-        raise BakeError(_core_message(str(exc), g)) from None
+
+
+class SolveInSteps:
+    """solve() with its frames solved a few at a time by the caller (a bake that shows its progress
+    and may be stopped between steps: nothing is written meanwhile). The input is checked when it
+    is made (BakeError); solve_next(count) solves the next frames; finish() gives what solve()
+    gives, for commit: the same keys to the bit, however the frames were stepped."""
+
+    def __init__(self, gathered):
+        import spacetime_sketch_native as native
+
+        g = self._g = gathered
+        with _core_errors(g):
+            self._bake = native.bake_in_steps(g.rig, g.base, g.layers, default_span=g.default_span,
+                                              key_tolerance=g.key_tolerance)
+        self.frames = self._bake.frames
+
+    @property
+    def solved(self):
+        return self._bake.solved
+
+    def solve_next(self, count):
+        """Solves the next `count` frames (those left at the most); returns how many are solved."""
+        with _core_errors(self._g):
+            return self._bake.solve_next(count)
+
+    def finish(self):
+        """The frames left and the sparse key fit, on the core's background thread (a PendingBake)."""
+        return self._bake.finish()
 
 
 def check(gathered):
@@ -181,10 +218,8 @@ def check(gathered):
     import spacetime_sketch_native as native
 
     g = gathered
-    try:
+    with _core_errors(g):
         native.line_at(g.rig, g.base, g.layers, t=0.0, default_span=g.default_span)
-    except ValueError as exc:
-        raise BakeError(_core_message(str(exc), g)) from None
 
 
 def commit(gathered, pending):

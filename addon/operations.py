@@ -17,7 +17,7 @@ import bpy
 from . import compat, overlay, store
 from . import motion as M
 from .chain import check_frames, resolve_body_line
-from .commit import check, commit, solve
+from .commit import SolveInSteps, check, commit, solve
 from .errors import BakeError
 from .gather import _object, bones_moving, gather, line_joints, resolve_camera
 
@@ -145,7 +145,13 @@ def _bake(context, arm, motion, check_first=False):
     stored = M.as_stored(motion)
     g = gather(context, stored, arm)
     secondaries = _secondaries(context, arm, g) if g.secondaries else []
-    summary = commit(g, _start_main(g, secondaries, check_first))
+    return _written(context, arm, stored, g, secondaries, _start_main(g, secondaries, check_first))
+
+
+def _written(context, arm, stored, g, secondaries, pending):
+    """A gathered motion's solve (pending: _start_main's) written: its keys, then its secondary lines'
+    (_bake_secondaries), then the motion stored. Returns the BakeSummary."""
+    summary = commit(g, pending)
     _bake_secondaries(context, arm, stored, secondaries, summary)
     store.write(arm, g.motion)
     overlay.remember(g, summary)
@@ -189,11 +195,12 @@ class _Solved:
         return self._pending.constant_channels()
 
 
-def _start_main(g, secondaries, check_first=False):
+def _start_main(g, secondaries, check_first=False, pending=None):
     """solve() for a motion with secondary lines (_secondaries'): when one continues the motion's line
     along its curve, the motion's solve is taken first and refused (nothing written yet) unless it
-    follows the curve throughout."""
-    pending = solve(g, check_first=check_first or bool(secondaries))
+    follows the curve throughout. pending: the solve already started (SolveInSteps.finish())."""
+    if pending is None:
+        pending = solve(g, check_first=check_first or bool(secondaries))
     continuing = [layer for layer, _, _ in secondaries if layer.secondary.continues]
     if not continuing:
         return pending
@@ -297,6 +304,28 @@ def rebake(context, arm, name):
     return _bake(context, arm, store.read_motion(arm, name))
 
 
+# A bake in steps solves this many frames a step: a few hundred, some hundredths of a second at the
+# most (a 32-bone line solves 250 frames in well under Live's 16 ms), so that Esc is answered at once.
+STEP_FRAMES = 500
+
+
+def rebake_steps(context, arm, name, step_frames=STEP_FRAMES):
+    """rebake a few frames at a time, for a bake that shows its progress and can be cancelled: a
+    generator that gathers and checks the motion (BakeError: nothing written) and yields its
+    number of frames, then solves them step_frames at a time, yielding how many are solved after
+    each step, and last writes the motion (keys, secondary lines, the stored motion) and returns
+    its BakeSummary. Nothing is written before that last step: stopped earlier, everything is as it
+    was. The keys are rebake's to the bit."""
+    stored = M.as_stored(store.read_motion(arm, name))
+    g = gather(context, stored, arm)
+    secondaries = _secondaries(context, arm, g) if g.secondaries else []
+    stepped = SolveInSteps(g)
+    yield stepped.frames
+    while stepped.solved < stepped.frames:
+        yield stepped.solve_next(step_frames)
+    return _written(context, arm, stored, g, secondaries, _start_main(g, secondaries, pending=stepped.finish()))
+
+
 def _bones_of(arm, motion):
     return resolve_body_line({b.name: (b.parent.name if b.parent else None) for b in arm.data.bones},
                              motion.from_bone, motion.to_bone, f"armature {arm.name!r}")[0]
@@ -365,11 +394,7 @@ def rebake_all_steps(context, armatures):
     yield len(todo), sum(gathered_frames)
     for arm, m, secondaries in todo:
         g = gather(context, m, arm)
-        summary = commit(g, _start_main(g, secondaries, check_first=True))
-        _bake_secondaries(context, arm, m, secondaries, summary)
-        store.write(arm, g.motion)
-        overlay.remember(g, summary)
-        yield arm, m.name, summary
+        yield arm, m.name, _written(context, arm, m, g, secondaries, _start_main(g, secondaries, check_first=True))
 
 
 def _edit(context, arm, name, change, bake=True):

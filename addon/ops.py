@@ -62,6 +62,10 @@ class _Operation(bpy.types.Operator):
         except BakeError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
+        return self.finished(message)
+
+    def finished(self, message):
+        """Reports what run() gave (a Baked, or a line); FINISHED."""
         if isinstance(message, Baked):
             message.report(self)
         elif message:
@@ -101,13 +105,100 @@ def _new_from_draft(context, bake=True):
     return Baked(out) if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
 
 
-class SPACETIME_SKETCH_OT_bake(_Operation):
-    """Bake the active motion from its strokes (a new motion from the fields above when the armature has none)"""
+# From the panel, a bake shows its progress and can be cancelled when it has this many frames (a
+# Bake All: its motions' frames in all; about a second's work); shorter, it bakes at once.
+MODAL_FRAMES = 2000
+
+
+class _Stepped(_Operation):
+    """An operation that, run from the panel (invoke) when it is long, works in steps with Blender's
+    progress between them (the cursor's counter and the status bar's text); Esc, or an error
+    half-way, puts everything back as it was (transaction.Snapshot of self.armatures()). A script's
+    call, or headless, runs it at once (execute: self.run).
+
+    self.stepped(context) is a generator that checks first (BakeError: nothing written) and yields
+    None when the work is short (it is then run to its end at once), else (steps in all, the status
+    bar's text); then after each step (steps done, the text), and returns the message (run()'s)."""
+
+    def armatures(self, context):
+        """The armatures whose keys, settings and motions the steps may write before their last."""
+        raise NotImplementedError
+
+    def cancelled(self, done, total):
+        """The line Esc reports, `done` of `total` steps done."""
+        raise NotImplementedError
+
+    def invoke(self, context, event):
+        from . import transaction
+        if context.window is None:
+            return self.execute(context)
+        self._snapshot = None
+        try:
+            self._snapshot = transaction.Snapshot(self.armatures(context))
+            self._steps = self.stepped(context)
+            first = next(self._steps)  # (checked: nothing written on an error)
+            if first is None:  # (short: at once, no progress to show)
+                return self.finished(self._run_out())
+        except BakeError as exc:
+            if self._snapshot is not None:
+                self._snapshot.restore()
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        self._total, status = first
+        self._done = 0
+        wm = context.window_manager
+        wm.progress_begin(0, max(1, self._total))
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        context.workspace.status_text_set(status)
+        return {'RUNNING_MODAL'}
+
+    def _run_out(self):
+        """The steps left, at once; their message."""
+        while True:
+            try:
+                next(self._steps)
+            except StopIteration as end:
+                return end.value
+
+    def _finish(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._steps.close()
+            self._snapshot.restore()
+            self._finish(context)
+            self.report({'WARNING'}, self.cancelled(self._done, self._total))
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}  # (nothing else while baking: the scene must not change underneath)
+        try:
+            self._done, status = next(self._steps)
+        except StopIteration as end:
+            self._finish(context)
+            return self.finished(end.value)
+        except BakeError as exc:
+            self._snapshot.restore()
+            self._finish(context)
+            self.report({'ERROR'}, f"{exc} ({self.bl_label}: nothing written)")
+            return {'CANCELLED'}
+        context.window_manager.progress_update(self._done)
+        context.workspace.status_text_set(status)
+        return {'RUNNING_MODAL'}
+
+
+class SPACETIME_SKETCH_OT_bake(_Stepped):
+    """Bake the active motion from its strokes (a new motion from the fields above when the armature has none); \
+Esc cancels a long one, nothing written"""
 
     bl_idname = "spacetime_sketch.bake"
     bl_label = "Bake"
 
-    def run(self, context):
+    def run(self, context):  # (a script's call, or headless: all at once)
         from . import operations
         arm, m = active_motion(context)
         if m is None:
@@ -115,13 +206,37 @@ class SPACETIME_SKETCH_OT_bake(_Operation):
         context.scene.spacetime_sketch.armature = arm
         return Baked(operations.rebake(context, arm, m.name))
 
+    # From the panel: a long motion solved a few hundred frames a step (operations.rebake_steps), its
+    # keys written at the last step (stopped before it, nothing to put back).
+    def armatures(self, context):
+        return []
 
-# Bake All from the panel shows its progress and can be cancelled when its motions have this many
-# frames in all (about a second's work); shorter, it bakes at once.
-MODAL_FRAMES = 2000
+    def stepped(self, context):
+        from . import operations
+        arm, m = active_motion(context)
+        if m is None:  # (a new motion from the draft: at once)
+            yield None
+            return _new_from_draft(context)
+        context.scene.spacetime_sketch.armature = arm
+        steps = operations.rebake_steps(context, arm, m.name)
+        frames = next(steps)
+
+        def status(solved):
+            then = "; writing its keys" if solved == frames else ""
+            return f"Bake: {solved:,} of {frames:,} frames of {m.name!r} solved{then} (Esc to cancel)"
+        yield (frames, status(0)) if frames >= MODAL_FRAMES else None
+        while True:
+            try:
+                solved = next(steps)
+            except StopIteration as end:
+                return Baked(end.value)
+            yield solved, status(solved)
+
+    def cancelled(self, done, total):
+        return f"Bake cancelled after {done:,} of {total:,} frames: nothing written (the motion as it was)"
 
 
-class SPACETIME_SKETCH_OT_bake_all(_Operation):
+class SPACETIME_SKETCH_OT_bake_all(_Stepped):
     """Bake every motion of the armature (each checked before any is written); Esc cancels, nothing written"""
 
     bl_idname = "spacetime_sketch.bake_all"
@@ -144,71 +259,28 @@ class SPACETIME_SKETCH_OT_bake_all(_Operation):
             raise
         return _baked_all(len(summaries), arm)
 
-    # From the panel: one motion per step, Blender's progress (the cursor's counter and the status
-    # bar) between them, Esc puts everything back as it was (transaction.Snapshot).
-    def invoke(self, context, event):
-        from . import operations, transaction
-        if context.window is None:
-            return self.execute(context)
-        self._snapshot = None
-        try:
-            self._arm = self._armature(context)
-            self._snapshot = transaction.Snapshot([self._arm])
-            self._steps = operations.rebake_all_steps(context, [self._arm])
-            self._total, frames = next(self._steps)  # (every motion checked: nothing written on an error)
-            if frames < MODAL_FRAMES:  # (short: at once, no progress to show)
-                count = sum(1 for _ in self._steps)
-                self.report({'INFO'}, _baked_all(count, self._arm))
-                return {'FINISHED'}
-        except BakeError as exc:
-            if self._snapshot is not None:
-                self._snapshot.restore()
-            self.report({'ERROR'}, str(exc))
-            return {'CANCELLED'}
-        self._done = 0
-        wm = context.window_manager
-        wm.progress_begin(0, max(1, self._total))
-        self._timer = wm.event_timer_add(0.001, window=context.window)
-        wm.modal_handler_add(self)
-        self._status(context, "")
-        return {'RUNNING_MODAL'}
+    # From the panel: one motion per step (operations.rebake_all_steps).
+    def armatures(self, context):
+        return [self._armature(context)]
 
-    def _status(self, context, last):
-        done = f"; baked {last!r}" if last else ""
-        context.workspace.status_text_set(f"Bake All: {self._done} of {self._total} motions of {self._arm.name!r}"
-                                          f"{done} (Esc to cancel)")
+    def stepped(self, context):
+        from . import operations
+        arm = self._armature(context)
+        steps = operations.rebake_all_steps(context, [arm])
+        total, frames = next(steps)  # (every motion checked: nothing written on an error)
 
-    def _finish(self, context):
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
+        def status(done, last=""):
+            baked = f"; baked {last!r}" if last else ""
+            return f"Bake All: {done} of {total} motions of {arm.name!r}{baked} (Esc to cancel)"
+        yield (total, status(0)) if frames >= MODAL_FRAMES else None
+        done = 0
+        for _, name, _ in steps:
+            done += 1
+            yield done, status(done, name)
+        return _baked_all(done, arm)
 
-    def modal(self, context, event):
-        if event.type == 'ESC':
-            self._steps.close()
-            self._snapshot.restore()
-            self._finish(context)
-            self.report({'WARNING'}, f"Bake All cancelled after {self._done} of {self._total} motions: nothing "
-                                     "written (every motion as it was)")
-            return {'CANCELLED'}
-        if event.type != 'TIMER':
-            return {'RUNNING_MODAL'}  # (nothing else while baking: the scene must not change underneath)
-        try:
-            _, name, _ = next(self._steps)
-        except StopIteration:
-            self._finish(context)
-            self.report({'INFO'}, _baked_all(self._done, self._arm))
-            return {'FINISHED'}
-        except BakeError as exc:
-            self._snapshot.restore()
-            self._finish(context)
-            self.report({'ERROR'}, f"{exc} (Bake All: nothing written)")
-            return {'CANCELLED'}
-        self._done += 1
-        context.window_manager.progress_update(self._done)
-        self._status(context, name)
-        return {'RUNNING_MODAL'}
+    def cancelled(self, done, total):
+        return f"Bake All cancelled after {done} of {total} motions: nothing written (every motion as it was)"
 
 
 def _baked_all(count, arm):

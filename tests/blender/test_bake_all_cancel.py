@@ -27,12 +27,8 @@ def state(arm):
 
 
 def assert_same(a, b):
-    keys_a, *rest_a = a
-    keys_b, *rest_b = b
-    assert keys_a.keys() == keys_b.keys()
-    for k in keys_a:
-        np.testing.assert_array_equal(keys_a[k], keys_b[k], err_msg=str(k))
-    assert rest_a == rest_b
+    S.assert_same_keys(a[0], b[0])
+    assert a[1:] == b[1:]
 
 
 def redraw(arm):

@@ -152,6 +152,9 @@ def assert_same_result(a, b):
         np.testing.assert_array_equal(a[name], b[name])
     for name in ("fallbacks", "out_of_reach", "body_ratio", "parts", "contacts", "line_corners"):
         assert a[name] == b[name]
+    if "sparse" in a:
+        np.testing.assert_array_equal(a["sparse"]["frames"], b["sparse"]["frames"])
+        np.testing.assert_array_equal(a["sparse"]["channels"]["value"], b["sparse"]["channels"]["value"])
 
 
 @pytest.mark.parametrize("kw", [{}, {"key_tolerance": 0.002}], ids=["dense", "sparse"])
@@ -162,9 +165,6 @@ def test_a_background_bake_gives_the_same_result(kw):
     assert pending.done()
     at_once = bake(arc(), frames=250, n=32, **kw)
     assert_same_result(in_background, at_once)
-    if kw:
-        np.testing.assert_array_equal(in_background["sparse"]["frames"], at_once["sparse"]["frames"])
-        np.testing.assert_array_equal(in_background["sparse"]["channels"]["value"], at_once["sparse"]["channels"]["value"])
     with pytest.raises(RuntimeError, match="already taken"):
         pending.result()
 
@@ -182,9 +182,6 @@ def test_a_bake_solved_in_steps_gives_the_same_result(kw):
     in_steps = pending.result()
     at_once = bake(arc(), frames=250, n=32, **kw)
     assert_same_result(in_steps, at_once)
-    if kw:
-        np.testing.assert_array_equal(in_steps["sparse"]["frames"], at_once["sparse"]["frames"])
-        np.testing.assert_array_equal(in_steps["sparse"]["channels"]["value"], at_once["sparse"]["channels"]["value"])
     with pytest.raises(RuntimeError, match="already finished"):
         stepped.solve_next(1)
 
