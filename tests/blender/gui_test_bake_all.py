@@ -1,6 +1,10 @@
 """In Blender's GUI (issue 14, point 5): Bake All of long motions from the panel shows its progress in
 the status bar, and Esc (a real key, xdotool under Xvfb) cancels it with nothing written; left to
-run, it bakes every motion in one undo step."""
+run, it bakes every motion in one undo step. So does the panel's Bake of one long motion (solved a
+few hundred frames a step): Esc while it solves writes nothing; left to run, its keys are the
+one-shot bake's, in one undo step."""
+
+import time
 
 import bpy
 import numpy as np
@@ -13,6 +17,7 @@ from gui_util import view3d
 LIVE = {"error": None, "checks": {}}
 CHAINS = ("a", "b", "c", "d")
 FRAMES = (1, 6000)
+SINGLE = (1, 40000)  # (motion a's frames for the single Bake: 80 steps)
 
 
 def build():
@@ -31,6 +36,12 @@ def keys_now():
 
 def differing(a, b):
     return sorted({k[0].split('"')[1][0] for k in a if not np.array_equal(a[k], b[k])})
+
+
+def running(window, name):
+    """Whether the add-on's operator `name` (bake, bake_all) is running modal in the window."""
+    return any(op.bl_idname.upper().replace("_OT_", ".") == f"SPACETIME_SKETCH.{name.upper()}"
+               for op in window.modal_operators)
 
 
 def live():
@@ -65,12 +76,58 @@ def _live():
     checks["started again"] = G.press("bake_all")
     for _ in range(200):
         yield 0.1
-        if not any("BAKE_ALL" in op.bl_idname.upper() for op in window.modal_operators):
+        if not running(window, "bake_all"):
             break
     checks["after run"] = differing(keys_now(), before)
     yield from G.xdotool("key", "ctrl+z")
     yield 1.5
     checks["after undo"] = differing(keys_now(), before)
+    yield from _single_bake(window, checks)
+
+
+def _single_bake(window, checks):
+    """The panel's Bake of motion a made long: Esc while it solves, then left to run; its keys then
+    against the one-shot bake's (the operator called as a script calls it)."""
+    arm = bpy.data.objects["Rig"]
+    with G.in_view():
+        bpy.context.scene.frame_end = SINGLE[1]
+        U.addon("operations").set_settings(bpy.context, arm, "a", bake=False, frames=SINGLE)
+        arm.spacetime_sketch.active_motion = 0
+        bpy.ops.ed.undo_push(message="motion a made long")
+    yield 0.5
+    before = keys_now()
+    stored = [m.frames for m in U.addon("store").read(arm)]
+    idle = G.screenshot("status-idle-single")
+    checks["single started"] = G.press("bake")
+    yield 0.3
+    checks["single running"] = G.screenshot("status-running-single")
+    checks["single running at esc"] = running(window, "bake")
+    yield from G.xdotool("key", "Escape")
+    yield 0.5
+    checks["single running after esc"] = running(window, "bake")
+    checks["single after esc"] = differing(keys_now(), before)
+    checks["single stored after esc"] = [m.frames for m in U.addon("store").read(arm)] == stored
+    checks["single idle"] = idle
+    # Left to run: motion a baked over its frames, in one undo step.
+    started = time.perf_counter()
+    checks["single started again"] = G.press("bake")
+    for _ in range(600):
+        yield 0.05
+        if not running(window, "bake"):
+            break
+    checks["single seconds"] = time.perf_counter() - started
+    stepped = keys_now()
+    checks["single after run"] = differing(stepped, before)
+    checks["single frames after run"] = max(float(v[:, 0].max()) for v in stepped.values())
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
+    checks["single after undo"] = differing(keys_now(), before)
+    # The one-shot bake (exec) of the same motion: the same keys to the bit.
+    with G.in_view():
+        checks["one-shot"] = bpy.ops.spacetime_sketch.bake()
+    one_shot = keys_now()
+    checks["same as one-shot"] = stepped.keys() == one_shot.keys() and all(
+        np.array_equal(stepped[k], one_shot[k]) for k in stepped)
 
 
 def live_checks():
@@ -96,3 +153,25 @@ def test_left_to_run_bake_all_bakes_every_motion_in_one_undo_step():
     assert c["started again"] == {'RUNNING_MODAL'}
     assert c["after run"] == list(CHAINS), c["after run"]
     assert c["after undo"] == [], c["after undo"]
+
+
+def test_a_single_long_bake_shows_its_progress_and_esc_cancels_it():
+    c = live_checks()
+    assert c["single started"] == {'RUNNING_MODAL'}, c["single started"]
+    rows = slice(c["status rows"] - 24, c["status rows"])
+    changed = np.abs(c["single running"][rows].astype(int) - c["single idle"][rows].astype(int)).max(axis=2) > 40
+    assert changed.sum() > 200, changed.sum()  # (its text: "Bake: 2,500 of 40,000 frames of 'a' solved (Esc ...)")
+    assert c["single running at esc"] and not c["single running after esc"]  # (cancelled while it ran)
+    assert c["single after esc"] == [], c["single after esc"]
+    assert c["single stored after esc"]
+
+
+def test_left_to_run_a_single_long_bake_writes_the_one_shot_keys_in_one_undo_step():
+    c = live_checks()
+    print(f"the single Bake of {SINGLE[1]:,} frames took {c['single seconds']:.2f} s in the GUI")
+    assert c["single started again"] == {'RUNNING_MODAL'}
+    assert c["single after run"] == ["a"], c["single after run"]
+    assert c["single frames after run"] == SINGLE[1]
+    assert c["single after undo"] == [], c["single after undo"]
+    assert c["one-shot"] == {'FINISHED'}
+    assert c["same as one-shot"]
