@@ -111,10 +111,14 @@ def _single_bake(window, checks):
     # Left to run: motion a baked over its frames, in one undo step.
     started = time.perf_counter()
     checks["single started again"] = G.press("bake")
-    for _ in range(600):
+    shots = []
+    for k in range(600):
         yield 0.05
         if not running(window, "bake"):
             break
+        if k in (3, 15):  # (two looks at the status bar while it runs: its count must move on)
+            shots.append(G.screenshot(f"status-running-single-{k}"))
+    checks["single shots while running"] = shots
     checks["single seconds"] = time.perf_counter() - started
     stepped = keys_now()
     checks["single after run"] = differing(stepped, before)
@@ -170,6 +174,11 @@ def test_left_to_run_a_single_long_bake_writes_the_one_shot_keys_in_one_undo_ste
     c = live_checks()
     print(f"the single Bake of {SINGLE[1]:,} frames took {c['single seconds']:.2f} s in the GUI")
     assert c["single started again"] == {'RUNNING_MODAL'}
+    shots = c["single shots while running"]
+    assert len(shots) == 2, len(shots)
+    rows = slice(c["status rows"] - 24, c["status rows"])
+    moved = np.abs(shots[1][rows].astype(int) - shots[0][rows].astype(int)).max(axis=2) > 40
+    assert moved.sum() > 20, moved.sum()  # (the status bar's count of frames solved went on)
     assert c["single after run"] == ["a"], c["single after run"]
     assert c["single frames after run"] == SINGLE[1]
     assert c["single after undo"] == [], c["single after undo"]

@@ -40,6 +40,19 @@ def key_frame():
     return sorted(f.frame_number for f in layer.frames)
 
 
+def side_view_scene():
+    """gui_test_live's scene, its stroke's layer named Layer, seen from the right (the stroke's
+    plane facing the view), one undo step. Returns the Grease Pencil object."""
+    with G.in_view():
+        gp = build()
+        gp.data.layers.active.name = "Layer"
+        bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X at the plane x = 0
+        bpy.ops.view3d.view_all()
+        bpy.ops.ed.undo_push(message="motion baked along A, Live on")
+    yield 1.0
+    return gp
+
+
 def live():
     return G.guarded(LIVE, _live())
 
@@ -49,13 +62,7 @@ def _live():
     yield from G.dismiss_splash()
     window, area, region = view3d()
     height = window.height
-    with G.in_view():
-        gp = build()
-        gp.data.layers.active.name = "Layer"
-        bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X at the plane x = 0
-        bpy.ops.view3d.view_all()
-        bpy.ops.ed.undo_push(message="motion baked along A, Live on")
-    yield 1.0
+    gp = yield from side_view_scene()
     checks["before"] = body(24)
     # Tab into edit mode, A selects every point, then G with the pointer in the view: moved up, clicked.
     with G.in_view():

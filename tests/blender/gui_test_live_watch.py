@@ -12,7 +12,8 @@ import pytest
 
 import blender_util as U
 import gui_util as G
-from gui_test_live import arc_a, body_yz, build, pen_ready
+from gui_test_live import arc_a, body_yz, pen_ready
+from gui_test_live_edits import side_view_scene
 from gui_util import view3d
 from sketch_util import distance_to_polyline
 
@@ -39,6 +40,13 @@ def baked_from_the_strokes():
     return item.live_strokes == watch.fingerprint(item)
 
 
+def undone():
+    """Ctrl+Z, then the stroke's object again (an undo may reload the file's data)."""
+    yield from G.xdotool("key", "ctrl+z")
+    yield 1.5
+    return bpy.data.objects["Stroke"]
+
+
 def live():
     return G.guarded(LIVE, _live())
 
@@ -48,13 +56,7 @@ def _live():
     yield from G.dismiss_splash()
     window, area, region = view3d()
     height = window.height
-    with G.in_view():
-        gp = build()
-        gp.data.layers.active.name = "Layer"
-        bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X at the plane x = 0
-        bpy.ops.view3d.view_all()
-        bpy.ops.ed.undo_push(message="motion baked along A, Live on")
-    yield 1.0
+    gp = yield from side_view_scene()
     checks["before"] = [body_yz(f) for f in (1, 24, END)]
     # Edit mode; the last third of the points selected; X > Points with the pointer in the view.
     with G.in_view():
@@ -81,10 +83,7 @@ def _live():
     checks["deleted"] = stroke_points(gp)
     checks["after delete"] = [body_yz(f) for f in (1, 24, END)]
     checks["delete baked"] = baked_from_the_strokes()
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
-    gp = bpy.data.objects["Stroke"]  # (the undo may reload the file's data)
-    checks["undo mode"] = bpy.context.mode
+    gp = yield from undone()
     checks["undone delete"] = stroke_points(gp)
     checks["undone delete body"] = [body_yz(f) for f in (1, 24, END)]
     yield from G.xdotool("key", "Tab")
@@ -105,9 +104,7 @@ def _live():
     checks["erased"] = stroke_points(gp)
     checks["after erase"] = [body_yz(f) for f in (1, 24, END)]
     checks["erase baked"] = baked_from_the_strokes()
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
-    gp = bpy.data.objects["Stroke"]
+    gp = yield from undone()
     checks["undone erase"] = stroke_points(gp)
     checks["undone erase body"] = [body_yz(f) for f in (1, 24, END)]
 
