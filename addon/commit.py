@@ -260,13 +260,19 @@ def commit(gathered, pending):
     except BaseException:
         keys_out.discard()
         raise
-    timing = "keyframed lines" if g.use_keys else f"{result['timing_source']} timing"
     changed = {}
     for k, bone in enumerate(chain):
         if g.controls is None and g.spine is None and bone.inherit_scale != g.inherit_scale[k]:
             bone.inherit_scale = g.inherit_scale[k]
             changed.setdefault(f"inherit_scale={g.inherit_scale[k]}", []).append(bone.name)
     key_count = keys_out.write(result, changed)
+    return summarize(g, result, chain, key_count, changed)
+
+
+def summarize(g, result, chain, key_count=0, changed=None):
+    """The BakeSummary of a gathered motion's solve (result: the core's, or its controls' conversion),
+    `key_count` keys written over `chain`, the bone settings `changed`."""
+    timing = "keyframed lines" if g.use_keys else f"{result['timing_source']} timing"
     frames = g.frames
 
     def frame_at(t):  # the DLOA's time t in [0, 1] as a frame of the range (rounded to 0.1)
@@ -286,7 +292,7 @@ def commit(gathered, pending):
     return BakeSummary(motion=g.motion.name, armature=g.arm.name, chain=[b.name for b in chain], stroke=g.gp.name,
                        stroke_where=g.where, points=g.points, frames=frames, keys=key_count, timing=timing,
                        body_ratio=result["body_ratio"],
-                       fallbacks=result["fallbacks"], changed_settings=changed, parts=parts, contacts=contacts,
+                       fallbacks=result["fallbacks"], changed_settings=changed or {}, parts=parts, contacts=contacts,
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
                        common=g.spine.anchor if g.spine is not None else g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why, warnings=list(g.warnings),
@@ -296,6 +302,16 @@ def commit(gathered, pending):
                        solved=(g.rig, np.asarray(result["channels"])) if _plain_every_frame(g) else None,
                        key_frames=len(result["sparse"]["frames"]) if "sparse" in result else 0,
                        key_error=result["sparse"]["max_error"] if "sparse" in result else 0.0)
+
+
+def preview(gathered):
+    """What a bake of a gathered motion would give (its BakeSummary, no key counted), solved without
+    writing anything: for the overlay of a motion not baked in this session (a file opened). The
+    core's own line and joints (a controls' conversion changes the channels keyed, not the line)."""
+    g = gathered
+    with _core_errors(g):
+        result = solve(g).result()
+    return summarize(g, result, g.chain)
 
 
 def _plain_every_frame(g):

@@ -305,6 +305,14 @@ def rebake(context, arm, name):
     return _bake(context, arm, store.read_motion(arm, name))
 
 
+def preview(context, arm, name):
+    """A stored motion solved from its strokes as they are now, nothing written: (gathered, its
+    BakeSummary) for the overlay (commit.preview). BakeError when it cannot be baked."""
+    from .commit import preview as solved_only
+    g = gather(context, M.as_stored(store.read_motion(arm, name)), arm)
+    return g, solved_only(g)
+
+
 # A bake in steps solves this many frames a step: a few hundred, some hundredths of a second at the
 # most (a 32-bone line solves 250 frames in well under Live's 16 ms), so that Esc is answered at once.
 STEP_FRAMES = 500

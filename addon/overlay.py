@@ -9,8 +9,10 @@ For each baked motion of a visible armature:
   windows (their intervals of influence) along it.
 
 What is drawn comes from the motion's last bake in this session (remember(), called by every bake:
-the panel, Live, the command line), in world space; nothing is stored in the file, and a motion not
-baked since the file was opened shows nothing until it is. The draw handler exists only while the
+the panel, Live, the command line), in world space; nothing is stored in the file. A motion not
+baked since the file was opened (or the overlay turned on) is solved once for it, writing nothing
+(fill(): operations.preview, in a timer once the file is loaded); one that cannot be solved shows
+nothing. The draw handler exists only while the
 overlay is on (Scene > Space-Time Sketch > Show Line, in the panel and in the viewport's Overlays
 popover): off, it costs nothing.
 
@@ -33,6 +35,7 @@ WAVE = (0.1, 0.9, 0.9, 1.0)
 CONTACT = (1.0, 0.15, 0.15, 1.0)
 
 _cache = {}      # (armature name, motion name) -> Shown
+_tried = set()   # (armature name, motion name) fill() could not solve: not tried again until a load
 _handle = None   # the SpaceView3D draw handler while the overlay is on
 
 
@@ -101,6 +104,36 @@ def remember(gathered, summary):
              for x in g.motion.layers[1:] if x.wave is not None and not x.mute]
     _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys, waves)
     _redraw()
+
+
+def fill():
+    """Solves for the overlay, writing nothing, each motion of a visible armature it has nothing of
+    (a file just opened), while some scene shows the line. Returns the (armature name, motion name)
+    filled."""
+    from . import operations
+    from .errors import BakeError
+    if not any(s.spacetime_sketch.show_line for s in bpy.data.scenes):
+        return []
+    filled = []
+    for arm in bpy.data.objects:
+        if arm.type != 'ARMATURE':
+            continue
+        for item in arm.spacetime_sketch.motions:
+            key = (arm.name, item.name)
+            if key in _cache or key in _tried or not _visible(*key):
+                continue
+            try:
+                remember(*operations.preview(bpy.context, arm, item.name))
+            except BakeError:
+                _tried.add(key)
+            else:
+                filled.append(key)
+    return filled
+
+
+def _fill_later():
+    fill()
+    return None
 
 
 def forget(arm_name=None, motion=None):
@@ -222,6 +255,8 @@ def sync(scene=None):
     elif not wanted and _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
+    if wanted and not bpy.app.timers.is_registered(_fill_later):
+        bpy.app.timers.register(_fill_later, first_interval=0.0)
     _redraw()
 
 
@@ -233,6 +268,7 @@ def active():
 @bpy.app.handlers.persistent
 def _loaded(_):
     forget()
+    _tried.clear()
     sync()
 
 
@@ -250,8 +286,9 @@ def register():
 
 def unregister():
     global _handle
-    if bpy.app.timers.is_registered(sync):
-        bpy.app.timers.unregister(sync)
+    for timer in (sync, _fill_later):
+        if bpy.app.timers.is_registered(timer):
+            bpy.app.timers.unregister(timer)
     bpy.types.VIEW3D_PT_overlay.remove(_overlay_popover)
     if _loaded in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(_loaded)
@@ -259,3 +296,4 @@ def unregister():
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
     _cache.clear()
+    _tried.clear()

@@ -83,6 +83,16 @@ def _live():
     checks["off"] = G.screenshot("overlay-off")
     scene.spacetime_sketch.show_line = True
     yield 1.0
+    # What a file opened does (the load handler): nothing kept of the bake; the motion is solved
+    # again for the overlay, writing nothing, and drawn.
+    keys = U.all_keys(bpy.data.objects["Rig"])
+    overlay._loaded(None)
+    checks["shown after load"] = overlay.shown("Rig", "b0-b3")
+    yield 1.5
+    checks["refilled"] = overlay.shown("Rig", "b0-b3") is not None
+    checks["after load"] = G.screenshot("overlay-after-load")
+    after = U.all_keys(bpy.data.objects["Rig"])
+    checks["keys kept"] = after.keys() == keys.keys() and all(np.array_equal(after[k], keys[k]) for k in keys)
 
 
 def live_checks():
@@ -101,6 +111,14 @@ def test_the_line_of_action_is_drawn_where_the_motion_says_and_not_when_off():
     off = [near(c["off"], xy, line) for xy in c["line px"] if xy is not None]
     assert len(on) >= 10 and sum(on) >= 0.9 * len(on), on
     assert not any(off), off
+
+
+def test_after_a_file_is_opened_the_line_is_drawn_again_with_nothing_written():
+    c = live_checks()
+    line, _, _ = overlay_colours()
+    assert c["shown after load"] is None and c["refilled"] and c["keys kept"]
+    again = [near(c["after load"], xy, line) for xy in c["line px"] if xy is not None]
+    assert len(again) >= 10 and sum(again) >= 0.9 * len(again), again
 
 
 def test_the_path_ticks_are_coloured_by_behaviour_and_the_contacts_marked():

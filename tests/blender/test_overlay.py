@@ -90,3 +90,30 @@ def test_lift_puts_view_plane_points_back_at_their_depth():
         cs = joints_ws - wc[:, None, :3, 3]
         vp = cs[:, :, :2] if ortho else cs[:, :, :2] / -cs[:, :, 2:3]
         np.testing.assert_allclose(overlay.lift(vp, joints_as, wa, wc, ortho), joints_ws, atol=1e-12)
+
+
+def test_a_file_opened_shows_its_motions_solved_again_with_nothing_written():
+    """(a motion not baked in this session: solved once for the overlay, writing nothing)"""
+    import os
+    scene, cam, arm, summary = S.build()
+    baked = overlay.shown("Rig", S.MOTION)
+    path = os.path.join(U.tmp_dir(), "overlay-reopened.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert overlay.shown("Rig", S.MOTION) is None  # (a load forgets what was drawn)
+    arm = bpy.data.objects["Rig"]
+    keys, stored = U.all_keys(arm), arm.spacetime_sketch.motions[S.MOTION].live_strokes
+    assert overlay.fill() == [("Rig", S.MOTION)]
+    shown = overlay.shown("Rig", S.MOTION)
+    assert shown is not None and shown.frames == baked.frames and shown.behaviours == baked.behaviours
+    np.testing.assert_allclose(shown.line_ws, baked.line_ws, atol=1e-9)
+    np.testing.assert_allclose(shown.centre_ws, baked.centre_ws, atol=1e-9)
+    assert (shown.contacts, shown.keys, shown.waves) == (baked.contacts, baked.keys, baked.waves)
+    after = U.all_keys(arm)
+    assert after.keys() == keys.keys() and all(np.array_equal(after[k], keys[k]) for k in keys)
+    assert arm.spacetime_sketch.motions[S.MOTION].live_strokes == stored
+    assert overlay.fill() == []  # (once: it has it now)
+    scene = bpy.context.scene
+    scene.spacetime_sketch.show_line = False  # (off: nothing solved)
+    overlay.forget()
+    assert overlay.fill() == []
