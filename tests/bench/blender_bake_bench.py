@@ -389,7 +389,53 @@ def child_live(args):
               "live_operator": measure(run_operator, lambda: None, args.repeats, lambda: state["keys"])}
     shown = overlay.shown(arm.name, "live")
     result["overlay_frames"] = len(shown.line_ws) if shown is not None else 0
+    result.update(idle_playback(scene, args))
     return result
+
+
+def idle_playback(scene, args):
+    """An idle scene with live motions (issue 14 point 7: it costs nothing per frame change): every
+    frame of the scene once, with the add-on's app handlers in place (each counting its calls), then
+    with them all taken out, interleaved."""
+    package = U.addon().__name__
+    lists = [getattr(bpy.app.handlers, name) for name in dir(bpy.app.handlers)
+             if isinstance(getattr(bpy.app.handlers, name), list)]
+    ours = [(handlers, h) for handlers in lists for h in list(handlers) if getattr(h, "__module__", "").startswith(package)]
+    calls = {"n": 0}
+
+    def counting(h):
+        def wrapped(*a):
+            calls["n"] += 1
+            return h(*a)
+        return bpy.app.handlers.persistent(wrapped)
+
+    def playback():
+        for frame in range(scene.frame_start, scene.frame_end + 1):
+            scene.frame_set(frame)
+
+    def timed():
+        start = time.perf_counter()
+        playback()
+        return time.perf_counter() - start
+
+    wrapped = [(handlers, h, counting(h)) for handlers, h in ours]
+    with_ours, without = [], []
+    try:
+        for handlers, h, w in wrapped:
+            handlers[handlers.index(h)] = w
+        for _ in range(max(3, args.repeats)):
+            with_ours.append(timed())
+            for handlers, _, w in wrapped:
+                handlers.remove(w)
+            without.append(timed())
+            for handlers, _, w in wrapped:
+                handlers.append(w)
+    finally:
+        for handlers, h, w in wrapped:
+            if w in handlers:
+                handlers[handlers.index(w)] = h
+    return {"idle_with": min(with_ours), "idle_without": min(without), "idle_calls": calls["n"],
+            "idle_handlers": len(ours), "idle_frames": scene.frame_end - scene.frame_start + 1}
 
 
 def phases(run, reset, repeats):
@@ -645,6 +691,11 @@ def report(args, results):
           f"overlay's data made) within 16 ms: {1e3 * live['seconds']:.1f} ms (median {1e3 * live['median']:.1f} ms, "
           f"{live['seconds'] / 0.016:.2f}x the budget); called as an operator of its own, with its undo step: "
           f"{1e3 * live_op['seconds']:.1f} ms")
+    idle = results["live"]
+    print(f"goal: an idle scene with a live motion costs nothing per frame change: playing its {idle['idle_frames']} "
+          f"frames took {1e3 * idle['idle_with']:.1f} ms with the add-on's {idle['idle_handlers']} app handlers, "
+          f"{1e3 * idle['idle_without']:.1f} ms without them ({idle['idle_with'] / idle['idle_without']:.2f}x); "
+          f"the add-on's handlers ran {idle['idle_calls']} times during playback")
     print(f"separate processes: dense bake {bake['bake']['seconds'] / floor['seconds']:.2f}x the floor; "
           f"dense bake / Spline IK bake: {bake['bake']['seconds'] / spline['splineik']['seconds']:.2f}x in time, "
           f"{(bake['bake']['seconds'] / bake['bake']['keys']) / (spline['splineik']['seconds'] / spline['splineik']['keys']):.2f}x per key")

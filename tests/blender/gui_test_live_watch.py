@@ -4,7 +4,8 @@ Delete menu) deletes the last third of the stroke's points (Blender's own operat
 bakes the motion again from the shorter stroke; Ctrl+Z brings the points back and the motion with
 them. In draw mode, the pen with Ctrl held (the eraser) rubs out the stroke's first part: the
 motion is baked again in the same undo step (Draw (Live)'s erase variant), and one Ctrl+Z takes the
-erasing and its re-bake back together."""
+erasing and its re-bake back together. In object mode, Blender's own G moves the Grease Pencil
+object: the motion follows once the move is done, and one Ctrl+Z takes both back."""
 
 import bpy
 import numpy as np
@@ -88,6 +89,21 @@ def _live():
     checks["undone delete body"] = [body_yz(f) for f in (1, 24, END)]
     yield from G.xdotool("key", "Tab")
     yield 1.0
+    # Object mode: Blender's own G (no Live macro there) moves the Grease Pencil object up.
+    checks["object mode"] = bpy.context.mode
+    yield from G.xdotool("key", "g")
+    yield 0.5
+    for dy in (60, 120):
+        yield from G.xdotool("mousemove", str(centre[0]), str(centre[1] - dy))
+        yield 0.5
+    yield from G.xdotool("click", "1")
+    yield 1.5
+    checks["object rise"] = gp.matrix_world.translation.z
+    checks["after object move"] = [body_yz(f) for f in (1, 24, END)]
+    checks["object move baked"] = baked_from_the_strokes()
+    gp = yield from undone()
+    checks["undone object rise"] = gp.matrix_world.translation.z
+    checks["undone object move body"] = [body_yz(f) for f in (1, 24, END)]
     if not HAS_ERASER:
         return
     # Draw mode; the pen, Ctrl held, rubs across the stroke's first quarter.
@@ -129,6 +145,20 @@ def test_deleting_points_from_the_menu_bakes_the_live_motion_again():
     assert np.abs(c["after delete"][2] - c["before"][2]).max() > 1.0
     np.testing.assert_allclose(c["undone delete"][0], arc_a(), atol=1e-5)
     for undone, before in zip(c["undone delete body"], c["before"]):
+        np.testing.assert_allclose(undone, before, atol=1e-6)
+
+
+def test_moving_the_grease_pencil_object_bakes_the_live_motion_again_and_undo_takes_both_back():
+    c = live_checks()
+    assert c["object mode"] == 'OBJECT', c["object mode"]
+    rise = c["object rise"]
+    assert rise > 0.5, rise
+    moved = arc_a() + np.array([0.0, 0.0, rise])
+    assert c["object move baked"]
+    assert max(on(b, moved) for b in c["after object move"]) < 0.1
+    assert max(on(b, arc_a()) for b in c["after object move"]) > 0.4
+    assert abs(c["undone object rise"]) < 1e-6
+    for undone, before in zip(c["undone object move body"], c["before"]):
         np.testing.assert_allclose(undone, before, atol=1e-6)
 
 

@@ -157,3 +157,21 @@ def test_a_keyframe_moved_in_time_bakes_it_again(live_scene):
     warnings = Warnings()
     assert watch.catch_up(warnings) == [("Rig", item.name)], warnings
     assert item.live_strokes == watch.fingerprint(item)
+
+
+def test_a_file_opened_with_live_motions_bakes_nothing_until_something_changes(live_scene):
+    import os
+    _, _, arm, watch = live_scene
+    keys = U.all_keys(arm)
+    path = os.path.join(U.tmp_dir(), "live-watch.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    bpy.context.view_layer.update()
+    warnings = Warnings()
+    assert watch.catch_up(warnings) == [] and warnings == []
+    arm = bpy.data.objects["Rig"]
+    after = U.all_keys(arm)
+    assert after.keys() == keys.keys() and all(np.array_equal(after[k], keys[k]) for k in keys)
+    set_points(bpy.data.objects["Stroke"], arc(lift=1.0))  # (then a change: baked)
+    bpy.context.view_layer.update()
+    assert len(watch.catch_up(warnings)) == 1
