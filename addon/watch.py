@@ -128,8 +128,11 @@ def _tick():
     window = wm.windows[0] if wm is not None and len(wm.windows) else None
     if window is None:
         return None
-    with bpy.context.temp_override(window=window):  # (its reports then reach the status bar)
-        bpy.ops.spacetime_sketch.live_catch_up()
+    try:
+        with bpy.context.temp_override(window=window):  # (its reports then reach the status bar)
+            bpy.ops.spacetime_sketch.live_catch_up()
+    except RuntimeError as exc:  # (a context it cannot run in: tried again after the next change)
+        print(f"Space-Time Sketch: Live could not bake again: {exc}")
     return None
 
 
