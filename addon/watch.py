@@ -120,6 +120,20 @@ class SPACETIME_SKETCH_OT_live_catch_up(bpy.types.Operator):
         catch_up(self.report)
         return {'FINISHED'}
 
+    # From the timer, invoked: a modal step, so that Blender keeps its reports (a script's call of a
+    # plain operator only prints them) and a warning reaches the status bar and the Info editor.
+    def invoke(self, context, event):
+        self._timer = context.window_manager.event_timer_add(0.0, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        context.window_manager.event_timer_remove(self._timer)
+        catch_up(self.report)
+        return {'FINISHED'}
+
 
 def _tick():
     if _editing():
@@ -130,7 +144,7 @@ def _tick():
         return None
     try:
         with bpy.context.temp_override(window=window):  # (its reports then reach the status bar)
-            bpy.ops.spacetime_sketch.live_catch_up()
+            bpy.ops.spacetime_sketch.live_catch_up('INVOKE_DEFAULT')
     except RuntimeError as exc:  # (a context it cannot run in: tried again after the next change)
         print(f"Space-Time Sketch: Live could not bake again: {exc}")
     return None

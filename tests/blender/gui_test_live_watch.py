@@ -14,6 +14,7 @@ import pytest
 import blender_util as U
 import gui_util as G
 from gui_test_live import arc_a, body_yz, pen_ready
+from gui_test_first_minutes import info_editor_reports
 from gui_test_live_edits import side_view_scene
 from gui_util import view3d
 from sketch_util import distance_to_polyline
@@ -87,6 +88,22 @@ def _live():
     gp = yield from undone()
     checks["undone delete"] = stroke_points(gp)
     checks["undone delete body"] = [body_yz(f) for f in (1, 24, END)]
+    # Every point deleted: the motion cannot use that, keeps its keys, and says why (Info, status bar).
+    drawing = next(f for f in gp.data.layers["Layer"].frames if f.frame_number == 1).drawing
+    sel = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'POINT')
+    sel.data.foreach_set("value", np.ones(len(sel.data), bool))
+    gp.data.update_tag()
+    yield 0.5
+    yield from G.xdotool("key", "x")
+    yield 0.8
+    yield from G.xdotool("key", "Return")
+    yield 1.5
+    checks["all deleted"] = stroke_points(gp)[1]
+    checks["all deleted body"] = [body_yz(f) for f in (1, 24, END)]
+    checks["all deleted message"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
+    checks["all deleted reports"] = info_editor_reports()
+    gp = yield from undone()
+    checks["all undone"] = stroke_points(gp)
     yield from G.xdotool("key", "Tab")
     yield 1.0
     # Object mode: Blender's own G (no Live macro there) moves the Grease Pencil object up.
@@ -146,6 +163,17 @@ def test_deleting_points_from_the_menu_bakes_the_live_motion_again():
     np.testing.assert_allclose(c["undone delete"][0], arc_a(), atol=1e-5)
     for undone, before in zip(c["undone delete body"], c["before"]):
         np.testing.assert_allclose(undone, before, atol=1e-6)
+
+
+def test_deleting_every_point_keeps_the_keys_and_says_why():
+    c = live_checks()
+    assert c["all deleted"] == [], c["all deleted"]
+    for kept, before in zip(c["all deleted body"], c["before"]):
+        np.testing.assert_allclose(kept, before, atol=1e-6)
+    message = c["all deleted message"]
+    assert message, "no Live message on the motion"
+    assert any("kept its keys" in line and message in line for line in c["all deleted reports"]), c["all deleted reports"]
+    np.testing.assert_allclose(c["all undone"][0], arc_a(), atol=1e-5)
 
 
 def test_moving_the_grease_pencil_object_bakes_the_live_motion_again_and_undo_takes_both_back():
