@@ -500,12 +500,12 @@ def write_keyframes(fc, keys):
 
 # --- gpu ------------------------------------------------------------------------------------------
 
-def point_shader():
-    """The built-in shader for round-less points of one colour: 5.x's POINT_UNIFORM_COLOR; 4.3 has
-    none of that name, its UNIFORM_COLOR draws points (at gpu.state.point_size_set's size)."""
+def point_shaders():
+    """The built-in shaders for square points (at gpu.state.point_size_set's size), coloured per vertex
+    and of one colour: 5.x's POINT_FLAT_COLOR and POINT_UNIFORM_COLOR; 4.3 has none of those names,
+    its FLAT_COLOR and UNIFORM_COLOR draw points."""
     import gpu
     try:
-        return gpu.shader.from_builtin('POINT_UNIFORM_COLOR')
+        return gpu.shader.from_builtin('POINT_FLAT_COLOR'), gpu.shader.from_builtin('POINT_UNIFORM_COLOR')
     except ValueError:
-        return gpu.shader.from_builtin('UNIFORM_COLOR')
-
+        return gpu.shader.from_builtin('FLAT_COLOR'), gpu.shader.from_builtin('UNIFORM_COLOR')

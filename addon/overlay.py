@@ -51,11 +51,15 @@ class Shown:
         self.centre_ws = (mid * seg[:, :, None]).sum(axis=1) / np.maximum(seg.sum(axis=1), 1e-12)[:, None]
         self.contacts, self.keys, self.waves = contacts, keys, list(waves)
         self.batches = None  # (made in the draw callback, where there is a GPU context)
+        self.line_batches = {}  # frame index -> the line of action's batch there (made when first drawn)
+
+    def index(self, frame):
+        """The index in `frames` of a scene frame (clamped to the motion's frames)."""
+        return int(np.clip(round(frame) - self.frames[0], 0, len(self.line_ws) - 1))
 
     def at(self, frame):
         """The line of action at a scene frame (clamped to the motion's frames)."""
-        k = int(np.clip(round(frame) - self.frames[0], 0, len(self.line_ws) - 1))
-        return self.line_ws[k]
+        return self.line_ws[self.index(frame)]
 
 
 def lift(targets_vp, joints_as, world_from_armature, world_from_camera, orthographic):
@@ -167,43 +171,49 @@ def _visible(arm_name, motion):
 
 
 def _batches(entry):
-    """The path's GPU batches, made once per bake: the path per behaviour (one-pixel lines: wide
-    lines cost a software renderer 0.1 ms a redraw for 250 frames), its ticks per behaviour, the
-    keys' intervals, the keys' and the contacts' points."""
+    """The path's GPU batches, made once per bake, as few as can be (each draw call costs a redraw
+    its Python and its GPU state): the path's one-pixel lines and its ticks, each in one batch
+    coloured per vertex by behaviour (one-pixel lines: wide lines cost a software renderer 0.1 ms a
+    redraw for 250 frames), the keys' intervals, the keys' points, the waves' windows and the
+    contacts' points, one batch each."""
     from gpu_extras.batch import batch_for_shader
     import gpu
     line_shader = gpu.shader.from_builtin('POLYLINE_UNIFORM_COLOR')
-    thin_shader = gpu.shader.from_builtin('UNIFORM_COLOR')  # (the path: one-pixel lines, as Motion Paths draw it)
-    point_shader = compat.point_shader()
+    flat_shader = gpu.shader.from_builtin('FLAT_COLOR')  # (the path: one-pixel lines, as Motion Paths draw it)
+    flat_points, point_shader = compat.point_shaders()
     out = []
     frames = np.arange(entry.frames[0], entry.frames[1] + 1, dtype=float)
     centre = entry.centre_ws.astype(np.float32)
-    for behaviour, colour in BEHAVIOUR.items():
-        mask = np.array([b == behaviour for b in entry.behaviours])
-        if not mask.any():
-            continue
-        idx = np.flatnonzero(mask[:-1] & mask[1:])
-        if len(idx):
-            segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
-            out.append((thin_shader, batch_for_shader(thin_shader, 'LINES', {"pos": segments}), colour, None, None))
-        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": centre[mask]}), colour, None, 5.0))
-    for frame, first, last in entry.keys:
-        inside = (frames >= first) & (frames <= last)
-        idx = np.flatnonzero(inside[:-1] & inside[1:])
-        if len(idx):
-            segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
-            out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), KEY, 5.0, None))
-        at = centre[[int(np.clip(round(frame - entry.frames[0]), 0, len(centre) - 1))]]
-        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at}), KEY, None, 12.0))
-    for first, last in entry.waves:
-        inside = (frames >= first) & (frames <= last)
-        idx = np.flatnonzero(inside[:-1] & inside[1:])
-        if len(idx):
-            segments = np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3)
-            out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": segments}), WAVE, 3.0, None))
+    colours = np.array([BEHAVIOUR.get(b, BEHAVIOUR["path"]) for b in entry.behaviours], np.float32)
+    same = np.flatnonzero(np.array([a == b for a, b in zip(entry.behaviours[:-1], entry.behaviours[1:])], bool))
+    if len(same):  # (a segment between two frames of one behaviour, in its colour)
+        segments = np.stack([centre[same], centre[same + 1]], axis=1).reshape(-1, 3)
+        out.append((flat_shader, batch_for_shader(flat_shader, 'LINES', {"pos": segments,
+                                                                         "color": np.repeat(colours[same], 2, axis=0)}),
+                    None, None, None))
+    out.append((flat_points, batch_for_shader(flat_points, 'POINTS', {"pos": centre, "color": colours}), None, None, 5.0))
+
+    def segments_within(windows):
+        idx = [np.flatnonzero(inside[:-1] & inside[1:])
+               for inside in ((frames >= first) & (frames <= last) for first, last in windows)]
+        idx = np.concatenate(idx) if idx else np.zeros(0, int)
+        return np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3) if len(idx) else None
+
+    def at(frame_list):
+        return centre[[int(np.clip(round(f - entry.frames[0]), 0, len(centre) - 1)) for f in frame_list]]
+
+    keys = segments_within([(first, last) for _, first, last in entry.keys])
+    if keys is not None:
+        out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": keys}), KEY, 5.0, None))
+    if entry.keys:
+        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at([k[0] for k in entry.keys])}),
+                    KEY, None, 12.0))
+    waves = segments_within(entry.waves)
+    if waves is not None:
+        out.append((line_shader, batch_for_shader(line_shader, 'LINES', {"pos": waves}), WAVE, 3.0, None))
     if entry.contacts:
-        at = centre[[int(np.clip(round(c - entry.frames[0]), 0, len(centre) - 1)) for c in entry.contacts]]
-        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at}), CONTACT, None, 11.0))
+        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at(entry.contacts)}), CONTACT, None,
+                    11.0))
     return out
 
 
@@ -226,15 +236,19 @@ def _draw():
             entry.batches = _batches(entry)
         for shader, batch, colour, width, size in entry.batches:
             shader.bind()
-            shader.uniform_float("color", colour)
+            if colour is not None:
+                shader.uniform_float("color", colour)
             if width is not None:
                 shader.uniform_float("viewportSize", viewport)
                 shader.uniform_float("lineWidth", width)
             elif size is not None:
                 gpu.state.point_size_set(size)
             batch.draw(shader)
-        line = entry.at(frame).astype(np.float32)
-        batch = batch_for_shader(line_shader, 'LINE_STRIP', {"pos": line})
+        k = entry.index(frame)
+        batch = entry.line_batches.get(k)
+        if batch is None:  # (playback draws each frame's line again: made once)
+            batch = entry.line_batches[k] = batch_for_shader(line_shader, 'LINE_STRIP',
+                                                             {"pos": entry.line_ws[k].astype(np.float32)})
         line_shader.bind()
         line_shader.uniform_float("color", LINE)
         line_shader.uniform_float("viewportSize", viewport)

@@ -375,18 +375,16 @@ def child_live(args):
     bpy.context.view_layer.objects.active = gp
     gp.data.layers.active = gp.data.layers["Lines"]
     overlay, live = U.addon("overlay"), U.addon("live")
-    state = {}
 
     def run():  # (what Live Re-bake does: the stroke's own undo step is Blender's, pushed anyway)
         assert live.rebake_live(bpy.context, gp.name, "Lines", print) == [(arm.name, "live")]
-        state["keys"] = count_keys(arm)
 
     def run_operator():  # (the operator alone also pushes an undo step, which the macro does once)
         assert bpy.ops.spacetime_sketch.live_bake() == {'FINISHED'}
-        state["keys"] = count_keys(arm)
 
-    result = {"live": measure(run, lambda: None, args.repeats, lambda: state["keys"]),
-              "live_operator": measure(run_operator, lambda: None, args.repeats, lambda: state["keys"])}
+    # (the keys counted after each timed run, as measure() does, not in it)
+    result = {"live": measure(run, lambda: None, args.repeats, lambda: count_keys(arm)),
+              "live_operator": measure(run_operator, lambda: None, args.repeats, lambda: count_keys(arm))}
     shown = overlay.shown(arm.name, "live")
     result["overlay_frames"] = len(shown.line_ws) if shown is not None else 0
     result.update(idle_playback(scene, args))

@@ -51,6 +51,29 @@ def build(args):
     scene.spacetime_sketch.show_line = True
 
 
+def live_rebakes(args, runs=15):
+    """The motion made Live and re-baked as a finished stroke re-bakes it, in the GUI (3D view
+    context, the Grease Pencil object active): seconds per run."""
+    arm, gp = bpy.data.objects["Rig"], bpy.data.objects["Stroke"]
+    arm.spacetime_sketch.motions[0].live = True
+    bpy.context.view_layer.objects.active = gp
+    gp.data.layers.active = gp.data.layers["Lines"]
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == 'VIEW_3D')
+    region = next(r for r in area.regions if r.type == 'WINDOW')
+    live = U.addon("live")
+    work, operator = [], []
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        for _ in range(runs):
+            start = time.perf_counter()
+            assert live.rebake_live(bpy.context, gp.name, "Lines", print) == [(arm.name, arm.spacetime_sketch.motions[0].name)]
+            work.append(time.perf_counter() - start)
+            start = time.perf_counter()  # (the operator alone also pushes an undo step: the macro pushes one anyway)
+            assert bpy.ops.spacetime_sketch.live_bake(scope='LAYER') == {'FINISHED'}
+            operator.append(time.perf_counter() - start)
+    return np.array(work), np.array(operator)
+
+
 def main():
     args = parse_args()
     overlay = U.addon("overlay")
@@ -82,6 +105,7 @@ def main():
             at = state.get("rebaked_at", len(times))
             first, rebaked = times[0], times[at] if at < len(times) else float("nan")
             rest = np.delete(times, [0, at] if at < len(times) else [0])
+            live = live_rebakes(args)
             bpy.context.scene.spacetime_sketch.show_line = False
             gone = not overlay.active()
             print(f"\n{bpy.app.version_string}: overlay of a {args.bones}-bone motion over {args.frames} frames, "
@@ -92,6 +116,12 @@ def main():
                 print(f"  per draw: best {1e3 * rest.min():.3f} ms, median {1e3 * np.median(rest):.3f} ms; goal at most "
                       f"0.5 ms: {np.median(rest) / BUDGET:.2f}x the budget (median)")
             print(f"  Show Line off: draw handler {'removed (no cost)' if gone else 'STILL THERE'}")
+            work, operator = live
+            print(f"  a Live re-bake in the GUI (Live Re-bake's work on the stroke's layer, Draw (Live)'s second step; "
+                  f"{args.bones} bones, {args.frames} frames, keys in place, the overlay's data made): best "
+                  f"{1e3 * work.min():.1f} ms, median {1e3 * np.median(work):.1f} ms; goal at most 16 ms: "
+                  f"{work.min() / 0.016:.2f}x the budget (best); as an operator of its own, with its undo step: best "
+                  f"{1e3 * operator.min():.1f} ms, median {1e3 * np.median(operator):.1f} ms")
             sys.stdout.flush()
             os._exit(0 if gone and len(rest) else 1)
         state["k"] = k + 1
