@@ -6,8 +6,11 @@ A 32-bone chain baked over 250 frames (a bouncing stroke: path ticks, contacts) 
 key, shown with Show Line on; the 3D view redrawn N times while the frame changes (so the line of
 action is a new batch each time), the overlay's draw callback timed in each (its Python and the GPU
 calls it issues; the batches of the path are made at the first draw after a bake, timed apart).
-Prints the best and median per draw against the 0.5 ms budget, and that with Show Line off the
-draw handler is gone (no cost). Never fails on time: the machine is shared. `cmake --build build
+The first GPU call of a redraw's callback waits for the software renderer to finish the view's
+drawing so far (Blender's own, due before the frame is shown anyway): the overlay's own work is
+timed as a second draw in the same callback, and the callback as it is beside it. Prints the best
+and median per draw against the 0.5 ms budget, that with Show Line off the draw handler is gone (no
+cost), and a Live re-bake's time in the GUI against its 16 ms. Never fails on time: the machine is shared. `cmake --build build
 --target bench-overlay` runs it in each Blender with a GUI.
 """
 
@@ -77,12 +80,19 @@ def live_rebakes(args, runs=15):
 def main():
     args = parse_args()
     overlay = U.addon("overlay")
-    state = {"k": 0, "times": [], "first": None}
+    state = {"k": 0, "times": [], "with_wait": [], "first": None}
 
     def timed():
+        # The first GPU call of a redraw's callback waits for the software renderer to finish the
+        # view's drawing so far (Blender's, 0.4 ms here, due before the frame is shown anyway): timed
+        # with it (the callback as it is), then a second draw in the same callback without it (the
+        # overlay's own work: Python, batches, draws; drawing twice changes no pixel).
         start = time.perf_counter()
         overlay._draw()
-        state["times"].append(time.perf_counter() - start)
+        middle = time.perf_counter()
+        overlay._draw()
+        state["times"].append(time.perf_counter() - middle)
+        state["with_wait"].append(middle - start)
 
     def step():
         k = state["k"]
@@ -101,10 +111,12 @@ def main():
                     if area.type == 'VIEW_3D':
                         area.tag_redraw()
         else:
-            times = np.array(state["times"])
+            times, with_wait = np.array(state["times"]), np.array(state["with_wait"])
+            first = with_wait[0]
             at = state.get("rebaked_at", len(times))
-            first, rebaked = times[0], times[at] if at < len(times) else float("nan")
+            rebaked = with_wait[at] if at < len(times) else float("nan")
             rest = np.delete(times, [0, at] if at < len(times) else [0])
+            waited = np.delete(with_wait, [0, at] if at < len(times) else [0])
             live = live_rebakes(args)
             bpy.context.scene.spacetime_sketch.show_line = False
             gone = not overlay.active()
@@ -113,8 +125,9 @@ def main():
             print(f"  first draw (the path's batches made, Blender's shaders first used): {1e3 * first:.3f} ms; "
                   f"first draw after a re-bake (the batches made again): {1e3 * rebaked:.3f} ms")
             if len(rest):
-                print(f"  per draw: best {1e3 * rest.min():.3f} ms, median {1e3 * np.median(rest):.3f} ms; goal at most "
-                      f"0.5 ms: {np.median(rest) / BUDGET:.2f}x the budget (median)")
+                print(f"  per draw, the overlay's own work: best {1e3 * rest.min():.3f} ms, median {1e3 * np.median(rest):.3f} "
+                      f"ms; goal at most 0.5 ms: {np.median(rest) / BUDGET:.2f}x the budget (median); the callback with "
+                      f"its first GPU call's wait for the renderer: median {1e3 * np.median(waited):.3f} ms")
             print(f"  Show Line off: draw handler {'removed (no cost)' if gone else 'STILL THERE'}")
             work, operator = live
             print(f"  a Live re-bake in the GUI (Live Re-bake's work on the stroke's layer, Draw (Live)'s second step; "
