@@ -108,11 +108,16 @@ def _live():
     yield 1.0
     # Object mode: Blender's own G (no Live macro there) moves the Grease Pencil object up.
     checks["object mode"] = bpy.context.mode
+    keys = U.all_keys(bpy.data.objects["Rig"])
     yield from G.xdotool("key", "g")
     yield 0.5
     for dy in (60, 120):
         yield from G.xdotool("mousemove", str(centre[0]), str(centre[1] - dy))
         yield 0.5
+        if dy == 60:  # (mid-drag: the object has moved, the motion is not baked until the move is done)
+            checks["mid-drag rise"] = gp.matrix_world.translation.z
+            mid = U.all_keys(bpy.data.objects["Rig"])  # (read as they are: no frame changed mid-drag)
+            checks["mid-drag keys kept"] = mid.keys() == keys.keys() and all(np.array_equal(mid[k], keys[k]) for k in keys)
     yield from G.xdotool("click", "1")
     yield 1.5
     checks["object rise"] = gp.matrix_world.translation.z
@@ -185,6 +190,8 @@ def test_moving_the_grease_pencil_object_bakes_the_live_motion_again_and_undo_ta
     assert c["object move baked"]
     assert max(on(b, moved) for b in c["after object move"]) < 0.1
     assert max(on(b, arc_a()) for b in c["after object move"]) > 0.4
+    assert c["mid-drag rise"] > 0.1, c["mid-drag rise"]
+    assert c["mid-drag keys kept"]  # (never baked mid-drag)
     assert abs(c["undone object rise"]) < 1e-6
     for undone, before in zip(c["undone object move body"], c["before"]):
         np.testing.assert_allclose(undone, before, atol=1e-6)
