@@ -45,6 +45,7 @@ class BakeSummary:
     out_of_reach: int = 0       # rigid mode: bone-frames whose part of the line was beyond reach
     common: str = ""            # the common ancestor the solve went outward from
     sketched_keys: list = None  # over-sketched keys: [{"layer", "frame", "interval", "replaces_key_line", "reversed"}]
+    loop_frames: list = None    # the stroke's loops: [(frame entering, frame leaving)] where the line's centre is there
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
     frames_from: str = ""       # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
     warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
@@ -283,6 +284,7 @@ def summarize(g, result, chain, key_count=0, changed=None):
     contacts = [{"frame": frame_at(c["t"]), "u": c["u"],
                  "duration_frames": round(c["duration"] * (frames[1] - frames[0]), 2),
                  "point_view_plane": list(c["point_vp"])} for c in result.get("contacts", [])]
+    loop_frames = [(_frame_of_u(parts, l["u_enter"]), _frame_of_u(parts, l["u_exit"])) for l in result.get("loops", [])]
     sketched = []
     for name, keys in zip(g.layer_names, result["layer_keys"]):
         for k in keys:
@@ -295,7 +297,9 @@ def summarize(g, result, chain, key_count=0, changed=None):
                        fallbacks=result["fallbacks"], changed_settings=changed or {}, parts=parts, contacts=contacts,
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
-                       common=g.spine.anchor if g.spine is not None else g.names[g.common], sketched_keys=sketched, notes=list(g.notes), frames_from=g.range_why, warnings=list(g.warnings),
+                       common=g.spine.anchor if g.spine is not None else g.names[g.common], sketched_keys=sketched,
+                       loop_frames=[f for f in loop_frames if None not in f], notes=list(g.notes),
+                       frames_from=g.range_why, warnings=list(g.warnings),
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],
                        line_vp=result.get("line_vp"), line_corners=result.get("line_corners"),
@@ -312,6 +316,16 @@ def preview(gathered):
     with _core_errors(g):
         result = solve(g).result()
     return summarize(g, result, g.chain)
+
+
+def _frame_of_u(parts, u):
+    """The frame (rounded to 0.1) where the line's centre is at arc length u of the stroke (0 to 1),
+    interpolated in the part whose u range holds it; None when no part does (key lines)."""
+    for p in parts:
+        (u0, u1), (f0, f1) = p["u"], p["frames"]
+        if min(u0, u1) - 1e-9 <= u <= max(u0, u1) + 1e-9:
+            return round(f0 + (f1 - f0) * ((u - u0) / (u1 - u0) if u1 != u0 else 0.0), 1)
+    return None
 
 
 def _plain_every_frame(g):

@@ -4,7 +4,8 @@
 For each baked motion of a visible armature:
 - the line of action at the current frame (the line the body is matched to), over the rig;
 - the path of the line's centre of mass with one tick per frame, like Motion Paths (their spacing
-  shows the speed), each part coloured by its behaviour (path, bounce, roll); contacts marked;
+  shows the speed), each part coloured by its behaviour (path, bounce, roll); contacts marked, and
+  each loop of the stroke where the line's centre enters and leaves it;
 - over-sketched keys' intervals of influence along that path, and the key's own frame; waves'
   windows (their intervals of influence) along it.
 
@@ -33,6 +34,7 @@ BEHAVIOUR = {"path": (0.2, 0.6, 1.0, 1.0), "bounce": (0.2, 0.9, 0.3, 1.0), "roll
 KEY = (1.0, 0.9, 0.1, 1.0)
 WAVE = (0.1, 0.9, 0.9, 1.0)
 CONTACT = (1.0, 0.15, 0.15, 1.0)
+LOOP = (1.0, 1.0, 1.0, 1.0)  # (where the line's centre enters and leaves each loop of the stroke)
 
 _cache = {}      # (armature name, motion name) -> Shown
 _tried = set()   # (armature name, motion name) fill() could not solve: not tried again until a load
@@ -44,12 +46,12 @@ class Shown:
     (F x J x 3) and its centre of mass (F x 3); per frame its behaviour; the contacts' frames; the
     over-sketched keys' (frame, first, last)."""
 
-    def __init__(self, frames, line_ws, behaviours, contacts, keys, waves=()):
+    def __init__(self, frames, line_ws, behaviours, contacts, keys, waves=(), loops=()):
         self.frames, self.line_ws, self.behaviours = tuple(frames), line_ws, behaviours
         seg = np.linalg.norm(np.diff(line_ws, axis=1), axis=2)  # (F, J - 1)
         mid = 0.5 * (line_ws[:, 1:] + line_ws[:, :-1])
         self.centre_ws = (mid * seg[:, :, None]).sum(axis=1) / np.maximum(seg.sum(axis=1), 1e-12)[:, None]
-        self.contacts, self.keys, self.waves = contacts, keys, list(waves)
+        self.contacts, self.keys, self.waves, self.loops = contacts, keys, list(waves), list(loops)
         self.batches = None  # (made in the draw callback, where there is a GPU context)
         self.line_batches = {}  # frame index -> the line of action's batch there (made when first drawn)
 
@@ -106,7 +108,8 @@ def remember(gathered, summary):
     waves = [(float(frames[0] if x.wave.start is None else x.wave.start),
               float(frames[1] if x.wave.end is None else x.wave.end))
              for x in g.motion.layers[1:] if x.wave is not None and not x.mute]
-    _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys, waves)
+    loops = [(float(a), float(b)) for a, b in summary.loop_frames or []]
+    _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys, waves, loops)
     _redraw()
 
 
@@ -214,6 +217,9 @@ def _batches(entry):
     if entry.contacts:
         out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at(entry.contacts)}), CONTACT, None,
                     11.0))
+    if entry.loops:
+        out.append((point_shader, batch_for_shader(point_shader, 'POINTS', {"pos": at([f for pair in entry.loops for f in pair])}),
+                    LOOP, None, 9.0))
     return out
 
 

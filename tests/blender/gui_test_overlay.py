@@ -93,6 +93,12 @@ def _live():
     checks["after load"] = G.screenshot("overlay-after-load")
     after = U.all_keys(bpy.data.objects["Rig"])
     checks["keys kept"] = after.keys() == keys.keys() and all(np.array_equal(after[k], keys[k]) for k in keys)
+    # The armature hidden: nothing of its motion drawn.
+    bpy.data.objects["Rig"].hide_set(True)
+    yield 1.0
+    checks["hidden"] = G.screenshot("overlay-rig-hidden")
+    bpy.data.objects["Rig"].hide_set(False)
+    yield 0.5
 
 
 def live_checks():
@@ -111,6 +117,15 @@ def test_the_line_of_action_is_drawn_where_the_motion_says_and_not_when_off():
     off = [near(c["off"], xy, line) for xy in c["line px"] if xy is not None]
     assert len(on) >= 10 and sum(on) >= 0.9 * len(on), on
     assert not any(off), off
+
+
+def test_nothing_is_drawn_of_a_hidden_armatures_motion():
+    c = live_checks()
+    line, behaviour, contact = overlay_colours()
+    assert not any(near(c["hidden"], xy, line) for xy in c["line px"] if xy is not None)
+    for name, points in c["ticks px"].items():
+        assert not any(near(c["hidden"], xy, behaviour[name]) for xy in points), name
+    assert not any(near(c["hidden"], xy, contact, radius=4) for xy in c["contacts px"])
 
 
 def test_after_a_file_is_opened_the_line_is_drawn_again_with_nothing_written():

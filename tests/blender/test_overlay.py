@@ -117,3 +117,22 @@ def test_a_file_opened_shows_its_motions_solved_again_with_nothing_written():
     scene.spacetime_sketch.show_line = False  # (off: nothing solved)
     overlay.forget()
     assert overlay.fill() == []
+
+
+def test_each_loop_is_marked_where_the_line_enters_and_leaves_it():
+    points, delta_time = U.recorded_stroke("loops2_steady")
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = 1, 120
+    U.add_camera(orthographic=True)
+    U.add_stroke("Stroke", points, delta_time)
+    U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0), (0, 1.2, 0)])
+    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    shown = overlay.shown("Rig", "b0-b3")
+    assert summary.loops == 2 and len(shown.loops) == 2, (summary.loops, shown.loops)
+    assert shown.loops == [tuple(map(float, f)) for f in summary.loop_frames]
+    rolls = [p["frames"] for p in summary.parts if p["behavior"] == "roll"]
+    assert len(rolls) == 2 and "roll" in shown.behaviours
+    for (enter, leave), (first, last) in zip(shown.loops, rolls):
+        # Entered and left in order, within the roll of that loop (a roll's part is its loop and the
+        # turn the body makes around it).
+        assert first - 1.0 <= enter < leave <= last + 1.0, (enter, leave, first, last)
