@@ -16,6 +16,8 @@ from sketch_util import distance_to_polyline
 
 LIVE = {"error": None, "checks": {}}
 FRAMES = (1, 48)
+# The pen's pace drawing B (seconds): fast over its first half, a pause, slow over the rest.
+PEN_POINTS, FAST, SLOW, PAUSE, PAUSE_AT = 120, 0.01, 0.03, 0.8, 60
 CHAIN = ["b0", "b1", "b2", "b3"]
 
 
@@ -24,8 +26,8 @@ def arc_a():
     return np.column_stack([np.zeros_like(y), y, 3.0 - 0.05 * y ** 2])
 
 
-def arc_b():
-    y = np.linspace(-8.0, 8.0, 40)
+def arc_b(n=40):
+    y = np.linspace(-8.0, 8.0, n)
     return np.column_stack([np.zeros_like(y), y, -3.0 + 0.05 * y ** 2])
 
 
@@ -104,13 +106,31 @@ def _live():
     height = window.height
     checks["on A"] = body_yz(24)
     checks["strokes before"] = strokes(gp)
-    yield from G.pen(G.on_screen(arc_b(), region, height))
+    # B drawn at a pen's pace: fast, a pause with the pen held down at its middle, then slow.
+    rig = bpy.data.objects["Rig"]
+    keys = U.all_keys(rig)
+
+    def mid_stroke():  # (the pen down and still: nothing baked yet)
+        now = U.all_keys(rig)
+        return now.keys() == keys.keys() and all(np.array_equal(now[k], keys[k]) for k in keys)
+    b = arc_b(PEN_POINTS)
+    steps = [FAST] * PAUSE_AT + [SLOW] * (len(b) - 1 - PAUSE_AT)
+    operations = U.addon("operations")
+    original = operations.rebake
+    seen = []
+    operations.rebake = lambda *a: seen.append(original(*a)) or seen[-1]  # (the bake Live made: what it said)
+    checks["keys mid-stroke"] = yield from G.pen_paced(G.on_screen(b, region, height), steps,
+                                                       pause_at=PAUSE_AT, pause=PAUSE, during=mid_stroke)
+    operations.rebake = original
+    checks["B bake"] = [x.line() for x in seen]
     gp = bpy.data.objects["Stroke"]
     checks["strokes after"] = strokes(gp)
     drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
     last = drawing.strokes[len(drawing.strokes) - 1]
     checks["drawn"] = np.array([tuple(gp.matrix_world @ p.position) for p in last.points])
+    checks["drawn times"] = G.attribute(drawing, "delta_time")[-len(last.points):].astype(float)
     checks["after B"] = body_yz(24)
+    checks["B centres"] = np.array([centre_yz(body_yz(f)) for f in range(FRAMES[0], FRAMES[1] + 1)])
     yield from G.xdotool("key", "ctrl+z")
     yield 1.5
     gp = bpy.data.objects["Stroke"]
@@ -137,6 +157,11 @@ def _live():
         bpy.ops.object.mode_set(mode='OBJECT')
 
 
+def centre_yz(joints_yz):
+    seg = np.linalg.norm(np.diff(joints_yz, axis=0), axis=1)
+    return ((joints_yz[1:] + joints_yz[:-1]) * 0.5 * seg[:, None]).sum(axis=0) / seg.sum()
+
+
 def live_checks():
     return G.checks(LIVE)
 
@@ -154,6 +179,23 @@ def test_a_stroke_drawn_on_a_live_motions_layer_bakes_it_again():
     assert off(c["after B"], c["drawn"]) < 0.1 * 4.0, (off(c["after B"], c["drawn"]), c)
     assert off(c["drawn"][:, 1:], arc_b()) < 0.5  # (the pen drew B)
     assert off(c["after B"], arc_a()) > 1.0, c
+
+
+def test_the_pens_pace_is_the_motions_timing_and_nothing_bakes_mid_stroke():
+    c = live_checks()
+    assert c["keys mid-stroke"] is True, c["keys mid-stroke"]  # (the pen held down: the old keys)
+    times = c["drawn times"]
+    gaps = np.diff(times)
+    assert gaps.max() > 0.6 * PAUSE, gaps  # (Blender recorded the pause)
+    # The body's centre lingers where the pen paused (many frames near it), and takes longer over the
+    # half drawn slowly than over the half drawn fast.
+    k = int(np.argmax(gaps))
+    pause_yz = 0.5 * (c["drawn"][k, 1:] + c["drawn"][k + 1, 1:])
+    centres = c["B centres"]
+    near = np.linalg.norm(centres - pause_yz, axis=1) < 1.0
+    fast_half, slow_half = (centres[:, 0] < pause_yz[0] - 1.0).sum(), (centres[:, 0] > pause_yz[0] + 1.0).sum()
+    assert near.sum() >= 8 and slow_half > 1.5 * fast_half, (near.sum(), fast_half, slow_half, c["B bake"],
+                                                             np.round(times, 3).tolist(), np.round(centres[:, 0], 2).tolist())
 
 
 def test_one_ctrl_z_takes_the_stroke_and_its_rebake_back():

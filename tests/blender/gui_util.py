@@ -214,6 +214,29 @@ def pen(points):
     yield 1.0
 
 
+def pen_paced(points, steps, pause_at=None, pause=0.0, during=None):
+    """A real stroke with a pen's pace: steps[i] seconds between points i and i + 1 (its speed along
+    the stroke), and, at point pause_at, the button held still for `pause` seconds (a pen's pause),
+    during() called meanwhile (what Blender has done mid-stroke). Returns what during() returned."""
+    def moves(first, last):
+        args = []
+        for i in range(first, last):
+            args += ["sleep", f"{steps[i]:.3f}", "mousemove", str(points[i + 1][0]), str(points[i + 1][1])]
+        return args
+    k = len(points) - 1 if pause_at is None else pause_at
+    yield from xdotool("mousemove", str(points[0][0] + 4), str(points[0][1] + 4))
+    yield 0.4
+    yield from xdotool("mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1", *moves(0, k))
+    seen = None
+    if pause_at is not None:
+        yield pause / 2
+        seen = during() if during is not None else None
+        yield pause / 2
+    yield from xdotool(*moves(k, len(points) - 1), "sleep", "0.05", "mouseup", "1")
+    yield 1.0
+    return seen
+
+
 def attribute(drawing, name):
     """A drawing's point attribute in bulk (float or boolean values), a copy."""
     attr = drawing.attributes[name]
