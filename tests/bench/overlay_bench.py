@@ -6,12 +6,10 @@ A 32-bone chain baked over 250 frames (a bouncing stroke: path ticks, contacts) 
 key, shown with Show Line on; the 3D view redrawn N times while the frame changes (so the line of
 action is a new batch each time), the overlay's draw callback timed in each (its Python and the GPU
 calls it issues; the batches of the path are made at the first draw after a bake, timed apart).
-The first GPU call of a redraw's callback waits for the software renderer to finish the view's
-drawing so far (Blender's own, due before the frame is shown anyway): the overlay's own work is
-timed as a second draw in the same callback, and the callback as it is beside it. Prints the best
-and median per draw against the 0.5 ms budget, that with Show Line off the draw handler is gone (no
-cost), and a Live re-bake's time in the GUI against its 16 ms. Never fails on time: the machine is shared. `cmake --build build
---target bench-overlay` runs it in each Blender with a GUI.
+Prints the best and median per draw against the 0.5 ms budget, that with Show Line off the draw
+handler is gone (no cost), and a Live re-bake's time in the GUI against its 16 ms. Never fails on
+time: the machine is shared. `cmake --build build --target bench-overlay` runs it in each Blender
+with a GUI.
 """
 
 import argparse
@@ -80,19 +78,16 @@ def live_rebakes(args, runs=15):
 def main():
     args = parse_args()
     overlay = U.addon("overlay")
-    state = {"k": 0, "times": [], "with_wait": [], "first": None}
+    state = {"k": 0, "times": [], "first": None}
 
     def timed():
-        # The first GPU call of a redraw's callback waits for the software renderer to finish the
-        # view's drawing so far (Blender's, 0.4 ms here, due before the frame is shown anyway): timed
-        # with it (the callback as it is), then a second draw in the same callback without it (the
-        # overlay's own work: Python, batches, draws; drawing twice changes no pixel).
         start = time.perf_counter()
         overlay._draw()
-        middle = time.perf_counter()
-        overlay._draw()
-        state["times"].append(time.perf_counter() - middle)
-        state["with_wait"].append(middle - start)
+        seconds = time.perf_counter() - start
+        if state["first"] is None or state.get("after_rebake"):  # (the batches made: timed apart)
+            state["rebaked_time" if state.pop("after_rebake", False) else "first"] = seconds
+        else:
+            state["times"].append(seconds)
 
     def step():
         k = state["k"]
@@ -103,7 +98,7 @@ def main():
             overlay._handle = bpy.types.SpaceView3D.draw_handler_add(timed, (), 'WINDOW', 'POST_VIEW')
         elif k <= args.draws:
             if k == args.draws // 2:  # (a re-bake: its first draw makes the path's batches again)
-                state["rebaked_at"] = len(state["times"])
+                state["after_rebake"] = True
                 U.addon("operations").rebake(bpy.context, bpy.data.objects["Rig"], f"b0-b{args.bones - 1}")
             bpy.context.scene.frame_set(1 + k % args.frames)
             for window in bpy.context.window_manager.windows:
@@ -111,12 +106,10 @@ def main():
                     if area.type == 'VIEW_3D':
                         area.tag_redraw()
         else:
-            times, with_wait = np.array(state["times"]), np.array(state["with_wait"])
-            first = with_wait[0]
-            at = state.get("rebaked_at", len(times))
-            rebaked = with_wait[at] if at < len(times) else float("nan")
-            rest = np.delete(times, [0, at] if at < len(times) else [0])
-            waited = np.delete(with_wait, [0, at] if at < len(times) else [0])
+            times = np.array(state["times"])
+            first = state["first"]
+            rebaked = float("nan") if state.get("rebaked_time") is None else state["rebaked_time"]
+            rest = times
             live = live_rebakes(args)
             bpy.context.scene.spacetime_sketch.show_line = False
             gone = not overlay.active()
@@ -125,9 +118,8 @@ def main():
             print(f"  first draw (the path's batches made, Blender's shaders first used): {1e3 * first:.3f} ms; "
                   f"first draw after a re-bake (the batches made again): {1e3 * rebaked:.3f} ms")
             if len(rest):
-                print(f"  per draw, the overlay's own work: best {1e3 * rest.min():.3f} ms, median {1e3 * np.median(rest):.3f} "
-                      f"ms; goal at most 0.5 ms: {np.median(rest) / BUDGET:.2f}x the budget (median); the callback with "
-                      f"its first GPU call's wait for the renderer: median {1e3 * np.median(waited):.3f} ms")
+                print(f"  per draw: best {1e3 * rest.min():.3f} ms, median {1e3 * np.median(rest):.3f} ms; goal at most "
+                      f"0.5 ms: {np.median(rest) / BUDGET:.2f}x the budget (median)")
             print(f"  Show Line off: draw handler {'removed (no cost)' if gone else 'STILL THERE'}")
             work, operator = live
             print(f"  a Live re-bake in the GUI (Live Re-bake's work on the stroke's layer, Draw (Live)'s second step; "

@@ -144,6 +144,8 @@ def _live():
     checks["strokes short"] = strokes(bpy.data.objects["Stroke"])
     checks["short"] = body_yz(24)
     checks["live error"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
+    from gui_test_first_minutes import info_editor_reports
+    checks["short reports"] = info_editor_reports()  # (the status bar shows the last of them)
     yield from G.xdotool("key", "ctrl+z")
     yield 1.5
     # Live off: a stroke re-bakes nothing.
@@ -215,4 +217,6 @@ def test_a_stroke_the_motion_cannot_use_keeps_the_last_keys_and_says_why():
     assert c["strokes short"] == c["strokes before"] + 1, c
     np.testing.assert_allclose(c["short"], c["on A"], atol=1e-6)
     assert "shorter than the body" in c["live error"], c["live error"]
+    assert any("kept its keys" in line and "shorter than the body" in line for line in c["short reports"]), \
+        c["short reports"]
 

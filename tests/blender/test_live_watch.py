@@ -175,3 +175,22 @@ def test_a_file_opened_with_live_motions_bakes_nothing_until_something_changes(l
     set_points(bpy.data.objects["Stroke"], arc(lift=1.0))  # (then a change: baked)
     bpy.context.view_layer.update()
     assert len(watch.catch_up(warnings)) == 1
+
+
+def test_a_motion_made_in_the_panel_is_live_and_one_made_by_a_script_is_not():
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = FRAMES
+    U.add_camera(orthographic=True)
+    gp = U.add_stroke("Stroke", arc(), delta_time=np.linspace(0.0, 2.0, 41))
+    arm = U.add_chain("Rig", [(0, 0, 0), (0, 0.4, 0), (0, 0.8, 0), (0, 1.2, 0), (0, 1.6, 0)])
+    U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3", frames=FRAMES, motion="script")
+    assert arm.spacetime_sketch.motions["script"].live is False  # (the command line's, a script's)
+    s = bpy.context.scene.spacetime_sketch
+    s.stroke, s.armature, s.from_bone, s.to_bone = gp, arm, "b0", "b2"
+    assert bpy.ops.spacetime_sketch.new_motion() == {'FINISHED'}  # (the panel's New Motion, from the draft)
+    made = arm.spacetime_sketch.motions[arm.spacetime_sketch.active_motion]
+    assert made.name != "script" and made.live is True
+    arm.spacetime_sketch.motions.remove(arm.spacetime_sketch.active_motion)
+    arm.spacetime_sketch.motions.remove(0)
+    assert bpy.ops.spacetime_sketch.bake() == {'FINISHED'}  # (the panel's first Bake, from the draft)
+    assert len(arm.spacetime_sketch.motions) == 1 and arm.spacetime_sketch.motions[0].live is True
