@@ -77,6 +77,25 @@ def _live():
     checks["ticks px"] = ticks
     checks["contacts px"] = G.on_screen(shown.centre_ws[[int(round(c)) - first for c in shown.contacts]], region, height)
     checks["on"] = G.screenshot("overlay-on")
+    # The path's batches made once per bake, not per redraw: three frames drawn, none made; a re-bake
+    # then makes them once.
+    made = []
+    original = overlay._batches
+    overlay._batches = lambda entry: made.append(1) or original(entry)
+    try:
+        for frame in (FRAME + 5, FRAME + 10, FRAME + 15):
+            scene.frame_set(frame)
+            area.tag_redraw()
+            yield 0.3
+        checks["batches made over 3 redraws"] = len(made)
+        U.addon("operations").rebake(bpy.context, bpy.data.objects["Rig"], "b0-b3")
+        for frame in (FRAME + 5, FRAME):
+            scene.frame_set(frame)
+            area.tag_redraw()
+            yield 0.3
+        checks["batches made after a re-bake"] = len(made)
+    finally:
+        overlay._batches = original
     scene.spacetime_sketch.show_line = False
     yield 1.0
     checks["active off"] = overlay.active()
@@ -117,6 +136,12 @@ def test_the_line_of_action_is_drawn_where_the_motion_says_and_not_when_off():
     off = [near(c["off"], xy, line) for xy in c["line px"] if xy is not None]
     assert len(on) >= 10 and sum(on) >= 0.9 * len(on), on
     assert not any(off), off
+
+
+def test_the_paths_batches_are_made_once_per_bake_not_per_redraw():
+    c = live_checks()
+    assert c["batches made over 3 redraws"] == 0
+    assert c["batches made after a re-bake"] == 1
 
 
 def test_nothing_is_drawn_of_a_hidden_armatures_motion():
