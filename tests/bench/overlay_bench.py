@@ -69,8 +69,11 @@ def live_rebakes(args, runs=15):
             start = time.perf_counter()
             assert live.rebake_live(bpy.context, gp.name, "Lines", print) == [(arm.name, arm.spacetime_sketch.motions[0].name)]
             work.append(time.perf_counter() - start)
-            start = time.perf_counter()  # (the operator alone also pushes an undo step: the macro pushes one anyway)
+            # From the end of a stroke to the new pose: the macro's second step as an operator of its
+            # own (its undo step: the macro pushes one anyway), then the depsgraph evaluating the pose.
+            start = time.perf_counter()
             assert bpy.ops.spacetime_sketch.live_bake(scope='LAYER') == {'FINISHED'}
+            bpy.context.view_layer.update()
             operator.append(time.perf_counter() - start)
     return np.array(work), np.array(operator)
 
@@ -125,8 +128,9 @@ def main():
             print(f"  a Live re-bake in the GUI (Live Re-bake's work on the stroke's layer, Draw (Live)'s second step; "
                   f"{args.bones} bones, {args.frames} frames, keys in place, the overlay's data made): best "
                   f"{1e3 * work.min():.1f} ms, median {1e3 * np.median(work):.1f} ms; goal at most 16 ms: "
-                  f"{work.min() / 0.016:.2f}x the budget (best); as an operator of its own, with its undo step: best "
-                  f"{1e3 * operator.min():.1f} ms, median {1e3 * np.median(operator):.1f} ms")
+                  f"{work.min() / 0.016:.2f}x the budget (best); end to end (the operator with its undo step, then the "
+                  f"new pose evaluated): best {1e3 * operator.min():.1f} ms, median {1e3 * np.median(operator):.1f} ms, "
+                  f"{operator.min() / 0.016:.2f}x the budget")
             sys.stdout.flush()
             os._exit(0 if gone and len(rest) else 1)
         state["k"] = k + 1
