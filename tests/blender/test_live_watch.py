@@ -22,13 +22,19 @@ def arc(n=41, lift=0.0):
     return np.column_stack([np.zeros(n), y, 2.0 + lift - 0.04 * y ** 2])
 
 
-@pytest.fixture
-def live_scene():
+def stroke_and_rig():
+    """A new scene: a timed arc (Grease Pencil object Stroke) and a 4-bone chain (Rig)."""
     scene = U.new_scene()
     scene.frame_start, scene.frame_end = FRAMES
     U.add_camera(orthographic=True)
     gp = U.add_stroke("Stroke", arc(), delta_time=np.linspace(0.0, 2.0, 41))
     arm = U.add_chain("Rig", [(0, 0, 0), (0, 0.4, 0), (0, 0.8, 0), (0, 1.2, 0), (0, 1.6, 0)])
+    return scene, gp, arm
+
+
+@pytest.fixture
+def live_scene():
+    scene, gp, arm = stroke_and_rig()
     U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3", frames=FRAMES, behavior="path")
     arm.spacetime_sketch.motions[0].live = True
     watch = U.addon("watch")
@@ -178,11 +184,7 @@ def test_a_file_opened_with_live_motions_bakes_nothing_until_something_changes(l
 
 
 def test_a_motion_made_in_the_panel_is_live_and_one_made_by_a_script_is_not():
-    scene = U.new_scene()
-    scene.frame_start, scene.frame_end = FRAMES
-    U.add_camera(orthographic=True)
-    gp = U.add_stroke("Stroke", arc(), delta_time=np.linspace(0.0, 2.0, 41))
-    arm = U.add_chain("Rig", [(0, 0, 0), (0, 0.4, 0), (0, 0.8, 0), (0, 1.2, 0), (0, 1.6, 0)])
+    scene, gp, arm = stroke_and_rig()
     U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3", frames=FRAMES, motion="script")
     assert arm.spacetime_sketch.motions["script"].live is False  # (the command line's, a script's)
     s = bpy.context.scene.spacetime_sketch

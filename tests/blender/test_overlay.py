@@ -12,6 +12,18 @@ import sketch_util as S
 overlay = U.addon("overlay")
 
 
+def baked_recording(name):
+    """A 4-bone chain baked along a recorded pen stroke (its own timing), frames 1-120, through an
+    orthographic camera. Returns the BakeSummary."""
+    points, delta_time = U.recorded_stroke(name)
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = 1, 120
+    U.add_camera(orthographic=True)
+    U.add_stroke("Stroke", points, delta_time)
+    U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0), (0, 1.2, 0)])
+    return U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+
+
 @pytest.mark.parametrize("camera", ["orthographic", "perspective"])
 def test_the_line_drawn_is_the_line_of_action_seen_through_the_camera_and_on_the_rig(camera):
     scene, cam, arm, summary = S.build(camera=camera)
@@ -31,13 +43,7 @@ def test_the_line_drawn_is_the_line_of_action_seen_through_the_camera_and_on_the
 
 
 def test_the_path_has_a_tick_per_frame_coloured_by_behaviour_with_contacts_and_keys():
-    points, delta_time = U.recorded_stroke("hops2_steady")
-    scene = U.new_scene()
-    scene.frame_start, scene.frame_end = 1, 120
-    U.add_camera(orthographic=True)
-    U.add_stroke("Stroke", points, delta_time)
-    U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0), (0, 1.2, 0)])
-    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    summary = baked_recording("hops2_steady")
     shown = overlay.shown("Rig", "b0-b3")
     count = summary.frames[1] - summary.frames[0] + 1
     assert shown.centre_ws.shape == (count, 3) and len(shown.behaviours) == count
@@ -120,13 +126,7 @@ def test_a_file_opened_shows_its_motions_solved_again_with_nothing_written():
 
 
 def test_each_loop_is_marked_where_the_line_enters_and_leaves_it():
-    points, delta_time = U.recorded_stroke("loops2_steady")
-    scene = U.new_scene()
-    scene.frame_start, scene.frame_end = 1, 120
-    U.add_camera(orthographic=True)
-    U.add_stroke("Stroke", points, delta_time)
-    U.add_chain("Rig", [(0, 0, 0), (0, 0.3, 0), (0, 0.6, 0), (0, 0.9, 0), (0, 1.2, 0)])
-    summary = U.bake(stroke="Stroke", armature="Rig", from_bone="b0", to_bone="b3")
+    summary = baked_recording("loops2_steady")
     shown = overlay.shown("Rig", "b0-b3")
     assert summary.loops == 2 and len(shown.loops) == 2, (summary.loops, shown.loops)
     assert shown.loops == [tuple(map(float, f)) for f in summary.loop_frames]
