@@ -147,6 +147,15 @@ Eigen::VectorXd smooth_along(const Eigen::VectorXd& arc, const Eigen::VectorXd& 
 // times slower than the median a segment is to be a pause.
 constexpr double kJitterSegments = 3.0;
 constexpr double kPauseSpeedRatio = 10.0;
+// A pen held still whose samples the drawing tool dropped (Blender 5.2 simplifies a stroke as it
+// ends: the still samples go, and the pause's time lands on one segment that still moves): a
+// segment is a pause too when it lasts kPauseSeconds or more, kPauseDurations times the median
+// segment's duration or more, and is kSlowPauseRatio times slower than the median or more (the
+// recorded steady loops end on a segment 3x slower that is no pause). Jitter never lasts that
+// long (a sample is a few hundredths of a second).
+constexpr double kPauseSeconds = 0.25;
+constexpr double kPauseDurations = 5.0;
+constexpr double kSlowPauseRatio = 4.0;
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -159,7 +168,8 @@ double median(std::vector<double> v) {
 //
 // time: non-decreasing times at the samples; arc: their cumulative arc length. A segment between
 // neighbouring samples is a pause when its speed is below 1/kPauseSpeedRatio of the median speed
-// of the segments that move (a segment of no length that takes time is one too): pauses keep their
+// of the segments that move (a segment of no length that takes time is one too), or when it lasts
+// long and is slow (kPauseSeconds, kPauseDurations, kSlowPauseRatio): pauses keep their
 // durations exactly. Between pauses, each run of segments has its time, as a function of arc
 // length, smoothed with a Gaussian of deviation sigma (smooth_along: the run's end times stay, and
 // so does a constant speed): the speed is averaged over a few segments' length, while the time of
@@ -167,18 +177,24 @@ double median(std::vector<double> v) {
 Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::VectorXd& time, int* pauses) {
   const Eigen::Index n = arc.size();
   *pauses = 0;
-  std::vector<double> speeds, lengths;
+  std::vector<double> speeds, lengths, durations;
   for (Eigen::Index j = 1; j < n; ++j) {
     const double len = arc(j) - arc(j - 1), dt = time(j) - time(j - 1);
     if (len > 0.0 && dt > 0.0) speeds.push_back(len / dt);
     if (len > 0.0) lengths.push_back(len);
+    if (dt > 0.0) durations.push_back(dt);
   }
   if (speeds.empty()) return time;
-  const double slow = median(speeds) / kPauseSpeedRatio, sigma = kJitterSegments * median(lengths);
+  const double typical = median(speeds), slow = typical / kPauseSpeedRatio, sigma = kJitterSegments * median(lengths);
+  const double long_pause = std::max(kPauseSeconds, kPauseDurations * median(durations));
+  auto is_pause = [&](Eigen::Index j) {
+    const double len = arc(j) - arc(j - 1), dt = time(j) - time(j - 1);
+    return len < slow * dt || (dt >= long_pause && len * kSlowPauseRatio <= typical * dt);
+  };
   Eigen::VectorXd out = time;
   Eigen::Index start = 0;  // the first sample of the current run
   for (Eigen::Index j = 1; j <= n; ++j) {
-    const bool pause = j < n && (arc(j) - arc(j - 1)) < slow * (time(j) - time(j - 1));
+    const bool pause = j < n && is_pause(j);
     if (j < n && !pause) continue;
     const Eigen::Index count = j - start;  // the run is samples start .. j - 1
     if (count >= 3 && arc(j - 1) > arc(start)) {

@@ -631,6 +631,29 @@ TEST(Timing, PausesInJitteryDrawingKeepTheirTime) {
   }
 }
 
+TEST(Timing, APausesTimeKeptWhenTheStillSamplesWereDropped) {
+  // A stroke drawn in Blender 5.2's GUI by a simulated pen (xdotool: fast, 0.8 s held still at the
+  // middle, slow), as Blender kept it: 13 samples, the still ones dropped, so the pause's time lands
+  // on the one segment across the middle (y -1.06 to 1.01), which moves. That segment keeps its
+  // share of the time (0.46 of the stroke's as drawn); smoothed with the rest it had 0.13, the
+  // share of its length.
+  const std::vector<double> y{-5.965, -7.582, -6.499, -5.528, -3.959, -3.13, -1.058, 1.011, 3.029, 3.909, 5.826, 6.723, 7.953};
+  const std::vector<double> z{-1.274, -0.221, -0.952, -1.526, -2.274, -2.599, -3.009, -3.006, -2.602, -2.259, -1.31, -0.764, 0.134};
+  const std::vector<double> tv{0.0, 0.0, 0.001, 0.148, 0.149, 0.149, 0.285, 1.46, 1.73, 1.867, 2.144, 2.28, 2.558};
+  const int n = static_cast<int>(y.size());
+  Eigen::MatrixXd p(n, 2);
+  Eigen::VectorXd t(n);
+  for (int j = 0; j < n; ++j) {
+    p.row(j) << y[j], z[j];
+    t(j) = tv[j];
+  }
+  const TimingResult r = clean_timing(p, t);
+  EXPECT_EQ(r.source, TimingSource::kPen);
+  expect_valid_parameter(r, n);
+  EXPECT_NE(r.note.find("1 pause kept"), std::string::npos) << r.note;
+  EXPECT_GT(r.u(7) - r.u(6), 0.35) << r.note;
+}
+
 TEST(Timing, CumulativeTimesWithRareJitterAreRaisedNotSummed) {
   // Cumulative times, steady over equal segments, one of them a millisecond early: that value is
   // raised (not the whole series read as increments), so u stays within a step of the drawn times.
