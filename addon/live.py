@@ -15,7 +15,7 @@ reason shows in the status bar and in the panel (the motion's Live message).
 
 import bpy
 
-from . import compat
+from . import compat, store
 from .errors import BakeError
 from .quick import BASE_ROLES
 
@@ -25,15 +25,9 @@ def live_motions_reading(gp_name, gp_layer):
     """[(armature object, motion name)] of the live motions, in every armature of the file, that
     read Grease Pencil layer `gp_layer` of object `gp_name` (their base, an over-sketch, wave or
     secondary layer)."""
-    out = []
-    for arm in bpy.data.objects:
-        if arm.type != 'ARMATURE':
-            continue
-        for item in arm.spacetime_sketch.motions:
+    return [(arm, item.name) for arm, item in store.stored_motions()
             if item.live and any(layer.stroke is not None and layer.stroke.name == gp_name
-                                 and layer.gp_layer == gp_layer for layer in item.layers):
-                out.append((arm, item.name))
-    return out
+                                 and layer.gp_layer == gp_layer for layer in item.layers)]
 
 
 def _switching_base(gp_name, gp_layer):
@@ -43,14 +37,11 @@ def _switching_base(gp_name, gp_layer):
     if gp_layer not in BASE_ROLES:
         return []
     out = []
-    for arm in bpy.data.objects:
-        if arm.type != 'ARMATURE':
-            continue
-        for item in arm.spacetime_sketch.motions:
-            base = item.layers[0] if len(item.layers) else None
-            if item.live and base is not None and base.stroke is not None and base.stroke.name == gp_name \
-                    and base.gp_layer in BASE_ROLES and base.gp_layer != gp_layer:
-                out.append((arm, item.name))
+    for arm, item in store.stored_motions():
+        base = item.layers[0] if len(item.layers) else None
+        if item.live and base is not None and base.stroke is not None and base.stroke.name == gp_name \
+                and base.gp_layer in BASE_ROLES and base.gp_layer != gp_layer:
+            out.append((arm, item.name))
     return out
 
 
@@ -82,8 +73,8 @@ def rebake_motions(context, motions, report, base_from=None):
 def rebake_live(context, gp_name, gp_layer, report, skip=(), drawn=True):
     """Bakes again every live motion that reads layer `gp_layer` of Grease Pencil object `gp_name`
     (and, when a stroke was `drawn` there (or erased, smoothed: a brush stroke) and the layer still
-    holds one, makes it the base of those whose base is the other base role's layer: quick.py). Motions in `skip` ((armature name, motion name)) are left alone.
-    Returns the (armature name, motion name) of those baked (rebake_motions)."""
+    holds one, makes it the base of those whose base is the other base role's layer: quick.py).
+    Motions in `skip` ((armature name, motion name)) are left alone. Returns the (armature name, motion name) of those baked (rebake_motions)."""
     gp = bpy.data.objects.get(gp_name)
     layer = compat.find_layer(gp, gp_layer) if gp is not None and gp.type == 'GREASEPENCIL' else None
     # (a stroke drawn, erased or smoothed there; not when the layer was left with none to read)

@@ -18,6 +18,7 @@ from . import compat, overlay, store, watch
 from . import motion as M
 from .chain import check_frames, resolve_body_line
 from .commit import SolveInSteps, check, commit, solve
+from .commit import preview as solved_only
 from .errors import BakeError
 from .gather import _object, bones_moving, gather, line_joints, resolve_camera
 
@@ -308,7 +309,6 @@ def rebake(context, arm, name):
 def preview(context, arm, name):
     """A stored motion solved from its strokes as they are now, nothing written: (gathered, its
     BakeSummary) for the overlay (commit.preview). BakeError when it cannot be baked."""
-    from .commit import preview as solved_only
     g = gather(context, M.as_stored(store.read_motion(arm, name)), arm)
     return g, solved_only(g)
 

@@ -56,8 +56,9 @@ class Shown:
         self.line_batches = {}  # frame index -> the line of action's batch there (made when first drawn)
 
     def index(self, frame):
-        """The index in `frames` of a scene frame (clamped to the motion's frames)."""
-        return int(np.clip(round(frame) - self.frames[0], 0, len(self.line_ws) - 1))
+        """The index in `frames` of a scene frame, or of a mark's frame (contacts and keys are in
+        tenths of a frame: the nearest), clamped to the motion's frames."""
+        return int(np.clip(round(frame - self.frames[0]), 0, len(self.line_ws) - 1))
 
     def at(self, frame):
         """The line of action at a scene frame (clamped to the motion's frames)."""
@@ -117,24 +118,21 @@ def fill():
     """Solves for the overlay, writing nothing, each motion of a visible armature it has nothing of
     (a file just opened), while some scene shows the line. Returns the (armature name, motion name)
     filled."""
-    from . import operations
+    from . import operations, store
     from .errors import BakeError
     if not any(s.spacetime_sketch.show_line for s in bpy.data.scenes):
         return []
     filled = []
-    for arm in bpy.data.objects:
-        if arm.type != 'ARMATURE':
+    for arm, item in store.stored_motions():
+        key = (arm.name, item.name)
+        if key in _cache or key in _tried or not _visible(*key):
             continue
-        for item in arm.spacetime_sketch.motions:
-            key = (arm.name, item.name)
-            if key in _cache or key in _tried or not _visible(*key):
-                continue
-            try:
-                remember(*operations.preview(bpy.context, arm, item.name))
-            except BakeError:
-                _tried.add(key)
-            else:
-                filled.append(key)
+        try:
+            remember(*operations.preview(bpy.context, arm, item.name))
+        except BakeError:
+            _tried.add(key)
+        else:
+            filled.append(key)
     return filled
 
 
@@ -203,7 +201,7 @@ def _batches(entry):
         return np.stack([centre[idx], centre[idx + 1]], axis=1).reshape(-1, 3) if len(idx) else None
 
     def at(frame_list):
-        return centre[[int(np.clip(round(f - entry.frames[0]), 0, len(centre) - 1)) for f in frame_list]]
+        return centre[[entry.index(f) for f in frame_list]]
 
     keys = segments_within([(first, last) for _, first, last in entry.keys])
     if keys is not None:

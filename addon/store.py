@@ -361,6 +361,14 @@ def armatures_with_motions():
     return [obj for obj in bpy.data.objects if obj.type == 'ARMATURE' and len(obj.spacetime_sketch.motions)]
 
 
+def stored_motions():
+    """(armature object, stored motion item) of every motion of every armature of the file."""
+    for arm in bpy.data.objects:
+        if arm.type == 'ARMATURE':
+            for item in arm.spacetime_sketch.motions:
+                yield arm, item
+
+
 # --- Writing ------------------------------------------------------------------------------------
 
 def _write_key(k, key):

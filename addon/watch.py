@@ -26,7 +26,7 @@ import hashlib
 import bpy
 import numpy as np
 
-from . import compat
+from . import compat, store
 
 _dirty = set()        # names of Grease Pencil objects changed since the last check; "*": every one
 _state = {"busy": False}
@@ -71,17 +71,14 @@ def stale(objects=None):
     Pencil object names; None: any) whose strokes differ from their stamp. Unstamped ones are
     stamped, not listed."""
     out = []
-    for arm in bpy.data.objects:
-        if arm.type != 'ARMATURE':
+    for arm, item in store.stored_motions():
+        if not item.live or (objects is not None and not _gp_objects(item) & objects):
             continue
-        for item in arm.spacetime_sketch.motions:
-            if not item.live or (objects is not None and not _gp_objects(item) & objects):
-                continue
-            now = fingerprint(item)
-            if not item.live_strokes:
-                item.live_strokes = now
-            elif now != item.live_strokes:
-                out.append((arm, item.name))
+        now = fingerprint(item)
+        if not item.live_strokes:
+            item.live_strokes = now
+        elif now != item.live_strokes:
+            out.append((arm, item.name))
     return out
 
 
