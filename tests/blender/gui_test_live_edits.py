@@ -53,6 +53,21 @@ def side_view_scene():
     return gp
 
 
+def into_edit_mode(gp, region, height):
+    """The stroke's object alone selected and active, the pointer at the 3D view's centre, Tab (a
+    real key): Grease Pencil edit mode. Returns the centre (screen point)."""
+    with G.in_view():
+        bpy.ops.object.select_all(action='DESELECT')
+        gp.select_set(True)
+        bpy.context.view_layer.objects.active = gp
+    centre = G.to_screen(region, region.width // 2, region.height // 2, height)
+    yield from G.xdotool("mousemove", str(centre[0]), str(centre[1]))
+    yield 0.5
+    yield from G.xdotool("key", "Tab")
+    yield 1.0
+    return centre
+
+
 def live():
     return G.guarded(LIVE, _live())
 
@@ -65,15 +80,7 @@ def _live():
     gp = yield from side_view_scene()
     checks["before"] = body(24)
     # Tab into edit mode, A selects every point, then G with the pointer in the view: moved up, clicked.
-    with G.in_view():
-        bpy.ops.object.select_all(action='DESELECT')
-        gp.select_set(True)
-        bpy.context.view_layer.objects.active = gp
-    centre = G.to_screen(region, region.width // 2, region.height // 2, height)
-    yield from G.xdotool("mousemove", str(centre[0]), str(centre[1]))
-    yield 0.5
-    yield from G.xdotool("key", "Tab")
-    yield 1.0
+    centre = yield from into_edit_mode(gp, region, height)
     checks["mode"] = bpy.context.mode
     yield from G.xdotool("key", "a")
     yield 0.5

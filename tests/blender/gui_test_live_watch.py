@@ -13,11 +13,10 @@ import pytest
 
 import blender_util as U
 import gui_util as G
-from gui_test_live import arc_a, body_yz, pen_ready
+from gui_test_live import arc_a, body_yz, off, pen_ready
 from gui_test_first_minutes import info_editor_reports
-from gui_test_live_edits import side_view_scene
+from gui_test_live_edits import into_edit_mode, side_view_scene
 from gui_util import view3d
-from sketch_util import distance_to_polyline
 
 LIVE = {"error": None, "checks": {}}
 END = 48
@@ -49,6 +48,20 @@ def undone():
     return bpy.data.objects["Stroke"]
 
 
+def edited_then_undone(checks, edit):
+    """After an edit of the stroke: its points, the body at a few frames and whether the motion is
+    baked from the strokes as they are (checks[edit], [after edit], [edit baked]); then Ctrl+Z and
+    the points and body again ([undone edit], [undone edit body]). Returns the stroke's object."""
+    gp = bpy.data.objects["Stroke"]
+    checks[edit] = stroke_points(gp)
+    checks[f"after {edit}"] = [body_yz(f) for f in (1, 24, END)]
+    checks[f"{edit} baked"] = baked_from_the_strokes()
+    gp = yield from undone()
+    checks[f"undone {edit}"] = stroke_points(gp)
+    checks[f"undone {edit} body"] = [body_yz(f) for f in (1, 24, END)]
+    return gp
+
+
 def live():
     return G.guarded(LIVE, _live())
 
@@ -61,15 +74,7 @@ def _live():
     gp = yield from side_view_scene()
     checks["before"] = [body_yz(f) for f in (1, 24, END)]
     # Edit mode; the last third of the points selected; X > Points with the pointer in the view.
-    with G.in_view():
-        bpy.ops.object.select_all(action='DESELECT')
-        gp.select_set(True)
-        bpy.context.view_layer.objects.active = gp
-    centre = G.to_screen(region, region.width // 2, region.height // 2, height)
-    yield from G.xdotool("mousemove", str(centre[0]), str(centre[1]))
-    yield 0.5
-    yield from G.xdotool("key", "Tab")
-    yield 1.0
+    centre = yield from into_edit_mode(gp, region, height)
     checks["mode"] = bpy.context.mode
     drawing = next(f for f in gp.data.layers["Layer"].frames if f.frame_number == 1).drawing
     sel = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'POINT')
@@ -82,12 +87,7 @@ def _live():
     G.screenshot("delete-menu")
     yield from G.xdotool("key", "Return")
     yield 1.5
-    checks["deleted"] = stroke_points(gp)
-    checks["after delete"] = [body_yz(f) for f in (1, 24, END)]
-    checks["delete baked"] = baked_from_the_strokes()
-    gp = yield from undone()
-    checks["undone delete"] = stroke_points(gp)
-    checks["undone delete body"] = [body_yz(f) for f in (1, 24, END)]
+    gp = yield from edited_then_undone(checks, "delete")
     # Every point deleted: the motion cannot use that, keeps its keys, and says why (Info, status bar).
     drawing = next(f for f in gp.data.layers["Layer"].frames if f.frame_number == 1).drawing
     sel = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'POINT')
@@ -139,31 +139,22 @@ def _live():
     yield from G.pen(across)
     yield from G.xdotool("keyup", "ctrl")
     yield 1.0
-    checks["erased"] = stroke_points(gp)
-    checks["after erase"] = [body_yz(f) for f in (1, 24, END)]
-    checks["erase baked"] = baked_from_the_strokes()
-    gp = yield from undone()
-    checks["undone erase"] = stroke_points(gp)
-    checks["undone erase body"] = [body_yz(f) for f in (1, 24, END)]
+    gp = yield from edited_then_undone(checks, "erase")
 
 
 def live_checks():
     return G.checks(LIVE)
 
 
-def on(joints_yz, points):
-    return distance_to_polyline(joints_yz, points[:, 1:]).max()
-
-
 def test_deleting_points_from_the_menu_bakes_the_live_motion_again():
     c = live_checks()
     assert c["mode"] == 'EDIT_GREASE_PENCIL', c["mode"]
-    points, counts = c["deleted"]
+    points, counts = c["delete"]
     assert counts == [2 * len(arc_a()) // 3], counts  # (Blender deleted the selected third)
     assert c["delete baked"]
     # The body's path now ends where the shorter stroke ends: at the last frame it is on the stroke
     # that is left, and far from where it was.
-    assert on(c["after delete"][2], points) < 0.1
+    assert off(c["after delete"][2], points) < 0.1
     assert np.abs(c["after delete"][2] - c["before"][2]).max() > 1.0
     np.testing.assert_allclose(c["undone delete"][0], arc_a(), atol=1e-5)
     for undone, before in zip(c["undone delete body"], c["before"]):
@@ -188,8 +179,8 @@ def test_moving_the_grease_pencil_object_bakes_the_live_motion_again_and_undo_ta
     assert rise > 0.5, rise
     moved = arc_a() + np.array([0.0, 0.0, rise])
     assert c["object move baked"]
-    assert max(on(b, moved) for b in c["after object move"]) < 0.1
-    assert max(on(b, arc_a()) for b in c["after object move"]) > 0.4
+    assert max(off(b, moved) for b in c["after object move"]) < 0.1
+    assert max(off(b, arc_a()) for b in c["after object move"]) > 0.4
     assert c["mid-drag rise"] > 0.1, c["mid-drag rise"]
     assert c["mid-drag keys kept"]  # (never baked mid-drag)
     assert abs(c["undone object rise"]) < 1e-6
@@ -202,7 +193,7 @@ def test_the_eraser_bakes_the_live_motion_again_in_one_undo_step():
         pytest.skip("Debian's Blender 4.3 has no eraser brush (no brush assets)")
     c = live_checks()
     assert c["draw mode"] == 'PAINT_GREASE_PENCIL', c["draw mode"]
-    points, counts = c["erased"]
+    points, counts = c["erase"]
     assert sum(counts) < len(arc_a()), counts  # (points were rubbed out)
     assert c["erase baked"]
     assert np.abs(c["after erase"][0] - c["before"][0]).max() > 1.0  # (its start is not where it was)
