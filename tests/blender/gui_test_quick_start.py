@@ -40,17 +40,17 @@ def live():
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     with G.in_view():
         arm = build()
         bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X at the plane x = 0
         bpy.ops.view3d.view_all()
-    yield 1.0
+    yield from G.redrawn()
     rv3d = region.data
     checks["view"] = (np.array(rv3d.perspective_matrix), rv3d.is_perspective)
     checks["result"] = G.press("quick_start")
-    yield 1.5
+    yield from G.settled()
     cam = bpy.context.scene.camera
     checks["camera"] = cam.name if cam is not None else None
     checks["camera view"] = rv3d.view_perspective
@@ -74,7 +74,7 @@ def _live():
     arc = np.column_stack([np.zeros_like(y), y, 0.25 * y + 0.4 * np.sin(0.5 * y)])
     checks["arc"] = arc
     yield from G.pen(G.on_screen(arc, region, window.height))
-    yield 1.0
+    yield from G.until(lambda: U.all_keys(arm) or arm.spacetime_sketch.motions[0].live_error, "Live's bake of the stroke")
     drawing = next(f for f in gp.data.layers["Path"].frames if f.frame_number == 1).drawing
     checks["strokes"] = len(drawing.strokes)
     if len(drawing.strokes):
@@ -99,11 +99,11 @@ def _live():
     # (draw mode on the motion's Over-sketch layer), then the pen draws a bent line over the body.
     key_frame = (first + last_frame) // 2
     scene.frame_set(key_frame)
-    yield 0.5
+    yield from G.redrawn()
     checks["key frame"] = key_frame
     checks["before key"] = body(arm, key_frame)
     checks["draw key"] = G.press("draw_key")
-    yield 1.0
+    yield from G.settled()
     checks["key layer"] = bpy.context.active_object.data.layers.active.name
     line = checks["before key"]
     along = np.linspace(0.0, 1.0, 30)
@@ -111,11 +111,9 @@ def _live():
     key_ws[:, 2] += 1.2 * np.sin(np.pi * along)  # (a bump: the body bends up there)
     checks["key drawn"] = key_ws
     yield from G.pen(G.on_screen(key_ws, region, window.height))
-    yield 1.0
     checks["after key"] = body(arm, key_frame)
     checks["live error after key"] = arm.spacetime_sketch.motions[0].live_error
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    yield from G.undo()
     arm = bpy.data.objects["Rig"]  # (undo reloaded the data)
     checks["key undone"] = body(arm, key_frame)
     # Speed, as an animator sets it: Tab into edit mode on the Path layer, a box drawn around the
@@ -125,12 +123,11 @@ def _live():
     with G.in_view():
         gp.data.layers.active = gp.data.layers["Path"]
         scene.frame_set(1)
-    yield 0.5
+    yield from G.redrawn()
     before_keys = U.all_keys(arm)
     path = gp.data.layers["Path"].frames[0].drawing
     times_before = G.attribute(path, "delta_time")
-    yield from G.xdotool("key", "Tab")
-    yield 1.0
+    yield from G.key("Tab", done=lambda: bpy.context.mode == 'EDIT_GREASE_PENCIL', what="edit mode")
     checks["edit mode"] = bpy.context.mode
     drawn_px = np.array(G.on_screen(checks["drawn"], region, window.height))
     n = len(drawn_px)
@@ -140,18 +137,14 @@ def _live():
     box_top, box_bottom, _, _ = G.region_box(region, window.height)  # (the box stays inside the view)
     top = max(int(drawn_px[:, 1].min()) - 40, box_top + 5)
     bottom = min(int(drawn_px[:, 1].max()) + 40, box_bottom - 5)
-    yield from G.xdotool("mousemove", str(left), str(top))
-    yield 0.5
-    drag = ["mousedown", "1", "sleep", "0.2"]
-    for t in np.linspace(0.1, 1.0, 8):  # (moved in steps: Blender sees a drag, then a box)
-        drag += ["mousemove", str(int(left + t * (right - left))), str(int(top + t * (bottom - top))), "sleep", "0.05"]
-    yield from G.xdotool(*drag, "sleep", "0.2", "mouseup", "1")
-    yield 0.8
+    # (moved in steps: Blender sees a drag, then a box)
+    corners = [(left + t * (right - left), top + t * (bottom - top)) for t in [0.0, *np.linspace(0.1, 1.0, 8)]]
+    checks["box"] = yield from G.drag(corners, "the box selection")
     selected = G.attribute(path, ".selection").astype(bool)
     checks["selected"] = np.flatnonzero(selected)
     checks["inside box"] = np.flatnonzero((drawn_px[:, 0] >= left) & (drawn_px[:, 0] <= right))
     checks["set speed"] = G.press("set_speed", factor=2.0, ease=0.0)
-    yield 1.0
+    yield from G.settled()
     checks["times"] = (times_before, G.attribute(path, "delta_time"))
     after_keys = U.all_keys(arm)
     checks["keys changed by speed"] = any(not np.array_equal(after_keys[k], before_keys[k]) for k in before_keys)

@@ -56,12 +56,13 @@ def dial_pixels(name, space, centre):
     """The screen pixels the viewport's gizmos draw within 200 px of `centre` (screen x, y): a
     screenshot with gizmos shown against one with them hidden (the navigation gizmo, in a corner,
     lies outside): their (x, y)."""
+    yield from G.redrawn()
     shown = G.screenshot(name)
     space.show_gizmo = False
-    yield 0.5
+    yield from G.redrawn()
     hidden = G.screenshot(name + "-hidden")
     space.show_gizmo = True
-    yield 0.5
+    yield from G.redrawn()
     changed = np.abs(shown.astype(int) - hidden.astype(int)).max(axis=2) > 30
     ys, xs = np.nonzero(changed)
     keep = np.hypot(xs - centre[0], ys - centre[1]) < 200
@@ -81,15 +82,14 @@ def live():
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     with G.in_view():
         arm = build()
         bpy.ops.view3d.view_axis(type='FRONT')  # looking along +Y: along the line
         bpy.ops.view3d.view_selected()
         bpy.ops.ed.undo_push(message="built")
-    area.tag_redraw()
-    yield 1.0
+    yield from G.redrawn()
     height = window.height
     centre = can_on_screen(arm, region, height)
     os.makedirs(G.shots_dir(), exist_ok=True)
@@ -103,22 +103,13 @@ def _live():
         # A drag around the dial: from its right, a quarter turn counter-clockwise on screen.
         points = [(centre[0] + radius * math.cos(a), centre[1] - radius * math.sin(a))
                   for a in np.linspace(0.0, 0.5 * math.pi, 16)]
-        yield from G.xdotool("mousemove", str(int(points[0][0])), str(int(points[0][1])))
-        yield 0.5
-        args = ["mousedown", "1"]
-        for x, y in points[1:]:
-            args += ["sleep", "0.03", "mousemove", str(int(x)), str(int(y))]
-        args += ["sleep", "0.1", "mouseup", "1"]
-        yield from G.xdotool(*args)
-        yield 0.5
+        checks["drag"] = yield from G.drag(points, "the dial's drag")
         checks["after"] = layer().cans[0].angle
-        yield from G.xdotool("key", "ctrl+z")
-        yield 1.0
+        yield from G.undo()
         checks["undone"] = layer().cans[0].angle
     bpy.context.scene.frame_set(2)
-    area.tag_redraw()
     yield from G.park()
-    yield 1.0
+    yield from G.redrawn()
     xs, ys = yield from dial_pixels("no-dial-at-frame-2", space, centre)
     checks["radius at frame 2"] = ring_radius(xs, ys, centre)
 

@@ -3,6 +3,7 @@ of the window, and the panels' draw wrapped to record what it draws."""
 
 import os
 import subprocess
+import time
 import traceback
 
 import bpy
@@ -48,23 +49,159 @@ def guarded(state, steps):
         print(state["error"])
 
 
+# --- Waiting for Blender's state -----------------------------------------------------------------
+# A GUI test never waits a fixed time for Blender: each step waits until Blender's state shows what
+# it waits for (the 3D view drawn again, a stroke stored, an undo step applied, Live's re-bake done),
+# its timeout only a bound after which the test fails, naming what did not happen.
+
+TIMEOUT = 60.0  # seconds: a failure bound (a loaded machine can be slow), never a delay
+_DRAWS = [0]    # how many times the 3D views' main regions were drawn
+_UNDOS = [0]    # how many undo or redo steps Blender applied
+
+
+def _count_draw():
+    _DRAWS[0] += 1
+
+
+def _count_undo(*_args):
+    _UNDOS[0] += 1
+
+
+def watch_blender():
+    """Counts the 3D views' draws and the undo and redo steps applied (run_gui.py calls it as Blender
+    starts; once)."""
+    if getattr(watch_blender, "done", False):
+        return
+    watch_blender.done = True
+    bpy.types.SpaceView3D.draw_handler_add(_count_draw, (), 'WINDOW', 'POST_PIXEL')
+    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
+        handlers.append(_count_undo)
+
+
+def until(condition, what, timeout=None, must=True):
+    """A live() step (`value = yield from until(...)`): yields to the event loop until condition()
+    returns something true, and returns it; an AssertionError naming `what` when it has not after
+    `timeout` seconds (default TIMEOUT), or, with must=False, its last value (for a test to check)."""
+    limit = TIMEOUT if timeout is None else timeout
+    start = time.monotonic()
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() - start > limit:
+            if not must:
+                return value
+            raise AssertionError(f"{what}: not within {limit:g} s (Blender {bpy.app.version_string})")
+        yield 0.02
+
+
+def redrawn(times=2):
+    """A live() step: the window drawn again `times` times (every area tagged for a redraw each
+    time), so that Blender has handled the input sent before (the event loop went round after it)
+    and the screen shows the data as it now is (a second draw: the first one's frame is on the
+    screen)."""
+    watch_blender()
+    for _ in range(times):
+        seen = _DRAWS[0]
+        for window in bpy.context.window_manager.windows:
+            for area in window.screen.areas:
+                area.tag_redraw()
+        yield from until(lambda: _DRAWS[0] > seen, "the 3D view drawn again")
+
+
+def steady(region, what="the sidebar"):
+    """A live() step: the window redrawn until two screenshots in a row show `region` alike (what
+    moves there, a panel sliding into place, has come to rest)."""
+    last, start = None, time.monotonic()
+    while True:
+        yield from redrawn(1)
+        now = crop(screenshot("steady"), region)
+        if last is not None and np.array_equal(now, last):
+            return
+        if time.monotonic() - start > TIMEOUT:
+            raise AssertionError(f"{what} still changing after {TIMEOUT:g} s")
+        last = now
+
+
+def live_idle():
+    """Whether Live has nothing left to do: no catch-up pending (watch.py's timer, changed strokes
+    noted) or running, and no operator of the add-on running modal (a bake in steps)."""
+    watch = U.addon("watch")
+    wm = bpy.context.window_manager
+    return (not bpy.app.timers.is_registered(watch._tick) and not watch._dirty
+            and not any(op.bl_idname.startswith("SPACETIME_SKETCH_OT_") for w in wm.windows for op in w.modal_operators))
+
+
+def settled():
+    """A live() step: what was sent handled (two redraws), then Live idle (live_idle)."""
+    yield from redrawn()
+    yield from until(live_idle, "Live's re-bake done")
+
+
+def modal_running(prefix=""):
+    """Whether an operator whose bl_idname starts with `prefix` (any: "") runs modal in a window."""
+    wm = bpy.context.window_manager
+    return any(op.bl_idname.startswith(prefix) for w in wm.windows for op in w.modal_operators)
+
+
+def key(*keys, done=None, what=None, must=True):
+    """A live() step: real key presses (xdotool key KEYS), waited for until done() (a condition on
+    Blender's state: what the keys do), when given, holds (must=False: or not, for a test to check);
+    then until Blender handled them (redrawn). (Live's re-bake after them: settled().)"""
+    yield from xdotool("key", *keys)
+    if done is not None:
+        yield from until(done, what or f"what {' '.join(keys)} does", must=must)
+    yield from redrawn()
+
+
+def undo(keys="ctrl+z"):
+    """A live() step: Ctrl+Z (or the keys given: ctrl+shift+z redoes) pressed for real, waited for
+    until Blender applied the undo (redo) step and Live caught up after it."""
+    watch_blender()
+    seen = _UNDOS[0]
+    yield from key(keys, done=lambda: _UNDOS[0] > seen, what=f"the undo step of {keys}")
+    yield from until(live_idle, f"Live's catch-up after {keys}")
+
+
+def modal_done(prefix=""):
+    """A live() step: waited for until no operator whose bl_idname starts with `prefix` runs modal
+    (a drag, a box selection ended by the button's release), then Live's re-bake after it."""
+    yield from redrawn()
+    yield from until(lambda: not modal_running(prefix), f"the modal operator {prefix or ''} done")
+    yield from until(live_idle, "Live's re-bake done")
+
+
+def ready():
+    """A live() step: Blender's window up, filling the screen, and drawn (run_gui.py turned the
+    splash off: nothing covers the window)."""
+    watch_blender()
+
+    def up():
+        wm = bpy.context.window_manager
+        if wm is None or not len(wm.windows):
+            return False
+        window = wm.windows[0]
+        size = subprocess.run(["xdotool", "getdisplaygeometry"], capture_output=True, text=True).stdout.split()
+        return [str(window.width), str(window.height)] == size and any(a.type == 'VIEW_3D' for a in window.screen.areas)
+    yield from until(up, "Blender's window up, filling the screen")
+    yield from redrawn()
+
+
 def dismiss_splash():
-    """A live() step: the splash dismissed (twice: 4.3 opens it again, late)."""
-    yield from xdotool("key", "Escape")
-    yield 1.0
-    yield from xdotool("key", "Escape")
-    yield 1.0
+    """The former name of ready() (the splash is off: run_gui.py)."""
+    yield from ready()
 
 
 def open_sidebar():
-    """A live() step (`bar = yield from open_sidebar()`): the splash dismissed (twice: 4.3 opens it again,
-    late), the 3D view's sidebar shown on the Space-Time tab; the sidebar."""
-    yield from dismiss_splash()
+    """A live() step (`bar = yield from open_sidebar()`): Blender ready, the 3D view's sidebar shown
+    on the Space-Time tab, drawn; the sidebar."""
+    yield from ready()
     _, area, _ = view3d()
     area.spaces[0].show_region_ui = True
-    yield 0.5
+    yield from until(lambda: sidebar().width > 1, "the sidebar shown")
     bar = sidebar()
     bar.active_panel_category = "Space-Time"
+    yield from redrawn()
     return bar
 
 
@@ -195,45 +332,115 @@ def to_screen(region, x, y_from_top, screen_height):
 
 
 def click(x, y, *button):
-    """A real click at screen point (x, y): the pointer moved there first, and given time to be seen
-    there (hover) before the button goes down; button: xdotool's click arguments (default: "1")."""
+    """A real click at screen point (x, y): the pointer moved there first, and seen there by Blender
+    (hover: redrawn) before the button goes down; button: xdotool's click arguments (default: "1").
+    Then Blender has handled the click (redrawn); the caller waits for what it does."""
     yield from xdotool("mousemove", str(x), str(y))
-    yield 0.3
+    yield from redrawn()
     yield from xdotool("click", *(button or ("1",)))
+    yield from redrawn()
 
 
-def pen(points):
-    """A real stroke: button down, moves with the pen's pauses, up."""
+def _modal_names():
+    wm = bpy.context.window_manager
+    return [op.bl_idname for w in wm.windows for op in w.modal_operators]
+
+
+def drag(points, what="the drag"):
+    """A real drag through screen points (x, y): the pointer brought to the first one (seen there by
+    Blender: a gizmo under it highlighted), the button pressed (the press handled) and moved to the
+    second one, waited for until Blender runs the drag's modal operator (a box selection, a gizmo's tweak: one more in a
+    window's modal operators); then each further move handled before the next one (redrawn), the
+    button released, and waited for until that operator is done (and Live's re-bake after it).
+    Returns the operator's bl_idname."""
+    at = lambda p: [str(int(round(p[0]))), str(int(round(p[1])))]  # noqa: E731
+    yield from xdotool("mousemove", *at(points[0]))
+    yield from redrawn()
+    before = _modal_names()
+    yield from xdotool("mousedown", "1")
+    yield from redrawn()  # (the press handled before the pointer moves: else Blender sees no drag)
+    yield from xdotool("mousemove", *at(points[1]))
+
+    def started():
+        now = _modal_names()
+        for name in before:
+            if name in now:
+                now.remove(name)
+        return now[0] if now else None
+    name = yield from until(started, f"{what} started (a modal operator running)")
+    for p in points[2:]:
+        yield from xdotool("mousemove", *at(p))
+        yield from redrawn(1)
+    yield from xdotool("mouseup", "1")
+    yield from redrawn()
+    yield from until(lambda: _modal_names().count(name) <= before.count(name), f"{what} ({name}) done")
+    yield from until(live_idle, "Live's re-bake done")
+    return name
+
+
+def stroke_total(obj):
+    """How many strokes a Grease Pencil object holds (every layer, every keyframe)."""
+    return sum(len(f.drawing.strokes) for layer in obj.data.layers for f in layer.frames if f.drawing is not None)
+
+
+def _drawn_on():
+    """The object the pen draws on (the active one, in draw mode) and its strokes now."""
+    obj = bpy.context.active_object
+    name = obj.name if obj is not None and obj.type == 'GREASEPENCIL' else None
+    return name, (stroke_total(obj) if name else 0)
+
+
+def _stroke_stored(name, before, done):
+    """A live() step after the pen's button went up: waited for until Blender stored the stroke (the
+    object drawn on holds one more; or done(), when given: what the stroke does instead, e.g. an
+    eraser's), then for Live's re-bake."""
+    if done is None:
+        assert name is not None, "the pen draws on no Grease Pencil object"
+        done = lambda: name in bpy.data.objects and stroke_total(bpy.data.objects[name]) > before  # noqa: E731
+    yield from until(done, "the pen's stroke stored")
+    yield from settled()
+
+
+def pen(points, done=None):
+    """A real stroke: the pointer brought over its start (seen there by Blender), button down,
+    moves, up; then waited for until Blender stored it and Live re-baked (_stroke_stored)."""
+    name, before = _drawn_on()
     yield from xdotool("mousemove", str(points[0][0] + 4), str(points[0][1] + 4))
-    yield 0.4
+    yield from redrawn()
     args = ["mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1"]
     for x, y in points[1:]:
         args += ["sleep", "0.02", "mousemove", str(x), str(y)]
     args += ["sleep", "0.05", "mouseup", "1"]
     yield from xdotool(*args)
-    yield 1.0
+    yield from _stroke_stored(name, before, done)
 
 
 def pen_paced(points, steps, pause_at=None, pause=0.0, during=None):
     """A real stroke with a pen's pace: steps[i] seconds between points i and i + 1 (its speed along
     the stroke), and, at point pause_at, the button held still for `pause` seconds (a pen's pause),
-    during() called meanwhile (what Blender has done mid-stroke). Returns what during() returned."""
+    during() called meanwhile (what Blender has done mid-stroke), once Blender handled the moves
+    before it. Returns what during() returned. Then waited for as pen() is. (The pace is what the pen
+    does; what Blender recorded of it is in the stroke's delta_time: tests read that.)"""
     def moves(first, last):
         args = []
         for i in range(first, last):
             args += ["sleep", f"{steps[i]:.3f}", "mousemove", str(points[i + 1][0]), str(points[i + 1][1])]
         return args
+    name, before = _drawn_on()
     k = len(points) - 1 if pause_at is None else pause_at
     yield from xdotool("mousemove", str(points[0][0] + 4), str(points[0][1] + 4))
-    yield 0.4
+    yield from redrawn()
+    started = time.monotonic()
     yield from xdotool("mousemove", str(points[0][0]), str(points[0][1]), "mousedown", "1", *moves(0, k))
     seen = None
     if pause_at is not None:
-        yield pause / 2
+        yield from redrawn()  # (the moves so far handled: the stroke is under way)
         seen = during() if during is not None else None
-        yield pause / 2
+        left = pause - (time.monotonic() - started - sum(steps[:k]))
+        if left > 0:  # (the pen's own pause: held still that long in all, whatever Blender took)
+            yield left
     yield from xdotool(*moves(k, len(points) - 1), "sleep", "0.05", "mouseup", "1")
-    yield 1.0
+    yield from _stroke_stored(name, before, None)
     return seen
 
 
@@ -286,3 +493,97 @@ def sub_panel_header(bar, settle, name):
     line = rows[:breaks[0] + 1] if len(breaks) else rows
     assert line[-1] - line[0] < 30 and line[-1] < bar.height - 4, (name, line)
     return int(line[0]), int(line[-1])
+
+
+# --- What Blender recorded of a pen's pace ----------------------------------------------------------
+# Blender keeps a stroke's times as it took the pen's events (on a loaded machine in bursts; 5.2
+# drops a held-still pen's samples as the stroke ends): tests derive what they expect from those
+# stored times, never from the pace the test meant to draw at.
+
+PAUSE_SECONDS = 0.25  # a pause lasts that long at least...
+PAUSE_SHARE = 0.15    # ... and that share of the stroke's time...
+PAUSE_SLOWER = 4.0    # ... over segments each that many times slower than the stroke's mean pace
+
+
+def arc_positions(points):
+    """Arc length from a polyline's start at each of its points (N)."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
+def along(points, polyline, back=0.02):
+    """Where each of a sequence of points moving along a polyline lies along it: its nearest point's
+    arc length from the start, among the places no further back than `back` (a share of the length)
+    from the previous point's (a stroke that runs back over itself, as a pen's first hook does, is
+    not taken for its earlier part)."""
+    polyline = np.asarray(polyline, float)
+    s = arc_positions(polyline)
+    a, b = polyline[:-1], polyline[1:]
+    d = b - a
+    length2 = np.maximum((d * d).sum(axis=1), 1e-18)
+    out, previous = [], 0.0
+    for p in np.asarray(points, float):
+        u = np.clip(((p - a) * d).sum(axis=1) / length2, 0.0, 1.0)
+        gap = np.linalg.norm(a + u[:, None] * d - p, axis=1)
+        at = s[:-1] + u * np.diff(s)
+        gap[at < previous - back * s[-1]] = np.inf
+        k = int(np.argmin(gap))
+        previous = float(at[k])
+        out.append(previous)
+    return np.array(out)
+
+
+def recorded_pauses(points, times):
+    """The pauses Blender recorded in a stroke (points N x D, times its delta_time): [(first, last)]
+    point indices, each a run of consecutive segments every one of them PAUSE_SLOWER times slower
+    than the stroke's mean pace (time per arc length; a still segment is slower than any), lasting
+    PAUSE_SECONDS and PAUSE_SHARE of the stroke's time in all. A pen held still shows as several
+    samples in one place (4.3) or as one long slow segment (5.2 drops the still samples); a burst's
+    gap (events taken late, together) is short and followed by samples of nearly one time."""
+    s, t = arc_positions(points), np.asarray(times, float)
+    ds, dt = np.diff(s), np.diff(t)
+    if t[-1] <= 0.0 or s[-1] <= 0.0:
+        return []
+    slow = dt > PAUSE_SLOWER * (t[-1] / s[-1]) * ds
+    pauses, k = [], 0
+    while k < len(slow):
+        if not slow[k]:
+            k += 1
+            continue
+        end = k
+        while end < len(slow) and slow[end]:
+            end += 1
+        if t[end] - t[k] >= max(PAUSE_SECONDS, PAUSE_SHARE * t[-1]):
+            pauses.append((k, end))
+        k = end
+    return pauses
+
+
+def pace_followed(points, times, bodies):
+    """How a motion along a recorded stroke follows the stroke's recorded times: bodies (F x J x D,
+    the joints at each frame, root first, in the stroke's coordinates). For each recorded pause, the
+    frames the root spends on it and the frames expected there: its recorded time at the rate the
+    motion takes the stroke's recorded time (frames per recorded second over the root's travel). Also
+    the frames the root spends on the stroke after the last pause, and their recorded time (the core
+    keeps a pause's time and the time of the run after it; it re-times the pen's first gap and smooths
+    jitter within runs). A dict (for the tests' messages too)."""
+    points, times = np.asarray(points, float), np.asarray(times, float)
+    s = arc_positions(points)
+    root = along(np.asarray(bodies, float)[:, 0], points)
+    recorded_at = lambda x: float(np.interp(x, s, times))  # noqa: E731  (when the pen was there)
+    frames = len(root)
+    covered = recorded_at(root[-1]) - recorded_at(root[0])  # (the recorded time the root's travel spans)
+    rate = (frames - 1) / covered if covered > 0 else float("nan")
+    pauses = recorded_pauses(points, times)
+    margin = 0.01 * s[-1]
+    out = {"root along": np.round(root, 2).tolist(), "stroke length": float(s[-1]), "pauses": [],
+           "frames per recorded second": rate}
+    for a, b in pauses:
+        on = int(((root >= s[a] - margin) & (root <= s[b] + margin)).sum())
+        out["pauses"].append({"points": (a, b), "along": (float(s[a]), float(s[b])), "seconds": float(times[b] - times[a]),
+                              "frames": on, "expected": rate * float(times[b] - times[a]),
+                              "share of length": float((s[b] - s[a]) / s[-1])})
+    if pauses:
+        b = pauses[-1][1]
+        out["after the last pause"] = {"frames": int((root > s[b] + margin).sum()),
+                                       "seconds": recorded_at(root[-1]) - float(times[b])}
+    return out

@@ -6,6 +6,10 @@
 # run. A test file that needs the event loop (screenshots of what Blender drew, xdotool's clicks and
 # keys) defines live(): a generator run first, step by step from timers; each `yield SECONDS` hands
 # the event loop that long. It keeps what it saw for the tests, which check it afterwards.
+#
+# Nothing waits a fixed time for Blender: the splash is turned off before Blender would open it (it
+# would cover the window, late in 4.3 on a loaded machine), and the tests start once the window is
+# up and drawn (gui_util.ready).
 import importlib
 import os
 import sys
@@ -15,6 +19,8 @@ import bpy
 
 args = sys.argv[sys.argv.index("--") + 1:]
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+# (this script runs before Blender opens its splash, which then stays closed; nothing saves it)
+bpy.context.preferences.view.show_splash = False
 
 
 def _leave(rc):
@@ -36,7 +42,8 @@ def _run():
 def _start():
     """The test files' live() generators, one after the other, then pytest (the same modules: pytest
     imports them from sys.modules)."""
-    steps = []
+    import gui_util
+    steps = [gui_util.ready]  # (first: the window up and drawn)
     for path in (a for a in args if a.endswith(".py") and os.path.isfile(a)):
         directory, name = os.path.split(os.path.abspath(path))
         if directory not in sys.path:
@@ -72,4 +79,10 @@ def _start():
     return None
 
 
-bpy.app.timers.register(_start, first_interval=2.0)
+def _watch():
+    import gui_util
+    gui_util.watch_blender()  # (its draws counted from the first)
+
+
+_watch()
+bpy.app.timers.register(_start, first_interval=0.0)
