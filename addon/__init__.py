@@ -13,9 +13,9 @@ _modules = []
 
 
 def register():
-    from . import cli, gizmos, live, ops, overlay, props, quick, speed_ops, store, ui, watch
+    from . import cli, framing, gizmos, live, ops, overlay, props, quick, speed_ops, store, ui, watch
 
-    _modules[:] = [store, props, ops, live, watch, quick, speed_ops, ui, gizmos, overlay, cli]
+    _modules[:] = [store, props, ops, live, watch, quick, framing, speed_ops, ui, gizmos, overlay, cli]
     for module in _modules:
         module.register()
 

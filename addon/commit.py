@@ -49,6 +49,7 @@ class BakeSummary:
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
     frames_from: str = ""       # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
     warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
+    scene_range: tuple = None   # ((start, end) before, after) when the bake set the scene's playback range
     # The core's solution, for checks and tools (not in the report): per frame of the range.
     key_frames: int = 0         # sparse keys: how many key frames (each bone channel has one key on each)
     key_error: float = 0.0      # sparse keys: the largest drift of a joint on screen over the line's length
@@ -95,7 +96,13 @@ class BakeSummary:
                 f"{self.frames[1]}, {self.keys:,} keys")
         for setting, names in self.changed_settings.items():
             text += f"; set {self._SETTING_WORDS.get(setting, setting)} on {len(names)} bone{'s' if len(names) != 1 else ''}"
-        return text
+        return text + self._scene_range_words()
+
+    def _scene_range_words(self):
+        if self.scene_range is None:
+            return ""
+        (a, b), (c, d) = self.scene_range
+        return f"; the scene's playback range set to the motion's, {c}-{d} (was {a}-{b})"
 
     def status_line(self, what=""):
         """The status bar's line (a warning when the strokes have one): `what` was done (or short_line()
@@ -141,7 +148,7 @@ class BakeSummary:
         for setting, bones in self.changed_settings.items():
             names = bones[0] if len(bones) == 1 else f"{bones[0]}..{bones[-1]}"
             text += f"; set {setting} on {len(bones)} bone{'s' if len(bones) != 1 else ''} ({names})"
-        return text
+        return text + self._scene_range_words()
 
 
 def _core_message(message, g):

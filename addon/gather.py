@@ -358,10 +358,11 @@ def drawing_duration(points_ws, delta_time):
         return 0.0
 
 
-def frame_range(scene, motion, curve):
+def frame_range(scene, motion, curve, scene_follows=False):
     """The frames a motion bakes, (start, end), and in words why: its own range, the scene's, or the
     drawing's own duration (range "drawing"; "auto" when the base is a curve drawn with pen timing)
-    at the motion's speed, from its start frame."""
+    at the motion's speed, from its start frame. scene_follows: the scene's range is set to the
+    motion's after the bake (Quick Start's motion: operations.scene_follows), so it may lie outside it."""
     mode = motion.range
     scene_range = (scene.frame_start, scene.frame_end)
     if mode == "custom":
@@ -382,20 +383,20 @@ def frame_range(scene, motion, curve):
         length = max(1, int(round(duration * fps / speed)))
         frames = (motion.start, motion.start + length)
         why = (f"the drawing's {duration:.2g} s at {fps:g} fps" + (f", {speed:g}x as fast" if speed != 1.0 else ""))
-        if frames[1] > scene_range[1] or frames[0] < scene_range[0]:
+        if (frames[1] > scene_range[1] or frames[0] < scene_range[0]) and not scene_follows:
             raise BakeError(f"motion {motion.name!r} lasts as long as its drawing, {duration:.2g} s: frames "
                             f"{frames[0]}-{frames[1]} go outside the scene's frames {scene_range[0]}-{scene_range[1]}: "
                             f"widen the scene's frame range, raise the motion's speed (to {length / (scene_range[1] - frames[0]) * speed:.2g} "
                             "or more fits), or bake over the scene's range")
-    check_frames(*frames, scene_range=scene_range)
+    check_frames(*frames, scene_range=None if scene_follows else scene_range)
     return frames, why
 
 
-def gather(context, motion, arm, known_poses=None):
+def gather(context, motion, arm, known_poses=None, scene_follows=False):
     """Reads a stored motion of armature object `arm` and the scene into a Gathered. Raises
     BakeError on bad input; writes nothing. known_poses: {bone: (F, 4, 4) its pose at each of the
     motion's frames} as a bake just written gives them (a secondary line on its main line's bones:
-    read there instead of stepping the scene through the frames)."""
+    read there instead of stepping the scene through the frames). scene_follows: frame_range's."""
     scene = context.scene
     s = motion.settings
     if arm.mode == 'EDIT':
@@ -404,7 +405,7 @@ def gather(context, motion, arm, known_poses=None):
     cam = resolve_camera(scene, motion.camera, motion.camera_found, f"the camera of motion {motion.name!r}")
     gp, gp_layer, keys, curve, updated_base, notes = _read_base(motion)
     use_keys = keys is not None
-    frames, range_why = frame_range(scene, motion, curve)
+    frames, range_why = frame_range(scene, motion, curve, scene_follows)
     compat.scene_to_action(arm)(np.arange(frames[0], frames[1] + 1.0))  # NLA tweak mode: keyable there?
 
     bones = arm.data.bones

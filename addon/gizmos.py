@@ -4,7 +4,8 @@ motion's active layer is a twist layer, each of its cans at the current frame is
 line, at its place s along the line as Blender evaluates the pose now, turning about the line's
 direction there. A drag around a dial runs Turn Twist Can, which sets that can's roll (the panel's
 Roll) by the angle dragged through about it on screen: one undo step per turn, Esc or a right click
-puts it back. Bake (or Bake All) applies it.
+puts it back. A Live motion is baked again when the turn ends, in the turn's undo step; otherwise
+Bake (or Bake All) applies it.
 
 Coordinate spaces: *_ws world; the line's points are the named bones' evaluated heads and tails.
 """
@@ -115,6 +116,10 @@ class SPACETIME_SKETCH_OT_turn_can(bpy.types.Operator):
             can.angle = self.start + self._sign(context) * self.turned
             context.area.tag_redraw()
         elif event.type == 'LEFTMOUSE' and event.value == 'RELEASE':
+            arm, motion, _ = self._can(context)[0]
+            if motion.live and motion.baked:  # (Live: the turn and its re-bake one undo step)
+                from .live import rebake_motions
+                rebake_motions(context, [(arm, motion.name)], self.report)
             return {'FINISHED'}
         elif event.type in {'RIGHTMOUSE', 'ESC'}:
             can.angle = self.start

@@ -56,10 +56,10 @@ def rebake_motions(context, motions, report, base_from=None):
     for arm, name in motions:
         try:
             if base_from is not None:
-                operations.set_base(context, arm, name, base_from[0], gp_layer=base_from[1],
-                                    lines=BASE_ROLES[base_from[1]])
+                summary = operations.set_base(context, arm, name, base_from[0], gp_layer=base_from[1],
+                                              lines=BASE_ROLES[base_from[1]])
             else:
-                operations.rebake(context, arm, name)
+                summary = operations.rebake(context, arm, name)
         except BakeError as exc:  # (the last good keys stay: a refused bake writes nothing)
             arm.spacetime_sketch.motions[name].live_error = str(exc)
             watch.stamp(arm, name)
@@ -67,6 +67,8 @@ def rebake_motions(context, motions, report, base_from=None):
         else:
             arm.spacetime_sketch.motions[name].live_error = ""
             baked.append((arm.name, name))
+            if getattr(summary, "scene_range", None) is not None:  # (the status bar says what changed)
+                report({'INFO'}, f"Live: {summary.short_line()}")
     return baked
 
 

@@ -144,7 +144,7 @@ def _bake(context, arm, motion, check_first=False):
     (each on the motion's keys just written: its parent moves with them), then stores it (brought
     up to date). Returns the BakeSummary."""
     stored = M.as_stored(motion)
-    g = gather(context, stored, arm)
+    g = gather(context, stored, arm, scene_follows=scene_follows(context.scene, arm, motion.name))
     secondaries = _secondaries(context, arm, g) if g.secondaries else []
     return _written(context, arm, stored, g, secondaries, _start_main(g, secondaries, check_first))
 
@@ -156,8 +156,34 @@ def _written(context, arm, stored, g, secondaries, pending):
     _bake_secondaries(context, arm, stored, secondaries, summary)
     store.write(arm, g.motion)
     watch.stamp(arm, g.motion.name)
-    overlay.remember(g, summary)
+    _fit_scene(context.scene, arm, g.motion.name, summary)
+    overlay.remember(g, summary, store.mark_baked(arm, g.motion.name, summary.frames))
     return summary
+
+
+def scene_follows(scene, arm, name):
+    """Whether the scene's playback range follows motion `name` of `arm`: Quick Start's motion
+    (fit_scene), the scene's only one, at its first bake, and after it while the scene's range is
+    still the one its last bake set (so that a redrawing a little slower than the first is not
+    refused for running past the range the first set). Once the range is changed by hand, or
+    another motion is made, the scene's range is left alone."""
+    item = arm.spacetime_sketch.motions.get(name)
+    if item is None or not item.fit_scene:
+        return False
+    if sum(1 for a, _ in store.stored_motions() if a.name in scene.objects) != 1:
+        return False
+    return not item.baked or (scene.frame_start, scene.frame_end) == tuple(item.baked_frames)
+
+
+def _fit_scene(scene, arm, name, summary):
+    """The scene's playback range set to the motion's when it follows it (scene_follows; said in
+    the summary, in the bake's undo step). Called before the motion's bake token and frames are
+    stamped."""
+    was = (scene.frame_start, scene.frame_end)
+    if not scene_follows(scene, arm, name) or tuple(summary.frames) == was:
+        return
+    scene.frame_start, scene.frame_end = summary.frames  # (a start past the end pushes the end; then set)
+    summary.scene_range = (was, tuple(summary.frames))
 
 
 def _line_ends_as(arm, from_bone, to_bone):
@@ -228,7 +254,8 @@ def _bake_secondaries(context, arm, stored, secondaries, summary):
     again on them (its parent moves with them); where the motion wins the bones both drive, its
     keys are written again after. A line continuing the motion's follows it behind its body
     (summary.body_ratio). Notes each in the motion's summary."""
-    known = summary.poses_as()  # (the main line's bones as its keys put them: no stepping through the frames)
+    # (the main line's bones as its keys put them: no stepping through the frames; none to bake: not made)
+    known = summary.poses_as() if secondaries else {}
     for layer, sub, wins in secondaries:
         if layer.secondary.continues:
             sub = _continuing(arm, stored, M.secondary_motion(stored, layer, summary.frames,
@@ -666,8 +693,7 @@ def copy_motion(context, arm, name, target, from_bone, to_bone, new_name=None, s
 def remove_motion(arm, name):
     """Removes a stored motion (its keys stay: they are ordinary keys)."""
     store.read_motion(arm, name)
-    store.remove(arm, name)
-    overlay.forget(arm.name, name)
+    store.remove(arm, name)  # (the overlay draws a motion only while it is stored: overlay.shown)
 
 
 def set_settings(context, arm, name, bake=True, frames=None, range_mode=None, start=None, camera=None, **settings):

@@ -82,6 +82,13 @@ class _Operation(bpy.types.Operator):
         return arm, m.name
 
 
+def then_bake(arm, name, drawn="the stroke"):
+    """How what was just set up gets baked, in the state the user is in: by Live when `drawn` is
+    finished (the motion is Live), else by pressing Bake."""
+    item = arm.spacetime_sketch.motions.get(name)
+    return f"Live bakes it when you finish {drawn}" if item is not None and item.live else "then press Bake"
+
+
 def _new_from_draft(context, bake=True):
     """A new motion from the panel's draft fields: baked (the first Bake), or only stored (New Motion)."""
     from . import operations
@@ -102,7 +109,8 @@ def _new_from_draft(context, bake=True):
     out = make(context, s.stroke.name, arm.name, s.from_bone, s.to_bone, camera=s.camera.name if s.camera else "",
                motion=name, start=context.scene.frame_current)
     arm.spacetime_sketch.motions[name].live = True  # (a motion made in the GUI: Live, live.py)
-    return Baked(out) if bake else f"new motion {name!r} of {arm.name!r}: set it up, then Bake"
+    return Baked(out) if bake else (f"new motion {name!r} of {arm.name!r} (Live): set it up; it bakes when you "
+                                    "finish a stroke on its layers, or with Bake")
 
 
 # From the panel, a bake shows its progress and can be cancelled when it has this many frames (a
@@ -377,7 +385,8 @@ class SPACETIME_SKETCH_OT_add_wave_layer(_Operation):
         gp_layer = _free_gp_layer(motion, "Wave")
         layer = operations.add_layer(context, arm, name, gp_layer=gp_layer, kind=M.WAVE)
         _show_new_layer(arm, name, motion, gp_layer)
-        return f"added the wave layer {layer!r} to motion {name!r}: draw the wave on its Grease Pencil layer, then Bake"
+        return (f"added the wave layer {layer!r} to motion {name!r}: draw the wave on its Grease Pencil layer; "
+                + then_bake(arm, name, "the wave"))
 
 
 class SPACETIME_SKETCH_OT_add_secondary_layer(_Operation):
@@ -404,7 +413,7 @@ class SPACETIME_SKETCH_OT_add_secondary_layer(_Operation):
         layer = operations.add_secondary_layer(context, arm, name, first, last, gp.name, gp_layer)
         _show_new_layer(arm, name, motion, gp_layer)
         return (f"added the secondary line {first}..{last} to motion {name!r} (layer {layer!r}): draw its key lines on "
-                f"the Grease Pencil layer {gp_layer!r}, one per keyframe, then Bake")
+                f"the Grease Pencil layer {gp_layer!r}, one per keyframe; " + then_bake(arm, name, "each line"))
 
 
 class SPACETIME_SKETCH_OT_add_can(_Operation):
@@ -432,7 +441,9 @@ class SPACETIME_SKETCH_OT_add_can(_Operation):
         item.active_layer = index
         twist = item.layers[index]
         twist.active_can = next(k for k, c in enumerate(twist.cans) if c.frame == frame and abs(c.s - s) < 1e-6)
-        return f"added a twist can at {s:g} of the line, frame {frame:g}, to layer {layer!r}: set its roll, then Bake"
+        how = ("turn its dial in the viewport to roll it (Live bakes each turn)" if item.live
+               else "turn its dial or set its Roll, then press Bake")
+        return f"added a twist can at {s:g} of the line, frame {frame:g}, to layer {layer!r}: {how}"
 
 
 class SPACETIME_SKETCH_OT_remove_can(_Operation):
@@ -514,8 +525,7 @@ class SPACETIME_SKETCH_OT_mute_layer(_LayerOperation):
 
 
 class SPACETIME_SKETCH_OT_draw_key(_Operation):
-    """Over-sketch a key at this frame: draw over the body on the motion's over-sketch layer (made when missing),
-then press Bake"""
+    """Over-sketch a key at this frame: draw over the body on the motion's over-sketch layer (made when missing); a Live motion bakes it when the stroke is finished"""
 
     bl_idname = "spacetime_sketch.draw_key"
     bl_label = "Over-sketch Key"
@@ -544,8 +554,8 @@ then press Bake"""
         item.active_layer = next(k for k, x in enumerate(item.layers) if x.name == layer_name)
         context.scene.spacetime_sketch.armature = arm
         draw_mode_on(context, gp)
-        return (f"draw the key over the body on layer {gp_layer.name!r} at frame {context.scene.frame_current}, "
-                "then press Bake")
+        return (f"draw the key over the body on layer {gp_layer.name!r} at frame {context.scene.frame_current}; "
+                + then_bake(arm, name, "the key"))
 
 
 def draw_mode_on(context, gp):

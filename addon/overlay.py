@@ -9,11 +9,17 @@ For each baked motion of a visible armature:
 - over-sketched keys' intervals of influence along that path, and the key's own frame; waves'
   windows (their intervals of influence) along it.
 
-What is drawn comes from the motion's last bake in this session (remember(), called by every bake:
-the panel, Live, the command line), in world space; nothing is stored in the file. A motion not
-baked since the file was opened (or the overlay turned on) is solved once for it, writing nothing
-(fill(): operations.preview, in a timer once the file is loaded); one that cannot be solved shows
-nothing. The draw handler exists only while the
+What is drawn comes from the motion's bakes in this session (remember(), called by every bake:
+the panel, Live, the command line), in world space; nothing is stored in the file but the token
+each bake leaves on the motion (store.mark_baked). The overlay keeps what each of a motion's last
+bakes drew under its token and draws the one whose token the motion holds now: undo and redo bring
+back the motion's older or newer token with its keys, so the overlay shows the motion as it is
+after them, and nothing for a motion with no bake (a Quick Start's before its first stroke, or
+after Ctrl+Z took the first stroke and its keys back), a removed motion or a hidden armature. A
+motion whose token it has nothing for (a file just opened) is solved once for it, writing nothing
+(fill(): operations.preview, in a timer); one that cannot be solved shows nothing. Motions baked
+before tokens existed (token empty in a file opened) are solved the same way. The draw handler
+exists only while the
 overlay is on (Scene > Space-Time Sketch > Show Line, in the panel and in the viewport's Overlays
 popover): off, it costs nothing.
 
@@ -36,9 +42,11 @@ WAVE = (0.1, 0.9, 0.9, 1.0)
 CONTACT = (1.0, 0.15, 0.15, 1.0)
 LOOP = (1.0, 1.0, 1.0, 1.0)  # (where the line's centre enters and leaves each loop of the stroke)
 
-_cache = {}      # (armature name, motion name) -> Shown
-_tried = set()   # (armature name, motion name) fill() could not solve: not tried again until a load
+_cache = {}      # (armature name, motion name) -> {bake token: Shown}, the last HISTORY bakes, oldest first
+_tried = set()   # (armature name, motion name, token) fill() could not solve: not tried again until a load
+_legacy = set()  # (armature name, motion name) with no token when the file was opened (baked before tokens)
 _handle = None   # the SpaceView3D draw handler while the overlay is on
+HISTORY = 8      # bakes kept per motion (undo and redo steps back and forth draw without a solve)
 
 
 class Shown:
@@ -88,9 +96,9 @@ def _transformed(m, points):
     return points @ m[:, :3, :3].transpose(0, 2, 1) + m[:, None, :3, 3]
 
 
-def remember(gathered, summary):
+def remember(gathered, summary, token=None):
     """Keeps what the overlay draws of a motion just baked (gathered: gather.Gathered, summary: its
-    commit.BakeSummary)."""
+    commit.BakeSummary), under the bake's token (None: the token the stored motion holds now)."""
     if summary.targets_vp is None or summary.joints_as is None:
         return
     g, rig = gathered, gathered.rig
@@ -110,7 +118,15 @@ def remember(gathered, summary):
               float(frames[1] if x.wave.end is None else x.wave.end))
              for x in g.motion.layers[1:] if x.wave is not None and not x.mute]
     loops = [(float(a), float(b)) for a, b in summary.loop_frames or []]
-    _cache[(g.arm.name, g.motion.name)] = Shown(frames, line_ws, behaviours, contacts, keys, waves, loops)
+    key = (g.arm.name, g.motion.name)
+    if token is None:
+        item = _item(*key)
+        token = item.baked if item is not None else ""
+    history = _cache.setdefault(key, {})
+    history.pop(token, None)
+    history[token] = Shown(frames, line_ws, behaviours, contacts, keys, waves, loops)
+    while len(history) > HISTORY:
+        del history[next(iter(history))]
     _redraw()
 
 
@@ -124,13 +140,14 @@ def fill():
         return []
     filled = []
     for arm, item in store.stored_motions():
-        key = (arm.name, item.name)
-        if key in _cache or key in _tried or not _visible(*key):
+        key, token = (arm.name, item.name), item.baked
+        if (not token and key not in _legacy) or token in _cache.get(key, ()) or (*key, token) in _tried \
+                or not _visible(arm):
             continue
         try:
-            remember(*operations.preview(bpy.context, arm, item.name))
+            remember(*operations.preview(bpy.context, arm, item.name), token=token)
         except BakeError:
-            _tried.add(key)
+            _tried.add((*key, token))
         else:
             filled.append(key)
     return filled
@@ -141,16 +158,24 @@ def _fill_later():
     return None
 
 
-def forget(arm_name=None, motion=None):
-    """Drops what is drawn of a motion (removed), an armature's, or everything (a file loaded)."""
-    for key in list(_cache):
-        if arm_name is None or (key[0] == arm_name and (motion is None or key[1] == motion)):
-            del _cache[key]
+def forget():
+    """Drops everything kept (a file loaded: its motions' tokens are another session's)."""
+    _cache.clear()
     _redraw()
 
 
+def _item(arm_name, motion):
+    """The stored motion (its PropertyGroup), or None."""
+    arm = bpy.data.objects.get(arm_name)
+    return arm.spacetime_sketch.motions.get(motion) if arm is not None and arm.type == 'ARMATURE' else None
+
+
 def shown(arm_name, motion):
-    return _cache.get((arm_name, motion))
+    """What is drawn of a motion as it is now: the bake whose token it holds (None: no such motion,
+    no bake, or one not solved for the overlay yet)."""
+    item = _item(arm_name, motion)
+    history = _cache.get((arm_name, motion))
+    return history.get(item.baked) if item is not None and history else None
 
 
 def _redraw():
@@ -161,10 +186,7 @@ def _redraw():
                 area.tag_redraw()
 
 
-def _visible(arm_name, motion):
-    arm = bpy.data.objects.get(arm_name)
-    if arm is None or arm.type != 'ARMATURE' or motion not in arm.spacetime_sketch.motions:
-        return False
+def _visible(arm):
     try:
         return arm.visible_get()
     except RuntimeError:  # (not in the view layer)
@@ -233,8 +255,15 @@ def _draw():
     gpu.state.blend_set('ALPHA')
     gpu.state.depth_test_set('NONE')
     line_shader = gpu.shader.from_builtin('POLYLINE_UNIFORM_COLOR')
-    for (arm_name, motion), entry in list(_cache.items()):
-        if not _visible(arm_name, motion):
+    missing = False
+    for (arm_name, motion), history in list(_cache.items()):
+        item = _item(arm_name, motion)
+        entry = history.get(item.baked) if item is not None else None
+        if entry is None:  # (no bake, or one not kept: fill() solves it once, in a timer)
+            missing = missing or (item is not None and (item.baked or (arm_name, motion) in _legacy)
+                                  and (arm_name, motion, item.baked) not in _tried)
+            continue
+        if not _visible(bpy.data.objects[arm_name]):
             continue
         if entry.batches is None:
             entry.batches = _batches(entry)
@@ -260,6 +289,8 @@ def _draw():
         batch.draw(line_shader)
     gpu.state.point_size_set(1.0)
     gpu.state.blend_set('NONE')
+    if missing and not bpy.app.timers.is_registered(_fill_later):
+        bpy.app.timers.register(_fill_later, first_interval=0.0)
 
 
 def sync(scene=None):
@@ -285,9 +316,19 @@ def active():
 
 @bpy.app.handlers.persistent
 def _loaded(_):
+    from . import store
     forget()
     _tried.clear()
+    _legacy.clear()
+    _legacy.update((arm.name, item.name) for arm, item in store.stored_motions() if not item.baked)
     sync()
+
+
+@bpy.app.handlers.persistent
+def _undone(*_):
+    """After undo or redo: the motions' tokens are the restored ones; redrawn (and any not kept
+    solved) by the next draw."""
+    _redraw()
 
 
 def _overlay_popover(self, context):
@@ -298,6 +339,8 @@ def _overlay_popover(self, context):
 
 def register():
     bpy.app.handlers.load_post.append(_loaded)
+    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
+        handlers.append(_undone)
     bpy.types.VIEW3D_PT_overlay.append(_overlay_popover)
     bpy.app.timers.register(sync, first_interval=0.0)  # (after the file's scenes are readable)
 
@@ -310,8 +353,12 @@ def unregister():
     bpy.types.VIEW3D_PT_overlay.remove(_overlay_popover)
     if _loaded in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(_loaded)
+    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
+        if _undone in handlers:
+            handlers.remove(_undone)
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
     _cache.clear()
     _tried.clear()
+    _legacy.clear()

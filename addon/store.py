@@ -243,6 +243,17 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
         name="Baked Strokes", options={'HIDDEN'},
         description="The fingerprint of the strokes the motion was last baked from (watch.py: a live motion whose "
                     "strokes no longer match is baked again)")
+    baked: bpy.props.StringProperty(
+        name="Bake", options={'HIDDEN'},
+        description="A token new with each bake of the motion (mark_baked): undo brings back the one its keys go "
+                    "with, and the overlay draws the bake that token names")
+    baked_frames: bpy.props.IntVectorProperty(
+        name="Baked Frames", size=2, options={'HIDDEN'},
+        description="The frames of the motion's last bake (first, last), shown in the panel beside the scene's")
+    fit_scene: bpy.props.BoolProperty(
+        name="Fit Scene", options={'HIDDEN'},
+        description="Quick Start's motion: the scene's playback range follows its bakes while it is the scene's only "
+                    "motion and the range is the one its last bake set (operations.scene_follows)")
 
 
 class SPACETIME_SKETCH_Store(bpy.types.PropertyGroup):
@@ -470,6 +481,16 @@ def write(arm, motion, index=None):
         _write_layer(lay, layer)
     m.active_layer = min(m.active_layer, max(0, len(m.layers) - 1))
     return index
+
+
+def mark_baked(arm, name, frames):
+    """Gives stored motion `name` of `arm` a new bake token and its frames (every bake: its keys
+    were just written over `frames`, (first, last)). Returns the token."""
+    import uuid
+    token = uuid.uuid4().hex
+    item = arm.spacetime_sketch.motions[name]
+    item.baked, item.baked_frames = token, frames
+    return token
 
 
 def remove(arm, name):

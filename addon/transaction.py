@@ -6,7 +6,7 @@ modes, and its stored motions; the snapshot holds each of them, in bulk."""
 
 import bpy
 
-from . import compat, overlay, store
+from . import compat, store
 from . import motion as M
 
 
@@ -26,6 +26,7 @@ class Snapshot:
             "rotation_mode": {p.name: p.rotation_mode for p in arm.pose.bones},
             "motions": [M.as_stored(m) for m in store.read(arm)],
             "active_motion": arm.spacetime_sketch.active_motion,
+            "stamps": {m.name: (m.live_strokes, m.baked) for m in arm.spacetime_sketch.motions},
         }
 
     def restore(self):
@@ -60,5 +61,7 @@ class Snapshot:
             for index, motion in enumerate(kept["motions"]):
                 store.write(arm, motion, index=index)
             arm.spacetime_sketch.active_motion = kept["active_motion"]
-            overlay.forget(arm.name)
+            for name, (strokes, baked) in kept["stamps"].items():  # (the overlay draws the bake these keys are)
+                item = arm.spacetime_sketch.motions[name]
+                item.live_strokes, item.baked = strokes, baked
 

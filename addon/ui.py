@@ -184,17 +184,43 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         row.scale_y = 1.4
         row.operator("spacetime_sketch.bake", icon='ARMATURE_DATA', text="Bake")
         row.operator("spacetime_sketch.bake_all", text="Bake All")
+        if motion.baked:  # (the motion's frames as last baked, beside the scene's playback range)
+            first, last = motion.baked_frames
+            scene = context.scene
+            layout.label(text=f"Frames {first}-{last} (scene {scene.frame_start}-{scene.frame_end})", icon='TIME')
         layout.prop(motion, "live", icon='REC' if motion.live else 'PAUSE')
         layout.prop(s, "show_line", icon='OVERLAY')
         if context.mode == 'EDIT_GREASE_PENCIL':  # (the selected points of a stroke re-timed: speed_ops.py)
             row = layout.row(align=True)
             row.operator("spacetime_sketch.set_speed")
             row.operator("spacetime_sketch.even_speed")
+        _draw_framing(layout, context, arm, motion)
         if motion.live and motion.live_error:
             box = layout.box()
             box.label(text="Live kept the last keys:", icon='ERROR')
             for line in _wrapped(motion.live_error, 48):
                 box.label(text=line)
+
+
+def _draw_framing(layout, context, arm, motion):
+    """A box with Frame Body when the body line is too small to draw on through the motion's camera,
+    or leaves its frame (framing.py)."""
+    from . import framing
+    from .errors import BakeError
+    cam = motion.camera or context.scene.camera
+    if cam is None or cam.type != 'CAMERA':
+        return
+    try:
+        span, inside = framing.in_frame(context.scene, cam, framing.line_points_ws(arm, motion.from_bone,
+                                                                                   motion.to_bone))
+    except (BakeError, KeyError):
+        return
+    if inside and span >= framing.SMALL:
+        return
+    box = layout.box()
+    box.label(text=f"The body spans {span:.0%} of the camera's frame" if inside
+              else "The body is not all in the camera's frame", icon='ERROR')
+    box.operator("spacetime_sketch.frame_body", icon='VIEW_CAMERA')
 
 
 def _wrapped(text, width):
@@ -271,7 +297,8 @@ class SPACETIME_SKETCH_PT_layers(_MotionPanel, bpy.types.Panel):
             col.prop(layer, "sec_wins")
             return
         if not len(layer.keys):
-            col.label(text="No keys yet: draw one, then Bake", icon='INFO')
+            col.label(text="No keys yet: draw one (Live bakes it)" if motion.live else "No keys yet: draw one, then Bake",
+                      icon='INFO')
             return
         layout.template_list("SPACETIME_SKETCH_UL_keys", "", layer, "keys", layer, "active_key", rows=2)
         if 0 <= layer.active_key < len(layer.keys):

@@ -136,3 +136,40 @@ def test_each_loop_is_marked_where_the_line_enters_and_leaves_it():
         # Entered and left in order, within the roll of that loop (a roll's part is its loop and the
         # turn the body makes around it).
         assert first - 1.0 <= enter < leave <= last + 1.0, (enter, leave, first, last)
+
+
+def test_after_undo_or_redo_the_overlay_draws_the_bake_the_motion_holds():
+    """(issue 20, point 2: undo and redo bring back the token of the bake the motion's keys are, as
+    they do here by hand; the overlay draws that bake, and nothing for a motion with no bake)"""
+    scene, cam, arm, summary = S.build()
+    item = arm.spacetime_sketch.motions[S.MOTION]
+    first_token, first = item.baked, overlay.shown("Rig", S.MOTION)
+    assert first_token and first is not None
+    bpy.data.objects["Stroke"].location.z += 2.0  # (the stroke moved up: a bake of its own)
+    bpy.context.view_layer.update()
+    U.addon("operations").rebake(bpy.context, arm, S.MOTION)
+    second_token, second = item.baked, overlay.shown("Rig", S.MOTION)
+    assert second_token != first_token and second is not first
+    assert second.centre_ws[:, 2].mean() > first.centre_ws[:, 2].mean() + 1.0  # (the path drawn is the new one)
+    item.baked = first_token  # (Ctrl+Z)
+    assert overlay.shown("Rig", S.MOTION) is first
+    item.baked = second_token  # (redo)
+    assert overlay.shown("Rig", S.MOTION) is second
+    item.baked = ""  # (undone back to before the first bake: no keys, nothing drawn)
+    assert overlay.shown("Rig", S.MOTION) is None and overlay.fill() == []
+    # A bake the overlay kept nothing of (another session's token) is solved once for it.
+    item.baked = "another session's bake"
+    assert overlay.shown("Rig", S.MOTION) is None
+    assert overlay.fill() == [("Rig", S.MOTION)]
+    np.testing.assert_allclose(overlay.shown("Rig", S.MOTION).line_ws, second.line_ws, atol=1e-9)
+
+
+def test_a_bake_all_cancelled_puts_back_the_tokens_its_keys_go_with():
+    scene, cam, arm, summary = S.build()
+    item = arm.spacetime_sketch.motions[S.MOTION]
+    before, shown = (item.live_strokes, item.baked), overlay.shown("Rig", S.MOTION)
+    snapshot = U.addon("transaction").Snapshot([arm])
+    U.addon("operations").rebake(bpy.context, arm, S.MOTION)
+    assert item.baked != before[1]
+    snapshot.restore()
+    assert (item.live_strokes, item.baked) == before and overlay.shown("Rig", S.MOTION) is shown
