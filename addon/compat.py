@@ -509,3 +509,31 @@ def point_shaders():
         return gpu.shader.from_builtin('POINT_FLAT_COLOR'), gpu.shader.from_builtin('POINT_UNIFORM_COLOR')
     except ValueError:
         return gpu.shader.from_builtin('FLAT_COLOR'), gpu.shader.from_builtin('UNIFORM_COLOR')
+
+
+# --- Bones: shown, selected, Rigify's part ----------------------------------------------------------
+
+def _bone_state(pose_bone):
+    """Where a pose bone's selection and hiding live: the pose bone in 5.0+, its Bone before."""
+    return pose_bone if hasattr(pose_bone, "hide") else pose_bone.bone
+
+
+def bone_shown(pose_bone):
+    """Whether pose mode shows the bone: not hidden, and in no bone collection or in one that is
+    visible (with its parents)."""
+    if _bone_state(pose_bone).hide:
+        return False
+    collections = pose_bone.bone.collections
+    return not len(collections) or any(c.is_visible and c.is_visible_ancestors for c in collections)
+
+
+def rigify_type(pose_bone):
+    """The Rigify rig type a pose bone carries ("" for none): Rigify's property while Rigify is
+    enabled, else the value stored with the bone (5.0+ keeps add-on properties apart from custom
+    properties)."""
+    value = getattr(pose_bone, "rigify_type", None)
+    if value is None:
+        system = getattr(pose_bone, "bl_system_properties_get", None)
+        stored = system() if system is not None else pose_bone
+        value = stored.get("rigify_type", "") if stored is not None else ""
+    return value if isinstance(value, str) else ""

@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Quick Start (issue 14, point 2): from a rig to a first motion without filling a form.
 
-One operator takes the body line (the two selected bones, else the longest chain down from the
-active bone, else from the rig's root), the camera (the scene's, else one made from the current
+One operator takes the body line (body_line.py: the two selected bones, else the longest chain down
+from the one selected, else the rig's spine, else its longest chain of shown bones), the camera (the scene's, else one made from the current
 view, and said so), makes a Grease Pencil object with one layer per role, stores a Live motion whose
 base is the Path layer, looks through the camera with Grease Pencil drawing facing it, and switches
 to draw mode on the Path layer: the first stroke drawn there is baked as the motion (live.py).
@@ -13,7 +13,6 @@ from mathutils import Matrix
 
 from . import compat, store
 from . import motion as M
-from .chain import longest_chain
 from .errors import BakeError
 
 # The Grease Pencil layers by role. The base is read from Path (a space-time curve) or Keys (key
@@ -22,19 +21,41 @@ ROLES = ("Path", "Keys", "Over-sketch", "Wave", "Secondary")
 BASE_ROLES = {"Path": "curve", "Keys": "keys"}
 
 
+def bone_facts(arm):
+    """{bone name: body_line.Bone} of armature object `arm`: what Quick Start's pick reads."""
+    from .body_line import Bone
+    return {pb.name: Bone(parent=pb.parent.name if pb.parent is not None else None, length=pb.bone.length,
+                          shown=compat.bone_shown(pb), connected=pb.bone.use_connect, rigify_type=compat.rigify_type(pb))
+            for pb in arm.pose.bones}
+
+
+def _drivable_spine(arm):
+    """body_line.pick's `drivable` on armature object `arm`: the spine named by its controls (the
+    first and last segments' carriers) when the bake solves it as a spine (spine.py); by its deform
+    bones when it has the structure but the rig as it stands is refused (the bake then says why);
+    None when it is no spine the bake can drive with a space-time curve."""
+    def drivable(first, last):
+        from . import spine
+        try:
+            line = spine.resolve(arm, first, last)
+        except BakeError:
+            return first, last
+        if line is None:
+            return None
+        return line.segment_controls[0], line.segment_controls[-1]
+    return drivable
+
+
 def body_line(arm, selected=(), active=None):
-    """(From, To) of Quick Start's body line on armature object `arm`: two selected bones give the
-    line between them; otherwise the longest chain down from the active bone (one selected bone
-    counts as the active one), else from the rig's root."""
-    from .selection import line_between
-    parents = {b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}
-    if len(selected) == 2:
-        return line_between(selected[0], selected[1], active)
-    start = active.name if active is not None else (selected[0].name if len(selected) == 1 else None)
-    if len(selected) > 2:
-        raise BakeError(f"select two bones for the body line's ends, or one to start the longest chain from "
-                        f"({len(selected)} are selected)")
-    return longest_chain(parents, start)
+    """Quick Start's body line on armature object `arm` (a body_line.Pick): two selected bones give
+    the line between them, one the longest chain down from it; otherwise the rig's spine (a Rigify
+    metarig's from the tail's tip to the head, a generated rig's torso spine), else the longest chain
+    by length among the shown bones. `selected`: pose bones (or names); `active`: the active pose bone
+    (counted only when selected)."""
+    from .body_line import pick
+    names = [getattr(b, "name", b) for b in selected]
+    active_name = getattr(active, "name", active) if active is not None else None
+    return pick(bone_facts(arm), names, active_name, drivable=_drivable_spine(arm))
 
 
 def camera_from_view(context, region_3d, name="Sketch Camera"):
@@ -87,8 +108,9 @@ def quick_start(context, arm, selected=(), active=None, region_3d=None):
     if arm is None or arm.type != 'ARMATURE':
         raise BakeError("select an armature first (Quick Start animates the active armature)")
     store.read(arm)  # the motions already there must be readable before one is added
-    first, last = body_line(arm, selected, active)
-    done = [f"body line {first} to {last}" if first != last else f"body line {first} (one bone)"]
+    line = body_line(arm, selected, active)
+    first, last = line.first, line.last
+    done = [line.phrase()]
     scene = context.scene
     cam = scene.camera
     if cam is None:
@@ -110,14 +132,16 @@ def quick_start(context, arm, selected=(), active=None, region_3d=None):
                           settings=settings, start=scene.frame_current)
     index = store.write(arm, M.as_stored(motion))
     arm.spacetime_sketch.active_motion = index
-    arm.spacetime_sketch.motions[name].live = True
+    item = arm.spacetime_sketch.motions[name]
+    item.live = True
+    item.fit_scene = True  # (it plays as drawn: the scene's range follows it, operations.scene_follows)
     scene.spacetime_sketch.armature = arm
     return name, gp, done
 
 
 class SPACETIME_SKETCH_OT_quick_start(bpy.types.Operator):
-    """A first motion without filling a form: the selected bones (or the longest chain from the active bone), the \
-scene's camera (or one made from the view), a Grease Pencil object with a layer per role, Live on, and draw mode \
+    """A first motion without filling a form: the two selected bones (or the longest chain from the selected one; \
+with none, the rig's spine or its longest chain), the scene's camera (or one made from the view), a Grease Pencil object with a layer per role, Live on, and draw mode \
 on its Path layer: draw the motion"""
 
     bl_idname = "spacetime_sketch.quick_start"
@@ -133,7 +157,9 @@ on its Path layer: draw the motion"""
         from .ops import _view3d, draw_mode_on, look_through
         arm = context.active_object if context.active_object is not None \
             and context.active_object.type == 'ARMATURE' else context.scene.spacetime_sketch.armature
-        selected = [b for b in (getattr(context, "selected_pose_bones", None) or []) if b.id_data == arm]
+        # (a hidden or unselected active bone is no choice: body_line counts it only when selected)
+        selected = [b for b in (getattr(context, "selected_pose_bones", None) or [])
+                    if b.id_data == arm and compat.bone_shown(b)]
         active = getattr(context, "active_pose_bone", None) if context.mode == 'POSE' else None
         if active is not None and active.id_data != arm:
             active = None

@@ -103,15 +103,30 @@ def test_drawing_on_the_keys_layer_makes_key_lines_the_base():
 
 def test_the_body_line_from_the_selection():
     scene, arm = scene_with_rig()
+
+    def line():
+        pick = quick.body_line(arm, bpy.context.selected_pose_bones or [], bpy.context.active_pose_bone)
+        return pick.first, pick.last
+
+    def pose_select(arm, names, active=None):  # (4.3 selects the bone made active: unselected again)
+        U.pose_mode_with(arm, names, active)
+        for pb in arm.pose.bones:
+            (pb if hasattr(pb, "select") else pb.bone).select = pb.name in names
+        assert {b.name for b in bpy.context.selected_pose_bones or []} == set(names)
     pose_select(arm, {"b1", "b3"}, active="b1")
-    assert quick.body_line(arm, bpy.context.selected_pose_bones, bpy.context.active_pose_bone) == ("b1", "b3")
+    assert line() == ("b1", "b3")
     pose_select(arm, {"b1"}, active="b1")  # one bone: the longest chain down from it
-    assert quick.body_line(arm, bpy.context.selected_pose_bones, bpy.context.active_pose_bone) == ("b1", "b3")
+    assert line() == ("b1", "b3")
+    pose_select(arm, {"side"}, active="b1")  # (the one selected, not the active one)
+    assert line() == ("side", "side")
+    # An unselected active bone is no choice: the longest chain by length from the root.
     pose_select(arm, set(), active="side")
-    assert quick.body_line(arm, bpy.context.selected_pose_bones, bpy.context.active_pose_bone) == ("side", "side")
+    assert line() == ("b0", "b3")
     pose_select(arm, {"b0", "b1", "b2"}, active="b0")
     with pytest.raises(BakeError, match=r"select two bones .*\(3 are selected\)"):
-        quick.body_line(arm, bpy.context.selected_pose_bones, bpy.context.active_pose_bone)
+        line()
+    pose_select(arm, {"b0", "b1", "b2", "b3", "side"}, active="side")  # every bone: no choice either
+    assert line() == ("b0", "b3")
 
 
 def test_without_a_camera_or_a_view_nothing_is_made():
