@@ -13,7 +13,20 @@ taken from the user preferences (ED_keyframes_add, called by rna_FKeyframe_point
 4.3 to 5.2): zeroed memory (handles at (0, 0), easing AUTO, type KEYFRAME, back/amplitude/period
 0), the key and its handles selected, interpolation BEZIER, both handle types AUTO_CLAMPED. So the
 F-curve's keys are cleared and added again, never overwritten in place: nothing of a replaced key
-survives.
+survives (an interpolation, handle type, handle, key type, easing or selection the user edited), and
+a re-bake's keys are a fresh bake's, property for property.
+
+A re-bake over keys on the same frames (what Live does after every stroke) is no exception: clearing
+and adding the keys again is the cheapest way to leave them exactly as fresh ones. Measured per
+F-curve of 250 keys (4.3 / 5.2): keyframe_points.clear + add 1.3 / 1.7 us, less than any one
+property read or written in bulk: foreach_get or foreach_set of co, a handle or a selection flag
+(arrays and bit flags go item by item) 4-5.5 / 8-10 us each, of a byte or float property 1-1.6 us.
+So an in-place rewrite of every property a fresh key has costs 5x the clear, add and two writes (43
+/ 69 us against 8 / 13 us), and reading the properties to write only those that differ costs as much
+as writing them. What a re-bake saves instead is reading the old keys: when FCurve.range() (the
+first and last keys' frames, one call, 0.2-0.3 us) lies inside the range written, every key is
+replaced and nothing is read (Blender keeps keys in frame order: every edit sorts them). Only an
+F-curve with keys beyond the range has its keys' frames read, and its kept keys all of theirs.
 
 fc.update() (sort, recalculate handles) is not called on the fast path: the keys are written in
 order, LINEAR keys are evaluated without their handles (as Blender's own bake,
@@ -93,10 +106,13 @@ def _write(fc, new):
     n_old = len(points)
     old = None
     if n_old:
-        old_frames = _get(points, "co", n_old, 2, np.float32)[:, 0]
-        keep = (old_frames < co[0, 0] - 0.5) | (old_frames > co[-1, 0] + 0.5)
-        if keep.any():
-            old = {prop: data[keep] for prop, data in _read_keys(fc).items()}
+        lo, hi = co[0, 0] - 0.5, co[-1, 0] + 0.5
+        first, last = fc.range()  # (the first and last keys' frames: every key between them)
+        if first < lo or last > hi:  # some key may be kept: the frames read
+            old_frames = _get(points, "co", n_old, 2, np.float32)[:, 0]
+            keep = (old_frames < lo) | (old_frames > hi)
+            if keep.any():
+                old = {prop: data[keep] for prop, data in _read_keys(fc).items()}
         points.clear()
     if old is None:  # fast path: fresh keys, only the properties that differ from the defaults
         points.add(n_new)

@@ -26,7 +26,10 @@ Methods (every run starts from the same state: no action on the armature):
                operations.add_key; then timed: its re-bake (the five strokes and their camera
                matrices read, the keys found on their keyframes, the stack solved, keys written).
   live         a Live motion's re-bake as a finished stroke triggers it (Live Re-bake on the base's layer,
-               the keys in place, the overlay's data made), against the 16 ms budget.
+               the keys in place, the overlay's data made), against the 10 ms goal; its time by phase.
+  paired       the ratios, from one process, interleaved (child_paired): among them a dense re-bake over
+               its own keys (the frames the same) against the floor of such a re-bake: the same
+               F-curves' keys rewritten in place with foreach_set("co") alone.
   splineik     what a user would do instead: a curve from the same stroke points, a short curve
                that travels along it (Curve modifier, its location animated), Spline IK on the tip
                bone (chain_count=B), then bpy.ops.nla.bake(visual_keying=True, bake_types={'POSE'}).
@@ -289,6 +292,36 @@ def floor_run(args, arm, variant):
     return run
 
 
+def floor_in_place_run(args, arm, exact=False):
+    """The floor of a re-bake over keys on the same frames, as a function: the bake's F-curves found
+    in the armature's action (they hold F keys each), each rewritten in place with foreach_set("co")
+    alone, what Blender needs at least to change the values. exact: cleared, added and written with
+    co and interpolation LINEAR instead (the cheapest write that leaves every key as a fresh one's,
+    keys.py: what the re-bake does)."""
+    compat = U.addon("compat")
+    frames = np.arange(1, args.frames + 1, dtype=np.float32)
+    channels = bake_channels(args.bones)
+    rng = np.random.default_rng(2)
+    co = [np.column_stack([frames, rng.random(len(frames))]).astype(np.float32).ravel() for _ in channels]
+    linear = np.full(len(frames), bpy.types.Keyframe.bl_rna.properties["interpolation"]
+                     .enum_items["LINEAR"].value, np.uint8)
+
+    def run():
+        anim = arm.animation_data
+        ch = compat.Channels(anim.action, anim.action_slot if compat.SLOTTED else None)
+        for (path, index, group), values in zip(channels, co):
+            points = ch.ensure(path, index, group).keyframe_points
+            assert len(points) == len(frames)
+            if exact:
+                points.clear()
+                points.add(len(frames))
+            points.foreach_set("co", values)
+            if exact:
+                points.foreach_set("interpolation", linear)
+
+    return run
+
+
 def key_writing_anatomy(arm, channels, frames, repeats):
     """What each call of a dense write costs, summed over all F-curves (best of `repeats`)."""
     compat = U.addon("compat")
@@ -297,6 +330,19 @@ def key_writing_anatomy(arm, channels, frames, repeats):
     linear32 = linear.astype(np.int32)
     co32 = np.column_stack([frames, frames * 0.5]).astype(np.float32).ravel()
     co64 = co32.astype(np.float64)
+    selected = np.ones(len(frames), bool)
+    zeros = np.zeros(2 * len(frames), np.float32)
+
+    def every_property(p):  # (what an in-place rewrite as exact as clear + add would write)
+        p.foreach_set("co", co32)
+        p.foreach_set("handle_left", zeros)
+        p.foreach_set("handle_right", zeros)
+        for prop in ("interpolation", "handle_left_type", "handle_right_type", "easing", "type"):
+            p.foreach_set(prop, linear)
+        for prop in ("back", "amplitude", "period"):
+            p.foreach_set(prop, zeros[:len(frames)])
+        for prop in ("select_control_point", "select_left_handle", "select_right_handle"):
+            p.foreach_set(prop, selected)
     steps = {
         "fcurves.new + group": None,
         "keyframe_points.add": lambda p, fc: p.add(len(frames)),
@@ -306,6 +352,15 @@ def key_writing_anatomy(arm, channels, frames, repeats):
         "foreach_set interpolation (int32: item by item)": lambda p, fc: p.foreach_set("interpolation", linear32),
         "foreach_set handle_left": lambda p, fc: p.foreach_set("handle_left", co32),
         "foreach_set handle_left_type (uint8)": lambda p, fc: p.foreach_set("handle_left_type", linear),
+        "foreach_get co (float32)": lambda p, fc: p.foreach_get("co", co32),
+        "foreach_get interpolation (uint8)": lambda p, fc: p.foreach_get("interpolation", linear),
+        "foreach_set back (float32)": lambda p, fc: p.foreach_set("back", frames),
+        "foreach_set select_control_point (bool)": lambda p, fc: p.foreach_set("select_control_point", selected),
+        "FCurve.range()": lambda p, fc: fc.range(),
+        "in place, every property a fresh key has": lambda p, fc: every_property(p),
+        "clear + add + co + interpolation (keys.py)": lambda p, fc: (p.clear(), p.add(len(frames)),
+                                                                     p.foreach_set("co", co32),
+                                                                     p.foreach_set("interpolation", linear)),
         "fc.update()": lambda p, fc: fc.update(),
         "keyframe_points.clear": lambda p, fc: p.clear(),
     }
@@ -366,7 +421,7 @@ def child_bake(args, kind="dense"):
 
 def child_live(args):
     """A Live motion re-baked the way a finished stroke re-bakes it (issue 14 point 7: at most 16 ms
-    for 32 bones and 250 frames): Live Re-bake, the Draw (Live) macro's second step, on the base's
+    for 32 bones and 250 frames; issue 20 point 9: 10 ms): Live Re-bake, the Draw (Live) macro's second step, on the base's
     layer, the keys already there (what an animator's next stroke replaces); the overlay's data for
     the motion made too (overlay.remember, part of every bake)."""
     scene, camera, arm, gp, _ = build_scene(args)
@@ -385,6 +440,7 @@ def child_live(args):
     # (the keys counted after each timed run, as measure() does, not in it)
     result = {"live": measure(run, lambda: None, args.repeats, lambda: count_keys(arm)),
               "live_operator": measure(run_operator, lambda: None, args.repeats, lambda: count_keys(arm))}
+    result["phases"] = phases(run, lambda: None, args.repeats)
     shown = overlay.shown(arm.name, "live")
     result["overlay_frames"] = len(shown.line_ws) if shown is not None else 0
     result.update(idle_playback(scene, args))
@@ -439,7 +495,8 @@ def idle_playback(scene, args):
 def phases(run, reset, repeats):
     """Best time of each phase of a bake, by wrapping the functions it calls (where they exist)."""
     import spacetime_sketch_native as native
-    compat, commit, gather, store = (U.addon(m) for m in ("compat", "commit", "gather", "store"))
+    compat, commit, gather, store, overlay, watch = (U.addon(m) for m in ("compat", "commit", "gather", "store",
+                                                                          "overlay", "watch"))
     operations, motion, rig_safety = (U.addon(m) for m in ("operations", "motion", "rig_safety"))
     targets = [("read the stored motions (store.read)", store, "read"),
                ("gather: the scene into arrays", operations, "gather"),
@@ -453,7 +510,10 @@ def phases(run, reset, repeats):
                ("wait for the rest of the solve", native.PendingBake, "result"),
                ("write the values (ChainKeys.write)", commit.ChainKeys, "write"),
                ("  of which LinearKeys.write", U.addon("keys").LinearKeys, "write"),
-               ("store the motion (store.write)", store, "write")]
+               ("store the motion (store.write)", store, "write"),
+               ("the fingerprint of its strokes (watch.stamp)", watch, "stamp"),
+               ("the overlay's data (overlay.remember)", overlay, "remember"),
+               ("the secondary lines' step (operations._bake_secondaries)", operations, "_bake_secondaries")]
     spent = {}
     originals = []
     for label, module, name in targets:
@@ -496,6 +556,9 @@ def child_paired(args):
     that the machine's load, which drifts on a shared machine, weighs on all of them alike. Best
     of the rounds. The bakes are re-bakes of stored motions (operations.rebake): the base alone
     (dense; sparse at two tolerances) and the base with five over-sketched keys (dense).
+    A re-bake over its own keys ("rebake_own", Live's case) runs on the dense bake's keys, beside its
+    floor on the same keys (floor_in_place_run: foreach_set("co") in place; "floor_exact": cleared,
+    added and written, as the re-bake does).
     The over-sketch ratio compares two bakes that differ by a few percent, less than the noise of
     a loaded machine at best of K: it is read from PAIR_ROUNDS x K more rounds of those two alone,
     one after the other ("pair_base", "pair_oversketch")."""
@@ -506,12 +569,18 @@ def child_paired(args):
     new_motion(args, scene, camera, arm, gp, "oversketch")
     add_oversketch(args, scene, camera, arm, gp, "oversketch")
     runs = {"floor": floor_run(args, arm, "floor"), "floor_linear": floor_run(args, arm, "floor_linear"),
-            "bake": lambda: rebake(arm, "dense"), "oversketch": lambda: rebake(arm, "oversketch"),
+            "bake": lambda: rebake(arm, "dense"),
+            # (these three on the keys the dense bake just wrote: the same F-curves, the same frames)
+            "rebake_own": lambda: rebake(arm, "dense"), "floor_in_place": floor_in_place_run(args, arm),
+            "floor_exact": floor_in_place_run(args, arm, exact=True),
+            "oversketch": lambda: rebake(arm, "oversketch"),
             "sparse": lambda: rebake(arm, "sparse"), "sparse_default": lambda: rebake(arm, "sparse_default")}
+    on_keys = ("rebake_own", "floor_in_place", "floor_exact")
     times = {name: [] for name in runs}
     for _ in range(args.repeats):
         for name, run in runs.items():
-            clear_action(arm)
+            if name not in on_keys:
+                clear_action(arm)
             start = time.perf_counter()
             run()
             times[name].append(time.perf_counter() - start)
@@ -638,11 +707,21 @@ def mb(x):
     return f"{x:7.1f}"
 
 
+def loadavg():
+    """The machine's load average (1, 5, 15 minutes), as /proc/loadavg says: absolute times on a
+    shared machine are read beside it."""
+    try:
+        with open("/proc/loadavg") as f:
+            return " ".join(f.read().split()[:3])
+    except OSError:
+        return "unknown"
+
+
 def report(args, results):
     floor = results["floor"]["floor"]
     print(f"\n{bpy.app.version_string}: {args.bones}-bone chain, {args.frames} frames, "
           f"{args.points}-point stroke, {args.camera} camera; best of {args.repeats}, each method in its own "
-          "Blender process")
+          f"Blender process; load average {results['load_before']} before, {loadavg()} after")
     print(f"{'method':46s} {'seconds':>9s} {'median':>8s} {'keys':>7s} {'us/key':>7s} {'x floor':>8s} "
           f"{'py peak MB':>10s} {'maxRSS +MB':>10s}")
 
@@ -669,6 +748,9 @@ def report(args, results):
           "the figures the goals are read from; the bakes are re-bakes of stored motions):")
     for name, label in (("floor", "(a) floor: add + foreach_set co"), ("floor_linear", "    floor + interpolation LINEAR"),
                         ("bake", "bake, dense (the base alone)"),
+                        ("rebake_own", "re-bake, dense, over its own keys"),
+                        ("floor_in_place", "(c) floor in place: foreach_set co alone"),
+                        ("floor_exact", "    clear + add + co + interpolation"),
                         ("oversketch", f"bake, dense, base + {OVERSKETCH_KEYS} over-sketched keys"),
                         ("sparse", f"bake, sparse (tolerance {SPARSE_TOLERANCE:g})"),
                         ("sparse_default", f"bake, sparse (default tolerance {default_tolerance:g})")):
@@ -678,6 +760,11 @@ def report(args, results):
           f"(interleaved); sparse / dense: {paired['sparse']['seconds'] / paired['bake']['seconds']:.2f}x at tolerance "
           f"{SPARSE_TOLERANCE:g}, {paired['sparse_default']['seconds'] / paired['bake']['seconds']:.2f}x at the "
           f"default {default_tolerance:g} (faster when below 1)")
+    own, in_place, exact = paired["rebake_own"], paired["floor_in_place"], paired["floor_exact"]
+    print(f"goal: a dense re-bake over its own keys (the same frames: Live's re-bake) at most 1.3x its floor (c), "
+          f"medians: {own['median'] / in_place['median']:.2f}x (best {own['seconds'] / in_place['seconds']:.2f}x); "
+          f"its keys' writing alone (clear + add + co + interpolation) {exact['median'] / in_place['median']:.2f}x (c); "
+          f"over no keys, against (a): {paired['bake']['median'] / paired['floor']['median']:.2f}x medians")
     pair_base, pair_over = paired["pair_base"], paired["pair_oversketch"]
     print(f"goal: re-baking with {OVERSKETCH_KEYS} over-sketched keys at most 1.3x the base alone: "
           f"{pair_over['seconds'] / pair_base['seconds']:.2f}x ({pair_base['seconds']:.4f} s and "
@@ -686,9 +773,9 @@ def report(args, results):
           f"in the rounds of all six: {paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x)")
     live, live_op = results["live"]["live"], results["live"]["live_operator"]
     print(f"goal: a Live re-bake ({args.bones} bones, {args.frames} frames: Live Re-bake's work, keys in place, the "
-          f"overlay's data made) within 16 ms: {1e3 * live['seconds']:.1f} ms (median {1e3 * live['median']:.1f} ms, "
-          f"{live['seconds'] / 0.016:.2f}x the budget); called as an operator of its own, with its undo step: "
-          f"{1e3 * live_op['seconds']:.1f} ms")
+          f"overlay's data made) within 10 ms: median {1e3 * live['median']:.1f} ms (best {1e3 * live['seconds']:.1f} "
+          f"ms, {live['median'] / 0.010:.2f}x the goal); called as an operator of its own, with its undo step: "
+          f"median {1e3 * live_op['median']:.1f} ms (best {1e3 * live_op['seconds']:.1f} ms)")
     idle = results["live"]
     print(f"goal: an idle scene with a live motion costs nothing per frame change: playing its {idle['idle_frames']} "
           f"frames took {1e3 * idle['idle_with']:.1f} ms with the add-on's {idle['idle_handlers']} app handlers, "
@@ -704,7 +791,7 @@ def report(args, results):
           f"the process's peak RSS over the timed runs (processes start at {results['bake']['bake']['maxrss_mb'] - results['bake']['bake']['maxrss_growth_mb']:.0f} MB)")
     print("\nwhere a re-bake's time goes (best run, seconds, share of the bake; the solve runs on another "
           "thread while the F-curves are made):")
-    base_phases, over_phases = bake["phases"], over["phases"]
+    base_phases, over_phases, live_phases = bake["phases"], over["phases"], results["live"]["phases"]
     print(f"  {'':60s} {'base alone':>17s} {f'+ {OVERSKETCH_KEYS} keys':>17s}")
     for label in over_phases:
         if label == "total":
@@ -715,6 +802,10 @@ def report(args, results):
             cells.append(f"{seconds:9.4f} {100 * seconds / ph['total']:5.1f}%")
         print(f"  {label:60s} {cells[0]:>17s} {cells[1]:>17s}")
     print(f"  {'total':60s} {base_phases['total']:9.4f}{'':8s} {over_phases['total']:9.4f}")
+    print("\nwhere a Live re-bake's time goes (best run, seconds; the keys already on the same frames):")
+    for label, seconds in live_phases.items():
+        if seconds or label == "total":
+            print(f"  {label:60s} {seconds:9.4f} {100 * seconds / live_phases['total']:5.1f}%")
     print("\nkey writing, call by call, summed over the bake's F-curves (best of the repeats, seconds):")
     for label, seconds in results["floor"]["anatomy"].items():
         print(f"  {label:40s} {seconds:9.4f}")
@@ -768,7 +859,7 @@ def main():
         return
     argv = [f"--repeats={args.repeats}", f"--frames={args.frames}", f"--bones={args.bones}",
             f"--points={args.points}", f"--camera={args.camera}"]
-    results = {"floor": {}}
+    results = {"floor": {}, "load_before": loadavg()}
     for method in ("floor", "floor_linear", "floor_splineik", "anatomy"):
         results["floor"].update(run_child(method, argv))
     for method in ("bake", "sparse", "oversketch", "splineik", "paired", "live"):
