@@ -93,6 +93,20 @@ def _check(frames, values, name):
         raise ValueError(f"{name}: frames must increase")
 
 
+def _bounds(co):
+    """[first - 0.5, last + 0.5] of keys co (K x 2, float32, in frame order): the range whose old keys
+    a write of them replaces, in float32 (the keys' own type) as Python floats."""
+    half = np.float32(0.5)
+    return float(np.float32(co[0, 0]) - half), float(np.float32(co[-1, 0]) + half)
+
+
+def _all_replaced(fc, lo, hi):
+    """Whether every key of fc (it has some) lies in [lo, hi], read from its first and last keys'
+    frames alone (FCurve.range(), one call: the keys are in frame order, between them)."""
+    first, last = fc.range()
+    return not (first < lo or last > hi)
+
+
 def _write(fc, new):
     """Replaces fc's keys in [first - 0.5, last + 0.5] of new["co"] by the new keys.
 
@@ -106,9 +120,8 @@ def _write(fc, new):
     n_old = len(points)
     old = None
     if n_old:
-        lo, hi = co[0, 0] - 0.5, co[-1, 0] + 0.5
-        first, last = fc.range()  # (the first and last keys' frames: every key between them)
-        if first < lo or last > hi:  # some key may be kept: the frames read
+        lo, hi = _bounds(co)
+        if not _all_replaced(fc, lo, hi):  # some key may be kept: the frames read
             old_frames = _get(points, "co", n_old, 2, np.float32)[:, 0]
             keep = (old_frames < lo) | (old_frames > hi)
             if keep.any():
@@ -200,11 +213,19 @@ class LinearKeys:
         co = np.empty((len(self._fcurves), len(self._frames), 2), np.float32)
         co[:, :, 0] = self._frames
         co[:, :, 1] = values
+        lo, hi = _bounds(co[0]) if len(co) else (0.0, 0.0)
+        count = len(self._frames)
         for fc, pairs, points in zip(self._fcurves, co, self._ready):
-            if points is not None:
-                points.foreach_set("co", pairs.ravel())
-            else:
-                _write(fc, {"co": pairs, "interpolation": self._linear})
+            if points is None:  # (keys there: _write's, the frames' bounds and the fast path inline)
+                points = fc.keyframe_points
+                if len(points):
+                    if not _all_replaced(fc, lo, hi):
+                        _write(fc, {"co": pairs, "interpolation": self._linear})
+                        continue
+                    points.clear()
+                points.add(count)
+                points.foreach_set("interpolation", self._linear)
+            points.foreach_set("co", pairs.ravel())
 
 
 def _bezier_arrays(fcurves, frames, values, handle_left, handle_right):
