@@ -8,8 +8,6 @@ motion removed: nothing; Ctrl+Z: B's again. Every wait is on Blender's state (th
 token, the strokes held, a redraw of the 3D view drawn after it), with a time bound only as a
 failure."""
 
-import time
-
 import bpy
 import numpy as np
 
@@ -41,31 +39,6 @@ def build():
     return arm
 
 
-_draws = [0]
-
-
-def _counted():
-    _draws[0] += 1
-
-
-def until(predicate, what, timeout=60.0):
-    """A live() step: the event loop runs until predicate() holds (a failure after `timeout`)."""
-    end = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError(f"waited {timeout:g} s for {what}")
-        yield 0.05
-
-
-def drawn_after(what):
-    """A live() step: the 3D view redrawn twice after the state just reached (what the screenshot
-    shows is drawn from it)."""
-    _, area, _ = view3d()
-    seen = _draws[0]
-    area.tag_redraw()
-    yield from until(lambda: _draws[0] >= seen + 2 or area.tag_redraw(), f"the view redrawn ({what})")
-
-
 def token():
     item = bpy.data.objects["Rig"].spacetime_sketch.motions.get(MOTION)
     return None if item is None else item.baked
@@ -87,60 +60,55 @@ def _live():
     overlay = U.addon("overlay")
     yield from G.dismiss_splash()
     window, area, region = view3d()
-    handle = bpy.types.SpaceView3D.draw_handler_add(_counted, (), 'WINDOW', 'POST_PIXEL')
-    try:
-        with G.in_view():
-            build()
-            bpy.ops.ed.undo_push(message="a chain, nothing else")
-        assert G.press("quick_start") == {'FINISHED'}
-        yield from until(lambda: bpy.context.mode == 'PAINT_GREASE_PENCIL', "draw mode")
-        with G.in_view():  # (4.3 ships no brush: Quick Start made one; the draw tool)
-            bpy.ops.wm.tool_set_by_id(name="builtin.brush")
-        yield from drawn_after("looking through the camera")
-        height = window.height
-        scene = bpy.context.scene
-        paths = {}
-        for name, top in (("A", 4.0), ("B", -4.0)):
-            before = token()
-            yield from G.pen(G.on_screen(arc(top), region, height))
-            yield from until(lambda: token() not in (None, before), f"the Live bake of stroke {name}")
-            paths[name] = overlay.shown("Rig", MOTION).centre_ws.copy()
-            checks[f"range after {name}"] = (scene.frame_start, scene.frame_end)
-        checks["baked frames"] = tuple(bpy.data.objects["Rig"].spacetime_sketch.motions[MOTION].baked_frames)
-        # Points of each path, on screen (between the contacts' and the line's marks: every 5th tick).
-        checks["px"] = {name: [xy for xy in G.on_screen(path[5:-5:5], region, height) if xy is not None]
-                        for name, path in paths.items()}
+    with G.in_view():
+        build()
+        bpy.ops.ed.undo_push(message="a chain, nothing else")
+    assert G.press("quick_start") == {'FINISHED'}
+    yield from G.until(lambda: bpy.context.mode == 'PAINT_GREASE_PENCIL', "draw mode")
+    with G.in_view():  # (4.3 ships no brush: Quick Start made one; the draw tool)
+        bpy.ops.wm.tool_set_by_id(name="builtin.brush")
+    yield from G.redrawn()
+    height = window.height
+    paths = {}
+    for name, top in (("A", 4.0), ("B", -4.0)):
+        before = token()
+        yield from G.pen(G.on_screen(arc(top), region, height))
+        yield from G.until(lambda: token() not in (None, before), f"the Live bake of stroke {name}")
+        paths[name] = overlay.shown("Rig", MOTION).centre_ws.copy()
+        checks[f"range after {name}"] = (bpy.context.scene.frame_start, bpy.context.scene.frame_end)
+    checks["baked frames"] = tuple(bpy.data.objects["Rig"].spacetime_sketch.motions[MOTION].baked_frames)
+    # Points of each path, on screen (between the contacts' and the line's marks: every 5th tick).
+    checks["px"] = {name: [xy for xy in G.on_screen(path[5:-5:5], region, height) if xy is not None]
+                    for name, path in paths.items()}
 
-        def shot(label):
-            yield from drawn_after(label)
-            checks[label] = G.screenshot(f"overlay-undo-{label}")
-            checks[f"range {label}"] = (scene.frame_start, scene.frame_end)
+    def shot(label):
+        yield from G.redrawn()
+        checks[label] = G.screenshot(f"overlay-undo-{label}")
+        scene = bpy.context.scene  # (undo loads the data anew)
+        checks[f"range {label}"] = (scene.frame_start, scene.frame_end)
 
-        yield from shot("B")
-        tokens = {"B": token()}
-        steps = (("ctrl+z", "A", lambda: strokes() == 1), ("ctrl+z", "none", lambda: strokes() == 0),
-                 ("ctrl+shift+z", "A again", lambda: strokes() == 1), ("ctrl+shift+z", "B again", lambda: strokes() == 2))
-        for key, label, done in steps:
-            yield from G.park()
-            yield from G.xdotool("key", key)
-            yield from until(done, f"{key} ({label})")
-            yield from until(lambda: overlay.shown("Rig", MOTION) is not None or not token(), "the overlay's bake")
-            tokens[label] = token()
-            yield from shot(label)
-        with G.in_view():
-            bpy.ops.object.mode_set(mode='OBJECT')
-            bpy.context.view_layer.objects.active = bpy.data.objects["Rig"]
-        assert G.press("remove_motion") == {'FINISHED'}
-        yield from until(lambda: token() is None, "the motion removed")
-        yield from shot("removed")
+    yield from shot("B")
+    tokens = {"B": token()}
+    steps = (("ctrl+z", "A", 1), ("ctrl+z", "none", 0), ("ctrl+shift+z", "A again", 1), ("ctrl+shift+z", "B again", 2))
+    for key, label, count in steps:
         yield from G.park()
-        yield from G.xdotool("key", "ctrl+z")
-        yield from until(lambda: token() is not None, "the removal undone")
-        tokens["removal undone"] = token()
-        yield from shot("removal undone")
-        checks["tokens"] = tokens
-    finally:
-        bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
+        yield from G.undo(key)
+        assert strokes() == count, (label, strokes())
+        yield from G.until(lambda: overlay.shown("Rig", MOTION) is not None or not token(), "the overlay's bake")
+        tokens[label] = token()
+        yield from shot(label)
+    with G.in_view():
+        bpy.ops.object.mode_set(mode='OBJECT')
+        bpy.context.view_layer.objects.active = bpy.data.objects["Rig"]
+    assert G.press("remove_motion") == {'FINISHED'}
+    assert token() is None
+    yield from shot("removed")
+    yield from G.park()
+    yield from G.undo()
+    assert token() is not None
+    tokens["removal undone"] = token()
+    yield from shot("removal undone")
+    checks["tokens"] = tokens
 
 
 def live_checks():
