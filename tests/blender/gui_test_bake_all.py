@@ -50,37 +50,31 @@ def live():
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     with G.in_view():
         build()
         bpy.ops.ed.undo_push(message="four motions baked, their strokes redrawn")
     yield from G.park()
-    yield 1.0
+    yield from G.redrawn()
     before = keys_now()
     idle = G.screenshot("status-idle")
     # Bake All, then Esc while it runs.
     checks["started"] = G.press("bake_all")
-    for _ in range(300):  # (until a first motion is written: Esc then has something to take back)
-        yield 0.01
-        if differing(keys_now(), before):
-            break
+    # (until a first motion is written: Esc then has something to take back)
+    yield from G.until(lambda: differing(keys_now(), before) or not running(window, "bake_all"), "a first motion written")
+    yield from G.redrawn(1)  # (its status drawn; the bake's steps go on meanwhile)
     checks["running"] = G.screenshot("status-running")
     checks["written before esc"] = differing(keys_now(), before)
-    yield from G.xdotool("key", "Escape")
-    yield 1.0
+    yield from G.key("Escape", done=lambda: not running(window, "bake_all"), what="Bake All cancelled")
     checks["after esc"] = differing(keys_now(), before)
     checks["stored after esc"] = [m.frames for m in U.addon("store").read(bpy.data.objects["Rig"])]
     checks["idle"], checks["status rows"] = idle, window.height
     # Left to run: every motion baked; then one Ctrl+Z takes them all back.
     checks["started again"] = G.press("bake_all")
-    for _ in range(200):
-        yield 0.1
-        if not running(window, "bake_all"):
-            break
+    yield from G.until(lambda: not running(window, "bake_all"), "Bake All done", must=False)
     checks["after run"] = differing(keys_now(), before)
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    yield from G.undo()
     checks["after undo"] = differing(keys_now(), before)
     yield from _single_bake(window, checks)
 
@@ -94,16 +88,15 @@ def _single_bake(window, checks):
         U.addon("operations").set_settings(bpy.context, arm, "a", bake=False, frames=SINGLE)
         arm.spacetime_sketch.active_motion = 0
         bpy.ops.ed.undo_push(message="motion a made long")
-    yield 0.5
+    yield from G.redrawn()
     before = keys_now()
     stored = [m.frames for m in U.addon("store").read(arm)]
     idle = G.screenshot("status-idle-single")
     checks["single started"] = G.press("bake")
-    yield 0.3
+    yield from G.redrawn(1)  # (its status drawn; the bake's steps go on meanwhile)
     checks["single running"] = G.screenshot("status-running-single")
     checks["single running at esc"] = running(window, "bake")
-    yield from G.xdotool("key", "Escape")
-    yield 0.5
+    yield from G.key("Escape", done=lambda: not running(window, "bake"), what="the Bake cancelled", must=False)
     checks["single running after esc"] = running(window, "bake")
     checks["single after esc"] = differing(keys_now(), before)
     checks["single stored after esc"] = [m.frames for m in U.addon("store").read(arm)] == stored
@@ -111,20 +104,30 @@ def _single_bake(window, checks):
     # Left to run: motion a baked over its frames, in one undo step.
     started = time.perf_counter()
     checks["single started again"] = G.press("bake")
+    # Two looks at the status bar while it runs: its count must move on (the second one taken once
+    # the status bar differs from the first, or the last one before the bake ends).
     shots = []
-    for k in range(600):
-        yield 0.05
-        if not running(window, "bake"):
-            break
-        if k in (3, 15):  # (two looks at the status bar while it runs: its count must move on)
-            shots.append(G.screenshot(f"status-running-single-{k}"))
+    yield from G.redrawn(1)
+    if running(window, "bake"):
+        shots.append(G.screenshot("status-running-single-1"))
+        rows = slice(window.height - 24, window.height)
+        while running(window, "bake"):
+            yield from G.redrawn(1)
+            if not running(window, "bake"):
+                break
+            shot = G.screenshot("status-running-single-2")
+            if len(shots) == 1:
+                shots.append(shot)
+            shots[1] = shot
+            if (np.abs(shot[rows].astype(int) - shots[0][rows].astype(int)).max(axis=2) > 40).sum() > 20:
+                break
+    yield from G.until(lambda: not running(window, "bake"), "the Bake done", must=False)
     checks["single shots while running"] = shots
     checks["single seconds"] = time.perf_counter() - started
     stepped = keys_now()
     checks["single after run"] = differing(stepped, before)
     checks["single frames after run"] = max(float(v[:, 0].max()) for v in stepped.values())
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    yield from G.undo()
     checks["single after undo"] = differing(keys_now(), before)
     # The one-shot bake (exec) of the same motion: the same keys to the bit.
     with G.in_view():

@@ -172,7 +172,7 @@ def draw_stroke(points):
         bpy.ops.wm.tool_set_by_id(name="builtin.brush")  # the Draw tool (4.3 may start with another)
     brush = bpy.context.scene.tool_settings.gpencil_paint.brush
     LIVE["checks"].setdefault("brushes", []).append((brush.name if brush is not None else None, made))
-    yield 1.0
+    yield from G.redrawn()
     gp = bpy.context.active_object
     before = _stroke_count(gp)
     yield from G.pen(points)  # (the pointer into the view first: the tool's cursor takes it up)
@@ -183,7 +183,7 @@ def draw_stroke(points):
                              f"(1 expected; brush {LIVE['checks']['brushes'][-1]})")
     with in_view():
         bpy.ops.object.mode_set(mode='OBJECT')
-    yield 0.3
+    yield from G.redrawn()
 
 
 def _stroke_count(gp):
@@ -215,8 +215,8 @@ def camera_frame_box(region, space):
 
 def click_bake(drawn, bar, settle, baked):
     """A real click on the panel's Bake button, found on screen: the rows that change when the
-    panel is drawn without it. Waits until baked() says it baked (a loaded machine can be slow to
-    deliver the click); located and clicked again once if it did not within 10 s."""
+    panel is drawn without it. Waits until baked() says it baked; located and clicked again once if
+    it did not within 20 s (the click seen, but not on the button)."""
     for attempt in range(2):
         yield from settle()
         shown = crop(screenshot("bake-button-to-locate"), bar)
@@ -232,11 +232,8 @@ def click_bake(drawn, bar, settle, baked):
         height = bpy.context.window_manager.windows[0].height
         x, y = to_screen(bar, bar.width * 0.25, rows[0] + 10, height)
         yield from click(x, y)
-        for _ in range(100):
-            yield 0.1
-            if baked():
-                break
-        yield 0.3
+        yield from G.until(baked, "the bake", timeout=20.0, must=False)
+        yield from G.settled()
         yield from park()
         if baked():
             return
@@ -280,7 +277,6 @@ def open_more_settings(drawn, bar, settle):
         height = bpy.context.window_manager.windows[0].height
         x, y = to_screen(bar, bar.width // 2, (top + bottom) // 2, height)
         yield from click(x, y)
-        yield 0.5
         yield from park()
         yield from settle()
         screenshot("8-more-settings-open")
@@ -343,13 +339,8 @@ def _live(drawn, reports):
         for _ in range(2):
             drawn.reset()
             area.tag_redraw()
-            for _ in range(200):
-                if drawn.calls[PANEL]:
-                    break
-                yield 0.05
-            else:
-                raise AssertionError("the sidebar was not drawn again within 10 s")
-            yield 0.3
+            yield from G.until(lambda: drawn.calls[PANEL], "the sidebar drawn again")
+        yield from G.steady(bar)  # (its panels come to rest)
 
     gp = build()
     # 1. Front view, drawing on the front plane (as a newcomer would), a stroke drawn for real.
@@ -357,7 +348,7 @@ def _live(drawn, reports):
     ts.gpencil_sculpt.lock_axis, ts.gpencil_stroke_placement_view3d = 'AXIS_Y', 'ORIGIN'
     with in_view():
         bpy.ops.view3d.view_axis(type='FRONT')
-    yield 0.5
+    yield from G.redrawn()
     yield from draw_stroke(arc_on_screen(region, height))
     yield from park()
     yield from settle()
@@ -367,8 +358,8 @@ def _live(drawn, reports):
     checks["front"] = {"strokes": strokes, "points": points, "seen": list(drawn.seen[PANEL]),
                        "red": red_pixels(crop(shot, bar)), "errors": list(drawn.errors)}
     before_bake = status_bar(shot)
+    before_any_bake = before_bake
     # 2. Bake (the panel's button): it bakes, and warns in the status bar.
-    yield 0.5
     motions = bpy.data.objects["Rig"].spacetime_sketch.motions
     yield from click_bake(drawn, bar, settle, lambda: len(motions) > 0)
     checks["bake 1"] = len(motions)
@@ -421,7 +412,12 @@ def _live(drawn, reports):
     finally:
         bpy.context.scene.camera.data.lens = lens
     yield from settle()
-    yield 6.0  # the first bake's report faded
+
+    def faded():  # the first bake's report gone from the status bar (as it was before any bake, but its right end)
+        now = status_bar(screenshot("6-before-the-second-bake"))
+        width = now.shape[1] * 3 // 4
+        return now.shape == before_any_bake.shape and np.array_equal(now[:, :width], before_any_bake[:, :width])
+    yield from G.until(faded, "the first bake's report faded from the status bar", timeout=30.0, must=False)
     shot = screenshot("6-before-the-second-bake")
     before_bake = status_bar(shot)
     keys = len(reports)

@@ -6,6 +6,9 @@ re-bake back together (the keys are A's again, the stroke gone). A stroke the mo
 (shorter than the body) keeps the last keys and says why in the panel's Live message. With Live
 off, a stroke re-bakes nothing."""
 
+import json
+import os
+
 import bpy
 import numpy as np
 
@@ -88,7 +91,7 @@ def live():
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     with G.in_view():
         gp = build()
@@ -96,17 +99,17 @@ def _live():
         bpy.ops.ed.undo_push(message="motion baked along A, Live on")
     ts = bpy.context.scene.tool_settings
     ts.gpencil_sculpt.lock_axis, ts.gpencil_stroke_placement_view3d = 'AXIS_X', 'ORIGIN'
-    area.tag_redraw()
-    yield 1.0
+    yield from G.redrawn()
     with G.in_view():
         bpy.ops.view3d.view_all()
-    yield 0.5
+    yield from G.redrawn()
     pen_ready(gp)
-    yield 1.0
+    yield from G.redrawn()
     height = window.height
     checks["on A"] = body_yz(24)
     checks["strokes before"] = strokes(gp)
-    # B drawn at a pen's pace: fast, a pause with the pen held down at its middle, then slow.
+    # B drawn at a pen's pace: fast, a pause with the pen held down at its middle, then slow. (What
+    # the tests expect comes from the times Blender recorded, whatever survived of that pace.)
     rig = bpy.data.objects["Rig"]
     keys = U.all_keys(rig)
 
@@ -119,44 +122,58 @@ def _live():
     original = operations.rebake
     seen = []
     operations.rebake = lambda *a: seen.append(original(*a)) or seen[-1]  # (the bake Live made: what it said)
-    checks["keys mid-stroke"] = yield from G.pen_paced(G.on_screen(b, region, height), steps,
-                                                       pause_at=PAUSE_AT, pause=PAUSE, during=mid_stroke)
-    operations.rebake = original
+    try:
+        checks["keys mid-stroke"] = yield from G.pen_paced(G.on_screen(b, region, height), steps,
+                                                           pause_at=PAUSE_AT, pause=PAUSE, during=mid_stroke)
+        yield from G.until(lambda: seen, "Live's bake of the stroke")
+    finally:
+        operations.rebake = original
     checks["B bake"] = [x.line() for x in seen]
     gp = bpy.data.objects["Stroke"]
     checks["strokes after"] = strokes(gp)
     drawing = next(f for f in gp.data.layers.active.frames if f.frame_number == 1).drawing
-    last = drawing.strokes[len(drawing.strokes) - 1]
-    checks["drawn"] = np.array([tuple(gp.matrix_world @ p.position) for p in last.points])
-    checks["drawn times"] = G.attribute(drawing, "delta_time")[-len(last.points):].astype(float)
+    positions, offsets, _selected, delta_time = U.addon("compat").drawing_points(drawing)
+    m = np.array(gp.matrix_world)
+    checks["drawn"] = positions[offsets[-2]:offsets[-1]] @ m[:3, :3].T + m[:3, 3]  # (the last stroke, world)
+    checks["drawn times"] = None if delta_time is None else delta_time[offsets[-2]:offsets[-1]]
     checks["after B"] = body_yz(24)
-    checks["B centres"] = np.array([centre_yz(body_yz(f)) for f in range(FRAMES[0], FRAMES[1] + 1)])
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
-    gp = bpy.data.objects["Stroke"]
+    checks["B bodies"] = np.array([body_yz(f) for f in range(FRAMES[0], FRAMES[1] + 1)])
+    checks["B centres"] = np.array([centre_yz(x) for x in checks["B bodies"]])
+    with open(os.path.join(U.tmp_dir(), "pen-stroke.json"), "w") as f:  # (what Blender recorded, and the motion)
+        json.dump({"position": checks["drawn"].tolist(), "delta_time": None if delta_time is None else checks["drawn times"].tolist(),
+                   "bodies": checks["B bodies"].tolist(), "bake": checks["B bake"], "blender": bpy.app.version_string}, f)
+    gp = yield from undone()
     checks["strokes undone"] = strokes(gp)
     checks["undone"] = body_yz(24)
     # A stroke the motion cannot use (much shorter than the body): the last keys stay, and why shows.
     pen_ready(gp)
-    yield 1.0
+    yield from G.redrawn()
     short = np.column_stack([np.zeros(8), np.linspace(-0.6, 0.6, 8), np.full(8, -1.0)])
+    live_error = lambda: bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error  # noqa: E731
     yield from G.pen(G.on_screen(short, region, height))
+    yield from G.until(live_error, "Live's message about the short stroke")
     checks["strokes short"] = strokes(bpy.data.objects["Stroke"])
     checks["short"] = body_yz(24)
-    checks["live error"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
+    checks["live error"] = live_error()
     from gui_test_first_minutes import info_editor_reports
     checks["short reports"] = info_editor_reports()  # (the status bar shows the last of them)
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    gp = yield from undone()
     # Live off: a stroke re-bakes nothing.
     bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live = False
-    pen_ready(bpy.data.objects["Stroke"])  # (undo reloaded the data)
-    yield 1.0
+    pen_ready(gp)  # (undo reloaded the data)
+    yield from G.redrawn()
     yield from G.pen(G.on_screen(arc_b(), region, height))
     checks["strokes not live"] = strokes(bpy.data.objects["Stroke"])
     checks["not live"] = body_yz(24)
     with G.in_view():
         bpy.ops.object.mode_set(mode='OBJECT')
+
+
+def undone():
+    """A real Ctrl+Z, waited for (the undo step applied); the stroke's object again (undo reloaded
+    the data)."""
+    yield from G.undo()
+    return bpy.data.objects["Stroke"]
 
 
 def centre_yz(joints_yz):
@@ -184,20 +201,26 @@ def test_a_stroke_drawn_on_a_live_motions_layer_bakes_it_again():
 
 
 def test_the_pens_pace_is_the_motions_timing_and_nothing_bakes_mid_stroke():
+    """Where Blender recorded the pen's pause (its stored times: a stretch of the stroke much slower
+    than the rest, gui_util.recorded_pauses), the body lingers: its root spends there about the
+    frames the pause's recorded time is worth at the rate the motion takes the stroke's recorded time,
+    and as many frames per recorded second as after the pause. What the pen meant to draw at plays no
+    part (a loaded machine records another pace); with no pause recorded there is nothing to check,
+    and the test fails saying so. (test_pen_pause checks the same headless, from a stored stroke.)"""
     c = live_checks()
     assert c["keys mid-stroke"] is True, c["keys mid-stroke"]  # (the pen held down: the old keys)
     times = c["drawn times"]
-    gaps = np.diff(times)
-    assert gaps.max() > 0.6 * PAUSE, gaps  # (Blender recorded the pause)
-    # The body's centre lingers where the pen paused (many frames near it), and takes longer over the
-    # half drawn slowly than over the half drawn fast.
-    k = int(np.argmax(gaps))
-    pause_yz = 0.5 * (c["drawn"][k, 1:] + c["drawn"][k + 1, 1:])
-    centres = c["B centres"]
-    near = np.linalg.norm(centres - pause_yz, axis=1) < 1.0
-    fast_half, slow_half = (centres[:, 0] < pause_yz[0] - 1.0).sum(), (centres[:, 0] > pause_yz[0] + 1.0).sum()
-    assert near.sum() >= 8 and slow_half > 1.5 * fast_half, (near.sum(), fast_half, slow_half, c["B bake"],
-                                                             np.round(times, 3).tolist(), np.round(centres[:, 0], 2).tolist())
+    assert times is not None, "Blender recorded no pen timing for the stroke"
+    pace = G.pace_followed(c["drawn"][:, 1:], times, c["B bodies"])
+    why = (pace, c["B bake"], np.round(times, 3).tolist())
+    assert pace["pauses"], ("Blender recorded no pause in the stroke: its timing has nothing to be checked on",) + why
+    for pause in pace["pauses"]:
+        # (a motion ignoring the pen's times spends its share of the length there: 1/4 of this at most)
+        assert pause["frames"] >= 3 and pause["frames"] >= 0.5 * pause["expected"], why
+    after, pause = pace["after the last pause"], pace["pauses"][-1]
+    assert after["frames"] >= 3 and after["seconds"] > 0, why
+    per_second = after["frames"] / after["seconds"]
+    assert abs(pause["frames"] - per_second * pause["seconds"]) <= 0.35 * per_second * pause["seconds"] + 1, why
 
 
 def test_one_ctrl_z_takes_the_stroke_and_its_rebake_back():

@@ -49,7 +49,7 @@ def side_view_scene():
         bpy.ops.view3d.view_axis(type='RIGHT')  # looking along -X at the plane x = 0
         bpy.ops.view3d.view_all()
         bpy.ops.ed.undo_push(message="motion baked along A, Live on")
-    yield 1.0
+    yield from G.redrawn()
     return gp
 
 
@@ -62,9 +62,8 @@ def into_edit_mode(gp, region, height):
         bpy.context.view_layer.objects.active = gp
     centre = G.to_screen(region, region.width // 2, region.height // 2, height)
     yield from G.xdotool("mousemove", str(centre[0]), str(centre[1]))
-    yield 0.5
-    yield from G.xdotool("key", "Tab")
-    yield 1.0
+    yield from G.redrawn()
+    yield from G.key("Tab", done=lambda: bpy.context.mode == 'EDIT_GREASE_PENCIL', what="edit mode")
     return centre
 
 
@@ -74,7 +73,7 @@ def live():
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     height = window.height
     gp = yield from side_view_scene()
@@ -82,20 +81,17 @@ def _live():
     # Tab into edit mode, A selects every point, then G with the pointer in the view: moved up, clicked.
     centre = yield from into_edit_mode(gp, region, height)
     checks["mode"] = bpy.context.mode
-    yield from G.xdotool("key", "a")
-    yield 0.5
-    yield from G.xdotool("key", "g")
-    yield 0.5
+    yield from G.key("a")
+    yield from G.key("g", done=G.modal_running, what="the move (G) started")
     yield from G.xdotool("mousemove", str(centre[0]), str(centre[1] - 60))
-    yield 0.5
+    yield from G.redrawn()
     yield from G.xdotool("mousemove", str(centre[0]), str(centre[1] - 120))
-    yield 0.5
+    yield from G.redrawn()
     yield from G.xdotool("click", "1")
-    yield 1.5
+    yield from G.modal_done()
     checks["moved stroke"] = stroke_ws()
     checks["after move"] = body(24)
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    yield from G.undo()
     checks["undone stroke"] = stroke_ws()
     checks["undone"] = body(24)
     with G.in_view():
@@ -121,29 +117,27 @@ def _live():
                 for f in layer.frames:
                     f.select = obj.name == "Sketch" and f.frame_number == KEY_FRAME
     sheet_region = next(r for r in sheet.regions if r.type == 'WINDOW')
-    yield 1.0
+    yield from G.redrawn()
     x0, y0 = G.to_screen(sheet_region, sheet_region.width // 2, sheet_region.height // 2, height)
     view = sheet_region.view2d
     px_per_10 = view.view_to_region(KEY_FRAME + 10, 0, clip=False)[0] - view.view_to_region(KEY_FRAME, 0,
                                                                                           clip=False)[0]
     checks["px per 10 frames"] = px_per_10
     yield from G.xdotool("mousemove", str(x0), str(y0))
-    yield 0.5
-    yield from G.xdotool("key", "g")
-    yield 0.5
+    yield from G.redrawn()
+    yield from G.key("g", done=G.modal_running, what="the keyframe's move (G) started")
     for k in (1, 2):  # six frames to the right, in two moves
         yield from G.xdotool("mousemove", str(int(x0 + k * 3 * px_per_10 / 10)), str(y0))
-        yield 0.4
+        yield from G.redrawn()
     yield from G.xdotool("click", "1")
-    yield 1.5
+    yield from G.modal_done()
     checks["slid to"] = key_frame()
     item = rig.spacetime_sketch.motions["b0-b3"]
     checks["stored key"] = [k.frame for k in item.layers["Over"].keys]
     slid = [f for f in checks["slid to"] if f != KEY_FRAME]
     checks["slid pose"] = body(slid[0]) if slid else None
     checks["old frame pose"] = body(KEY_FRAME)
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    yield from G.undo()
     checks["undone slide"] = key_frame()
     checks["undone key pose"] = body(KEY_FRAME)
 

@@ -35,6 +35,19 @@ def stroke_points(gp):
     return points.reshape(-1, 3).astype(float), [len(s.points) for s in drawing.strokes]
 
 
+def same_points(a, b):
+    return a[1] == b[1] and np.array_equal(a[0], b[0])
+
+
+def deleted():
+    """A live() step: Return (the Delete menu's Points), waited for until the stroke lost points, then
+    for Live's re-bake."""
+    before = stroke_points(bpy.data.objects["Stroke"])
+    yield from G.key("Return", done=lambda: not same_points(stroke_points(bpy.data.objects["Stroke"]), before),
+                     what="the points deleted")
+    yield from G.settled()
+
+
 def baked_from_the_strokes():
     watch = U.addon("watch")
     item = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"]
@@ -43,8 +56,7 @@ def baked_from_the_strokes():
 
 def undone():
     """Ctrl+Z, then the stroke's object again (an undo may reload the file's data)."""
-    yield from G.xdotool("key", "ctrl+z")
-    yield 1.5
+    yield from G.undo()
     return bpy.data.objects["Stroke"]
 
 
@@ -68,7 +80,7 @@ def live():
 
 def _live():
     checks = LIVE["checks"]
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     height = window.height
     gp = yield from side_view_scene()
@@ -81,45 +93,41 @@ def _live():
     n = len(sel.data)
     sel.data.foreach_set("value", np.arange(n) >= 2 * n // 3)
     gp.data.update_tag()
-    yield 0.5
-    yield from G.xdotool("key", "x")  # (the Delete menu, its first item highlighted: Points)
-    yield 0.8
+    yield from G.redrawn()
+    yield from G.key("x")  # (the Delete menu, its first item highlighted: Points)
     G.screenshot("delete-menu")
-    yield from G.xdotool("key", "Return")
-    yield 1.5
+    yield from deleted()
     gp = yield from edited_then_undone(checks, "delete")
     # Every point deleted: the motion cannot use that, keeps its keys, and says why (Info, status bar).
     drawing = next(f for f in gp.data.layers["Layer"].frames if f.frame_number == 1).drawing
     sel = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'POINT')
     sel.data.foreach_set("value", np.ones(len(sel.data), bool))
     gp.data.update_tag()
-    yield 0.5
-    yield from G.xdotool("key", "x")
-    yield 0.8
-    yield from G.xdotool("key", "Return")
-    yield 1.5
+    yield from G.redrawn()
+    yield from G.key("x")
+    yield from deleted()
+    live_error = lambda: bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error  # noqa: E731
+    yield from G.until(live_error, "Live's message about the deleted stroke")
     checks["all deleted"] = stroke_points(gp)[1]
     checks["all deleted body"] = [body_yz(f) for f in (1, 24, END)]
     checks["all deleted message"] = bpy.data.objects["Rig"].spacetime_sketch.motions["b0-b3"].live_error
     checks["all deleted reports"] = info_editor_reports()
     gp = yield from undone()
     checks["all undone"] = stroke_points(gp)
-    yield from G.xdotool("key", "Tab")
-    yield 1.0
+    yield from G.key("Tab", done=lambda: bpy.context.mode == 'OBJECT', what="object mode")
     # Object mode: Blender's own G (no Live macro there) moves the Grease Pencil object up.
     checks["object mode"] = bpy.context.mode
     keys = U.all_keys(bpy.data.objects["Rig"])
-    yield from G.xdotool("key", "g")
-    yield 0.5
+    yield from G.key("g", done=G.modal_running, what="the move (G) started")
     for dy in (60, 120):
         yield from G.xdotool("mousemove", str(centre[0]), str(centre[1] - dy))
-        yield 0.5
+        yield from G.redrawn()
         if dy == 60:  # (mid-drag: the object has moved, the motion is not baked until the move is done)
             checks["mid-drag rise"] = gp.matrix_world.translation.z
             mid = U.all_keys(bpy.data.objects["Rig"])  # (read as they are: no frame changed mid-drag)
             checks["mid-drag keys kept"] = mid.keys() == keys.keys() and all(np.array_equal(mid[k], keys[k]) for k in keys)
     yield from G.xdotool("click", "1")
-    yield 1.5
+    yield from G.modal_done()
     checks["object rise"] = gp.matrix_world.translation.z
     checks["after object move"] = [body_yz(f) for f in (1, 24, END)]
     checks["object move baked"] = baked_from_the_strokes()
@@ -130,15 +138,16 @@ def _live():
         return
     # Draw mode; the pen, Ctrl held, rubs across the stroke's first quarter.
     pen_ready(gp)
-    yield 1.0
+    yield from G.redrawn()
     checks["draw mode"] = bpy.context.mode
     first = arc_a()[:10]
     across = G.on_screen(first, region, height)
     yield from G.xdotool("keydown", "ctrl")
-    yield 0.3
-    yield from G.pen(across)
+    yield from G.redrawn()
+    before = stroke_points(gp)
+    yield from G.pen(across, done=lambda: not same_points(stroke_points(bpy.data.objects["Stroke"]), before))
     yield from G.xdotool("keyup", "ctrl")
-    yield 1.0
+    yield from G.settled()
     gp = yield from edited_then_undone(checks, "erase")
 
 

@@ -47,15 +47,14 @@ def live():
 def _live():
     checks = LIVE["checks"]
     overlay = U.addon("overlay")
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     with G.in_view():
         summary = build()
         bpy.ops.view3d.view_camera()
         bpy.ops.view3d.view_center_camera()
-    area.tag_redraw()
     yield from G.park()
-    yield 1.0
+    yield from G.redrawn()
     scene = bpy.context.scene
     checks["active on"] = overlay.active()
     shown = overlay.shown("Rig", "b0-b3")
@@ -85,39 +84,38 @@ def _live():
     try:
         for frame in (FRAME + 5, FRAME + 10, FRAME + 15):
             scene.frame_set(frame)
-            area.tag_redraw()
-            yield 0.3
+            yield from G.redrawn(1)
         checks["batches made over 3 redraws"] = len(made)
         U.addon("operations").rebake(bpy.context, bpy.data.objects["Rig"], "b0-b3")
         for frame in (FRAME + 5, FRAME):
             scene.frame_set(frame)
-            area.tag_redraw()
-            yield 0.3
+            yield from G.redrawn(1)
         checks["batches made after a re-bake"] = len(made)
     finally:
         overlay._batches = original
     scene.spacetime_sketch.show_line = False
-    yield 1.0
+    yield from G.redrawn()
     checks["active off"] = overlay.active()
     checks["off"] = G.screenshot("overlay-off")
     scene.spacetime_sketch.show_line = True
-    yield 1.0
+    yield from G.redrawn()
     # What a file opened does (the load handler): nothing kept of the bake; the motion is solved
     # again for the overlay, writing nothing, and drawn.
     keys = U.all_keys(bpy.data.objects["Rig"])
     overlay._loaded(None)
     checks["shown after load"] = overlay.shown("Rig", "b0-b3")
-    yield 1.5
-    checks["refilled"] = overlay.shown("Rig", "b0-b3") is not None
+    checks["refilled"] = (yield from G.until(lambda: overlay.shown("Rig", "b0-b3") is not None, "the overlay refilled",
+                                             must=False))
+    yield from G.redrawn()
     checks["after load"] = G.screenshot("overlay-after-load")
     after = U.all_keys(bpy.data.objects["Rig"])
     checks["keys kept"] = after.keys() == keys.keys() and all(np.array_equal(after[k], keys[k]) for k in keys)
     # The armature hidden: nothing of its motion drawn.
     bpy.data.objects["Rig"].hide_set(True)
-    yield 1.0
+    yield from G.redrawn()
     checks["hidden"] = G.screenshot("overlay-rig-hidden")
     bpy.data.objects["Rig"].hide_set(False)
-    yield 0.5
+    yield from G.redrawn()
 
 
 def live_checks():

@@ -352,18 +352,13 @@ def _live(drawn):
     yield from park()
 
     def settle():
-        """Waits until the sidebar is drawn as it is now: twice redrawn (panels slide into place), each
-        time seen drawn (a slow machine takes longer), then a moment more."""
+        """Waits until the sidebar is drawn as it is now: twice redrawn, each time seen drawn, then
+        until it shows the same twice in a row (panels slide into place)."""
         for _ in range(2):
             drawn.reset()
             area.tag_redraw()
-            for _ in range(200):
-                if drawn.calls["SPACETIME_SKETCH_PT_bake"]:
-                    break
-                yield 0.05
-            else:
-                raise AssertionError("the sidebar was not drawn again within 10 s")
-            yield 0.3
+            yield from G.until(lambda: drawn.calls["SPACETIME_SKETCH_PT_bake"], "the sidebar drawn again")
+        yield from G.steady(bar)
 
     # 1. No armature.
     build(armature=False)
@@ -436,26 +431,21 @@ def _live_rename(drawn, bar, area, settle):
         sx, sy = to_screen(bar, x, y, height)
         stack_before, keys_before = stack_state(), keys_state()
         yield from click(sx, sy, "--repeat", "2", "--delay", "60", "1")
-        yield 0.8
         new = f"Renamed {what}"
-        yield from xdotool("key", "ctrl+a")  # all of the old name, whatever the double-click selected
-        yield 0.2
+        yield from G.key("ctrl+a")  # all of the old name, whatever the double-click selected
         yield from xdotool("type", "--delay", "20", new)
-        yield 1.0
-        yield from xdotool("key", "Return")
-        yield 0.8
+        yield from G.redrawn()
+        yield from G.key("Return", done=lambda get=get, new=new: get().name == new, what=f"the {what} renamed", must=False)
         screenshot(f"4-{what}-renamed")
         renamed = get().name
         stack_renamed = stack_state()
         # Ctrl+Z, with the pointer over the 3D view.
         yield from park()
-        yield 0.3
-        yield from xdotool("key", "ctrl+z")
-        yield 1.0
+        yield from G.redrawn()
+        yield from G.undo()
         undone = get().name
         stack_undone, keys_undone = stack_state(), keys_state()
-        yield from xdotool("key", "ctrl+shift+z")
-        yield 1.0
+        yield from G.undo("ctrl+shift+z")
         checks[f"{what} rename"] = {"old": old, "typed": new, "renamed": renamed, "undone": undone,
                                     "redone": get().name,
                                     "undo leaves": differences(stack_undone, stack_before),
@@ -484,16 +474,15 @@ def _live_mute(drawn, bar, area, settle):
     before = {"stack": stack_state(), "keys": keys_state()}
     sx, sy = to_screen(bar, left - 18, y, height)  # the eye, left of the name
     yield from click(sx, sy)
-    yield 1.0
+    yield from G.until(lambda: layer().mute, "the layer muted", must=False)
+    yield from G.settled()
     yield from park()
     yield from settle()
     screenshot("5-layer-muted")
     muted = {"stack": stack_state(), "keys": keys_state(), "mute": layer().mute}
-    yield from xdotool("key", "ctrl+z")
-    yield 1.0
+    yield from G.undo()
     undone = {"stack": stack_state(), "keys": keys_state(), "mute": layer().mute}
-    yield from xdotool("key", "ctrl+shift+z")
-    yield 1.0
+    yield from G.undo("ctrl+shift+z")
     checks["mute click"] = {"muted": muted["mute"], "keys changed": muted["keys"] != before["keys"],
                             "undone": undone["mute"], "undo leaves": differences(undone["stack"], before["stack"]),
                             "undo restores the keys": undone["keys"] == before["keys"],
@@ -514,7 +503,6 @@ def _click_header(bar, settle, name):
     top, bottom = yield from _header(bar, settle, name)
     x, y = to_screen(bar, bar.width // 2, (top + bottom) // 2, height)
     yield from click(x, y)
-    yield 0.5
     yield from park()
     yield from settle()
 

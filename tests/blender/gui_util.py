@@ -194,15 +194,25 @@ def dismiss_splash():
 
 def open_sidebar():
     """A live() step (`bar = yield from open_sidebar()`): Blender ready, the 3D view's sidebar shown
-    on the Space-Time tab, drawn; the sidebar."""
+    on the Space-Time tab, drawn; the sidebar. (Blender refuses the tab, "read-only", until the
+    sidebar has drawn its tabs.)"""
     yield from ready()
     _, area, _ = view3d()
     area.spaces[0].show_region_ui = True
-    yield from until(lambda: sidebar().width > 1, "the sidebar shown")
-    bar = sidebar()
-    bar.active_panel_category = "Space-Time"
+
+    def on_the_tab():
+        bar = sidebar()
+        if bar.width <= 1:
+            return False
+        try:
+            bar.active_panel_category = "Space-Time"
+        except AttributeError:  # (its tabs not drawn yet)
+            area.tag_redraw()
+            return False
+        return bar.active_panel_category == "Space-Time"
+    yield from until(on_the_tab, "the sidebar shown on the Space-Time tab")
     yield from redrawn()
-    return bar
+    return sidebar()
 
 
 class LayoutRecorder:
@@ -502,7 +512,7 @@ def sub_panel_header(bar, settle, name):
 
 PAUSE_SECONDS = 0.25  # a pause lasts that long at least...
 PAUSE_SHARE = 0.15    # ... and that share of the stroke's time...
-PAUSE_SLOWER = 4.0    # ... over segments each that many times slower than the stroke's mean pace
+PAUSE_SLOWER = 4.0    # ... over segments each that many times slower than the rest of the stroke
 
 
 def arc_positions(points):
@@ -535,7 +545,7 @@ def along(points, polyline, back=0.02):
 def recorded_pauses(points, times):
     """The pauses Blender recorded in a stroke (points N x D, times its delta_time): [(first, last)]
     point indices, each a run of consecutive segments every one of them PAUSE_SLOWER times slower
-    than the stroke's mean pace (time per arc length; a still segment is slower than any), lasting
+    than the rest of the stroke (time per arc length; a still segment is slower than any), lasting
     PAUSE_SECONDS and PAUSE_SHARE of the stroke's time in all. A pen held still shows as several
     samples in one place (4.3) or as one long slow segment (5.2 drops the still samples); a burst's
     gap (events taken late, together) is short and followed by samples of nearly one time."""
@@ -543,7 +553,8 @@ def recorded_pauses(points, times):
     ds, dt = np.diff(s), np.diff(t)
     if t[-1] <= 0.0 or s[-1] <= 0.0:
         return []
-    slow = dt > PAUSE_SLOWER * (t[-1] / s[-1]) * ds
+    rest = (t[-1] - dt) / np.maximum(s[-1] - ds, 1e-12)  # (the pace of the stroke but that segment)
+    slow = dt > PAUSE_SLOWER * rest * ds
     pauses, k = [], 0
     while k < len(slow):
         if not slow[k]:
