@@ -57,3 +57,15 @@ def test_a_body_big_enough_is_left_alone_and_the_operator_frames_the_active_moti
     bpy.context.view_layer.objects.active = arm
     assert bpy.ops.spacetime_sketch.frame_body() == {'FINISHED'}
     assert abs(framing.in_frame(scene, cam, points_ws)[0] - framing.FILL) < 0.03
+
+
+def test_quick_start_says_when_the_body_is_too_small_to_draw_on():
+    scene, cam, arm = scene_with(orthographic=True)  # (the line spans 6% of the camera's 20-unit frame)
+    bpy.context.view_layer.objects.active = arm
+    name, gp, done = U.addon("quick").quick_start(bpy.context, arm)
+    assert any("spans 6% of camera 'Camera''s frame" in d and "Frame Body" in d for d in done), done
+    cam.data.ortho_scale = 3.0
+    bpy.data.objects.remove(gp)
+    arm.spacetime_sketch.motions.clear()
+    name, gp, done = U.addon("quick").quick_start(bpy.context, arm)
+    assert not any("Frame Body" in d for d in done), done
