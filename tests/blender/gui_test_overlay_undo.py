@@ -58,7 +58,7 @@ def live():
 def _live():
     checks = LIVE["checks"]
     overlay = U.addon("overlay")
-    yield from G.dismiss_splash()
+    yield from G.ready()
     window, area, region = view3d()
     with G.in_view():
         build()
