@@ -42,7 +42,8 @@ class Pick:
     chosen: bool = False        # picked by the selection (else Quick Start's own pick: say how to change it)
 
     def phrase(self):
-        line = f"body line {self.first} to {self.last}" if self.first != self.last else f"body line {self.first} (one bone)"
+        line = (f"body line {self.first} to {self.last}" if self.first != self.last
+                else f"body line {self.first} (one bone)")
         return f"{line} ({self.why})" if self.chosen else f"{line} ({self.why}; {ANOTHER})"
 
 
@@ -238,5 +239,5 @@ def pick(bones, selected=(), active=None, drivable=None):
     if metarig is not None:
         return Pick(*metarig)
     first, last = longest_by_length(bones)
-    return Pick(first, last, f"the longest chain of shown bones, {_chain_length(bones, _between(bones, first, last)):.3g} "
-                "long")
+    length = _chain_length(bones, _between(bones, first, last))
+    return Pick(first, last, f"the longest chain of shown bones, {length:.3g} long")

@@ -2,10 +2,11 @@
 """Quick Start (issue 14, point 2): from a rig to a first motion without filling a form.
 
 One operator takes the body line (body_line.py: the two selected bones, else the longest chain down
-from the one selected, else the rig's spine, else its longest chain of shown bones), the camera (the scene's, else one made from the current
-view, and said so), makes a Grease Pencil object with one layer per role, stores a Live motion whose
-base is the Path layer, looks through the camera with Grease Pencil drawing facing it, and switches
-to draw mode on the Path layer: the first stroke drawn there is baked as the motion (live.py).
+from the one selected, else the rig's spine, else its longest chain of shown bones), the camera (the
+scene's, else one made from the current view, and said so), makes a Grease Pencil object with one
+layer per role, stores a Live motion whose base is the Path layer, looks through the camera with
+Grease Pencil drawing facing it, and switches to draw mode on the Path layer: the first stroke drawn
+there is baked as the motion (live.py).
 """
 
 import bpy
@@ -25,7 +26,8 @@ def bone_facts(arm):
     """{bone name: body_line.Bone} of armature object `arm`: what Quick Start's pick reads."""
     from .body_line import Bone
     return {pb.name: Bone(parent=pb.parent.name if pb.parent is not None else None, length=pb.bone.length,
-                          shown=compat.bone_shown(pb), connected=pb.bone.use_connect, rigify_type=compat.rigify_type(pb))
+                          shown=compat.bone_shown(pb), connected=pb.bone.use_connect,
+                          rigify_type=compat.rigify_type(pb))
             for pb in arm.pose.bones}
 
 
@@ -126,6 +128,10 @@ def quick_start(context, arm, selected=(), active=None, region_3d=None):
     origin_ws = arm.matrix_world @ arm.data.bones[first].head_local
     gp = new_sketch(context, arm, origin_ws, scene.frame_current)
     done.append(f"Grease Pencil {gp.name!r} with layers {', '.join(ROLES)}")
+    from . import framing
+    small = framing.advice(scene, cam, framing.line_points_ws(arm, first, last))  # (too small to draw on?)
+    if small is not None:
+        done.append(small)
     name = M.unique_name(M.default_name(first, last), set(store.names(arm)))
     settings = M.Settings(lines=BASE_ROLES["Path"])
     motion = M.new_motion(name, first, last, gp.name, "Path", scene.frame_current, camera=cam.name,
@@ -140,9 +146,9 @@ def quick_start(context, arm, selected=(), active=None, region_3d=None):
 
 
 class SPACETIME_SKETCH_OT_quick_start(bpy.types.Operator):
-    """A first motion without filling a form: the two selected bones (or the longest chain from the selected one; \
-with none, the rig's spine or its longest chain), the scene's camera (or one made from the view), a Grease Pencil object with a layer per role, Live on, and draw mode \
-on its Path layer: draw the motion"""
+    """A first motion without filling a form: the two selected bones (or the longest chain from the \
+selected one; with none, the rig's spine or its longest chain), the scene's camera (or one made from the view), \
+a Grease Pencil object with a layer per role, Live on, and draw mode on its Path layer: draw the motion"""
 
     bl_idname = "spacetime_sketch.quick_start"
     bl_label = "Quick Start"

@@ -47,8 +47,9 @@ def set_state(arm, state):
         return
     active = arm.data.bones.active
     if active is None:  # (a generated rig comes with none: the deepest shown bone, as a click leaves it)
-        deepest = max((b for b in arm.pose.bones if not holder(b).hide and b.bone.collections
-                       and any(c.is_visible for c in b.bone.collections)), key=lambda b: (len(b.parent_recursive), b.name))
+        shown = [b for b in arm.pose.bones
+                 if not holder(b).hide and any(c.is_visible for c in b.bone.collections)]
+        deepest = max(shown, key=lambda b: (len(b.parent_recursive), b.name))
         active = arm.data.bones[deepest.name]
         arm.data.bones.active = active
     for pb in arm.pose.bones:

@@ -71,12 +71,15 @@ def test_a_metarig_with_nothing_chosen_gives_the_spine_from_the_tails_tip_to_the
 def test_every_bone_selected_as_a_metarig_comes_is_no_choice():
     bones = wolf()
     everything = sorted(bones)
-    assert (pick(bones, everything, active="brow.T.R.003").first, pick(bones, everything).last) == ("spine", "spine.011")
+    for active in ("brow.T.R.003", None):
+        line = pick(bones, everything, active=active)
+        assert (line.first, line.last, line.chosen) == ("spine", "spine.011", False)
 
 
 def test_an_unselected_or_hidden_active_bone_is_no_choice():
     bones = wolf()
-    assert (pick(bones, [], active="brow.T.R.003").first, pick(bones, [], "brow.T.R.003").last) == ("spine", "spine.011")
+    line = pick(bones, [], active="brow.T.R.003")
+    assert (line.first, line.last, line.chosen) == ("spine", "spine.011", False)
     bones["brow.T.R.003"] = Bone(parent="brow.T.R.002", length=0.01, connected=True, shown=False)
     line = pick(bones, ["brow.T.R.003"], active="brow.T.R.003")  # (hidden: not a selection either)
     assert (line.first, line.last, line.chosen) == ("spine", "spine.011", False)
