@@ -277,6 +277,13 @@ def commit(gathered, pending):
     return summarize(g, result, chain, key_count, changed)
 
 
+def _timing_notes(result):
+    """The core's notice when it timed the stroke otherwise than asked (pen timing in bursts holding
+    most of the drawing's time: by arc length), as a note of the summary's line; [] otherwise."""
+    notice = result.get("timing_notice") or ""
+    return [notice[:1].lower() + notice[1:]] if notice else []
+
+
 def summarize(g, result, chain, key_count=0, changed=None):
     """The BakeSummary of a gathered motion's solve (result: the core's, or its controls' conversion),
     `key_count` keys written over `chain`, the bone settings `changed`."""
@@ -305,7 +312,8 @@ def summarize(g, result, chain, key_count=0, changed=None):
                        cusps=len(result.get("cusps", [])), loops=len(result.get("loops", [])),
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
                        common=g.spine.anchor if g.spine is not None else g.names[g.common], sketched_keys=sketched,
-                       loop_frames=[f for f in loop_frames if None not in f], notes=list(g.notes),
+                       loop_frames=[f for f in loop_frames if None not in f],
+                       notes=list(g.notes) + _timing_notes(result),
                        frames_from=g.range_why, warnings=list(g.warnings),
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],

@@ -345,6 +345,7 @@ void result_dict(py::dict& out, sts::BakeResult&& r, const sts::ChainRest& chain
   out["u"] = array(r.timing.u.data(), {r.timing.u.size()});
   out["timing_source"] = sts::to_string(r.timing.source);
   out["timing_note"] = r.timing.note;
+  out["timing_notice"] = r.timing.notice;  // "" unless timed otherwise than asked (bursts: arc length)
   out["samples_retimed"] = r.timing.samples_retimed;
   out["duration"] = r.timing.duration;
   out["body_ratio"] = r.body_ratio;

@@ -229,8 +229,9 @@ PYBIND11_MODULE(spacetime_sketch_native, m) {
   m.def("clean_timing", &clean_timing, py::arg("points"), py::arg("delta_time") = py::none(),
         R"(Parameter u in [0, 1] of each stroke sample, from the pen's timing when it is usable.
 
-Returns (u, source, note, samples_retimed, duration); source is "pen" or "index"; duration: how long the
-drawing took in seconds once cleaned (pen timing; 0 otherwise).)");
+Returns (u, source, note, samples_retimed, duration); source is "pen", "index", or "arc length" (pen
+timing in bursts that hold most of the drawing's time); duration: how long the drawing took in seconds
+once cleaned (pen timing, bursty too; 0 otherwise).)");
   m.def("followed_line", &followed_line, py::arg("points_vp"), py::arg("u"), py::arg("corners") = py::none(),
         R"(The line a curve's bake makes the body follow, in one view: a C1 curve through the
 stroke's samples (N x 2 view-plane points, their u), with corners at the given samples (a bake's

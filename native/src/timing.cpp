@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
@@ -66,10 +67,30 @@ TimingResult index_result(Eigen::Index n, std::string why) {
 // Pen events that queue while the window redraws arrive together: their steps are ticks (zero or
 // a millisecond), and the real time passes in the few large gaps between bursts. So the steps
 // (the first, often a long wait, left out) are split in two classes on a log scale (Otsu's
-// method); when the classes lie far apart (means 8x or more) and the upper one is no rarity (5% of
-// the steps or more: a single pause in steady drawing is not a burst pattern), the threshold lies
-// between them. Otherwise only exact ties count as the same time.
-double burst_threshold(const Eigen::VectorXd& time, double duration) {
+// method). The threshold lies between the classes when they lie far apart (means 8x or more),
+// the lower class moves the pen fast (its steps cover their lengths at kBurstSpeedRatio times the
+// speed of the upper class's, or more: a stroke the drawing tool simplified has long steps too,
+// but over long segments, at the pen's speed), and the pattern is one of bursts:
+//  - the upper class is no rarity (5% of the steps or more: a single pause in steady drawing is
+//    not a burst pattern), or
+//  - the bursts are long (a loaded machine, a redraw every 0.4-0.6 s: 50 samples a burst, the
+//    gaps 2% of the steps): 2 gaps or more, the lower class's steps ticks (median
+//    kTickSeconds or less) that hold kTickShare of the time or less.
+// Otherwise only exact ties count as the same time.
+constexpr double kBurstSpeedRatio = 8.0;
+// Step 7: the share of the drawing's time held by bursts above which it is timed by arc length.
+constexpr double kBurstShare = 0.5;
+constexpr double kTickSeconds = 0.002;
+constexpr double kTickShare = 0.05;
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+double burst_threshold(const Eigen::VectorXd& time, const Eigen::VectorXd& arc, double duration) {
   const double tie = 1e-9 * duration;
   std::vector<double> logs;
   for (Eigen::Index j = 2; j < time.size(); ++j) {
@@ -93,10 +114,28 @@ double burst_threshold(const Eigen::VectorXd& time, double duration) {
     }
   }
   const double mu0 = prefix[split] / double(split), mu1 = (prefix[m] - prefix[split]) / double(m - split);
-  const bool far_apart = mu1 - mu0 >= std::log(8.0);
-  const bool upper_is_common = 20 * (m - split) >= steps;
-  if (!far_apart || !upper_is_common) return tie;
-  return std::exp(0.5 * (logs[split - 1] + logs[split]));
+  const double threshold = std::exp(0.5 * (logs[split - 1] + logs[split]));
+  if (mu1 - mu0 < std::log(8.0)) return tie;  // not far apart
+  // The two classes' time, length and (lower) steps, ties counted in the lower one.
+  double lower_time = 0.0, lower_length = 0.0, upper_time = 0.0, upper_length = 0.0;
+  std::vector<double> ticks;
+  for (Eigen::Index j = 2; j < time.size(); ++j) {
+    const double dt = time(j) - time(j - 1), len = arc(j) - arc(j - 1);
+    if (dt > threshold) {
+      upper_time += dt;
+      upper_length += len;
+    } else {
+      lower_time += dt;
+      lower_length += len;
+      ticks.push_back(dt);
+    }
+  }
+  const bool fast = lower_length * upper_time >= kBurstSpeedRatio * upper_length * lower_time && lower_length > 0.0;
+  if (!fast) return tie;
+  const size_t gaps = m - split;
+  const bool upper_is_common = 20 * gaps >= steps;
+  const bool long_bursts = gaps >= 2 && median(ticks) <= kTickSeconds && lower_time <= kTickShare * (lower_time + upper_time);
+  return (upper_is_common || long_bursts) ? threshold : tie;
 }
 
 // A non-decreasing function f of arc length, sampled at arc (non-decreasing), convolved with a
@@ -157,13 +196,6 @@ constexpr double kPauseSeconds = 0.25;
 constexpr double kPauseDurations = 5.0;
 constexpr double kSlowPauseRatio = 4.0;
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 // Step 6 (see timing.hpp): the pen's sample-to-sample speed jitter removed, pauses kept.
 //
 // time: non-decreasing times at the samples; arc: their cumulative arc length. A segment between
@@ -174,9 +206,12 @@ double median(std::vector<double> v) {
 // length, smoothed with a Gaussian of deviation sigma (smooth_along: the run's end times stay, and
 // so does a constant speed): the speed is averaged over a few segments' length, while the time of
 // the run, and any change of speed that lasts longer than the Gaussian's reach (3 sigma), stay.
-Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::VectorXd& time, int* pauses) {
+// *pause_at: per segment (index j - 1 for the segment ending at sample j), whether it is a pause.
+Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::VectorXd& time, int* pauses,
+                                    std::vector<bool>* pause_at) {
   const Eigen::Index n = arc.size();
   *pauses = 0;
+  pause_at->assign(static_cast<size_t>(n - 1), false);
   std::vector<double> speeds, lengths, durations;
   for (Eigen::Index j = 1; j < n; ++j) {
     const double len = arc(j) - arc(j - 1), dt = time(j) - time(j - 1);
@@ -201,7 +236,10 @@ Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::Vec
       const Eigen::VectorXd run_arc = arc.segment(start, count).array() - arc(start);
       out.segment(start, count) = smooth_along(run_arc, time.segment(start, count), sigma);
     }
-    if (pause) ++*pauses;
+    if (pause) {
+      ++*pauses;
+      (*pause_at)[static_cast<size_t>(j - 1)] = true;
+    }
     start = j;
   }
   return out;
@@ -258,7 +296,7 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   if (!(duration > 1e-6)) return index_result(n, "pen timing is degenerate (no time elapses): sample index used");
 
   // Step 3: knots are the last samples of groups sharing (nearly) one time.
-  const double same_time = burst_threshold(time, duration);
+  const double same_time = burst_threshold(time, arc, duration);
   std::vector<Eigen::Index> knots{0};
   for (Eigen::Index j = 1; j < n; ++j) {
     const bool last_of_group = (j == n - 1) || (time(j + 1) - time(j) > same_time);
@@ -310,19 +348,69 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   }
   // Step 6: the speed's jitter from sample to sample removed; pauses kept.
   int pauses = 0;
-  cleaned = remove_speed_jitter(arc, cleaned, &pauses);
+  std::vector<bool> pause_at;
+  cleaned = remove_speed_jitter(arc, cleaned, &pauses, &pause_at);
   for (Eigen::Index j = 1; j < n; ++j) cleaned(j) = std::max(cleaned(j), cleaned(j - 1));  // rounding
+
+  // Step 7: bursts that hold most of the drawing's time leave little of the pen's timing: within
+  // each burst the time was spread by arc length, so the stroke is timed by arc length throughout
+  // (pauses keep their time), and the result says so.
+  double burst_time = 0.0;
+  int bursts = 0;
+  for (size_t k = 0; k + 1 < knots.size(); ++k) {
+    if (knots[k + 1] - knots[k] >= 2) {
+      burst_time += knot_time[k + 1] - knot_time[k];
+      ++bursts;
+    }
+  }
+  const double knot_span = knot_time.back() - knot_time.front();
+  const double burst_share = knot_span > 0.0 ? burst_time / knot_span : 0.0;
+  TimingResult r;
+  r.source = TimingSource::kPen;
+  r.samples_retimed = retimed;
+  r.duration = cleaned(n - 1) - cleaned(0);
+  if (burst_share > kBurstShare) {
+    double pause_time = 0.0, moving_length = 0.0;
+    for (Eigen::Index j = 1; j < n; ++j) {
+      if (pause_at[static_cast<size_t>(j - 1)]) {
+        pause_time += cleaned(j) - cleaned(j - 1);
+      } else {
+        moving_length += arc(j) - arc(j - 1);
+      }
+    }
+    const double moving_time = r.duration - pause_time;
+    if (moving_length > 0.0 && moving_time > 0.0) {
+      Eigen::VectorXd even(n);
+      even(0) = 0.0;
+      for (Eigen::Index j = 1; j < n; ++j) {
+        even(j) = even(j - 1) + (pause_at[static_cast<size_t>(j - 1)] ? cleaned(j) - cleaned(j - 1)
+                                                                      : (arc(j) - arc(j - 1)) * moving_time / moving_length);
+      }
+      r.source = TimingSource::kArcLength;
+      r.u = even / even(n - 1);
+      r.u(0) = 0.0;
+      r.u(n - 1) = 1.0;
+      r.samples_retimed = static_cast<int>(n - 2);
+      const int percent = static_cast<int>(std::lround(100.0 * burst_share));
+      std::ostringstream words;
+      words << "pen timing in bursts (" << bursts << (bursts == 1 ? " burst holds " : " bursts hold ") << percent
+            << "% of the drawing's time): timed by arc length";
+      if (pauses > 0) words << ", " << pauses << (pauses == 1 ? " pause" : " pauses") << " kept";
+      r.note = words.str();
+      std::ostringstream notice;
+      notice << "Timed by arc length: the pen's times came in bursts (" << percent << "% of the drawing's "
+             << std::setprecision(2) << r.duration << " s)";
+      r.notice = notice.str();
+      return r;
+    }
+  }
+
   note << "speed jitter smoothed";
   if (pauses > 0) note << ", " << pauses << (pauses == 1 ? " pause" : " pauses") << " kept";
   note << "; ";
-
-  TimingResult r;
-  r.source = TimingSource::kPen;
   r.u = (cleaned.array() - cleaned(0)) / (cleaned(n - 1) - cleaned(0));
   r.u(0) = 0.0;
   r.u(n - 1) = 1.0;
-  r.samples_retimed = retimed;
-  r.duration = cleaned(n - 1) - cleaned(0);
   std::string text = note.str();
   if (text.size() >= 2) text.resize(text.size() - 2);
   r.note = text.empty() ? "pen timing" : "pen timing: " + text;

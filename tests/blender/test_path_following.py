@@ -106,6 +106,22 @@ def test_bursty_pen_stroke_bakes_smoothly():
     assert steps.max() < 6.0 * np.median(steps), steps
 
 
+def test_a_stroke_drawn_in_bursts_is_timed_by_arc_length_and_says_so():
+    """hops2_bursty: its bursts hold 87% of the drawing's time, so it is timed by arc length, and
+    the bake's line says so; loops2_bursty's hold 47%: its pen timing, no such note."""
+    for name, bursty in (("hops2_bursty", True), ("loops2_bursty", False)):
+        points, delta_time = U.recorded_stroke(name)
+        scene, camera, gp, arm = build(points, delta_time, True)
+        summary = U.bake(stroke=gp.name, armature=arm.name, from_bone="b0", to_bone="b3")
+        said = [n for n in summary.notes if "bursts" in n]
+        if bursty:
+            assert summary.timing == "arc length timing", summary.timing
+            assert said and said[0].startswith("timed by arc length: the pen's times came in bursts (87%"), summary.notes
+            assert said[0] in summary.line()
+        else:
+            assert summary.timing == "pen timing" and not said, (summary.timing, summary.notes)
+
+
 def test_keys_elsewhere_survive_and_a_second_bake_is_identical():
     scene, camera, gp, arm = build(arc_points(), None, True)
     # Keys the bake must keep: another bone's channels, the object's, a chain bone's outside the range.

@@ -260,7 +260,7 @@ TEST_P(RecordedBake, RecordedStrokeWithPenTiming) {
   const test::RecordedStroke s = test::load_stroke(GetParam());
   const BakeInput in = make_input(s.position, s.delta_time, right_view(true), 48);
   const BakeResult r = bake(in);
-  EXPECT_EQ(r.timing.source, TimingSource::kPen);
+  EXPECT_EQ(r.timing.source, test::recorded_timing_source(GetParam())) << r.timing.note;
   expect_valid_bake(in, r);
 }
 

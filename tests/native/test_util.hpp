@@ -80,6 +80,13 @@ inline const std::vector<std::string>& recorded_stroke_names() {
   return names;
 }
 
+// How clean_timing times a recorded stroke: by its pen, except where bursts hold more than half of
+// the drawing's time (step 7), timed by arc length: arc_bursty (its bursts hold 59% of its time)
+// and hops2_bursty (87%); loops2_bursty's hold 47%.
+inline TimingSource recorded_timing_source(const std::string& name) {
+  return (name == "arc_bursty" || name == "hops2_bursty") ? TimingSource::kArcLength : TimingSource::kPen;
+}
+
 // Cumulative arc length of the rows of points.
 inline Eigen::VectorXd cumulative_arc(const Eigen::MatrixXd& points) {
   Eigen::VectorXd arc(points.rows());

@@ -159,7 +159,8 @@ TEST(Timing, RecordedStrokesGiveValidPenParameters) {
     ASSERT_GE(s.position.rows(), 20);
     EXPECT_TRUE((s.position.col(0).array() == 0.0).all()) << "recorded in the plane x = 0";
     const TimingResult r = clean_timing(s.position, s.delta_time);
-    EXPECT_EQ(r.source, TimingSource::kPen);
+    EXPECT_EQ(r.source, test::recorded_timing_source(name)) << r.note;
+    EXPECT_GT(r.duration, 0.0);
     expect_valid_parameter(r, s.position.rows());
     // Only distances matter: the 2D (y, z) stroke gives the same parameter.
     const TimingResult r2 = clean_timing(s.position.rightCols(2), s.delta_time);
@@ -384,13 +385,16 @@ Eigen::VectorXd grouped_distances(int groups, int per) {
 TEST(Timing, SyntheticBurstsAreSpreadByArcLength) {
   // Points arriving three at a time every 0.1 s, each group covering the same length unevenly:
   // a constant speed, so the cleaned u must be proportional to arc length (not to the index).
+  // (The bursts hold all of the time: timed by arc length, step 7, with a notice.)
   const int groups = 8, per = 3, n = 1 + per * groups;
   Eigen::VectorXd t(n);
   t(0) = 0.0;
   for (int j = 1; j < n; ++j) t(j) = 0.1 * ((j - 1) / per + 1);
   const Eigen::VectorXd d = grouped_distances(groups, per);
   const TimingResult r = clean_timing(line_at(d), t);
-  EXPECT_EQ(r.source, TimingSource::kPen);
+  EXPECT_EQ(r.source, TimingSource::kArcLength);
+  EXPECT_NE(r.notice.find("bursts"), std::string::npos) << r.notice;
+  EXPECT_NEAR(r.duration, 0.8, 1e-12);
   expect_valid_parameter(r, n);
   for (int j = 1; j < n; ++j) EXPECT_GT(r.u(j), r.u(j - 1)) << "at sample " << j;
   EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 1e-12));
@@ -409,10 +413,101 @@ TEST(Timing, BurstsWithJitteredTimesAreSpreadByArcLength) {
   const Eigen::MatrixXd p = line_at(d);
   ASSERT_GT(max_neighbour_speed_ratio(p, t / t(n - 1)), 100.0);  // raw: bursts
   const TimingResult r = clean_timing(p, t);
-  EXPECT_EQ(r.source, TimingSource::kPen);
+  EXPECT_EQ(r.source, TimingSource::kArcLength);  // (the bursts hold all of the time)
   expect_valid_parameter(r, n);
   EXPECT_LT(max_neighbour_speed_ratio(p, r.u), 1.05);
   EXPECT_TRUE(near_vec(r.u, d / d(n - 1), 0.01));
+}
+
+TEST(Timing, WithinABurstTimeFollowsArcLength) {
+  // A steady pen (0.01 s over each unit segment) with three bursts in it: six samples, unevenly
+  // spaced over 3 units, delivered at once (0.2 ms ticks, the last 0.03 s after the burst's start,
+  // the time they took to draw). The
+  // bursts hold 0.09 s of the drawing's 0.6: the pen timing is kept (no notice), and inside each
+  // burst the time follows arc length: u is proportional to arc length everywhere.
+  std::vector<double> d{0.0}, t{0.0};
+  const double spots[] = {0.1, 0.6, 0.8, 1.9, 2.3, 3.0};
+  for (int k = 0; k < 3; ++k) {
+    for (int j = 0; j < 17; ++j) d.push_back(d.back() + 1.0), t.push_back(t.back() + 0.01);
+    const double d0 = d.back(), t0 = t.back();
+    for (int i = 0; i < 6; ++i) d.push_back(d0 + spots[i]), t.push_back(t0 + 0.03 - 0.0002 * (5 - i));
+  }
+  for (int j = 0; j < 17; ++j) d.push_back(d.back() + 1.0), t.push_back(t.back() + 0.01);
+  const auto n = static_cast<Eigen::Index>(d.size());
+  const Eigen::VectorXd dist = Eigen::Map<const Eigen::VectorXd>(d.data(), n), time = Eigen::Map<const Eigen::VectorXd>(t.data(), n);
+  ASSERT_GT(max_neighbour_speed_ratio(line_at(dist), time / time(n - 1)), 100.0);  // raw: bursts
+  const TimingResult r = clean_timing(line_at(dist), time);
+  EXPECT_EQ(r.source, TimingSource::kPen) << r.note;
+  EXPECT_TRUE(r.notice.empty()) << r.notice;
+  expect_valid_parameter(r, n);
+  EXPECT_TRUE(near_vec(r.u, dist / dist(n - 1), 1e-9));
+}
+
+TEST(Timing, RecordedBurstsHoldingMostOfTheTimeAreTimedByArcLength) {
+  // hops2_bursty: 7 intervals between bursts' last samples, 6 of them holding a burst of 5-12
+  // samples whose times were spread by arc length (step 3): 87% of the drawing's 1.12 s. Little of
+  // the pen's timing is left: the stroke is timed by arc length throughout, with a notice for the
+  // panel, and keeps the drawing's duration (the motion's own range).
+  const test::RecordedStroke s = load_stroke("hops2_bursty");
+  const Eigen::Index n = s.position.rows();
+  const TimingResult r = clean_timing(s.position, s.delta_time);
+  EXPECT_EQ(r.source, TimingSource::kArcLength) << r.note;
+  expect_valid_parameter(r, n);
+  const Eigen::VectorXd arc = cumulative_arc(s.position);
+  EXPECT_TRUE(near_vec(r.u, arc / arc(n - 1), 1e-12));
+  EXPECT_NE(r.note.find("6 bursts hold 87% of the drawing's time"), std::string::npos) << r.note;
+  EXPECT_NE(r.notice.find("Timed by arc length"), std::string::npos) << r.notice;
+  EXPECT_NE(r.notice.find("bursts (87%"), std::string::npos) << r.notice;
+  EXPECT_NEAR(r.duration, s.delta_time(n - 1), 1e-9);
+  // arc_bursty's bursts hold 59% of its time: arc length too; loops2_bursty's 47%: its pen timing.
+  const test::RecordedStroke arc_bursty = load_stroke("arc_bursty"), loops = load_stroke("loops2_bursty");
+  EXPECT_FALSE(clean_timing(arc_bursty.position, arc_bursty.delta_time).notice.empty());
+  const TimingResult kept = clean_timing(loops.position, loops.delta_time);
+  EXPECT_EQ(kept.source, TimingSource::kPen) << kept.note;
+  EXPECT_TRUE(kept.notice.empty()) << kept.notice;
+}
+
+// hops2_bursty as a machine three times as loaded records it (redraws 0.45 s apart, as seen in
+// Blender 4.3 on a busy machine): each recorded burst's samples wait for the third burst's time
+// (their own ticks kept), so 3 bursts hold the stroke, the first the whole first hop.
+test::RecordedStroke three_bursts_at_a_time(const test::RecordedStroke& s) {
+  test::RecordedStroke out = s;
+  const Eigen::Index n = s.position.rows();
+  std::vector<Eigen::Index> last_of_burst;  // recorded bursts: steps under 5 ms inside
+  for (Eigen::Index j = 1; j < n; ++j) {
+    if (j == n - 1 || s.delta_time(j + 1) - s.delta_time(j) > 0.005) last_of_burst.push_back(j);
+  }
+  Eigen::Index from = 1;
+  for (size_t b = 0; b < last_of_burst.size(); b += 3) {
+    const Eigen::Index until = last_of_burst[std::min(b + 2, last_of_burst.size() - 1)];
+    const double shift = s.delta_time(until) - s.delta_time(last_of_burst[b]);
+    for (Eigen::Index j = from; j <= last_of_burst[b]; ++j) out.delta_time(j) += shift;
+    // The second and third bursts' samples: at the third's time, their ticks after the first's.
+    for (Eigen::Index j = last_of_burst[b] + 1; j <= until; ++j) {
+      out.delta_time(j) = out.delta_time(j - 1) + 1e-4;
+    }
+    from = until + 1;
+  }
+  return out;
+}
+
+TEST(Timing, LongBurstsOfALoadedMachineAreRecognised) {
+  // With three recorded bursts delivered at a time, the gaps are 2 of the 49 steps (a pause-like
+  // rarity) and the first hop's 29 samples share one time: taken as drawn, the body would cross
+  // the first hop in no time and wait out each gap as a pause. Recognised as bursts (ticks 0.1 ms,
+  // 1% of the time, the gaps at 0.45 s), which hold all of the drawing's time: timed by arc length.
+  const test::RecordedStroke s = three_bursts_at_a_time(load_stroke("hops2_bursty"));
+  const Eigen::Index n = s.position.rows(), landing = 29;  // the first hop's landing: the cusp
+  ASSERT_LT(s.delta_time(landing) - s.delta_time(1), 0.01);  // the first hop in one burst
+  ASSERT_GT(s.delta_time(landing + 1) - s.delta_time(landing), 0.4);
+  const TimingResult r = clean_timing(s.position, s.delta_time);
+  EXPECT_EQ(r.source, TimingSource::kArcLength) << r.note;
+  EXPECT_EQ(r.note.find("pause"), std::string::npos) << r.note;
+  expect_valid_parameter(r, n);
+  const Eigen::VectorXd arc = cumulative_arc(s.position);
+  EXPECT_TRUE(near_vec(r.u, arc / arc(n - 1), 1e-12));
+  EXPECT_GT(r.u(landing), 0.6);  // the first hop: 66% of the stroke's length
+  EXPECT_FALSE(r.notice.empty());
 }
 
 // The recorded bursty strokes: groups of points sharing one time, a long first gap.
@@ -421,7 +516,7 @@ class RecordedTiming : public ::testing::TestWithParam<std::string> {};
 TEST_P(RecordedTiming, DistinctPointsGetDistinctParameters) {
   const test::RecordedStroke s = load_stroke(GetParam());
   const TimingResult r = clean_timing(s.position, s.delta_time);
-  ASSERT_EQ(r.source, TimingSource::kPen);
+  ASSERT_EQ(r.source, test::recorded_timing_source(GetParam())) << r.note;
   int distinct = 0;
   for (Eigen::Index j = 1; j < s.position.rows(); ++j) {
     if ((s.position.row(j) - s.position.row(j - 1)).norm() > 0.0) {
@@ -444,7 +539,7 @@ TEST_P(RecordedBurstyTiming, NeighbouringSpeedsStayBounded) {
   EXPECT_GT(max_neighbour_speed_ratio(s.position, raw_u), 500.0);
 
   const TimingResult r = clean_timing(s.position, s.delta_time);
-  ASSERT_EQ(r.source, TimingSource::kPen);
+  ASSERT_EQ(r.source, test::recorded_timing_source(GetParam())) << r.note;
   Eigen::Index at = -1;
   const double ratio = max_neighbour_speed_ratio(s.position, r.u, &at);
   EXPECT_LT(ratio, 50.0) << "worst between the intervals before and after sample " << at;

@@ -77,8 +77,20 @@ def test_pen_timing_of_a_recorded_stroke(strokes_dir):
     with open(os.path.join(strokes_dir, "hops2_bursty.json")) as f:
         d = json.load(f)
     u, source, note, retimed, duration = native.clean_timing(np.array(d["position"]), np.array(d["delta_time"]))
-    assert source == "pen" and retimed > 0 and 0 < duration <= 1.01 * sum(d["delta_time"])
+    # Its bursts hold 87% of the drawing's time: timed by arc length, the drawing's duration kept.
+    assert source == "arc length" and "bursts" in note and retimed > 0
+    assert 0 < duration <= 1.01 * sum(d["delta_time"])
     assert u[0] == 0.0 and u[-1] == 1.0 and (np.diff(u) > 0).all()
+
+
+def test_a_bake_says_when_bursts_had_it_timed_by_arc_length(strokes_dir):
+    for name, notice in (("hops2_bursty", True), ("loops2_steady", False)):
+        with open(os.path.join(strokes_dir, f"{name}.json")) as f:
+            d = json.load(f)
+        r = bake(np.array(d["position"]), frames=20, delta_time=np.array(d["delta_time"]), timing="pen")
+        assert r["timing_source"] == ("arc length" if notice else "pen"), r["timing_note"]
+        assert r["timing_notice"].startswith("Timed by arc length: the pen's times came in bursts") == notice
+        assert notice or r["timing_notice"] == ""
 
 
 @pytest.mark.parametrize("stroke, kw, message", [

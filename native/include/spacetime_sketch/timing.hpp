@@ -15,7 +15,8 @@ namespace sts {
 enum class TimingSource {
   kPen,    // the pen's delta_time, cleaned
   kIndex,  // the sample index (the paper's default): delta_time missing or degenerate
-  kArcLength,  // arc length along the stroke, on request: uniform stretch (paper Sec. 4.2)
+  kArcLength,  // arc length along the stroke: on request (uniform stretch, paper Sec. 4.2), or for
+               // pen timing in bursts that hold most of the drawing's time (clean_timing, step 7)
 };
 
 const char* to_string(TimingSource source);
@@ -33,6 +34,9 @@ struct TimingResult {
   // Pen timing only: how long the drawing took, in seconds, once cleaned (a long first gap
   // re-timed); 0 otherwise. What a motion lasts by default: the drawing's own duration.
   double duration = 0.0;
+  // For the interface: one short sentence when the stroke is timed otherwise than by the pen's
+  // times although it has them (step 7: bursts, timed by arc length), else empty.
+  std::string notice;
 };
 
 // Parameterises a stroke of N >= 2 samples.
@@ -46,10 +50,15 @@ struct TimingResult {
 //     per-point increments (some early Grease Pencil v3 converters stored them so): they are
 //     summed. Otherwise a value below an earlier one is raised to it (disorder, jitter).
 //  3. Bursts: pen events often arrive in groups sharing (nearly) one time, the window redrawing
-//     meanwhile. The last sample of each group keeps the group's time (a "knot"); the samples
-//     between two knots get times spread by arc length between them, as if drawn at constant
-//     speed. "Nearly one time" is found from the steps themselves (see burst_threshold in the
-//     source): ticks inside bursts and gaps between them form two classes far apart.
+//     meanwhile (0.15 s apart in the recorded bursty strokes, 5-12 samples a burst; 0.4-0.6 s apart
+//     on a loaded machine, 50 samples a burst). The last sample of each group keeps the group's
+//     time (a "knot"); the samples between two knots get times spread by arc length between them,
+//     as if drawn at constant speed. "Nearly one time" is found from the steps themselves (see
+//     burst_threshold in the source): ticks inside bursts and gaps between them form two classes
+//     far apart, the ticks covering their segments far faster than the gaps (a stroke the drawing
+//     tool simplified, its long segments taking long steps at the pen's speed, has no bursts), the
+//     gaps 5% of the steps or more, or, for long bursts, 2 gaps or more and ticks of 2 ms or less
+//     holding 5% of the time or less.
 //  4. A long first gap: the first interval between knots is re-timed at the median speed of the
 //     next intervals when its own speed differs from that by more than a factor of 2.
 //  5. Bursty timing only (fewer knots than 3/4 of the samples): the time is smoothed along the
@@ -71,6 +80,10 @@ struct TimingResult {
 //        percent).
 //     The note says so, with the number of pauses kept; samples_retimed does not count this step
 //     (it moves nearly every sample a little).
+//  7. Bursts holding most of the time: when the intervals between knots whose samples were spread
+//     by arc length (step 3) hold more than half of the drawing's duration, little of the pen's
+//     timing is left, so the stroke is timed by arc length throughout (source kArcLength), the
+//     pauses of step 6 keeping their time; duration stays the drawing's, notice says so.
 // Throws std::invalid_argument for fewer than 2 samples, a size mismatch, non-finite points or
 // points that all coincide (whatever the timing).
 TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
