@@ -207,6 +207,58 @@ Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::In
   // (Over the polyline's arc length to choose the pieces; over the curve's, below, for u.)
   std::vector<double> slope = slopes_over(knot);
 
+  // Long segments between short ones (a drawing tool's simplification leaves a straight run of the
+  // drawing as one long segment between short ones): a Catmull-Rom piece leaves a sample along the
+  // tangent its short neighbour gives, and over a long segment that tangent carries the curve far
+  // off the chord (2-3% of the body on a stroke simplified as Blender 5.2 does). So the curve turns
+  // within the shorter of the two segments at each sample: where a segment is more than
+  // kLongSegment times that length, a point on its chord at that distance from the sample stands
+  // in for its far end as the sample's neighbour (both neighbours then lie at one distance: the
+  // tangent bisects the turn), and the curve runs straight along the chord between such points.
+  // Only where the plain piece strays from the chord by more than kLongSegmentStray of the
+  // stroke's length: a densely sampled stroke whose spacing jumps (a steady pen's events) keeps
+  // its plain curve, which strays by far less.
+  constexpr double kLongSegment = 2.0;
+  constexpr double kLongSegmentStray = 5e-4;
+  std::vector<double> reach(static_cast<size_t>(n), 0.0);  // the shorter segment at each sample; 0: no turn
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const Eigen::Index a = before(j), b = after(j);
+    if (a >= 0 && b >= 0) reach[static_cast<size_t>(j)] = std::min((point(j) - point(a)).norm(), (point(b) - point(j)).norm());
+  }
+  // How far the plain Catmull-Rom piece of segment i strays from its chord (sampled).
+  const auto strays = [&](Eigen::Index i) {
+    const Vec2 p1 = point(i), p2 = point(i + 1);
+    const Eigen::Index a = before(i), b = after(i + 1);
+    const Vec2 p0 = a >= 0 ? point(a) : Vec2(2.0 * p1 - p2);
+    const Vec2 p3 = b >= 0 ? point(b) : Vec2(2.0 * p2 - p1);
+    const double t0 = 0.0, t1 = t0 + std::sqrt((p1 - p0).norm()), t2 = t1 + std::sqrt((p2 - p1).norm()),
+                 t3 = t2 + std::sqrt((p3 - p2).norm());
+    const Vec2 d = (p2 - p1).normalized();
+    double worst = 0.0;
+    for (int q = 1; q < 16; ++q) {
+      const Vec2 c = catmull_rom(p0, p1, p2, p3, t0, t1, t2, t3, t1 + (t2 - t1) * double(q) / 16.0) - p1;
+      worst = std::max(worst, std::abs(d.x() * c.y() - d.y() * c.x()));
+    }
+    return worst;
+  };
+  const double stray_allowed = kLongSegmentStray * knot.back();
+  // Each segment's points on the curve's skeleton: its start, the points standing in on its chord
+  // (none, one or two), its end.
+  const auto skeleton_of = [&](Eigen::Index i) {
+    std::vector<Vec2> nodes{point(i)};
+    const Vec2 p1 = point(i), p2 = point(i + 1);
+    const double h = (p2 - p1).norm();
+    if (h > 0.0 && strays(i) > stray_allowed) {
+      const double r1 = reach[static_cast<size_t>(i)], r2 = reach[static_cast<size_t>(i + 1)];
+      if (r1 > 0.0 && h > kLongSegment * r1) nodes.push_back(p1 + (p2 - p1) * (r1 / h));
+      if (r2 > 0.0 && h > kLongSegment * r2) nodes.push_back(p2 - (p2 - p1) * (r2 / h));
+    }
+    nodes.push_back(p2);
+    return nodes;
+  };
+  std::vector<std::vector<Vec2>> skeleton;
+  skeleton.reserve(static_cast<size_t>(n - 1));
+  for (Eigen::Index i = 0; i + 1 < n; ++i) skeleton.push_back(skeleton_of(i));
   // The curve's points: each segment cut into enough pieces that each turns by about max_turn or
   // less and that u, linear along each piece, follows its cubic (a piece per eighth of the change
   // of slope across the segment).
@@ -228,32 +280,44 @@ Polyline2 smooth_polyline(const Polyline2& polyline, const std::vector<Eigen::In
     const double change = (m0 > 0.0 && m1 > 0.0) ? std::max(std::abs(6.0 * du - 4.0 * m0 - 2.0 * m1) / m0,
                                                             std::abs(-6.0 * du + 2.0 * m0 + 4.0 * m1) / m1)
                                                   : 8.0 * bend;
-    const double wanted = std::max({0.5 * (turn_at(i) + turn_at(i + 1)) / max_turn, 8.0 * bend, change / 0.1});
-    int pieces = static_cast<int>(std::clamp(std::ceil(wanted), 1.0, 64.0));
-    if (pieces == 1) continue;
-    // Neighbours beyond an end or a corner: p1 (p2) mirrored, so the piece leaves along its chord.
+    const double for_u = std::max(8.0 * bend, change / 0.1);  // pieces over the whole segment, for u
+    // The skeleton: this segment's nodes, with the neighbours beyond its ends (the node next to the
+    // sample on the segment before and after; beyond an end or a corner: mirrored, so the piece
+    // leaves along its chord).
+    const std::vector<Vec2>& nodes = skeleton[static_cast<size_t>(i)];
     const Eigen::Index a = before(i), b = after(i + 1);
-    const Vec2 p0 = a >= 0 ? point(a) : Vec2(2.0 * p1 - p2);
-    const Vec2 p3 = b >= 0 ? point(b) : Vec2(2.0 * p2 - p1);
-    const double t0 = 0.0, t1 = t0 + std::sqrt((p1 - p0).norm()), t2 = t1 + std::sqrt((p2 - p1).norm()),
-                 t3 = t2 + std::sqrt((p3 - p2).norm());
-    // The estimate from the polyline's turns is short where neighbouring segments differ much in
-    // length (the curve bends more on the short side): twice the pieces until each turns little.
-    std::vector<Vec2> inner;
-    for (;;) {
-      inner.assign(1, p1);
-      for (int q = 1; q < pieces; ++q) {
-        inner.push_back(catmull_rom(p0, p1, p2, p3, t0, t1, t2, t3, t1 + (t2 - t1) * double(q) / pieces));
+    const Vec2 before_p1 = a >= 0 ? skeleton[static_cast<size_t>(a)].end()[-2] : Vec2(2.0 * p1 - nodes[1]);
+    const Vec2 after_p2 = b >= 0 ? skeleton[static_cast<size_t>(last[static_cast<size_t>(i + 1)])][1]
+                                 : Vec2(2.0 * p2 - nodes[nodes.size() - 2]);
+    for (size_t k = 0; k + 1 < nodes.size(); ++k) {
+      const Vec2 q1 = nodes[k], q2 = nodes[k + 1];
+      const Vec2 q0 = k > 0 ? nodes[k - 1] : before_p1;
+      const Vec2 q3 = k + 2 < nodes.size() ? nodes[k + 2] : after_p2;
+      if (k > 0) pts.push_back(q1);
+      const double turn1 = k == 0 ? turn_at(i) : 0.0, turn2 = k + 2 == nodes.size() ? turn_at(i + 1) : 0.0;
+      const double wanted = std::max(0.5 * (turn1 + turn2) / max_turn, for_u * (q2 - q1).norm() / h);
+      int pieces = static_cast<int>(std::clamp(std::ceil(wanted), 1.0, 64.0));
+      if (pieces == 1) continue;
+      const double t0 = 0.0, t1 = t0 + std::sqrt((q1 - q0).norm()), t2 = t1 + std::sqrt((q2 - q1).norm()),
+                   t3 = t2 + std::sqrt((q3 - q2).norm());
+      // The estimate from the polyline's turns is short where neighbouring segments differ much in
+      // length (the curve bends more on the short side): twice the pieces until each turns little.
+      std::vector<Vec2> inner;
+      for (;;) {
+        inner.assign(1, q1);
+        for (int q = 1; q < pieces; ++q) {
+          inner.push_back(catmull_rom(q0, q1, q2, q3, t0, t1, t2, t3, t1 + (t2 - t1) * double(q) / pieces));
+        }
+        inner.push_back(q2);
+        double worst = 0.0;
+        for (size_t q = 1; q + 1 < inner.size(); ++q) {
+          worst = std::max(worst, turn_between(inner[q] - inner[q - 1], inner[q + 1] - inner[q]));
+        }
+        if (worst <= 1.5 * max_turn || pieces >= 512) break;
+        pieces *= 2;
       }
-      inner.push_back(p2);
-      double worst = 0.0;
-      for (size_t q = 1; q + 1 < inner.size(); ++q) {
-        worst = std::max(worst, turn_between(inner[q] - inner[q - 1], inner[q + 1] - inner[q]));
-      }
-      if (worst <= 1.5 * max_turn || pieces >= 512) break;
-      pieces *= 2;
+      pts.insert(pts.end(), inner.begin() + 1, inner.end() - 1);
     }
-    pts.insert(pts.end(), inner.begin() + 1, inner.end() - 1);
   }
   sample_at.push_back(static_cast<Eigen::Index>(pts.size()));
   pts.push_back(point(n - 1));

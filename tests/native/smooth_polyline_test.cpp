@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -187,6 +188,32 @@ TEST(SmoothPolyline, StraightEvenStrokeStaysAsItIs) {
   const Polyline2 sm = smooth_polyline(raw);
   EXPECT_EQ(sm.points(), raw.points());
   EXPECT_EQ(sm.parameters(), raw.parameters());
+}
+
+TEST(SmoothPolyline, ALongStraightSegmentBetweenShortOnesStaysOnItsChord) {
+  // What a drawing tool's simplification leaves of a straight run: one segment 10 long between
+  // segments 0.5 long, the polyline turning by 0.1 rad at each end of the long one. The curve turns
+  // within the short segments' length of each end and runs along the chord beyond: on it exactly
+  // from 0.5 to 9.5, and nowhere farther from the polyline than a short segment's own bend (the
+  // plain Catmull-Rom piece sagged 0.046 below the chord, leaving each end along its short
+  // neighbour's direction).
+  Points2 p(6, 2);
+  p << -0.98, 0.2, -0.49, 0.05, 0.0, 0.0, 10.0, 0.0, 10.49, 0.05, 10.98, 0.2;
+  const Polyline2 raw(p, Eigen::VectorXd::LinSpaced(6, 0.0, 1.0));
+  expect_smooth(raw, {});
+  const Polyline2 sm = smooth_polyline(raw);
+  double off_chord = 0.0, off_polyline = 0.0;
+  for (Eigen::Index k = 0; k < sm.size(); ++k) {
+    const Vec2 q = sm.points().row(k).transpose();
+    if (q.x() >= 0.5 && q.x() <= 9.5) off_chord = std::max(off_chord, std::abs(q.y()));
+    double nearest = std::numeric_limits<double>::infinity();
+    for (Eigen::Index j = 0; j + 1 < raw.size(); ++j) {
+      nearest = std::min(nearest, distance_to_segment(q, raw.points().row(j).transpose(), raw.points().row(j + 1).transpose()));
+    }
+    off_polyline = std::max(off_polyline, nearest);
+  }
+  EXPECT_LT(off_chord, 1e-12);
+  EXPECT_LT(off_polyline, 0.015);  // measured 0.009, on the short segments
 }
 
 TEST(SmoothPolyline, BadTurnThrows) {

@@ -67,6 +67,13 @@ class Polyline2 {
 //    each turn by about max_turn radians or less; a segment whose ends turn less stays one piece.
 //    The tangent is continuous at every interior sample except at corners: at a corner (and at the
 //    stroke's ends) each side leaves along its own segment, so the polyline's corner stays.
+//  - Long segments between short ones (what a drawing tool's simplification leaves of a straight
+//    run: Blender 5.2 keeps 60 of 301 pointer moves): the curve turns within the shorter of the two
+//    segments at each sample and runs straight along the long one's chord beyond. Where a segment is
+//    more than twice that length and its plain piece would stray from its chord by more than 0.05%
+//    of the stroke's length, a point on its chord at that distance from the sample stands in for
+//    its far end as the sample's neighbour, so the curve stays on the stored points' polyline as
+//    closely as on a dense drawing's (a densely sampled stroke keeps its plain curve).
 //  - Parameter: u along the curve is a monotone cubic of arc length (Fritsch-Carlson slopes)
 //    through every sample's u: it never decreases, and its rate along the curve has no jumps at
 //    the samples (a speed without a jump at every sample).
