@@ -581,6 +581,8 @@ def child_paired(args):
         for name, run in runs.items():
             if name not in on_keys:
                 clear_action(arm)
+            else:  # (as between two strokes in Live: the scene evaluated with the keys there, untimed)
+                bpy.context.view_layer.update()
             start = time.perf_counter()
             run()
             times[name].append(time.perf_counter() - start)
