@@ -340,10 +340,40 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   // the stroke over about half a knot interval, so that a sample processed alone in the middle of
   // a redraw gap does not split that gap into a crawl and a dash.
   // (Step 6 then removes the jitter left, in bursty and steady timing alike.)
+  // A pause among bursts (one segment between two knots, as slow or as long and slow as step 6's
+  // pauses, measured against the knot intervals; not the first interval nor the last, whose times
+  // are a wait and the pen's release seen at the next redraw) is left out of this smoothing, which
+  // would spread its time over the bursts around it: each run between such pauses is smoothed on
+  // its own.
   if (knots.size() < static_cast<size_t>(n) * 3 / 4) {
-    std::vector<double> knot_arcs;
-    for (size_t k = 0; k + 1 < knots.size(); ++k) knot_arcs.push_back(arc(knots[k + 1]) - arc(knots[k]));
-    cleaned = smooth_along(arc, cleaned, 0.5 * median(knot_arcs));
+    std::vector<double> knot_arcs, knot_speeds, knot_durations;
+    for (size_t k = 0; k + 1 < knots.size(); ++k) {
+      const double len = arc(knots[k + 1]) - arc(knots[k]), dt = knot_time[k + 1] - knot_time[k];
+      knot_arcs.push_back(len);
+      if (len > 0.0 && dt > 0.0) knot_speeds.push_back(len / dt);
+      if (dt > 0.0) knot_durations.push_back(dt);
+    }
+    const double typical = median(knot_speeds);
+    const double long_pause = std::max(kPauseSeconds, kPauseDurations * median(knot_durations));
+    Eigen::VectorXd smoothed = cleaned;
+    Eigen::Index start = 0;  // the first sample of the current run
+    for (size_t k = 0; k < knots.size(); ++k) {
+      const bool last = k + 1 == knots.size();
+      bool pause = false;
+      if (k > 0 && k + 2 < knots.size() && knots[k + 1] - knots[k] == 1) {
+        const double len = arc(knots[k + 1]) - arc(knots[k]), dt = knot_time[k + 1] - knot_time[k];
+        pause = len * kPauseSpeedRatio < typical * dt || (dt >= long_pause && len * kSlowPauseRatio <= typical * dt);
+      }
+      if (!last && !pause) continue;
+      const Eigen::Index end = knots[k];  // the run is samples start .. end
+      if (end - start >= 2 && arc(end) > arc(start)) {
+        const Eigen::VectorXd run_arc = arc.segment(start, end - start + 1).array() - arc(start);
+        smoothed.segment(start, end - start + 1) =
+            smooth_along(run_arc, cleaned.segment(start, end - start + 1), 0.5 * median(knot_arcs));
+      }
+      if (pause) start = knots[k + 1];
+    }
+    cleaned = smoothed;
     note << "bursts smoothed; ";
   }
   // Step 6: the speed's jitter from sample to sample removed; pauses kept.

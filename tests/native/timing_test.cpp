@@ -467,6 +467,32 @@ TEST(Timing, RecordedBurstsHoldingMostOfTheTimeAreTimedByArcLength) {
   EXPECT_TRUE(kept.notice.empty()) << kept.notice;
 }
 
+TEST(Timing, APauseKeepsItsTimeWhenBurstsHaveTheStrokeTimedByArcLength) {
+  // Bursts of 6 samples every 0.15 s at constant speed (8 before, 8 after), and between them the
+  // pen held nearly still for 1 s: one sample 0.01 along, alone, 1 s after the last burst (as
+  // Blender 5.2 keeps a pause, its still samples dropped). The bursts hold 2.4 s of the 3.4: timed
+  // by arc length, but the pause keeps its time (0.29 of it; by arc length alone it would take none).
+  std::vector<double> d{0.0}, t{0.0};
+  const auto bursts = [&](int count) {
+    for (int k = 0; k < count; ++k) {
+      const double d0 = d.back(), t0 = t.back();
+      for (int i = 1; i <= 6; ++i) d.push_back(d0 + 0.5 * i), t.push_back(t0 + 0.15 - 0.0002 * (6 - i));
+    }
+  };
+  bursts(8);
+  const Eigen::Index pause_end = static_cast<Eigen::Index>(d.size());
+  d.push_back(d.back() + 0.01), t.push_back(t.back() + 1.0);
+  bursts(8);
+  const auto n = static_cast<Eigen::Index>(d.size());
+  const Eigen::VectorXd dist = Eigen::Map<const Eigen::VectorXd>(d.data(), n), time = Eigen::Map<const Eigen::VectorXd>(t.data(), n);
+  const TimingResult r = clean_timing(line_at(dist), time);
+  EXPECT_EQ(r.source, TimingSource::kArcLength) << r.note;
+  expect_valid_parameter(r, n);
+  EXPECT_NE(r.note.find("1 pause kept"), std::string::npos) << r.note;
+  EXPECT_NEAR(r.u(pause_end) - r.u(pause_end - 1), 1.0 / time(n - 1), 0.02) << r.note;
+  EXPECT_FALSE(r.notice.empty());
+}
+
 // hops2_bursty as a machine three times as loaded records it (redraws 0.45 s apart, as seen in
 // Blender 4.3 on a busy machine): each recorded burst's samples wait for the third burst's time
 // (their own ticks kept), so 3 bursts hold the stroke, the first the whole first hop.
