@@ -63,7 +63,9 @@ struct TimingResult {
 //     next intervals when its own speed differs from that by more than a factor of 2.
 //  5. Bursty timing only (fewer knots than 3/4 of the samples): the time is smoothed along the
 //     stroke (a Gaussian half a knot interval wide), so a lone sample processed in the middle of a
-//     redraw gap does not split it into a crawl and a dash.
+//     redraw gap does not split it into a crawl and a dash. A pause among the bursts (one segment
+//     between two knots, slow or long and slow as step 6 says, not the first or last interval)
+//     is kept out of it: the runs between such pauses are smoothed each on its own.
 //  6. Speed jitter, all pen timing: the pen's speed from one sample to the next swings 2-7x in
 //     steady recordings (event timing, not the animator's intent), and the line of action would
 //     jerk at every sample. What the animator means by timing is kept:
