@@ -147,7 +147,9 @@ def build():
             bpy.data.objects.remove(cube)
         scene = bpy.context.scene
         assert scene.camera is not None and scene.camera.name == "Camera"  # the default one, at an angle
-        scene.frame_start, scene.frame_end = 1, 40
+        # (a motion lasts as long as its drawing: the scene leaves room for it whatever pace Blender
+        # recorded of the pen; a loaded machine records a slower one, 70 frames for the 40 drawn)
+        scene.frame_start, scene.frame_end = 1, 250
         scene.frame_set(1)
         rig = U.add_chain("Rig", [(-0.9, 0, 0.5), (-0.3, 0, 0.5), (0.3, 0, 0.5), (0.9, 0, 0.5)])
         bpy.ops.object.select_all(action='DESELECT')
