@@ -512,7 +512,8 @@ def sub_panel_header(bar, settle, name):
 
 PAUSE_SECONDS = 0.25  # a pause lasts that long at least...
 PAUSE_SHARE = 0.15    # ... and that share of the stroke's time...
-PAUSE_SLOWER = 4.0    # ... over segments each that many times slower than the rest of the stroke
+PAUSE_SLOWER = 4.0    # ... over segments each that many times slower than the rest of the stroke...
+PAUSE_STANDS_OUT = 2.0  # ... and that many times as long as any gap between samples elsewhere
 
 
 def arc_positions(points):
@@ -546,16 +547,17 @@ def recorded_pauses(points, times):
     """The pauses Blender recorded in a stroke (points N x D, times its delta_time): [(first, last)]
     point indices, each a run of consecutive segments every one of them PAUSE_SLOWER times slower
     than the rest of the stroke (time per arc length; a still segment is slower than any), lasting
-    PAUSE_SECONDS and PAUSE_SHARE of the stroke's time in all. A pen held still shows as several
-    samples in one place (4.3) or as one long slow segment (5.2 drops the still samples); a burst's
-    gap (events taken late, together) is short and followed by samples of nearly one time."""
+    PAUSE_SECONDS and PAUSE_SHARE of the stroke's time in all, and PAUSE_STANDS_OUT times as long as
+    any gap between samples outside such runs. A pen held still shows as several samples in one
+    place (4.3) or as one long slow segment (5.2 drops the still samples); a burst's gap (Blender
+    busy, the events then taken together) is as long as the others of the stroke."""
     s, t = arc_positions(points), np.asarray(times, float)
     ds, dt = np.diff(s), np.diff(t)
     if t[-1] <= 0.0 or s[-1] <= 0.0:
         return []
     rest = (t[-1] - dt) / np.maximum(s[-1] - ds, 1e-12)  # (the pace of the stroke but that segment)
     slow = dt > PAUSE_SLOWER * rest * ds
-    pauses, k = [], 0
+    runs, k = [], 0
     while k < len(slow):
         if not slow[k]:
             k += 1
@@ -564,9 +566,15 @@ def recorded_pauses(points, times):
         while end < len(slow) and slow[end]:
             end += 1
         if t[end] - t[k] >= max(PAUSE_SECONDS, PAUSE_SHARE * t[-1]):
-            pauses.append((k, end))
+            runs.append((k, end))
         k = end
-    return pauses
+    # (each standing out from the gaps at which Blender took the pen's events elsewhere: twice the
+    # longest; a loaded machine's lag before a burst can last 0.7 s)
+    inside = np.zeros(len(dt), bool)
+    for a, b in runs:
+        inside[a:b] = True
+    elsewhere = float(dt[~inside].max()) if (~inside).any() else 0.0
+    return [(a, b) for a, b in runs if t[b] - t[a] >= PAUSE_STANDS_OUT * elsewhere]
 
 
 def pace_followed(points, times, bodies):
