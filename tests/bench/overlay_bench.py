@@ -7,9 +7,9 @@ key, shown with Show Line on; the 3D view redrawn N times while the frame change
 action is a new batch each time), the overlay's draw callback timed in each (its Python and the GPU
 calls it issues; the batches of the path are made at the first draw after a bake, timed apart).
 Prints the best and median per draw against the 0.5 ms budget, that with Show Line off the draw
-handler is gone (no cost), and a Live re-bake's time in the GUI against its 16 ms. Never fails on
-time: the machine is shared. `cmake --build build --target bench-overlay` runs it in each Blender
-with a GUI.
+handler is gone (no cost), and a Live re-bake's time in the GUI against its 10 ms (issue 20), with
+the machine's load average. Never fails on time: the machine is shared. `cmake --build build
+--target bench-overlay` runs it in each Blender with a GUI.
 """
 
 import argparse
@@ -127,10 +127,15 @@ def main():
             work, operator = live
             print(f"  a Live re-bake in the GUI (Live Re-bake's work on the stroke's layer, Draw (Live)'s second step; "
                   f"{args.bones} bones, {args.frames} frames, keys in place, the overlay's data made): best "
-                  f"{1e3 * work.min():.1f} ms, median {1e3 * np.median(work):.1f} ms; goal at most 16 ms: "
-                  f"{work.min() / 0.016:.2f}x the budget (best); end to end (the operator with its undo step, then the "
-                  f"new pose evaluated): best {1e3 * operator.min():.1f} ms, median {1e3 * np.median(operator):.1f} ms, "
-                  f"{operator.min() / 0.016:.2f}x the budget")
+                  f"{1e3 * work.min():.1f} ms, median {1e3 * np.median(work):.1f} ms; goal at most 10 ms: "
+                  f"{np.median(work) / 0.010:.2f}x the goal (median); end to end (the operator with its undo step, then "
+                  f"the new pose evaluated): best {1e3 * operator.min():.1f} ms, median {1e3 * np.median(operator):.1f} "
+                  f"ms")
+            try:
+                with open("/proc/loadavg") as f:
+                    print(f"  load average (1, 5, 15 minutes): {' '.join(f.read().split()[:3])}")
+            except OSError:
+                pass
             sys.stdout.flush()
             os._exit(0 if gone and len(rest) else 1)
         state["k"] = k + 1
