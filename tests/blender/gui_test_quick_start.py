@@ -111,6 +111,11 @@ def _live():
     key_ws[:, 2] += 1.2 * np.sin(np.pi * along)  # (a bump: the body bends up there)
     checks["key drawn"] = key_ws
     yield from G.pen(G.on_screen(key_ws, region, window.height))
+    key_gp = bpy.context.active_object  # (the stroke as Blender stored it: the pen's, on a loaded machine too)
+    key_layer = key_gp.data.layers["Over-sketch"]
+    key_drawing = max((f for f in key_layer.frames if f.frame_number <= key_frame), key=lambda f: f.frame_number).drawing
+    stored = key_drawing.strokes[len(key_drawing.strokes) - 1]
+    checks["key stored"] = np.array([tuple(key_gp.matrix_world @ p.position) for p in stored.points])
     checks["after key"] = body(arm, key_frame)
     checks["live error after key"] = arm.spacetime_sketch.motions[0].live_error
     yield from G.undo()
@@ -192,8 +197,10 @@ def test_an_over_sketch_drawn_with_the_pen_bends_the_body_there_and_ctrl_z_takes
     assert c["live error after key"] == "", c["live error after key"]
     moved = np.abs(c["after key"] - c["before key"]).max()
     assert moved > 0.3, moved  # the pose at the key's frame changed...
-    off = distance_to_polyline(c["after key"][:, 1:], c["key drawn"][:, 1:]).max()
-    assert off < 0.1 * 4.0, off  # ... onto the stroke the pen drew (within a tenth of the body: a jittery pen)
+    # ... onto the stroke the pen drew, as Blender stored it (within a tenth of the body: a jittery pen)
+    assert distance_to_polyline(c["key stored"][:, 1:], c["key drawn"][:, 1:]).max() < 0.5  # (the pen drew the bump)
+    off = distance_to_polyline(c["after key"][:, 1:], c["key stored"][:, 1:]).max()
+    assert off < 0.1 * 4.0, (off, np.round(c["key stored"][:, 1:], 2).tolist())
     np.testing.assert_allclose(c["key undone"], c["before key"], atol=1e-6)  # one Ctrl+Z: stroke and re-bake
 
 
