@@ -59,7 +59,7 @@ BONE_LENGTH = 0.25
 SPARSE_TOLERANCE = 1e-3  # hook: the sparse bake's tolerance (fraction of the body line's length)
 OVERSKETCH_KEYS = 5      # over-sketched keys of the oversketch motion
 OVERSKETCH_LAYER = "Over"
-PAIR_ROUNDS = 5          # the over-sketch ratio: rounds of the two re-bakes alone, per round of all six
+PAIR_ROUNDS = 5          # the over-sketch and Live ratios: rounds of the two alone, per round of all nine
 
 
 def parse_args():
@@ -594,6 +594,17 @@ def child_paired(args):
             start = time.perf_counter()
             run()
             times[name].append(time.perf_counter() - start)
+    # Live's ratio, the same way: the re-bake over its own keys and its floor, alone, one after the
+    # other, on the dense bake's keys (the scene evaluated before each, untimed).
+    rebake(arm, "dense")
+    own = {"pair_own": runs["rebake_own"], "pair_in_place": runs["floor_in_place"]}
+    times.update({name: [] for name in own})
+    for _ in range(PAIR_ROUNDS * args.repeats):
+        for name, run in own.items():
+            bpy.context.view_layer.update()
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
     clear_action(arm)
     return {name: {"seconds": min(t), "median": float(np.median(t))} for name, t in times.items()}
 
@@ -746,7 +757,7 @@ def report(args, results):
     row("(b) Spline IK + nla.bake (visual keying)", spline["splineik"], floor_b["seconds"])
     paired = results["paired"]
     default_tolerance = U.addon("motion").Settings().tolerance
-    print(f"\ninterleaved in one process (each round runs all six in turn; best of {args.repeats} rounds, "
+    print(f"\ninterleaved in one process (each round runs all nine in turn; best of {args.repeats} rounds, "
           "the figures the goals are read from; the bakes are re-bakes of stored motions):")
     for name, label in (("floor", "(a) floor: add + foreach_set co"), ("floor_linear", "    floor + interpolation LINEAR"),
                         ("bake", "bake, dense (the base alone)"),
@@ -763,16 +774,20 @@ def report(args, results):
           f"{SPARSE_TOLERANCE:g}, {paired['sparse_default']['seconds'] / paired['bake']['seconds']:.2f}x at the "
           f"default {default_tolerance:g} (faster when below 1)")
     own, in_place, exact = paired["rebake_own"], paired["floor_in_place"], paired["floor_exact"]
+    pair_own, pair_in_place = paired["pair_own"], paired["pair_in_place"]
     print(f"goal: a dense re-bake over its own keys (the same frames: Live's re-bake) at most 1.3x its floor (c), "
-          f"medians: {own['median'] / in_place['median']:.2f}x (best {own['seconds'] / in_place['seconds']:.2f}x); "
-          f"its keys' writing alone (clear + add + co + interpolation) {exact['median'] / in_place['median']:.2f}x (c); "
-          f"over no keys, against (a): {paired['bake']['median'] / paired['floor']['median']:.2f}x medians")
+          f"medians: {pair_own['median'] / pair_in_place['median']:.2f}x ({1e3 * pair_own['median']:.1f} ms and "
+          f"{1e3 * pair_in_place['median']:.1f} ms, {PAIR_ROUNDS * args.repeats} rounds of the two alone, interleaved; "
+          f"best {pair_own['seconds'] / pair_in_place['seconds']:.2f}x; in the rounds of all nine "
+          f"{own['median'] / in_place['median']:.2f}x); its keys' writing alone (clear + add + co + interpolation) "
+          f"{exact['median'] / in_place['median']:.2f}x (c); over no keys, against (a): "
+          f"{paired['bake']['median'] / paired['floor']['median']:.2f}x medians")
     pair_base, pair_over = paired["pair_base"], paired["pair_oversketch"]
     print(f"goal: re-baking with {OVERSKETCH_KEYS} over-sketched keys at most 1.3x the base alone: "
           f"{pair_over['seconds'] / pair_base['seconds']:.2f}x ({pair_base['seconds']:.4f} s and "
           f"{pair_over['seconds']:.4f} s, best of {PAIR_ROUNDS * args.repeats} rounds of the two alone, interleaved; "
           f"medians {pair_over['median'] / pair_base['median']:.2f}x; "
-          f"in the rounds of all six: {paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x)")
+          f"in the rounds of all nine: {paired['oversketch']['seconds'] / paired['bake']['seconds']:.2f}x)")
     live, live_op = results["live"]["live"], results["live"]["live_operator"]
     print(f"goal: a Live re-bake ({args.bones} bones, {args.frames} frames: Live Re-bake's work, keys in place, the "
           f"overlay's data made) within 10 ms: median {1e3 * live['median']:.1f} ms (best {1e3 * live['seconds']:.1f} "
