@@ -47,6 +47,7 @@ class BakeSummary:
     sketched_keys: list = None  # over-sketched keys: [{"layer", "frame", "interval", "replaces_key_line", "reversed"}]
     loop_frames: list = None    # the stroke's loops: [(frame entering, frame leaving)] where the line's centre is there
     notes: list = field(default_factory=list)  # what the bake changed in the motion, in words
+    timing_notice: str = ""     # the core's sentence when it timed the stroke otherwise than asked (bursts), for the panel
     frames_from: str = ""       # why these frames: "the scene's range", "the drawing's 2 s at 24 fps", ...
     warnings: list = field(default_factory=list)  # what is wrong with the strokes as the camera sees them
     scene_range: tuple = None   # ((start, end) before, after) when the bake set the scene's playback range
@@ -313,7 +314,7 @@ def summarize(g, result, chain, key_count=0, changed=None):
                        bone_stretch=g.motion.settings.bone_stretch, out_of_reach=result["out_of_reach"],
                        common=g.spine.anchor if g.spine is not None else g.names[g.common], sketched_keys=sketched,
                        loop_frames=[f for f in loop_frames if None not in f],
-                       notes=list(g.notes) + _timing_notes(result),
+                       notes=list(g.notes) + _timing_notes(result), timing_notice=result.get("timing_notice") or "",
                        frames_from=g.range_why, warnings=list(g.warnings),
                        joint_bones=[(g.names[b], end) for b, end in result["joint_bones"]],
                        joints_as=result["joints_as"], targets_vp=result["targets_vp"],

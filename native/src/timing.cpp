@@ -400,21 +400,34 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   r.samples_retimed = retimed;
   r.duration = cleaned(n - 1) - cleaned(0);
   if (burst_share > kBurstShare) {
-    double pause_time = 0.0, moving_length = 0.0;
+    // What keeps its time: the pauses of step 6, and each segment alone between two bursts (not
+    // the first interval, a wait, nor the last, the pen's release seen at the next redraw): both
+    // its ends' times are the pen's, nothing spread (a pause whose still samples Blender 5.2
+    // dropped is such a segment). The rest shares what time is left by arc length.
+    std::vector<double> kept(static_cast<size_t>(n - 1), -1.0);  // per segment: its time, or -1
+    for (size_t k = 1; k + 2 < knots.size(); ++k) {
+      if (knots[k + 1] - knots[k] == 1) kept[static_cast<size_t>(knots[k])] = knot_time[k + 1] - knot_time[k];
+    }
     for (Eigen::Index j = 1; j < n; ++j) {
-      if (pause_at[static_cast<size_t>(j - 1)]) {
-        pause_time += cleaned(j) - cleaned(j - 1);
+      if (pause_at[static_cast<size_t>(j - 1)] && kept[static_cast<size_t>(j - 1)] < 0.0) {
+        kept[static_cast<size_t>(j - 1)] = cleaned(j) - cleaned(j - 1);
+      }
+    }
+    double kept_time = 0.0, moving_length = 0.0;
+    for (Eigen::Index j = 1; j < n; ++j) {
+      if (kept[static_cast<size_t>(j - 1)] >= 0.0) {
+        kept_time += kept[static_cast<size_t>(j - 1)];
       } else {
         moving_length += arc(j) - arc(j - 1);
       }
     }
-    const double moving_time = r.duration - pause_time;
+    const double moving_time = r.duration - kept_time;
     if (moving_length > 0.0 && moving_time > 0.0) {
       Eigen::VectorXd even(n);
       even(0) = 0.0;
       for (Eigen::Index j = 1; j < n; ++j) {
-        even(j) = even(j - 1) + (pause_at[static_cast<size_t>(j - 1)] ? cleaned(j) - cleaned(j - 1)
-                                                                      : (arc(j) - arc(j - 1)) * moving_time / moving_length);
+        const double own = kept[static_cast<size_t>(j - 1)];
+        even(j) = even(j - 1) + (own >= 0.0 ? own : (arc(j) - arc(j - 1)) * moving_time / moving_length);
       }
       r.source = TimingSource::kArcLength;
       r.u = even / even(n - 1);

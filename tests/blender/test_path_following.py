@@ -118,8 +118,9 @@ def test_a_stroke_drawn_in_bursts_is_timed_by_arc_length_and_says_so():
             assert summary.timing == "arc length timing", summary.timing
             assert said and said[0].startswith("timed by arc length: the pen's times came in bursts (87%"), summary.notes
             assert said[0] in summary.line()
+            assert summary.timing_notice.startswith("Timed by arc length"), summary.timing_notice
         else:
-            assert summary.timing == "pen timing" and not said, (summary.timing, summary.notes)
+            assert summary.timing == "pen timing" and not said and not summary.timing_notice, (summary.timing, summary.notes)
 
 
 def test_keys_elsewhere_survive_and_a_second_bake_is_identical():

@@ -84,8 +84,10 @@ struct TimingResult {
 //     (it moves nearly every sample a little).
 //  7. Bursts holding most of the time: when the intervals between knots whose samples were spread
 //     by arc length (step 3) hold more than half of the drawing's duration, little of the pen's
-//     timing is left, so the stroke is timed by arc length throughout (source kArcLength), the
-//     pauses of step 6 keeping their time; duration stays the drawing's, notice says so.
+//     timing is left, so the stroke is timed by arc length (source kArcLength): the pauses of
+//     step 6, and each segment alone between two bursts (both its ends' times the pen's; not the
+//     first interval nor the last), keep their time, the rest shares what is left by arc length;
+//     duration stays the drawing's, notice says so.
 // Throws std::invalid_argument for fewer than 2 samples, a size mismatch, non-finite points or
 // points that all coincide (whatever the timing).
 TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
