@@ -157,7 +157,7 @@ def _written(context, arm, stored, g, secondaries, pending):
     store.write(arm, g.motion)
     watch.stamp(arm, g.motion.name)
     _fit_scene(context.scene, arm, g.motion.name, summary)
-    overlay.remember(g, summary, store.mark_baked(arm, g.motion.name, summary.frames))
+    overlay.remember(g, summary, store.mark_baked(arm, g.motion.name, summary.frames, summary.timing_notice))
     return summary
 
 

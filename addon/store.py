@@ -250,6 +250,10 @@ class SPACETIME_SKETCH_Motion(bpy.types.PropertyGroup):
     baked_frames: bpy.props.IntVectorProperty(
         name="Baked Frames", size=2, options={'HIDDEN'},
         description="The frames of the motion's last bake (first, last), shown in the panel beside the scene's")
+    baked_notice: bpy.props.StringProperty(
+        name="Bake Notice", options={'HIDDEN'},
+        description="What the last bake did otherwise than asked, for the panel (a stroke drawn in bursts timed by "
+                    "arc length)")
     fit_scene: bpy.props.BoolProperty(
         name="Fit Scene", options={'HIDDEN'},
         description="Quick Start's motion: the scene's playback range follows its bakes while it is the scene's only "
@@ -483,13 +487,14 @@ def write(arm, motion, index=None):
     return index
 
 
-def mark_baked(arm, name, frames):
-    """Gives stored motion `name` of `arm` a new bake token and its frames (every bake: its keys
-    were just written over `frames`, (first, last)). Returns the token."""
+def mark_baked(arm, name, frames, notice=""):
+    """Gives stored motion `name` of `arm` a new bake token, its frames and its notice (every bake:
+    its keys were just written over `frames`, (first, last); `notice`: what the bake did otherwise
+    than asked, for the panel). Returns the token."""
     import uuid
     token = uuid.uuid4().hex
     item = arm.spacetime_sketch.motions[name]
-    item.baked, item.baked_frames = token, frames
+    item.baked, item.baked_frames, item.baked_notice = token, frames, notice
     return token
 
 

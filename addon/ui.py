@@ -374,6 +374,9 @@ class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):
         col.separator()
         col.label(text="Timing")
         col.prop(m, "timing")
+        if m.baked_notice:  # (the last bake timed the stroke otherwise than asked: bursts)
+            for k, line in enumerate(_wrapped(m.baked_notice, 48)):
+                col.label(text=line, icon='INFO' if k == 0 else 'BLANK1')
         col.prop(m, "stretch")
         col.prop(m, "range_mode")
         if m.range_mode == "custom":

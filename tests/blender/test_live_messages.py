@@ -257,3 +257,25 @@ def G_attribute(drawing):
     values = np.empty(len(drawing.attributes["delta_time"].data), np.float32)
     drawing.attributes["delta_time"].data.foreach_get("value", values)
     return values
+
+
+def test_a_stroke_drawn_in_bursts_says_so_in_the_panel():
+    """(issue 20, point 6: a stroke whose bursts hold most of its time is timed by arc length, and
+    the panel's Timing says so until a bake times it by the pen again)"""
+    scene = U.new_scene()
+    scene.frame_start, scene.frame_end = 1, 250
+    U.add_camera(orthographic=True)
+    arm = U.add_chain("Rig", CHAIN)
+    for name, noted in (("hops2_bursty", True), ("hops2_steady", False)):
+        points, delta_time = U.recorded_stroke(name)
+        stroke = U.add_stroke(name, points, delta_time)
+        summary = U.addon("operations").bake_new(bpy.context, stroke.name, "Rig", "b0", "b3", motion=name)
+        item = arm.spacetime_sketch.motions[name]
+        assert item.baked_notice == summary.timing_notice and bool(item.baked_notice) == noted, item.baked_notice
+        arm.spacetime_sketch.active_motion = list(arm.spacetime_sketch.motions.keys()).index(name)
+        bpy.context.view_layer.objects.active = arm
+        seen = []
+        draw_panels(seen, set())
+        shown = " ".join(seen)  # (the notice wrapped to the sidebar's width)
+        assert ("Timed by arc length: the pen's times came in bursts" in shown) == noted, seen
+        assert not noted or summary.timing_notice in shown
