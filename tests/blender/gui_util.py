@@ -512,8 +512,8 @@ def sub_panel_header(bar, settle, name):
 
 PAUSE_SECONDS = 0.25  # a pause lasts that long at least...
 PAUSE_SHARE = 0.15    # ... and that share of the stroke's time...
-PAUSE_SLOWER = 4.0    # ... over segments each that many times slower than the rest of the stroke...
-PAUSE_STANDS_OUT = 2.0  # ... and that many times as long as any gap between samples elsewhere
+PAUSE_SLOWER = 3.0    # ... over segments each that many times slower than the rest of the stroke...
+PAUSE_STANDS_OUT = 1.5  # ... and that many times as long as any gap between samples elsewhere
 
 
 def arc_positions(points):
@@ -568,7 +568,7 @@ def recorded_pauses(points, times):
         if t[end] - t[k] >= max(PAUSE_SECONDS, PAUSE_SHARE * t[-1]):
             runs.append((k, end))
         k = end
-    # (each standing out from the gaps at which Blender took the pen's events elsewhere: twice the
+    # (each standing out from the gaps at which Blender took the pen's events elsewhere: 1.5 times the
     # longest; a loaded machine's lag before a burst can last 0.7 s)
     inside = np.zeros(len(dt), bool)
     for a, b in runs:
