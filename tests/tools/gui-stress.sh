@@ -14,7 +14,8 @@
 #   -g LABELS   the Blenders of the two background bakes (default "5.2 4.3": one each)
 #   TEST...     GUI test names (gui_test_live ...); default: every gui_test_*.py
 #
-# Log: BUILD_DIR/gui-stress/gui-stress-<time>.log (also printed). Exit status 0 when every run passed.
+# Log: BUILD_DIR/gui-stress/gui-stress-<time>.log (also printed), ctest's output of each round beside it.
+# Exit status 0 when every run passed.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 source_dir=$(cd "$here/../.." && pwd)
@@ -42,7 +43,8 @@ ls "$build"/dist/spacetime_sketch-*.zip >/dev/null 2>&1 || { echo "gui-stress: n
 
 work=$build/gui-stress
 mkdir -p "$work"
-log=$work/gui-stress-$(date -u +%Y%m%dT%H%M%SZ).log
+stamp=$(date -u +%Y%m%dT%H%M%SZ)
+log=$work/gui-stress-$stamp.log
 say() { printf '%s %s\n' "$(date -u +%H:%M:%S)" "$*" | tee -a "$log"; }
 load() { cut -d' ' -f1-3 /proc/loadavg; }
 
@@ -151,7 +153,7 @@ for round in $(seq 1 "$rounds"); do
         ( while true; do load >>"$samples"; sleep 5; done ) &
         sampler=$!
         say "round $round, Blender $label: load before $(load)"
-        out=$work/round-$round-$label.log
+        out=$work/gui-stress-$stamp-round-$round-$label.log  # (ctest's output)
         set +e
         ctest --test-dir "$build" -R "^blender\\.${label//./\\.}\\.($regex)\$" --output-on-failure >"$out" 2>&1
         set -e
