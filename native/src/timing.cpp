@@ -195,6 +195,8 @@ constexpr double kPauseSpeedRatio = 10.0;
 constexpr double kPauseSeconds = 0.25;
 constexpr double kPauseDurations = 5.0;
 constexpr double kSlowPauseRatio = 4.0;
+// An interval between two bursts this many times the usual one holds a pause at its start.
+constexpr double kHeldGapRatio = 2.5;
 
 // Step 6 (see timing.hpp): the pen's sample-to-sample speed jitter removed, pauses kept.
 //
@@ -208,7 +210,7 @@ constexpr double kSlowPauseRatio = 4.0;
 // the run, and any change of speed that lasts longer than the Gaussian's reach (3 sigma), stay.
 // *pause_at: per segment (index j - 1 for the segment ending at sample j), whether it is a pause.
 Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::VectorXd& time, int* pauses,
-                                    std::vector<bool>* pause_at) {
+                                    std::vector<bool>* pause_at, const std::vector<bool>* held = nullptr) {
   const Eigen::Index n = arc.size();
   *pauses = 0;
   pause_at->assign(static_cast<size_t>(n - 1), false);
@@ -224,6 +226,7 @@ Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::Vec
   const double long_pause = std::max(kPauseSeconds, kPauseDurations * median(durations));
   auto is_pause = [&](Eigen::Index j) {
     const double len = arc(j) - arc(j - 1), dt = time(j) - time(j - 1);
+    if (held != nullptr && (*held)[static_cast<size_t>(j - 1)]) return true;  // (a pause held before a burst)
     return len < slow * dt || (dt >= long_pause && len * kSlowPauseRatio <= typical * dt);
   };
   Eigen::VectorXd out = time;
@@ -325,14 +328,33 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
     }
   }
 
-  // Spread the samples between knots by arc length.
+  // A pause before a burst (in a stroke with bursts): bursts come at the machine's redraw rate, so an interval between two
+  // bursts much longer than the usual one (kHeldGapRatio times the median, by a pause's length or
+  // more; not the first interval nor the last) is the pen held still, then moving again: no event
+  // came while it was still. The extra time is held at the burst's first segment (the pen's move
+  // resumes from where it stopped), and the burst's samples share the usual interval by arc length;
+  // that segment is a pause for steps 5 and 6 (Blender 5.2 drops a still pen's samples: the pause
+  // may also be one segment alone between two bursts, the same rule).
+  std::vector<double> held(knots.size(), 0.0);  // per knot interval: the pause held at its start
+  if (knots.size() >= 4 && knots.size() < static_cast<size_t>(n) * 3 / 4) {  // (bursts: step 5's test)
+    std::vector<double> intervals;
+    for (size_t k = 1; k + 2 < knots.size(); ++k) intervals.push_back(knot_time[k + 1] - knot_time[k]);
+    const double usual = median(intervals);
+    for (size_t k = 1; k + 2 < knots.size(); ++k) {
+      const double dt = knot_time[k + 1] - knot_time[k];
+      if (usual > 0.0 && dt > kHeldGapRatio * usual && dt - usual >= kPauseSeconds) held[k] = dt - usual;
+    }
+  }
+
+  // Spread the samples between knots by arc length (after the pause a burst holds at its start).
   Eigen::VectorXd cleaned(n);
   for (size_t k = 0; k + 1 < knots.size(); ++k) {
     const Eigen::Index a = knots[k], b = knots[k + 1];
     const double len = arc(b) - arc(a);
+    const double from = knot_time[k] + held[k];
     for (Eigen::Index j = a; j <= b; ++j) {
       const double f = len > 0.0 ? (arc(j) - arc(a)) / len : double(j - a) / double(b - a);
-      cleaned(j) = knot_time[k] + f * (knot_time[k + 1] - knot_time[k]);
+      cleaned(j) = j == a ? knot_time[k] : from + f * (knot_time[k + 1] - from);
     }
     retimed += static_cast<int>(b - a - 1);
   }
@@ -364,7 +386,8 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
         const double len = arc(knots[k + 1]) - arc(knots[k]), dt = knot_time[k + 1] - knot_time[k];
         pause = len * kPauseSpeedRatio < typical * dt || (dt >= long_pause && len * kSlowPauseRatio <= typical * dt);
       }
-      if (!last && !pause) continue;
+      const bool held_pause = !last && held[k] > 0.0;  // (a pause held before a burst: its first segment)
+      if (!last && !pause && !held_pause) continue;
       const Eigen::Index end = knots[k];  // the run is samples start .. end
       if (end - start >= 2 && arc(end) > arc(start)) {
         const Eigen::VectorXd run_arc = arc.segment(start, end - start + 1).array() - arc(start);
@@ -372,6 +395,7 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
             smooth_along(run_arc, cleaned.segment(start, end - start + 1), 0.5 * median(knot_arcs));
       }
       if (pause) start = knots[k + 1];
+      if (held_pause) start = knots[k] + 1;
     }
     cleaned = smoothed;
     note << "bursts smoothed; ";
@@ -379,7 +403,11 @@ TimingResult clean_timing(const Eigen::Ref<const Eigen::MatrixXd>& points,
   // Step 6: the speed's jitter from sample to sample removed; pauses kept.
   int pauses = 0;
   std::vector<bool> pause_at;
-  cleaned = remove_speed_jitter(arc, cleaned, &pauses, &pause_at);
+  std::vector<bool> held_segment(static_cast<size_t>(n - 1), false);  // (the segments holding them)
+  for (size_t k = 0; k + 1 < knots.size(); ++k) {
+    if (held[k] > 0.0) held_segment[static_cast<size_t>(knots[k])] = true;
+  }
+  cleaned = remove_speed_jitter(arc, cleaned, &pauses, &pause_at, &held_segment);
   for (Eigen::Index j = 1; j < n; ++j) cleaned(j) = std::max(cleaned(j), cleaned(j - 1));  // rounding
 
   // Step 7: bursts that hold most of the drawing's time leave little of the pen's timing: within

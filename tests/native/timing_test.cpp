@@ -847,4 +847,32 @@ TEST(ArcLengthTiming, FollowsLengthWhateverTheSampling) {
 }
 
 }  // namespace
+// A pen held still between two bursts (issue 20, point 6): gui_test_live's pen as Blender 4.3 took it
+// on a loaded machine, bursts about 0.3 s apart and, at the middle, a 1.04 s gap before a burst (the
+// pen held 0.8 s). No event comes while the pen is still, so the gap's time beyond the usual one is
+// a pause held at the burst's first segment, kept when the bursts then time the stroke by arc length.
+TEST(Timing, APauseBeforeABurstIsKept) {
+  const test::RecordedStroke s = test::load_stroke("pause_in_bursts");
+  const Eigen::Index n = s.position.rows();
+  Eigen::Index gap = 1;  // the sample the longest gap ends at
+  for (Eigen::Index j = 2; j < n; ++j) {
+    if (s.delta_time(j) - s.delta_time(j - 1) > s.delta_time(gap) - s.delta_time(gap - 1)) gap = j;
+  }
+  const double gap_seconds = s.delta_time(gap) - s.delta_time(gap - 1);
+  ASSERT_GT(gap_seconds, 1.0);
+  const TimingResult r = clean_timing(s.position, s.delta_time);
+  EXPECT_EQ(r.source, TimingSource::kArcLength) << r.note;  // (bursts hold most of its time)
+  EXPECT_NE(r.note.find("1 pause kept"), std::string::npos) << r.note;
+  // The segment the gap ends at holds the pause: the gap less a usual burst interval (0.3-0.4 s).
+  const double held = (r.u(gap) - r.u(gap - 1)) * r.duration;
+  EXPECT_GT(held, gap_seconds - 0.45) << r.note;
+  EXPECT_LT(held, gap_seconds) << r.note;
+  // Every other segment moves: none takes a tenth of that.
+  for (Eigen::Index j = 1; j < n; ++j) {
+    if (j != gap) {
+      EXPECT_LT((r.u(j) - r.u(j - 1)) * r.duration, 0.1 * held) << "segment " << j;
+    }
+  }
+}
+
 }  // namespace sts
