@@ -176,6 +176,9 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
         layout.operator("spacetime_sketch.use_selected_bones", icon='BONE_DATA')
         _draw_camera(layout, motion, context.scene)
         shown = _draw_stroke(layout, lambda: preview.base_stroke(motion), "Base")
+        if motion.baked_notice:  # (the last bake timed the stroke otherwise than asked: bursts)
+            for k, line in enumerate(_wrapped(motion.baked_notice, 32)):
+                layout.label(text=line, icon='INFO' if k == 0 else 'BLANK1')
         base = next((x for x in motion.layers if x.kind == 'base'), None)
         _draw_view(layout, context, shown,
                    f"the stroke of {base.stroke.name!r}" if base is not None and base.stroke else "the stroke")
@@ -204,11 +207,12 @@ class SPACETIME_SKETCH_PT_bake(bpy.types.Panel):
 
 def _draw_framing(layout, context, arm, motion):
     """A box with Frame Body when the body line is too small to draw on through the motion's camera,
-    or leaves its frame (framing.py)."""
+    or leaves its frame (framing.py), while the motion has no bake yet (its first stroke is drawn
+    over the body)."""
     from . import framing
     from .errors import BakeError
     cam = motion.camera or context.scene.camera
-    if cam is None or cam.type != 'CAMERA':
+    if motion.baked or cam is None or cam.type != 'CAMERA':  # (before the first stroke: what it is drawn on)
         return
     try:
         span, inside = framing.in_frame(context.scene, cam, framing.line_points_ws(arm, motion.from_bone,
@@ -218,8 +222,7 @@ def _draw_framing(layout, context, arm, motion):
     if inside and span >= framing.SMALL:
         return
     box = layout.box()
-    box.label(text=f"The body spans {span:.0%} of the camera's frame" if inside
-              else "The body is not all in the camera's frame", icon='ERROR')
+    box.label(text=f"Body small in frame ({span:.0%})" if inside else "Body partly out of frame", icon='ERROR')
     box.operator("spacetime_sketch.frame_body", icon='VIEW_CAMERA')
 
 
@@ -374,9 +377,6 @@ class SPACETIME_SKETCH_PT_settings(_MotionPanel, bpy.types.Panel):
         col.separator()
         col.label(text="Timing")
         col.prop(m, "timing")
-        if m.baked_notice:  # (the last bake timed the stroke otherwise than asked: bursts)
-            for k, line in enumerate(_wrapped(m.baked_notice, 48)):
-                col.label(text=line, icon='INFO' if k == 0 else 'BLANK1')
         col.prop(m, "stretch")
         col.prop(m, "range_mode")
         if m.range_mode == "custom":

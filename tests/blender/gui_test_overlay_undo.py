@@ -77,8 +77,10 @@ def _live():
         paths[name] = overlay.shown("Rig", MOTION).centre_ws.copy()
         checks[f"range after {name}"] = (bpy.context.scene.frame_start, bpy.context.scene.frame_end)
     checks["baked frames"] = tuple(bpy.data.objects["Rig"].spacetime_sketch.motions[MOTION].baked_frames)
-    # Points of each path, on screen (between the contacts' and the line's marks: every 5th tick).
-    checks["px"] = {name: [xy for xy in G.on_screen(path[5:-5:5], region, height) if xy is not None]
+    # Points of each path, on screen: 9 ticks from 10% to 90% of it (however many frames the pace
+    # Blender recorded gave the motion).
+    checks["px"] = {name: [xy for xy in G.on_screen(path[np.round(np.linspace(0.1, 0.9, 9) * (len(path) - 1)).astype(int)],
+                                                    region, height) if xy is not None]
                     for name, path in paths.items()}
 
     def shot(label):

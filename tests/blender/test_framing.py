@@ -64,6 +64,11 @@ def test_quick_start_says_when_the_body_is_too_small_to_draw_on():
     bpy.context.view_layer.objects.active = arm
     name, gp, done = U.addon("quick").quick_start(bpy.context, arm)
     assert any("spans 6% of camera 'Camera''s frame" in d and "Frame Body" in d for d in done), done
+    from test_live_messages import draw_panels
+    seen = []
+    bpy.context.view_layer.objects.active = arm
+    draw_panels(seen, set())
+    assert "Body small in frame (6%)" in seen, seen  # (the panel's Frame Body box, before the first stroke)
     cam.data.ortho_scale = 3.0
     bpy.data.objects.remove(gp)
     arm.spacetime_sketch.motions.clear()

@@ -261,7 +261,7 @@ def G_attribute(drawing):
 
 def test_a_stroke_drawn_in_bursts_says_so_in_the_panel():
     """(issue 20, point 6: a stroke whose bursts hold most of its time is timed by arc length, and
-    the panel's Timing says so until a bake times it by the pen again)"""
+    the panel says so under the base's stroke until a bake times it by the pen again)"""
     scene = U.new_scene()
     scene.frame_start, scene.frame_end = 1, 250
     U.add_camera(orthographic=True)
