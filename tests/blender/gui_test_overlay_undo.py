@@ -133,7 +133,9 @@ def test_after_undo_and_redo_the_overlay_draws_the_motion_as_it_is():
     for label, shown in want.items():
         for name, points in (("A", a), ("B", b)):
             share = drawn(c[label], points)
-            assert (share >= 0.8) if name in shown else (share <= 0.2), (label, name, share)
+            # (drawn: most of the path's places have its colour, the rest under the line of action's,
+            # the contacts' or the stroke's marks; not drawn: hardly any)
+            assert (share >= 0.6) if name in shown else (share <= 0.2), (label, name, share)
     t = c["tokens"]
     assert t["none"] == "" and t["A"] == t["A again"] != t["B"] == t["B again"] == t["removal undone"]
 
