@@ -50,46 +50,6 @@ def build():
     return arm
 
 
-def info_reports():
-    """What the Info editor lists (every report of the window manager's): the Properties editor turned
-    into an Info editor for a moment, its reports selected and copied, read back from the clipboard."""
-    window = bpy.context.window_manager.windows[0]
-    area = next(a for a in window.screen.areas if a.type == 'PROPERTIES')
-    area.type = 'INFO'
-    try:
-        region = next(r for r in area.regions if r.type == 'WINDOW')
-        with bpy.context.temp_override(window=window, area=area, region=region):
-            bpy.context.window_manager.clipboard = ""
-            assert bpy.ops.info.select_all(action='SELECT') == {'FINISHED'}
-            assert bpy.ops.info.report_copy() == {'FINISHED'}
-        return bpy.context.window_manager.clipboard.splitlines()
-    finally:
-        area.type = 'PROPERTIES'
-
-
-def open_sidebar():
-    """A live() step: Blender ready, the 3D view's sidebar shown on the Space-Time tab, drawn; the
-    sidebar. (gui_util.open_sidebar sets the tab as soon as the sidebar has a width, which Blender
-    refuses until the sidebar has drawn its tabs: "read-only".)"""
-    yield from G.ready()
-    _, area, _ = view3d()
-    area.spaces[0].show_region_ui = True
-
-    def on_the_tab():
-        bar = G.sidebar()
-        if bar.width <= 1:
-            return False
-        try:
-            bar.active_panel_category = "Space-Time"
-        except AttributeError:  # (its tabs not drawn yet)
-            area.tag_redraw()
-            return False
-        return bar.active_panel_category == "Space-Time"
-    yield from G.until(on_the_tab, "the sidebar shown on the Space-Time tab")
-    yield from G.redrawn()
-    return G.sidebar()
-
-
 def live():
     calls, errors, seen = collections.Counter(), [], collections.defaultdict(list)
     cls = getattr(bpy.types, PANEL)
@@ -111,7 +71,7 @@ def live():
 
 def _live(calls):
     checks = LIVE["checks"]
-    bar = yield from open_sidebar()
+    bar = yield from G.open_sidebar()
     _, area, _ = view3d()
 
     def settle():
@@ -152,7 +112,8 @@ def _live(calls):
     item = motions[0]
     checks["motion"] = (item.name, item.from_bone, item.to_bone, item.live)
     checks["mode"] = bpy.context.mode
-    checks["reports"] = info_reports()
+    from gui_test_first_minutes import info_editor_reports
+    checks["reports"] = info_editor_reports()
 
 
 def live_checks():
