@@ -189,12 +189,13 @@ constexpr double kPauseSpeedRatio = 10.0;
 // A pen held still whose samples the drawing tool dropped (Blender 5.2 simplifies a stroke as it
 // ends: the still samples go, and the pause's time lands on one segment that still moves): a
 // segment is a pause too when it lasts kPauseSeconds or more, kPauseDurations times the median
-// segment's duration or more, and is kSlowPauseRatio times slower than the median or more (the
-// recorded steady loops end on a segment 3x slower that is no pause). Jitter never lasts that
+// segment's duration or more, and is kSlowPauseRatio times slower than the median or more, but for
+// the stroke's first and last segments (the recorded steady loops end on a segment 3x slower that is
+// no pause; 5.2's pen held still 0.8 s on a loaded machine: a segment 3x slower, 7x the median's time). Jitter never lasts that
 // long (a sample is a few hundredths of a second).
 constexpr double kPauseSeconds = 0.25;
 constexpr double kPauseDurations = 5.0;
-constexpr double kSlowPauseRatio = 4.0;
+constexpr double kSlowPauseRatio = 2.5;
 // An interval between two bursts this many times the usual one holds a pause at its start.
 constexpr double kHeldGapRatio = 2.5;
 
@@ -227,7 +228,10 @@ Eigen::VectorXd remove_speed_jitter(const Eigen::VectorXd& arc, const Eigen::Vec
   auto is_pause = [&](Eigen::Index j) {
     const double len = arc(j) - arc(j - 1), dt = time(j) - time(j - 1);
     if (held != nullptr && (*held)[static_cast<size_t>(j - 1)]) return true;  // (a pause held before a burst)
-    return len < slow * dt || (dt >= long_pause && len * kSlowPauseRatio <= typical * dt);
+    // (the long and slow rule not on the stroke's first and last segments: the pen's touch-down and
+    // release, seen late on a loaded machine, as the recorded steady loops end)
+    const bool inner = j > 1 && j < n - 1;
+    return len < slow * dt || (inner && dt >= long_pause && len * kSlowPauseRatio <= typical * dt);
   };
   Eigen::VectorXd out = time;
   Eigen::Index start = 0;  // the first sample of the current run

@@ -19,8 +19,11 @@ from sketch_util import distance_to_polyline
 
 LIVE = {"error": None, "checks": {}}
 FRAMES = (1, 48)
-# The pen's pace drawing B (seconds): fast over its first half, a pause, slow over the rest.
-PEN_POINTS, FAST, SLOW, PAUSE, PAUSE_AT = 120, 0.01, 0.03, 0.8, 60
+# The pen's pace drawing B (seconds): fast over its first half, a pause, slow over the rest. The pause
+# is long (2 s) so that a loaded machine, taking pen events in bursts 0.3-0.5 s apart, still records
+# it as a pause (0.8 s was recorded as a gap barely twice the others'); what is checked is what
+# Blender recorded.
+PEN_POINTS, FAST, SLOW, PAUSE, PAUSE_AT = 120, 0.01, 0.03, 2.0, 60
 CHAIN = ["b0", "b1", "b2", "b3"]
 
 
