@@ -26,7 +26,8 @@ class Snapshot:
             "rotation_mode": {p.name: p.rotation_mode for p in arm.pose.bones},
             "motions": [M.as_stored(m) for m in store.read(arm)],
             "active_motion": arm.spacetime_sketch.active_motion,
-            "stamps": {m.name: (m.live_strokes, m.baked) for m in arm.spacetime_sketch.motions},
+            "stamps": {m.name: (m.live_strokes, m.baked, tuple(m.baked_frames), m.baked_notice)
+                       for m in arm.spacetime_sketch.motions},
         }
 
     def restore(self):
@@ -61,7 +62,7 @@ class Snapshot:
             for index, motion in enumerate(kept["motions"]):
                 store.write(arm, motion, index=index)
             arm.spacetime_sketch.active_motion = kept["active_motion"]
-            for name, (strokes, baked) in kept["stamps"].items():  # (the overlay draws the bake these keys are)
+            for name, (strokes, baked, frames, notice) in kept["stamps"].items():  # (the bake these keys are)
                 item = arm.spacetime_sketch.motions[name]
-                item.live_strokes, item.baked = strokes, baked
+                item.live_strokes, item.baked, item.baked_frames, item.baked_notice = strokes, baked, frames, notice
 

@@ -167,9 +167,12 @@ def test_after_undo_or_redo_the_overlay_draws_the_bake_the_motion_holds():
 def test_a_bake_all_cancelled_puts_back_the_tokens_its_keys_go_with():
     scene, cam, arm, summary = S.build()
     item = arm.spacetime_sketch.motions[S.MOTION]
-    before, shown = (item.live_strokes, item.baked), overlay.shown("Rig", S.MOTION)
+    def stamps():
+        return item.live_strokes, item.baked, tuple(item.baked_frames), item.baked_notice
+    before, shown = stamps(), overlay.shown("Rig", S.MOTION)
     snapshot = U.addon("transaction").Snapshot([arm])
-    U.addon("operations").rebake(bpy.context, arm, S.MOTION)
-    assert item.baked != before[1]
+    scene.frame_end += 20  # (a bake over other frames)
+    U.addon("operations").set_settings(bpy.context, arm, S.MOTION, range_mode="scene")
+    assert stamps()[1] != before[1] and stamps()[2] != before[2]
     snapshot.restore()
-    assert (item.live_strokes, item.baked) == before and overlay.shown("Rig", S.MOTION) is shown
+    assert stamps() == before and overlay.shown("Rig", S.MOTION) is shown
