@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from spacetime_sketch.chain import check_frames, longest_chain, parse_chain, parse_frames, resolve_body_line
+from spacetime_sketch.chain import check_frames, parse_chain, parse_frames, resolve_body_line
 from spacetime_sketch.cli_args import ArgumentError, build_parser, parse
 from spacetime_sketch.errors import BakeError
 from spacetime_sketch.nla import StripTime, identity
@@ -30,22 +30,6 @@ def test_body_line_through_the_common_ancestor():
 
 def test_single_bone_line():
     assert resolve_body_line(PARENTS, "neck", "neck") == (["neck"], 0)
-
-
-def test_longest_chain_from_a_bone_and_from_the_roots():
-    # (Quick Start's body line when no two bones are selected.)
-    assert longest_chain(PARENTS, "spine") == ("spine", "head")  # neck-head (2 bones) beats arm.L (1)
-    assert longest_chain(PARENTS) == ("root", "head")  # the deeper root tree wins over tail.001's
-    assert longest_chain(PARENTS, "head") == ("head", "head")  # a leaf: a one-bone line
-    ties = {"hips": None, "leg.R": "hips", "leg.L": "hips"}
-    assert longest_chain(ties) == ("hips", "leg.L")  # equal depths: by name, whatever the listing order
-    assert longest_chain(dict(reversed(list(ties.items())))) == ("hips", "leg.L")
-    deep = {f"b{i}": (f"b{i - 1}" if i else None) for i in range(5000)}  # no recursion limit
-    assert longest_chain(deep) == ("b0", "b4999")
-    with pytest.raises(BakeError, match="no bone named 'nope'"):
-        longest_chain(PARENTS, "nope")
-    with pytest.raises(BakeError, match="has no bones"):
-        longest_chain({})
 
 
 @pytest.mark.parametrize("first, last, message", [
